@@ -1,0 +1,399 @@
+//! Device model: four bodies, the system centre of mass and the constant matrices A and B of
+//! eq. (5) (paper Sec. II-B, DESIGN.md §1).
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{Error, Result};
+use crate::math::abs;
+
+/// Geometry (or raw inertia) of one body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// Solid box with edge lengths along x0, y0, z0 (m).
+    Cuboid { size: [f64; 3] },
+    /// Solid cylinder (m). Its axis is the slot's spin axis: x0 for rotor 1, z0 for rotor 2,
+    /// y0 for the hinged body 3, and x0 for the base.
+    Cylinder { length: f64, radius: f64 },
+    /// Inertia tensor about the body's own centre of mass, in F0 (kg m²).
+    Inertia { tensor: [[f64; 3]; 3] },
+}
+
+/// One rigid body: mass (kg), shape and centre of mass in F0 (m), at the zero configuration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Body {
+    pub mass: f64,
+    pub shape: Shape,
+    pub com: [f64; 3],
+}
+
+impl Body {
+    /// A solid box.
+    pub fn cuboid(mass: f64, size: [f64; 3], com: [f64; 3]) -> Self {
+        Body {
+            mass,
+            shape: Shape::Cuboid { size },
+            com,
+        }
+    }
+
+    /// A solid cylinder whose axis is the spin axis of the slot it is put in.
+    pub fn cylinder(mass: f64, length: f64, radius: f64, com: [f64; 3]) -> Self {
+        Body {
+            mass,
+            shape: Shape::Cylinder { length, radius },
+            com,
+        }
+    }
+
+    /// A body given by its inertia tensor about its own centre of mass, in F0.
+    pub fn with_inertia(mass: f64, tensor: [[f64; 3]; 3], com: [f64; 3]) -> Self {
+        Body {
+            mass,
+            shape: Shape::Inertia { tensor },
+            com,
+        }
+    }
+}
+
+/// The four slots of the twin body and their axes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    Base,
+    Rotor1,
+    Rotor2,
+    Hinge,
+}
+
+impl Slot {
+    /// All slots in body-number order 0..3.
+    pub const ALL: [Slot; 4] = [Slot::Base, Slot::Rotor1, Slot::Rotor2, Slot::Hinge];
+
+    /// Name used in error messages.
+    pub fn name(self) -> &'static str {
+        match self {
+            Slot::Base => "base",
+            Slot::Rotor1 => "rotor1",
+            Slot::Rotor2 => "rotor2",
+            Slot::Hinge => "hinge",
+        }
+    }
+
+    /// Index (0 = x0, 1 = y0, 2 = z0) of the axis of the slot's cylinder; the spin axis for the
+    /// spinning bodies (rotor 1 about x0, rotor 2 about z0, body 3 about y0, eq. 2).
+    pub fn axis(self) -> usize {
+        match self {
+            Slot::Base | Slot::Rotor1 => 0,
+            Slot::Rotor2 => 2,
+            Slot::Hinge => 1,
+        }
+    }
+
+    fn spins(self) -> bool {
+        self != Slot::Base
+    }
+}
+
+const AXIS_NAMES: [&str; 3] = ["x0", "y0", "z0"];
+
+fn check_positive(what: &'static str, value: f64) -> Result<()> {
+    if !value.is_finite() {
+        return Err(Error::InvalidParameter {
+            what,
+            value,
+            reason: "must be a finite number",
+        });
+    }
+    if value <= 0.0 {
+        return Err(Error::InvalidParameter {
+            what,
+            value,
+            reason: "must be positive",
+        });
+    }
+    Ok(())
+}
+
+fn check_finite(what: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            what,
+            value,
+            reason: "must be a finite number",
+        })
+    }
+}
+
+/// Inertia of a body about its own centre of mass, in F0, validated.
+fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
+    let names: [&'static str; 4] = match slot {
+        Slot::Base => ["base.mass", "base.size", "base.com", "base.inertia"],
+        Slot::Rotor1 => ["rotor1.mass", "rotor1.size", "rotor1.com", "rotor1.inertia"],
+        Slot::Rotor2 => ["rotor2.mass", "rotor2.size", "rotor2.com", "rotor2.inertia"],
+        Slot::Hinge => ["hinge.mass", "hinge.size", "hinge.com", "hinge.inertia"],
+    };
+    let m = body.mass;
+    check_positive(names[0], m)?;
+    for &x in &body.com {
+        check_finite(names[2], x)?;
+    }
+    let inertia = match body.shape {
+        Shape::Cuboid { size } => {
+            for &s in &size {
+                check_positive(names[1], s)?;
+            }
+            let [lx, ly, lz] = size;
+            Matrix3::from_diagonal(&Vector3::new(
+                m * (ly * ly + lz * lz) / 12.0,
+                m * (lx * lx + lz * lz) / 12.0,
+                m * (lx * lx + ly * ly) / 12.0,
+            ))
+        }
+        Shape::Cylinder { length, radius } => {
+            check_positive(names[1], length)?;
+            check_positive(names[1], radius)?;
+            let axial = m * radius * radius / 2.0;
+            let transverse = m * (3.0 * radius * radius + length * length) / 12.0;
+            let mut d = Vector3::repeat(transverse);
+            d[slot.axis()] = axial;
+            Matrix3::from_diagonal(&d)
+        }
+        Shape::Inertia { tensor } => {
+            let i = Matrix3::from_fn(|r, c| tensor[r][c]);
+            validate_tensor(names[3], slot.name(), &i)?;
+            i
+        }
+    };
+    if slot.spins() {
+        check_axisymmetric(slot, &inertia)?;
+    }
+    Ok(inertia)
+}
+
+fn validate_tensor(what: &'static str, body: &'static str, i: &Matrix3<f64>) -> Result<()> {
+    for &x in i.iter() {
+        check_finite(what, x)?;
+    }
+    let scale = i.trace();
+    if scale <= 0.0 {
+        return Err(Error::InvalidInertia {
+            body,
+            value: scale,
+            reason: "trace must be positive",
+        });
+    }
+    let asym = (i - i.transpose()).abs().max() / scale;
+    if asym > 1e-12 {
+        return Err(Error::InvalidInertia {
+            body,
+            value: asym,
+            reason: "tensor must be symmetric",
+        });
+    }
+    let eig = i.symmetric_eigenvalues();
+    if eig.min() <= 0.0 {
+        return Err(Error::InvalidInertia {
+            body,
+            value: eig.min(),
+            reason: "tensor must be positive definite (smallest eigenvalue shown)",
+        });
+    }
+    // I = tr(S) E - S with S = ∫ r rᵀ dm ⪰ 0, so S = tr(I)/2 E - I must be positive
+    // semidefinite: the triangle inequality of the principal moments.
+    let s = Matrix3::identity() * (scale / 2.0) - i;
+    let smin = s.symmetric_eigenvalues().min();
+    if smin < -1e-12 * scale {
+        return Err(Error::InvalidInertia {
+            body,
+            value: smin,
+            reason: "principal moments break the triangle inequality I1 + I2 >= I3",
+        });
+    }
+    Ok(())
+}
+
+fn check_axisymmetric(slot: Slot, i: &Matrix3<f64>) -> Result<()> {
+    let k = slot.axis();
+    let (p, q) = ((k + 1) % 3, (k + 2) % 3);
+    let asym = [
+        abs(i[(k, p)]),
+        abs(i[(k, q)]),
+        abs(i[(p, q)]),
+        abs(i[(p, p)] - i[(q, q)]),
+    ]
+    .into_iter()
+    .fold(0.0, f64::max)
+        / i.trace();
+    if asym > 1e-9 {
+        return Err(Error::NotAxisymmetric {
+            body: slot.name(),
+            axis: AXIS_NAMES[k],
+            asymmetry: asym,
+        });
+    }
+    Ok(())
+}
+
+/// A twin-body device: base (body 0), rotor 1 (about x0), rotor 2 (about z0) and the hinged
+/// body 3 (about y0), with the constant matrices of eq. (5) and the derived quantities of
+/// DESIGN.md §2. Immutable once built; cheap to copy (no heap).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Device {
+    bodies: [Body; 4],
+    mass: f64,
+    com: Vector3<f64>,
+    a: Matrix3<f64>,
+    a_inv: Matrix3<f64>,
+    b: Matrix3<f64>,
+    /// −B⁻¹ A: rotor speeds from ω0 (H = A ω0 + B θ̇r = 0).
+    rotor_gain: Matrix3<f64>,
+    /// n = unit(b1 × b2).
+    n: Vector3<f64>,
+    /// a = A n.
+    an: Vector3<f64>,
+    an_norm: f64,
+    /// c = n · b3.
+    c: f64,
+}
+
+impl Device {
+    /// Assemble a device from its four bodies (eq. 3–5), validating every parameter.
+    pub fn new(base: Body, rotor1: Body, rotor2: Body, hinge: Body) -> Result<Self> {
+        let bodies = [base, rotor1, rotor2, hinge];
+        let mut inertias = [Matrix3::zeros(); 4];
+        for (k, slot) in Slot::ALL.iter().enumerate() {
+            inertias[k] = body_inertia(*slot, &bodies[k])?;
+        }
+        let mass: f64 = bodies.iter().map(|b| b.mass).sum();
+        let com = bodies
+            .iter()
+            .map(|b| Vector3::from(b.com) * b.mass)
+            .fold(Vector3::zeros(), |s, v| s + v)
+            / mass;
+        let mut a = Matrix3::zeros();
+        for (body, inertia) in bodies.iter().zip(inertias.iter()) {
+            let r = Vector3::from(body.com) - com;
+            a += inertia + (Matrix3::identity() * r.norm_squared() - r * r.transpose()) * body.mass;
+        }
+        let chol = a.cholesky().ok_or(Error::SingularA {
+            min_pivot: a.symmetric_eigenvalues().min(),
+        })?;
+        let a_inv = chol.inverse();
+        let j = Vector3::new(
+            inertias[1][(0, 0)],
+            inertias[2][(2, 2)],
+            inertias[3][(1, 1)],
+        );
+        let b = Matrix3::from_columns(&[
+            Vector3::x() * j[0],
+            Vector3::z() * j[1],
+            Vector3::y() * j[2],
+        ]);
+        // B θ̇r = (J1 θ̇1, J3 θ̇3, J2 θ̇2): B⁻¹ is a permuted diagonal.
+        let b_inv = Matrix3::new(
+            1.0 / j[0],
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0 / j[1],
+            0.0,
+            1.0 / j[2],
+            0.0,
+        );
+        let rotor_gain = -(b_inv * a);
+        let n = b.column(0).cross(&b.column(1)).normalize();
+        let an = a * n;
+        let c = n.dot(&b.column(2));
+        Ok(Device {
+            bodies,
+            mass,
+            com,
+            a,
+            a_inv,
+            b,
+            rotor_gain,
+            n,
+            an,
+            an_norm: an.norm(),
+            c,
+        })
+    }
+
+    /// The paper's laptop with the body positions of DESIGN.md §5 ("paper laptop" preset).
+    pub fn paper_laptop() -> Self {
+        Device::new(
+            Body::cuboid(0.8, [0.32, 0.22, 0.012], [0.16, 0.0, 0.0]),
+            Body::cylinder(0.2, 0.12, 0.006, [0.16, 0.0, 0.0]),
+            Body::cylinder(0.1, 0.012, 0.06, [0.0, 0.0, 0.0]),
+            Body::cylinder(0.3, 0.22, 0.006, [0.0, -0.05, 0.0]),
+        )
+        .expect("the paper laptop preset is a valid device")
+    }
+
+    /// The four bodies as given (base, rotor 1, rotor 2, hinge).
+    pub fn bodies(&self) -> &[Body; 4] {
+        &self.bodies
+    }
+
+    /// Total mass (kg).
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+
+    /// System centre of mass C* in F0 (m).
+    pub fn centre_of_mass(&self) -> Vector3<f64> {
+        self.com
+    }
+
+    /// A of eq. (5): the locked inertia about C*, in F0 (kg m²).
+    pub fn a(&self) -> &Matrix3<f64> {
+        &self.a
+    }
+
+    /// A⁻¹.
+    pub fn a_inv(&self) -> &Matrix3<f64> {
+        &self.a_inv
+    }
+
+    /// B of eq. (5): columns J1 x0, J2 z0, J3 y0 (kg m²).
+    pub fn b(&self) -> &Matrix3<f64> {
+        &self.b
+    }
+
+    /// Axial inertias (J1, J2, J3) of rotor 1, rotor 2 and body 3.
+    pub fn axial_inertias(&self) -> Vector3<f64> {
+        Vector3::new(self.b[(0, 0)], self.b[(2, 1)], self.b[(1, 2)])
+    }
+
+    /// −B⁻¹ A: maps ω0 to the rotor speeds that keep H = 0.
+    pub fn rotor_gain(&self) -> &Matrix3<f64> {
+        &self.rotor_gain
+    }
+
+    /// n = unit(b1 × b2): the direction in which rotors 1 and 2 carry no momentum.
+    pub fn n(&self) -> &Vector3<f64> {
+        &self.n
+    }
+
+    /// a = A n (DESIGN.md §2).
+    pub fn an(&self) -> &Vector3<f64> {
+        &self.an
+    }
+
+    /// |A n|, the scale of D.
+    pub fn an_norm(&self) -> f64 {
+        self.an_norm
+    }
+
+    /// c = n · b3 (DESIGN.md §2).
+    pub fn c(&self) -> f64 {
+        self.c
+    }
+
+    /// Angular momentum H = A ω0 + B θ̇r about C*, in F0 (eq. 5).
+    pub fn momentum(&self, omega0: &Vector3<f64>, rotor_speeds: &Vector3<f64>) -> Vector3<f64> {
+        self.a * omega0 + self.b * rotor_speeds
+    }
+}

@@ -1,0 +1,114 @@
+//! Typed errors. Every variant names the condition and carries the numbers that broke it.
+
+use core::fmt;
+
+/// The singular sets of the model (DESIGN.md §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SingularSet {
+    /// cos θ = 0: the 1-2-3 Euler rates of eq. (1) are undefined, eq. (6) fails.
+    Euler,
+    /// D(θ, φ) = 0: the input transformation of eq. (7) fails (rotors 1, 2 cannot set θ̇, φ̇).
+    InputTransform,
+    /// ḟ13 = 0: the flat inverse, eq. (15), and the decoupling matrix, eq. (14), fail.
+    FlatMap,
+}
+
+impl SingularSet {
+    /// Short name used across the API (`"euler"`, `"input_transform"`, `"flat_map"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SingularSet::Euler => "euler",
+            SingularSet::InputTransform => "input_transform",
+            SingularSet::FlatMap => "flat_map",
+        }
+    }
+
+    fn quantity(self) -> &'static str {
+        match self {
+            SingularSet::Euler => "cos(theta)",
+            SingularSet::InputTransform => "D(theta, phi)/|A n|",
+            SingularSet::FlatMap => "f13_dot/(|grad f13| |(theta_dot, phi_dot)|)",
+        }
+    }
+}
+
+/// Errors of the model, kinematics and flatness maps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Error {
+    /// The state lies on a singular set: `value` is the normalised margin (see
+    /// [`crate::Margins`]), `tolerance` the threshold it fell below.
+    Singular {
+        set: SingularSet,
+        value: f64,
+        tolerance: f64,
+    },
+    /// A parameter is out of its domain (non-positive mass or size, NaN, infinity, …).
+    InvalidParameter {
+        what: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    /// A body's inertia tensor is not symmetric positive definite, or breaks the triangle
+    /// inequality of principal moments.
+    InvalidInertia {
+        body: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    /// A spinning body is not axisymmetric about its spin axis: its inertia would make the
+    /// equations depend on θ1..θ3 and the structure of eq. (6) would be lost.
+    NotAxisymmetric {
+        body: &'static str,
+        axis: &'static str,
+        asymmetry: f64,
+    },
+    /// The assembled matrix A of eq. (5) is not positive definite (it must be, for a real body).
+    SingularA { min_pivot: f64 },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Error::Singular {
+                set,
+                value,
+                tolerance,
+            } => write!(
+                f,
+                "singular set '{}': {} = {:.3e} is within {:.1e} of zero",
+                set.name(),
+                set.quantity(),
+                value,
+                tolerance
+            ),
+            Error::InvalidParameter {
+                what,
+                value,
+                reason,
+            } => write!(f, "invalid parameter {what} = {value}: {reason}"),
+            Error::InvalidInertia {
+                body,
+                value,
+                reason,
+            } => write!(f, "invalid inertia of {body}: {reason} (value {value:.6e})"),
+            Error::NotAxisymmetric {
+                body,
+                axis,
+                asymmetry,
+            } => write!(
+                f,
+                "{body} spins about {axis} but is not axisymmetric about it (relative asymmetry {asymmetry:.3e})"
+            ),
+            Error::SingularA { min_pivot } => write!(
+                f,
+                "matrix A of eq. (5) is singular or not positive definite (smallest pivot {min_pivot:.3e})"
+            ),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for Error {}
+
+/// Result alias for this crate's core.
+pub type Result<T> = core::result::Result<T, Error>;

@@ -1,0 +1,257 @@
+//! Kinematics and the reduced dynamics: eq. (1), eq. (6), the input transformation of eq. (7)
+//! in closed form (DESIGN.md §2), rotor speeds, and the controllability brackets of eq. (8)–(9).
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::device::Device;
+use crate::error::{Error, Result, SingularSet};
+use crate::math::{abs, cos, sin, sqrt};
+
+/// Normalised margins below this count as *on* a singular set.
+pub const SINGULAR_TOLERANCE: f64 = 1e-9;
+
+/// M(θ, φ) of eq. (1): ω0 = M (ψ̇, θ̇, φ̇); det M = cos θ.
+pub fn euler_rate_matrix(theta: f64, phi: f64) -> Matrix3<f64> {
+    let (st, ct) = (sin(theta), cos(theta));
+    let (sp, cp) = (sin(phi), cos(phi));
+    Matrix3::new(ct * cp, sp, 0.0, -ct * sp, cp, 0.0, st, 0.0, 1.0)
+}
+
+/// Distance of a state from each singular set of DESIGN.md §4, normalised to [−1, 1]:
+/// `cos_theta` = cos θ; `d` = D(θ, φ)/|A n|; `f13_dot` = ḟ13/(|∇f13| |(θ̇, φ̇)|), the cosine
+/// of the angle between the gradient of f13 and the (θ, φ) velocity (0 when either is zero).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Margins {
+    pub cos_theta: f64,
+    pub d: f64,
+    pub f13_dot: f64,
+}
+
+impl Margins {
+    /// The singular set with the smallest margin, and that margin (absolute value).
+    pub fn nearest(&self) -> (SingularSet, f64) {
+        let candidates = [
+            (SingularSet::Euler, abs(self.cos_theta)),
+            (SingularSet::InputTransform, abs(self.d)),
+            (SingularSet::FlatMap, abs(self.f13_dot)),
+        ];
+        candidates
+            .into_iter()
+            .fold(candidates[0], |best, c| if c.1 < best.1 { c } else { best })
+    }
+
+    /// An error for the first set (in the order euler, input_transform, flat_map) whose margin
+    /// is below [`SINGULAR_TOLERANCE`].
+    pub fn check(&self) -> Result<()> {
+        check_margin(SingularSet::Euler, self.cos_theta)?;
+        check_margin(SingularSet::InputTransform, self.d)?;
+        check_margin(SingularSet::FlatMap, self.f13_dot)
+    }
+}
+
+pub(crate) fn check_margin(set: SingularSet, value: f64) -> Result<()> {
+    if abs(value) < SINGULAR_TOLERANCE || value.is_nan() {
+        Err(Error::Singular {
+            set,
+            value,
+            tolerance: SINGULAR_TOLERANCE,
+        })
+    } else {
+        Ok(())
+    }
+}
+
+/// f11, f12, f13 of eq. (7) at (θ, φ) with their partial derivatives up to second order, and
+/// D(θ, φ) with its gradient. Index k of each array is f1(k+1).
+///
+/// Closed forms (DESIGN.md §2): f11 = −(a1 sφ + a2 cφ)/D, f12 = −a3/D, f13 = −c/D with
+/// D = a1 cθ cφ − a2 cθ sφ + a3 sθ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InputTransform {
+    pub d: f64,
+    pub d_theta: f64,
+    pub d_phi: f64,
+    pub f: [f64; 3],
+    pub f_theta: [f64; 3],
+    pub f_phi: [f64; 3],
+    pub f_theta_theta: [f64; 3],
+    pub f_theta_phi: [f64; 3],
+    pub f_phi_phi: [f64; 3],
+}
+
+impl InputTransform {
+    /// ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3 (first row of eq. 7), u = (θ̇, φ̇, θ̇3).
+    #[inline]
+    pub fn psi_dot(&self, u: &Vector3<f64>) -> f64 {
+        self.f[0] * u[0] + self.f[1] * u[1] + self.f[2] * u[2]
+    }
+
+    /// ḟ1k = ∂f1k/∂θ θ̇ + ∂f1k/∂φ φ̇.
+    #[inline]
+    pub fn f_dot(&self, k: usize, theta_dot: f64, phi_dot: f64) -> f64 {
+        self.f_theta[k] * theta_dot + self.f_phi[k] * phi_dot
+    }
+
+    /// Normalised ḟ13 margin, see [`Margins`].
+    pub fn f13_dot_margin(&self, theta_dot: f64, phi_dot: f64) -> f64 {
+        let grad = sqrt(self.f_theta[2] * self.f_theta[2] + self.f_phi[2] * self.f_phi[2]);
+        let speed = sqrt(theta_dot * theta_dot + phi_dot * phi_dot);
+        let den = grad * speed;
+        if den > 0.0 {
+            self.f_dot(2, theta_dot, phi_dot) / den
+        } else {
+            0.0
+        }
+    }
+}
+
+impl Device {
+    /// D(θ, φ) = a · M(θ, φ) e1, the coefficient of ψ̇ in the constraint H · n = 0.
+    pub fn d(&self, theta: f64, phi: f64) -> f64 {
+        let a = self.an();
+        let (st, ct) = (sin(theta), cos(theta));
+        let (sp, cp) = (sin(phi), cos(phi));
+        a[0] * ct * cp - a[1] * ct * sp + a[2] * st
+    }
+
+    /// Margins from the Euler and input-transformation sets at (θ, φ), and from the flat-map
+    /// set for the (θ, φ) velocity `(theta_dot, phi_dot)`.
+    pub fn margins(&self, theta: f64, phi: f64, theta_dot: f64, phi_dot: f64) -> Margins {
+        let cos_theta = cos(theta);
+        let d = self.d(theta, phi) / self.an_norm();
+        let f13_dot = match self.input_transform_unchecked(theta, phi) {
+            Some(it) => it.f13_dot_margin(theta_dot, phi_dot),
+            None => 0.0,
+        };
+        Margins {
+            cos_theta,
+            d,
+            f13_dot,
+        }
+    }
+
+    /// f̄(θ, φ) = −M⁻¹ A⁻¹ B of eq. (6): (ψ̇, θ̇, φ̇) = f̄ θ̇r. Fails on cos θ = 0.
+    pub fn fbar(&self, theta: f64, phi: f64) -> Result<Matrix3<f64>> {
+        check_margin(SingularSet::Euler, cos(theta))?;
+        let m_inv = euler_rate_inverse(theta, phi);
+        Ok(-(m_inv * self.a_inv() * self.b()))
+    }
+
+    /// The closed-form input transformation of eq. (7) at (θ, φ), with derivatives.
+    /// Fails on cos θ = 0 (eq. 6 undefined) and on D = 0.
+    pub fn input_transform(&self, theta: f64, phi: f64) -> Result<InputTransform> {
+        check_margin(SingularSet::Euler, cos(theta))?;
+        check_margin(
+            SingularSet::InputTransform,
+            self.d(theta, phi) / self.an_norm(),
+        )?;
+        Ok(self
+            .input_transform_unchecked(theta, phi)
+            .expect("D is non-zero here"))
+    }
+
+    /// As [`Device::input_transform`] without the singularity checks; `None` only if D = 0
+    /// exactly. For callers that have checked the margins themselves.
+    pub fn input_transform_unchecked(&self, theta: f64, phi: f64) -> Option<InputTransform> {
+        let a = self.an();
+        let c = self.c();
+        let (st, ct) = (sin(theta), cos(theta));
+        let (sp, cp) = (sin(phi), cos(phi));
+        // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
+        let g = a[0] * sp + a[1] * cp;
+        let h = a[0] * cp - a[1] * sp;
+        let d = ct * h + a[2] * st;
+        if d == 0.0 {
+            return None;
+        }
+        let d_t = -st * h + a[2] * ct;
+        let d_p = -ct * g;
+        let d_tt = -d;
+        let d_tp = st * g;
+        let d_pp = -ct * h;
+        // R = 1/D and its derivatives.
+        let r = 1.0 / d;
+        let r2 = r * r;
+        let r3 = r2 * r;
+        let r_t = -d_t * r2;
+        let r_p = -d_p * r2;
+        let r_tt = -d_tt * r2 + 2.0 * d_t * d_t * r3;
+        let r_tp = -d_tp * r2 + 2.0 * d_t * d_p * r3;
+        let r_pp = -d_pp * r2 + 2.0 * d_p * d_p * r3;
+        // f11 = −g R; f12 = −a3 R; f13 = −c R.
+        let f = [-g * r, -a[2] * r, -c * r];
+        let f_theta = [-g * r_t, -a[2] * r_t, -c * r_t];
+        let f_phi = [-h * r - g * r_p, -a[2] * r_p, -c * r_p];
+        let f_theta_theta = [-g * r_tt, -a[2] * r_tt, -c * r_tt];
+        let f_theta_phi = [-h * r_t - g * r_tp, -a[2] * r_tp, -c * r_tp];
+        let f_phi_phi = [g * r - 2.0 * h * r_p - g * r_pp, -a[2] * r_pp, -c * r_pp];
+        Some(InputTransform {
+            d,
+            d_theta: d_t,
+            d_phi: d_p,
+            f,
+            f_theta,
+            f_phi,
+            f_theta_theta,
+            f_theta_phi,
+            f_phi_phi,
+        })
+    }
+
+    /// Rotor speeds (θ̇1, θ̇2, θ̇3) that produce u = (θ̇, φ̇, θ̇3) at (θ, φ) with H = 0:
+    /// ψ̇ from eq. (7), ω0 from eq. (1), θ̇1, θ̇2 from the x0 and z0 rows of A ω0 + B θ̇r = 0.
+    pub fn rotor_speeds(&self, theta: f64, phi: f64, u: &Vector3<f64>) -> Result<Vector3<f64>> {
+        let it = self.input_transform(theta, phi)?;
+        Ok(self.rotor_speeds_with(&it, theta, phi, u))
+    }
+
+    /// [`Device::rotor_speeds`] with a precomputed input transformation (no checks).
+    #[inline]
+    pub fn rotor_speeds_with(
+        &self,
+        it: &InputTransform,
+        theta: f64,
+        phi: f64,
+        u: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let omega0 = euler_rate_matrix(theta, phi) * Vector3::new(it.psi_dot(u), u[0], u[1]);
+        let r = self.rotor_gain() * omega0;
+        Vector3::new(r[0], r[1], u[2])
+    }
+
+    /// (ψ̇, θ̇, φ̇, θ̇3) from the rotor speeds through eq. (6) (the plant's right-hand side).
+    pub fn posture_rates(
+        &self,
+        theta: f64,
+        phi: f64,
+        rotor_speeds: &Vector3<f64>,
+    ) -> Result<nalgebra::Vector4<f64>> {
+        let q = self.fbar(theta, phi)? * rotor_speeds;
+        Ok(nalgebra::Vector4::new(q[0], q[1], q[2], rotor_speeds[2]))
+    }
+
+    /// First components of the Lie brackets of eq. (8)–(9) at (θ, φ):
+    /// ([X1, X2], [X1, X3], [X2, X3]) = (∂f12/∂θ − ∂f11/∂φ, ∂f13/∂θ, ∂f13/∂φ).
+    /// The system is controllable (hence flat) where one of them is non-zero.
+    pub fn brackets(&self, theta: f64, phi: f64) -> Result<[f64; 3]> {
+        let it = self.input_transform(theta, phi)?;
+        Ok([it.f_theta[1] - it.f_phi[0], it.f_theta[2], it.f_phi[2]])
+    }
+}
+
+/// M(θ, φ)⁻¹ in closed form (requires cos θ ≠ 0).
+pub fn euler_rate_inverse(theta: f64, phi: f64) -> Matrix3<f64> {
+    let (st, ct) = (sin(theta), cos(theta));
+    let (sp, cp) = (sin(phi), cos(phi));
+    Matrix3::new(
+        cp / ct,
+        -sp / ct,
+        0.0,
+        sp,
+        cp,
+        0.0,
+        -st * cp / ct,
+        st * sp / ct,
+        1.0,
+    )
+}

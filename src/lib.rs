@@ -1,0 +1,19 @@
+//! flatfall: posture control of free-falling twin bodies by differential flatness.
+//!
+//! The model, kinematics and flatness maps build without `std` (`--no-default-features`),
+//! use fixed-size nalgebra types and never allocate. Equation numbers refer to the paper
+//! "An Approach to Posture Control of Free-Falling Twin Bodies Using Differential Flatness".
+#![cfg_attr(not(feature = "std"), no_std)]
+
+pub mod device;
+pub mod error;
+pub mod flatness;
+pub mod kinematics;
+mod math;
+
+pub use device::{Body, Device, Shape, Slot};
+pub use error::{Error, Result, SingularSet};
+pub use flatness::{Decoupling, FlatJet, FlatState};
+pub use kinematics::{
+    euler_rate_inverse, euler_rate_matrix, InputTransform, Margins, SINGULAR_TOLERANCE,
+};
