@@ -4,6 +4,8 @@
 //! use fixed-size nalgebra types and never allocate. Equation numbers refer to the paper
 //! "An Approach to Posture Control of Free-Falling Twin Bodies Using Differential Flatness".
 #![cfg_attr(not(feature = "std"), no_std)]
+// Index loops mirror the paper's component formulas.
+#![allow(clippy::needless_range_loop)]
 
 pub mod device;
 pub mod error;
@@ -17,3 +19,9 @@ pub use flatness::{Decoupling, FlatJet, FlatState};
 pub use kinematics::{
     euler_rate_inverse, euler_rate_matrix, InputTransform, Margins, SINGULAR_TOLERANCE,
 };
+pub mod trajectory;
+
+#[cfg(feature = "std")]
+pub mod planner;
+
+pub use trajectory::{Family, Poly, Trajectory, TrajectoryPoint};

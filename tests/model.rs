@@ -1,3 +1,4 @@
+#![allow(clippy::needless_range_loop)]
 //! Device model, kinematics and flatness maps against independent routes.
 
 use flatfall::{Body, Device, Error, SingularSet};

@@ -1,0 +1,273 @@
+//! Constrained point-to-point maneuvers (paper Sec. IV) by sequential convex programming:
+//! the constraints are linearised at sampled points of the trajectory and each convex
+//! subproblem is a QP solved by Clarabel.
+
+mod feasibility;
+mod point;
+mod qp;
+mod scp;
+
+use std::fmt;
+
+use nalgebra::{Vector2, Vector3, Vector4};
+
+use crate::error::Error;
+use crate::trajectory::{Family, Trajectory, TrajectoryPoint};
+
+pub use feasibility::{check, Precheck};
+pub use scp::{
+    min_duration, plan, plan_warm, speed_limit_analysis, DurationReport, SpeedLimitReport,
+};
+
+/// Standard gravity (m/s²), for drop heights: t_f = √(2h/g).
+pub const GRAVITY: f64 = 9.81;
+
+/// A point-to-point maneuver (paper Sec. II-C, Table I): postures (ψ, θ, φ, θ3), rates
+/// (θ̇, φ̇, θ̇3) and accelerations (θ̈, φ̈) at both ends of a fall of `duration` seconds.
+/// ψ̇ and ψ̈ at the ends follow from eq. (7) (the '*' entries of Table I).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Maneuver {
+    pub duration: f64,
+    pub start: Vector4<f64>,
+    pub end: Vector4<f64>,
+    pub start_rates: Vector3<f64>,
+    pub end_rates: Vector3<f64>,
+    pub start_accels: Vector2<f64>,
+    pub end_accels: Vector2<f64>,
+}
+
+impl Maneuver {
+    /// The fall time of a drop of the centre of mass from height `h` (m).
+    pub fn duration_for_drop(h: f64) -> f64 {
+        (2.0 * h / GRAVITY).sqrt()
+    }
+
+    /// The drop height whose fall lasts `duration` (s).
+    pub fn drop_for_duration(duration: f64) -> f64 {
+        GRAVITY * duration * duration / 2.0
+    }
+
+    /// The same maneuver over `duration`, with every boundary rate scaled by T/duration and
+    /// every acceleration by (T/duration)²: the exact time scaling of this driftless system.
+    pub fn time_scaled(&self, duration: f64) -> Maneuver {
+        let k = self.duration / duration;
+        Maneuver {
+            duration,
+            start_rates: self.start_rates * k,
+            end_rates: self.end_rates * k,
+            start_accels: self.start_accels * (k * k),
+            end_accels: self.end_accels * (k * k),
+            ..*self
+        }
+    }
+
+    /// The same boundary data over another duration.
+    pub fn with_duration(&self, duration: f64) -> Maneuver {
+        Maneuver { duration, ..*self }
+    }
+
+    /// Table I of the paper with the rates reversed (−0.0573 °/s, i.e. toward the target),
+    /// the version that satisfies the sign condition of DESIGN.md §4.
+    pub fn paper_reversed() -> Maneuver {
+        let mut m = Maneuver::paper_as_printed();
+        m.start_rates = -m.start_rates;
+        m.end_rates = -m.end_rates;
+        m
+    }
+
+    /// Table I of the paper as printed (+0.0573 °/s at both ends): it breaks the sign
+    /// condition of DESIGN.md §4 and has no trajectory.
+    pub fn paper_as_printed() -> Maneuver {
+        let d = |x: f64| x.to_radians();
+        let r = d(0.0573);
+        Maneuver {
+            duration: 0.8,
+            start: Vector4::new(d(30.0), d(20.0), d(20.0), d(5.0)),
+            end: Vector4::new(0.0, 0.0, 0.0, d(10.0)),
+            start_rates: Vector3::repeat(r),
+            end_rates: Vector3::repeat(r),
+            start_accels: Vector2::zeros(),
+            end_accels: Vector2::zeros(),
+        }
+    }
+}
+
+/// Limits on a trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// θ3 range (rad), default (0, π/2).
+    pub theta3: (f64, f64),
+    /// |speed| limits (rad/s) for rotor 1, rotor 2 and the hinge; `None` = unlimited.
+    pub speed: [Option<f64>; 3],
+    /// Required distance of θ from ±π/2 (rad), default 5°.
+    pub euler_margin: f64,
+    /// Required |ḟ13| along the path as a fraction of the smaller of its end values,
+    /// default 0.25 (keeps the flat inverse of eq. 15 regular).
+    pub flat_margin: f64,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            theta3: (0.0, core::f64::consts::FRAC_PI_2),
+            speed: [None; 3],
+            euler_margin: 5f64.to_radians(),
+            flat_margin: 0.25,
+        }
+    }
+}
+
+impl Limits {
+    /// The same limits with a |speed| limit on both rotors.
+    pub fn with_rotor_speed(mut self, limit: f64) -> Self {
+        self.speed[0] = Some(limit);
+        self.speed[1] = Some(limit);
+        self
+    }
+}
+
+/// What the optimiser minimises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Objective {
+    /// ∫ Σ θ̇ᵢ² dt over rotors 1, 2 and the hinge.
+    Energy,
+    /// The largest |speed| (normalised by its limit where one is set), as an epigraph.
+    Peak,
+}
+
+/// Options of the planner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanOptions {
+    pub family: Family,
+    pub objective: Objective,
+    /// Constraint samples (uniform midpoints in time); verification uses 10× as many.
+    pub samples: usize,
+    /// Degree of the free polynomial p_k2 (paper: 4).
+    pub degree: usize,
+    pub max_iterations: usize,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            family: Family::Angles,
+            objective: Objective::Energy,
+            samples: 100,
+            degree: 4,
+            max_iterations: 200,
+        }
+    }
+}
+
+/// Facts about a plan: solver statistics and the verified figures of the trajectory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Report {
+    pub status: &'static str,
+    pub iterations: usize,
+    pub qp_solves: usize,
+    pub qp_iterations: usize,
+    pub solve_seconds: f64,
+    pub qp_seconds: f64,
+    pub objective: f64,
+    /// ∫ Σ θ̇ᵢ² dt (rad²/s).
+    pub energy: f64,
+    /// max |θ̇1|, |θ̇2|, |θ̇3| on the verification grid (rad/s).
+    pub peak_speeds: [f64; 3],
+    pub theta3_range: (f64, f64),
+    /// Smallest |D|/|A n| and |ḟ13| on the verification grid.
+    pub min_abs_d: f64,
+    pub min_abs_f13_dot: f64,
+    /// min |cos θ| on the verification grid.
+    pub min_abs_cos_theta: f64,
+    /// ψ̇ and ψ̈ at t0 and tf (rad/s, rad/s²).
+    pub psi_dot_ends: (f64, f64),
+    pub psi_ddot_ends: (f64, f64),
+    /// Posture at tf minus the maneuver's end posture (rad).
+    pub end_error: [f64; 4],
+    /// Worst margins on the verification grid (positive = satisfied): θ3 − lo, hi − θ3,
+    /// limit − |speed| per actuator (∞ where unlimited), |ḟ13| − required.
+    pub margin_theta3: (f64, f64),
+    pub margin_speed: [f64; 3],
+    pub margin_flat: f64,
+    pub samples: usize,
+    pub verified_points: usize,
+}
+
+/// A planned maneuver: the exact trajectory and its report.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    pub trajectory: Trajectory,
+    pub maneuver: Maneuver,
+    pub limits: Limits,
+    pub options: PlanOptions,
+    pub report: Report,
+    /// Free coefficients per channel (the decision variables), for warm starts.
+    pub coefficients: Vec<f64>,
+}
+
+impl Plan {
+    /// Everything at time t (exact: polynomials and quadrature).
+    pub fn eval(&self, t: f64) -> Result<TrajectoryPoint, Error> {
+        self.trajectory.eval(t)
+    }
+
+    pub fn duration(&self) -> f64 {
+        self.trajectory.duration
+    }
+}
+
+/// Why no plan was returned.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlanError {
+    /// Invalid input or a singular state (from the model).
+    Model(Error),
+    /// Bad maneuver or limits (non-positive duration, lo ≥ hi, NaN, …).
+    InvalidInput { what: &'static str, message: String },
+    /// A condition that no trajectory can satisfy, checked before any optimisation.
+    Infeasible {
+        condition: &'static str,
+        message: String,
+    },
+    /// The speed limits cannot be met in this duration; the report quantifies it.
+    SpeedLimit(Box<SpeedLimitReport>),
+    /// The optimiser stopped without a verified plan.
+    NotConverged {
+        iterations: usize,
+        violation: f64,
+        psi_error: f64,
+        message: String,
+    },
+}
+
+impl PlanError {
+    /// Short name of the failed condition.
+    pub fn condition(&self) -> &str {
+        match self {
+            PlanError::Model(_) => "model",
+            PlanError::InvalidInput { what, .. } => what,
+            PlanError::Infeasible { condition, .. } => condition,
+            PlanError::SpeedLimit(_) => "speed_limit",
+            PlanError::NotConverged { .. } => "not_converged",
+        }
+    }
+}
+
+impl From<Error> for PlanError {
+    fn from(e: Error) -> Self {
+        PlanError::Model(e)
+    }
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::Model(e) => write!(f, "{e}"),
+            PlanError::InvalidInput { message, .. } => write!(f, "{message}"),
+            PlanError::Infeasible { message, .. } => write!(f, "{message}"),
+            PlanError::SpeedLimit(r) => write!(f, "{r}"),
+            PlanError::NotConverged { message, .. } => write!(f, "{message}"),
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}

@@ -1,0 +1,1315 @@
+//! Sequential convex programming over the free coefficients of a trajectory family.
+//!
+//! At each iterate the objective is Gauss–Newton-linearised and every constraint is
+//! linearised at the samples; the QP (trust region on the coefficients, one ℓ∞ slack per
+//! constraint group with an exact penalty) is solved by Clarabel; the step is accepted or the
+//! trust region shrinks by the ratio of actual to predicted merit reduction. After
+//! convergence every constraint is verified on a grid 10× denser than the samples; points
+//! that fail are added to the samples and the iteration resumes.
+
+use std::fmt;
+use std::time::Instant;
+
+use clarabel::solver::SolverStatus;
+use nalgebra::Vector3;
+
+use super::feasibility::{check, Precheck};
+use super::point::{point, Point};
+use super::qp::Qp;
+use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
+use crate::device::Device;
+use crate::flatness::FlatJet;
+use crate::trajectory::{
+    gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory, PSI_PANELS,
+};
+
+/// Feasibility tolerance on the normalised constraints.
+const FEAS_TOL: f64 = 1e-9;
+/// Tolerance on ψ(tf) − ψf (rad).
+const PSI_TOL: f64 = 1e-10;
+/// Back-off of θ3 and speed bounds at the samples (fraction of the range/limit), so that the
+/// trajectory between samples stays inside the true bounds checked by the verification.
+const BACKOFF: f64 = 1e-4;
+/// The same for the ḟ13 margin (fraction of the required value).
+const FLAT_BACKOFF: f64 = 1e-2;
+/// Relative predicted merit reduction below which an iterate is stationary.
+const OPT_TOL: f64 = 1e-8;
+/// A feasible iterate whose accepted steps gained less than this (relative) for
+/// STALL_ITERATIONS steps in a row is final.
+const STALL_TOL: f64 = 1e-6;
+const STALL_ITERATIONS: usize = 5;
+const RHO0: f64 = 0.5;
+const RHO_MAX: f64 = 8.0;
+const RHO_MIN: f64 = 1e-12;
+const MU0: f64 = 100.0;
+const MU_MAX: f64 = 1e10;
+const PEAK_ENERGY_WEIGHT: f64 = 1e-3;
+/// Rows within this (normalised) distance of being active enter the first QP of a step.
+const ACTIVE_BAND: f64 = 0.05;
+const REFINEMENTS: usize = 6;
+
+/// Basis values of one node: per channel, Hermite part and free functions as
+/// (value, d/dt, d²/dt²).
+struct Node {
+    weight: f64,
+    herm: [[f64; 3]; 3],
+    free: [Vec<[f64; 3]>; 3],
+}
+
+/// A sample: state s = (θ, φ, θ3, θ̇, φ̇, θ̇3), its Jacobian in the coefficients (6 × nc,
+/// row-major) and the pointwise quantities.
+struct Sample {
+    s: [f64; 6],
+    jac: Vec<f64>,
+    point: Point,
+}
+
+/// The problem in coefficient space.
+struct Problem {
+    dev: Device,
+    family: Family,
+    duration: f64,
+    bases: [ChannelBasis; 3],
+    offsets: [usize; 3],
+    nc: usize,
+    psi0: f64,
+    psi_target: f64,
+    limits: Limits,
+    objective: Objective,
+    /// Actuators in the peak objective and their scales.
+    peak_scale: [Option<f64>; 3],
+    flat_sign: f64,
+    flat_required: f64,
+    samples: Vec<Node>,
+    quad: Vec<Node>,
+    e_ref: f64,
+    p_ref: f64,
+}
+
+/// Values (and optionally gradients) of everything the merit function needs at one iterate.
+struct Lin {
+    energy: f64,
+    peak: f64,
+    /// Normalised inequality values (≤ 0 is satisfied) and gradients (row-major).
+    ineq: Vec<f64>,
+    ineq_jac: Vec<f64>,
+    /// Normalised speeds of the peak set at the samples and gradients.
+    speeds: Vec<f64>,
+    speeds_jac: Vec<f64>,
+    /// Gauss–Newton pieces of the energy: Σ w g gᵀ and Σ w r g.
+    energy_hess: Vec<f64>,
+    energy_grad: Vec<f64>,
+    psi_err: f64,
+    psi_jac: Vec<f64>,
+    /// Hessian of ψ(tf) in the coefficients (Angles family).
+    psi_hess: Vec<f64>,
+}
+
+impl Lin {
+    fn violation(&self) -> f64 {
+        self.ineq.iter().fold(0.0f64, |m, v| m.max(*v))
+    }
+}
+
+fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], Vec<[f64; 3]>) {
+    let scale = |v: [f64; 3]| [v[0], v[1] / t, v[2] / (t * t)];
+    let herm = scale(basis.hermite.eval(tau));
+    let free = basis.free[..basis.n_free]
+        .iter()
+        .map(|p| scale(p.eval(tau)))
+        .collect();
+    (herm, free)
+}
+
+impl Problem {
+    fn node(&self, tau: f64, weight: f64) -> Node {
+        let mut herm = [[0.0; 3]; 3];
+        let mut free: [Vec<[f64; 3]>; 3] = Default::default();
+        for ch in 0..3 {
+            let (h, f) = eval_basis(&self.bases[ch], tau, self.duration);
+            herm[ch] = h;
+            free[ch] = f;
+        }
+        Node { weight, herm, free }
+    }
+
+    fn set_samples(&mut self, taus: &[f64]) {
+        self.samples = taus.iter().map(|&t| self.node(t, 0.0)).collect();
+    }
+
+    /// Channel jets (value, d/dt, d²/dt²) at a node, and their rows in coefficient space.
+    fn channel(&self, node: &Node, c: &[f64], ch: usize) -> [f64; 3] {
+        let mut v = node.herm[ch];
+        let off = self.offsets[ch];
+        for (k, b) in node.free[ch].iter().enumerate() {
+            for o in 0..3 {
+                v[o] += c[off + k] * b[o];
+            }
+        }
+        v
+    }
+
+    fn sample(&self, node: &Node, c: &[f64], want_jac: bool) -> Option<Sample> {
+        let nc = self.nc;
+        let jets = [
+            self.channel(node, c, 0),
+            self.channel(node, c, 1),
+            self.channel(node, c, 2),
+        ];
+        let mut jac = if want_jac {
+            vec![0.0; 6 * nc]
+        } else {
+            Vec::new()
+        };
+        // Row of channel `ch`, derivative order `o`, scaled by `k`, added into state row `r`.
+        let add_row = |jac: &mut Vec<f64>, r: usize, ch: usize, o: usize, k: f64| {
+            if want_jac {
+                let off = self.offsets[ch];
+                for (j, b) in node.free[ch].iter().enumerate() {
+                    jac[r * nc + off + j] += k * b[o];
+                }
+            }
+        };
+        let s = match self.family {
+            Family::Angles => {
+                for (r, (ch, o)) in [(0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (2, 1)]
+                    .iter()
+                    .enumerate()
+                {
+                    add_row(&mut jac, r, *ch, *o, 1.0);
+                }
+                [
+                    jets[0][0], jets[1][0], jets[2][0], jets[0][1], jets[1][1], jets[2][1],
+                ]
+            }
+            Family::FlatOutputs => {
+                let z = [
+                    jets[0][0], jets[1][0], jets[2][0], jets[0][1], jets[1][1], jets[2][1],
+                    jets[0][2], jets[1][2], jets[2][2],
+                ];
+                let (t3, t3d) = self.flat_theta3(&z)?;
+                for (r, (ch, o)) in [(0, (0, 0)), (1, (1, 0)), (3, (0, 1)), (4, (1, 1))] {
+                    add_row(&mut jac, r, ch, o, 1.0);
+                }
+                if want_jac {
+                    // (θ3, θ̇3) as functions of z by central differences, chained to the coefficients.
+                    for zi in [0usize, 1, 3, 4, 5, 6, 7, 8] {
+                        let h = 1e-6 * z[zi].abs().max(if zi < 3 { 1.0 } else { 1e-2 });
+                        let (mut zp, mut zm) = (z, z);
+                        zp[zi] += h;
+                        zm[zi] -= h;
+                        let (a, b) = (self.flat_theta3(&zp)?, self.flat_theta3(&zm)?);
+                        let (g3, g3d) = ((a.0 - b.0) / (2.0 * h), (a.1 - b.1) / (2.0 * h));
+                        let (ch, o) = (zi % 3, zi / 3);
+                        add_row(&mut jac, 2, ch, o, g3);
+                        add_row(&mut jac, 5, ch, o, g3d);
+                    }
+                }
+                [z[0], z[1], t3, z[3], z[4], t3d]
+            }
+        };
+        let point = point(&self.dev, &s)?;
+        Some(Sample { s, jac, point })
+    }
+
+    /// θ3 and θ̇3 from the flat jet z = (y, ẏ, ÿ) channel-major by derivative (eq. 15, 14).
+    fn flat_theta3(&self, z: &[f64; 9]) -> Option<(f64, f64)> {
+        let jet = FlatJet {
+            y: Vector3::new(z[0], z[1], z[2]),
+            yd: Vector3::new(z[3], z[4], z[5]),
+            ydd: Vector3::new(z[6], z[7], z[8]),
+        };
+        let st = self.dev.from_flat(&jet).ok()?;
+        Some((st.posture[3], st.rates[2]))
+    }
+
+    /// Gradient row (nc) of a pointwise quantity with state gradient `g`.
+    fn chain(&self, sample: &Sample, g: &[f64; 6], out: &mut [f64]) {
+        let nc = self.nc;
+        out.iter_mut().for_each(|x| *x = 0.0);
+        if sample.jac.is_empty() {
+            return;
+        }
+        for (r, gr) in g.iter().enumerate() {
+            if *gr != 0.0 {
+                for (o, j) in out.iter_mut().zip(&sample.jac[r * nc..(r + 1) * nc]) {
+                    *o += gr * j;
+                }
+            }
+        }
+    }
+
+    fn linearize(&self, c: &[f64], want_jac: bool) -> Option<Lin> {
+        let nc = self.nc;
+        let mut lin = Lin {
+            energy: 0.0,
+            peak: 0.0,
+            ineq: Vec::new(),
+            ineq_jac: Vec::new(),
+            speeds: Vec::new(),
+            speeds_jac: Vec::new(),
+            energy_hess: if want_jac {
+                vec![0.0; nc * nc]
+            } else {
+                Vec::new()
+            },
+            energy_grad: if want_jac { vec![0.0; nc] } else { Vec::new() },
+            psi_err: 0.0,
+            psi_jac: if want_jac { vec![0.0; nc] } else { Vec::new() },
+            psi_hess: if want_jac && self.family == Family::Angles {
+                vec![0.0; nc * nc]
+            } else {
+                Vec::new()
+            },
+        };
+        let mut hs = vec![0.0; 6 * nc];
+        let mut row = vec![0.0; nc];
+        // Quadrature nodes: ψ(tf) and the energy.
+        let mut psi = self.psi0;
+        for node in &self.quad {
+            let smp = self.sample(node, c, want_jac)?;
+            let p = &smp.point;
+            psi += node.weight * p.psi_dot;
+            if want_jac && self.family == Family::Angles {
+                self.chain(&smp, &p.g_psi_dot, &mut row);
+                for (a, b) in lin.psi_jac.iter_mut().zip(&row) {
+                    *a += node.weight * b;
+                }
+                // Sᵀ H S with S the state Jacobian.
+                for i in 0..6 {
+                    for a in 0..nc {
+                        let mut v = 0.0;
+                        for j in 0..6 {
+                            v += p.h_psi_dot[i * 6 + j] * smp.jac[j * nc + a];
+                        }
+                        hs[i * nc + a] = v;
+                    }
+                }
+                for a in 0..nc {
+                    for b in a..nc {
+                        let mut v = 0.0;
+                        for i in 0..6 {
+                            v += smp.jac[i * nc + a] * hs[i * nc + b];
+                        }
+                        lin.psi_hess[a * nc + b] += node.weight * v;
+                    }
+                }
+            }
+            for i in 0..3 {
+                lin.energy += node.weight * p.speeds[i] * p.speeds[i];
+                if want_jac {
+                    self.chain(&smp, &p.g_speeds[i], &mut row);
+                    let w = node.weight;
+                    for a in 0..nc {
+                        lin.energy_grad[a] += w * p.speeds[i] * row[a];
+                        if row[a] != 0.0 {
+                            for b in a..nc {
+                                lin.energy_hess[a * nc + b] += w * row[a] * row[b];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if want_jac {
+            for a in 0..nc {
+                for b in 0..a {
+                    lin.energy_hess[a * nc + b] = lin.energy_hess[b * nc + a];
+                    if !lin.psi_hess.is_empty() {
+                        lin.psi_hess[a * nc + b] = lin.psi_hess[b * nc + a];
+                    }
+                }
+            }
+        }
+        lin.psi_err = if self.family == Family::Angles {
+            psi - self.psi_target
+        } else {
+            0.0
+        };
+        // Constraint samples.
+        let (lo, hi) = self.limits.theta3;
+        let range = hi - lo;
+        let theta_bound = core::f64::consts::FRAC_PI_2 - self.limits.euler_margin;
+        let push = |lin: &mut Lin, value: f64, grad: &[f64], scale: f64| {
+            lin.ineq.push(value);
+            if want_jac {
+                lin.ineq_jac.extend(grad.iter().map(|g| g * scale));
+            }
+        };
+        let mut g6 = [0.0; 6];
+        for node in &self.samples {
+            let smp = self.sample(node, c, want_jac)?;
+            let s = &smp.s;
+            let p = &smp.point;
+            // θ3 range.
+            let unit = |k: usize| {
+                let mut g = [0.0; 6];
+                g[k] = 1.0;
+                g
+            };
+            self.chain(&smp, &unit(2), &mut row);
+            let lo_b = lo + BACKOFF * range;
+            let hi_b = hi - BACKOFF * range;
+            push(&mut lin, (lo_b - s[2]) / range, &row, -1.0 / range);
+            push(&mut lin, (s[2] - hi_b) / range, &row, 1.0 / range);
+            // Euler margin on θ.
+            self.chain(&smp, &unit(0), &mut row);
+            push(&mut lin, s[0] - theta_bound, &row, 1.0);
+            push(&mut lin, -s[0] - theta_bound, &row, -1.0);
+            // ḟ13 keeps its sign with a margin.
+            self.chain(&smp, &p.g_f13_dot, &mut row);
+            let k = -self.flat_sign / self.flat_required;
+            let required = self.flat_required * (1.0 + FLAT_BACKOFF);
+            push(
+                &mut lin,
+                (required - self.flat_sign * p.f13_dot) / self.flat_required,
+                &row,
+                k,
+            );
+            // Speed limits and the peak set.
+            for i in 0..3 {
+                let limited = self.limits.speed[i];
+                let peak = self.peak_scale[i];
+                if limited.is_none() && (peak.is_none() || self.objective != Objective::Peak) {
+                    continue;
+                }
+                g6.copy_from_slice(&p.g_speeds[i]);
+                self.chain(&smp, &g6, &mut row);
+                if let Some(l) = limited {
+                    let lb = l * (1.0 - BACKOFF);
+                    push(&mut lin, (p.speeds[i] - lb) / l, &row, 1.0 / l);
+                    push(&mut lin, (-p.speeds[i] - lb) / l, &row, -1.0 / l);
+                }
+                if let (Some(scale), Objective::Peak) = (peak, self.objective) {
+                    lin.speeds.push(p.speeds[i] / scale);
+                    lin.peak = lin.peak.max((p.speeds[i] / scale).abs());
+                    if want_jac {
+                        lin.speeds_jac.extend(row.iter().map(|g| g / scale));
+                    }
+                }
+            }
+        }
+        Some(lin)
+    }
+
+    fn objective_value(&self, lin: &Lin) -> f64 {
+        match self.objective {
+            Objective::Energy => lin.energy / self.e_ref,
+            Objective::Peak => lin.peak / self.p_ref + PEAK_ENERGY_WEIGHT * lin.energy / self.e_ref,
+        }
+    }
+
+    fn merit(&self, lin: &Lin, mu: f64) -> f64 {
+        self.objective_value(lin) + mu * (lin.violation() + lin.psi_err.abs())
+    }
+
+    /// Build and solve the QP for a step from `lin`. The quadratic term is the Gauss–Newton
+    /// energy Hessian plus λψ ∇²ψ(tf) (the Lagrangian curvature of the ψ constraint, with the
+    /// multiplier of the previous QP), projected onto the positive semidefinite cone.
+    /// Returns (Δc, model merit, new λψ), QP iterations and seconds.
+    fn step(&self, lin: &Lin, mu: f64, rho: f64, lambda_psi: f64) -> StepOutcome {
+        let nc = self.nc;
+        let peak = self.objective == Objective::Peak;
+        let (i_sig, i_psi, i_t) = (nc, nc + 1, nc + 2);
+        let n = nc + 2 + usize::from(peak);
+        let mut qp = Qp::new(n);
+        let ew = match self.objective {
+            Objective::Energy => 1.0,
+            Objective::Peak => PEAK_ENERGY_WEIGHT,
+        } / self.e_ref;
+        let mut hess =
+            nalgebra::DMatrix::from_fn(nc, nc, |a, b| 2.0 * ew * lin.energy_hess[a * nc + b]);
+        if !lin.psi_hess.is_empty() && lambda_psi != 0.0 {
+            hess +=
+                nalgebra::DMatrix::from_fn(nc, nc, |a, b| lambda_psi * lin.psi_hess[a * nc + b]);
+            let eig = hess.clone().symmetric_eigen();
+            let clipped = eig.eigenvalues.map(|v| v.max(0.0));
+            hess = &eig.eigenvectors
+                * nalgebra::DMatrix::from_diagonal(&clipped)
+                * eig.eigenvectors.transpose();
+        }
+        for a in 0..nc {
+            for b in 0..nc {
+                qp.p[a * n + b] = hess[(a, b)];
+            }
+            qp.p[a * n + a] += 1e-12;
+            qp.q[a] = 2.0 * ew * lin.energy_grad[a];
+        }
+        qp.q[i_sig] = mu;
+        qp.q[i_psi] = mu;
+        if peak {
+            qp.q[i_t] = 1.0 / self.p_ref;
+        }
+        let mut row = vec![0.0; n];
+        let put = |qp: &mut Qp,
+                   row: &mut Vec<f64>,
+                   entries: &[(usize, f64)],
+                   grad: Option<(&[f64], f64)>,
+                   b: f64| {
+            row.iter_mut().for_each(|x| *x = 0.0);
+            if let Some((g, k)) = grad {
+                for (r, x) in row.iter_mut().zip(g) {
+                    *r = k * x;
+                }
+            }
+            for &(i, v) in entries {
+                row[i] += v;
+            }
+            qp.push_row(row, b);
+        };
+        for a in 0..nc {
+            put(&mut qp, &mut row, &[(a, 1.0)], None, rho);
+            put(&mut qp, &mut row, &[(a, -1.0)], None, rho);
+        }
+        put(&mut qp, &mut row, &[(i_sig, -1.0)], None, 0.0);
+        put(&mut qp, &mut row, &[(i_psi, -1.0)], None, 0.0);
+        let psi_rows = qp.rows();
+        if self.family == Family::Angles {
+            let g = &lin.psi_jac[..];
+            put(
+                &mut qp,
+                &mut row,
+                &[(i_psi, -1.0)],
+                Some((g, 1.0)),
+                -lin.psi_err,
+            );
+            put(
+                &mut qp,
+                &mut row,
+                &[(i_psi, -1.0)],
+                Some((g, -1.0)),
+                lin.psi_err,
+            );
+        }
+        // Constraint generation: start from the rows that are violated or nearly active,
+        // solve, add every omitted row the step violates, and solve again.
+        let lin_at = |g: &[f64], dc: &[f64]| g.iter().zip(dc).map(|(a, b)| a * b).sum::<f64>();
+        let mut in_ineq: Vec<bool> = lin.ineq.iter().map(|v| *v > -ACTIVE_BAND).collect();
+        let mut in_peak: Vec<bool> = lin
+            .speeds
+            .iter()
+            .map(|v| v.abs() > (1.0 - ACTIVE_BAND) * lin.peak)
+            .collect();
+        let mut added_ineq = vec![false; in_ineq.len()];
+        let mut added_peak = vec![false; in_peak.len()];
+        let (mut iterations, mut seconds) = (0, 0.0);
+        let sol = loop {
+            for (l, v) in lin.ineq.iter().enumerate() {
+                if in_ineq[l] && !added_ineq[l] {
+                    let g = &lin.ineq_jac[l * nc..(l + 1) * nc];
+                    put(&mut qp, &mut row, &[(i_sig, -1.0)], Some((g, 1.0)), -v);
+                    added_ineq[l] = true;
+                }
+            }
+            for (l, v) in lin.speeds.iter().enumerate() {
+                if in_peak[l] && !added_peak[l] {
+                    let g = &lin.speeds_jac[l * nc..(l + 1) * nc];
+                    put(&mut qp, &mut row, &[(i_t, -1.0)], Some((g, 1.0)), -v);
+                    put(&mut qp, &mut row, &[(i_t, -1.0)], Some((g, -1.0)), *v);
+                    added_peak[l] = true;
+                }
+            }
+            let sol = qp.solve();
+            iterations += sol.iterations;
+            seconds += sol.seconds;
+            if std::env::var("FLATFALL_DEBUG").is_ok() {
+                eprintln!(
+                    "qp: n {} rows {} iters {} {:.2} ms {:?}",
+                    qp.n,
+                    qp.rows(),
+                    sol.iterations,
+                    sol.seconds * 1e3,
+                    sol.status
+                );
+            }
+            if !matches!(
+                sol.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            ) {
+                break sol;
+            }
+            let dc = &sol.x[..nc];
+            let mut more = false;
+            for (l, v) in lin.ineq.iter().enumerate() {
+                if !in_ineq[l]
+                    && v + lin_at(&lin.ineq_jac[l * nc..(l + 1) * nc], dc) > sol.x[i_sig] + 1e-12
+                {
+                    in_ineq[l] = true;
+                    more = true;
+                }
+            }
+            if peak {
+                for (l, v) in lin.speeds.iter().enumerate() {
+                    if !in_peak[l]
+                        && (v + lin_at(&lin.speeds_jac[l * nc..(l + 1) * nc], dc)).abs()
+                            > sol.x[i_t] + 1e-12
+                    {
+                        in_peak[l] = true;
+                        more = true;
+                    }
+                }
+            }
+            if !more {
+                break sol;
+            }
+        };
+        let ok = matches!(
+            sol.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        ) && sol.x.iter().all(|v| v.is_finite());
+        if !ok {
+            return (None, iterations, seconds);
+        }
+        let x = sol.x;
+        let dc = x[..nc].to_vec();
+        // Model merit at the step.
+        let mut quad = 0.0;
+        for a in 0..nc {
+            let mut pa = 0.0;
+            for b in 0..nc {
+                pa += lin.energy_hess[a * nc + b] * dc[b];
+            }
+            quad += dc[a] * (pa + 2.0 * lin.energy_grad[a]);
+        }
+        let energy_model = (lin.energy + quad) * ew;
+        let obj_model = match self.objective {
+            Objective::Energy => energy_model,
+            Objective::Peak => x[i_t] / self.p_ref + energy_model,
+        };
+        // The Lagrangian curvature term of the model: ½ λ Δcᵀ ∇²ψ Δc is part of ψ's
+        // second-order model, not of the objective; the merit model keeps the linear ψ.
+        let model = obj_model + mu * (x[i_sig].max(0.0) + x[i_psi].max(0.0));
+        let lambda = if self.family == Family::Angles {
+            sol.z[psi_rows] - sol.z[psi_rows + 1]
+        } else {
+            0.0
+        };
+        (Some((dc, model, lambda)), iterations, seconds)
+    }
+}
+
+/// A QP step (Δc, model merit, λψ) or `None`, with QP iterations and seconds.
+type StepOutcome = (Option<(Vec<f64>, f64, f64)>, u32, f64);
+
+/// Statistics of one SCP run.
+#[derive(Default)]
+struct Stats {
+    iterations: usize,
+    qp_solves: usize,
+    qp_iterations: usize,
+    qp_seconds: f64,
+    hit_iteration_limit: bool,
+}
+
+/// Outcome of an SCP run that did not converge.
+struct Stalled {
+    violation: f64,
+    psi_error: f64,
+    reason: String,
+}
+
+fn run_scp(
+    problem: &Problem,
+    c: &mut Vec<f64>,
+    max_iter: usize,
+    stats: &mut Stats,
+) -> Result<(), Stalled> {
+    let stalled = |lin: Option<&Lin>, reason: String| Stalled {
+        violation: lin.map_or(f64::NAN, Lin::violation),
+        psi_error: lin.map_or(f64::NAN, |l| l.psi_err),
+        reason,
+    };
+    let Some(mut lin) = problem.linearize(c, true) else {
+        return Err(stalled(
+            None,
+            "the initial trajectory touches a singular set".into(),
+        ));
+    };
+    let mut rho = RHO0;
+    let mut mu = MU0;
+    let mut lambda_psi = 0.0;
+    let mut slow = 0;
+    let mut iters = 0;
+    while iters < max_iter {
+        iters += 1;
+        stats.iterations += 1;
+        let merit = problem.merit(&lin, mu);
+        let (res, qp_iters, secs) = problem.step(&lin, mu, rho, lambda_psi);
+        stats.qp_solves += 1;
+        stats.qp_iterations += qp_iters as usize;
+        stats.qp_seconds += secs;
+        let Some((dc, model, lambda)) = res else {
+            rho *= 0.25;
+            if rho < RHO_MIN {
+                return Err(stalled(
+                    Some(&lin),
+                    "the QP subproblem failed repeatedly".into(),
+                ));
+            }
+            continue;
+        };
+        let pred = merit - model;
+        let step_norm = dc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if pred <= OPT_TOL * merit.abs().max(1.0) || step_norm < 1e-13 {
+            let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
+            if feasible {
+                return Ok(());
+            }
+            if mu >= MU_MAX {
+                return Err(stalled(
+                    Some(&lin),
+                    "stationary point of the penalty function that violates the constraints".into(),
+                ));
+            }
+            mu *= 10.0;
+            continue;
+        }
+        let mut trial: Vec<f64> = c.iter().zip(&dc).map(|(a, b)| a + b).collect();
+        let trial_lin = problem.linearize(&trial, false);
+        let mut ratio = match &trial_lin {
+            Some(t) => (merit - problem.merit(t, mu)) / pred,
+            None => -1.0,
+        };
+        let mut lambda = lambda;
+        if ratio < 0.1 {
+            // Second-order correction: re-solve with the constraint values at the trial point
+            // minus their linear part, which steps back onto the curved constraints.
+            if let Some(t) = &trial_lin {
+                let (ineq0, psi0) = (lin.ineq.clone(), lin.psi_err);
+                let nc = problem.nc;
+                for (l, v) in lin.ineq.iter_mut().enumerate() {
+                    let g = &lin.ineq_jac[l * nc..(l + 1) * nc];
+                    *v = t.ineq[l] - g.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
+                }
+                lin.psi_err =
+                    t.psi_err - lin.psi_jac.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
+                let (res, qp_iters, secs) = problem.step(&lin, mu, rho, lambda_psi);
+                stats.qp_solves += 1;
+                stats.qp_iterations += qp_iters as usize;
+                stats.qp_seconds += secs;
+                lin.ineq = ineq0;
+                lin.psi_err = psi0;
+                if let Some((dsoc, _, l2)) = res {
+                    let trial2: Vec<f64> = c.iter().zip(&dsoc).map(|(a, b)| a + b).collect();
+                    if let Some(t2) = problem.linearize(&trial2, false) {
+                        let r2 = (merit - problem.merit(&t2, mu)) / pred;
+                        if r2 >= 0.1 {
+                            ratio = r2;
+                            trial = trial2;
+                            lambda = l2;
+                        }
+                    }
+                }
+            }
+        }
+        if std::env::var("FLATFALL_DEBUG").is_ok() {
+            eprintln!(
+                "it {iters} merit {merit:.6e} obj {:.6e} viol {:.3e} psi {:.3e} pred {pred:.3e} ratio {ratio:.3} rho {rho:.3e} step {step_norm:.3e} mu {mu:.0e}",
+                problem.objective_value(&lin),
+                lin.violation(),
+                lin.psi_err
+            );
+        }
+        if ratio >= 0.1 {
+            lambda_psi = lambda;
+            *c = trial;
+            let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
+            let gain = ratio * pred;
+            slow = if feasible && gain <= STALL_TOL * merit.abs().max(1.0) {
+                slow + 1
+            } else {
+                0
+            };
+            lin = problem
+                .linearize(c, true)
+                .expect("an accepted iterate was evaluated before");
+            if ratio > 0.75 && step_norm > 0.9 * rho {
+                rho = (2.0 * rho).min(RHO_MAX);
+            }
+            if slow >= STALL_ITERATIONS
+                && lin.violation() <= FEAS_TOL
+                && lin.psi_err.abs() <= PSI_TOL
+            {
+                return Ok(());
+            }
+        } else {
+            rho = 0.25 * rho.min(step_norm);
+            if rho < RHO_MIN {
+                let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
+                if feasible {
+                    return Ok(());
+                }
+                return Err(stalled(Some(&lin), "the trust region collapsed".into()));
+            }
+        }
+    }
+    if lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL {
+        // Feasible but not proven stationary: the plan is still verified below, and the
+        // report says how it ended.
+        stats.hit_iteration_limit = true;
+        return Ok(());
+    }
+    Err(stalled(
+        Some(&lin),
+        format!("no convergence in {max_iter} iterations"),
+    ))
+}
+
+struct Verified {
+    report_part: VerifiedFigures,
+    failing: Vec<f64>,
+}
+
+struct VerifiedFigures {
+    peak: [f64; 3],
+    theta3_range: (f64, f64),
+    min_abs_d: f64,
+    min_abs_f13_dot: f64,
+    min_abs_cos: f64,
+    margin_theta3: (f64, f64),
+    margin_speed: [f64; 3],
+    margin_flat: f64,
+    points: usize,
+}
+
+fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
+    let n = 10 * problem.samples.len().max(10);
+    let (lo, hi) = problem.limits.theta3;
+    let mut f = VerifiedFigures {
+        peak: [0.0; 3],
+        theta3_range: (f64::INFINITY, f64::NEG_INFINITY),
+        min_abs_d: f64::INFINITY,
+        min_abs_f13_dot: f64::INFINITY,
+        min_abs_cos: f64::INFINITY,
+        margin_theta3: (f64::INFINITY, f64::INFINITY),
+        margin_speed: [f64::INFINITY; 3],
+        margin_flat: f64::INFINITY,
+        points: n,
+    };
+    let mut failing = Vec::new();
+    let theta_bound = core::f64::consts::FRAC_PI_2 - problem.limits.euler_margin;
+    let grid = chebyshev_samples(n);
+    for (k, &tau) in grid.iter().enumerate() {
+        let Ok(p) = traj.eval(tau * traj.duration) else {
+            failing.push(tau);
+            continue;
+        };
+        let t3 = p.posture[3];
+        f.theta3_range = (f.theta3_range.0.min(t3), f.theta3_range.1.max(t3));
+        f.margin_theta3 = (
+            f.margin_theta3.0.min(t3 - lo),
+            f.margin_theta3.1.min(hi - t3),
+        );
+        let it = problem.dev.input_transform(p.posture[1], p.posture[2])?;
+        let fd = it.f_dot(2, p.rates[0], p.rates[1]);
+        f.min_abs_d = f.min_abs_d.min(p.margins.d.abs());
+        f.min_abs_f13_dot = f.min_abs_f13_dot.min(fd.abs());
+        f.min_abs_cos = f.min_abs_cos.min(p.margins.cos_theta.abs());
+        let flat_margin = problem.flat_sign * fd - problem.flat_required;
+        f.margin_flat = f.margin_flat.min(flat_margin);
+        let mut bad = t3 < lo || t3 > hi || flat_margin < 0.0 || p.posture[1].abs() > theta_bound;
+        for i in 0..3 {
+            let w = p.rotor_speeds[i].abs();
+            f.peak[i] = f.peak[i].max(w);
+            if let Some(l) = problem.limits.speed[i] {
+                f.margin_speed[i] = f.margin_speed[i].min(l - w);
+                bad |= w > l;
+            }
+        }
+        if bad {
+            if std::env::var("FLATFALL_DEBUG").is_ok() {
+                eprintln!("verify: tau {tau:.6} (k {k}) theta3 {t3:.6e} flat margin {flat_margin:.3e} theta {:.4}", p.posture[1]);
+            }
+            failing.push(tau);
+        }
+    }
+    Ok(Verified {
+        report_part: f,
+        failing,
+    })
+}
+
+/// Chebyshev points in (0, 1): they cluster toward the ends, where the boundary rates are
+/// small and ḟ13 is closest to its margin.
+fn chebyshev_samples(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|j| 0.5 * (1.0 - (core::f64::consts::PI * (j as f64 + 0.5) / n as f64).cos()))
+        .collect()
+}
+
+fn build_problem(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    pre: &Precheck,
+    peak_scale: [Option<f64>; 3],
+) -> Result<Problem, PlanError> {
+    if !(1..=10).contains(&opts.degree) {
+        return Err(PlanError::InvalidInput {
+            what: "degree",
+            message: format!("degree of p_k2 must be in 1..=10, got {}", opts.degree),
+        });
+    }
+    if !(8..=5000).contains(&opts.samples) {
+        return Err(PlanError::InvalidInput {
+            what: "samples",
+            message: format!("samples must be in 8..=5000, got {}", opts.samples),
+        });
+    }
+    let t = m.duration;
+    let nf = opts.degree + 1;
+    let bnd = |a: [f64; 3], b: [f64; 3]| Boundary { start: a, end: b };
+    let (bases, offsets, nc) = match opts.family {
+        Family::Angles => {
+            let th = bnd(
+                [m.start[1], m.start_rates[0], m.start_accels[0]],
+                [m.end[1], m.end_rates[0], m.end_accels[0]],
+            );
+            let ph = bnd(
+                [m.start[2], m.start_rates[1], m.start_accels[1]],
+                [m.end[2], m.end_rates[1], m.end_accels[1]],
+            );
+            let t3 = bnd(
+                [m.start[3], m.start_rates[2], 0.0],
+                [m.end[3], m.end_rates[2], 0.0],
+            );
+            let bases = [
+                ChannelBasis::new(&th, 3, nf, t),
+                ChannelBasis::new(&ph, 3, nf, t),
+                ChannelBasis::new(&t3, 2, nf + 2, t),
+            ];
+            (bases, [0, nf, 2 * nf], 3 * nf + 2)
+        }
+        Family::FlatOutputs => {
+            let (s, e) = (pre.flat.0, pre.flat.1);
+            let ch = |k: usize| bnd([s.y[k], s.yd[k], s.ydd[k]], [e.y[k], e.yd[k], e.ydd[k]]);
+            let bases = [
+                ChannelBasis::new(&ch(0), 3, nf, t),
+                ChannelBasis::new(&ch(1), 3, nf, t),
+                ChannelBasis::new(&ch(2), 3, nf, t),
+            ];
+            (bases, [0, nf, 2 * nf], 3 * nf)
+        }
+    };
+    let flat_sign = pre.f13_change.signum();
+    let flat_required = limits.flat_margin * pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
+    let mut problem = Problem {
+        dev: *dev,
+        family: opts.family,
+        duration: t,
+        bases,
+        offsets,
+        nc,
+        psi0: m.start[0],
+        psi_target: m.end[0],
+        limits: *limits,
+        objective: opts.objective,
+        peak_scale,
+        flat_sign,
+        flat_required: flat_required.max(f64::MIN_POSITIVE),
+        samples: Vec::new(),
+        quad: Vec::new(),
+        e_ref: 1.0,
+        p_ref: 1.0,
+    };
+    let mut quad = Vec::with_capacity(PSI_PANELS * 8);
+    for k in 0..PSI_PANELS {
+        let a = k as f64 / PSI_PANELS as f64;
+        let b = (k + 1) as f64 / PSI_PANELS as f64;
+        for (x, w) in gauss_legendre(a, b) {
+            quad.push(problem.node(x, w * t));
+        }
+    }
+    problem.quad = quad;
+    problem.set_samples(&chebyshev_samples(opts.samples));
+    Ok(problem)
+}
+
+fn peak_scales(limits: &Limits, only: Option<usize>) -> [Option<f64>; 3] {
+    let any_limit = limits.speed.iter().any(Option::is_some);
+    let mut out = [None; 3];
+    for i in 0..3 {
+        out[i] = match only {
+            Some(k) if k != i => None,
+            _ if any_limit => limits.speed[i],
+            _ => Some(1.0),
+        };
+        if only == Some(i) && out[i].is_none() {
+            out[i] = Some(1.0);
+        }
+    }
+    out
+}
+
+/// One SCP solve with refinement and verification; shared by [`plan`] and the analyses.
+fn solve(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    peak_scale: [Option<f64>; 3],
+    warm: Option<&[f64]>,
+) -> Result<Plan, PlanError> {
+    let start = Instant::now();
+    let pre = check(dev, m, limits)?;
+    let mut problem = build_problem(dev, m, limits, opts, &pre, peak_scale)?;
+    let mut c = match warm {
+        Some(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => w.to_vec(),
+        _ => vec![0.0; problem.nc],
+    };
+    if let Some(l0) = problem.linearize(&c, false) {
+        problem.e_ref = l0.energy.max(1e-12);
+        problem.p_ref = match opts.objective {
+            Objective::Peak => l0.peak.max(1e-12),
+            Objective::Energy => 1.0,
+        };
+    }
+    let mut stats = Stats::default();
+    let mut taus = chebyshev_samples(opts.samples);
+    let mut rounds = 0;
+    loop {
+        if let Err(st) = run_scp(&problem, &mut c, opts.max_iterations, &mut stats) {
+            return Err(PlanError::NotConverged {
+                iterations: stats.iterations,
+                violation: st.violation,
+                psi_error: st.psi_error,
+                message: format!(
+                    "planner did not converge ({}) after {} iterations: worst normalised constraint violation {:.3e}, \
+                     psi(tf) misses the target by {:.3e} deg",
+                    st.reason,
+                    stats.iterations,
+                    st.violation,
+                    st.psi_error.to_degrees()
+                ),
+            });
+        }
+        let traj = trajectory(&problem, &c)?;
+        let v = verify(&problem, &traj)?;
+        if v.failing.is_empty() || rounds >= REFINEMENTS {
+            if !v.failing.is_empty() {
+                return Err(PlanError::NotConverged {
+                    iterations: stats.iterations,
+                    violation: f64::NAN,
+                    psi_error: f64::NAN,
+                    message: format!(
+                        "planner converged on its samples but {} points of the dense verification grid still \
+                         violate a constraint after {rounds} refinements",
+                        v.failing.len()
+                    ),
+                });
+            }
+            let lin = problem
+                .linearize(&c, false)
+                .expect("converged iterate is regular");
+            return Ok(finish(
+                &problem,
+                traj,
+                m,
+                limits,
+                opts,
+                c,
+                &lin,
+                &stats,
+                &v.report_part,
+                start,
+            ));
+        }
+        rounds += 1;
+        taus.extend(v.failing.iter().take(200));
+        taus.sort_by(f64::total_cmp);
+        taus.dedup();
+        problem.set_samples(&taus);
+    }
+}
+
+fn trajectory(problem: &Problem, c: &[f64]) -> Result<Trajectory, PlanError> {
+    let ch = |k: usize| -> Poly {
+        let off = problem.offsets[k];
+        problem.bases[k].compose(&c[off..off + problem.bases[k].n_free])
+    };
+    Ok(Trajectory::new(
+        problem.dev,
+        problem.family,
+        problem.duration,
+        [ch(0), ch(1), ch(2)],
+        problem.psi0,
+    )?)
+}
+
+/// ψ̈ at τ = 0 or 1 from a one-sided 5-point difference of ψ̇ along the trajectory.
+fn psi_ddot_at_end(traj: &Trajectory, at_end: bool) -> f64 {
+    let h = traj.duration * 1e-4;
+    let (t0, s) = if at_end {
+        (traj.duration, -1.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let pd = |k: f64| {
+        traj.eval(t0 + s * k * h)
+            .map(|p| p.psi_dot)
+            .unwrap_or(f64::NAN)
+    };
+    s * (-25.0 * pd(0.0) + 48.0 * pd(1.0) - 36.0 * pd(2.0) + 16.0 * pd(3.0) - 3.0 * pd(4.0))
+        / (12.0 * h)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    problem: &Problem,
+    traj: Trajectory,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    c: Vec<f64>,
+    lin: &Lin,
+    stats: &Stats,
+    v: &VerifiedFigures,
+    start: Instant,
+) -> Plan {
+    let p0 = traj.eval(0.0).expect("verified");
+    let p1 = traj.eval(traj.duration).expect("verified");
+    let e = p1.posture - m.end;
+    let report = Report {
+        status: if stats.hit_iteration_limit {
+            "feasible_iteration_limit"
+        } else {
+            "solved"
+        },
+        iterations: stats.iterations,
+        qp_solves: stats.qp_solves,
+        qp_iterations: stats.qp_iterations,
+        solve_seconds: start.elapsed().as_secs_f64(),
+        qp_seconds: stats.qp_seconds,
+        objective: problem.objective_value(lin),
+        energy: lin.energy,
+        peak_speeds: v.peak,
+        theta3_range: v.theta3_range,
+        min_abs_d: v.min_abs_d,
+        min_abs_f13_dot: v.min_abs_f13_dot,
+        min_abs_cos_theta: v.min_abs_cos,
+        psi_dot_ends: (p0.psi_dot, p1.psi_dot),
+        psi_ddot_ends: (psi_ddot_at_end(&traj, false), psi_ddot_at_end(&traj, true)),
+        end_error: [e[0], e[1], e[2], e[3]],
+        margin_theta3: v.margin_theta3,
+        margin_speed: v.margin_speed,
+        margin_flat: v.margin_flat,
+        samples: problem.samples.len(),
+        verified_points: v.points,
+    };
+    Plan {
+        trajectory: traj,
+        maneuver: *m,
+        limits: *limits,
+        options: *opts,
+        report,
+        coefficients: c,
+    }
+}
+
+/// Plan a maneuver: pre-check, SCP, dense verification. When speed limits are set and cannot
+/// be met, the error is [`PlanError::SpeedLimit`] with the minimum achievable peaks and the
+/// minimum duration, never a plan that violates them.
+pub fn plan(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<Plan, PlanError> {
+    plan_warm(dev, m, limits, opts, None)
+}
+
+/// [`plan`] starting from the free coefficients of an earlier plan (same options).
+pub fn plan_warm(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    warm: Option<&[f64]>,
+) -> Result<Plan, PlanError> {
+    let scales = peak_scales(limits, None);
+    match solve(dev, m, limits, opts, scales, warm) {
+        Ok(p) => Ok(p),
+        Err(PlanError::NotConverged { .. }) if limits.speed.iter().any(Option::is_some) => {
+            let report = speed_limit_analysis(dev, m, limits, opts)?;
+            if report.min_peak_ratio > 1.0 {
+                Err(PlanError::SpeedLimit(Box::new(report)))
+            } else {
+                // The limits are achievable: plan from the min-peak solution.
+                solve(
+                    dev,
+                    m,
+                    limits,
+                    opts,
+                    scales,
+                    Some(&report.min_peak_coefficients),
+                )
+            }
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Why a speed limit cannot be met, in numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpeedLimitReport {
+    pub duration: f64,
+    pub limits: [Option<f64>; 3],
+    /// Peak speeds (rad/s) of the plan that minimises the largest limit-normalised peak.
+    pub min_peak_speeds: [f64; 3],
+    /// That largest normalised peak (peak / limit); > 1 means infeasible.
+    pub min_peak_ratio: f64,
+    /// Per limited actuator: the smallest peak it alone can reach (rad/s).
+    pub min_peak_each: [Option<f64>; 3],
+    /// Shortest duration and drop height at which the limits hold with the maneuver's own
+    /// boundary rates (confirmed by planning there).
+    pub min_duration: f64,
+    pub min_drop_height: f64,
+    /// T · ratio: the exact figure with boundary rates scaled with time.
+    pub min_duration_scaled: f64,
+    pub(crate) min_peak_coefficients: Vec<f64>,
+}
+
+impl fmt::Display for SpeedLimitReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names = ["rotor 1", "rotor 2", "hinge"];
+        write!(
+            f,
+            "speed limits cannot be met in {:.4} s: the smallest achievable peak is {:.4}x the limit",
+            self.duration, self.min_peak_ratio
+        )?;
+        for i in 0..3 {
+            if let Some(l) = self.limits[i] {
+                write!(
+                    f,
+                    "; {} limit {:.3} rad/s, min-max plan peak {:.3} rad/s",
+                    names[i], l, self.min_peak_speeds[i]
+                )?;
+                if let Some(e) = self.min_peak_each[i] {
+                    write!(f, " (alone it can reach {e:.3} rad/s)")?;
+                }
+            }
+        }
+        write!(
+            f,
+            ". The limits hold for a fall of at least {:.4} s (drop height {:.3} m) with the same boundary rates",
+            self.min_duration, self.min_drop_height
+        )
+    }
+}
+
+/// Minimum-peak analysis: the smallest achievable limit-normalised peak, the smallest peak of
+/// each limited actuator, and the minimum duration at which the limits hold.
+pub fn speed_limit_analysis(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<SpeedLimitReport, PlanError> {
+    let free = Limits {
+        speed: [None; 3],
+        ..*limits
+    };
+    let peak_opts = PlanOptions {
+        objective: Objective::Peak,
+        ..*opts
+    };
+    let scales = peak_scales(limits, None);
+    let energy = solve(dev, m, &free, opts, [None; 3], None)?;
+    let minmax = solve(
+        dev,
+        m,
+        &free,
+        &peak_opts,
+        scales,
+        Some(&energy.coefficients),
+    )?;
+    let ratio = (0..3)
+        .filter_map(|i| limits.speed[i].map(|l| minmax.report.peak_speeds[i] / l))
+        .fold(0.0f64, f64::max);
+    let mut each = [None; 3];
+    for (i, e) in each.iter_mut().enumerate() {
+        if limits.speed[i].is_some() {
+            let one = solve(
+                dev,
+                m,
+                &free,
+                &peak_opts,
+                peak_scales(limits, Some(i)),
+                Some(&minmax.coefficients),
+            )?;
+            *e = Some(one.report.peak_speeds[i]);
+        }
+    }
+    let scaled = m.duration * ratio;
+    // Confirm with the maneuver's own boundary rates: iterate T ← T · ratio(T).
+    let mut t = scaled.max(1e-3);
+    let mut warm = minmax.coefficients.clone();
+    for _ in 0..6 {
+        let p = solve(
+            dev,
+            &m.with_duration(t),
+            &free,
+            &peak_opts,
+            scales,
+            Some(&warm),
+        )?;
+        let r = (0..3)
+            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
+            .fold(0.0f64, f64::max);
+        warm = p.coefficients.clone();
+        if (r - 1.0).abs() < 1e-4 {
+            break;
+        }
+        t *= r;
+    }
+    // Round up slightly so that the figure is on the feasible side.
+    let t_min = t * (1.0 + 1e-4);
+    Ok(SpeedLimitReport {
+        duration: m.duration,
+        limits: limits.speed,
+        min_peak_speeds: minmax.report.peak_speeds,
+        min_peak_ratio: ratio,
+        min_peak_each: each,
+        min_duration: t_min,
+        min_drop_height: Maneuver::drop_for_duration(t_min),
+        min_duration_scaled: scaled,
+        min_peak_coefficients: minmax.coefficients,
+    })
+}
+
+/// The shortest fall meeting the limits (and the analysis behind it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DurationReport {
+    pub analysis: SpeedLimitReport,
+    /// The plan at the minimum duration with the maneuver's own boundary rates, verified
+    /// against every limit.
+    pub plan: Plan,
+}
+
+/// Minimum duration (and drop height) at which the speed limits hold, confirmed by planning
+/// there with the maneuver's own boundary rates.
+pub fn min_duration(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<DurationReport, PlanError> {
+    if limits.speed.iter().all(Option::is_none) {
+        return Err(PlanError::InvalidInput {
+            what: "limits",
+            message: "min_duration needs at least one speed limit (rotor_speed or hinge_speed)"
+                .into(),
+        });
+    }
+    let analysis = speed_limit_analysis(dev, m, limits, opts)?;
+    let plan = solve(
+        dev,
+        &m.with_duration(analysis.min_duration),
+        limits,
+        opts,
+        peak_scales(limits, None),
+        Some(&analysis.min_peak_coefficients),
+    )?;
+    Ok(DurationReport { analysis, plan })
+}

@@ -1,0 +1,352 @@
+//! Trajectory families (paper Sec. IV) and the exact evaluation of a planned trajectory.
+//!
+//! Each channel is a polynomial in normalised time τ = t/T ∈ [0, 1]:
+//! x(τ) = h(τ) + (4τ(1 − τ))^r Σ_k c_k P_k(2τ − 1), where h is the Hermite polynomial that
+//! meets the boundary data (value, rate and — for r = 3 — acceleration at both ends), P_k are
+//! Legendre polynomials and c_k the free coefficients. With r = 3 this is the paper's
+//! y_k = p_k1 + t³(t − t_f)³ p_k2 in a better-conditioned basis. Everything here is fixed-size
+//! and allocation-free, so an embedded controller can evaluate a plan.
+
+use nalgebra::{Vector2, Vector3, Vector4};
+
+use crate::device::Device;
+use crate::error::Result;
+use crate::flatness::{FlatJet, FlatState};
+use crate::kinematics::Margins;
+
+/// Highest polynomial degree a channel may have.
+pub const MAX_DEGREE: usize = 16;
+/// Largest number of free coefficients per channel.
+pub const MAX_FREE: usize = 11;
+
+/// A polynomial in τ, power basis, degree ≤ [`MAX_DEGREE`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Poly {
+    pub coeffs: [f64; MAX_DEGREE + 1],
+}
+
+impl Default for Poly {
+    fn default() -> Self {
+        Poly {
+            coeffs: [0.0; MAX_DEGREE + 1],
+        }
+    }
+}
+
+impl Poly {
+    /// From low-order-first coefficients (at most MAX_DEGREE + 1 of them).
+    pub fn from_slice(c: &[f64]) -> Self {
+        let mut p = Poly::default();
+        p.coeffs[..c.len()].copy_from_slice(c);
+        p
+    }
+
+    /// Value and first two τ-derivatives at τ (Horner).
+    #[inline]
+    pub fn eval(&self, tau: f64) -> [f64; 3] {
+        let c = &self.coeffs;
+        let (mut p, mut d1, mut d2) = (0.0, 0.0, 0.0);
+        for k in (0..=MAX_DEGREE).rev() {
+            d2 = d2 * tau + 2.0 * d1;
+            d1 = d1 * tau + p;
+            p = p * tau + c[k];
+        }
+        [p, d1, d2]
+    }
+
+    fn mul(&self, other: &Poly) -> Poly {
+        let mut out = Poly::default();
+        for (i, a) in self.coeffs.iter().enumerate() {
+            if *a == 0.0 {
+                continue;
+            }
+            for (j, b) in other.coeffs.iter().enumerate() {
+                if *b != 0.0 {
+                    assert!(
+                        i + j <= MAX_DEGREE,
+                        "polynomial degree exceeds {MAX_DEGREE}"
+                    );
+                    out.coeffs[i + j] += a * b;
+                }
+            }
+        }
+        out
+    }
+
+    fn scaled_add(&self, k: f64, other: &Poly) -> Poly {
+        let mut out = *self;
+        for (o, b) in out.coeffs.iter_mut().zip(other.coeffs.iter()) {
+            *o += k * b;
+        }
+        out
+    }
+}
+
+/// Boundary data of one channel in physical time units: value, rate, acceleration at t = 0
+/// and t = T. Accelerations are ignored for channels with r = 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Boundary {
+    pub start: [f64; 3],
+    pub end: [f64; 3],
+}
+
+/// The polynomial basis of one channel: Hermite part and free basis functions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChannelBasis {
+    pub hermite: Poly,
+    pub free: [Poly; MAX_FREE],
+    pub n_free: usize,
+}
+
+impl ChannelBasis {
+    /// Basis with contact order `r` (3: value, rate, acceleration fixed at both ends; 2: value
+    /// and rate) and `n_free` free coefficients, for boundary data over a duration `duration`.
+    pub fn new(boundary: &Boundary, r: usize, n_free: usize, duration: f64) -> Self {
+        assert!((2..=3).contains(&r) && n_free <= MAX_FREE && 2 * r + n_free <= MAX_DEGREE + 1);
+        let t = duration;
+        let (s, e) = (boundary.start, boundary.end);
+        let hermite = if r == 3 {
+            let h = [
+                Poly::from_slice(&[1.0, 0.0, 0.0, -10.0, 15.0, -6.0]),
+                Poly::from_slice(&[0.0, 1.0, 0.0, -6.0, 8.0, -3.0]),
+                Poly::from_slice(&[0.0, 0.0, 0.5, -1.5, 1.5, -0.5]),
+                Poly::from_slice(&[0.0, 0.0, 0.0, 10.0, -15.0, 6.0]),
+                Poly::from_slice(&[0.0, 0.0, 0.0, -4.0, 7.0, -3.0]),
+                Poly::from_slice(&[0.0, 0.0, 0.0, 0.5, -1.0, 0.5]),
+            ];
+            let w = [s[0], s[1] * t, s[2] * t * t, e[0], e[1] * t, e[2] * t * t];
+            h.iter()
+                .zip(w.iter())
+                .fold(Poly::default(), |acc, (p, k)| acc.scaled_add(*k, p))
+        } else {
+            let h = [
+                Poly::from_slice(&[1.0, 0.0, -3.0, 2.0]),
+                Poly::from_slice(&[0.0, 1.0, -2.0, 1.0]),
+                Poly::from_slice(&[0.0, 0.0, 3.0, -2.0]),
+                Poly::from_slice(&[0.0, 0.0, -1.0, 1.0]),
+            ];
+            let w = [s[0], s[1] * t, e[0], e[1] * t];
+            h.iter()
+                .zip(w.iter())
+                .fold(Poly::default(), |acc, (p, k)| acc.scaled_add(*k, p))
+        };
+        let bump1 = Poly::from_slice(&[0.0, 4.0, -4.0]);
+        let mut bump = Poly::from_slice(&[1.0]);
+        for _ in 0..r {
+            bump = bump.mul(&bump1);
+        }
+        // Shifted Legendre polynomials P_k(2τ − 1).
+        let x = Poly::from_slice(&[-1.0, 2.0]);
+        let mut free = [Poly::default(); MAX_FREE];
+        let (mut prev, mut cur) = (Poly::default(), Poly::from_slice(&[1.0]));
+        for (k, slot) in free.iter_mut().enumerate().take(n_free) {
+            *slot = bump.mul(&cur);
+            let kf = k as f64;
+            // (k + 1) P_{k+1} = (2k + 1) x P_k − k P_{k−1}.
+            let next = Poly::default()
+                .scaled_add((2.0 * kf + 1.0) / (kf + 1.0), &x.mul(&cur))
+                .scaled_add(-kf / (kf + 1.0), &prev);
+            prev = cur;
+            cur = next;
+        }
+        ChannelBasis {
+            hermite,
+            free,
+            n_free,
+        }
+    }
+
+    /// The channel polynomial for free coefficients `c` (length `n_free`).
+    pub fn compose(&self, c: &[f64]) -> Poly {
+        self.free[..self.n_free]
+            .iter()
+            .zip(c.iter())
+            .fold(self.hermite, |acc, (p, k)| acc.scaled_add(*k, p))
+    }
+}
+
+/// Which quantities the three polynomial channels describe.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Family {
+    /// The paper's family: the flat outputs y1 = θ, y2 = φ, y3 = ψ − f13 θ3 (eq. 11), mapped
+    /// back through eq. (15)–(16).
+    FlatOutputs,
+    /// θ, φ and θ3 themselves, ψ by quadrature of eq. (7) (DESIGN.md §5: well conditioned).
+    Angles,
+}
+
+/// Panels of the ψ quadrature.
+pub const PSI_PANELS: usize = 64;
+
+const GL_NODES: [f64; 8] = [
+    -0.960_289_856_497_536_3,
+    -0.796_666_477_413_626_7,
+    -0.525_532_409_916_329,
+    -0.183_434_642_495_649_8,
+    0.183_434_642_495_649_8,
+    0.525_532_409_916_329,
+    0.796_666_477_413_626_7,
+    0.960_289_856_497_536_3,
+];
+const GL_WEIGHTS: [f64; 8] = [
+    0.101_228_536_290_376_3,
+    0.222_381_034_453_374_5,
+    0.313_706_645_877_887_3,
+    0.362_683_783_378_362,
+    0.362_683_783_378_362,
+    0.313_706_645_877_887_3,
+    0.222_381_034_453_374_5,
+    0.101_228_536_290_376_3,
+];
+
+/// 8-point Gauss–Legendre nodes and weights mapped to [a, b].
+pub fn gauss_legendre(a: f64, b: f64) -> impl Iterator<Item = (f64, f64)> {
+    let (mid, half) = ((a + b) / 2.0, (b - a) / 2.0);
+    GL_NODES
+        .iter()
+        .zip(GL_WEIGHTS.iter())
+        .map(move |(x, w)| (mid + half * x, half * w))
+}
+
+/// One evaluated point of a trajectory.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrajectoryPoint {
+    /// (ψ, θ, φ, θ3).
+    pub posture: Vector4<f64>,
+    /// (θ̇, φ̇, θ̇3).
+    pub rates: Vector3<f64>,
+    /// (θ̈, φ̈).
+    pub accels: Vector2<f64>,
+    /// ψ̇.
+    pub psi_dot: f64,
+    /// (θ̇1, θ̇2, θ̇3).
+    pub rotor_speeds: Vector3<f64>,
+    /// Flat outputs and their derivatives.
+    pub flat: FlatJet,
+    pub margins: Margins,
+}
+
+/// A trajectory of the twin body: three channel polynomials over a duration, exact to
+/// evaluate at any t (no tables). Fixed-size, `Copy`, no heap: what an embedded controller
+/// needs from a plan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Trajectory {
+    pub device: Device,
+    pub family: Family,
+    pub duration: f64,
+    /// Polynomials in τ: (θ, φ, θ3) for [`Family::Angles`], (y1, y2, y3) for
+    /// [`Family::FlatOutputs`].
+    pub channels: [Poly; 3],
+    /// ψ at the panel knots τ = k / PSI_PANELS (Angles family; unused for FlatOutputs).
+    pub psi_knots: [f64; PSI_PANELS + 1],
+}
+
+impl Trajectory {
+    /// A trajectory from its channels. For the Angles family ψ(0) = `psi0` and ψ is integrated
+    /// over the panels once here.
+    pub fn new(
+        device: Device,
+        family: Family,
+        duration: f64,
+        channels: [Poly; 3],
+        psi0: f64,
+    ) -> Result<Self> {
+        let mut traj = Trajectory {
+            device,
+            family,
+            duration,
+            channels,
+            psi_knots: [psi0; PSI_PANELS + 1],
+        };
+        if family == Family::Angles {
+            for k in 0..PSI_PANELS {
+                let a = k as f64 / PSI_PANELS as f64;
+                let b = (k + 1) as f64 / PSI_PANELS as f64;
+                traj.psi_knots[k + 1] = traj.psi_knots[k] + traj.psi_increment(a, b)?;
+            }
+        }
+        Ok(traj)
+    }
+
+    fn channel_jets(&self, tau: f64) -> [[f64; 3]; 3] {
+        let t = self.duration;
+        let mut out = [[0.0; 3]; 3];
+        for (o, ch) in out.iter_mut().zip(self.channels.iter()) {
+            let [p, d1, d2] = ch.eval(tau);
+            *o = [p, d1 / t, d2 / (t * t)];
+        }
+        out
+    }
+
+    /// ψ̇ at τ (Angles family), through the input transformation of eq. (7).
+    fn psi_dot_at(&self, tau: f64) -> Result<f64> {
+        let [th, ph, t3] = self.channel_jets(tau);
+        let it = self.device.input_transform(th[0], ph[0])?;
+        Ok(it.psi_dot(&Vector3::new(th[1], ph[1], t3[1])))
+    }
+
+    fn psi_increment(&self, a: f64, b: f64) -> Result<f64> {
+        let mut sum = 0.0;
+        for (x, w) in gauss_legendre(a, b) {
+            sum += w * self.psi_dot_at(x)?;
+        }
+        Ok(sum * self.duration)
+    }
+
+    /// ψ at time t (Angles family: knot value plus Gauss–Legendre on the partial panel).
+    fn psi_at(&self, tau: f64) -> Result<f64> {
+        let k = ((tau * PSI_PANELS as f64) as usize).min(PSI_PANELS - 1);
+        let a = k as f64 / PSI_PANELS as f64;
+        Ok(self.psi_knots[k] + self.psi_increment(a, tau)?)
+    }
+
+    /// Everything at time t ∈ [0, T]: posture, rates, rotor speeds, flat outputs. Fails if
+    /// the trajectory is on a singular set there.
+    pub fn eval(&self, t: f64) -> Result<TrajectoryPoint> {
+        let tau = (t / self.duration).clamp(0.0, 1.0);
+        let [c0, c1, c2] = self.channel_jets(tau);
+        let state: FlatState = match self.family {
+            Family::Angles => {
+                let psi = self.psi_at(tau)?;
+                let posture = Vector4::new(psi, c0[0], c1[0], c2[0]);
+                let rates = Vector3::new(c0[1], c1[1], c2[1]);
+                let accels = Vector2::new(c0[2], c1[2]);
+                let it = self.device.input_transform(c0[0], c1[0])?;
+                FlatState {
+                    posture,
+                    rates,
+                    accels,
+                    rotor_speeds: self.device.rotor_speeds_with(&it, c0[0], c1[0], &rates),
+                    margins: self.device.margins(c0[0], c1[0], c0[1], c1[1]),
+                }
+            }
+            Family::FlatOutputs => self.device.from_flat(&FlatJet {
+                y: Vector3::new(c0[0], c1[0], c2[0]),
+                yd: Vector3::new(c0[1], c1[1], c2[1]),
+                ydd: Vector3::new(c0[2], c1[2], c2[2]),
+            })?,
+        };
+        let flat = match self.family {
+            Family::Angles => self
+                .device
+                .to_flat(&state.posture, &state.rates, &state.accels)?,
+            Family::FlatOutputs => FlatJet {
+                y: Vector3::new(c0[0], c1[0], c2[0]),
+                yd: Vector3::new(c0[1], c1[1], c2[1]),
+                ydd: Vector3::new(c0[2], c1[2], c2[2]),
+            },
+        };
+        let it = self
+            .device
+            .input_transform(state.posture[1], state.posture[2])?;
+        Ok(TrajectoryPoint {
+            posture: state.posture,
+            rates: state.rates,
+            accels: state.accels,
+            psi_dot: it.psi_dot(&state.rates),
+            rotor_speeds: state.rotor_speeds,
+            flat,
+            margins: state.margins,
+        })
+    }
+}

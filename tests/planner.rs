@@ -1,0 +1,360 @@
+//! Planner: pre-check, both families, constraint verification, time scaling, speed limits,
+//! and a sweep of random feasible maneuvers.
+
+use flatfall::planner::{self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
+use flatfall::{Device, Family};
+use nalgebra::{Vector3, Vector4};
+
+fn deg(x: f64) -> f64 {
+    x.to_radians()
+}
+
+/// Integrate the plan's rotor speeds through eq. (6) with RK4 (independent of the planner's
+/// quadrature) and return the final posture.
+fn integrate_rotor_speeds(dev: &Device, plan: &Plan, steps: usize) -> Vector4<f64> {
+    let t_f = plan.duration();
+    let h = t_f / steps as f64;
+    let speeds = |t: f64| plan.eval(t).unwrap().rotor_speeds;
+    let rhs = |q: &Vector4<f64>, w: &Vector3<f64>| dev.posture_rates(q[1], q[2], w).unwrap();
+    let mut q = plan.maneuver.start;
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let (w0, wm, w1) = (speeds(t), speeds(t + h / 2.0), speeds(t + h));
+        let k1 = rhs(&q, &w0);
+        let k2 = rhs(&(q + k1 * (h / 2.0)), &wm);
+        let k3 = rhs(&(q + k2 * (h / 2.0)), &wm);
+        let k4 = rhs(&(q + k3 * h), &w1);
+        q += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    q
+}
+
+fn assert_verified(dev: &Device, plan: &Plan) {
+    let m = &plan.maneuver;
+    let (lo, hi) = plan.limits.theta3;
+    for k in 0..=2000 {
+        let p = plan.eval(plan.duration() * k as f64 / 2000.0).unwrap();
+        assert!(
+            p.posture[3] >= lo && p.posture[3] <= hi,
+            "theta3 {} at k {k}",
+            p.posture[3]
+        );
+        for i in 0..3 {
+            if let Some(l) = plan.limits.speed[i] {
+                assert!(
+                    p.rotor_speeds[i].abs() <= l,
+                    "speed {i} = {} > {l}",
+                    p.rotor_speeds[i]
+                );
+            }
+        }
+    }
+    let q = integrate_rotor_speeds(dev, plan, 4000);
+    let err = (q - m.end).abs().max().to_degrees();
+    assert!(
+        err < 0.01,
+        "integrated final posture misses by {err} deg: {q} vs {}",
+        m.end
+    );
+}
+
+#[test]
+fn table_one_as_printed_is_rejected_by_the_sign_condition() {
+    let dev = Device::paper_laptop();
+    let err = planner::plan(
+        &dev,
+        &Maneuver::paper_as_printed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap_err();
+    assert_eq!(err.condition(), "sign_condition");
+    let msg = err.to_string();
+    assert!(msg.contains("f13_dot") && msg.contains("reverse"), "{msg}");
+    assert!(msg.contains("e-"), "message carries the numbers: {msg}");
+    println!("{msg}");
+}
+
+#[test]
+fn precheck_names_each_condition() {
+    let dev = Device::paper_laptop();
+    let lim = Limits::default();
+    let base = Maneuver::paper_reversed();
+    let cond = |m: Maneuver, l: Limits| {
+        planner::check(&dev, &m, &l)
+            .unwrap_err()
+            .condition()
+            .to_string()
+    };
+    assert_eq!(
+        cond(
+            Maneuver {
+                duration: 0.0,
+                ..base
+            },
+            lim
+        ),
+        "duration"
+    );
+    assert_eq!(
+        cond(
+            Maneuver {
+                duration: f64::NAN,
+                ..base
+            },
+            lim
+        ),
+        "duration"
+    );
+    let mut m = base;
+    m.start[3] = deg(-3.0);
+    assert_eq!(cond(m, lim), "theta3_range");
+    let mut m = base;
+    m.start[1] = deg(89.0);
+    assert_eq!(cond(m, lim), "euler");
+    let a = dev.an();
+    let mut m = base;
+    m.end[2] = (a[0] / a[1]).atan();
+    assert_eq!(cond(m, lim), "input_transform");
+    let mut m = base;
+    m.end[2] = deg(-30.0);
+    assert_eq!(cond(m, lim), "input_transform");
+    let mut m = base;
+    m.start_rates = Vector3::zeros();
+    assert_eq!(cond(m, lim), "flat_map");
+    assert_eq!(
+        cond(
+            base,
+            Limits {
+                theta3: (1.0, 0.5),
+                ..lim
+            }
+        ),
+        "limits"
+    );
+    assert_eq!(cond(base, lim.with_rotor_speed(-1.0)), "limits");
+    let pre = planner::check(&dev, &base, &lim).unwrap();
+    assert!(pre.f13_dot.0 * pre.f13_change > 0.0 && pre.f13_dot.1 * pre.f13_change > 0.0);
+}
+
+#[test]
+fn reversed_table_one_plans_and_lands() {
+    let dev = Device::paper_laptop();
+    let p = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    println!("{:#?}", p.report);
+    assert!(
+        p.report.end_error.iter().all(|e| e.abs() < 1e-8),
+        "{:?}",
+        p.report.end_error
+    );
+    assert!(p.report.margin_theta3.0 >= 0.0 && p.report.margin_theta3.1 >= 0.0);
+    assert!(p.report.margin_flat >= 0.0);
+    assert_verified(&dev, &p);
+    // Flat outputs of the plan agree with the forward map of its own state.
+    let pt = p.eval(0.4).unwrap();
+    let jet = dev.to_flat(&pt.posture, &pt.rates, &pt.accels).unwrap();
+    assert!((jet.y - pt.flat.y).abs().max() < 1e-12);
+}
+
+#[test]
+fn flat_output_family_is_measured_honestly() {
+    // The paper's family: either a verified plan or a typed error, never a violating plan.
+    let dev = Device::paper_laptop();
+    let opts = PlanOptions {
+        family: Family::FlatOutputs,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &Maneuver::paper_reversed(), &Limits::default(), &opts) {
+        Ok(p) => {
+            println!("flat-output family solved: {:?}", p.report);
+            assert_verified(&dev, &p);
+        }
+        Err(e) => {
+            println!("flat-output family failed: {e}");
+            assert!(matches!(e, PlanError::NotConverged { .. }), "{e:?}");
+        }
+    }
+}
+
+#[test]
+fn time_scaling_divides_speeds_exactly() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let opts = PlanOptions::default();
+    let a = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    let b = planner::plan(&dev, &m.time_scaled(1.6), &Limits::default(), &opts).unwrap();
+    for i in 0..3 {
+        let ratio = a.report.peak_speeds[i] / b.report.peak_speeds[i];
+        assert!((ratio - 2.0).abs() < 1e-3, "actuator {i}: ratio {ratio}");
+    }
+    let pa = a.eval(0.3).unwrap();
+    let pb = b.eval(0.6).unwrap();
+    assert!((pa.posture - pb.posture).abs().max() < 1e-5);
+}
+
+#[test]
+fn sixty_rad_per_second_is_reported_with_min_peak_and_duration() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let lim = Limits::default().with_rotor_speed(60.0);
+    let err = planner::plan(&dev, &m, &lim, &PlanOptions::default()).unwrap_err();
+    let PlanError::SpeedLimit(r) = &err else {
+        panic!("{err:?}")
+    };
+    println!("{err}");
+    assert!(r.min_peak_ratio > 1.0);
+    assert!(r.min_duration > m.duration);
+    // The minimum duration is confirmed: a plan there meets 60 rad/s.
+    let at = planner::plan(
+        &dev,
+        &m.with_duration(r.min_duration),
+        &lim,
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    assert!(at.report.peak_speeds[0] <= 60.0 && at.report.peak_speeds[1] <= 60.0);
+    assert_verified(&dev, &at);
+    // The time-scaled figure is the exact law T·ratio.
+    assert!((r.min_duration_scaled - m.duration * r.min_peak_ratio).abs() < 1e-12);
+}
+
+#[test]
+fn peak_objective_lowers_the_peak() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let e = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    let opts = PlanOptions {
+        objective: Objective::Peak,
+        ..PlanOptions::default()
+    };
+    let p = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    let peak = |r: &planner::Report| r.peak_speeds.iter().cloned().fold(0.0, f64::max);
+    println!(
+        "energy-optimal peak {:.1} rad/s, peak-optimal {:.1} rad/s",
+        peak(&e.report),
+        peak(&p.report)
+    );
+    assert!(peak(&p.report) <= peak(&e.report) * (1.0 + 1e-6));
+    assert_verified(&dev, &p);
+}
+
+/// A small deterministic generator for the sweep.
+struct Lcg(u64);
+impl Lcg {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((self.0 >> 11) as f64 / (1u64 << 53) as f64)
+    }
+}
+
+/// A random maneuver in the quality-bar envelope, with boundary rates chosen to satisfy the
+/// sign condition (rates along −∇D or +∇D scaled to 0.001–0.05 rad/s, plus a tangential part).
+fn random_maneuver(dev: &Device, rng: &mut Lcg) -> Option<Maneuver> {
+    let start = Vector4::new(
+        deg(rng.uniform(-40.0, 40.0)),
+        deg(rng.uniform(-30.0, 30.0)),
+        deg(rng.uniform(-30.0, 30.0)),
+        deg(rng.uniform(2.0, 40.0)),
+    );
+    let end = Vector4::new(
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(5.0, 60.0)),
+    );
+    let duration = rng.uniform(0.5, 1.0);
+    let (d0, d1) = (dev.d(start[1], start[2]), dev.d(end[1], end[2]));
+    if d0 * d1 <= 0.0 {
+        return None;
+    }
+    let dir = (d1 - d0).signum();
+    let rate = |th: f64, ph: f64, rng: &mut Lcg| {
+        let it = dev.input_transform(th, ph).unwrap();
+        let g = nalgebra::Vector2::new(it.d_theta, it.d_phi).normalize();
+        let along = g * dir;
+        let tangent = nalgebra::Vector2::new(-g[1], g[0]) * rng.uniform(-0.8, 0.8);
+        let v = (along + tangent).normalize() * rng.uniform(0.001, 0.05);
+        Vector3::new(v[0], v[1], rng.uniform(-0.05, 0.05))
+    };
+    let m = Maneuver {
+        duration,
+        start,
+        end,
+        start_rates: rate(start[1], start[2], rng),
+        end_rates: rate(end[1], end[2], rng),
+        start_accels: nalgebra::Vector2::zeros(),
+        end_accels: nalgebra::Vector2::zeros(),
+    };
+    Some(m)
+}
+
+fn moved_device(rng: &mut Lcg) -> Device {
+    use flatfall::Body;
+    let k = |rng: &mut Lcg| rng.uniform(0.8, 1.25);
+    Device::new(
+        Body::cuboid(
+            0.8 * k(rng),
+            [0.32, 0.22, 0.012],
+            [0.16 * k(rng), rng.uniform(-0.01, 0.01), 0.0],
+        ),
+        Body::cylinder(
+            0.2 * k(rng),
+            0.12,
+            0.006,
+            [0.16 * k(rng), 0.0, rng.uniform(-0.005, 0.005)],
+        ),
+        Body::cylinder(
+            0.1 * k(rng),
+            0.012,
+            0.06,
+            [rng.uniform(-0.02, 0.02), 0.0, 0.0],
+        ),
+        Body::cylinder(0.3 * k(rng), 0.22, 0.006, [0.0, -0.05 * k(rng), 0.0]),
+    )
+    .unwrap()
+}
+
+#[test]
+fn random_feasible_maneuvers_sweep() {
+    let mut rng = Lcg(20261212);
+    let (mut tried, mut solved) = (0, 0);
+    let mut failures = Vec::new();
+    while tried < 40 {
+        let dev = if tried % 2 == 0 {
+            Device::paper_laptop()
+        } else {
+            moved_device(&mut rng)
+        };
+        let Some(m) = random_maneuver(&dev, &mut rng) else {
+            continue;
+        };
+        if planner::check(&dev, &m, &Limits::default()).is_err() {
+            continue;
+        }
+        tried += 1;
+        match planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()) {
+            Ok(p) => {
+                assert_verified(&dev, &p);
+                solved += 1;
+            }
+            Err(e) => failures.push(e.to_string()),
+        }
+    }
+    println!("random sweep: {solved}/{tried} feasible maneuvers planned and verified");
+    for f in &failures {
+        println!("  failure: {f}");
+    }
+    assert!(
+        solved as f64 >= 0.8 * tried as f64,
+        "success rate {solved}/{tried}"
+    );
+}
