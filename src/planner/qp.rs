@@ -74,6 +74,11 @@ impl Qp {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(200)
+            // Steps of an SCP need no more accuracy than this; the nonlinear constraints are
+            // checked on their own afterwards.
+            .tol_gap_abs(1e-7)
+            .tol_gap_rel(1e-7)
+            .tol_feas(1e-7)
             .build()
             .expect("valid Clarabel settings");
         let start = std::time::Instant::now();

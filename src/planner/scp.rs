@@ -19,9 +19,7 @@ use super::qp::Qp;
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
 use crate::device::Device;
 use crate::flatness::FlatJet;
-use crate::trajectory::{
-    gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory, PSI_PANELS,
-};
+use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory};
 
 /// Feasibility tolerance on the normalised constraints.
 const FEAS_TOL: f64 = 1e-9;
@@ -47,6 +45,9 @@ const PEAK_ENERGY_WEIGHT: f64 = 1e-3;
 /// Rows within this (normalised) distance of being active enter the first QP of a step.
 const ACTIVE_BAND: f64 = 0.05;
 const REFINEMENTS: usize = 6;
+/// Gauss–Legendre panels (8 nodes each) for ψ(tf) and the energy inside the SCP; the plan's
+/// own ψ uses the finer PSI_PANELS rule, and its end error is verified.
+const QUAD_PANELS: usize = 16;
 
 /// Basis values of one node: per channel, Hermite part and free functions as
 /// (value, d/dt, d²/dt²).
@@ -772,9 +773,114 @@ struct VerifiedFigures {
     points: usize,
 }
 
+/// What the verification measures at one point.
+struct Assessed {
+    tau: f64,
+    theta: f64,
+    theta3: f64,
+    flat_margin: f64,
+    f13_dot: f64,
+    d: f64,
+    cos_theta: f64,
+    speeds: [f64; 3],
+}
+
+fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Result<Option<Assessed>, PlanError> {
+    let Ok(p) = traj.eval(tau * traj.duration) else {
+        return Ok(None);
+    };
+    let it = problem.dev.input_transform(p.posture[1], p.posture[2])?;
+    let fd = it.f_dot(2, p.rates[0], p.rates[1]);
+    Ok(Some(Assessed {
+        tau,
+        theta: p.posture[1],
+        theta3: p.posture[3],
+        flat_margin: problem.flat_sign * fd - problem.flat_required,
+        f13_dot: fd,
+        d: p.margins.d,
+        cos_theta: p.margins.cos_theta,
+        speeds: [
+            p.rotor_speeds[0].abs(),
+            p.rotor_speeds[1].abs(),
+            p.rotor_speeds[2].abs(),
+        ],
+    }))
+}
+
+/// Vertex of the parabola through three samples (a local extremum between grid points).
+fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
+    let d1 = (y[1] - y[0]) / (x[1] - x[0]);
+    let d2 = (y[2] - y[1]) / (x[2] - x[1]);
+    let curv = (d2 - d1) / (x[2] - x[0]);
+    if curv == 0.0 || !curv.is_finite() {
+        return None;
+    }
+    let v = 0.5 * (x[0] + x[1]) - d1 / (2.0 * curv);
+    (v > x[0] && v < x[2]).then_some(v)
+}
+
+/// Check every constraint on a grid 10× denser than the samples (Chebyshev and uniform
+/// points), and at the parabolic vertex of every local extremum of θ3, the ḟ13 margin and
+/// the speeds, so that an excursion between grid points is caught too.
 fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
     let n = 10 * problem.samples.len().max(10);
     let (lo, hi) = problem.limits.theta3;
+    let theta_bound = core::f64::consts::FRAC_PI_2 - problem.limits.euler_margin;
+    let mut grid = chebyshev_samples(n);
+    grid.extend((0..=n).map(|k| k as f64 / n as f64));
+    grid.sort_by(f64::total_cmp);
+    grid.dedup();
+    let mut failing = Vec::new();
+    let mut points = Vec::with_capacity(grid.len());
+    for &tau in &grid {
+        match assess(problem, traj, tau)? {
+            Some(a) => points.push(a),
+            None => failing.push(tau),
+        }
+    }
+    // Local extrema between grid points.
+    let mut extra = Vec::new();
+    for k in 1..points.len().saturating_sub(1) {
+        let x = [points[k - 1].tau, points[k].tau, points[k + 1].tau];
+        let series: [[f64; 3]; 5] = [
+            [points[k - 1].theta3, points[k].theta3, points[k + 1].theta3],
+            [
+                points[k - 1].flat_margin,
+                points[k].flat_margin,
+                points[k + 1].flat_margin,
+            ],
+            [
+                points[k - 1].speeds[0],
+                points[k].speeds[0],
+                points[k + 1].speeds[0],
+            ],
+            [
+                points[k - 1].speeds[1],
+                points[k].speeds[1],
+                points[k + 1].speeds[1],
+            ],
+            [
+                points[k - 1].speeds[2],
+                points[k].speeds[2],
+                points[k + 1].speeds[2],
+            ],
+        ];
+        for y in series {
+            let is_max = y[1] >= y[0] && y[1] >= y[2];
+            let is_min = y[1] <= y[0] && y[1] <= y[2];
+            if is_max || is_min {
+                if let Some(v) = parabola_vertex(x, y) {
+                    extra.push(v);
+                }
+            }
+        }
+    }
+    for tau in extra {
+        match assess(problem, traj, tau)? {
+            Some(a) => points.push(a),
+            None => failing.push(tau),
+        }
+    }
     let mut f = VerifiedFigures {
         peak: [0.0; 3],
         theta3_range: (f64::INFINITY, f64::NEG_INFINITY),
@@ -784,43 +890,29 @@ fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
         margin_theta3: (f64::INFINITY, f64::INFINITY),
         margin_speed: [f64::INFINITY; 3],
         margin_flat: f64::INFINITY,
-        points: n,
+        points: points.len(),
     };
-    let mut failing = Vec::new();
-    let theta_bound = core::f64::consts::FRAC_PI_2 - problem.limits.euler_margin;
-    let grid = chebyshev_samples(n);
-    for (k, &tau) in grid.iter().enumerate() {
-        let Ok(p) = traj.eval(tau * traj.duration) else {
-            failing.push(tau);
-            continue;
-        };
-        let t3 = p.posture[3];
+    for a in &points {
+        let t3 = a.theta3;
         f.theta3_range = (f.theta3_range.0.min(t3), f.theta3_range.1.max(t3));
         f.margin_theta3 = (
             f.margin_theta3.0.min(t3 - lo),
             f.margin_theta3.1.min(hi - t3),
         );
-        let it = problem.dev.input_transform(p.posture[1], p.posture[2])?;
-        let fd = it.f_dot(2, p.rates[0], p.rates[1]);
-        f.min_abs_d = f.min_abs_d.min(p.margins.d.abs());
-        f.min_abs_f13_dot = f.min_abs_f13_dot.min(fd.abs());
-        f.min_abs_cos = f.min_abs_cos.min(p.margins.cos_theta.abs());
-        let flat_margin = problem.flat_sign * fd - problem.flat_required;
-        f.margin_flat = f.margin_flat.min(flat_margin);
-        let mut bad = t3 < lo || t3 > hi || flat_margin < 0.0 || p.posture[1].abs() > theta_bound;
+        f.min_abs_d = f.min_abs_d.min(a.d.abs());
+        f.min_abs_f13_dot = f.min_abs_f13_dot.min(a.f13_dot.abs());
+        f.min_abs_cos = f.min_abs_cos.min(a.cos_theta.abs());
+        f.margin_flat = f.margin_flat.min(a.flat_margin);
+        let mut bad = t3 < lo || t3 > hi || a.flat_margin < 0.0 || a.theta.abs() > theta_bound;
         for i in 0..3 {
-            let w = p.rotor_speeds[i].abs();
-            f.peak[i] = f.peak[i].max(w);
+            f.peak[i] = f.peak[i].max(a.speeds[i]);
             if let Some(l) = problem.limits.speed[i] {
-                f.margin_speed[i] = f.margin_speed[i].min(l - w);
-                bad |= w > l;
+                f.margin_speed[i] = f.margin_speed[i].min(l - a.speeds[i]);
+                bad |= a.speeds[i] > l;
             }
         }
         if bad {
-            if std::env::var("FLATFALL_DEBUG").is_ok() {
-                eprintln!("verify: tau {tau:.6} (k {k}) theta3 {t3:.6e} flat margin {flat_margin:.3e} theta {:.4}", p.posture[1]);
-            }
-            failing.push(tau);
+            failing.push(a.tau);
         }
     }
     Ok(Verified {
@@ -913,10 +1005,10 @@ fn build_problem(
         e_ref: 1.0,
         p_ref: 1.0,
     };
-    let mut quad = Vec::with_capacity(PSI_PANELS * 8);
-    for k in 0..PSI_PANELS {
-        let a = k as f64 / PSI_PANELS as f64;
-        let b = (k + 1) as f64 / PSI_PANELS as f64;
+    let mut quad = Vec::with_capacity(QUAD_PANELS * 8);
+    for k in 0..QUAD_PANELS {
+        let a = k as f64 / QUAD_PANELS as f64;
+        let b = (k + 1) as f64 / QUAD_PANELS as f64;
         for (x, w) in gauss_legendre(a, b) {
             quad.push(problem.node(x, w * t));
         }

@@ -1,0 +1,50 @@
+//! Planner timing: Table I with the rates reversed on the paper laptop.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+use flatfall::Device;
+use std::hint::black_box;
+use std::time::Instant;
+
+fn bench_planner(c: &mut Criterion) {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let lim = Limits::default();
+    let opts = PlanOptions::default();
+    let p = planner::plan(&dev, &m, &lim, &opts).expect("reversed Table I plans");
+    let r = &p.report;
+    println!(
+        "plan (reversed Table I): {} SCP iterations, {} QPs, {} Clarabel iterations, {:.3} ms per QP, {} samples",
+        r.iterations,
+        r.qp_solves,
+        r.qp_iterations,
+        1e3 * r.qp_seconds / r.qp_solves as f64,
+        r.samples
+    );
+    let mut times: Vec<f64> = (0..20)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(planner::plan(&dev, &m, &lim, &opts).unwrap());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!(
+        "plan median {:.2} ms (goal <= 20 ms) over 20 solves",
+        1e3 * times[10]
+    );
+    let mut group = c.benchmark_group("planner");
+    group.sample_size(20);
+    group.bench_function("plan_reversed_table_one", |b| {
+        b.iter(|| planner::plan(black_box(&dev), &m, &lim, &opts).unwrap())
+    });
+    group.bench_function("plan_reversed_table_one_warm", |b| {
+        b.iter(|| {
+            planner::plan_warm(black_box(&dev), &m, &lim, &opts, Some(&p.coefficients)).unwrap()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_planner);
+criterion_main!(benches);

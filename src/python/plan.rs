@@ -1,0 +1,626 @@
+//! Bindings of the planner: `Maneuver`, `Limits`, `Plan`, `plan`, `check`, `min_duration`,
+//! `speed_limit_analysis` and the planner's exceptions. The solve runs with the GIL released.
+
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::create_exception;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+use super::arrays::{finite, read_rows, read_vector, rows_to_py};
+use super::device::PyDevice;
+use super::errors::{core_error, parameter_error, FlatfallError, InfeasibleError};
+use crate::planner::{self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, SpeedLimitReport};
+use crate::trajectory::Family;
+
+create_exception!(
+    flatfall,
+    ConvergenceError,
+    FlatfallError,
+    "The planner stopped without a verified trajectory (attributes: iterations, violation, psi_error)."
+);
+
+/// Convert a planner error into the matching Python exception.
+pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
+    let message = e.to_string();
+    let condition = e.condition().to_string();
+    let set = |err: &PyErr, items: &[(&str, Py<PyAny>)]| -> PyResult<()> {
+        let v = err.value(py);
+        v.setattr("condition", condition.as_str())?;
+        for (k, x) in items {
+            v.setattr(*k, x)?;
+        }
+        Ok(())
+    };
+    let attach = |err: PyErr, items: Vec<(&str, Py<PyAny>)>| match set(&err, &items) {
+        Ok(()) => err,
+        Err(e) => e,
+    };
+    match e {
+        PlanError::Model(err) => core_error(py, err, None),
+        PlanError::InvalidInput { .. } => parameter_error(py, message),
+        PlanError::Infeasible { .. } => attach(InfeasibleError::new_err(message), vec![]),
+        PlanError::SpeedLimit(r) => match speed_report_items(py, &r) {
+            Ok(items) => attach(InfeasibleError::new_err(message), items),
+            Err(e) => e,
+        },
+        PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            ..
+        } => {
+            let items = (|| -> PyResult<Vec<(&str, Py<PyAny>)>> {
+                Ok(vec![
+                    ("iterations", iterations.into_pyobject(py)?.into_any().unbind()),
+                    ("violation", violation.into_pyobject(py)?.into_any().unbind()),
+                    ("psi_error", psi_error.into_pyobject(py)?.into_any().unbind()),
+                ])
+            })();
+            match items {
+                Ok(items) => attach(ConvergenceError::new_err(message), items),
+                Err(e) => e,
+            }
+        }
+    }
+}
+
+fn opt3<'py>(py: Python<'py>, v: &[Option<f64>; 3]) -> PyResult<Bound<'py, PyTuple>> {
+    PyTuple::new(py, v.iter().map(|x| *x))
+}
+
+fn speed_report_items<'a>(py: Python<'_>, r: &SpeedLimitReport) -> PyResult<Vec<(&'a str, Py<PyAny>)>> {
+    Ok(vec![
+        ("duration", r.duration.into_pyobject(py)?.into_any().unbind()),
+        ("limits", opt3(py, &r.limits)?.into_any().unbind()),
+        ("min_peak_speeds", PyTuple::new(py, r.min_peak_speeds)?.into_any().unbind()),
+        ("min_peak_ratio", r.min_peak_ratio.into_pyobject(py)?.into_any().unbind()),
+        ("min_peak_each", opt3(py, &r.min_peak_each)?.into_any().unbind()),
+        ("min_duration", r.min_duration.into_pyobject(py)?.into_any().unbind()),
+        ("min_drop_height", r.min_drop_height.into_pyobject(py)?.into_any().unbind()),
+        ("min_duration_scaled", r.min_duration_scaled.into_pyobject(py)?.into_any().unbind()),
+    ])
+}
+
+fn speed_report_dict<'py>(py: Python<'py>, r: &SpeedLimitReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in speed_report_items(py, r)? {
+        d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+/// A point-to-point maneuver: postures (psi, theta, phi, theta3), rates (theta_dot, phi_dot,
+/// theta3_dot) and accelerations (theta_ddot, phi_ddot) at both ends, in radians and seconds.
+/// Give either `duration` (s) or `drop_height` (m, of the centre of mass: t_f = sqrt(2h/g)).
+#[pyclass(module = "flatfall", name = "Maneuver", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyManeuver {
+    pub(crate) inner: Maneuver,
+}
+
+#[pymethods]
+impl PyManeuver {
+    #[new]
+    #[pyo3(signature = (*, start, end, start_rates, end_rates, duration=None, start_accels=None, end_accels=None, drop_height=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        start: &Bound<'_, PyAny>,
+        end: &Bound<'_, PyAny>,
+        start_rates: &Bound<'_, PyAny>,
+        end_rates: &Bound<'_, PyAny>,
+        duration: Option<f64>,
+        start_accels: Option<&Bound<'_, PyAny>>,
+        end_accels: Option<&Bound<'_, PyAny>>,
+        drop_height: Option<f64>,
+    ) -> PyResult<Self> {
+        let duration = match (duration, drop_height) {
+            (Some(t), None) => finite(py, "duration", t)?,
+            (None, Some(h)) => {
+                let h = finite(py, "drop_height", h)?;
+                if h <= 0.0 {
+                    return Err(parameter_error(py, format!("drop_height must be positive, got {h}")));
+                }
+                Maneuver::duration_for_drop(h)
+            }
+            _ => {
+                return Err(parameter_error(py, "give exactly one of duration or drop_height"));
+            }
+        };
+        if duration <= 0.0 {
+            return Err(parameter_error(py, format!("duration must be positive, got {duration}")));
+        }
+        let accel = |obj: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<[f64; 2]> {
+            match obj {
+                Some(o) => read_vector::<2>(o, name),
+                None => Ok([0.0; 2]),
+            }
+        };
+        Ok(PyManeuver {
+            inner: Maneuver {
+                duration,
+                start: read_vector::<4>(start, "start")?.into(),
+                end: read_vector::<4>(end, "end")?.into(),
+                start_rates: read_vector::<3>(start_rates, "start_rates")?.into(),
+                end_rates: read_vector::<3>(end_rates, "end_rates")?.into(),
+                start_accels: accel(start_accels, "start_accels")?.into(),
+                end_accels: accel(end_accels, "end_accels")?.into(),
+            },
+        })
+    }
+
+    /// Table I of the paper with the rates reversed (toward the target): it plans.
+    #[classmethod]
+    fn paper_reversed(_cls: &Bound<'_, PyType>) -> Self {
+        PyManeuver {
+            inner: Maneuver::paper_reversed(),
+        }
+    }
+
+    /// Table I of the paper as printed: it breaks the sign condition.
+    #[classmethod]
+    fn paper_as_printed(_cls: &Bound<'_, PyType>) -> Self {
+        PyManeuver {
+            inner: Maneuver::paper_as_printed(),
+        }
+    }
+
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration
+    }
+    /// Drop height of the centre of mass for this duration (m).
+    #[getter]
+    fn drop_height(&self) -> f64 {
+        Maneuver::drop_for_duration(self.inner.duration)
+    }
+    #[getter]
+    fn start(&self) -> (f64, f64, f64, f64) {
+        let s = self.inner.start;
+        (s[0], s[1], s[2], s[3])
+    }
+    #[getter]
+    fn end(&self) -> (f64, f64, f64, f64) {
+        let s = self.inner.end;
+        (s[0], s[1], s[2], s[3])
+    }
+    #[getter]
+    fn start_rates(&self) -> (f64, f64, f64) {
+        let s = self.inner.start_rates;
+        (s[0], s[1], s[2])
+    }
+    #[getter]
+    fn end_rates(&self) -> (f64, f64, f64) {
+        let s = self.inner.end_rates;
+        (s[0], s[1], s[2])
+    }
+    #[getter]
+    fn start_accels(&self) -> (f64, f64) {
+        (self.inner.start_accels[0], self.inner.start_accels[1])
+    }
+    #[getter]
+    fn end_accels(&self) -> (f64, f64) {
+        (self.inner.end_accels[0], self.inner.end_accels[1])
+    }
+
+    /// The same maneuver over `duration` with rates and accelerations time-scaled (exact for
+    /// this driftless system).
+    fn time_scaled(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
+        let d = finite(py, "duration", duration)?;
+        if d <= 0.0 {
+            return Err(parameter_error(py, format!("duration must be positive, got {d}")));
+        }
+        Ok(PyManeuver {
+            inner: self.inner.time_scaled(d),
+        })
+    }
+
+    /// The same boundary data over another duration.
+    fn with_duration(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
+        let d = finite(py, "duration", duration)?;
+        if d <= 0.0 {
+            return Err(parameter_error(py, format!("duration must be positive, got {d}")));
+        }
+        Ok(PyManeuver {
+            inner: self.inner.with_duration(d),
+        })
+    }
+
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("start", self.start())?;
+        kw.set_item("end", self.end())?;
+        kw.set_item("start_rates", self.start_rates())?;
+        kw.set_item("end_rates", self.end_rates())?;
+        kw.set_item("duration", self.inner.duration)?;
+        kw.set_item("start_accels", self.start_accels())?;
+        kw.set_item("end_accels", self.end_accels())?;
+        Ok((PyTuple::empty(py), kw))
+    }
+
+    fn __repr__(&self) -> String {
+        let d = |x: f64| x.to_degrees();
+        let m = &self.inner;
+        format!(
+            "Maneuver(duration={:.4} s, start=({:.3}, {:.3}, {:.3}, {:.3}) deg, end=({:.3}, {:.3}, {:.3}, {:.3}) deg)",
+            m.duration,
+            d(m.start[0]),
+            d(m.start[1]),
+            d(m.start[2]),
+            d(m.start[3]),
+            d(m.end[0]),
+            d(m.end[1]),
+            d(m.end[2]),
+            d(m.end[3])
+        )
+    }
+}
+
+/// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
+/// (one number for both, or a pair) and the hinge, the distance of theta from +-pi/2 (rad)
+/// and the required |f13_dot| as a fraction of its smaller end value.
+#[pyclass(module = "flatfall", name = "Limits", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyLimits {
+    pub(crate) inner: Limits,
+}
+
+#[pymethods]
+impl PyLimits {
+    #[new]
+    #[pyo3(signature = (theta3=None, rotor_speed=None, hinge_speed=None, euler_margin=None, flat_margin=None))]
+    fn new(
+        py: Python<'_>,
+        theta3: Option<(f64, f64)>,
+        rotor_speed: Option<&Bound<'_, PyAny>>,
+        hinge_speed: Option<f64>,
+        euler_margin: Option<f64>,
+        flat_margin: Option<f64>,
+    ) -> PyResult<Self> {
+        let mut l = Limits::default();
+        if let Some(t) = theta3 {
+            l.theta3 = t;
+        }
+        if let Some(r) = rotor_speed {
+            if let Ok(x) = r.extract::<f64>() {
+                l.speed[0] = Some(x);
+                l.speed[1] = Some(x);
+            } else {
+                let [a, b] = read_vector::<2>(r, "rotor_speed")?;
+                l.speed[0] = Some(a);
+                l.speed[1] = Some(b);
+            }
+        }
+        l.speed[2] = hinge_speed;
+        if let Some(e) = euler_margin {
+            l.euler_margin = e;
+        }
+        if let Some(f) = flat_margin {
+            l.flat_margin = f;
+        }
+        let (lo, hi) = l.theta3;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(parameter_error(py, format!("theta3 must be (lo, hi) with lo < hi, got ({lo}, {hi})")));
+        }
+        for (name, s) in ["rotor_speed", "rotor_speed", "hinge_speed"].iter().zip(l.speed) {
+            if let Some(x) = s {
+                if !(x.is_finite() && x > 0.0) {
+                    return Err(parameter_error(py, format!("{name} must be positive and finite, got {x}")));
+                }
+            }
+        }
+        if !(l.euler_margin.is_finite() && (0.0..core::f64::consts::FRAC_PI_2).contains(&l.euler_margin)) {
+            return Err(parameter_error(py, format!("euler_margin must be in [0, pi/2), got {}", l.euler_margin)));
+        }
+        if !(l.flat_margin.is_finite() && (0.0..1.0).contains(&l.flat_margin)) {
+            return Err(parameter_error(py, format!("flat_margin must be in [0, 1), got {}", l.flat_margin)));
+        }
+        Ok(PyLimits { inner: l })
+    }
+
+    #[getter]
+    fn theta3(&self) -> (f64, f64) {
+        self.inner.theta3
+    }
+    #[getter]
+    fn rotor_speed(&self) -> Option<(f64, f64)> {
+        match (self.inner.speed[0], self.inner.speed[1]) {
+            (Some(a), Some(b)) => Some((a, b)),
+            _ => None,
+        }
+    }
+    #[getter]
+    fn hinge_speed(&self) -> Option<f64> {
+        self.inner.speed[2]
+    }
+    #[getter]
+    fn euler_margin(&self) -> f64 {
+        self.inner.euler_margin
+    }
+    #[getter]
+    fn flat_margin(&self) -> f64 {
+        self.inner.flat_margin
+    }
+
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("theta3", self.inner.theta3)?;
+        kw.set_item("rotor_speed", self.rotor_speed())?;
+        kw.set_item("hinge_speed", self.inner.speed[2])?;
+        kw.set_item("euler_margin", self.inner.euler_margin)?;
+        kw.set_item("flat_margin", self.inner.flat_margin)?;
+        Ok((PyTuple::empty(py), kw))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Limits(theta3={:?}, rotor_speed={:?}, hinge_speed={:?})",
+            self.inner.theta3,
+            self.rotor_speed(),
+            self.inner.speed[2]
+        )
+    }
+}
+
+/// A planned maneuver: exact to evaluate at any time (polynomials and quadrature).
+#[pyclass(module = "flatfall", name = "Plan", frozen)]
+pub(crate) struct PyPlan {
+    pub(crate) inner: Plan,
+}
+
+#[pymethods]
+impl PyPlan {
+    /// Evaluate at time(s) `t` (s): dict with `t`, `psi`, `theta`, `phi`, `theta3`, `psi_dot`
+    /// (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot), `rotor_speeds` (N, 3) as
+    /// (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
+    fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let times = read_rows(t, "t", 1)?;
+        let n = times.data.len();
+        let mut cols: [Vec<f64>; 5] = Default::default();
+        let mut mats: [Vec<f64>; 5] = Default::default();
+        for (k, &tk) in times.data.iter().enumerate() {
+            if tk < 0.0 || tk > self.inner.duration() {
+                return Err(parameter_error(
+                    py,
+                    format!("t[{k}] = {tk} is outside [0, {}]", self.inner.duration()),
+                ));
+            }
+            let p = self.inner.eval(tk).map_err(|e| core_error(py, e, Some(k)))?;
+            for (c, v) in cols.iter_mut().zip([p.posture[0], p.posture[1], p.posture[2], p.posture[3], p.psi_dot]) {
+                c.push(v);
+            }
+            for (m, v) in mats.iter_mut().zip([p.rates, p.rotor_speeds, p.flat.y, p.flat.yd, p.flat.ydd]) {
+                m.extend_from_slice(v.as_slice());
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("t", PyArray1::from_vec(py, times.data.clone()))?;
+        for (name, c) in ["psi", "theta", "phi", "theta3", "psi_dot"].iter().zip(cols) {
+            d.set_item(*name, PyArray1::from_vec(py, c))?;
+        }
+        for (name, m) in ["rates", "rotor_speeds", "y", "yd", "ydd"].iter().zip(mats) {
+            d.set_item(*name, rows_to_py(py, Some(n), 3, m)?)?;
+        }
+        Ok(d)
+    }
+
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    #[getter]
+    fn maneuver(&self) -> PyManeuver {
+        PyManeuver {
+            inner: self.inner.maneuver,
+        }
+    }
+
+    #[getter]
+    fn limits(&self) -> PyLimits {
+        PyLimits {
+            inner: self.inner.limits,
+        }
+    }
+
+    /// The free coefficients (for warm starts).
+    #[getter]
+    fn coefficients<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.coefficients.clone().into_pyarray(py)
+    }
+
+    /// Compact export for an embedded controller: family, duration, the three channel
+    /// polynomials in tau = t/T (power basis, low order first; (theta, phi, theta3) for the
+    /// "angles" family, (y1, y2, y3) for "flat_outputs") and psi at the quadrature knots.
+    fn export<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let tr = &self.inner.trajectory;
+        let d = PyDict::new(py);
+        d.set_item("family", family_name(tr.family))?;
+        d.set_item("duration", tr.duration)?;
+        let coeffs: Vec<f64> = tr.channels.iter().flat_map(|c| c.coeffs).collect();
+        let width = tr.channels[0].coeffs.len();
+        d.set_item("channels", rows_to_py(py, Some(3), width, coeffs)?)?;
+        d.set_item("psi_knots", PyArray1::from_slice(py, &tr.psi_knots))?;
+        Ok(d)
+    }
+
+    /// Solver statistics and the verified figures of the trajectory.
+    #[getter]
+    fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = &self.inner.report;
+        let d = PyDict::new(py);
+        d.set_item("status", r.status)?;
+        d.set_item("family", family_name(self.inner.options.family))?;
+        d.set_item("iterations", r.iterations)?;
+        d.set_item("qp_solves", r.qp_solves)?;
+        d.set_item("qp_iterations", r.qp_iterations)?;
+        d.set_item("solve_time", r.solve_seconds)?;
+        d.set_item("qp_time", r.qp_seconds)?;
+        d.set_item("objective", r.objective)?;
+        d.set_item("energy", r.energy)?;
+        d.set_item("peak_speeds", PyTuple::new(py, r.peak_speeds)?)?;
+        d.set_item("theta3_range", r.theta3_range)?;
+        d.set_item("min_abs_d", r.min_abs_d)?;
+        d.set_item("min_abs_f13_dot", r.min_abs_f13_dot)?;
+        d.set_item("min_abs_cos_theta", r.min_abs_cos_theta)?;
+        d.set_item("psi_dot_ends", r.psi_dot_ends)?;
+        d.set_item("psi_ddot_ends", r.psi_ddot_ends)?;
+        d.set_item("end_error", PyTuple::new(py, r.end_error)?)?;
+        d.set_item("margin_theta3", r.margin_theta3)?;
+        d.set_item("margin_speed", PyTuple::new(py, r.margin_speed)?)?;
+        d.set_item("margin_flat", r.margin_flat)?;
+        d.set_item("samples", r.samples)?;
+        d.set_item("verified_points", r.verified_points)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let r = &self.inner.report;
+        format!(
+            "Plan(duration={:.4} s, status={}, peak_speeds=({:.1}, {:.1}, {:.3}) rad/s)",
+            self.inner.duration(),
+            r.status,
+            r.peak_speeds[0],
+            r.peak_speeds[1],
+            r.peak_speeds[2]
+        )
+    }
+}
+
+fn family_name(f: Family) -> &'static str {
+    match f {
+        Family::Angles => "angles",
+        Family::FlatOutputs => "flat_outputs",
+    }
+}
+
+fn options(py: Python<'_>, family: &str, objective: &str, samples: usize, degree: usize, max_iterations: usize) -> PyResult<PlanOptions> {
+    let family = match family {
+        "angles" => Family::Angles,
+        "flat_outputs" => Family::FlatOutputs,
+        other => {
+            return Err(parameter_error(
+                py,
+                format!("family must be 'angles' or 'flat_outputs', got {other:?}"),
+            ))
+        }
+    };
+    let objective = match objective {
+        "energy" => Objective::Energy,
+        "peak" => Objective::Peak,
+        other => return Err(parameter_error(py, format!("objective must be 'energy' or 'peak', got {other:?}"))),
+    };
+    if max_iterations == 0 {
+        return Err(parameter_error(py, "max_iterations must be positive"));
+    }
+    Ok(PlanOptions {
+        family,
+        objective,
+        samples,
+        degree,
+        max_iterations,
+    })
+}
+
+fn limits_of(l: Option<&PyLimits>) -> Limits {
+    l.map_or_else(Limits::default, |l| l.inner)
+}
+
+/// Plan a maneuver under limits by sequential convex programming (Clarabel QPs); raises
+/// InfeasibleError (with the numbers) when no trajectory exists or a speed limit cannot be met.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=100, degree=4, max_iterations=200, warm_start=None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn plan(
+    py: Python<'_>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+    family: &str,
+    objective: &str,
+    samples: usize,
+    degree: usize,
+    max_iterations: usize,
+    warm_start: Option<&PyPlan>,
+) -> PyResult<PyPlan> {
+    let opts = options(py, family, objective, samples, degree, max_iterations)?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let warm = warm_start.map(|p| p.inner.coefficients.clone());
+    py.detach(|| planner::plan_warm(&dev, &m, &lim, &opts, warm.as_deref()))
+        .map(|inner| PyPlan { inner })
+        .map_err(|e| plan_error(py, e))
+}
+
+/// The feasibility pre-check only: dict of its figures, or InfeasibleError.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None))]
+pub(crate) fn check<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let pre = planner::check(&device.inner, &maneuver.inner, &limits_of(limits)).map_err(|e| plan_error(py, e))?;
+    let d = PyDict::new(py);
+    d.set_item("d", pre.d)?;
+    d.set_item("f13_dot", pre.f13_dot)?;
+    d.set_item("f13_change", pre.f13_change)?;
+    d.set_item("cos_theta", pre.cos_theta)?;
+    d.set_item("psi_dot", pre.psi_dot)?;
+    Ok(d)
+}
+
+/// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
+/// at which the speed limits hold.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits, *, samples=100, degree=4, max_iterations=200))]
+pub(crate) fn speed_limit_analysis<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    samples: usize,
+    degree: usize,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(py, "angles", "energy", samples, degree, max_iterations)?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
+    let r = py
+        .detach(|| planner::speed_limit_analysis(&dev, &m, &lim, &opts))
+        .map_err(|e| plan_error(py, e))?;
+    speed_report_dict(py, &r)
+}
+
+/// The shortest fall (and drop height) meeting the speed limits, with the plan there.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits, *, samples=100, degree=4, max_iterations=200))]
+pub(crate) fn min_duration<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    samples: usize,
+    degree: usize,
+    max_iterations: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(py, "angles", "energy", samples, degree, max_iterations)?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
+    let r = py
+        .detach(|| planner::min_duration(&dev, &m, &lim, &opts))
+        .map_err(|e| plan_error(py, e))?;
+    let d = speed_report_dict(py, &r.analysis)?;
+    d.set_item("plan", PyPlan { inner: r.plan })?;
+    Ok(d)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ConvergenceError", m.py().get_type::<ConvergenceError>())?;
+    m.add_class::<PyManeuver>()?;
+    m.add_class::<PyLimits>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(speed_limit_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(min_duration, m)?)?;
+    Ok(())
+}
