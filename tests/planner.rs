@@ -50,7 +50,9 @@ fn assert_verified(dev: &Device, plan: &Plan) {
         }
     }
     let q = integrate_rotor_speeds(dev, plan, 4000);
-    let err = (q - m.end).abs().max().to_degrees();
+    let mut diff = q - m.end;
+    diff[0] -= (diff[0] / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+    let err = diff.abs().max().to_degrees();
     assert!(
         err < 0.01,
         "integrated final posture misses by {err} deg: {q} vs {}",
@@ -346,7 +348,12 @@ fn random_feasible_maneuvers_sweep() {
                 assert_verified(&dev, &p);
                 solved += 1;
             }
-            Err(e) => failures.push(e.to_string()),
+            Err(e) => {
+                if std::env::var("FLATFALL_SWEEP_DUMP").is_ok() {
+                    println!("FAILED {tried}: {:?} {:?}", dev.bodies(), m);
+                }
+                failures.push(e.to_string())
+            }
         }
     }
     println!("random sweep: {solved}/{tried} feasible maneuvers planned and verified");

@@ -145,6 +145,8 @@ pub struct PlanOptions {
     /// Degree of the free polynomial p_k2 (paper: 4).
     pub degree: usize,
     pub max_iterations: usize,
+    /// Aim ψ at ψf + 2πk nearest to the initial trajectory's landing (the same posture).
+    pub wrap_psi: bool,
 }
 
 impl Default for PlanOptions {
@@ -155,6 +157,7 @@ impl Default for PlanOptions {
             samples: 100,
             degree: 4,
             max_iterations: 200,
+            wrap_psi: true,
         }
     }
 }
@@ -182,8 +185,11 @@ pub struct Report {
     /// ψ̇ and ψ̈ at t0 and tf (rad/s, rad/s²).
     pub psi_dot_ends: (f64, f64),
     pub psi_ddot_ends: (f64, f64),
-    /// Posture at tf minus the maneuver's end posture (rad).
+    /// Posture at tf minus the maneuver's end posture (rad; ψ modulo 2π).
     pub end_error: [f64; 4],
+    /// Whole turns of ψ between the plan's ψ(tf) and the maneuver's ψf (0 unless
+    /// `wrap_psi` chose an equivalent target).
+    pub psi_turns: i64,
     /// Worst margins on the verification grid (positive = satisfied): θ3 − lo, hi − θ3,
     /// limit − |speed| per actuator (∞ where unlimited), |ḟ13| − required.
     pub margin_theta3: (f64, f64),

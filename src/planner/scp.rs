@@ -22,12 +22,12 @@ use crate::flatness::FlatJet;
 use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory};
 
 /// Feasibility tolerance on the normalised constraints.
-const FEAS_TOL: f64 = 1e-9;
+const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
-const PSI_TOL: f64 = 1e-10;
+const PSI_TOL: f64 = 1e-9;
 /// Back-off of θ3 and speed bounds at the samples (fraction of the range/limit), so that the
 /// trajectory between samples stays inside the true bounds checked by the verification.
-const BACKOFF: f64 = 1e-4;
+const BACKOFF: f64 = 1e-3;
 /// The same for the ḟ13 margin (fraction of the required value).
 const FLAT_BACKOFF: f64 = 1e-2;
 /// Relative predicted merit reduction below which an iterate is stationary.
@@ -52,6 +52,7 @@ const QUAD_PANELS: usize = 16;
 /// Basis values of one node: per channel, Hermite part and free functions as
 /// (value, d/dt, d²/dt²).
 struct Node {
+    tau: f64,
     weight: f64,
     herm: [[f64; 3]; 3],
     free: [Vec<[f64; 3]>; 3],
@@ -80,7 +81,10 @@ struct Problem {
     /// Actuators in the peak objective and their scales.
     peak_scale: [Option<f64>; 3],
     flat_sign: f64,
-    flat_required: f64,
+    /// Required |ḟ13| at the ends (fraction of the smaller end value) and in the middle
+    /// (fraction of the mean rate |Δf13|/T), blended by (4τ(1 − τ))².
+    flat_end: f64,
+    flat_mid: f64,
     samples: Vec<Node>,
     quad: Vec<Node>,
     e_ref: f64,
@@ -123,6 +127,12 @@ fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], Vec<[f64; 3]
 }
 
 impl Problem {
+    /// The |ḟ13| the trajectory must keep at τ (see `flat_end`, `flat_mid`).
+    fn flat_required(&self, tau: f64) -> f64 {
+        let bump = 4.0 * tau * (1.0 - tau);
+        self.flat_end.max(self.flat_mid * bump * bump)
+    }
+
     fn node(&self, tau: f64, weight: f64) -> Node {
         let mut herm = [[0.0; 3]; 3];
         let mut free: [Vec<[f64; 3]>; 3] = Default::default();
@@ -131,7 +141,12 @@ impl Problem {
             herm[ch] = h;
             free[ch] = f;
         }
-        Node { weight, herm, free }
+        Node {
+            tau,
+            weight,
+            herm,
+            free,
+        }
     }
 
     fn set_samples(&mut self, taus: &[f64]) {
@@ -359,11 +374,12 @@ impl Problem {
             push(&mut lin, -s[0] - theta_bound, &row, -1.0);
             // ḟ13 keeps its sign with a margin.
             self.chain(&smp, &p.g_f13_dot, &mut row);
-            let k = -self.flat_sign / self.flat_required;
-            let required = self.flat_required * (1.0 + FLAT_BACKOFF);
+            let need = self.flat_required(node.tau);
+            let k = -self.flat_sign / need;
+            let required = need * (1.0 + FLAT_BACKOFF);
             push(
                 &mut lin,
-                (required - self.flat_sign * p.f13_dot) / self.flat_required,
+                (required - self.flat_sign * p.f13_dot) / need,
                 &row,
                 k,
             );
@@ -795,7 +811,7 @@ fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Result<Option<Asses
         tau,
         theta: p.posture[1],
         theta3: p.posture[3],
-        flat_margin: problem.flat_sign * fd - problem.flat_required,
+        flat_margin: problem.flat_sign * fd - problem.flat_required(tau),
         f13_dot: fd,
         d: p.margins.d,
         cos_theta: p.margins.cos_theta,
@@ -912,9 +928,30 @@ fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
             }
         }
         if bad {
+            if std::env::var("FLATFALL_DEBUG").is_ok() {
+                eprintln!(
+                    "verify: tau {:.6} theta3 {:.6e} flat margin {:.3e} (required {:.3e})",
+                    a.tau,
+                    t3,
+                    a.flat_margin,
+                    problem.flat_required(a.tau)
+                );
+            }
             failing.push(a.tau);
         }
     }
+    // One new sample per run of neighbouring failures (its middle), so that a refinement
+    // adds few, informative rows.
+    failing.sort_by(f64::total_cmp);
+    let spacing = 1.5 / n as f64;
+    let mut runs: Vec<Vec<f64>> = Vec::new();
+    for tau in failing {
+        match runs.last_mut() {
+            Some(run) if tau - run[run.len() - 1] < spacing => run.push(tau),
+            _ => runs.push(vec![tau]),
+        }
+    }
+    let failing = runs.iter().map(|r| r[r.len() / 2]).collect();
     Ok(Verified {
         report_part: f,
         failing,
@@ -985,7 +1022,8 @@ fn build_problem(
         }
     };
     let flat_sign = pre.f13_change.signum();
-    let flat_required = limits.flat_margin * pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
+    let flat_end = limits.flat_margin * pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
+    let flat_mid = limits.flat_margin * pre.f13_change.abs() / t;
     let mut problem = Problem {
         dev: *dev,
         family: opts.family,
@@ -999,7 +1037,8 @@ fn build_problem(
         objective: opts.objective,
         peak_scale,
         flat_sign,
-        flat_required: flat_required.max(f64::MIN_POSITIVE),
+        flat_end: flat_end.max(f64::MIN_POSITIVE),
+        flat_mid,
         samples: Vec::new(),
         quad: Vec::new(),
         e_ref: 1.0,
@@ -1051,6 +1090,12 @@ fn solve(
         _ => vec![0.0; problem.nc],
     };
     if let Some(l0) = problem.linearize(&c, false) {
+        if opts.wrap_psi && opts.family == Family::Angles {
+            // ψf and ψf + 2πk are the same landing posture: aim at the one nearest to where
+            // the initial trajectory lands.
+            let turns = (l0.psi_err / core::f64::consts::TAU).round();
+            problem.psi_target += turns * core::f64::consts::TAU;
+        }
         problem.e_ref = l0.energy.max(1e-12);
         problem.p_ref = match opts.objective {
             Objective::Peak => l0.peak.max(1e-12),
@@ -1161,7 +1206,9 @@ fn finish(
 ) -> Plan {
     let p0 = traj.eval(0.0).expect("verified");
     let p1 = traj.eval(traj.duration).expect("verified");
-    let e = p1.posture - m.end;
+    let mut e = p1.posture - m.end;
+    let turns = (e[0] / core::f64::consts::TAU).round();
+    e[0] -= turns * core::f64::consts::TAU;
     let report = Report {
         status: if stats.hit_iteration_limit {
             "feasible_iteration_limit"
@@ -1183,6 +1230,7 @@ fn finish(
         psi_dot_ends: (p0.psi_dot, p1.psi_dot),
         psi_ddot_ends: (psi_ddot_at_end(&traj, false), psi_ddot_at_end(&traj, true)),
         end_error: [e[0], e[1], e[2], e[3]],
+        psi_turns: turns as i64,
         margin_theta3: v.margin_theta3,
         margin_speed: v.margin_speed,
         margin_flat: v.margin_flat,

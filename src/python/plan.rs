@@ -466,6 +466,7 @@ impl PyPlan {
         d.set_item("psi_dot_ends", r.psi_dot_ends)?;
         d.set_item("psi_ddot_ends", r.psi_ddot_ends)?;
         d.set_item("end_error", PyTuple::new(py, r.end_error)?)?;
+        d.set_item("psi_turns", r.psi_turns)?;
         d.set_item("margin_theta3", r.margin_theta3)?;
         d.set_item("margin_speed", PyTuple::new(py, r.margin_speed)?)?;
         d.set_item("margin_flat", r.margin_flat)?;
@@ -519,6 +520,7 @@ fn options(py: Python<'_>, family: &str, objective: &str, samples: usize, degree
         samples,
         degree,
         max_iterations,
+        wrap_psi: true,
     })
 }
 
