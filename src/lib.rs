@@ -24,4 +24,4 @@ pub mod trajectory;
 #[cfg(feature = "std")]
 pub mod planner;
 
-pub use trajectory::{Family, Poly, Trajectory, TrajectoryPoint};
+pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};

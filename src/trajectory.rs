@@ -11,7 +11,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 
 use crate::device::Device;
 use crate::error::Result;
-use crate::flatness::{FlatJet, FlatState};
+use crate::flatness::FlatJet;
 use crate::kinematics::Margins;
 
 /// Highest polynomial degree a channel may have.
@@ -226,6 +226,22 @@ pub struct TrajectoryPoint {
     pub margins: Margins,
 }
 
+/// The motion at one time without ψ: angles θ, φ, θ3, rates (θ̇, φ̇, θ̇3), accelerations
+/// (θ̈, φ̈), ψ̇, ḟ13, rotor speeds and margins (`psi` is set where it comes for free).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Motion {
+    pub theta: f64,
+    pub phi: f64,
+    pub theta3: f64,
+    pub rates: Vector3<f64>,
+    pub accels: Vector2<f64>,
+    pub psi_dot: f64,
+    pub f13_dot: f64,
+    pub rotor_speeds: Vector3<f64>,
+    pub margins: Margins,
+    pub psi: Option<f64>,
+}
+
 /// A trajectory of the twin body: three channel polynomials over a duration, exact to
 /// evaluate at any t (no tables). Fixed-size, `Copy`, no heap: what an embedded controller
 /// needs from a plan.
@@ -300,53 +316,77 @@ impl Trajectory {
         Ok(self.psi_knots[k] + self.psi_increment(a, tau)?)
     }
 
+    /// Everything but ψ and the flat outputs at time t (cheaper: no quadrature), for checking
+    /// constraints along the trajectory.
+    pub fn motion(&self, t: f64) -> Result<Motion> {
+        let tau = (t / self.duration).clamp(0.0, 1.0);
+        let [c0, c1, c2] = self.channel_jets(tau);
+        let (theta, phi, theta3, rates, accels, psi) = match self.family {
+            Family::Angles => (
+                c0[0],
+                c1[0],
+                c2[0],
+                Vector3::new(c0[1], c1[1], c2[1]),
+                Vector2::new(c0[2], c1[2]),
+                None,
+            ),
+            Family::FlatOutputs => {
+                let st = self.device.from_flat(&FlatJet {
+                    y: Vector3::new(c0[0], c1[0], c2[0]),
+                    yd: Vector3::new(c0[1], c1[1], c2[1]),
+                    ydd: Vector3::new(c0[2], c1[2], c2[2]),
+                })?;
+                let q = st.posture;
+                (q[1], q[2], q[3], st.rates, st.accels, Some(q[0]))
+            }
+        };
+        let it = self.device.input_transform(theta, phi)?;
+        Ok(Motion {
+            theta,
+            phi,
+            theta3,
+            rates,
+            accels,
+            psi_dot: it.psi_dot(&rates),
+            f13_dot: it.f_dot(2, rates[0], rates[1]),
+            rotor_speeds: self.device.rotor_speeds_with(&it, theta, phi, &rates),
+            margins: Margins {
+                cos_theta: crate::math::cos(theta),
+                d: it.d / self.device.an_norm(),
+                f13_dot: it.f13_dot_margin(rates[0], rates[1]),
+            },
+            psi,
+        })
+    }
+
     /// Everything at time t ∈ [0, T]: posture, rates, rotor speeds, flat outputs. Fails if
     /// the trajectory is on a singular set there.
     pub fn eval(&self, t: f64) -> Result<TrajectoryPoint> {
-        let tau = (t / self.duration).clamp(0.0, 1.0);
-        let [c0, c1, c2] = self.channel_jets(tau);
-        let state: FlatState = match self.family {
-            Family::Angles => {
-                let psi = self.psi_at(tau)?;
-                let posture = Vector4::new(psi, c0[0], c1[0], c2[0]);
-                let rates = Vector3::new(c0[1], c1[1], c2[1]);
-                let accels = Vector2::new(c0[2], c1[2]);
-                let it = self.device.input_transform(c0[0], c1[0])?;
-                FlatState {
-                    posture,
-                    rates,
-                    accels,
-                    rotor_speeds: self.device.rotor_speeds_with(&it, c0[0], c1[0], &rates),
-                    margins: self.device.margins(c0[0], c1[0], c0[1], c1[1]),
+        let m = self.motion(t)?;
+        let psi = match m.psi {
+            Some(psi) => psi,
+            None => self.psi_at((t / self.duration).clamp(0.0, 1.0))?,
+        };
+        let posture = Vector4::new(psi, m.theta, m.phi, m.theta3);
+        let flat = match self.family {
+            Family::Angles => self.device.to_flat(&posture, &m.rates, &m.accels)?,
+            Family::FlatOutputs => {
+                let [c0, c1, c2] = self.channel_jets((t / self.duration).clamp(0.0, 1.0));
+                FlatJet {
+                    y: Vector3::new(c0[0], c1[0], c2[0]),
+                    yd: Vector3::new(c0[1], c1[1], c2[1]),
+                    ydd: Vector3::new(c0[2], c1[2], c2[2]),
                 }
             }
-            Family::FlatOutputs => self.device.from_flat(&FlatJet {
-                y: Vector3::new(c0[0], c1[0], c2[0]),
-                yd: Vector3::new(c0[1], c1[1], c2[1]),
-                ydd: Vector3::new(c0[2], c1[2], c2[2]),
-            })?,
         };
-        let flat = match self.family {
-            Family::Angles => self
-                .device
-                .to_flat(&state.posture, &state.rates, &state.accels)?,
-            Family::FlatOutputs => FlatJet {
-                y: Vector3::new(c0[0], c1[0], c2[0]),
-                yd: Vector3::new(c0[1], c1[1], c2[1]),
-                ydd: Vector3::new(c0[2], c1[2], c2[2]),
-            },
-        };
-        let it = self
-            .device
-            .input_transform(state.posture[1], state.posture[2])?;
         Ok(TrajectoryPoint {
-            posture: state.posture,
-            rates: state.rates,
-            accels: state.accels,
-            psi_dot: it.psi_dot(&state.rates),
-            rotor_speeds: state.rotor_speeds,
+            posture,
+            rates: m.rates,
+            accels: m.accels,
+            psi_dot: m.psi_dot,
+            rotor_speeds: m.rotor_speeds,
             flat,
-            margins: state.margins,
+            margins: m.margins,
         })
     }
 }

@@ -79,6 +79,7 @@ impl Qp {
             .tol_gap_abs(1e-7)
             .tol_gap_rel(1e-7)
             .tol_feas(1e-7)
+            .iterative_refinement_enable(false)
             .build()
             .expect("valid Clarabel settings");
         let start = std::time::Instant::now();

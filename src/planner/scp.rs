@@ -424,7 +424,14 @@ impl Problem {
     /// energy Hessian plus λψ ∇²ψ(tf) (the Lagrangian curvature of the ψ constraint, with the
     /// multiplier of the previous QP), projected onto the positive semidefinite cone.
     /// Returns (Δc, model merit, new λψ), QP iterations and seconds.
-    fn step(&self, lin: &Lin, mu: f64, rho: f64, lambda_psi: f64) -> StepOutcome {
+    fn step(
+        &self,
+        lin: &Lin,
+        mu: f64,
+        rho: f64,
+        lambda_psi: f64,
+        stats: &mut Stats,
+    ) -> Option<Step> {
         let nc = self.nc;
         let peak = self.objective == Objective::Peak;
         let (i_sig, i_psi, i_t) = (nc, nc + 1, nc + 2);
@@ -509,7 +516,6 @@ impl Problem {
             .collect();
         let mut added_ineq = vec![false; in_ineq.len()];
         let mut added_peak = vec![false; in_peak.len()];
-        let (mut iterations, mut seconds) = (0, 0.0);
         let sol = loop {
             for (l, v) in lin.ineq.iter().enumerate() {
                 if in_ineq[l] && !added_ineq[l] {
@@ -527,8 +533,9 @@ impl Problem {
                 }
             }
             let sol = qp.solve();
-            iterations += sol.iterations;
-            seconds += sol.seconds;
+            stats.qp_solves += 1;
+            stats.qp_iterations += sol.iterations as usize;
+            stats.qp_seconds += sol.seconds;
             if std::env::var("FLATFALL_DEBUG").is_ok() {
                 eprintln!(
                     "qp: n {} rows {} iters {} {:.2} ms {:?}",
@@ -575,7 +582,7 @@ impl Problem {
             SolverStatus::Solved | SolverStatus::AlmostSolved
         ) && sol.x.iter().all(|v| v.is_finite());
         if !ok {
-            return (None, iterations, seconds);
+            return None;
         }
         let x = sol.x;
         let dc = x[..nc].to_vec();
@@ -601,12 +608,16 @@ impl Problem {
         } else {
             0.0
         };
-        (Some((dc, model, lambda)), iterations, seconds)
+        Some(Step { dc, model, lambda })
     }
 }
 
-/// A QP step (Δc, model merit, λψ) or `None`, with QP iterations and seconds.
-type StepOutcome = (Option<(Vec<f64>, f64, f64)>, u32, f64);
+/// A QP step: Δc, the model merit there and the new ψ multiplier.
+struct Step {
+    dc: Vec<f64>,
+    model: f64,
+    lambda: f64,
+}
 
 /// Statistics of one SCP run.
 #[derive(Default)]
@@ -651,11 +662,8 @@ fn run_scp(
         iters += 1;
         stats.iterations += 1;
         let merit = problem.merit(&lin, mu);
-        let (res, qp_iters, secs) = problem.step(&lin, mu, rho, lambda_psi);
-        stats.qp_solves += 1;
-        stats.qp_iterations += qp_iters as usize;
-        stats.qp_seconds += secs;
-        let Some((dc, model, lambda)) = res else {
+        let Some(Step { dc, model, lambda }) = problem.step(&lin, mu, rho, lambda_psi, stats)
+        else {
             rho *= 0.25;
             if rho < RHO_MIN {
                 return Err(stalled(
@@ -700,13 +708,15 @@ fn run_scp(
                 }
                 lin.psi_err =
                     t.psi_err - lin.psi_jac.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
-                let (res, qp_iters, secs) = problem.step(&lin, mu, rho, lambda_psi);
-                stats.qp_solves += 1;
-                stats.qp_iterations += qp_iters as usize;
-                stats.qp_seconds += secs;
+                let res = problem.step(&lin, mu, rho, lambda_psi, stats);
                 lin.ineq = ineq0;
                 lin.psi_err = psi0;
-                if let Some((dsoc, _, l2)) = res {
+                if let Some(Step {
+                    dc: dsoc,
+                    lambda: l2,
+                    ..
+                }) = res
+                {
                     let trial2: Vec<f64> = c.iter().zip(&dsoc).map(|(a, b)| a + b).collect();
                     if let Some(t2) = problem.linearize(&trial2, false) {
                         let r2 = (merit - problem.merit(&t2, mu)) / pred;
@@ -801,18 +811,14 @@ struct Assessed {
     speeds: [f64; 3],
 }
 
-fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Result<Option<Assessed>, PlanError> {
-    let Ok(p) = traj.eval(tau * traj.duration) else {
-        return Ok(None);
-    };
-    let it = problem.dev.input_transform(p.posture[1], p.posture[2])?;
-    let fd = it.f_dot(2, p.rates[0], p.rates[1]);
-    Ok(Some(Assessed {
+fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<Assessed> {
+    let p = traj.motion(tau * traj.duration).ok()?;
+    Some(Assessed {
         tau,
-        theta: p.posture[1],
-        theta3: p.posture[3],
-        flat_margin: problem.flat_sign * fd - problem.flat_required(tau),
-        f13_dot: fd,
+        theta: p.theta,
+        theta3: p.theta3,
+        flat_margin: problem.flat_sign * p.f13_dot - problem.flat_required(tau),
+        f13_dot: p.f13_dot,
         d: p.margins.d,
         cos_theta: p.margins.cos_theta,
         speeds: [
@@ -820,7 +826,7 @@ fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Result<Option<Asses
             p.rotor_speeds[1].abs(),
             p.rotor_speeds[2].abs(),
         ],
-    }))
+    })
 }
 
 /// Vertex of the parabola through three samples (a local extremum between grid points).
@@ -849,7 +855,7 @@ fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
     let mut failing = Vec::new();
     let mut points = Vec::with_capacity(grid.len());
     for &tau in &grid {
-        match assess(problem, traj, tau)? {
+        match assess(problem, traj, tau) {
             Some(a) => points.push(a),
             None => failing.push(tau),
         }
@@ -892,7 +898,7 @@ fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
         }
     }
     for tau in extra {
-        match assess(problem, traj, tau)? {
+        match assess(problem, traj, tau) {
             Some(a) => points.push(a),
             None => failing.push(tau),
         }
