@@ -1,0 +1,242 @@
+"""The ``flatfall`` command: check, plan, simulate and plot a scenario file.
+
+    flatfall run SCENARIO.toml --out DIR     plan, simulate, write report.json,
+                                             trajectory.csv and the figures
+    flatfall check SCENARIO.toml             the feasibility pre-check only
+    flatfall min-duration SCENARIO.toml      the shortest fall meeting the speed limits
+
+Exit status: 0 on success, 2 when the maneuver is infeasible (or the planner fails), 1 on
+a bad file or bad arguments; the reason is printed as one paragraph.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import textwrap
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from flatfall import _core
+from flatfall.scenario import Scenario, ScenarioError, load
+
+T = TypeVar("T")
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 0, 1, 2
+
+
+def _say(text: str) -> None:
+    print(textwrap.fill(text, width=100), file=sys.stderr)
+
+
+def _with_progress(label: str, fn: Callable[[], T]) -> T:
+    """Run fn; if it takes longer than a second, print a progress line until it ends."""
+    done = threading.Event()
+    start = time.perf_counter()
+
+    def ticker() -> None:
+        if done.wait(1.0):
+            return
+        while not done.wait(0.5):
+            print(f"\r{label} ... {time.perf_counter() - start:5.1f} s", end="", file=sys.stderr)
+        print(f"\r{label} ... done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+
+    th = threading.Thread(target=ticker, daemon=True)
+    th.start()
+    try:
+        return fn()
+    finally:
+        done.set()
+        th.join()
+
+
+def _deg(x: float) -> float:
+    return math.degrees(x)
+
+
+def _plan(sc: Scenario) -> _core.Plan:
+    return _with_progress(
+        "planning", lambda: _core.plan(sc.device, sc.maneuver, sc.limits, **sc.planner)
+    )
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None if math.isnan(x) else ("inf" if x > 0 else "-inf")
+    if isinstance(x, (np.floating, np.integer)):
+        return _jsonable(x.item())
+    return x
+
+
+def _check_text(sc: Scenario) -> str:
+    pre = _core.check(sc.device, sc.maneuver, sc.limits)
+    return (
+        f"{sc.name}: the pre-check passes. D/|A n| = {pre['d'][0]:.4f} at the start and "
+        f"{pre['d'][1]:.4f} at the end (one sign); f13_dot = {pre['f13_dot'][0]:.4e} and "
+        f"{pre['f13_dot'][1]:.4e} 1/s share the sign of the change of f13 "
+        f"({pre['f13_change']:.4e}); cos(theta) = {pre['cos_theta'][0]:.4f}, "
+        f"{pre['cos_theta'][1]:.4f}; psi_dot at the ends (eq. 7) = {pre['psi_dot'][0]:.4e}, "
+        f"{pre['psi_dot'][1]:.4e} rad/s."
+    )
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    print(_check_text(sc))
+    return EXIT_OK
+
+
+def cmd_min_duration(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    if sc.limits.rotor_speed is None and sc.limits.hinge_speed is None:
+        raise ScenarioError(
+            f"{sc.source}: key 'limits': min-duration needs rotor_speed_rad_s or hinge_speed_rad_s"
+        )
+    opts = {k: v for k, v in sc.planner.items() if k in ("samples", "degree", "max_iterations")}
+    r = _with_progress(
+        "minimum duration", lambda: _core.min_duration(sc.device, sc.maneuver, sc.limits, **opts)
+    )
+    names = ("rotor 1", "rotor 2", "hinge")
+    print(f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
+          f"{r['min_peak_ratio']:.4f} x the limit")
+    for i, name in enumerate(names):
+        lim = r["limits"][i]
+        if lim is not None:
+            print(f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
+                  f" rad/s, alone {r['min_peak_each'][i]:.3f} rad/s")
+    print(f"shortest fall meeting the limits: {r['min_duration']:.4f} s "
+          f"(drop height {r['min_drop_height']:.3f} m); exact time scaling gives "
+          f"{r['min_duration_scaled']:.4f} s with the boundary rates scaled too")
+    p = r["plan"].report
+    print(f"confirmed by a plan at {r['min_duration']:.4f} s: peaks "
+          f"{p['peak_speeds'][0]:.3f}, {p['peak_speeds'][1]:.3f}, {p['peak_speeds'][2]:.3f} rad/s")
+    return EXIT_OK
+
+
+def _table(rows: list[tuple[str, ...]]) -> str:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(_check_text(sc))
+    plan = _plan(sc)
+    rep = plan.report
+    n = int(round(plan.duration / 1e-3)) + 1
+    t = np.linspace(0.0, plan.duration, n)
+    s = plan.sample(t)
+    runs = {}
+    for spec in sc.simulations:
+        runs[spec.controller] = _with_progress(
+            f"simulating ({spec.controller})",
+            lambda spec=spec: _core.simulate(
+                sc.device,
+                plan,
+                controller=spec.controller,
+                dt=spec.dt,
+                initial_error=spec.initial_error,
+            ),
+        )
+    # trajectory.csv: the plan, then each run, sampled at their own times.
+    header = "source,t,psi,theta,phi,theta3,theta1_dot,theta2_dot,theta3_dot"
+    rows = [
+        np.column_stack([t, s["psi"], s["theta"], s["phi"], s["theta3"], s["rotor_speeds"]])
+    ]
+    labels = ["plan"] * n
+    for name, r in runs.items():
+        rows.append(np.column_stack([r["t"], r["posture"], r["rotor_speeds"]]))
+        labels += [name] * len(r["t"])
+    data = np.vstack(rows)
+    with open(out / "trajectory.csv", "w", encoding="utf-8") as f:
+        f.write(header + "\n")
+        for label, row in zip(labels, data):
+            f.write(label + "," + ",".join(f"{v:.17g}" for v in row) + "\n")
+    report = {
+        "scenario": sc.name,
+        "source": sc.source,
+        "maneuver": {
+            "duration_s": sc.maneuver.duration,
+            "drop_height_m": sc.maneuver.drop_height,
+            "start_deg": [_deg(x) for x in sc.maneuver.start],
+            "end_deg": [_deg(x) for x in sc.maneuver.end],
+        },
+        "check": _core.check(sc.device, sc.maneuver, sc.limits),
+        "plan": rep,
+        "simulations": {name: r["summary"] for name, r in runs.items()},
+    }
+    (out / "report.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    figures: list[str] = []
+    try:
+        from flatfall import figures as fig
+    except ImportError as e:
+        _say(f"figures skipped: {e} (pip install 'flatfall[plot]' for matplotlib)")
+    else:
+        figures = _with_progress("figures", lambda: fig.write_all(out, sc, plan, s, runs))
+    table = [("quantity", "value")]
+    table.append(("plan status", f"{rep['status']} ({rep['iterations']} SCP iterations, "
+                                 f"{rep['qp_solves']} QPs, {rep['solve_time'] * 1e3:.1f} ms)"))
+    table.append(("peak speeds (rad/s)", ", ".join(f"{v:.3f}" for v in rep["peak_speeds"])))
+    table.append(("theta3 range (deg)", f"{_deg(rep['theta3_range'][0]):.3f} .. "
+                                        f"{_deg(rep['theta3_range'][1]):.3f}"))
+    table.append(("plan end error (deg)", ", ".join(f"{_deg(v):.2e}" for v in rep["end_error"])))
+    for name, r in runs.items():
+        sm = r["summary"]
+        table.append((f"{name}: final error (deg)",
+                      ", ".join(f"{_deg(v):.3g}" for v in sm["final_error"])))
+        table.append((f"{name}: theta3 range (deg)",
+                      f"{_deg(sm['theta3_range'][0]):.2f} .. {_deg(sm['theta3_range'][1]):.2f}"))
+        table.append((f"{name}: peak speeds (rad/s)",
+                      ", ".join(f"{v:.1f}" for v in sm["peak_speeds"])))
+    print(_table(table))
+    print(f"wrote {out / 'report.json'}, {out / 'trajectory.csv'}"
+          + "".join(f", {out / f}" for f in figures))
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="flatfall", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="check, plan, simulate and plot a scenario")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(fn=cmd_run)
+    p = sub.add_parser("check", help="the feasibility pre-check only")
+    p.add_argument("scenario")
+    p.set_defaults(fn=cmd_check)
+    p = sub.add_parser("min-duration", help="the shortest fall meeting the speed limits")
+    p.add_argument("scenario")
+    p.set_defaults(fn=cmd_min_duration)
+    args = parser.parse_args(argv)
+    try:
+        return args.fn(args)
+    except ScenarioError as e:
+        _say(f"error: {e}")
+        return EXIT_BAD_INPUT
+    except _core.InfeasibleError as e:
+        _say(f"infeasible ({getattr(e, 'condition', 'infeasible')}): {e}")
+        return EXIT_INFEASIBLE
+    except _core.FlatfallError as e:
+        _say(f"failed: {type(e).__name__}: {e}")
+        return EXIT_INFEASIBLE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

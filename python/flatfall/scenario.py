@@ -1,0 +1,305 @@
+"""Scenario files: a device, a maneuver, limits, planner options and simulation runs in TOML.
+
+Units are part of every key name: angles in degrees (``_deg``, ``_deg_s``, ``_deg_s2``),
+speeds limits in ``_rad_s``, masses in ``_kg``, lengths in ``_m``, times in ``_s``,
+inertia in ``_kg_m2``. Postures are (psi, theta, phi, theta3); rates (theta_dot, phi_dot,
+theta3_dot); accelerations (theta_ddot, phi_ddot). See ``scenarios/`` for examples.
+
+A malformed file raises :class:`ScenarioError`, which names the key and its line.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from flatfall._core import (
+    Box,
+    Cylinder,
+    Device,
+    FlatfallError,
+    Inertia,
+    Limits,
+    Maneuver,
+)
+
+
+class ScenarioError(FlatfallError, ValueError):
+    """A scenario file that cannot be read: the message names the key and its line."""
+
+
+@dataclass
+class SimulationSpec:
+    """One closed-loop run of a scenario."""
+
+    controller: str
+    initial_error: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    dt: float = 1e-3
+
+
+@dataclass
+class Scenario:
+    """Everything a scenario file describes, in radians and SI units."""
+
+    name: str
+    device: Device
+    maneuver: Maneuver
+    limits: Limits
+    planner: dict[str, Any] = field(default_factory=dict)
+    simulations: list[SimulationSpec] = field(default_factory=list)
+    source: str = ""
+
+
+_TOP = {"name", "description", "device", "maneuver", "limits", "planner", "simulation"}
+_MANEUVER = {
+    "duration_s",
+    "drop_height_m",
+    "start_deg",
+    "end_deg",
+    "start_rates_deg_s",
+    "end_rates_deg_s",
+    "start_accels_deg_s2",
+    "end_accels_deg_s2",
+}
+_LIMITS = {
+    "theta3_deg",
+    "rotor_speed_rad_s",
+    "hinge_speed_rad_s",
+    "euler_margin_deg",
+    "flat_margin",
+}
+_PLANNER = {"family", "objective", "samples", "degree", "max_iterations"}
+_SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
+_BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
+
+
+class _Reader:
+    def __init__(self, text: str, path: str):
+        self.text = text
+        self.path = path
+
+    def line_of(self, key: str) -> int | None:
+        leaf = key.split(".")[-1]
+        pattern = re.compile(rf"^\s*{re.escape(leaf)}\s*=", re.MULTILINE)
+        m = pattern.search(self.text)
+        if m is None:
+            pattern = re.compile(rf"^\s*\[\s*{re.escape(key)}\s*\]", re.MULTILINE)
+            m = pattern.search(self.text)
+        return None if m is None else self.text.count("\n", 0, m.start()) + 1
+
+    def error(self, key: str, message: str) -> ScenarioError:
+        line = self.line_of(key)
+        where = f"{self.path}, line {line}" if line else self.path
+        return ScenarioError(f"{where}: key '{key}': {message}")
+
+    def table(self, data: dict, key: str, allowed: set[str]) -> dict:
+        value = data.get(key.split(".")[-1], {})
+        if not isinstance(value, dict):
+            raise self.error(key, "must be a table")
+        for k in value:
+            if k not in allowed:
+                hint = ""
+                if k.endswith("_rad") or "_rad_" in k:
+                    hint = " (angles in scenario files are in degrees: use the _deg key)"
+                raise self.error(
+                    f"{key}.{k}",
+                    f"unknown key{hint}; allowed: {', '.join(sorted(allowed))}",
+                )
+        return value
+
+    def number(self, table: dict, key: str, full: str, default: Any = None) -> Any:
+        if key not in table:
+            if default is None:
+                raise self.error(full, "is required")
+            return default
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.error(full, f"must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise self.error(full, f"must be finite, got {v!r}")
+        return float(v)
+
+    def vector(self, table: dict, key: str, full: str, n: int, default: Any = None) -> list[float]:
+        if key not in table:
+            if default is None:
+                raise self.error(full, f"is required (a list of {n} numbers)")
+            return list(default)
+        v = table[key]
+        if not isinstance(v, list) or len(v) != n:
+            raise self.error(full, f"must be a list of {n} numbers, got {v!r}")
+        out = []
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                raise self.error(full, f"must hold finite numbers, got {x!r}")
+            out.append(float(x))
+        return out
+
+
+def _body(r: _Reader, data: dict, slot: str):
+    key = f"device.{slot}"
+    t = r.table(data, key, _BODY)
+    if not t:
+        raise r.error(key, "is required (or give device.preset)")
+    shape = t.get("shape")
+    mass = r.number(t, "mass_kg", f"{key}.mass_kg")
+    com = r.vector(t, "com_m", f"{key}.com_m", 3)
+    try:
+        if shape == "box":
+            return Box(mass, r.vector(t, "size_m", f"{key}.size_m", 3), com)
+        if shape == "cylinder":
+            length = r.number(t, "length_m", f"{key}.length_m")
+            radius = r.number(t, "radius_m", f"{key}.radius_m")
+            return Cylinder(mass, length, radius, com)
+        if shape == "inertia":
+            tensor = t.get("inertia_kg_m2")
+            if not (isinstance(tensor, list) and len(tensor) == 3):
+                raise r.error(f"{key}.inertia_kg_m2", "must be a 3x3 list of lists")
+            return Inertia(mass, tensor, com)
+    except FlatfallError as e:
+        if isinstance(e, ScenarioError):
+            raise
+        raise r.error(key, str(e)) from e
+    raise r.error(f"{key}.shape", f"must be 'box', 'cylinder' or 'inertia', got {shape!r}")
+
+
+def _device(r: _Reader, data: dict) -> Device:
+    t = data.get("device", {})
+    if not isinstance(t, dict):
+        raise r.error("device", "must be a table")
+    if "preset" in t:
+        extra = set(t) - {"preset"}
+        if extra:
+            raise r.error("device", f"give either preset or bodies, not both ({sorted(extra)})")
+        if t["preset"] != "paper_laptop":
+            raise r.error("device.preset", f"unknown preset {t['preset']!r}; known: paper_laptop")
+        return Device.paper_laptop()
+    for k in t:
+        if k not in {"base", "rotor1", "rotor2", "hinge"}:
+            raise r.error(f"device.{k}", "unknown key; allowed: preset, base, rotor1, rotor2, hinge")
+    bodies = {slot: _body(r, t, slot) for slot in ("base", "rotor1", "rotor2", "hinge")}
+    try:
+        return Device(**bodies)
+    except FlatfallError as e:
+        raise r.error("device", str(e)) from e
+
+
+def _deg(v: list[float]) -> tuple[float, ...]:
+    return tuple(math.radians(x) for x in v)
+
+
+def _maneuver(r: _Reader, data: dict) -> Maneuver:
+    t = r.table(data, "maneuver", _MANEUVER)
+    if ("duration_s" in t) == ("drop_height_m" in t):
+        raise r.error("maneuver", "give exactly one of duration_s and drop_height_m")
+    kw: dict[str, Any] = {}
+    if "duration_s" in t:
+        kw["duration"] = r.number(t, "duration_s", "maneuver.duration_s")
+    else:
+        kw["drop_height"] = r.number(t, "drop_height_m", "maneuver.drop_height_m")
+    kw["start"] = _deg(r.vector(t, "start_deg", "maneuver.start_deg", 4))
+    kw["end"] = _deg(r.vector(t, "end_deg", "maneuver.end_deg", 4))
+    kw["start_rates"] = _deg(r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3))
+    kw["end_rates"] = _deg(r.vector(t, "end_rates_deg_s", "maneuver.end_rates_deg_s", 3))
+    kw["start_accels"] = _deg(
+        r.vector(t, "start_accels_deg_s2", "maneuver.start_accels_deg_s2", 2, [0.0, 0.0])
+    )
+    kw["end_accels"] = _deg(
+        r.vector(t, "end_accels_deg_s2", "maneuver.end_accels_deg_s2", 2, [0.0, 0.0])
+    )
+    try:
+        return Maneuver(**kw)
+    except FlatfallError as e:
+        raise r.error("maneuver", str(e)) from e
+
+
+def _limits(r: _Reader, data: dict) -> Limits:
+    t = r.table(data, "limits", _LIMITS)
+    kw: dict[str, Any] = {}
+    if "theta3_deg" in t:
+        kw["theta3"] = _deg(r.vector(t, "theta3_deg", "limits.theta3_deg", 2))
+    if "rotor_speed_rad_s" in t:
+        v = t["rotor_speed_rad_s"]
+        if isinstance(v, list):
+            kw["rotor_speed"] = tuple(r.vector(t, "rotor_speed_rad_s", "limits.rotor_speed_rad_s", 2))
+        else:
+            kw["rotor_speed"] = r.number(t, "rotor_speed_rad_s", "limits.rotor_speed_rad_s")
+    if "hinge_speed_rad_s" in t:
+        kw["hinge_speed"] = r.number(t, "hinge_speed_rad_s", "limits.hinge_speed_rad_s")
+    if "euler_margin_deg" in t:
+        kw["euler_margin"] = math.radians(
+            r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
+        )
+    if "flat_margin" in t:
+        kw["flat_margin"] = r.number(t, "flat_margin", "limits.flat_margin")
+    try:
+        return Limits(**kw)
+    except FlatfallError as e:
+        raise r.error("limits", str(e)) from e
+
+
+def _planner(r: _Reader, data: dict) -> dict[str, Any]:
+    t = r.table(data, "planner", _PLANNER)
+    out: dict[str, Any] = {}
+    for k in ("family", "objective"):
+        if k in t:
+            if not isinstance(t[k], str):
+                raise r.error(f"planner.{k}", f"must be a string, got {t[k]!r}")
+            out[k] = t[k]
+    for k in ("samples", "degree", "max_iterations"):
+        if k in t:
+            if isinstance(t[k], bool) or not isinstance(t[k], int) or t[k] <= 0:
+                raise r.error(f"planner.{k}", f"must be a positive integer, got {t[k]!r}")
+            out[k] = t[k]
+    return out
+
+
+def _simulations(r: _Reader, data: dict) -> list[SimulationSpec]:
+    t = r.table(data, "simulation", _SIMULATION)
+    if not t:
+        return []
+    controllers = t.get("controllers", ["pd", "replan"])
+    if not isinstance(controllers, list) or not all(c in ("pd", "replan") for c in controllers):
+        raise r.error("simulation.controllers", f"must be a list of 'pd'/'replan', got {controllers!r}")
+    err = _deg(r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4))
+    dt = r.number(t, "dt_s", "simulation.dt_s", 1e-3)
+    if dt <= 0:
+        raise r.error("simulation.dt_s", f"must be positive, got {dt}")
+    return [SimulationSpec(c, err, dt) for c in controllers]  # type: ignore[arg-type]
+
+
+def loads(text: str, path: str = "<scenario>") -> Scenario:
+    """Parse a scenario from TOML text."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from e
+    r = _Reader(text, path)
+    for k in data:
+        if k not in _TOP:
+            raise r.error(k, f"unknown key; allowed: {', '.join(sorted(_TOP))}")
+    name = data.get("name", Path(path).stem)
+    if not isinstance(name, str):
+        raise r.error("name", "must be a string")
+    return Scenario(
+        name=name,
+        device=_device(r, data),
+        maneuver=_maneuver(r, data),
+        limits=_limits(r, data),
+        planner=_planner(r, data),
+        simulations=_simulations(r, data),
+        source=path,
+    )
+
+
+def load(path: str | Path) -> Scenario:
+    """Read a scenario file."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ScenarioError(f"{p}: cannot read: {e.strerror}") from e
+    return loads(text, str(p))
