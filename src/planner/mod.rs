@@ -147,6 +147,8 @@ pub struct PlanOptions {
     pub max_iterations: usize,
     /// Aim ψ at ψf + 2πk nearest to the initial trajectory's landing (the same posture).
     pub wrap_psi: bool,
+    /// When the SCP does not converge, retry once with `degree + 2`.
+    pub retry_degree: bool,
 }
 
 impl Default for PlanOptions {
@@ -158,6 +160,7 @@ impl Default for PlanOptions {
             degree: 4,
             max_iterations: 200,
             wrap_psi: true,
+            retry_degree: true,
         }
     }
 }

@@ -1119,11 +1119,18 @@ fn solve(
                 psi_error: st.psi_error,
                 message: format!(
                     "planner did not converge ({}) after {} iterations: worst normalised constraint violation {:.3e}, \
-                     psi(tf) misses the target by {:.3e} deg",
+                     psi(tf) misses the target by {:.3e} deg{}",
                     st.reason,
                     stats.iterations,
                     st.violation,
-                    st.psi_error.to_degrees()
+                    st.psi_error.to_degrees(),
+                    if st.psi_error.abs() > 1e-2 {
+                        ". psi is turned by the path's geometric phase in (theta, phi), and D(theta, phi) must \
+                         stay monotone between its end values: when those are close, the phase available is small. \
+                         A longer fall, other end postures, or a wider theta3 range may make the turn possible"
+                    } else {
+                        ""
+                    }
                 ),
             });
         }
@@ -1274,7 +1281,21 @@ pub fn plan_warm(
     warm: Option<&[f64]>,
 ) -> Result<Plan, PlanError> {
     let scales = peak_scales(limits, None);
-    match solve(dev, m, limits, opts, scales, warm) {
+    let first = solve(dev, m, limits, opts, scales, warm);
+    // A richer family often finds the path that the paper's degree misses: retry once with
+    // p_k2 two degrees higher before giving up (the plan's options record the degree used).
+    let result = match first {
+        Err(PlanError::NotConverged { .. }) if opts.retry_degree && opts.degree + 2 <= 10 => {
+            let richer = PlanOptions {
+                degree: opts.degree + 2,
+                retry_degree: false,
+                ..*opts
+            };
+            solve(dev, m, limits, &richer, scales, None).or(first)
+        }
+        other => other,
+    };
+    match result {
         Ok(p) => Ok(p),
         Err(PlanError::NotConverged { .. }) if limits.speed.iter().any(Option::is_some) => {
             let report = speed_limit_analysis(dev, m, limits, opts)?;

@@ -451,6 +451,7 @@ impl PyPlan {
         let d = PyDict::new(py);
         d.set_item("status", r.status)?;
         d.set_item("family", family_name(self.inner.options.family))?;
+        d.set_item("degree", self.inner.options.degree)?;
         d.set_item("iterations", r.iterations)?;
         d.set_item("qp_solves", r.qp_solves)?;
         d.set_item("qp_iterations", r.qp_iterations)?;
@@ -521,6 +522,7 @@ fn options(py: Python<'_>, family: &str, objective: &str, samples: usize, degree
         degree,
         max_iterations,
         wrap_psi: true,
+        retry_degree: true,
     })
 }
 
