@@ -303,6 +303,21 @@ impl Device {
             0.0,
         );
         let rotor_gain = -(b_inv * a);
+        // Finite, positive inputs can still overflow or underflow here (masses and sizes far
+        // outside any device's range): the matrices must be usable.
+        let usable = a
+            .iter()
+            .chain(a_inv.iter())
+            .chain(rotor_gain.iter())
+            .all(|x| x.is_finite())
+            && j.min() > 0.0;
+        if !usable {
+            return Err(Error::InvalidParameter {
+                what: "device",
+                value: a.max(),
+                reason: "A, A^-1 or B^-1 is not finite: masses or sizes out of range",
+            });
+        }
         let n = b.column(0).cross(&b.column(1)).normalize();
         let an = a * n;
         let c = n.dot(&b.column(2));
