@@ -12,6 +12,8 @@ pub mod error;
 pub mod flatness;
 pub mod kinematics;
 mod math;
+#[cfg(feature = "python")]
+mod python;
 
 pub use device::{Body, Device, Shape, Slot};
 pub use error::{Error, Result, SingularSet};

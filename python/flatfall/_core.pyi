@@ -1,0 +1,256 @@
+"""Type stubs for the native module ``flatfall._core`` (Rust, PyO3).
+
+Radians and SI units (kg, m, s) throughout. Equation numbers refer to the paper "An Approach
+to Posture Control of Free-Falling Twin Bodies Using Differential Flatness".
+"""
+
+from collections.abc import Sequence
+from typing import Any, ClassVar, Literal, TypedDict
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+"""Version of the flatfall package."""
+
+SINGULAR_TOLERANCE: float
+"""Normalised margins (see ``Device.margins``) below this count as on a singular set."""
+
+_Vec3 = Sequence[float] | npt.ArrayLike
+_Mat3 = Sequence[Sequence[float]] | npt.ArrayLike
+_F64Array = npt.NDArray[np.float64]
+
+class FlatfallError(Exception):
+    """Base class of every error raised by flatfall."""
+
+class SingularityError(FlatfallError):
+    """A state lies on a singular set of the model (DESIGN.md section 4).
+
+    ``set`` names the set: ``"euler"`` (cos theta = 0, eq. 6), ``"input_transform"``
+    (D(theta, phi) = 0, eq. 7) or ``"flat_map"`` (f13_dot = 0, eq. 14-15).
+    """
+
+    set: Literal["euler", "input_transform", "flat_map"]
+    """Name of the singular set."""
+    value: float
+    """The normalised margin that fell below ``tolerance`` (may be NaN)."""
+    tolerance: float
+    """The threshold (``SINGULAR_TOLERANCE``)."""
+    index: int | None
+    """Row of a batch input where it happened; None for a single state."""
+
+class InfeasibleError(FlatfallError):
+    """No trajectory satisfies the boundary conditions and constraints."""
+
+class ParameterError(FlatfallError, ValueError):
+    """An invalid device parameter or input: non-positive mass or size, non-finite number,
+    inertia that is not positive definite, spinning body that is not axisymmetric about its
+    spin axis, wrong array shape. Both a FlatfallError and a ValueError."""
+
+class Box:
+    """A solid box: mass (kg), edge lengths ``size`` along x0, y0, z0 (m) and centre of mass
+    ``com`` in F0 (m). Inertia about its centre diag(m(ly²+lz²), m(lx²+lz²), m(lx²+ly²))/12."""
+
+    def __init__(self, mass: float, size: _Vec3, com: _Vec3 = (0.0, 0.0, 0.0)) -> None:
+        """Raises ParameterError on a non-positive or non-finite mass or size."""
+    @property
+    def mass(self) -> float:
+        """Mass (kg)."""
+    @property
+    def size(self) -> tuple[float, float, float]:
+        """Edge lengths along x0, y0, z0 (m)."""
+    @property
+    def com(self) -> tuple[float, float, float]:
+        """Centre of mass in F0 (m)."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class Cylinder:
+    """A solid cylinder: mass (kg), ``length`` and ``radius`` (m), centre of mass ``com`` in
+    F0 (m). Its axis is the spin axis of the slot it is put in: x0 for rotor 1 and the base,
+    z0 for rotor 2, y0 for the hinged body 3. Axial inertia m r²/2, transverse
+    m(3r² + L²)/12."""
+
+    def __init__(
+        self, mass: float, length: float, radius: float, com: _Vec3 = (0.0, 0.0, 0.0)
+    ) -> None:
+        """Raises ParameterError on a non-positive or non-finite mass, length or radius."""
+    @property
+    def mass(self) -> float:
+        """Mass (kg)."""
+    @property
+    def length(self) -> float:
+        """Length along the axis (m)."""
+    @property
+    def radius(self) -> float:
+        """Radius (m)."""
+    @property
+    def com(self) -> tuple[float, float, float]:
+        """Centre of mass in F0 (m)."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class Inertia:
+    """A body given by its mass (kg), its inertia ``tensor`` about its own centre of mass in F0
+    (kg m², 3×3) and its centre of mass ``com`` in F0 (m). The tensor is checked (symmetric,
+    positive definite, triangle inequality; axisymmetric about the spin axis for the spinning
+    slots) when the body is assembled into a Device."""
+
+    def __init__(self, mass: float, tensor: _Mat3, com: _Vec3 = (0.0, 0.0, 0.0)) -> None:
+        """Raises ParameterError on a non-positive mass or a non-finite number."""
+    @property
+    def mass(self) -> float:
+        """Mass (kg)."""
+    @property
+    def tensor(self) -> _F64Array:
+        """Inertia tensor about the body's centre of mass, in F0 (kg m², shape (3, 3))."""
+    @property
+    def com(self) -> tuple[float, float, float]:
+        """Centre of mass in F0 (m)."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+_Body = Box | Cylinder | Inertia
+
+class _Margins(TypedDict):
+    """Normalised distances from the singular sets, in [-1, 1]."""
+
+    cos_theta: float
+    d: float
+    f13_dot: float
+    nearest: Literal["euler", "input_transform", "flat_map"]
+    nearest_margin: float
+
+class _InputTransformDict(TypedDict):
+    """The input transformation of eq. (7) with partial derivatives (index k is f1(k+1))."""
+
+    D: float
+    D_theta: float
+    D_phi: float
+    f: _F64Array
+    f_theta: _F64Array
+    f_phi: _F64Array
+    f_theta_theta: _F64Array
+    f_theta_phi: _F64Array
+    f_phi_phi: _F64Array
+
+class _State(TypedDict):
+    """A single state returned by ``Device.from_flat`` (1-D inputs)."""
+
+    psi: float
+    theta: float
+    phi: float
+    theta3: float
+    theta_dot: float
+    phi_dot: float
+    theta3_dot: float
+    rotor_speeds: _F64Array
+
+class _States(TypedDict):
+    """A batch of states returned by ``Device.from_flat`` ((N, 3) inputs): (N,) arrays and an
+    (N, 3) array of rotor speeds."""
+
+    psi: _F64Array
+    theta: _F64Array
+    phi: _F64Array
+    theta3: _F64Array
+    theta_dot: _F64Array
+    phi_dot: _F64Array
+    theta3_dot: _F64Array
+    rotor_speeds: _F64Array
+
+class Device:
+    """A twin-body device: base (body 0), rotor 1 (spins about x0), rotor 2 (about z0) and the
+    hinged body 3 (about y0), with the constant matrices A and B of eq. (5).
+
+    Immutable, comparable with ``==``, picklable.
+    """
+
+    def __init__(self, base: _Body, rotor1: _Body, rotor2: _Body, hinge: _Body) -> None:
+        """Assemble a device (eq. 3-5). Raises ParameterError on invalid parameters (the
+        message names the slot), TypeError when a body is not a Box, Cylinder or Inertia."""
+    @classmethod
+    def paper_laptop(cls) -> Device:
+        """The paper's laptop with the body positions of DESIGN.md section 5."""
+    @property
+    def base(self) -> _Body:
+        """The base (body 0) as given."""
+    @property
+    def rotor1(self) -> _Body:
+        """Rotor 1 (spins about x0)."""
+    @property
+    def rotor2(self) -> _Body:
+        """Rotor 2 (spins about z0)."""
+    @property
+    def hinge(self) -> _Body:
+        """The hinged secondary body 3 (turns about y0)."""
+    @property
+    def A(self) -> _F64Array:
+        """A of eq. (5): locked inertia about the system centre of mass, in F0 (kg m², (3, 3))."""
+    @property
+    def B(self) -> _F64Array:
+        """B of eq. (5): columns J1 x0, J2 z0, J3 y0 (kg m², (3, 3))."""
+    @property
+    def J(self) -> _F64Array:
+        """Axial inertias (J1, J2, J3) of rotor 1, rotor 2 and body 3 (kg m², (3,))."""
+    @property
+    def n(self) -> _F64Array:
+        """n = unit(b1 × b2): rotors 1 and 2 carry no momentum along n ((3,))."""
+    @property
+    def mass(self) -> float:
+        """Total mass (kg)."""
+    @property
+    def centre_of_mass(self) -> _F64Array:
+        """System centre of mass C* in F0 (m, (3,))."""
+    def fbar(self, theta: float, phi: float) -> _F64Array:
+        """f̄(θ, φ) = −M⁻¹ A⁻¹ B of eq. (6), shape (3, 3): (ψ̇, θ̇, φ̇) = f̄ θ̇r.
+
+        Raises SingularityError (set "euler") on cos θ = 0."""
+    def f(self, theta: float, phi: float) -> tuple[float, float, float]:
+        """(f11, f12, f13) of eq. (7): ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3.
+
+        Raises SingularityError on cos θ = 0 ("euler") or D = 0 ("input_transform")."""
+    def input_transform(self, theta: float, phi: float) -> _InputTransformDict:
+        """f11..f13 and D with partial derivatives up to second order at (θ, φ)."""
+    def D(self, theta: float, phi: float) -> float:
+        """D(θ, φ) = a1 cθ cφ − a2 cθ sφ + a3 sθ, a = A n (kg m²); D = 0 is the
+        input-transformation singular set."""
+    def brackets(self, theta: float, phi: float) -> tuple[float, float, float]:
+        """First components of the Lie brackets of eq. (8)-(9):
+        ([X1, X2], [X1, X3], [X2, X3]) = (∂f12/∂θ − ∂f11/∂φ, ∂f13/∂θ, ∂f13/∂φ)."""
+    def margins(self, theta: float, phi: float, theta_dot: float, phi_dot: float) -> _Margins:
+        """Normalised margins from the three singular sets at a state, and the nearest set."""
+    def rotor_speeds(self, theta: float, phi: float, rates: _Vec3) -> _F64Array:
+        """Rotor speeds (θ̇1, θ̇2, θ̇3) (rad/s, (3,)) giving rates = (θ̇, φ̇, θ̇3) at (θ, φ)
+        with H = A ω0 + B θ̇r = 0."""
+    def posture_rates(self, theta: float, phi: float, rotor_speeds: _Vec3) -> _F64Array:
+        """(ψ̇, θ̇, φ̇, θ̇3) (rad/s, (4,)) produced by the rotor speeds through eq. (6)."""
+    def momentum(self, omega0: _Vec3, rotor_speeds: _Vec3) -> _F64Array:
+        """H = A ω0 + B θ̇r (kg m²/s, (3,)) for the base angular velocity ω0 in F0."""
+    def decoupling(
+        self, theta: float, phi: float, theta3: float, theta_dot: float, phi_dot: float
+    ) -> tuple[float, float, float, float]:
+        """(λ1, λ2, λ3, λ4) of eq. (14): ÿ3 = λ1 θ̈ + λ2 φ̈ + λ3 θ̇3 + λ4."""
+    def to_flat(
+        self, posture: npt.ArrayLike, rates: npt.ArrayLike, accels: npt.ArrayLike
+    ) -> tuple[_F64Array, _F64Array, _F64Array]:
+        """Forward flat map (eq. 11, 13, 14): posture (ψ, θ, φ, θ3), rates (θ̇, φ̇, θ̇3) and
+        accelerations (θ̈, φ̈) to ``(y, yd, ydd)`` with y = (θ, φ, ψ − f13 θ3).
+
+        Shapes (4,), (3,), (2,) give (3,) outputs; (N, 4), (N, 3), (N, 2) give (N, 3).
+        Raises SingularityError on a singular set, ParameterError on a wrong shape or a
+        non-finite value, TypeError on a non-numeric dtype."""
+    def from_flat(
+        self, y: npt.ArrayLike, yd: npt.ArrayLike, ydd: npt.ArrayLike
+    ) -> _State | _States:
+        """Inverse flat map (eq. 15-16): dict with ``psi``, ``theta``, ``phi``, ``theta3``,
+        ``theta_dot``, ``phi_dot``, ``theta3_dot`` and ``rotor_speeds``.
+
+        Shape (3,) inputs give floats and a (3,) array; (N, 3) inputs give (N,) arrays and an
+        (N, 3) array. Raises like ``to_flat``."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]

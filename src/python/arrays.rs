@@ -1,0 +1,214 @@
+//! Reading array-like arguments (validated, copied into owned buffers) and building numpy
+//! outputs. Shared by every binding module.
+
+use numpy::ndarray::Array2;
+use numpy::prelude::*;
+use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+
+use super::errors::parameter_error;
+
+/// Batches at least this long are processed with the interpreter detached (GIL released).
+pub(crate) const DETACH_THRESHOLD: usize = 256;
+
+/// A validated argument of `width` columns: one row (a 1-D input) or `n` rows (2-D input).
+pub(crate) struct Rows {
+    /// `None` for a 1-D input of shape `(width,)`, `Some(n)` for shape `(n, width)`.
+    pub batch: Option<usize>,
+    /// Row-major values, `rows() * width` of them, all finite.
+    pub data: Vec<f64>,
+}
+
+impl Rows {
+    pub fn rows(&self) -> usize {
+        self.batch.unwrap_or(1)
+    }
+
+    pub fn shape_str(&self, width: usize) -> String {
+        match self.batch {
+            None => format!("({width},)"),
+            Some(n) => format!("({n}, {width})"),
+        }
+    }
+}
+
+fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|s| s.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+/// Convert `obj` to a float64 numpy array; integer and floating inputs are accepted, anything
+/// else (bool, complex, strings, objects) is a `TypeError` naming the argument.
+fn as_f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let py = obj.py();
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
+        return Ok(a.clone());
+    }
+    let np = py.import("numpy")?;
+    let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
+        parameter_error(
+            py,
+            format!("{name}: cannot convert to a numeric array ({e})"),
+        )
+    })?;
+    let untyped = arr.cast::<PyUntypedArray>()?;
+    let kind = untyped.dtype().kind();
+    if !matches!(kind, b'f' | b'i' | b'u') {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be an array of real numbers (float or int); got dtype {}",
+            untyped.dtype()
+        )));
+    }
+    let converted = arr.call_method1("astype", ("float64",))?;
+    Ok(converted.cast_into::<PyArrayDyn<f64>>()?)
+}
+
+/// Read `obj` as shape `(width,)` or `(n, width)`, checking that every value is finite.
+pub(crate) fn read_rows(obj: &Bound<'_, PyAny>, name: &str, width: usize) -> PyResult<Rows> {
+    let py = obj.py();
+    let arr = as_f64_array(obj, name)?;
+    let shape = arr.shape().to_vec();
+    let batch = match shape.as_slice() {
+        [w] if *w == width => None,
+        [n, w] if *w == width => Some(*n),
+        _ => {
+            return Err(parameter_error(
+                py,
+                format!(
+                    "{name} must have shape ({width},) or (N, {width}); got shape {}",
+                    shape_str(&shape)
+                ),
+            ))
+        }
+    };
+    let ro = arr.readonly();
+    let data: Vec<f64> = ro.as_array().iter().copied().collect();
+    if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+        let at = match batch {
+            None => format!("{name}[{k}]"),
+            Some(_) => format!("{name}[{}, {}]", k / width, k % width),
+        };
+        return Err(parameter_error(
+            py,
+            format!("{at} = {} is not a finite number", data[k]),
+        ));
+    }
+    Ok(Rows { batch, data })
+}
+
+/// Read `obj` as exactly one vector of length `N`.
+pub(crate) fn read_vector<const N: usize>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<[f64; N]> {
+    let rows = read_rows(obj, name, N)?;
+    if rows.batch.is_some() {
+        return Err(parameter_error(
+            obj.py(),
+            format!(
+                "{name} must have shape ({N},); got shape {}",
+                rows.shape_str(N)
+            ),
+        ));
+    }
+    let mut out = [0.0; N];
+    out.copy_from_slice(&rows.data);
+    Ok(out)
+}
+
+/// Check that the arguments are all 1-D or all 2-D with one number of rows.
+/// Returns that batch size (`None` when all are 1-D).
+pub(crate) fn common_batch(
+    py: Python<'_>,
+    args: &[(&str, &Rows, usize)],
+) -> PyResult<Option<usize>> {
+    let first = args[0].1.batch;
+    if args.iter().all(|(_, r, _)| r.batch == first) {
+        return Ok(first);
+    }
+    let names: Vec<&str> = args.iter().map(|(n, _, _)| *n).collect();
+    let shapes: Vec<String> = args
+        .iter()
+        .map(|(n, r, w)| format!("{n} {}", r.shape_str(*w)))
+        .collect();
+    Err(parameter_error(
+        py,
+        format!(
+            "{} must be all 1-D or all 2-D with the same number of rows; got {}",
+            names.join(", "),
+            shapes.join(", ")
+        ),
+    ))
+}
+
+/// A finite scalar argument.
+pub(crate) fn finite(py: Python<'_>, name: &str, value: f64) -> PyResult<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(parameter_error(
+            py,
+            format!("{name} = {value} is not a finite number"),
+        ))
+    }
+}
+
+/// A row-major buffer of `width` columns as a numpy array: shape `(width,)` when `batch` is
+/// `None`, `(n, width)` otherwise.
+pub(crate) fn rows_to_py<'py>(
+    py: Python<'py>,
+    batch: Option<usize>,
+    width: usize,
+    data: Vec<f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match batch {
+        None => data.into_pyarray(py).into_any(),
+        Some(n) => Array2::from_shape_vec((n, width), data)
+            .map_err(|e| parameter_error(py, e.to_string()))?
+            .into_pyarray(py)
+            .into_any(),
+    })
+}
+
+/// A column of per-row scalars: a Python float when `batch` is `None`, shape `(n,)` otherwise.
+pub(crate) fn column_to_py<'py>(
+    py: Python<'py>,
+    batch: Option<usize>,
+    data: Vec<f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match batch {
+        None => data[0].into_pyobject(py)?.into_any(),
+        Some(_) => PyArray1::from_vec(py, data).into_any(),
+    })
+}
+
+/// A 3×3 nalgebra matrix as a numpy array.
+pub(crate) fn matrix3_to_py<'py>(
+    py: Python<'py>,
+    m: &nalgebra::Matrix3<f64>,
+) -> Bound<'py, PyArray2<f64>> {
+    let rows: Vec<f64> = (0..3)
+        .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+        .collect();
+    Array2::from_shape_vec((3, 3), rows)
+        .expect("nine values make a 3x3 array")
+        .into_pyarray(py)
+}
+
+/// A 3-vector as a numpy array of shape (3,).
+pub(crate) fn vector3_to_py<'py>(
+    py: Python<'py>,
+    v: &nalgebra::Vector3<f64>,
+) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}

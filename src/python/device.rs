@@ -1,0 +1,751 @@
+//! `flatfall.Box`, `flatfall.Cylinder`, `flatfall.Inertia` and `flatfall.Device`.
+
+use nalgebra::{Vector2, Vector3, Vector4};
+use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+use super::arrays::{
+    column_to_py, common_batch, finite, matrix3_to_py, read_rows, read_vector, rows_to_py,
+    vector3_to_py, DETACH_THRESHOLD,
+};
+use super::errors::{core_error, parameter_error};
+use crate::device::{Body, Device, Shape};
+use crate::error::Error;
+use crate::flatness::FlatJet;
+use crate::kinematics::SINGULAR_TOLERANCE;
+
+/// Python-style literal of a float (Rust's `Debug` prints the shortest round-trip form).
+fn lit(x: f64) -> String {
+    format!("{x:?}")
+}
+
+fn lit3(v: &[f64; 3]) -> String {
+    format!("({}, {}, {})", lit(v[0]), lit(v[1]), lit(v[2]))
+}
+
+fn check_positive(py: Python<'_>, what: &str, value: f64) -> PyResult<()> {
+    finite(py, what, value)?;
+    if value <= 0.0 {
+        return Err(parameter_error(
+            py,
+            format!("{what} = {value} must be positive"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_com(py: Python<'_>, what: &str, com: &[f64; 3]) -> PyResult<()> {
+    for (k, &x) in com.iter().enumerate() {
+        finite(py, &format!("{what}.com[{k}]"), x)?;
+    }
+    Ok(())
+}
+
+/// A solid box: mass (kg), edge lengths along x0, y0, z0 (m), centre of mass in F0 (m).
+#[pyclass(module = "flatfall", name = "Box", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyBox {
+    /// Mass (kg).
+    #[pyo3(get)]
+    mass: f64,
+    size: [f64; 3],
+    com: [f64; 3],
+}
+
+#[pymethods]
+impl PyBox {
+    #[new]
+    #[pyo3(signature = (mass, size, com = [0.0; 3]))]
+    fn new(py: Python<'_>, mass: f64, size: [f64; 3], com: [f64; 3]) -> PyResult<Self> {
+        check_positive(py, "Box.mass", mass)?;
+        for (k, &s) in size.iter().enumerate() {
+            check_positive(py, &format!("Box.size[{k}]"), s)?;
+        }
+        check_com(py, "Box", &com)?;
+        Ok(PyBox { mass, size, com })
+    }
+
+    /// Centre of mass in F0 (m).
+    #[getter]
+    fn com(&self) -> (f64, f64, f64) {
+        (self.com[0], self.com[1], self.com[2])
+    }
+
+    /// Edge lengths along x0, y0, z0 (m).
+    #[getter]
+    fn size(&self) -> (f64, f64, f64) {
+        (self.size[0], self.size[1], self.size[2])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Box(mass={}, size={}, com={})",
+            lit(self.mass),
+            lit3(&self.size),
+            lit3(&self.com)
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let b = slf.get();
+        (slf.get_type(), (b.mass, b.size, b.com)).into_pyobject(py)
+    }
+}
+
+/// A solid cylinder: mass (kg), length and radius (m), centre of mass in F0 (m). Its axis is
+/// the spin axis of the slot it is put in (x0 for rotor 1 and the base, z0 for rotor 2, y0 for
+/// the hinged body 3).
+#[pyclass(module = "flatfall", name = "Cylinder", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyCylinder {
+    /// Mass (kg).
+    #[pyo3(get)]
+    mass: f64,
+    /// Length along the axis (m).
+    #[pyo3(get)]
+    length: f64,
+    /// Radius (m).
+    #[pyo3(get)]
+    radius: f64,
+    com: [f64; 3],
+}
+
+#[pymethods]
+impl PyCylinder {
+    #[new]
+    #[pyo3(signature = (mass, length, radius, com = [0.0; 3]))]
+    fn new(py: Python<'_>, mass: f64, length: f64, radius: f64, com: [f64; 3]) -> PyResult<Self> {
+        check_positive(py, "Cylinder.mass", mass)?;
+        check_positive(py, "Cylinder.length", length)?;
+        check_positive(py, "Cylinder.radius", radius)?;
+        check_com(py, "Cylinder", &com)?;
+        Ok(PyCylinder {
+            mass,
+            length,
+            radius,
+            com,
+        })
+    }
+
+    /// Centre of mass in F0 (m).
+    #[getter]
+    fn com(&self) -> (f64, f64, f64) {
+        (self.com[0], self.com[1], self.com[2])
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Cylinder(mass={}, length={}, radius={}, com={})",
+            lit(self.mass),
+            lit(self.length),
+            lit(self.radius),
+            lit3(&self.com)
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let b = slf.get();
+        (slf.get_type(), (b.mass, b.length, b.radius, b.com)).into_pyobject(py)
+    }
+}
+
+/// A body given by its mass (kg), its inertia tensor about its own centre of mass in F0
+/// (kg m², 3×3, symmetric positive definite) and its centre of mass in F0 (m).
+#[pyclass(module = "flatfall", name = "Inertia", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyInertia {
+    /// Mass (kg).
+    #[pyo3(get)]
+    mass: f64,
+    tensor: [[f64; 3]; 3],
+    com: [f64; 3],
+}
+
+#[pymethods]
+impl PyInertia {
+    #[new]
+    #[pyo3(signature = (mass, tensor, com = [0.0; 3]))]
+    fn new(py: Python<'_>, mass: f64, tensor: [[f64; 3]; 3], com: [f64; 3]) -> PyResult<Self> {
+        check_positive(py, "Inertia.mass", mass)?;
+        for (i, row) in tensor.iter().enumerate() {
+            for (j, &x) in row.iter().enumerate() {
+                finite(py, &format!("Inertia.tensor[{i}, {j}]"), x)?;
+            }
+        }
+        check_com(py, "Inertia", &com)?;
+        Ok(PyInertia { mass, tensor, com })
+    }
+
+    /// The inertia tensor about the body's centre of mass, in F0 (kg m²), shape (3, 3).
+    #[getter]
+    fn tensor<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix3_to_py(py, &nalgebra::Matrix3::from_fn(|i, j| self.tensor[i][j]))
+    }
+
+    /// Centre of mass in F0 (m).
+    #[getter]
+    fn com(&self) -> (f64, f64, f64) {
+        (self.com[0], self.com[1], self.com[2])
+    }
+
+    fn __repr__(&self) -> String {
+        let t = &self.tensor;
+        format!(
+            "Inertia(mass={}, tensor=({}, {}, {}), com={})",
+            lit(self.mass),
+            lit3(&t[0]),
+            lit3(&t[1]),
+            lit3(&t[2]),
+            lit3(&self.com)
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let b = slf.get();
+        (slf.get_type(), (b.mass, b.tensor, b.com)).into_pyobject(py)
+    }
+}
+
+/// A Python body object (`Box`, `Cylinder` or `Inertia`) as a core body.
+fn extract_body(obj: &Bound<'_, PyAny>, slot: &str) -> PyResult<Body> {
+    if let Ok(b) = obj.cast::<PyBox>() {
+        let b = b.get();
+        return Ok(Body::cuboid(b.mass, b.size, b.com));
+    }
+    if let Ok(c) = obj.cast::<PyCylinder>() {
+        let c = c.get();
+        return Ok(Body::cylinder(c.mass, c.length, c.radius, c.com));
+    }
+    if let Ok(i) = obj.cast::<PyInertia>() {
+        let i = i.get();
+        return Ok(Body::with_inertia(i.mass, i.tensor, i.com));
+    }
+    Err(PyTypeError::new_err(format!(
+        "{slot} must be a flatfall.Box, flatfall.Cylinder or flatfall.Inertia; got {}",
+        obj.get_type().name()?
+    )))
+}
+
+/// A core body as a Python body object.
+fn body_to_py<'py>(py: Python<'py>, body: &Body) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match body.shape {
+        Shape::Cuboid { size } => Bound::new(
+            py,
+            PyBox {
+                mass: body.mass,
+                size,
+                com: body.com,
+            },
+        )?
+        .into_any(),
+        Shape::Cylinder { length, radius } => Bound::new(
+            py,
+            PyCylinder {
+                mass: body.mass,
+                length,
+                radius,
+                com: body.com,
+            },
+        )?
+        .into_any(),
+        Shape::Inertia { tensor } => Bound::new(
+            py,
+            PyInertia {
+                mass: body.mass,
+                tensor,
+                com: body.com,
+            },
+        )?
+        .into_any(),
+    })
+}
+
+fn body_repr(body: &Body) -> String {
+    match body.shape {
+        Shape::Cuboid { size } => PyBox {
+            mass: body.mass,
+            size,
+            com: body.com,
+        }
+        .__repr__(),
+        Shape::Cylinder { length, radius } => PyCylinder {
+            mass: body.mass,
+            length,
+            radius,
+            com: body.com,
+        }
+        .__repr__(),
+        Shape::Inertia { tensor } => PyInertia {
+            mass: body.mass,
+            tensor,
+            com: body.com,
+        }
+        .__repr__(),
+    }
+}
+
+/// Run `work` detached from the interpreter when the batch is large.
+fn maybe_detach<T: Send>(py: Python<'_>, n: usize, work: impl FnOnce() -> T + Send) -> T {
+    if n >= DETACH_THRESHOLD {
+        py.detach(work)
+    } else {
+        work()
+    }
+}
+
+/// Flat outputs of a batch, row-major (n × 3 each).
+struct FlatRows {
+    y: Vec<f64>,
+    yd: Vec<f64>,
+    ydd: Vec<f64>,
+}
+
+fn to_flat_rows(
+    dev: &Device,
+    n: usize,
+    posture: &[f64],
+    rates: &[f64],
+    accels: &[f64],
+) -> Result<FlatRows, (usize, Error)> {
+    let mut out = FlatRows {
+        y: Vec::with_capacity(3 * n),
+        yd: Vec::with_capacity(3 * n),
+        ydd: Vec::with_capacity(3 * n),
+    };
+    for k in 0..n {
+        let q = Vector4::from_column_slice(&posture[4 * k..4 * k + 4]);
+        let u = Vector3::from_column_slice(&rates[3 * k..3 * k + 3]);
+        let w = Vector2::from_column_slice(&accels[2 * k..2 * k + 2]);
+        let jet = dev.to_flat(&q, &u, &w).map_err(|e| (k, e))?;
+        out.y.extend_from_slice(jet.y.as_slice());
+        out.yd.extend_from_slice(jet.yd.as_slice());
+        out.ydd.extend_from_slice(jet.ydd.as_slice());
+    }
+    Ok(out)
+}
+
+/// Columns of the inverse flat map of a batch.
+struct StateRows {
+    columns: [Vec<f64>; 7],
+    rotor_speeds: Vec<f64>,
+}
+
+const STATE_KEYS: [&str; 7] = [
+    "psi",
+    "theta",
+    "phi",
+    "theta3",
+    "theta_dot",
+    "phi_dot",
+    "theta3_dot",
+];
+
+fn from_flat_rows(
+    dev: &Device,
+    n: usize,
+    y: &[f64],
+    yd: &[f64],
+    ydd: &[f64],
+) -> Result<StateRows, (usize, Error)> {
+    let mut out = StateRows {
+        columns: core::array::from_fn(|_| Vec::with_capacity(n)),
+        rotor_speeds: Vec::with_capacity(3 * n),
+    };
+    for k in 0..n {
+        let jet = FlatJet {
+            y: Vector3::from_column_slice(&y[3 * k..3 * k + 3]),
+            yd: Vector3::from_column_slice(&yd[3 * k..3 * k + 3]),
+            ydd: Vector3::from_column_slice(&ydd[3 * k..3 * k + 3]),
+        };
+        let s = dev.from_flat(&jet).map_err(|e| (k, e))?;
+        let values = [
+            s.posture[0],
+            s.posture[1],
+            s.posture[2],
+            s.posture[3],
+            s.rates[0],
+            s.rates[1],
+            s.rates[2],
+        ];
+        for (col, v) in out.columns.iter_mut().zip(values) {
+            col.push(v);
+        }
+        out.rotor_speeds
+            .extend_from_slice(s.rotor_speeds.as_slice());
+    }
+    Ok(out)
+}
+
+/// A twin-body device: base (body 0), rotor 1 (spins about x0), rotor 2 (about z0) and the
+/// hinged body 3 (about y0), with the constant matrices A and B of eq. (5).
+#[pyclass(module = "flatfall", name = "Device", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyDevice {
+    pub(crate) inner: Device,
+}
+
+impl PyDevice {
+    /// The core device (for sibling binding modules).
+    #[allow(dead_code)]
+    pub(crate) fn device(&self) -> &Device {
+        &self.inner
+    }
+}
+
+#[pymethods]
+impl PyDevice {
+    #[new]
+    #[pyo3(signature = (base, rotor1, rotor2, hinge))]
+    fn new(
+        base: &Bound<'_, PyAny>,
+        rotor1: &Bound<'_, PyAny>,
+        rotor2: &Bound<'_, PyAny>,
+        hinge: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let inner = Device::new(
+            extract_body(base, "base")?,
+            extract_body(rotor1, "rotor1")?,
+            extract_body(rotor2, "rotor2")?,
+            extract_body(hinge, "hinge")?,
+        )?;
+        Ok(PyDevice { inner })
+    }
+
+    /// The paper's laptop with the body positions of DESIGN.md section 5.
+    #[classmethod]
+    fn paper_laptop(_cls: &Bound<'_, PyType>) -> Self {
+        PyDevice {
+            inner: Device::paper_laptop(),
+        }
+    }
+
+    /// The base (body 0) as given: a Box, Cylinder or Inertia.
+    #[getter]
+    fn base<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        body_to_py(py, &self.inner.bodies()[0])
+    }
+
+    /// Rotor 1 (spins about x0).
+    #[getter]
+    fn rotor1<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        body_to_py(py, &self.inner.bodies()[1])
+    }
+
+    /// Rotor 2 (spins about z0).
+    #[getter]
+    fn rotor2<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        body_to_py(py, &self.inner.bodies()[2])
+    }
+
+    /// The hinged secondary body 3 (turns about y0).
+    #[getter]
+    fn hinge<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        body_to_py(py, &self.inner.bodies()[3])
+    }
+
+    /// A of eq. (5): the locked inertia of the whole device about its centre of mass, in F0
+    /// (kg m², shape (3, 3), symmetric positive definite).
+    #[getter(A)]
+    fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix3_to_py(py, self.inner.a())
+    }
+
+    /// B of eq. (5): columns J1 x0, J2 z0, J3 y0 (kg m², shape (3, 3)); H = A ω0 + B θ̇r.
+    #[getter(B)]
+    fn b<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix3_to_py(py, self.inner.b())
+    }
+
+    /// Axial inertias (J1, J2, J3) of rotor 1, rotor 2 and body 3 (kg m², shape (3,)).
+    #[getter(J)]
+    fn j<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector3_to_py(py, &self.inner.axial_inertias())
+    }
+
+    /// n = unit(b1 × b2), the direction in which rotors 1 and 2 carry no momentum (shape (3,)).
+    #[getter]
+    fn n<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector3_to_py(py, self.inner.n())
+    }
+
+    /// Total mass (kg).
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.inner.mass()
+    }
+
+    /// System centre of mass C* in F0 (m, shape (3,)).
+    #[getter]
+    fn centre_of_mass<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector3_to_py(py, &self.inner.centre_of_mass())
+    }
+
+    /// f̄(θ, φ) = −M⁻¹ A⁻¹ B of eq. (6), shape (3, 3): (ψ̇, θ̇, φ̇) = f̄ θ̇r.
+    ///
+    /// Raises SingularityError (set "euler") on cos θ = 0.
+    fn fbar<'py>(
+        &self,
+        py: Python<'py>,
+        theta: f64,
+        phi: f64,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        Ok(matrix3_to_py(py, &self.inner.fbar(theta, phi)?))
+    }
+
+    /// (f11, f12, f13) of eq. (7) at (θ, φ): ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3.
+    ///
+    /// Raises SingularityError on cos θ = 0 ("euler") or D(θ, φ) = 0 ("input_transform").
+    fn f(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<(f64, f64, f64)> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let f = self.inner.input_transform(theta, phi)?.f;
+        Ok((f[0], f[1], f[2]))
+    }
+
+    /// The input transformation at (θ, φ) with its partial derivatives: a dict with floats
+    /// ``D``, ``D_theta``, ``D_phi`` and arrays of shape (3,) (index k is f1(k+1)) ``f``,
+    /// ``f_theta``, ``f_phi``, ``f_theta_theta``, ``f_theta_phi``, ``f_phi_phi``.
+    ///
+    /// Raises SingularityError like ``f``.
+    fn input_transform<'py>(
+        &self,
+        py: Python<'py>,
+        theta: f64,
+        phi: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let it = self.inner.input_transform(theta, phi)?;
+        let d = PyDict::new(py);
+        d.set_item("D", it.d)?;
+        d.set_item("D_theta", it.d_theta)?;
+        d.set_item("D_phi", it.d_phi)?;
+        d.set_item("f", PyArray1::from_slice(py, &it.f))?;
+        d.set_item("f_theta", PyArray1::from_slice(py, &it.f_theta))?;
+        d.set_item("f_phi", PyArray1::from_slice(py, &it.f_phi))?;
+        d.set_item("f_theta_theta", PyArray1::from_slice(py, &it.f_theta_theta))?;
+        d.set_item("f_theta_phi", PyArray1::from_slice(py, &it.f_theta_phi))?;
+        d.set_item("f_phi_phi", PyArray1::from_slice(py, &it.f_phi_phi))?;
+        Ok(d)
+    }
+
+    /// D(θ, φ) = a1 cθ cφ − a2 cθ sφ + a3 sθ with a = A n (kg m²): the coefficient of ψ̇ in the
+    /// momentum constraint along n. D = 0 is the input-transformation singular set.
+    #[pyo3(name = "D")]
+    fn d(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<f64> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        Ok(self.inner.d(theta, phi))
+    }
+
+    /// First components of the Lie brackets of eq. (8)-(9) at (θ, φ):
+    /// ([X1, X2], [X1, X3], [X2, X3]) = (∂f12/∂θ − ∂f11/∂φ, ∂f13/∂θ, ∂f13/∂φ).
+    /// The system is controllable (hence flat) where one of them is non-zero.
+    fn brackets(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<(f64, f64, f64)> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let b = self.inner.brackets(theta, phi)?;
+        Ok((b[0], b[1], b[2]))
+    }
+
+    /// Normalised distances (in [−1, 1]) of a state from the singular sets: a dict with
+    /// ``cos_theta`` = cos θ, ``d`` = D/|A n|, ``f13_dot`` = ḟ13/(|∇f13| |(θ̇, φ̇)|) (0 when
+    /// either factor is 0), ``nearest`` (name of the closest set) and ``nearest_margin`` (its
+    /// absolute margin). A margin below SINGULAR_TOLERANCE counts as on the set.
+    fn margins<'py>(
+        &self,
+        py: Python<'py>,
+        theta: f64,
+        phi: f64,
+        theta_dot: f64,
+        phi_dot: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let theta = finite(py, "theta", theta)?;
+        let phi = finite(py, "phi", phi)?;
+        let theta_dot = finite(py, "theta_dot", theta_dot)?;
+        let phi_dot = finite(py, "phi_dot", phi_dot)?;
+        let m = self.inner.margins(theta, phi, theta_dot, phi_dot);
+        let (set, value) = m.nearest();
+        let d = PyDict::new(py);
+        d.set_item("cos_theta", m.cos_theta)?;
+        d.set_item("d", m.d)?;
+        d.set_item("f13_dot", m.f13_dot)?;
+        d.set_item("nearest", set.name())?;
+        d.set_item("nearest_margin", value)?;
+        Ok(d)
+    }
+
+    /// Rotor speeds (θ̇1, θ̇2, θ̇3) (rad/s, shape (3,)) that give the rates
+    /// ``rates`` = (θ̇, φ̇, θ̇3) at (θ, φ) with zero angular momentum, H = A ω0 + B θ̇r = 0.
+    ///
+    /// Raises SingularityError like ``f``.
+    fn rotor_speeds<'py>(
+        &self,
+        py: Python<'py>,
+        theta: f64,
+        phi: f64,
+        rates: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let u = Vector3::from(read_vector::<3>(rates, "rates")?);
+        Ok(vector3_to_py(py, &self.inner.rotor_speeds(theta, phi, &u)?))
+    }
+
+    /// (ψ̇, θ̇, φ̇, θ̇3) (rad/s, shape (4,)) produced by the rotor speeds (θ̇1, θ̇2, θ̇3) at
+    /// (θ, φ), through eq. (6): the right-hand side of the plant.
+    ///
+    /// Raises SingularityError (set "euler") on cos θ = 0.
+    fn posture_rates<'py>(
+        &self,
+        py: Python<'py>,
+        theta: f64,
+        phi: f64,
+        rotor_speeds: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let r = Vector3::from(read_vector::<3>(rotor_speeds, "rotor_speeds")?);
+        let q = self.inner.posture_rates(theta, phi, &r)?;
+        Ok(PyArray1::from_slice(py, q.as_slice()))
+    }
+
+    /// Angular momentum H = A ω0 + B θ̇r about the centre of mass, in F0 (kg m²/s, shape (3,)),
+    /// for the base angular velocity ``omega0`` (in F0) and the rotor speeds.
+    fn momentum<'py>(
+        &self,
+        py: Python<'py>,
+        omega0: &Bound<'py, PyAny>,
+        rotor_speeds: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let w = Vector3::from(read_vector::<3>(omega0, "omega0")?);
+        let r = Vector3::from(read_vector::<3>(rotor_speeds, "rotor_speeds")?);
+        Ok(vector3_to_py(py, &self.inner.momentum(&w, &r)))
+    }
+
+    /// (λ1, λ2, λ3, λ4) of eq. (14): ÿ3 = λ1 θ̈ + λ2 φ̈ + λ3 θ̇3 + λ4 (λ4 with the first
+    /// derivatives ḟ11, ḟ12, see DESIGN.md section 3).
+    ///
+    /// Raises SingularityError on cos θ = 0 or D = 0.
+    fn decoupling(
+        &self,
+        py: Python<'_>,
+        theta: f64,
+        phi: f64,
+        theta3: f64,
+        theta_dot: f64,
+        phi_dot: f64,
+    ) -> PyResult<(f64, f64, f64, f64)> {
+        let theta = finite(py, "theta", theta)?;
+        let phi = finite(py, "phi", phi)?;
+        let theta3 = finite(py, "theta3", theta3)?;
+        let theta_dot = finite(py, "theta_dot", theta_dot)?;
+        let phi_dot = finite(py, "phi_dot", phi_dot)?;
+        let l = self
+            .inner
+            .decoupling(theta, phi, theta3, theta_dot, phi_dot)?
+            .lambda;
+        Ok((l[0], l[1], l[2], l[3]))
+    }
+
+    /// Forward flat map (eq. 11, 13, 14): posture (ψ, θ, φ, θ3), rates (θ̇, φ̇, θ̇3) and
+    /// accelerations (θ̈, φ̈) to the flat outputs y = (θ, φ, ψ − f13 θ3) and their first two
+    /// time derivatives. Returns ``(y, yd, ydd)``.
+    ///
+    /// Inputs of shape (4,), (3,), (2,) give outputs of shape (3,); inputs of shape (N, 4),
+    /// (N, 3), (N, 2) give outputs of shape (N, 3). Raises SingularityError on any singular set
+    /// (``index`` names the row), ParameterError on wrong shapes or non-finite values.
+    #[allow(clippy::wrong_self_convention)] // the Python API's names
+    fn to_flat<'py>(
+        &self,
+        py: Python<'py>,
+        posture: &Bound<'py, PyAny>,
+        rates: &Bound<'py, PyAny>,
+        accels: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let p = read_rows(posture, "posture", 4)?;
+        let r = read_rows(rates, "rates", 3)?;
+        let a = read_rows(accels, "accels", 2)?;
+        let batch = common_batch(
+            py,
+            &[("posture", &p, 4), ("rates", &r, 3), ("accels", &a, 2)],
+        )?;
+        let n = p.rows();
+        let dev = self.inner;
+        let out = maybe_detach(py, n, || to_flat_rows(&dev, n, &p.data, &r.data, &a.data))
+            .map_err(|(k, e)| core_error(py, e, batch.map(|_| k)))?;
+        (
+            rows_to_py(py, batch, 3, out.y)?,
+            rows_to_py(py, batch, 3, out.yd)?,
+            rows_to_py(py, batch, 3, out.ydd)?,
+        )
+            .into_pyobject(py)
+    }
+
+    /// Inverse flat map (eq. 15-16; θ̇3 from the third row of eq. 14): flat outputs ``y`` and
+    /// their derivatives ``yd``, ``ydd`` to the state. Returns a dict with keys ``psi``,
+    /// ``theta``, ``phi``, ``theta3``, ``theta_dot``, ``phi_dot``, ``theta3_dot`` and
+    /// ``rotor_speeds`` = (θ̇1, θ̇2, θ̇3).
+    ///
+    /// Inputs of shape (3,) give floats and a (3,) array; inputs of shape (N, 3) give arrays
+    /// of shape (N,) and (N, 3). Raises SingularityError on any singular set (ḟ13 = 0 is
+    /// "flat_map"), ParameterError on wrong shapes or non-finite values.
+    #[allow(clippy::wrong_self_convention)] // the Python API's names
+    fn from_flat<'py>(
+        &self,
+        py: Python<'py>,
+        y: &Bound<'py, PyAny>,
+        yd: &Bound<'py, PyAny>,
+        ydd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let y = read_rows(y, "y", 3)?;
+        let yd = read_rows(yd, "yd", 3)?;
+        let ydd = read_rows(ydd, "ydd", 3)?;
+        let batch = common_batch(py, &[("y", &y, 3), ("yd", &yd, 3), ("ydd", &ydd, 3)])?;
+        let n = y.rows();
+        let dev = self.inner;
+        let out = maybe_detach(py, n, || {
+            from_flat_rows(&dev, n, &y.data, &yd.data, &ydd.data)
+        })
+        .map_err(|(k, e)| core_error(py, e, batch.map(|_| k)))?;
+        let d = PyDict::new(py);
+        for (key, col) in STATE_KEYS.iter().zip(out.columns) {
+            d.set_item(key, column_to_py(py, batch, col)?)?;
+        }
+        d.set_item("rotor_speeds", rows_to_py(py, batch, 3, out.rotor_speeds)?)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let b = self.inner.bodies();
+        format!(
+            "Device(base={}, rotor1={}, rotor2={}, hinge={})",
+            body_repr(&b[0]),
+            body_repr(&b[1]),
+            body_repr(&b[2]),
+            body_repr(&b[3])
+        )
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let b = slf.get().inner.bodies();
+        let args = (
+            body_to_py(py, &b[0])?,
+            body_to_py(py, &b[1])?,
+            body_to_py(py, &b[2])?,
+            body_to_py(py, &b[3])?,
+        );
+        (slf.get_type(), args).into_pyobject(py)
+    }
+}
+
+/// Add the device classes and constants to the module.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyBox>()?;
+    m.add_class::<PyCylinder>()?;
+    m.add_class::<PyInertia>()?;
+    m.add_class::<PyDevice>()?;
+    m.add("SINGULAR_TOLERANCE", SINGULAR_TOLERANCE)?;
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! The exception hierarchy of `flatfall` and the conversion of core errors into it.
+//!
+//! ```text
+//! Exception
+//! └── FlatfallError
+//!     ├── SingularityError   (attributes: set, value, tolerance, index)
+//!     ├── InfeasibleError    (the planner: no trajectory meets the constraints)
+//!     └── ParameterError     (also a ValueError: invalid device parameter or input)
+//! ```
+//!
+//! Sibling binding modules (planner, simulator) raise these through `From<flatfall::Error>`
+//! (`?` on a core `Result`), [`parameter_error`], [`singularity_error`] and
+//! [`InfeasibleError::new_err`].
+
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyTuple, PyType};
+
+use crate::error::{Error, SingularSet};
+
+create_exception!(
+    flatfall,
+    FlatfallError,
+    PyException,
+    "Base class of every error raised by flatfall."
+);
+create_exception!(
+    flatfall,
+    SingularityError,
+    FlatfallError,
+    "A state lies on a singular set of the model (DESIGN.md section 4).\n\n\
+     Attributes: ``set`` names the set (``\"euler\"``: cos(theta) = 0; ``\"input_transform\"``: \
+     D(theta, phi) = 0; ``\"flat_map\"``: f13_dot = 0), ``value`` is the normalised margin that \
+     fell below ``tolerance``, ``index`` is the row of a batch input (None for a single state)."
+);
+create_exception!(
+    flatfall,
+    InfeasibleError,
+    FlatfallError,
+    "No trajectory satisfies the boundary conditions and constraints."
+);
+
+const PARAMETER_ERROR_DOC: &str = "An invalid device parameter or input (non-positive mass or \
+size, non-finite number, inertia that is not positive definite, spinning body that is not \
+axisymmetric, wrong array shape, ...). Both a FlatfallError and a ValueError.";
+
+static PARAMETER_ERROR: PyOnceLock<Py<PyType>> = PyOnceLock::new();
+
+/// `flatfall.ParameterError`, a subclass of both `FlatfallError` and `ValueError`.
+/// `create_exception!` takes a single base, so the class is made by calling `type`.
+pub(crate) fn parameter_error_type(py: Python<'_>) -> PyResult<&Bound<'_, PyType>> {
+    PARAMETER_ERROR
+        .get_or_try_init(py, || -> PyResult<Py<PyType>> {
+            let bases = PyTuple::new(
+                py,
+                [
+                    py.get_type::<FlatfallError>(),
+                    py.get_type::<PyValueError>(),
+                ],
+            )?;
+            let namespace = PyDict::new(py);
+            namespace.set_item("__module__", "flatfall")?;
+            namespace.set_item("__doc__", PARAMETER_ERROR_DOC)?;
+            let cls = py
+                .get_type::<PyType>()
+                .call1(("ParameterError", bases, namespace))?;
+            Ok(cls.cast_into::<PyType>()?.unbind())
+        })
+        .map(|t| t.bind(py))
+}
+
+/// A `flatfall.ParameterError` with the given message.
+pub(crate) fn parameter_error(py: Python<'_>, message: impl Into<String>) -> PyErr {
+    match parameter_error_type(py) {
+        Ok(ty) => PyErr::from_type(ty.clone(), message.into()),
+        Err(e) => e,
+    }
+}
+
+/// A `flatfall.SingularityError` carrying the set, margin, tolerance and batch row.
+pub(crate) fn singularity_error(
+    py: Python<'_>,
+    message: String,
+    set: SingularSet,
+    value: f64,
+    tolerance: f64,
+    index: Option<usize>,
+) -> PyErr {
+    let err = SingularityError::new_err(message);
+    let exc = err.value(py);
+    let set_attrs = || -> PyResult<()> {
+        exc.setattr("set", set.name())?;
+        exc.setattr("value", value)?;
+        exc.setattr("tolerance", tolerance)?;
+        exc.setattr("index", index)?;
+        Ok(())
+    };
+    match set_attrs() {
+        Ok(()) => err,
+        Err(e) => e,
+    }
+}
+
+/// Convert a core error, naming the batch row it came from (if any).
+pub(crate) fn core_error(py: Python<'_>, error: Error, index: Option<usize>) -> PyErr {
+    let message = match index {
+        Some(i) => format!("row {i}: {error}"),
+        None => error.to_string(),
+    };
+    match error {
+        Error::Singular {
+            set,
+            value,
+            tolerance,
+        } => singularity_error(py, message, set, value, tolerance, index),
+        Error::InvalidParameter { .. }
+        | Error::InvalidInertia { .. }
+        | Error::NotAxisymmetric { .. }
+        | Error::SingularA { .. } => parameter_error(py, message),
+    }
+}
+
+impl From<Error> for PyErr {
+    fn from(error: Error) -> PyErr {
+        Python::attach(|py| core_error(py, error, None))
+    }
+}
+
+/// Add the exception classes to the module.
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("FlatfallError", py.get_type::<FlatfallError>())?;
+    m.add("SingularityError", py.get_type::<SingularityError>())?;
+    m.add("InfeasibleError", py.get_type::<InfeasibleError>())?;
+    m.add("ParameterError", parameter_error_type(py)?)?;
+    Ok(())
+}

@@ -1,0 +1,21 @@
+//! Python bindings: the extension module `flatfall._core`, re-exported by the pure-Python
+//! package `flatfall` (python/flatfall/__init__.py).
+//!
+//! Layout: one file per area, each with a `register` function called from the module
+//! initialiser below. `errors` holds the exception hierarchy (and `From<flatfall::Error> for
+//! PyErr`), `arrays` the argument readers and numpy output helpers shared by all areas.
+//! The bindings stay thin: validation of shapes and types here, everything else in the core.
+
+use pyo3::prelude::*;
+
+pub(crate) mod arrays;
+pub(crate) mod device;
+pub(crate) mod errors;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    device::register(m)?;
+    Ok(())
+}
