@@ -159,9 +159,9 @@ fn closed_form_matches_fbar_route() {
                     continue;
                 }
                 let fr = f_from_fbar(&dev, t, p);
-                for k in 0..3 {
-                    let scale = fr[k].abs().max(1e-3);
-                    worst = worst.max((it.f[k] - fr[k]).abs() / scale);
+                for (fk, rk) in it.f.iter().zip(fr.iter()) {
+                    let scale = rk.abs().max(1e-3);
+                    worst = worst.max((fk - rk).abs() / scale);
                 }
             }
         }
