@@ -11,6 +11,8 @@ from scipy.integrate import solve_ivp
 import reference as ref
 from devices import DEVICES
 
+EPS = np.finfo(float).eps
+TINY = 16 * np.finfo(float).tiny  # absolute floor: subnormal results
 device = st.sampled_from(list(DEVICES.values()))
 angle = st.floats(-math.pi, math.pi)
 theta = st.floats(-1.4, 1.4)
@@ -50,9 +52,20 @@ def test_from_flat_inverts_to_flat(dev, q, u, w):
         "rotor_speeds",
     }
     assert all(isinstance(s[k], float) for k in s if k != "rotor_speeds")
-    got = [s["psi"], s["theta"], s["phi"], s["theta3"], s["theta_dot"], s["phi_dot"]]
-    np.testing.assert_allclose(got, [*q, u[0], u[1]], rtol=0, atol=1e-8)
-    assert s["theta3_dot"] == pytest.approx(u[2], abs=1e-7)
+    # theta, phi and their rates pass through unchanged.
+    assert (s["theta"], s["phi"], s["theta_dot"], s["phi_dot"]) == (q[1], q[2], u[0], u[1])
+    # theta3 = -(y3_dot - f11 u1 - f12 u2) / f13_dot (eq. 15) and theta3_dot (eq. 14, solved
+    # with lambda3 = -f13_dot) divide sums by small numbers: tolerances are those sums over
+    # the divisor, times a few eps (measured: 0.63 eps and 460 eps over 60000 states).
+    it = dev.input_transform(q[1], q[2])
+    f11u1, f12u2 = it["f"][0] * u[0], it["f"][1] * u[1]
+    f13_dot = it["f_theta"][2] * u[0] + it["f_phi"][2] * u[1]
+    c3 = (abs(yd[2]) + abs(f11u1) + abs(f12u2)) / abs(f13_dot)
+    assert abs(s["theta3"] - q[3]) <= 16 * EPS * c3 + TINY
+    assert abs(s["psi"] - q[0]) <= 16 * EPS * (abs(y[2]) + abs(it["f"][2]) * c3 + 1)
+    lam = dev.decoupling(q[1], q[2], q[3], u[0], u[1])
+    cu = (abs(ydd[2]) + abs(lam[0] * w[0]) + abs(lam[1] * w[1]) + abs(lam[3])) / abs(lam[2])
+    assert abs(s["theta3_dot"] - u[2]) <= 1e4 * EPS * (cu + c3 * abs(lam[0]) + 1)
     r = dev.rotor_speeds(q[1], q[2], u)
     np.testing.assert_allclose(s["rotor_speeds"], r, rtol=1e-6, atol=1e-9 * np.abs(r).max())
 

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 import reference as ref
 from devices import DEVICES
 
+EPS = np.finfo(float).eps
 device = st.sampled_from(list(DEVICES.values()))
 theta = st.floats(-1.45, 1.45)
 phi = st.floats(-math.pi, math.pi)
@@ -108,7 +109,9 @@ def test_rotor_speeds_give_zero_momentum(dev, th, ph, u):
     omega0 = ref.euler_rate_matrix(th, ph) @ np.array([psi_dot, u[0], u[1]])
     h = dev.A @ omega0 + dev.B @ r
     scale = np.abs(dev.A @ omega0).max() + np.abs(dev.B @ r).max() + 1e-300
-    assert np.abs(h).max() <= 1e-12 * scale
+    # Rounding is amplified near the singular sets: measured worst 1.15 eps / (|d| |cos theta|).
+    m = dev.margins(th, ph, u[0], u[1])
+    assert np.abs(h).max() <= 16 * EPS / abs(m["d"] * m["cos_theta"]) * scale
     np.testing.assert_allclose(dev.momentum(omega0, r), h, rtol=0, atol=1e-15 * scale)
     # The same speeds from the fbar route, and fbar maps them back to the Euler rates.
     fb = ref.fbar(dev.A, dev.B, th, ph)
