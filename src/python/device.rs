@@ -154,7 +154,9 @@ impl PyCylinder {
 }
 
 /// A body given by its mass (kg), its inertia tensor about its own centre of mass in F0
-/// (kg m², 3×3, symmetric positive definite) and its centre of mass in F0 (m).
+/// (kg m², 3×3) and its centre of mass in F0 (m). The tensor is checked when the body is
+/// assembled into a Device: symmetric, positive definite, principal moments obeying the
+/// triangle inequality, and axisymmetric about the spin axis in the spinning slots.
 #[pyclass(module = "flatfall", name = "Inertia", frozen, eq)]
 #[derive(Clone, Copy, PartialEq)]
 pub(crate) struct PyInertia {
@@ -383,6 +385,11 @@ fn from_flat_rows(
 
 /// A twin-body device: base (body 0), rotor 1 (spins about x0), rotor 2 (about z0) and the
 /// hinged body 3 (about y0), with the constant matrices A and B of eq. (5).
+///
+/// ``Device(base, rotor1, rotor2, hinge)`` takes four bodies (Box, Cylinder or Inertia) at the
+/// zero configuration, positions in F0; ``Device.paper_laptop()`` is the preset of DESIGN.md
+/// section 5. Raises ParameterError on an invalid device (the message names the slot).
+/// Immutable, comparable with ``==``, picklable.
 #[pyclass(module = "flatfall", name = "Device", frozen, eq)]
 #[derive(Clone, Copy, PartialEq)]
 pub(crate) struct PyDevice {

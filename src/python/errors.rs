@@ -132,7 +132,12 @@ impl From<Error> for PyErr {
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("FlatfallError", py.get_type::<FlatfallError>())?;
-    m.add("SingularityError", py.get_type::<SingularityError>())?;
+    let singularity = py.get_type::<SingularityError>();
+    // Class-level defaults, so that instances raised from Python code have the attributes too.
+    for attr in ["set", "value", "tolerance", "index"] {
+        singularity.setattr(attr, py.None())?;
+    }
+    m.add("SingularityError", singularity)?;
     m.add("InfeasibleError", py.get_type::<InfeasibleError>())?;
     m.add("ParameterError", parameter_error_type(py)?)?;
     Ok(())

@@ -250,3 +250,10 @@ def test_extreme_devices_never_panic(mass, size, offset):
         dev.to_flat((0.1, 0.2, 0.3, 0.4), U, (0.0, 0.0))
     except FlatfallError:
         pass
+
+
+def test_singularity_error_raised_from_python_has_the_attributes():
+    err = SingularityError("planned path crosses D = 0")
+    assert (err.set, err.value, err.tolerance, err.index) == (None, None, None, None)
+    err.set = "input_transform"
+    assert err.set == "input_transform" and SingularityError.set is None
