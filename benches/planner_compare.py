@@ -46,7 +46,9 @@ def channel_matrices(tau, r, n_free, T):
     def herm(t):
         if r == 3:
             return hermite5(t)
-        return np.stack([1 - 3 * t**2 + 2 * t**3, t - 2 * t**2 + t**3, 3 * t**2 - 2 * t**3, -(t**2) + t**3])
+        return np.stack(
+            [1 - 3 * t**2 + 2 * t**3, t - 2 * t**2 + t**3, 3 * t**2 - 2 * t**3, -(t**2) + t**3]
+        )
 
     val_h, val_f = herm(tau), free(tau)
     d_h = (herm(tau + eps) - herm(tau - eps)) / (2 * eps) / T
@@ -82,8 +84,12 @@ class SlsqpProblem:
             weights.append((b0 - a0) / 2 * w * T)
         self.quad = (np.concatenate(nodes), np.concatenate(weights))
         self.samples = 0.5 * (1 - np.cos(np.pi * (np.arange(samples) + 0.5) / samples))
-        self.mq = [channel_matrices(self.quad[0], r, k, T) for r, k in ((3, nf), (3, nf), (2, nf + 2))]
-        self.ms = [channel_matrices(self.samples, r, k, T) for r, k in ((3, nf), (3, nf), (2, nf + 2))]
+        self.mq = [
+            channel_matrices(self.quad[0], r, k, T) for r, k in ((3, nf), (3, nf), (2, nf + 2))
+        ]
+        self.ms = [
+            channel_matrices(self.samples, r, k, T) for r, k in ((3, nf), (3, nf), (2, nf + 2))
+        ]
         pre = flatfall.check(device, m)
         self.sign = np.sign(pre["f13_change"])
         f_end = flat_margin * min(abs(pre["f13_dot"][0]), abs(pre["f13_dot"][1]))
@@ -112,7 +118,7 @@ class SlsqpProblem:
         return -g / d, -a3 / d, -self.c / d, self.c * dt / d**2, self.c * dp / d**2
 
     def speeds(self, z, mats):
-        (th, thd), (ph, phd), (t3, t3d) = self.channels(z, mats)
+        (th, thd), (ph, phd), (_, t3d) = self.channels(z, mats)
         f11, f12, f13, _, _ = self.f_terms(th, ph)
         psid = f11 * thd + f12 * phd + f13 * t3d
         ct, st, cp, sp = np.cos(th), np.sin(th), np.cos(ph), np.sin(ph)
@@ -132,7 +138,9 @@ class SlsqpProblem:
         (th, thd), (ph, phd), (t3, _) = self.channels(z, self.ms)
         _, _, _, f13t, f13p = self.f_terms(th, ph)
         f13d = f13t * thd + f13p * phd
-        return np.concatenate([t3 - self.lo, self.hi - t3, (self.sign * f13d - self.required) / self.required])
+        return np.concatenate(
+            [t3 - self.lo, self.hi - t3, (self.sign * f13d - self.required) / self.required]
+        )
 
     def solve(self):
         z0 = np.zeros(self.n)
@@ -165,7 +173,8 @@ def main():
     t_ff, plan = median_time(lambda: flatfall.plan(device, m), 20)
     r = plan.report
     print(
-        f"flatfall.plan: median {t_ff * 1e3:.2f} ms over 20 solves; {r['iterations']} SCP iterations, "
+        f"flatfall.plan: median {t_ff * 1e3:.2f} ms over 20 solves; "
+        f"{r['iterations']} SCP iterations, "
         f"{r['qp_solves']} QPs, {r['qp_iterations']} Clarabel iterations, "
         f"{r['qp_time'] / r['qp_solves'] * 1e3:.3f} ms per QP; energy {r['energy']:.6e}"
     )

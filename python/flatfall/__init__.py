@@ -10,32 +10,52 @@ Main names:
   preset of DESIGN.md section 5.
 - ``Device.to_flat`` / ``Device.from_flat`` -- the flat outputs of the paper's eq. (11) and the
   inverse map of eq. (15)-(16), vectorised over rows.
+- :class:`Maneuver`, :class:`Limits`, :func:`plan` -> :class:`Plan` -- constrained
+  point-to-point maneuvers planned by sequential convex programming (Clarabel);
+  :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`.
 - :class:`FlatfallError` and its subclasses :class:`SingularityError`,
-  :class:`ParameterError` (also a ``ValueError``) and :class:`InfeasibleError`.
+  :class:`ParameterError` (also a ``ValueError``), :class:`InfeasibleError` and
+  :class:`ConvergenceError`.
 """
 
 from flatfall._core import (
     SINGULAR_TOLERANCE,
     Box,
+    ConvergenceError,
     Cylinder,
     Device,
     FlatfallError,
     Inertia,
     InfeasibleError,
+    Limits,
+    Maneuver,
     ParameterError,
+    Plan,
     SingularityError,
     __version__,
+    check,
+    min_duration,
+    plan,
+    speed_limit_analysis,
 )
 
 __all__ = [
     "SINGULAR_TOLERANCE",
     "Box",
+    "ConvergenceError",
     "Cylinder",
     "Device",
     "FlatfallError",
     "Inertia",
     "InfeasibleError",
+    "Limits",
+    "Maneuver",
     "ParameterError",
+    "Plan",
     "SingularityError",
     "__version__",
+    "check",
+    "min_duration",
+    "plan",
+    "speed_limit_analysis",
 ]

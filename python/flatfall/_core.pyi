@@ -254,3 +254,183 @@ class Device:
     def __eq__(self, other: object) -> bool: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class ConvergenceError(FlatfallError):
+    """The planner stopped without a verified trajectory."""
+
+    condition: str
+    iterations: int
+    violation: float
+    psi_error: float
+
+class Maneuver:
+    """A point-to-point maneuver (paper Sec. II-C, Table I): postures (ψ, θ, φ, θ3) (rad),
+    rates (θ̇, φ̇, θ̇3) (rad/s) and accelerations (θ̈, φ̈) (rad/s²) at both ends, over
+    ``duration`` seconds or the fall from ``drop_height`` metres (t_f = √(2h/g))."""
+
+    def __init__(
+        self,
+        *,
+        start: Sequence[float],
+        end: Sequence[float],
+        start_rates: Sequence[float],
+        end_rates: Sequence[float],
+        duration: float | None = None,
+        start_accels: Sequence[float] | None = None,
+        end_accels: Sequence[float] | None = None,
+        drop_height: float | None = None,
+    ) -> None: ...
+    @classmethod
+    def paper_reversed(cls) -> Maneuver:
+        """Table I with the rates reversed (toward the target): it plans."""
+    @classmethod
+    def paper_as_printed(cls) -> Maneuver:
+        """Table I as printed: it breaks the sign condition."""
+    @property
+    def duration(self) -> float:
+        """Fall time (s)."""
+    @property
+    def drop_height(self) -> float:
+        """Drop height of the centre of mass for this duration (m)."""
+    @property
+    def start(self) -> tuple[float, float, float, float]:
+        """(ψ, θ, φ, θ3) at t0 (rad)."""
+    @property
+    def end(self) -> tuple[float, float, float, float]:
+        """(ψ, θ, φ, θ3) at tf (rad)."""
+    @property
+    def start_rates(self) -> tuple[float, float, float]:
+        """(θ̇, φ̇, θ̇3) at t0 (rad/s)."""
+    @property
+    def end_rates(self) -> tuple[float, float, float]:
+        """(θ̇, φ̇, θ̇3) at tf (rad/s)."""
+    @property
+    def start_accels(self) -> tuple[float, float]:
+        """(θ̈, φ̈) at t0 (rad/s²)."""
+    @property
+    def end_accels(self) -> tuple[float, float]:
+        """(θ̈, φ̈) at tf (rad/s²)."""
+    def time_scaled(self, duration: float) -> Maneuver:
+        """The same maneuver over ``duration`` with rates and accelerations time-scaled
+        (exact for this driftless system)."""
+    def with_duration(self, duration: float) -> Maneuver:
+        """The same boundary data over another duration."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class Limits:
+    """Limits on a trajectory: θ3 range (rad, default (0, π/2)), |speed| limits (rad/s) for
+    the rotors (one number or a pair) and the hinge, the distance of θ from ±π/2 (rad,
+    default 5°) and the required |ḟ13| as a fraction (default 0.25) of its smaller end value
+    at the ends and of the mean rate |Δf13|/T in the middle."""
+
+    def __init__(
+        self,
+        theta3: tuple[float, float] | None = None,
+        rotor_speed: float | tuple[float, float] | None = None,
+        hinge_speed: float | None = None,
+        euler_margin: float | None = None,
+        flat_margin: float | None = None,
+    ) -> None: ...
+    @property
+    def theta3(self) -> tuple[float, float]:
+        """θ3 range (rad)."""
+    @property
+    def rotor_speed(self) -> tuple[float, float] | None:
+        """|θ̇1|, |θ̇2| limits (rad/s) or None."""
+    @property
+    def hinge_speed(self) -> float | None:
+        """|θ̇3| limit (rad/s) or None."""
+    @property
+    def euler_margin(self) -> float:
+        """Required distance of θ from ±π/2 (rad)."""
+    @property
+    def flat_margin(self) -> float:
+        """Required |ḟ13| as a fraction of its reference values."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class _Sample(TypedDict):
+    t: _F64Array
+    psi: _F64Array
+    theta: _F64Array
+    phi: _F64Array
+    theta3: _F64Array
+    psi_dot: _F64Array
+    rates: _F64Array
+    rotor_speeds: _F64Array
+    y: _F64Array
+    yd: _F64Array
+    ydd: _F64Array
+
+class Plan:
+    """A planned maneuver, exact to evaluate at any time (polynomials and quadrature)."""
+
+    def sample(self, t: float | npt.ArrayLike) -> _Sample:
+        """Evaluate at time(s) ``t`` (s, within [0, duration]): (N,) angles and ψ̇, (N, 3)
+        rates, rotor speeds (θ̇1, θ̇2, θ̇3) and flat outputs y, ẏ, ÿ."""
+    @property
+    def duration(self) -> float:
+        """Fall time (s)."""
+    @property
+    def maneuver(self) -> Maneuver:
+        """The maneuver planned."""
+    @property
+    def limits(self) -> Limits:
+        """The limits planned for."""
+    @property
+    def coefficients(self) -> _F64Array:
+        """The free coefficients (decision variables), for warm starts."""
+    @property
+    def report(self) -> dict[str, Any]:
+        """Solver statistics (status, iterations, QPs, times) and the verified figures
+        (peak speeds, θ3 range, min |D|, min |ḟ13|, ψ̇ and ψ̈ at the ends, end error,
+        worst margins)."""
+    def export(self) -> dict[str, Any]:
+        """Compact export for an embedded controller: family, duration, the channel
+        polynomials in τ = t/T (3 × 17, power basis) and ψ at the quadrature knots."""
+
+def plan(
+    device: Device,
+    maneuver: Maneuver,
+    limits: Limits | None = None,
+    *,
+    family: Literal["angles", "flat_outputs"] = "angles",
+    objective: Literal["energy", "peak"] = "energy",
+    samples: int = 100,
+    degree: int = 4,
+    max_iterations: int = 200,
+    warm_start: Plan | None = None,
+) -> Plan:
+    """Plan a maneuver under limits by sequential convex programming (Clarabel QPs).
+    Raises InfeasibleError (``condition`` names it; for speed limits also
+    ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``) when no
+    trajectory exists, ConvergenceError when the optimiser stops without a verified plan."""
+
+def check(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> dict[str, Any]:
+    """The feasibility pre-check only: D at the ends, ḟ13 at the ends and the change of
+    f13, cos θ, ψ̇ at the ends; raises InfeasibleError naming the condition."""
+
+def speed_limit_analysis(
+    device: Device,
+    maneuver: Maneuver,
+    limits: Limits,
+    *,
+    samples: int = 100,
+    degree: int = 4,
+    max_iterations: int = 200,
+) -> dict[str, Any]:
+    """Smallest achievable peaks (together and per actuator) and the minimum duration and
+    drop height at which the speed limits hold."""
+
+def min_duration(
+    device: Device,
+    maneuver: Maneuver,
+    limits: Limits,
+    *,
+    samples: int = 100,
+    degree: int = 4,
+    max_iterations: int = 200,
+) -> dict[str, Any]:
+    """``speed_limit_analysis`` plus ``plan``: the verified plan at the minimum duration
+    with the maneuver's own boundary rates."""

@@ -110,19 +110,27 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         "minimum duration", lambda: _core.min_duration(sc.device, sc.maneuver, sc.limits, **opts)
     )
     names = ("rotor 1", "rotor 2", "hinge")
-    print(f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
-          f"{r['min_peak_ratio']:.4f} x the limit")
+    print(
+        f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
+        f"{r['min_peak_ratio']:.4f} x the limit"
+    )
     for i, name in enumerate(names):
         lim = r["limits"][i]
         if lim is not None:
-            print(f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
-                  f" rad/s, alone {r['min_peak_each'][i]:.3f} rad/s")
-    print(f"shortest fall meeting the limits: {r['min_duration']:.4f} s "
-          f"(drop height {r['min_drop_height']:.3f} m); exact time scaling gives "
-          f"{r['min_duration_scaled']:.4f} s with the boundary rates scaled too")
+            print(
+                f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
+                f" rad/s, alone {r['min_peak_each'][i]:.3f} rad/s"
+            )
+    print(
+        f"shortest fall meeting the limits: {r['min_duration']:.4f} s "
+        f"(drop height {r['min_drop_height']:.3f} m); exact time scaling gives "
+        f"{r['min_duration_scaled']:.4f} s with the boundary rates scaled too"
+    )
     p = r["plan"].report
-    print(f"confirmed by a plan at {r['min_duration']:.4f} s: peaks "
-          f"{p['peak_speeds'][0]:.3f}, {p['peak_speeds'][1]:.3f}, {p['peak_speeds'][2]:.3f} rad/s")
+    print(
+        f"confirmed by a plan at {r['min_duration']:.4f} s: peaks "
+        f"{p['peak_speeds'][0]:.3f}, {p['peak_speeds'][1]:.3f}, {p['peak_speeds'][2]:.3f} rad/s"
+    )
     return EXIT_OK
 
 
@@ -140,7 +148,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(_check_text(sc))
     plan = _plan(sc)
     rep = plan.report
-    n = int(round(plan.duration / 1e-3)) + 1
+    n = round(plan.duration / 1e-3) + 1
     t = np.linspace(0.0, plan.duration, n)
     s = plan.sample(t)
     runs = {}
@@ -157,9 +165,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     # trajectory.csv: the plan, then each run, sampled at their own times.
     header = "source,t,psi,theta,phi,theta3,theta1_dot,theta2_dot,theta3_dot"
-    rows = [
-        np.column_stack([t, s["psi"], s["theta"], s["phi"], s["theta3"], s["rotor_speeds"]])
-    ]
+    rows = [np.column_stack([t, s["psi"], s["theta"], s["phi"], s["theta3"], s["rotor_speeds"]])]
     labels = ["plan"] * n
     for name, r in runs.items():
         rows.append(np.column_stack([r["t"], r["posture"], r["rotor_speeds"]]))
@@ -191,23 +197,40 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         figures = _with_progress("figures", lambda: fig.write_all(out, sc, plan, s, runs))
     table = [("quantity", "value")]
-    table.append(("plan status", f"{rep['status']} ({rep['iterations']} SCP iterations, "
-                                 f"{rep['qp_solves']} QPs, {rep['solve_time'] * 1e3:.1f} ms)"))
+    table.append(
+        (
+            "plan status",
+            f"{rep['status']} ({rep['iterations']} SCP iterations, "
+            f"{rep['qp_solves']} QPs, {rep['solve_time'] * 1e3:.1f} ms)",
+        )
+    )
     table.append(("peak speeds (rad/s)", ", ".join(f"{v:.3f}" for v in rep["peak_speeds"])))
-    table.append(("theta3 range (deg)", f"{_deg(rep['theta3_range'][0]):.3f} .. "
-                                        f"{_deg(rep['theta3_range'][1]):.3f}"))
+    table.append(
+        (
+            "theta3 range (deg)",
+            f"{_deg(rep['theta3_range'][0]):.3f} .. {_deg(rep['theta3_range'][1]):.3f}",
+        )
+    )
     table.append(("plan end error (deg)", ", ".join(f"{_deg(v):.2e}" for v in rep["end_error"])))
     for name, r in runs.items():
         sm = r["summary"]
-        table.append((f"{name}: final error (deg)",
-                      ", ".join(f"{_deg(v):.3g}" for v in sm["final_error"])))
-        table.append((f"{name}: theta3 range (deg)",
-                      f"{_deg(sm['theta3_range'][0]):.2f} .. {_deg(sm['theta3_range'][1]):.2f}"))
-        table.append((f"{name}: peak speeds (rad/s)",
-                      ", ".join(f"{v:.1f}" for v in sm["peak_speeds"])))
+        table.append(
+            (f"{name}: final error (deg)", ", ".join(f"{_deg(v):.3g}" for v in sm["final_error"]))
+        )
+        table.append(
+            (
+                f"{name}: theta3 range (deg)",
+                f"{_deg(sm['theta3_range'][0]):.2f} .. {_deg(sm['theta3_range'][1]):.2f}",
+            )
+        )
+        table.append(
+            (f"{name}: peak speeds (rad/s)", ", ".join(f"{v:.1f}" for v in sm["peak_speeds"]))
+        )
     print(_table(table))
-    print(f"wrote {out / 'report.json'}, {out / 'trajectory.csv'}"
-          + "".join(f", {out / f}" for f in figures))
+    print(
+        f"wrote {out / 'report.json'}, {out / 'trajectory.csv'}"
+        + "".join(f", {out / f}" for f in figures)
+    )
     return EXIT_OK
 
 

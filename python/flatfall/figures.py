@@ -15,8 +15,8 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 ANGLES = ("psi", "theta", "phi", "theta3")
 LABELS = (r"$\psi$", r"$\theta$", r"$\phi$", r"$\theta_3$")
@@ -80,8 +80,14 @@ def singular_map(out: Path, device, s: dict[str, np.ndarray]) -> str:
     ph = np.radians(np.linspace(-90, 90, 121))
     d = np.array([[device.D(a, b) for a in th] for b in ph])
     fig, ax = plt.subplots(figsize=(6, 5))
-    ax.contourf(np.degrees(th), np.degrees(ph), np.sign(d), levels=[-1.5, 0, 1.5],
-                colors=["#f4c7c3", "#c6e2c3"], alpha=0.8)
+    ax.contourf(
+        np.degrees(th),
+        np.degrees(ph),
+        np.sign(d),
+        levels=[-1.5, 0, 1.5],
+        colors=["#f4c7c3", "#c6e2c3"],
+        alpha=0.8,
+    )
     ax.contour(np.degrees(th), np.degrees(ph), d, levels=[0.0], colors="r", linewidths=1.5)
     # Direction of grad f13 = (c / D^2) grad D on a coarse grid.
     tq = np.radians(np.linspace(-80, 80, 15))
@@ -105,15 +111,22 @@ def singular_map(out: Path, device, s: dict[str, np.ndarray]) -> str:
     ax.plot(np.degrees(s["theta"][-1]), np.degrees(s["phi"][-1]), "bs", label="end")
     ax.set_xlabel(r"$\theta$ (deg)")
     ax.set_ylabel(r"$\phi$ (deg)")
-    ax.set_title("Singular sets: sign of D (green +, red -), D = 0 (red);\n"
-                 r"arrows: direction of $\nabla f_{13}$ ($\dot f_{13}$ = 0 across them)")
+    ax.set_title(
+        "Singular sets: sign of D (green +, red -), D = 0 (red);\n"
+        r"arrows: direction of $\nabla f_{13}$ ($\dot f_{13}$ = 0 across them)"
+    )
     ax.legend(loc="lower right", fontsize=8)
     return _save(fig, out / "singular_sets.png")
 
 
-def write_all(out: Path, scenario, plan, s: dict[str, np.ndarray], runs: dict[str, Any]) -> list[str]:
+def write_all(
+    out: Path, scenario, plan, s: dict[str, np.ndarray], runs: dict[str, Any]
+) -> list[str]:
     """Write every figure for a scenario; returns the file names."""
-    files = [plan_angles(out, s, scenario.name), plan_speeds(out, s, scenario.limits, scenario.name)]
+    files = [
+        plan_angles(out, s, scenario.name),
+        plan_speeds(out, s, scenario.limits, scenario.name),
+    ]
     if runs:
         files += responses(out, s, runs)
     files.append(singular_map(out, scenario.device, s))

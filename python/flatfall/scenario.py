@@ -179,7 +179,9 @@ def _device(r: _Reader, data: dict) -> Device:
         return Device.paper_laptop()
     for k in t:
         if k not in {"base", "rotor1", "rotor2", "hinge"}:
-            raise r.error(f"device.{k}", "unknown key; allowed: preset, base, rotor1, rotor2, hinge")
+            raise r.error(
+                f"device.{k}", "unknown key; allowed: preset, base, rotor1, rotor2, hinge"
+            )
     bodies = {slot: _body(r, t, slot) for slot in ("base", "rotor1", "rotor2", "hinge")}
     try:
         return Device(**bodies)
@@ -224,7 +226,9 @@ def _limits(r: _Reader, data: dict) -> Limits:
     if "rotor_speed_rad_s" in t:
         v = t["rotor_speed_rad_s"]
         if isinstance(v, list):
-            kw["rotor_speed"] = tuple(r.vector(t, "rotor_speed_rad_s", "limits.rotor_speed_rad_s", 2))
+            kw["rotor_speed"] = tuple(
+                r.vector(t, "rotor_speed_rad_s", "limits.rotor_speed_rad_s", 2)
+            )
         else:
             kw["rotor_speed"] = r.number(t, "rotor_speed_rad_s", "limits.rotor_speed_rad_s")
     if "hinge_speed_rad_s" in t:
@@ -263,7 +267,9 @@ def _simulations(r: _Reader, data: dict) -> list[SimulationSpec]:
         return []
     controllers = t.get("controllers", ["pd", "replan"])
     if not isinstance(controllers, list) or not all(c in ("pd", "replan") for c in controllers):
-        raise r.error("simulation.controllers", f"must be a list of 'pd'/'replan', got {controllers!r}")
+        raise r.error(
+            "simulation.controllers", f"must be a list of 'pd'/'replan', got {controllers!r}"
+        )
     err = _deg(r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4))
     dt = r.number(t, "dt_s", "simulation.dt_s", 1e-3)
     if dt <= 0:

@@ -11,11 +11,13 @@ use pyo3::prelude::*;
 pub(crate) mod arrays;
 pub(crate) mod device;
 pub(crate) mod errors;
+pub(crate) mod plan;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
     device::register(m)?;
+    plan::register(m)?;
     Ok(())
 }

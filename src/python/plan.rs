@@ -6,10 +6,12 @@ use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
-use super::arrays::{finite, read_rows, read_vector, rows_to_py};
+use super::arrays::{finite, read_vector, rows_to_py};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallError, InfeasibleError};
-use crate::planner::{self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, SpeedLimitReport};
+use crate::planner::{
+    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, SpeedLimitReport,
+};
 use crate::trajectory::Family;
 
 create_exception!(
@@ -51,9 +53,18 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
         } => {
             let items = (|| -> PyResult<Vec<(&str, Py<PyAny>)>> {
                 Ok(vec![
-                    ("iterations", iterations.into_pyobject(py)?.into_any().unbind()),
-                    ("violation", violation.into_pyobject(py)?.into_any().unbind()),
-                    ("psi_error", psi_error.into_pyobject(py)?.into_any().unbind()),
+                    (
+                        "iterations",
+                        iterations.into_pyobject(py)?.into_any().unbind(),
+                    ),
+                    (
+                        "violation",
+                        violation.into_pyobject(py)?.into_any().unbind(),
+                    ),
+                    (
+                        "psi_error",
+                        psi_error.into_pyobject(py)?.into_any().unbind(),
+                    ),
                 ])
             })();
             match items {
@@ -65,19 +76,43 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
 }
 
 fn opt3<'py>(py: Python<'py>, v: &[Option<f64>; 3]) -> PyResult<Bound<'py, PyTuple>> {
-    PyTuple::new(py, v.iter().map(|x| *x))
+    PyTuple::new(py, v.iter().copied())
 }
 
-fn speed_report_items<'a>(py: Python<'_>, r: &SpeedLimitReport) -> PyResult<Vec<(&'a str, Py<PyAny>)>> {
+fn speed_report_items<'a>(
+    py: Python<'_>,
+    r: &SpeedLimitReport,
+) -> PyResult<Vec<(&'a str, Py<PyAny>)>> {
     Ok(vec![
-        ("duration", r.duration.into_pyobject(py)?.into_any().unbind()),
+        (
+            "duration",
+            r.duration.into_pyobject(py)?.into_any().unbind(),
+        ),
         ("limits", opt3(py, &r.limits)?.into_any().unbind()),
-        ("min_peak_speeds", PyTuple::new(py, r.min_peak_speeds)?.into_any().unbind()),
-        ("min_peak_ratio", r.min_peak_ratio.into_pyobject(py)?.into_any().unbind()),
-        ("min_peak_each", opt3(py, &r.min_peak_each)?.into_any().unbind()),
-        ("min_duration", r.min_duration.into_pyobject(py)?.into_any().unbind()),
-        ("min_drop_height", r.min_drop_height.into_pyobject(py)?.into_any().unbind()),
-        ("min_duration_scaled", r.min_duration_scaled.into_pyobject(py)?.into_any().unbind()),
+        (
+            "min_peak_speeds",
+            PyTuple::new(py, r.min_peak_speeds)?.into_any().unbind(),
+        ),
+        (
+            "min_peak_ratio",
+            r.min_peak_ratio.into_pyobject(py)?.into_any().unbind(),
+        ),
+        (
+            "min_peak_each",
+            opt3(py, &r.min_peak_each)?.into_any().unbind(),
+        ),
+        (
+            "min_duration",
+            r.min_duration.into_pyobject(py)?.into_any().unbind(),
+        ),
+        (
+            "min_drop_height",
+            r.min_drop_height.into_pyobject(py)?.into_any().unbind(),
+        ),
+        (
+            "min_duration_scaled",
+            r.min_duration_scaled.into_pyobject(py)?.into_any().unbind(),
+        ),
     ])
 }
 
@@ -119,16 +154,25 @@ impl PyManeuver {
             (None, Some(h)) => {
                 let h = finite(py, "drop_height", h)?;
                 if h <= 0.0 {
-                    return Err(parameter_error(py, format!("drop_height must be positive, got {h}")));
+                    return Err(parameter_error(
+                        py,
+                        format!("drop_height must be positive, got {h}"),
+                    ));
                 }
                 Maneuver::duration_for_drop(h)
             }
             _ => {
-                return Err(parameter_error(py, "give exactly one of duration or drop_height"));
+                return Err(parameter_error(
+                    py,
+                    "give exactly one of duration or drop_height",
+                ));
             }
         };
         if duration <= 0.0 {
-            return Err(parameter_error(py, format!("duration must be positive, got {duration}")));
+            return Err(parameter_error(
+                py,
+                format!("duration must be positive, got {duration}"),
+            ));
         }
         let accel = |obj: Option<&Bound<'_, PyAny>>, name: &str| -> PyResult<[f64; 2]> {
             match obj {
@@ -165,6 +209,7 @@ impl PyManeuver {
         }
     }
 
+    /// Fall time (s).
     #[getter]
     fn duration(&self) -> f64 {
         self.inner.duration
@@ -174,30 +219,36 @@ impl PyManeuver {
     fn drop_height(&self) -> f64 {
         Maneuver::drop_for_duration(self.inner.duration)
     }
+    /// (psi, theta, phi, theta3) at t0 (rad).
     #[getter]
     fn start(&self) -> (f64, f64, f64, f64) {
         let s = self.inner.start;
         (s[0], s[1], s[2], s[3])
     }
+    /// (psi, theta, phi, theta3) at tf (rad).
     #[getter]
     fn end(&self) -> (f64, f64, f64, f64) {
         let s = self.inner.end;
         (s[0], s[1], s[2], s[3])
     }
+    /// (theta_dot, phi_dot, theta3_dot) at t0 (rad/s).
     #[getter]
     fn start_rates(&self) -> (f64, f64, f64) {
         let s = self.inner.start_rates;
         (s[0], s[1], s[2])
     }
+    /// (theta_dot, phi_dot, theta3_dot) at tf (rad/s).
     #[getter]
     fn end_rates(&self) -> (f64, f64, f64) {
         let s = self.inner.end_rates;
         (s[0], s[1], s[2])
     }
+    /// (theta_ddot, phi_ddot) at t0 (rad/s^2).
     #[getter]
     fn start_accels(&self) -> (f64, f64) {
         (self.inner.start_accels[0], self.inner.start_accels[1])
     }
+    /// (theta_ddot, phi_ddot) at tf (rad/s^2).
     #[getter]
     fn end_accels(&self) -> (f64, f64) {
         (self.inner.end_accels[0], self.inner.end_accels[1])
@@ -208,7 +259,10 @@ impl PyManeuver {
     fn time_scaled(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
         let d = finite(py, "duration", duration)?;
         if d <= 0.0 {
-            return Err(parameter_error(py, format!("duration must be positive, got {d}")));
+            return Err(parameter_error(
+                py,
+                format!("duration must be positive, got {d}"),
+            ));
         }
         Ok(PyManeuver {
             inner: self.inner.time_scaled(d),
@@ -219,14 +273,20 @@ impl PyManeuver {
     fn with_duration(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
         let d = finite(py, "duration", duration)?;
         if d <= 0.0 {
-            return Err(parameter_error(py, format!("duration must be positive, got {d}")));
+            return Err(parameter_error(
+                py,
+                format!("duration must be positive, got {d}"),
+            ));
         }
         Ok(PyManeuver {
             inner: self.inner.with_duration(d),
         })
     }
 
-    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
         let kw = PyDict::new(py);
         kw.set_item("start", self.start())?;
         kw.set_item("end", self.end())?;
@@ -300,28 +360,47 @@ impl PyLimits {
         }
         let (lo, hi) = l.theta3;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(parameter_error(py, format!("theta3 must be (lo, hi) with lo < hi, got ({lo}, {hi})")));
+            return Err(parameter_error(
+                py,
+                format!("theta3 must be (lo, hi) with lo < hi, got ({lo}, {hi})"),
+            ));
         }
-        for (name, s) in ["rotor_speed", "rotor_speed", "hinge_speed"].iter().zip(l.speed) {
+        for (name, s) in ["rotor_speed", "rotor_speed", "hinge_speed"]
+            .iter()
+            .zip(l.speed)
+        {
             if let Some(x) = s {
                 if !(x.is_finite() && x > 0.0) {
-                    return Err(parameter_error(py, format!("{name} must be positive and finite, got {x}")));
+                    return Err(parameter_error(
+                        py,
+                        format!("{name} must be positive and finite, got {x}"),
+                    ));
                 }
             }
         }
-        if !(l.euler_margin.is_finite() && (0.0..core::f64::consts::FRAC_PI_2).contains(&l.euler_margin)) {
-            return Err(parameter_error(py, format!("euler_margin must be in [0, pi/2), got {}", l.euler_margin)));
+        if !(l.euler_margin.is_finite()
+            && (0.0..core::f64::consts::FRAC_PI_2).contains(&l.euler_margin))
+        {
+            return Err(parameter_error(
+                py,
+                format!("euler_margin must be in [0, pi/2), got {}", l.euler_margin),
+            ));
         }
         if !(l.flat_margin.is_finite() && (0.0..1.0).contains(&l.flat_margin)) {
-            return Err(parameter_error(py, format!("flat_margin must be in [0, 1), got {}", l.flat_margin)));
+            return Err(parameter_error(
+                py,
+                format!("flat_margin must be in [0, 1), got {}", l.flat_margin),
+            ));
         }
         Ok(PyLimits { inner: l })
     }
 
+    /// theta3 range (rad).
     #[getter]
     fn theta3(&self) -> (f64, f64) {
         self.inner.theta3
     }
+    /// |theta1_dot|, |theta2_dot| limits (rad/s), or None.
     #[getter]
     fn rotor_speed(&self) -> Option<(f64, f64)> {
         match (self.inner.speed[0], self.inner.speed[1]) {
@@ -329,20 +408,26 @@ impl PyLimits {
             _ => None,
         }
     }
+    /// |theta3_dot| limit (rad/s), or None.
     #[getter]
     fn hinge_speed(&self) -> Option<f64> {
         self.inner.speed[2]
     }
+    /// Required distance of theta from +-pi/2 (rad).
     #[getter]
     fn euler_margin(&self) -> f64 {
         self.inner.euler_margin
     }
+    /// Required |f13_dot| as a fraction of its reference values.
     #[getter]
     fn flat_margin(&self) -> f64 {
         self.inner.flat_margin
     }
 
-    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
         let kw = PyDict::new(py);
         kw.set_item("theta3", self.inner.theta3)?;
         kw.set_item("rotor_speed", self.rotor_speed())?;
@@ -374,28 +459,43 @@ impl PyPlan {
     /// (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot), `rotor_speeds` (N, 3) as
     /// (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
     fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let times = read_rows(t, "t", 1)?;
-        let n = times.data.len();
+        let times = read_times(t)?;
+        let n = times.len();
         let mut cols: [Vec<f64>; 5] = Default::default();
         let mut mats: [Vec<f64>; 5] = Default::default();
-        for (k, &tk) in times.data.iter().enumerate() {
+        for (k, &tk) in times.iter().enumerate() {
             if tk < 0.0 || tk > self.inner.duration() {
                 return Err(parameter_error(
                     py,
                     format!("t[{k}] = {tk} is outside [0, {}]", self.inner.duration()),
                 ));
             }
-            let p = self.inner.eval(tk).map_err(|e| core_error(py, e, Some(k)))?;
-            for (c, v) in cols.iter_mut().zip([p.posture[0], p.posture[1], p.posture[2], p.posture[3], p.psi_dot]) {
+            let p = self
+                .inner
+                .eval(tk)
+                .map_err(|e| core_error(py, e, Some(k)))?;
+            for (c, v) in cols.iter_mut().zip([
+                p.posture[0],
+                p.posture[1],
+                p.posture[2],
+                p.posture[3],
+                p.psi_dot,
+            ]) {
                 c.push(v);
             }
-            for (m, v) in mats.iter_mut().zip([p.rates, p.rotor_speeds, p.flat.y, p.flat.yd, p.flat.ydd]) {
+            for (m, v) in
+                mats.iter_mut()
+                    .zip([p.rates, p.rotor_speeds, p.flat.y, p.flat.yd, p.flat.ydd])
+            {
                 m.extend_from_slice(v.as_slice());
             }
         }
         let d = PyDict::new(py);
-        d.set_item("t", PyArray1::from_vec(py, times.data.clone()))?;
-        for (name, c) in ["psi", "theta", "phi", "theta3", "psi_dot"].iter().zip(cols) {
+        d.set_item("t", PyArray1::from_vec(py, times))?;
+        for (name, c) in ["psi", "theta", "phi", "theta3", "psi_dot"]
+            .iter()
+            .zip(cols)
+        {
             d.set_item(*name, PyArray1::from_vec(py, c))?;
         }
         for (name, m) in ["rates", "rotor_speeds", "y", "yd", "ydd"].iter().zip(mats) {
@@ -404,11 +504,13 @@ impl PyPlan {
         Ok(d)
     }
 
+    /// Fall time (s).
     #[getter]
     fn duration(&self) -> f64 {
         self.inner.duration()
     }
 
+    /// The maneuver planned.
     #[getter]
     fn maneuver(&self) -> PyManeuver {
         PyManeuver {
@@ -416,6 +518,7 @@ impl PyPlan {
         }
     }
 
+    /// The limits planned for.
     #[getter]
     fn limits(&self) -> PyLimits {
         PyLimits {
@@ -489,6 +592,29 @@ impl PyPlan {
     }
 }
 
+/// Times as a scalar or a 1-D sequence / array of finite numbers.
+fn read_times(t: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    let py = t.py();
+    let values: Vec<f64> = if let Ok(x) = t.extract::<f64>() {
+        vec![x]
+    } else if let Ok(a) = t.extract::<numpy::PyReadonlyArray1<'_, f64>>() {
+        a.as_slice()
+            .map(<[f64]>::to_vec)
+            .unwrap_or_else(|_| a.as_array().to_vec())
+    } else if let Ok(v) = t.extract::<Vec<f64>>() {
+        v
+    } else {
+        return Err(parameter_error(
+            py,
+            "t must be a number or a 1-D array of numbers (float64)",
+        ));
+    };
+    for (k, v) in values.iter().enumerate() {
+        finite(py, &format!("t[{k}]"), *v)?;
+    }
+    Ok(values)
+}
+
 fn family_name(f: Family) -> &'static str {
     match f {
         Family::Angles => "angles",
@@ -496,7 +622,14 @@ fn family_name(f: Family) -> &'static str {
     }
 }
 
-fn options(py: Python<'_>, family: &str, objective: &str, samples: usize, degree: usize, max_iterations: usize) -> PyResult<PlanOptions> {
+fn options(
+    py: Python<'_>,
+    family: &str,
+    objective: &str,
+    samples: usize,
+    degree: usize,
+    max_iterations: usize,
+) -> PyResult<PlanOptions> {
     let family = match family {
         "angles" => Family::Angles,
         "flat_outputs" => Family::FlatOutputs,
@@ -510,7 +643,12 @@ fn options(py: Python<'_>, family: &str, objective: &str, samples: usize, degree
     let objective = match objective {
         "energy" => Objective::Energy,
         "peak" => Objective::Peak,
-        other => return Err(parameter_error(py, format!("objective must be 'energy' or 'peak', got {other:?}"))),
+        other => {
+            return Err(parameter_error(
+                py,
+                format!("objective must be 'energy' or 'peak', got {other:?}"),
+            ))
+        }
     };
     if max_iterations == 0 {
         return Err(parameter_error(py, "max_iterations must be positive"));
@@ -564,7 +702,8 @@ pub(crate) fn check<'py>(
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pre = planner::check(&device.inner, &maneuver.inner, &limits_of(limits)).map_err(|e| plan_error(py, e))?;
+    let pre = planner::check(&device.inner, &maneuver.inner, &limits_of(limits))
+        .map_err(|e| plan_error(py, e))?;
     let d = PyDict::new(py);
     d.set_item("d", pre.d)?;
     d.set_item("f13_dot", pre.f13_dot)?;

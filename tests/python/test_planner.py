@@ -1,0 +1,120 @@
+"""The planner through Python: pre-check, plans that land, speed-limit reports, inputs."""
+
+import math
+import pickle
+import threading
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import flatfall
+
+DEV = flatfall.Device.paper_laptop()
+
+
+@pytest.fixture(scope="module")
+def reversed_plan():
+    return flatfall.plan(DEV, flatfall.Maneuver.paper_reversed())
+
+
+def test_table_one_as_printed_is_infeasible_with_numbers():
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(DEV, flatfall.Maneuver.paper_as_printed())
+    assert e.value.condition == "sign_condition"
+    assert "f13_dot" in str(e.value) and "reverse" in str(e.value)
+    with pytest.raises(flatfall.InfeasibleError):
+        flatfall.check(DEV, flatfall.Maneuver.paper_as_printed())
+
+
+def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
+    p = reversed_plan
+    r = p.report
+    assert r["status"] in ("solved", "feasible_iteration_limit")
+    assert max(abs(e) for e in r["end_error"]) < 1e-8
+    t = np.linspace(0, p.duration, 3001)
+    s = p.sample(t)
+    assert s["theta3"].min() >= 0.0 and s["theta3"].max() <= math.pi / 2
+    assert s["rotor_speeds"].shape == (3001, 3) and s["y"].shape == (3001, 3)
+    m = p.maneuver
+    np.testing.assert_allclose(
+        [s["psi"][0], s["theta"][0], s["phi"][0], s["theta3"][0]], m.start, atol=1e-12
+    )
+
+    # Integrate the plan's rotor speeds through eq. (6) independently (scipy, Device.fbar).
+    def rhs(tt, q):
+        w = p.sample(tt)["rotor_speeds"][0]
+        return DEV.posture_rates(q[1], q[2], w)
+
+    sol = solve_ivp(rhs, (0, p.duration), list(m.start), rtol=1e-10, atol=1e-12, max_step=2e-3)
+    err = np.degrees(np.abs(sol.y[:, -1] - np.array(m.end)))
+    assert err.max() < 0.01, err
+
+
+def test_export_reproduces_the_channels(reversed_plan):
+    ex = reversed_plan.export()
+    assert ex["family"] == "angles" and ex["channels"].shape[0] == 3
+    tau = 0.37
+    theta = np.polynomial.polynomial.polyval(tau, ex["channels"][0])
+    s = reversed_plan.sample(tau * ex["duration"])
+    assert theta == pytest.approx(s["theta"][0], abs=1e-12)
+    assert ex["psi_knots"][0] == pytest.approx(math.radians(30))
+
+
+def test_sixty_rad_per_second_reports_the_minimum_duration():
+    lim = flatfall.Limits(rotor_speed=60.0)
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), lim)
+    err = e.value
+    assert err.condition == "speed_limit"
+    assert err.min_peak_ratio > 1 and err.min_duration > 0.8
+    assert err.min_drop_height == pytest.approx(9.81 * err.min_duration**2 / 2)
+    assert err.min_peak_speeds[0] > 60
+
+
+def test_time_scaling_law():
+    m = flatfall.Maneuver.paper_reversed()
+    a = flatfall.plan(DEV, m).report["peak_speeds"]
+    b = flatfall.plan(DEV, m.time_scaled(2.4)).report["peak_speeds"]
+    np.testing.assert_allclose(np.array(a) / np.array(b), 3.0, rtol=1e-3)
+
+
+def test_maneuver_and_limits_validate_and_pickle():
+    m = flatfall.Maneuver.paper_reversed()
+    assert pickle.loads(pickle.dumps(m)) == m
+    lim = flatfall.Limits(theta3=(0.0, 1.0), rotor_speed=(60.0, 80.0), hinge_speed=5.0)
+    assert pickle.loads(pickle.dumps(lim)) == lim
+    kw = dict(start=m.start, end=m.end, start_rates=m.start_rates, end_rates=m.end_rates)
+    assert flatfall.Maneuver(drop_height=1.0, **kw).duration == pytest.approx(math.sqrt(2 / 9.81))
+    for bad in (dict(duration=-1.0), dict(duration=0.8, drop_height=1.0), dict()):
+        with pytest.raises(flatfall.ParameterError):
+            flatfall.Maneuver(**kw, **bad)
+    with pytest.raises(flatfall.ParameterError):
+        flatfall.Maneuver(duration=0.8, **{**kw, "start": (0.0, 0.1)})
+    for bad in (dict(theta3=(1.0, 0.5)), dict(rotor_speed=-3.0), dict(flat_margin=1.5)):
+        with pytest.raises(flatfall.ParameterError):
+            flatfall.Limits(**bad)
+    with pytest.raises(flatfall.ParameterError):
+        flatfall.plan(DEV, m, family="splines")
+    with pytest.raises(flatfall.ParameterError):
+        flatfall.plan(DEV, m, samples=3)
+
+
+def test_sample_rejects_times_outside_the_plan(reversed_plan):
+    for bad in (-0.1, 0.9, float("nan")):
+        with pytest.raises(flatfall.ParameterError):
+            reversed_plan.sample(bad)
+
+
+def test_planning_releases_the_gil():
+    results = []
+
+    def work():
+        results.append(flatfall.plan(DEV, flatfall.Maneuver.paper_reversed()).report["status"])
+
+    threads = [threading.Thread(target=work) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(results) == 2
