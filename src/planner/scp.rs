@@ -1317,6 +1317,39 @@ pub fn plan_warm(
     }
 }
 
+/// Rebuild a plan from its parts (device, maneuver, limits, options, free coefficients and
+/// report), without solving: the trajectory is a deterministic function of them. For
+/// serialisation (the Python `Plan` pickles this way).
+pub fn restore(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    coefficients: Vec<f64>,
+    report: Report,
+) -> Result<Plan, PlanError> {
+    let pre = check(dev, m, limits)?;
+    let problem = build_problem(dev, m, limits, opts, &pre, peak_scales(limits, None))?;
+    if coefficients.len() != problem.nc || coefficients.iter().any(|c| !c.is_finite()) {
+        return Err(PlanError::InvalidInput {
+            what: "coefficients",
+            message: format!(
+                "a plan of this family and degree has {} finite coefficients, got {}",
+                problem.nc,
+                coefficients.len()
+            ),
+        });
+    }
+    Ok(Plan {
+        trajectory: trajectory(&problem, &coefficients)?,
+        maneuver: *m,
+        limits: *limits,
+        options: *opts,
+        report,
+        coefficients,
+    })
+}
+
 /// Why a speed limit cannot be met, in numbers.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpeedLimitReport {
