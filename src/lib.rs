@@ -1,8 +1,9 @@
 //! flatfall: posture control of free-falling twin bodies by differential flatness.
 //!
-//! The model, kinematics and flatness maps build without `std` (`--no-default-features`),
-//! use fixed-size nalgebra types and never allocate. Equation numbers refer to the paper
-//! "An Approach to Posture Control of Free-Falling Twin Bodies Using Differential Flatness".
+//! The model, kinematics, flatness maps, and plant build without `std`
+//! (`--no-default-features`), use fixed-size nalgebra types and never allocate. Equation
+//! numbers refer to the paper "An Approach to Posture Control of Free-Falling Twin Bodies
+//! Using Differential Flatness".
 #![cfg_attr(not(feature = "std"), no_std)]
 
 pub mod device;
@@ -10,6 +11,8 @@ pub mod error;
 pub mod flatness;
 pub mod kinematics;
 mod math;
+pub mod noise;
+pub mod plant;
 
 pub use device::{Body, Device, Shape, Slot};
 pub use error::{Error, Result, SingularSet};
@@ -17,3 +20,5 @@ pub use flatness::{Decoupling, FlatJet, FlatState};
 pub use kinematics::{
     euler_rate_inverse, euler_rate_matrix, InputTransform, Margins, SINGULAR_TOLERANCE,
 };
+pub use noise::{Gaussian, Sensor, SplitMix64};
+pub use plant::{Actuator, Momentum, Plant, PlantState};

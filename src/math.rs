@@ -19,3 +19,18 @@ pub(crate) fn sqrt(x: f64) -> f64 {
 pub(crate) fn abs(x: f64) -> f64 {
     libm::fabs(x)
 }
+
+#[inline]
+pub(crate) fn sincos(x: f64) -> (f64, f64) {
+    libm::sincos(x)
+}
+
+#[inline]
+pub(crate) fn exp(x: f64) -> f64 {
+    libm::exp(x)
+}
+
+#[inline]
+pub(crate) fn ln(x: f64) -> f64 {
+    libm::log(x)
+}

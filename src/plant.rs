@@ -1,0 +1,309 @@
+//! The plant: a twin body driven by rotor-speed inputs through eq. (6), integrated with a
+//! fixed-step RK4 under a zero-order hold of the input.
+//!
+//! State: posture q = (ψ, θ, φ, θ3), rotor angles (θ1, θ2) and the speeds (θ̇1, θ̇2, θ̇3) the
+//! actuators actually deliver. Dynamics (eq. 6 with H = 0, eq. 5):
+//!
+//! ```text
+//! (ψ̇, θ̇, φ̇) = f̄(θ, φ) s = M(θ, φ)⁻¹ (−A⁻¹ B s),   θ̇3 = s3,   (θ̇1, θ̇2) = (s1, s2),
+//! ```
+//!
+//! where s are the delivered speeds. Each actuator is a speed servo: its setpoint is the
+//! command clipped to the actuator's limit, and it follows the setpoint with a first-order lag
+//! τ ṡ = setpoint − s (τ = 0: s = setpoint at once). The lag is linear and independent of the
+//! posture, so over a step with a held setpoint it is integrated in closed form (exact, and
+//! stable for any τ/dt), and so are the rotor angles and θ3, which are integrals of s alone;
+//! RK4 integrates (ψ, θ, φ) with s(t) evaluated at the stage times, which keeps RK4's order 4.
+//!
+//! A plant built from a [`Device`] other than the controller's models parameter mismatch: the
+//! plant always conserves its own angular momentum.
+
+use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
+
+use crate::device::Device;
+use crate::error::{Error, Result, SingularSet};
+use crate::kinematics::{check_margin, euler_rate_matrix};
+use crate::math::{exp, sincos};
+
+/// A rotor-speed servo: first-order lag with time constant `time_constant` (s; 0 = ideal)
+/// and optional saturation |speed| ≤ `limit` (rad/s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Actuator {
+    pub time_constant: f64,
+    pub limit: Option<f64>,
+}
+
+impl Actuator {
+    /// No lag, no limit: the delivered speed is the command.
+    pub const IDEAL: Actuator = Actuator {
+        time_constant: 0.0,
+        limit: None,
+    };
+
+    /// The servo setpoint for a command: the command clipped to ±limit.
+    #[inline]
+    pub fn setpoint(&self, command: f64) -> f64 {
+        match self.limit {
+            Some(l) => command.clamp(-l, l),
+            None => command,
+        }
+    }
+
+    fn validate(&self, what: &'static str) -> Result<()> {
+        let tau = self.time_constant;
+        if !tau.is_finite() || tau < 0.0 {
+            return Err(Error::InvalidParameter {
+                what,
+                value: tau,
+                reason: "actuator time constant must be finite and >= 0",
+            });
+        }
+        if let Some(l) = self.limit {
+            if l.is_nan() || l <= 0.0 {
+                return Err(Error::InvalidParameter {
+                    what,
+                    value: l,
+                    reason: "actuator speed limit must be positive",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// State of the plant. Angles in rad, speeds in rad/s.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantState {
+    /// Posture (ψ, θ, φ, θ3): base 1-2-3 Euler angles and hinge angle.
+    pub posture: Vector4<f64>,
+    /// Rotor angles (θ1, θ2).
+    pub rotor_angles: Vector2<f64>,
+    /// Speeds (θ̇1, θ̇2, θ̇3) the actuators deliver: the lag states. For an ideal actuator,
+    /// the setpoint of the last step.
+    pub speeds: Vector3<f64>,
+}
+
+impl PlantState {
+    /// At `posture`, rotors at angle 0 and at rest.
+    pub fn at_rest(posture: Vector4<f64>) -> Self {
+        PlantState {
+            posture,
+            rotor_angles: Vector2::zeros(),
+            speeds: Vector3::zeros(),
+        }
+    }
+
+    /// At `posture` with the actuators already delivering `speeds` (rotor angles 0).
+    pub fn with_speeds(posture: Vector4<f64>, speeds: Vector3<f64>) -> Self {
+        PlantState {
+            posture,
+            rotor_angles: Vector2::zeros(),
+            speeds,
+        }
+    }
+}
+
+/// Angular momentum H = A ω0 + B θ̇r of eq. (5) at one instant, with the scale ‖A ω0‖ it is
+/// judged against.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Momentum {
+    /// H about C*, in F0 (kg m²/s).
+    pub h: Vector3<f64>,
+    /// ‖A ω0‖ (kg m²/s).
+    pub scale: f64,
+}
+
+impl Momentum {
+    /// ‖H‖/‖A ω0‖ (0 when the base does not rotate and H = 0).
+    pub fn relative(&self) -> f64 {
+        let n = self.h.norm();
+        if n == 0.0 {
+            0.0
+        } else {
+            n / self.scale
+        }
+    }
+}
+
+/// The twin-body plant: a device and its three actuators (rotor 1, rotor 2, hinge).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plant {
+    device: Device,
+    actuators: [Actuator; 3],
+    /// −A⁻¹ B: ω0 from the rotor speeds (eq. 5 with H = 0).
+    omega_gain: Matrix3<f64>,
+}
+
+impl Plant {
+    /// A plant with ideal actuators.
+    pub fn new(device: Device) -> Self {
+        Plant {
+            device,
+            actuators: [Actuator::IDEAL; 3],
+            omega_gain: -(device.a_inv() * device.b()),
+        }
+    }
+
+    /// A plant with the given actuators for (θ̇1, θ̇2, θ̇3).
+    pub fn with_actuators(device: Device, actuators: [Actuator; 3]) -> Result<Self> {
+        const NAMES: [&str; 3] = ["actuator1", "actuator2", "actuator3"];
+        for (a, name) in actuators.iter().zip(NAMES) {
+            a.validate(name)?;
+        }
+        Ok(Plant {
+            actuators,
+            ..Plant::new(device)
+        })
+    }
+
+    /// The plant's device (its true parameters).
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The actuators of rotor 1, rotor 2 and the hinge.
+    pub fn actuators(&self) -> &[Actuator; 3] {
+        &self.actuators
+    }
+
+    /// Servo setpoints for a command (clipped to the limits).
+    #[inline]
+    pub fn setpoints(&self, command: &Vector3<f64>) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.actuators[i].setpoint(command[i]))
+    }
+
+    /// Speeds the actuators deliver at `state` right after `command` is applied: the setpoint
+    /// for an ideal actuator, the lag state otherwise.
+    pub fn applied_speeds(&self, state: &PlantState, command: &Vector3<f64>) -> Vector3<f64> {
+        let sp = self.setpoints(command);
+        Vector3::from_fn(|i, _| {
+            if self.actuators[i].time_constant > 0.0 {
+                state.speeds[i]
+            } else {
+                sp[i]
+            }
+        })
+    }
+
+    /// (ψ̇, θ̇, φ̇, θ̇3) for delivered speeds `speeds` at posture `q` (eq. 6), via
+    /// M⁻¹(θ, φ) in closed form applied to −A⁻¹ B θ̇r. Fails on cos θ = 0.
+    #[inline]
+    pub fn posture_rates(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Vector4<f64>> {
+        let (st, ct) = sincos(q[1]);
+        check_margin(SingularSet::Euler, ct)?;
+        let (sp, cp) = sincos(q[2]);
+        let w = self.omega_gain * speeds;
+        let psi_dot = (cp * w[0] - sp * w[1]) / ct;
+        Ok(Vector4::new(
+            psi_dot,
+            sp * w[0] + cp * w[1],
+            w[2] - st * psi_dot,
+            speeds[2],
+        ))
+    }
+
+    /// One RK4 step of length `dt` with `command` held over the step (zero-order hold).
+    /// Fails on a non-finite command or `dt`, or when a stage reaches cos θ = 0.
+    pub fn step(&self, state: &PlantState, command: &Vector3<f64>, dt: f64) -> Result<PlantState> {
+        check_finite("plant command", command.iter())?;
+        if !dt.is_finite() || dt <= 0.0 {
+            return Err(Error::InvalidParameter {
+                what: "dt",
+                value: dt,
+                reason: "time step must be positive and finite",
+            });
+        }
+        let setpoint = self.setpoints(command);
+        // Delivered speeds at t, t + dt/2, t + dt and the rotor angle increments, in closed
+        // form: s(τ) = sp + (s0 − sp) e^{−τ/T}, ∫₀^dt s = sp dt + (s0 − sp) T (1 − e^{−dt/T}).
+        let mut s0 = setpoint;
+        let mut s_half = setpoint;
+        let mut s1 = setpoint;
+        let mut travel = setpoint * dt;
+        for (i, act) in self.actuators.iter().enumerate() {
+            let tau = act.time_constant;
+            if tau > 0.0 {
+                let gap = state.speeds[i] - setpoint[i];
+                let decay_half = exp(-0.5 * dt / tau);
+                let decay = decay_half * decay_half;
+                s0[i] = state.speeds[i];
+                s_half[i] = setpoint[i] + gap * decay_half;
+                s1[i] = setpoint[i] + gap * decay;
+                travel[i] += gap * tau * (1.0 - decay);
+            }
+        }
+        let q = state.posture;
+        let h = 0.5 * dt;
+        let k1 = self.posture_rates(&q, &s0)?;
+        let k2 = self.posture_rates(&(q + k1 * h), &s_half)?;
+        let k3 = self.posture_rates(&(q + k2 * h), &s_half)?;
+        let k4 = self.posture_rates(&(q + k3 * dt), &s1)?;
+        let mut posture = q + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
+        // θ̇3 = s3 does not depend on the posture: θ3 advances by the exact travel.
+        posture[3] = q[3] + travel[2];
+        check_margin(SingularSet::Euler, crate::math::cos(posture[1]))?;
+        Ok(PlantState {
+            posture,
+            rotor_angles: state.rotor_angles + Vector2::new(travel[0], travel[1]),
+            speeds: s1,
+        })
+    }
+
+    /// `substeps` RK4 steps of `dt / substeps` each, with `command` held throughout.
+    pub fn advance(
+        &self,
+        state: &PlantState,
+        command: &Vector3<f64>,
+        dt: f64,
+        substeps: usize,
+    ) -> Result<PlantState> {
+        let n = substeps.max(1);
+        let h = dt / n as f64;
+        let mut x = *state;
+        for _ in 0..n {
+            x = self.step(&x, command, h)?;
+        }
+        Ok(x)
+    }
+
+    /// H = A ω0 + B θ̇r of `device` (eq. 5) for this plant's motion at posture `q` with
+    /// delivered speeds `speeds`: ω0 = M(θ, φ)(ψ̇, θ̇, φ̇) (eq. 1) with the rates of the plant.
+    ///
+    /// With the plant's own device H is 0 up to rounding (the plant conserves momentum). With
+    /// the controller's device it measures how far the controller's model is from the plant:
+    /// it is 0 only without parameter mismatch.
+    pub fn momentum_of(
+        &self,
+        device: &Device,
+        q: &Vector4<f64>,
+        speeds: &Vector3<f64>,
+    ) -> Result<Momentum> {
+        let rates = self.posture_rates(q, speeds)?;
+        let omega0 = euler_rate_matrix(q[1], q[2]) * rates.xyz();
+        Ok(Momentum {
+            h: device.momentum(&omega0, speeds),
+            scale: (device.a() * omega0).norm(),
+        })
+    }
+
+    /// H of the plant's own device (eq. 5) at posture `q` with delivered speeds `speeds`.
+    pub fn momentum(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Momentum> {
+        self.momentum_of(&self.device, q, speeds)
+    }
+}
+
+pub(crate) fn check_finite<'a>(
+    what: &'static str,
+    values: impl Iterator<Item = &'a f64>,
+) -> Result<()> {
+    for &v in values {
+        if !v.is_finite() {
+            return Err(Error::InvalidParameter {
+                what,
+                value: v,
+                reason: "must be a finite number",
+            });
+        }
+    }
+    Ok(())
+}
