@@ -1,11 +1,12 @@
 //! flatfall: posture control of free-falling twin bodies by differential flatness.
 //!
-//! The model, kinematics, flatness maps, and plant build without `std`
+//! The model, kinematics, flatness maps, plant and controller build without `std`
 //! (`--no-default-features`), use fixed-size nalgebra types and never allocate. Equation
 //! numbers refer to the paper "An Approach to Posture Control of Free-Falling Twin Bodies
 //! Using Differential Flatness".
 #![cfg_attr(not(feature = "std"), no_std)]
 
+pub mod controller;
 pub mod device;
 pub mod error;
 pub mod flatness;
@@ -13,7 +14,10 @@ pub mod kinematics;
 mod math;
 pub mod noise;
 pub mod plant;
+#[cfg(feature = "std")]
+pub mod sim;
 
+pub use controller::{Command, Controller, ControllerConfig, Flags, Reference};
 pub use device::{Body, Device, Shape, Slot};
 pub use error::{Error, Result, SingularSet};
 pub use flatness::{Decoupling, FlatJet, FlatState};
@@ -22,3 +26,5 @@ pub use kinematics::{
 };
 pub use noise::{Gaussian, Sensor, SplitMix64};
 pub use plant::{Actuator, Momentum, Plant, PlantState};
+#[cfg(feature = "std")]
+pub use sim::{simulate, Record, SimOptions, Simulation, Stop, Summary};

@@ -1,0 +1,311 @@
+//! The paper's flat-output controller (Sec. V, eq. 17–18) as a sampled-data loop.
+//!
+//! The controller runs the prolonged system of eq. (10): its states are u = (u1, u2) = (θ̇, φ̇),
+//! integrated from w = (θ̈, φ̈). The control law at a time t, posture q = (ψ, θ, φ, θ3) and u:
+//!
+//! 1. y = (θ, φ, ψ − f13 θ3) (eq. 11) and ẏ = (u1, u2, f11 u1 + f12 u2 − ḟ13 θ3) (eq. 13);
+//! 2. e = y_d − y, ė = ẏ_d − ẏ, v = ÿ_d + Kv ė + Kp e (eq. 18, per output);
+//! 3. w1 = v1, w2 = v2, u3 = (v3 − λ1 w1 − λ2 w2 − λ4)/λ3 (eq. 17 with eq. 14);
+//! 4. rotor speeds from (θ̇, φ̇, θ̇3) = (u1, u2, u3) through the input transformation (eq. 7
+//!    and H = 0).
+//!
+//! # Sampled data
+//!
+//! The plant holds the rotor speeds over a sample of length T (zero-order hold). Evaluating
+//! the law only at the sample instant t_k makes the loop a first-order approximation of the
+//! continuous one: with the paper's gains that leaves errors of order T·(jerk of the
+//! reference)/Kp, which the hinge, with its tiny authority λ3, turns into large θ3 excursions.
+//! [`Controller::step`] therefore holds the law's value at the middle of the interval (the
+//! explicit midpoint rule on the closed loop, second order in T):
+//!
+//! 1. the law at (t_k, q_k, u_k), q_k measured, gives w_k, u3_k and the reported error e_k;
+//! 2. the state is predicted to t_m = t_k + T/2: u_m = u_k + w_k T/2,
+//!    q_m = q_k + (ψ̇, u1, u2, u3_k) T/2, ψ̇ = f11 u1 + f12 u2 + f13 u3_k (eq. 7);
+//! 3. the law at (t_m, q_m, u_m) gives w_m, u3_m;
+//! 4. the command realises (u_m, u3_m) at (θ_m, φ_m), and u_{k+1} = u_k + w_m T.
+//!
+//! # Policies
+//!
+//! *Decoupling near λ3 = 0 (ḟ13 → 0, eq. 14).* The hinge rate u3 = (…)/λ3 grows without
+//! bound as λ3 → 0. Two rules keep it finite at both evaluations of a sample; [`Flags`] report
+//! what they did to the command (the midpoint evaluation):
+//! - when the normalised margin |ḟ13|/(|∇f13| |u|) is below [`SINGULAR_TOLERANCE`] (this
+//!   includes u = 0) or the quotient is not finite, the y3 channel is not controllable at this
+//!   instant: u3 = 0 (the hinge is held) and `decoupling_singular` is set;
+//! - otherwise, when |u3| exceeds `hinge_rate_limit`, u3 is clipped to ±`hinge_rate_limit`
+//!   (sign kept) and `hinge_limited` is set.
+//!
+//! *Command saturation.* With `speed_limits` set, a rotor-speed command vector that exceeds a
+//! limit is scaled down as a whole, θ̇r ← α θ̇r with the largest α ≤ 1 that meets every limit.
+//! Because the map (θ̇, φ̇, θ̇3) → θ̇r is linear at a posture and the system is driftless, this
+//! is a slowdown along the same direction of motion. `saturated` is set, the applied rates are
+//! α (u_m, u3_m), and the integrator is back-calculated from what was applied (anti-windup):
+//! u_{k+1} = u_k + w_m T − (1 − α) u_m.
+//!
+//! Leaving the regular set (cos θ = 0 or D = 0), a non-finite measurement or reference is a
+//! typed [`Error`]; the controller's state is then left unchanged.
+
+use nalgebra::{Vector2, Vector3, Vector4};
+
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::flatness::{Decoupling, FlatJet};
+use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
+use crate::plant::check_finite;
+
+/// A desired trajectory of the flat outputs: y_d, ẏ_d, ÿ_d at time t (eq. 11).
+///
+/// Any `Fn(f64) -> Result<FlatJet>` is a reference; a planner's plan implements the trait.
+/// A sample at t evaluates the reference at t and at t + T/2 (T the sample time), so a run
+/// up to t_end needs the reference on [t0, t_end + T/2].
+pub trait Reference {
+    /// The desired flat outputs and their first two derivatives at `t` (s).
+    fn jet(&self, t: f64) -> Result<FlatJet>;
+}
+
+impl<F: Fn(f64) -> Result<FlatJet>> Reference for F {
+    fn jet(&self, t: f64) -> Result<FlatJet> {
+        self(t)
+    }
+}
+
+/// Gains, rate and limits of the controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// Kp per flat output (eq. 18). Default 400 (paper).
+    pub kp: Vector3<f64>,
+    /// Kv per flat output (eq. 18). Default 40 (paper).
+    pub kv: Vector3<f64>,
+    /// Sample time T (s). Default 1e-3 (1 kHz).
+    pub sample_time: f64,
+    /// Bound on |u3| = |θ̇3| from the decoupling (rad/s), the λ3 → 0 policy. Default 60 (the
+    /// paper's speed limit).
+    pub hinge_rate_limit: f64,
+    /// Limits on |θ̇1|, |θ̇2|, |θ̇3| commands (rad/s), `None` = unlimited. Default unlimited.
+    pub speed_limits: [Option<f64>; 3],
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            kp: Vector3::repeat(400.0),
+            kv: Vector3::repeat(40.0),
+            sample_time: 1e-3,
+            hinge_rate_limit: 60.0,
+            speed_limits: [None; 3],
+        }
+    }
+}
+
+impl ControllerConfig {
+    fn validate(&self) -> Result<()> {
+        for &k in self.kp.iter().chain(self.kv.iter()) {
+            positive("controller gain", k)?;
+        }
+        positive("sample_time", self.sample_time)?;
+        positive("hinge_rate_limit", self.hinge_rate_limit)?;
+        for l in self.speed_limits.iter().flatten() {
+            positive("speed_limit", *l)?;
+        }
+        Ok(())
+    }
+}
+
+fn positive(what: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            what,
+            value,
+            reason: "must be positive and finite",
+        })
+    }
+}
+
+/// What the controller did to a command beyond the plain control law.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Flags {
+    /// Rotor-speed commands were scaled down to meet `speed_limits`.
+    pub saturated: bool,
+    /// u3 from the decoupling exceeded `hinge_rate_limit` and was clipped.
+    pub hinge_limited: bool,
+    /// λ3 ≈ 0 (ḟ13 on the singular set): u3 was set to 0.
+    pub decoupling_singular: bool,
+}
+
+impl Flags {
+    /// True if any policy acted.
+    pub fn any(&self) -> bool {
+        self.saturated || self.hinge_limited || self.decoupling_singular
+    }
+}
+
+/// One sample's output.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Command {
+    /// Rotor-speed commands (θ̇1, θ̇2, θ̇3), rad/s, to hold until the next sample.
+    pub rotor_speeds: Vector3<f64>,
+    /// The rates (θ̇, φ̇, θ̇3) these commands give on the controller's model.
+    pub rates: Vector3<f64>,
+    /// e = y_d − y (eq. 18).
+    pub flat_error: Vector3<f64>,
+    /// ė = ẏ_d − ẏ.
+    pub flat_error_rate: Vector3<f64>,
+    /// λ3 = −ḟ13 at this sample (eq. 14).
+    pub lambda3: f64,
+    /// Saturation scale α (1 when no limit was hit).
+    pub scale: f64,
+    pub flags: Flags,
+}
+
+/// The flat-output controller of eq. (17)–(18) on a model device, tracking a [`Reference`].
+#[derive(Clone, Debug)]
+pub struct Controller<R> {
+    device: Device,
+    reference: R,
+    config: ControllerConfig,
+    /// Prolongation states (u1, u2) = (θ̇, φ̇) (eq. 10).
+    u: Vector2<f64>,
+}
+
+impl<R: Reference> Controller<R> {
+    /// A controller on the model `device`, starting at time `t0` with its integrator states
+    /// set to the reference rates (ẏ_d1, ẏ_d2)(t0).
+    pub fn new(device: Device, reference: R, config: ControllerConfig, t0: f64) -> Result<Self> {
+        config.validate()?;
+        let jet = reference.jet(t0)?;
+        check_finite("reference", jet.yd.iter())?;
+        Ok(Controller {
+            device,
+            reference,
+            config,
+            u: jet.yd.xy(),
+        })
+    }
+
+    /// The model device.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The reference being tracked.
+    pub fn reference(&self) -> &R {
+        &self.reference
+    }
+
+    /// Replace the reference (for example with a new plan); the integrator states are kept.
+    pub fn set_reference(&mut self, reference: R) {
+        self.reference = reference;
+    }
+
+    /// The integrator states (u1, u2) = (θ̇, φ̇) of eq. (10).
+    pub fn rates(&self) -> Vector2<f64> {
+        self.u
+    }
+
+    /// Set the integrator states (u1, u2).
+    pub fn set_rates(&mut self, u: Vector2<f64>) {
+        self.u = u;
+    }
+
+    /// One sample at time `t` with measured posture (ψ, θ, φ, θ3): the rotor-speed commands
+    /// to hold until the next sample. See the module documentation for the law, the
+    /// midpoint hold and the policies.
+    pub fn step(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
+        check_finite("measured posture", measured.iter())?;
+        let half = 0.5 * self.config.sample_time;
+        let u = self.u;
+        let at_sample = self.law(t, measured, &u)?;
+        let u_m = u + at_sample.w * half;
+        let psi_dot = at_sample
+            .it
+            .psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
+        let q_m = measured + Vector4::new(psi_dot, u[0], u[1], at_sample.u3) * half;
+        let mid = self.law(t + half, &q_m, &u_m)?;
+        let mut flags = mid.flags;
+        let mut rates = Vector3::new(u_m[0], u_m[1], mid.u3);
+        let mut speeds = self
+            .device
+            .rotor_speeds_with(&mid.it, q_m[1], q_m[2], &rates);
+        let mut scale: f64 = 1.0;
+        for (s, limit) in speeds.iter().zip(self.config.speed_limits.iter()) {
+            if let Some(l) = *limit {
+                if s.abs() > l {
+                    scale = scale.min(l / s.abs());
+                }
+            }
+        }
+        if scale < 1.0 {
+            flags.saturated = true;
+            speeds *= scale;
+            rates *= scale;
+        }
+        self.u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
+        Ok(Command {
+            rotor_speeds: speeds,
+            rates,
+            flat_error: at_sample.e,
+            flat_error_rate: at_sample.ed,
+            lambda3: at_sample.lambda3,
+            scale,
+            flags,
+        })
+    }
+
+    /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy.
+    fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>) -> Result<Law> {
+        let jet = self.reference.jet(t)?;
+        check_finite(
+            "reference",
+            jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()),
+        )?;
+        let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
+        let it = self.device.input_transform(theta, phi)?;
+        let (u1, u2) = (u[0], u[1]);
+        let f13_dot = it.f_dot(2, u1, u2);
+        let y = Vector3::new(theta, phi, psi - it.f[2] * theta3);
+        let yd = Vector3::new(u1, u2, it.f[0] * u1 + it.f[1] * u2 - f13_dot * theta3);
+        let e = jet.y - y;
+        let ed = jet.yd - yd;
+        let v = jet.ydd + self.config.kv.component_mul(&ed) + self.config.kp.component_mul(&e);
+        let w = v.xy();
+        let dec = Decoupling::new(&it, theta3, u1, u2);
+        let mut flags = Flags::default();
+        let raw = dec.theta3_dot(&w, v[2]);
+        let u3 = if it.f13_dot_margin(u1, u2).abs() < SINGULAR_TOLERANCE || !raw.is_finite() {
+            flags.decoupling_singular = true;
+            0.0
+        } else if raw.abs() > self.config.hinge_rate_limit {
+            flags.hinge_limited = true;
+            self.config.hinge_rate_limit.copysign(raw)
+        } else {
+            raw
+        };
+        Ok(Law {
+            it,
+            e,
+            ed,
+            w,
+            u3,
+            lambda3: dec.lambda[2],
+            flags,
+        })
+    }
+}
+
+/// The law's output at one (t, q, u).
+struct Law {
+    it: InputTransform,
+    e: Vector3<f64>,
+    ed: Vector3<f64>,
+    w: Vector2<f64>,
+    u3: f64,
+    lambda3: f64,
+    flags: Flags,
+}
