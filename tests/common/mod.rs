@@ -100,14 +100,25 @@ impl PostureReference {
         r
     }
 
-    /// The test manoeuvre on the paper laptop: θ, φ from 20° to 0 with end rates
-    /// −0.001 rad/s and zero end accelerations, θ3 from 5° to 10° at rest at both ends,
-    /// ψ(0) = 30°, t_f = 0.8 s.
-    pub fn paper_like(device: Device) -> Self {
+    /// The test manoeuvre on `device`: θ, φ from 20° to 0 with end rates `end_rate` (rad/s)
+    /// and zero end accelerations, θ3 from 5° to 10° at rest at both ends, ψ(0) = 30°,
+    /// t_f = 0.8 s.
+    pub fn manoeuvre(device: Device, end_rate: f64) -> Self {
         let t_f = 0.8;
-        let angle = Quintic::new(t_f, [deg(20.0), -1e-3, 0.0], [0.0, -1e-3, 0.0]);
+        let angle = Quintic::new(t_f, [deg(20.0), end_rate, 0.0], [0.0, end_rate, 0.0]);
         let hinge = Quintic::new(t_f, [deg(5.0), 0.0, 0.0], [deg(10.0), 0.0, 0.0]);
         PostureReference::new(device, deg(30.0), angle, angle, hinge, t_f, 1e-3)
+    }
+
+    /// [`PostureReference::manoeuvre`] with the paper's slow ends, −0.001 rad/s (Table I with
+    /// the sign that keeps ḟ13 of one sign, DESIGN.md §5): λ3 ≈ 1e-6 … 3e-5 at the ends.
+    pub fn paper_like(device: Device) -> Self {
+        PostureReference::manoeuvre(device, -1e-3)
+    }
+
+    /// [`PostureReference::manoeuvre`] with end rates −0.1 rad/s: λ3 ≈ 1e-4 … 3e-3 at the ends.
+    pub fn brisk(device: Device) -> Self {
+        PostureReference::manoeuvre(device, -0.1)
     }
 
     fn psi_dot(&self, t: f64) -> f64 {
@@ -162,6 +173,17 @@ impl PostureReference {
     /// (θ̈, φ̈) at t.
     pub fn accels(&self, t: f64) -> Vector2<f64> {
         Vector2::new(self.theta.eval(t)[2], self.phi.eval(t)[2])
+    }
+
+    /// D(θ, φ) and ḟ13 along the reference at t (DESIGN.md §4).
+    pub fn d_and_f13_dot(&self, t: f64) -> (f64, f64) {
+        let q = self.posture(t);
+        let u = self.rates(t);
+        let it = self
+            .device
+            .input_transform(q[1], q[2])
+            .expect("reference stays regular");
+        (it.d, it.f_dot(2, u[0], u[1]))
     }
 
     /// Rotor speeds that realise the motion at t (H = 0).
