@@ -1,0 +1,114 @@
+//! The embedded loop does not allocate: a counting global allocator around `System` watches
+//! ≥ 10,000 steps of controller + RK4 plant (with sensor noise, servo lag, saturation and the
+//! λ3 policy all exercised). Holds in debug and release builds.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::{deg, PostureReference};
+use flatfall::{Actuator, Controller, ControllerConfig, Plant, PlantState, Sensor};
+use nalgebra::Vector4;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // Only the thread under test counts, so the test harness's own threads cannot interfere.
+    static WATCHING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note() {
+    if WATCHING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn watched<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    WATCHING.with(|w| w.set(true));
+    let out = f();
+    WATCHING.with(|w| w.set(false));
+    (out, ALLOCATIONS.load(Ordering::SeqCst) - before)
+}
+
+// One test function: the counter is global, so a second test running in parallel could add
+// its own allocations to it.
+#[test]
+fn controller_and_plant_steps_do_not_allocate() {
+    // The counter does see allocations.
+    let (v, n) = watched(|| std::hint::black_box(vec![1u8; 64]));
+    assert_eq!(v.len(), 64);
+    assert!(n >= 1);
+
+    let reference = PostureReference::brisk(flatfall::Device::paper_laptop());
+    let dev = reference.device;
+    let limit = 0.9 * reference.peak_rotor_speeds(800)[0];
+    let config = ControllerConfig {
+        speed_limits: [Some(limit); 3],
+        ..ControllerConfig::default()
+    };
+    let servo = Actuator {
+        time_constant: 2e-3,
+        limit: Some(limit),
+    };
+    let plant = Plant::with_actuators(dev, [servo, servo, Actuator::IDEAL]).unwrap();
+    let mut controller = Controller::new(dev, reference.clone(), config, 0.0).unwrap();
+    let mut sensor = Sensor::new(Vector4::repeat(1e-7), 11).unwrap();
+    // A 0.01° ψ error brings the hinge policy in, the speed limit the saturation policy.
+    let start =
+        PlantState::at_rest(reference.posture(0.0) + Vector4::new(deg(0.01), 0.0, 0.0, 0.0));
+    let dt = config.sample_time;
+    let per_run = (reference.t_f / dt).round() as usize;
+    let runs = 13;
+    let ((steps, saturated, limited), allocations) = watched(|| {
+        let (mut steps, mut saturated, mut limited) = (0usize, 0usize, 0usize);
+        for _ in 0..runs {
+            let mut x = start;
+            controller.set_rates(reference.rates(0.0).xy());
+            for k in 0..per_run {
+                let t = k as f64 * dt;
+                let cmd = controller.step(t, &sensor.measure(&x.posture)).unwrap();
+                saturated += usize::from(cmd.flags.saturated);
+                limited += usize::from(cmd.flags.hinge_limited);
+                x = plant.step(&x, &cmd.rotor_speeds, dt).unwrap();
+                steps += 1;
+            }
+            assert!(x.posture.iter().all(|v| v.is_finite()));
+        }
+        (steps, saturated, limited)
+    });
+    assert!(steps >= 10_000, "{steps} steps");
+    assert!(
+        saturated > 0 && limited > 0,
+        "policies exercised: {saturated}, {limited}"
+    );
+    assert_eq!(allocations, 0, "allocations during {steps} steps");
+}
