@@ -158,9 +158,9 @@ fn closed_form_matches_fbar_route() {
                     continue;
                 }
                 let fr = f_from_fbar(&dev, t, p);
-                for (f, r) in it.f.iter().zip(fr.iter()) {
-                    let scale = r.abs().max(1e-3);
-                    worst = worst.max((f - r).abs() / scale);
+                for k in 0..3 {
+                    let scale = fr[k].abs().max(1e-3);
+                    worst = worst.max((it.f[k] - fr[k]).abs() / scale);
                 }
             }
         }
