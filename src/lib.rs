@@ -5,6 +5,8 @@
 //! numbers refer to the paper "An Approach to Posture Control of Free-Falling Twin Bodies
 //! Using Differential Flatness".
 #![cfg_attr(not(feature = "std"), no_std)]
+// Index loops mirror the paper's component formulas.
+#![allow(clippy::needless_range_loop)]
 
 pub mod controller;
 pub mod device;
@@ -28,3 +30,9 @@ pub use noise::{Gaussian, Sensor, SplitMix64};
 pub use plant::{Actuator, Momentum, Plant, PlantState};
 #[cfg(feature = "std")]
 pub use sim::{simulate, Record, SimOptions, Simulation, Stop, Summary};
+pub mod trajectory;
+
+#[cfg(feature = "std")]
+pub mod planner;
+
+pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};
