@@ -5,15 +5,21 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
-use crate::math::{abs, cos, sin, sqrt};
+use crate::math::{abs, cos, sin, sincos, sqrt};
 
 /// Normalised margins below this count as *on* a singular set.
 pub const SINGULAR_TOLERANCE: f64 = 1e-9;
 
 /// M(θ, φ) of eq. (1): ω0 = M (ψ̇, θ̇, φ̇); det M = cos θ.
 pub fn euler_rate_matrix(theta: f64, phi: f64) -> Matrix3<f64> {
-    let (st, ct) = (sin(theta), cos(theta));
-    let (sp, cp) = (sin(phi), cos(phi));
+    let (st, ct) = sincos(theta);
+    let (sp, cp) = sincos(phi);
+    euler_rate_matrix_trig(&[st, ct, sp, cp])
+}
+
+/// M of eq. (1) from (sin θ, cos θ, sin φ, cos φ).
+#[inline]
+fn euler_rate_matrix_trig(&[st, ct, sp, cp]: &[f64; 4]) -> Matrix3<f64> {
     Matrix3::new(ct * cp, sp, 0.0, -ct * sp, cp, 0.0, st, 0.0, 1.0)
 }
 
@@ -62,7 +68,8 @@ pub(crate) fn check_margin(set: SingularSet, value: f64) -> Result<()> {
 }
 
 /// f11, f12, f13 of eq. (7) at (θ, φ) with their partial derivatives up to second order, and
-/// D(θ, φ) with its gradient. Index k of each array is f1(k+1).
+/// D(θ, φ) with its gradient. Index k of each array is f1(k+1). It also keeps the point
+/// (θ, φ) and its sines and cosines, which [`Device::rotor_speeds_with`] reuses.
 ///
 /// Closed forms (DESIGN.md §2): f11 = −(a1 sφ + a2 cφ)/D, f12 = −a3/D, f13 = −c/D with
 /// D = a1 cθ cφ − a2 cθ sφ + a3 sθ.
@@ -77,6 +84,10 @@ pub struct InputTransform {
     pub f_theta_theta: [f64; 3],
     pub f_theta_phi: [f64; 3],
     pub f_phi_phi: [f64; 3],
+    /// (θ, φ) the transformation was evaluated at.
+    pub theta_phi: [f64; 2],
+    /// (sin θ, cos θ, sin φ, cos φ).
+    pub sin_cos: [f64; 4],
 }
 
 impl InputTransform {
@@ -140,23 +151,48 @@ impl Device {
     /// The closed-form input transformation of eq. (7) at (θ, φ), with derivatives.
     /// Fails on cos θ = 0 (eq. 6 undefined) and on D = 0.
     pub fn input_transform(&self, theta: f64, phi: f64) -> Result<InputTransform> {
-        check_margin(SingularSet::Euler, cos(theta))?;
-        check_margin(
-            SingularSet::InputTransform,
-            self.d(theta, phi) / self.an_norm(),
-        )?;
-        Ok(self
-            .input_transform_unchecked(theta, phi)
-            .expect("D is non-zero here"))
+        let (st, ct) = sincos(theta);
+        let (sp, cp) = sincos(phi);
+        self.input_transform_trig(theta, phi, [st, ct, sp, cp])
+    }
+
+    /// [`Device::input_transform`] with (sin θ, cos θ, sin φ, cos φ) given.
+    #[inline]
+    pub(crate) fn input_transform_trig(
+        &self,
+        theta: f64,
+        phi: f64,
+        trig: [f64; 4],
+    ) -> Result<InputTransform> {
+        check_margin(SingularSet::Euler, trig[1])?;
+        let it = self
+            .transform_from_trig(theta, phi, trig)
+            .ok_or(Error::Singular {
+                set: SingularSet::InputTransform,
+                value: 0.0,
+                tolerance: SINGULAR_TOLERANCE,
+            })?;
+        check_margin(SingularSet::InputTransform, it.d / self.an_norm())?;
+        Ok(it)
     }
 
     /// As [`Device::input_transform`] without the singularity checks; `None` only if D = 0
     /// exactly. For callers that have checked the margins themselves.
     pub fn input_transform_unchecked(&self, theta: f64, phi: f64) -> Option<InputTransform> {
+        let (st, ct) = sincos(theta);
+        let (sp, cp) = sincos(phi);
+        self.transform_from_trig(theta, phi, [st, ct, sp, cp])
+    }
+
+    #[inline]
+    fn transform_from_trig(
+        &self,
+        theta: f64,
+        phi: f64,
+        [st, ct, sp, cp]: [f64; 4],
+    ) -> Option<InputTransform> {
         let a = self.an();
         let c = self.c();
-        let (st, ct) = (sin(theta), cos(theta));
-        let (sp, cp) = (sin(phi), cos(phi));
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
         let g = a[0] * sp + a[1] * cp;
         let h = a[0] * cp - a[1] * sp;
@@ -195,6 +231,8 @@ impl Device {
             f_theta_theta,
             f_theta_phi,
             f_phi_phi,
+            theta_phi: [theta, phi],
+            sin_cos: [st, ct, sp, cp],
         })
     }
 
@@ -205,7 +243,8 @@ impl Device {
         Ok(self.rotor_speeds_with(&it, theta, phi, u))
     }
 
-    /// [`Device::rotor_speeds`] with a precomputed input transformation (no checks).
+    /// [`Device::rotor_speeds`] with a precomputed input transformation (no checks). When
+    /// `it` was computed at this (θ, φ), its sines and cosines are reused.
     #[inline]
     pub fn rotor_speeds_with(
         &self,
@@ -214,7 +253,12 @@ impl Device {
         phi: f64,
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let omega0 = euler_rate_matrix(theta, phi) * Vector3::new(it.psi_dot(u), u[0], u[1]);
+        let m = if it.theta_phi == [theta, phi] {
+            euler_rate_matrix_trig(&it.sin_cos)
+        } else {
+            euler_rate_matrix(theta, phi)
+        };
+        let omega0 = m * Vector3::new(it.psi_dot(u), u[0], u[1]);
         let r = self.rotor_gain() * omega0;
         Vector3::new(r[0], r[1], u[2])
     }
