@@ -51,6 +51,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::{Decoupling, FlatJet};
 use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
+use crate::math::{sincos, sincos_step};
 use crate::plant::check_finite;
 
 /// A desired trajectory of the flat outputs: y_d, ẏ_d, ÿ_d at time t (eq. 11).
@@ -221,13 +222,18 @@ impl<R: Reference> Controller<R> {
         check_finite("measured posture", measured.iter())?;
         let half = 0.5 * self.config.sample_time;
         let u = self.u;
-        let at_sample = self.law(t, measured, &u)?;
+        let (st, ct) = sincos(measured[1]);
+        let (sp, cp) = sincos(measured[2]);
+        let at_sample = self.law(t, measured, &u, [st, ct, sp, cp])?;
         let u_m = u + at_sample.w * half;
         let psi_dot = at_sample
             .it
             .psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
         let q_m = measured + Vector4::new(psi_dot, u[0], u[1], at_sample.u3) * half;
-        let mid = self.law(t + half, &q_m, &u_m)?;
+        let trig = at_sample.it.sin_cos;
+        let (st, ct) = sincos_step(trig[0], trig[1], q_m[1], q_m[1] - measured[1]);
+        let (sp, cp) = sincos_step(trig[2], trig[3], q_m[2], q_m[2] - measured[2]);
+        let mid = self.law(t + half, &q_m, &u_m, [st, ct, sp, cp])?;
         let mut flags = mid.flags;
         let mut rates = Vector3::new(u_m[0], u_m[1], mid.u3);
         let mut speeds = self
@@ -258,15 +264,17 @@ impl<R: Reference> Controller<R> {
         })
     }
 
-    /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy.
-    fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>) -> Result<Law> {
+    /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy;
+    /// `trig` = (sin θ, cos θ, sin φ, cos φ).
+    #[inline]
+    fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>, trig: [f64; 4]) -> Result<Law> {
         let jet = self.reference.jet(t)?;
         check_finite(
             "reference",
             jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()),
         )?;
         let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
-        let it = self.device.input_transform(theta, phi)?;
+        let it = self.device.input_transform_trig(theta, phi, trig)?;
         let (u1, u2) = (u[0], u[1]);
         let f13_dot = it.f_dot(2, u1, u2);
         let y = Vector3::new(theta, phi, psi - it.f[2] * theta3);
@@ -278,7 +286,13 @@ impl<R: Reference> Controller<R> {
         let dec = Decoupling::new(&it, theta3, u1, u2);
         let mut flags = Flags::default();
         let raw = dec.theta3_dot(&w, v[2]);
-        let u3 = if it.f13_dot_margin(u1, u2).abs() < SINGULAR_TOLERANCE || !raw.is_finite() {
+        // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
+        // (0 at u = 0), compared in squares.
+        let grad2 = it.f_theta[2] * it.f_theta[2] + it.f_phi[2] * it.f_phi[2];
+        let singular = f13_dot * f13_dot
+            < SINGULAR_TOLERANCE * SINGULAR_TOLERANCE * grad2 * (u1 * u1 + u2 * u2)
+            || f13_dot == 0.0;
+        let u3 = if singular || !raw.is_finite() {
             flags.decoupling_singular = true;
             0.0
         } else if raw.abs() > self.config.hinge_rate_limit {

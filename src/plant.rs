@@ -23,7 +23,7 @@ use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
-use crate::math::{exp, sincos};
+use crate::math::{exp, sincos, sincos_step};
 
 /// A rotor-speed servo: first-order lag with time constant `time_constant` (s; 0 = ideal)
 /// and optional saturation |speed| ≤ `limit` (rad/s).
@@ -187,11 +187,20 @@ impl Plant {
 
     /// (ψ̇, θ̇, φ̇, θ̇3) for delivered speeds `speeds` at posture `q` (eq. 6), via
     /// M⁻¹(θ, φ) in closed form applied to −A⁻¹ B θ̇r. Fails on cos θ = 0.
-    #[inline]
     pub fn posture_rates(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Vector4<f64>> {
         let (st, ct) = sincos(q[1]);
-        check_margin(SingularSet::Euler, ct)?;
         let (sp, cp) = sincos(q[2]);
+        self.rates_trig(&[st, ct, sp, cp], speeds)
+    }
+
+    /// [`Plant::posture_rates`] with (sin θ, cos θ, sin φ, cos φ) given.
+    #[inline]
+    fn rates_trig(
+        &self,
+        &[st, ct, sp, cp]: &[f64; 4],
+        speeds: &Vector3<f64>,
+    ) -> Result<Vector4<f64>> {
+        check_margin(SingularSet::Euler, ct)?;
         let w = self.omega_gain * speeds;
         let psi_dot = (cp * w[0] - sp * w[1]) / ct;
         Ok(Vector4::new(
@@ -203,7 +212,8 @@ impl Plant {
     }
 
     /// One RK4 step of length `dt` with `command` held over the step (zero-order hold).
-    /// Fails on a non-finite command or `dt`, or when a stage reaches cos θ = 0.
+    /// Fails on a non-finite command or `dt`, or when a stage reaches cos θ = 0 (a step that
+    /// ends there fails on the next step).
     pub fn step(&self, state: &PlantState, command: &Vector3<f64>, dt: f64) -> Result<PlantState> {
         check_finite("plant command", command.iter())?;
         if !dt.is_finite() || dt <= 0.0 {
@@ -234,14 +244,23 @@ impl Plant {
         }
         let q = state.posture;
         let h = 0.5 * dt;
-        let k1 = self.posture_rates(&q, &s0)?;
-        let k2 = self.posture_rates(&(q + k1 * h), &s_half)?;
-        let k3 = self.posture_rates(&(q + k2 * h), &s_half)?;
-        let k4 = self.posture_rates(&(q + k3 * dt), &s1)?;
+        let (st, ct) = sincos(q[1]);
+        let (sp, cp) = sincos(q[2]);
+        let trig = [st, ct, sp, cp];
+        // Sines and cosines at the stages by angle addition from those at q.
+        let at = |dq: Vector4<f64>| -> [f64; 4] {
+            let x = q + dq;
+            let (st, ct) = sincos_step(trig[0], trig[1], x[1], dq[1]);
+            let (sp, cp) = sincos_step(trig[2], trig[3], x[2], dq[2]);
+            [st, ct, sp, cp]
+        };
+        let k1 = self.rates_trig(&trig, &s0)?;
+        let k2 = self.rates_trig(&at(k1 * h), &s_half)?;
+        let k3 = self.rates_trig(&at(k2 * h), &s_half)?;
+        let k4 = self.rates_trig(&at(k3 * dt), &s1)?;
         let mut posture = q + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
         // θ̇3 = s3 does not depend on the posture: θ3 advances by the exact travel.
         posture[3] = q[3] + travel[2];
-        check_margin(SingularSet::Euler, crate::math::cos(posture[1]))?;
         Ok(PlantState {
             posture,
             rotor_angles: state.rotor_angles + Vector2::new(travel[0], travel[1]),
