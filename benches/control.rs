@@ -1,0 +1,151 @@
+//! Speed of the embedded loop, against the goals of the closed-loop issue: one controller
+//! step ≤ 100 ns, one RK4 plant step ≤ 150 ns, a whole 0.8 s closed loop at 1 kHz ≤ 1 ms.
+//! Each bench prints "measured vs goal" after criterion's own report.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+use common::PostureReference;
+use criterion::{criterion_group, criterion_main, Criterion};
+use flatfall::{
+    Controller, ControllerConfig, Device, Error, FlatJet, Plant, PlantState, Reference,
+};
+
+/// The test manoeuvre's flat jet tabulated every T/2: the controller's two reference
+/// evaluations per sample become lookups, so the benches time the controller, not the
+/// test reference's quadrature (a planner's plan is a cheap polynomial evaluation).
+#[derive(Clone)]
+struct Table {
+    h: f64,
+    jets: Vec<FlatJet>,
+}
+
+impl Table {
+    fn new(r: &PostureReference, sample_time: f64) -> Self {
+        let h = 0.5 * sample_time;
+        let n = (r.t_f / h).round() as usize + 1;
+        let jets = (0..=n).map(|k| r.jet(k as f64 * h).unwrap()).collect();
+        Table { h, jets }
+    }
+}
+
+impl Reference for Table {
+    fn jet(&self, t: f64) -> flatfall::Result<FlatJet> {
+        let k = (t / self.h).round();
+        if k >= 0.0 && (k as usize) < self.jets.len() {
+            Ok(self.jets[k as usize])
+        } else {
+            Err(Error::InvalidParameter {
+                what: "t",
+                value: t,
+                reason: "outside the tabulated reference",
+            })
+        }
+    }
+}
+
+fn show(seconds: f64) -> String {
+    if seconds < 1e-6 {
+        format!("{:.1} ns", seconds * 1e9)
+    } else if seconds < 1e-3 {
+        format!("{:.2} us", seconds * 1e6)
+    } else {
+        format!("{:.3} ms", seconds * 1e3)
+    }
+}
+
+/// Samples criterion takes per bench (its default); they follow its warm-up calls.
+const SAMPLES: usize = 100;
+
+/// Bench `f` under criterion, then print the median time per call over criterion's samples
+/// against `goal`, and the fastest sample (the least disturbed by other load on the machine).
+fn timed(c: &mut Criterion, name: &str, goal: Duration, mut f: impl FnMut()) {
+    let mut calls: Vec<(Duration, u64)> = Vec::new();
+    c.bench_function(name, |b| {
+        b.iter_custom(|n| {
+            let start = Instant::now();
+            for _ in 0..n {
+                f();
+            }
+            let elapsed = start.elapsed();
+            calls.push((elapsed, n));
+            elapsed
+        })
+    });
+    let mut per_call: Vec<f64> = calls[calls.len().saturating_sub(SAMPLES)..]
+        .iter()
+        .map(|(d, n)| d.as_secs_f64() / *n as f64)
+        .collect();
+    if per_call.is_empty() {
+        return; // criterion ran in a mode without samples (--profile-time, --test)
+    }
+    per_call.sort_by(f64::total_cmp);
+    let median = per_call[per_call.len() / 2];
+    let verdict = if median <= goal.as_secs_f64() {
+        "met"
+    } else {
+        "MISSED"
+    };
+    println!(
+        "{name}: measured {} vs goal <= {} ({verdict}; median of {} samples, fastest sample {})",
+        show(median),
+        show(goal.as_secs_f64()),
+        per_call.len(),
+        show(per_call[0])
+    );
+}
+
+fn benches(c: &mut Criterion) {
+    let dev = Device::paper_laptop();
+    let r = PostureReference::brisk(dev);
+    let config = ControllerConfig::default();
+    let table = Table::new(&r, config.sample_time);
+    let plant = Plant::new(dev);
+
+    let t = 0.4;
+    let q = r.posture(t);
+    let mut controller = Controller::new(dev, table.clone(), config, t).unwrap();
+    let u = controller.rates();
+    timed(c, "controller step", Duration::from_nanos(100), || {
+        controller.set_rates(u);
+        black_box(controller.step(black_box(t), black_box(&q)).unwrap());
+    });
+
+    let x = PlantState::at_rest(q);
+    let command = r.rotor_speeds(t);
+    timed(c, "RK4 plant step", Duration::from_nanos(150), || {
+        black_box(
+            plant
+                .step(black_box(&x), black_box(&command), black_box(1e-3))
+                .unwrap(),
+        );
+    });
+
+    let mut controller = Controller::new(dev, table, config, 0.0).unwrap();
+    let start = PlantState::at_rest(r.posture(0.0));
+    let u0 = controller.rates();
+    let steps = (r.t_f / config.sample_time).round() as usize;
+    timed(
+        c,
+        "closed loop 0.8 s at 1 kHz",
+        Duration::from_millis(1),
+        || {
+            controller.set_rates(u0);
+            let mut x = start;
+            for k in 0..steps {
+                let t = k as f64 * config.sample_time;
+                let cmd = controller.step(t, &x.posture).unwrap();
+                x = plant
+                    .step(&x, &cmd.rotor_speeds, config.sample_time)
+                    .unwrap();
+            }
+            black_box(x);
+        },
+    );
+}
+
+criterion_group!(control, benches);
+criterion_main!(control);
