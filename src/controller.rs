@@ -53,6 +53,7 @@ use crate::flatness::{Decoupling, FlatJet};
 use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
 use crate::math::{sincos, sincos_step};
 use crate::plant::check_finite;
+use crate::trajectory::Trajectory;
 
 /// A desired trajectory of the flat outputs: y_d, ẏ_d, ÿ_d at time t (eq. 11).
 ///
@@ -67,6 +68,14 @@ pub trait Reference {
 impl<F: Fn(f64) -> Result<FlatJet>> Reference for F {
     fn jet(&self, t: f64) -> Result<FlatJet> {
         self(t)
+    }
+}
+
+/// A planned trajectory is a reference: its flat outputs at t (eq. 11). Outside [0, T]
+/// [`Trajectory::eval`] holds the end points.
+impl Reference for Trajectory {
+    fn jet(&self, t: f64) -> Result<FlatJet> {
+        Ok(self.eval(t)?.flat)
     }
 }
 

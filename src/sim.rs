@@ -62,8 +62,8 @@ pub struct Summary {
     /// Final time reached (s).
     pub t_end: f64,
     /// True posture minus the reference posture (ψ, θ, φ, θ3) at `t_end` (rad), the reference
-    /// posture from the flat inverse (eq. 15–16) on the controller's device; `None` if that
-    /// inverse is singular there.
+    /// posture from the flat inverse (eq. 15–16) on the controller's device; `None` if the
+    /// reference or that inverse fails there.
     pub final_error: Option<[f64; 4]>,
     /// Flat-output error at `t_end`.
     pub final_flat_error: [f64; 3],
@@ -155,7 +155,7 @@ pub fn simulate<R: Reference>(
             break;
         }
     }
-    let summary = summarise(controller, &rec, peaks)?;
+    let summary = summarise(controller, &rec, peaks);
     Ok(Simulation {
         record: rec,
         summary,
@@ -167,14 +167,15 @@ fn summarise<R: Reference>(
     controller: &Controller<R>,
     rec: &Record,
     [peak_momentum, peak_model_momentum]: [f64; 2],
-) -> Result<Summary> {
+) -> Summary {
     let dt = controller.config().sample_time;
     let last = rec.t.len() - 1;
     let t_end = rec.t[last];
     let q_end = Vector4::from(rec.posture[last]);
     let final_error = controller
-        .device()
-        .from_flat(&controller.reference().jet(t_end)?)
+        .reference()
+        .jet(t_end)
+        .and_then(|jet| controller.device().from_flat(&jet))
         .ok()
         .map(|s| (q_end - s.posture).into());
     let mut peak_speeds = [0.0f64; 3];
@@ -199,7 +200,7 @@ fn summarise<R: Reference>(
         .iter()
         .filter(|c| c.flags.hinge_limited || c.flags.decoupling_singular)
         .count();
-    Ok(Summary {
+    Summary {
         t_end,
         final_error,
         final_flat_error: rec.flat_error[last],
@@ -209,5 +210,5 @@ fn summarise<R: Reference>(
         lambda3_events,
         peak_momentum,
         peak_model_momentum,
-    })
+    }
 }

@@ -125,6 +125,35 @@ fn pd_tracks_a_feasible_reference_from_zero_error() {
     assert!((Vector4::from(a) - Vector4::from(b)).norm() < 1e-9 * (1.0 + a[3].abs()));
 }
 
+#[test]
+fn a_planner_trajectory_is_a_reference() {
+    let r = PostureReference::brisk(Device::paper_laptop());
+    let traj = r.trajectory();
+    // Same flat jets up to the trajectory's ψ quadrature (64 panels, ~5e-10 rad at t_f here;
+    // the test reference's agrees with a 100 times finer table to ~2e-12).
+    for t in [0.0, 0.1234, 0.4, 0.7999, r.t_f] {
+        let (a, b) = (traj.jet(t).unwrap(), r.jet(t).unwrap());
+        let d = (a.y - b.y).norm() + (a.yd - b.yd).norm() + (a.ydd - b.ydd).norm();
+        assert!(d < 1e-9, "t = {t}: jets differ by {d:e}");
+    }
+    // Beyond T the trajectory holds its end point (the last sample's midpoint needs it).
+    assert_eq!(traj.jet(r.t_f + 5e-4).unwrap(), traj.jet(r.t_f).unwrap());
+    let mut c = Controller::new(r.device, traj, ControllerConfig::default(), 0.0).unwrap();
+    let sim = simulate(
+        &mut c,
+        &Plant::new(r.device),
+        PlantState::at_rest(r.posture(0.0)),
+        &SimOptions::new(0.0, r.t_f),
+    )
+    .unwrap();
+    let e = final_error_deg(&sim);
+    assert!(
+        e[..3].iter().all(|x| x.abs() < 1e-3),
+        "final error (deg) {e:?}"
+    );
+    assert!(e[3].abs() < 1e-2, "final error (deg) {e:?}");
+}
+
 /// The sampled loop converges to the continuous one at second order in the sample time:
 /// with the paper's slow ends (λ3 ≈ 3e-5 at t_f), the y3 channel amplifies O(T²) flat
 /// errors into a θ3 error of degrees at 1 kHz that falls by 4 per halving of T.

@@ -1,6 +1,8 @@
 //! The embedded loop does not allocate: a counting global allocator around `System` watches
 //! ≥ 10,000 steps of controller + RK4 plant (with sensor noise, servo lag, saturation and the
-//! λ3 policy all exercised). Holds in debug and release builds.
+//! λ3 policy all exercised), then the same loop tracking a planner `Trajectory`. Holds in
+//! debug and release builds (`cargo test --test no_alloc`, `cargo test --release --test
+//! no_alloc`).
 
 mod common;
 
@@ -9,8 +11,8 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{deg, PostureReference};
-use flatfall::{Actuator, Controller, ControllerConfig, Plant, PlantState, Sensor};
-use nalgebra::Vector4;
+use flatfall::{Actuator, Controller, ControllerConfig, Plant, PlantState, Reference, Sensor};
+use nalgebra::{Vector2, Vector4};
 
 struct Counting;
 
@@ -59,6 +61,34 @@ fn watched<T>(f: impl FnOnce() -> T) -> (T, usize) {
     (out, ALLOCATIONS.load(Ordering::SeqCst) - before)
 }
 
+/// Steps, samples with saturation and samples with the hinge policy, over `runs` runs of the
+/// whole manoeuvre from `start`.
+fn episodes<R: Reference>(
+    controller: &mut Controller<R>,
+    plant: &Plant,
+    sensor: &mut Sensor,
+    start: PlantState,
+    u0: Vector2<f64>,
+    (per_run, runs): (usize, usize),
+) -> (usize, usize, usize) {
+    let dt = controller.config().sample_time;
+    let (mut steps, mut saturated, mut limited) = (0usize, 0usize, 0usize);
+    for _ in 0..runs {
+        let mut x = start;
+        controller.set_rates(u0);
+        for k in 0..per_run {
+            let t = k as f64 * dt;
+            let cmd = controller.step(t, &sensor.measure(&x.posture)).unwrap();
+            saturated += usize::from(cmd.flags.saturated);
+            limited += usize::from(cmd.flags.hinge_limited);
+            x = plant.step(&x, &cmd.rotor_speeds, dt).unwrap();
+            steps += 1;
+        }
+        assert!(x.posture.iter().all(|v| v.is_finite()));
+    }
+    (steps, saturated, limited)
+}
+
 // One test function: the counter is global, so a second test running in parallel could add
 // its own allocations to it.
 #[test]
@@ -80,30 +110,22 @@ fn controller_and_plant_steps_do_not_allocate() {
         limit: Some(limit),
     };
     let plant = Plant::with_actuators(dev, [servo, servo, Actuator::IDEAL]).unwrap();
-    let mut controller = Controller::new(dev, reference.clone(), config, 0.0).unwrap();
     let mut sensor = Sensor::new(Vector4::repeat(1e-7), 11).unwrap();
     // A 0.01° ψ error brings the hinge policy in, the speed limit the saturation policy.
     let start =
         PlantState::at_rest(reference.posture(0.0) + Vector4::new(deg(0.01), 0.0, 0.0, 0.0));
-    let dt = config.sample_time;
-    let per_run = (reference.t_f / dt).round() as usize;
-    let runs = 13;
+    let u0 = reference.rates(0.0).xy();
+    let per_run = (reference.t_f / config.sample_time).round() as usize;
+    let mut controller = Controller::new(dev, reference.clone(), config, 0.0).unwrap();
     let ((steps, saturated, limited), allocations) = watched(|| {
-        let (mut steps, mut saturated, mut limited) = (0usize, 0usize, 0usize);
-        for _ in 0..runs {
-            let mut x = start;
-            controller.set_rates(reference.rates(0.0).xy());
-            for k in 0..per_run {
-                let t = k as f64 * dt;
-                let cmd = controller.step(t, &sensor.measure(&x.posture)).unwrap();
-                saturated += usize::from(cmd.flags.saturated);
-                limited += usize::from(cmd.flags.hinge_limited);
-                x = plant.step(&x, &cmd.rotor_speeds, dt).unwrap();
-                steps += 1;
-            }
-            assert!(x.posture.iter().all(|v| v.is_finite()));
-        }
-        (steps, saturated, limited)
+        episodes(
+            &mut controller,
+            &plant,
+            &mut sensor,
+            start,
+            u0,
+            (per_run, 13),
+        )
     });
     assert!(steps >= 10_000, "{steps} steps");
     assert!(
@@ -111,4 +133,21 @@ fn controller_and_plant_steps_do_not_allocate() {
         "policies exercised: {saturated}, {limited}"
     );
     assert_eq!(allocations, 0, "allocations during {steps} steps");
+
+    // The same loop tracking a planner trajectory (its evaluation included).
+    let mut controller = Controller::new(dev, reference.trajectory(), config, 0.0).unwrap();
+    let ((steps, _, _), allocations) = watched(|| {
+        episodes(
+            &mut controller,
+            &plant,
+            &mut sensor,
+            start,
+            u0,
+            (per_run, 2),
+        )
+    });
+    assert_eq!(
+        allocations, 0,
+        "allocations during {steps} steps with a Trajectory"
+    );
 }

@@ -3,7 +3,7 @@
 //! map (eq. 11, 13, 14). Such a motion satisfies H = 0 by construction, so it is feasible.
 #![allow(dead_code)] // each test binary uses a different part of this module
 
-use flatfall::{Device, FlatJet, Reference, Result};
+use flatfall::{Device, Family, FlatJet, Poly, Reference, Result, Trajectory};
 use nalgebra::{Vector2, Vector3, Vector4};
 
 pub fn deg(x: f64) -> f64 {
@@ -31,6 +31,15 @@ impl Quintic {
             (12.0 * d - 6.0 * (v1 + v0) * t + (a1 - a0) * t * t) / (2.0 * t.powi(5)),
         ];
         Quintic { c }
+    }
+
+    /// Coefficients of p(τ T) in τ = t/T, low order first.
+    pub fn in_tau(&self, t_f: f64) -> [f64; 6] {
+        let mut c = self.c;
+        for (i, ci) in c.iter_mut().enumerate() {
+            *ci *= t_f.powi(i as i32);
+        }
+        c
     }
 
     /// (p, ṗ, p̈) at t.
@@ -119,6 +128,23 @@ impl PostureReference {
     /// [`PostureReference::manoeuvre`] with end rates −0.1 rad/s: λ3 ≈ 1e-4 … 3e-3 at the ends.
     pub fn brisk(device: Device) -> Self {
         PostureReference::manoeuvre(device, -0.1)
+    }
+
+    /// The same motion as a planner [`Trajectory`] (angles family, ψ by its own quadrature).
+    pub fn trajectory(&self) -> Trajectory {
+        let channel = |q: &Quintic| Poly::from_slice(&q.in_tau(self.t_f));
+        Trajectory::new(
+            self.device,
+            Family::Angles,
+            self.t_f,
+            [
+                channel(&self.theta),
+                channel(&self.phi),
+                channel(&self.theta3),
+            ],
+            self.psi_nodes[0],
+        )
+        .expect("reference stays regular")
     }
 
     fn psi_dot(&self, t: f64) -> f64 {
