@@ -16,6 +16,8 @@ pub mod kinematics;
 mod math;
 pub mod noise;
 pub mod plant;
+#[cfg(feature = "python")]
+mod python;
 #[cfg(feature = "std")]
 pub mod sim;
 
