@@ -1,26 +1,37 @@
 //! flatfall: posture control of free-falling twin bodies by differential flatness.
 //!
-//! The model, kinematics and flatness maps build without `std` (`--no-default-features`),
-//! use fixed-size nalgebra types and never allocate. Equation numbers refer to the paper
-//! "An Approach to Posture Control of Free-Falling Twin Bodies Using Differential Flatness".
+//! The model, kinematics, flatness maps, plant and controller build without `std`
+//! (`--no-default-features`), use fixed-size nalgebra types and never allocate. Equation
+//! numbers refer to the paper "An Approach to Posture Control of Free-Falling Twin Bodies
+//! Using Differential Flatness".
 #![cfg_attr(not(feature = "std"), no_std)]
 // Index loops mirror the paper's component formulas.
 #![allow(clippy::needless_range_loop)]
 
+pub mod controller;
 pub mod device;
 pub mod error;
 pub mod flatness;
 pub mod kinematics;
 mod math;
+pub mod noise;
+pub mod plant;
 #[cfg(feature = "python")]
 mod python;
+#[cfg(feature = "std")]
+pub mod sim;
 
+pub use controller::{Command, Controller, ControllerConfig, Flags, Reference};
 pub use device::{Body, Device, Shape, Slot};
 pub use error::{Error, Result, SingularSet};
 pub use flatness::{Decoupling, FlatJet, FlatState};
 pub use kinematics::{
     euler_rate_inverse, euler_rate_matrix, InputTransform, Margins, SINGULAR_TOLERANCE,
 };
+pub use noise::{Gaussian, Sensor, SplitMix64};
+pub use plant::{Actuator, Momentum, Plant, PlantState};
+#[cfg(feature = "std")]
+pub use sim::{simulate, Record, SimOptions, Simulation, Stop, Summary};
 pub mod trajectory;
 
 #[cfg(feature = "std")]
