@@ -365,3 +365,32 @@ fn random_feasible_maneuvers_sweep() {
         "success rate {solved}/{tried}"
     );
 }
+
+#[test]
+fn psi_quadrature_is_accurate_to_1e12() {
+    let dev = Device::paper_laptop();
+    let p = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    let tr = &p.trajectory;
+    // Reference: 4096 panels of 8-point Gauss–Legendre on ψ̇ from the exact polynomials.
+    let panels = 4096;
+    let mut psi = p.maneuver.start[0];
+    let mut worst: f64 = 0.0;
+    for k in 0..panels {
+        let (a, b) = (k as f64 / panels as f64, (k + 1) as f64 / panels as f64);
+        for (x, w) in flatfall::trajectory::gauss_legendre(a, b) {
+            psi += w * tr.duration * tr.motion(x * tr.duration).unwrap().psi_dot;
+        }
+        if (k + 1) % 256 == 0 {
+            let t = b * tr.duration;
+            worst = worst.max((tr.eval(t).unwrap().posture[0] - psi).abs());
+        }
+    }
+    println!("psi quadrature: worst difference to the 4096-panel reference {worst:.2e} rad");
+    assert!(worst < 1e-12, "{worst:e}");
+}
