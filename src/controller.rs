@@ -93,6 +93,11 @@ pub struct ControllerConfig {
     pub hinge_rate_limit: f64,
     /// Limits on |θ̇1|, |θ̇2|, |θ̇3| commands (rad/s), `None` = unlimited. Default unlimited.
     pub speed_limits: [Option<f64>; 3],
+    /// `false` (default, the paper): θ̇3 from the third row of eq. (17), which corrects the
+    /// y3 error through λ3 = −ḟ13. `true`: θ̇3 is the reference's own hinge rate (from the
+    /// flat inverse of the reference jet) and only y1 = θ, y2 = φ are fed back; ψ and θ3
+    /// are then corrected by replanning (see `replan`), not through a small λ3.
+    pub hinge_feedforward: bool,
 }
 
 impl Default for ControllerConfig {
@@ -103,6 +108,7 @@ impl Default for ControllerConfig {
             sample_time: 1e-3,
             hinge_rate_limit: 60.0,
             speed_limits: [None; 3],
+            hinge_feedforward: false,
         }
     }
 }
@@ -294,6 +300,18 @@ impl<R: Reference> Controller<R> {
         let w = v.xy();
         let dec = Decoupling::new(&it, theta3, u1, u2);
         let mut flags = Flags::default();
+        if self.config.hinge_feedforward {
+            let u3 = self.device.from_flat(&jet)?.rates[2];
+            return Ok(Law {
+                it,
+                e,
+                ed,
+                w,
+                u3,
+                lambda3: dec.lambda[2],
+                flags,
+            });
+        }
         let raw = dec.theta3_dot(&w, v[2]);
         // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
         // (0 at u = 0), compared in squares.

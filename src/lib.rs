@@ -31,10 +31,12 @@ pub use kinematics::{
 pub use noise::{Gaussian, Sensor, SplitMix64};
 pub use plant::{Actuator, Momentum, Plant, PlantState};
 #[cfg(feature = "std")]
-pub use sim::{simulate, Record, SimOptions, Simulation, Stop, Summary};
+pub use sim::{simulate, simulate_with, Record, SimOptions, Simulation, Stop, Summary};
 pub mod trajectory;
 
 #[cfg(feature = "std")]
 pub mod planner;
+#[cfg(feature = "std")]
+pub mod replan;
 
 pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};

@@ -107,6 +107,21 @@ pub fn simulate<R: Reference>(
     initial: PlantState,
     options: &SimOptions,
 ) -> Result<Simulation> {
+    simulate_with(controller, plant, initial, options, |_, _, _| {})
+}
+
+/// [`simulate`] with a hook called before each sample with the time, the measured posture
+/// and the controller, which it may change (the replanning layer sets a new reference).
+pub fn simulate_with<R: Reference, H>(
+    controller: &mut Controller<R>,
+    plant: &Plant,
+    initial: PlantState,
+    options: &SimOptions,
+    mut hook: H,
+) -> Result<Simulation>
+where
+    H: FnMut(f64, &Vector4<f64>, &mut Controller<R>),
+{
     let dt = controller.config().sample_time;
     if !options.duration.is_finite() || options.duration < 0.0 || !options.t0.is_finite() {
         return Err(Error::InvalidParameter {
@@ -128,6 +143,7 @@ pub fn simulate<R: Reference>(
                 Some(s) => s.measure(&state.posture),
                 None => state.posture,
             };
+            hook(t, &measured, controller);
             let cmd = controller.step(t, &measured)?;
             let speeds = plant.applied_speeds(&state, &cmd.rotor_speeds);
             let h = plant.momentum(&state.posture, &speeds)?;

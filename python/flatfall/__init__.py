@@ -13,6 +13,8 @@ Main names:
 - :class:`Maneuver`, :class:`Limits`, :func:`plan` -> :class:`Plan` -- constrained
   point-to-point maneuvers planned by sequential convex programming (Clarabel);
   :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`.
+- :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
+  parameter mismatch, servo lag and saturation, sensor noise.
 - :class:`FlatfallError` and its subclasses :class:`SingularityError`,
   :class:`ParameterError` (also a ``ValueError``), :class:`InfeasibleError` and
   :class:`ConvergenceError`.
@@ -36,6 +38,7 @@ from flatfall._core import (
     check,
     min_duration,
     plan,
+    simulate,
     speed_limit_analysis,
 )
 
@@ -57,5 +60,6 @@ __all__ = [
     "check",
     "min_duration",
     "plan",
+    "simulate",
     "speed_limit_analysis",
 ]

@@ -434,3 +434,33 @@ def min_duration(
 ) -> dict[str, Any]:
     """``speed_limit_analysis`` plus ``plan``: the verified plan at the minimum duration
     with the maneuver's own boundary rates."""
+
+def simulate(
+    device: Device,
+    plan: Plan,
+    *,
+    controller: Literal["pd", "replan"] = "pd",
+    dt: float = 1e-3,
+    initial_error: Sequence[float] | None = None,
+    plant: Device | None = None,
+    kp: float = 400.0,
+    kv: float = 40.0,
+    substeps: int = 1,
+    actuator_lag: float | Sequence[float] | None = None,
+    actuator_limit: float | Sequence[float] | None = None,
+    sensor_noise: float | Sequence[float] | None = None,
+    seed: int = 0,
+    speed_limits: float | Sequence[float] | None = None,
+    hinge_rate_limit: float = 60.0,
+    replan_period: float = 0.05,
+    replan_min_remaining: float = 0.1,
+    replan_stop_fraction: float = 0.25,
+) -> dict[str, Any]:
+    """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).
+
+    ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
+    plan's hinge rate, and replanning from the measured state every ``replan_period`` s
+    while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left.
+    Returns numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``, ``commands``,
+    ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a ``summary`` dict (final
+    error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans)."""

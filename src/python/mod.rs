@@ -12,6 +12,7 @@ pub(crate) mod arrays;
 pub(crate) mod device;
 pub(crate) mod errors;
 pub(crate) mod plan;
+pub(crate) mod sim;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     device::register(m)?;
     plan::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

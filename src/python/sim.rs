@@ -1,0 +1,259 @@
+//! Binding of the closed loop: `simulate(device, plan, controller="pd" | "replan", ...)`.
+
+use nalgebra::{Vector3, Vector4};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::arrays::{finite, read_vector, rows_to_py};
+use super::device::PyDevice;
+use super::errors::{core_error, parameter_error};
+use super::plan::PyPlan;
+use crate::controller::{Controller, ControllerConfig};
+use crate::noise::Sensor;
+use crate::plant::{Actuator, Plant, PlantState};
+use crate::replan::{simulate_replanning, PlanReference, ReplanConfig, ReplanStats};
+use crate::sim::{simulate as run_simulation, SimOptions, Simulation};
+
+fn rows<const N: usize>(v: &[[f64; N]]) -> Vec<f64> {
+    v.iter().flat_map(|r| r.iter().copied()).collect()
+}
+
+fn optional3(
+    py: Python<'_>,
+    obj: Option<&Bound<'_, PyAny>>,
+    name: &str,
+) -> PyResult<Option<[f64; 3]>> {
+    match obj {
+        None => Ok(None),
+        Some(o) => {
+            if let Ok(x) = o.extract::<f64>() {
+                Ok(Some([finite(py, name, x)?; 3]))
+            } else {
+                Ok(Some(read_vector::<3>(o, name)?))
+            }
+        }
+    }
+}
+
+/// Simulate a plan in closed loop: the plant integrates eq. (6) by RK4 (`substeps` per
+/// sample) under zero-order hold of the controller's rotor-speed commands, sampled every
+/// `dt` seconds.
+///
+/// `controller="pd"` is the paper's flat-output PD (eq. 17-18, gains `kp`, `kv`) tracking the
+/// plan; `"replan"` tracks with PD on theta and phi, the plan's own hinge rate, and replans
+/// from the measured state every `replan_period` s while at least
+/// max(`replan_min_remaining`, `replan_stop_fraction` * t_f) is left.
+/// `initial_error` (rad) is added to the plan's start posture (psi, theta, phi, theta3);
+/// `plant` is a Device for the plant (parameter mismatch; default the plan's device);
+/// `actuator_lag` (s) first-order servo time constants and `actuator_limit` (rad/s) their
+/// saturation (a number or three); `sensor_noise` (rad) the standard deviation of the
+/// measured angles (a number or four) with `seed`; `speed_limits` (rad/s) limits the
+/// controller's commands.
+///
+/// Returns a dict of numpy arrays `t` (N,), `posture` (N, 4), `rotor_speeds` (N, 3),
+/// `commands` (N, 3), `flat_error` (N, 3), `momentum` (N, 3) (H of the plant device),
+/// `model_momentum` (N, 3) (H of the controller's device on the plant's motion) and
+/// `summary` (dict).
+#[pyfunction]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn simulate<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    plan: &PyPlan,
+    controller: &str,
+    dt: f64,
+    initial_error: Option<&Bound<'py, PyAny>>,
+    plant: Option<&PyDevice>,
+    kp: f64,
+    kv: f64,
+    substeps: usize,
+    actuator_lag: Option<&Bound<'py, PyAny>>,
+    actuator_limit: Option<&Bound<'py, PyAny>>,
+    sensor_noise: Option<&Bound<'py, PyAny>>,
+    seed: u64,
+    speed_limits: Option<&Bound<'py, PyAny>>,
+    hinge_rate_limit: f64,
+    replan_period: f64,
+    replan_min_remaining: f64,
+    replan_stop_fraction: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let replanning = match controller {
+        "pd" => false,
+        "replan" => true,
+        other => {
+            return Err(parameter_error(
+                py,
+                format!("controller must be 'pd' or 'replan', got {other:?}"),
+            ))
+        }
+    };
+    let p = &plan.inner;
+    let duration = p.duration();
+    let dt = finite(py, "dt", dt)?;
+    if dt <= 0.0 || dt > duration {
+        return Err(parameter_error(
+            py,
+            format!("dt must be in (0, duration = {duration}] s, got {dt}"),
+        ));
+    }
+    if substeps == 0 || substeps > 1000 {
+        return Err(parameter_error(
+            py,
+            format!("substeps must be in 1..=1000, got {substeps}"),
+        ));
+    }
+    for (name, v) in [
+        ("kp", kp),
+        ("kv", kv),
+        ("hinge_rate_limit", hinge_rate_limit),
+    ] {
+        let v = finite(py, name, v)?;
+        if v <= 0.0 || v > 1e9 {
+            return Err(parameter_error(
+                py,
+                format!("{name} must be in (0, 1e9], got {v}"),
+            ));
+        }
+    }
+    let err = match initial_error {
+        Some(o) => read_vector::<4>(o, "initial_error")?,
+        None => [0.0; 4],
+    };
+    let lag = optional3(py, actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
+    let sat = optional3(py, actuator_limit, "actuator_limit")?;
+    let limits = optional3(py, speed_limits, "speed_limits")?;
+    let sensor = match sensor_noise {
+        None => None,
+        Some(o) => {
+            let sigma = if let Ok(x) = o.extract::<f64>() {
+                [finite(py, "sensor_noise", x)?; 4]
+            } else {
+                read_vector::<4>(o, "sensor_noise")?
+            };
+            Some(Sensor::new(Vector4::from(sigma), seed)?)
+        }
+    };
+    let model = device.inner;
+    let plant_device = plant.map_or(model, |d| d.inner);
+    let actuators = [0, 1, 2].map(|i| Actuator {
+        time_constant: lag[i],
+        limit: sat.map(|s| s[i]),
+    });
+    let plant = Plant::with_actuators(plant_device, actuators)?;
+    let config = ControllerConfig {
+        kp: Vector3::repeat(kp),
+        kv: Vector3::repeat(kv),
+        sample_time: dt,
+        hinge_rate_limit,
+        speed_limits: limits.map_or([None; 3], |l| l.map(Some)),
+        hinge_feedforward: replanning,
+    };
+    let start = p.maneuver.start + Vector4::from(err);
+    let initial = PlantState::at_rest(start);
+    let replan_cfg = ReplanConfig {
+        period: replan_period,
+        min_remaining: replan_min_remaining,
+        stop_fraction: replan_stop_fraction,
+    };
+    let plan_copy = p.clone();
+    let outcome: crate::error::Result<(Simulation, ReplanStats)> = py.detach(|| {
+        if replanning {
+            simulate_replanning(
+                &model,
+                &plan_copy,
+                &plant,
+                initial,
+                config,
+                &replan_cfg,
+                substeps,
+                sensor,
+            )
+            .map(|r| (r.simulation, r.replans))
+        } else {
+            let reference = PlanReference {
+                trajectory: plan_copy.trajectory,
+                t0: 0.0,
+            };
+            let mut ctrl = Controller::new(model, reference, config, 0.0)?;
+            let options = SimOptions {
+                t0: 0.0,
+                duration,
+                substeps,
+                sensor,
+            };
+            run_simulation(&mut ctrl, &plant, initial, &options)
+                .map(|s| (s, ReplanStats::default()))
+        }
+    });
+    let (sim, stats) = outcome.map_err(|e| core_error(py, e, None))?;
+    let rec = &sim.record;
+    let n = rec.t.len();
+    let d = PyDict::new(py);
+    d.set_item("t", numpy::PyArray1::from_slice(py, &rec.t))?;
+    d.set_item("posture", rows_to_py(py, Some(n), 4, rows(&rec.posture))?)?;
+    d.set_item(
+        "rotor_speeds",
+        rows_to_py(py, Some(n), 3, rows(&rec.rotor_speeds))?,
+    )?;
+    d.set_item("commands", rows_to_py(py, Some(n), 3, rows(&rec.commands))?)?;
+    d.set_item(
+        "flat_error",
+        rows_to_py(py, Some(n), 3, rows(&rec.flat_error))?,
+    )?;
+    d.set_item("momentum", rows_to_py(py, Some(n), 3, rows(&rec.momentum))?)?;
+    d.set_item(
+        "model_momentum",
+        rows_to_py(py, Some(n), 3, rows(&rec.model_momentum))?,
+    )?;
+    let s = &sim.summary;
+    let last = Vector4::from(rec.posture[n - 1]);
+    let mut final_error = last - p.maneuver.end;
+    final_error[0] -= (final_error[0] / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+    let summary = PyDict::new(py);
+    summary.set_item("controller", controller)?;
+    summary.set_item("t_end", s.t_end)?;
+    summary.set_item(
+        "final_error",
+        (
+            final_error[0],
+            final_error[1],
+            final_error[2],
+            final_error[3],
+        ),
+    )?;
+    summary.set_item("final_flat_error", s.final_flat_error)?;
+    summary.set_item("peak_speeds", s.peak_speeds)?;
+    summary.set_item("theta3_range", (s.theta3_range[0], s.theta3_range[1]))?;
+    let (lo, hi) = p.limits.theta3;
+    summary.set_item(
+        "theta3_within_limits",
+        s.theta3_range[0] >= lo && s.theta3_range[1] <= hi,
+    )?;
+    summary.set_item("time_saturated", s.time_saturated)?;
+    summary.set_item("lambda3_events", s.lambda3_events)?;
+    summary.set_item("peak_momentum", s.peak_momentum)?;
+    summary.set_item("peak_model_momentum", s.peak_model_momentum)?;
+    summary.set_item("replans", stats.times.len())?;
+    summary.set_item("replan_times", stats.times.clone())?;
+    summary.set_item("replan_solve_seconds", stats.solve_seconds.clone())?;
+    summary.set_item(
+        "replan_failures",
+        stats
+            .failures
+            .iter()
+            .map(|(t, m)| (*t, m.clone()))
+            .collect::<Vec<_>>(),
+    )?;
+    summary.set_item(
+        "stopped",
+        sim.stopped.map(|st| (st.t, st.error.to_string())),
+    )?;
+    d.set_item("summary", summary)?;
+    Ok(d)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    Ok(())
+}

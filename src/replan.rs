@@ -1,0 +1,177 @@
+//! Replanning controller (std): the paper's flat-output PD (eq. 17–18) tracking a plan that
+//! is replanned from the measured state at a fixed rate.
+//!
+//! The paper's PD corrects a ψ error only through λ3 = −ḟ13 (eq. 14), which is tiny where the
+//! boundary rates are small: a small initial error then swings θ3 far outside its range
+//! (DESIGN.md §5). Replanning instead asks the planner for a new constrained trajectory from
+//! where the device is, so θ3 and the speeds stay within the plan's limits.
+//!
+//! Rule: replan at t = 0, period, 2·period, … while the remaining time is at least
+//! `max(min_remaining, stop_fraction · t_f)`; after that track the last plan to the end
+//! (a short remaining time needs speeds that grow like 1/T_remaining, and the PD's job there
+//! is only to remove what is left). Each replan starts from the measured posture, the
+//! controller's integrator rates (θ̇, φ̇), the current plan's θ̇3 and (θ̈, φ̈) at that time,
+//! and ends at the maneuver's end data; it is warm-started from the previous plan's
+//! coefficients. A replan that fails keeps the current plan and is counted.
+
+use std::time::Instant;
+
+use nalgebra::{Vector3, Vector4};
+
+use crate::controller::{Controller, ControllerConfig, Reference};
+use crate::device::Device;
+use crate::error::{Error, Result};
+use crate::flatness::FlatJet;
+use crate::noise::Sensor;
+use crate::planner::{self, Maneuver, Plan};
+use crate::plant::{Plant, PlantState};
+use crate::sim::{simulate_with, SimOptions, Simulation};
+use crate::trajectory::Trajectory;
+
+/// A trajectory that starts at time `t0` (s): the reference of the closed loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanReference {
+    pub trajectory: Trajectory,
+    pub t0: f64,
+}
+
+impl Reference for PlanReference {
+    fn jet(&self, t: f64) -> Result<FlatJet> {
+        Ok(self.trajectory.eval(t - self.t0)?.flat)
+    }
+}
+
+/// When to replan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplanConfig {
+    /// Time between replans (s). Default 0.05.
+    pub period: f64,
+    /// No replans once less than `max(min_remaining, stop_fraction · t_f)` is left.
+    /// Defaults 0.1 s and 0.25.
+    pub min_remaining: f64,
+    pub stop_fraction: f64,
+}
+
+impl Default for ReplanConfig {
+    fn default() -> Self {
+        ReplanConfig {
+            period: 0.05,
+            min_remaining: 0.1,
+            stop_fraction: 0.25,
+        }
+    }
+}
+
+/// What the replanning layer did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReplanStats {
+    /// Times of the successful replans (s).
+    pub times: Vec<f64>,
+    /// Wall-clock seconds of each successful replan.
+    pub solve_seconds: Vec<f64>,
+    /// Failed replans: time and reason.
+    pub failures: Vec<(f64, String)>,
+}
+
+/// A closed-loop run with replanning.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplanRun {
+    pub simulation: Simulation,
+    pub replans: ReplanStats,
+}
+
+fn invalid(what: &'static str, value: f64) -> Error {
+    Error::InvalidParameter {
+        what,
+        value,
+        reason: "must be positive and finite",
+    }
+}
+
+/// Simulate `plan` in closed loop on `plant` with the controller on the `model` device, from
+/// `initial`, replanning per `replan`. `substeps` RK4 steps per sample, optional sensor noise.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_replanning(
+    model: &Device,
+    plan: &Plan,
+    plant: &Plant,
+    initial: PlantState,
+    config: ControllerConfig,
+    replan: &ReplanConfig,
+    substeps: usize,
+    sensor: Option<Sensor>,
+) -> Result<ReplanRun> {
+    for (what, v) in [
+        ("replan period", replan.period),
+        ("replan min_remaining", replan.min_remaining),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(what, v));
+        }
+    }
+    if !(replan.stop_fraction.is_finite() && (0.0..1.0).contains(&replan.stop_fraction)) {
+        return Err(Error::InvalidParameter {
+            what: "replan stop_fraction",
+            value: replan.stop_fraction,
+            reason: "must be in [0, 1)",
+        });
+    }
+    let tf = plan.duration();
+    let stop = replan.min_remaining.max(replan.stop_fraction * tf);
+    let reference = PlanReference {
+        trajectory: plan.trajectory,
+        t0: 0.0,
+    };
+    let mut controller = Controller::new(*model, reference, config, 0.0)?;
+    let mut stats = ReplanStats::default();
+    let mut warm = plan.coefficients.clone();
+    let mut next = 0.0;
+    let half_sample = 0.5 * config.sample_time;
+    let hook = |t: f64, measured: &Vector4<f64>, ctrl: &mut Controller<PlanReference>| {
+        if t + half_sample < next || tf - t < stop {
+            return;
+        }
+        next += replan.period;
+        let current = *ctrl.reference();
+        let Ok(here) = current.trajectory.eval(t - current.t0) else {
+            stats
+                .failures
+                .push((t, "the current plan cannot be evaluated".into()));
+            return;
+        };
+        let u = ctrl.rates();
+        let m = Maneuver {
+            duration: tf - t,
+            start: *measured,
+            end: plan.maneuver.end,
+            start_rates: Vector3::new(u[0], u[1], here.rates[2]),
+            end_rates: plan.maneuver.end_rates,
+            start_accels: here.accels,
+            end_accels: plan.maneuver.end_accels,
+        };
+        let clock = Instant::now();
+        match planner::plan_warm(model, &m, &plan.limits, &plan.options, Some(&warm)) {
+            Ok(p) => {
+                stats.times.push(t);
+                stats.solve_seconds.push(clock.elapsed().as_secs_f64());
+                ctrl.set_reference(PlanReference {
+                    trajectory: p.trajectory,
+                    t0: t,
+                });
+                warm = p.coefficients;
+            }
+            Err(e) => stats.failures.push((t, e.to_string())),
+        }
+    };
+    let options = SimOptions {
+        t0: 0.0,
+        duration: tf,
+        substeps,
+        sensor,
+    };
+    let simulation = simulate_with(&mut controller, plant, initial, &options, hook)?;
+    Ok(ReplanRun {
+        simulation,
+        replans: stats,
+    })
+}

@@ -1,0 +1,88 @@
+//! Replanning vs the paper's PD on Table I (rates reversed) with the paper's kind of initial
+//! errors.
+
+use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+use flatfall::replan::{simulate_replanning, PlanReference, ReplanConfig};
+use flatfall::{simulate, Controller, ControllerConfig, Device, Plant, PlantState, SimOptions};
+use nalgebra::Vector4;
+
+fn deg(v: [f64; 4]) -> Vector4<f64> {
+    Vector4::from(v.map(f64::to_radians))
+}
+
+#[test]
+fn replanning_lands_where_the_paper_pd_cannot() {
+    let dev = Device::paper_laptop();
+    let plan = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    let plant = Plant::new(dev);
+    let err = deg([2.0, -2.0, 2.0, 1.0]);
+    let start = PlantState::at_rest(plan.maneuver.start + err);
+    let end = plan.maneuver.end;
+
+    // The paper's PD on the original plan.
+    let reference = PlanReference {
+        trajectory: plan.trajectory,
+        t0: 0.0,
+    };
+    let mut pd = Controller::new(dev, reference, ControllerConfig::default(), 0.0).unwrap();
+    let run = simulate(
+        &mut pd,
+        &plant,
+        start,
+        &SimOptions::new(0.0, plan.duration()),
+    )
+    .unwrap();
+    let s = &run.summary;
+    let q = Vector4::from(*run.record.posture.last().unwrap());
+    println!(
+        "paper PD: final error {:?} deg, theta3 range {:.1}..{:.1} deg, peak speeds {:?}, stopped {:?}",
+        (q - end).map(f64::to_degrees).as_slice(),
+        s.theta3_range[0].to_degrees(),
+        s.theta3_range[1].to_degrees(),
+        s.peak_speeds,
+        run.stopped
+    );
+
+    // Replanning.
+    let config = ControllerConfig {
+        hinge_feedforward: true,
+        ..ControllerConfig::default()
+    };
+    let r = simulate_replanning(
+        &dev,
+        &plan,
+        &plant,
+        start,
+        config,
+        &ReplanConfig::default(),
+        1,
+        None,
+    )
+    .unwrap();
+    let s = &r.simulation.summary;
+    let q = Vector4::from(*r.simulation.record.posture.last().unwrap());
+    let mut e = q - end;
+    e[0] -= (e[0] / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+    println!(
+        "replanning: final error {:?} deg, theta3 range {:.3}..{:.3} deg, peak speeds {:?}, {} replans ({} failed), solve {:?} s",
+        e.map(f64::to_degrees).as_slice(),
+        s.theta3_range[0].to_degrees(),
+        s.theta3_range[1].to_degrees(),
+        s.peak_speeds,
+        r.replans.times.len(),
+        r.replans.failures.len(),
+        r.replans.solve_seconds
+    );
+    for f in &r.replans.failures {
+        println!("  replan failure at {:.3}: {}", f.0, f.1);
+    }
+    assert!(r.simulation.stopped.is_none());
+    assert!(e.abs().max().to_degrees() < 0.1, "final error {e}");
+    assert!(s.theta3_range[0] >= 0.0 && s.theta3_range[1] <= std::f64::consts::FRAC_PI_2);
+}
