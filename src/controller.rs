@@ -113,10 +113,25 @@ impl Default for ControllerConfig {
     }
 }
 
+/// Largest gain [`ControllerConfig`] accepts. Far beyond any useful value (the paper's are
+/// 40 and 400), it keeps Kp e and Kv ė from overflowing.
+pub const MAX_GAIN: f64 = 1e9;
+
 impl ControllerConfig {
-    fn validate(&self) -> Result<()> {
-        for &k in self.kp.iter().chain(self.kv.iter()) {
-            positive("controller gain", k)?;
+    /// Check every field: gains in (0, [`MAX_GAIN`]], positive finite sample time, hinge rate
+    /// limit and speed limits.
+    pub fn validate(&self) -> Result<()> {
+        for (what, gains) in [("kp", &self.kp), ("kv", &self.kv)] {
+            for &k in gains.iter() {
+                positive(what, k)?;
+                if k > MAX_GAIN {
+                    return Err(Error::InvalidParameter {
+                        what,
+                        value: k,
+                        reason: "controller gain must be at most 1e9",
+                    });
+                }
+            }
         }
         positive("sample_time", self.sample_time)?;
         positive("hinge_rate_limit", self.hinge_rate_limit)?;
@@ -267,7 +282,27 @@ impl<R: Reference> Controller<R> {
             speeds *= scale;
             rates *= scale;
         }
-        self.u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
+        let next_u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
+        // A diverging loop (gains far too high for the sample time, a plant far from the
+        // model) overflows here first: stop with a typed error instead of commanding NaN.
+        if !(speeds.iter().chain(rates.iter()).all(|x| x.is_finite())
+            && next_u.iter().all(|x| x.is_finite()))
+        {
+            let worst = speeds.iter().chain(next_u.iter()).fold(0.0f64, |m, x| {
+                if x.is_finite() {
+                    m.max(x.abs())
+                } else {
+                    f64::INFINITY
+                }
+            });
+            return Err(Error::Diverged {
+                what: "controller command",
+                value: worst,
+                reason: "the command overflowed (gains too high for the sample time, or a plant \
+                         far from the controller's model)",
+            });
+        }
+        self.u = next_u;
         Ok(Command {
             rotor_speeds: speeds,
             rates,

@@ -64,6 +64,23 @@ pub enum Error {
     },
     /// The assembled matrix A of eq. (5) is not positive definite (it must be, for a real body).
     SingularA { min_pivot: f64 },
+    /// A result came out infinite or NaN from finite inputs: the inputs are so large (or
+    /// small) that the computation overflowed. `input` is the largest input magnitude.
+    NonFinite { what: &'static str, input: f64 },
+    /// A motion crossed a singular set between two evaluations (a step jumped over it): the
+    /// signed margin went from `before` to `after` (DESIGN.md §4: never cross one silently).
+    Crossed {
+        set: SingularSet,
+        before: f64,
+        after: f64,
+    },
+    /// A simulated quantity left the range in which the integration means anything (the
+    /// closed loop diverged, or the step is too coarse for it); `reason` says which bound.
+    Diverged {
+        what: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
 }
 
 impl fmt::Display for Error {
@@ -85,7 +102,7 @@ impl fmt::Display for Error {
                 what,
                 value,
                 reason,
-            } => write!(f, "invalid parameter {what} = {value}: {reason}"),
+            } => write!(f, "invalid parameter {what} = {value:?}: {reason}"),
             Error::InvalidInertia {
                 body,
                 value,
@@ -103,12 +120,49 @@ impl fmt::Display for Error {
                 f,
                 "matrix A of eq. (5) is singular or not positive definite (smallest pivot {min_pivot:.3e})"
             ),
+            Error::NonFinite { what, input } => write!(
+                f,
+                "{what} is not finite for inputs as large as {input:.3e}: they are out of the range \
+                 the model can represent"
+            ),
+            Error::Crossed { set, before, after } => write!(
+                f,
+                "crossed the singular set '{}' within one step: {} went from {:.3e} to {:.3e} \
+                 (reduce the step, or keep the motion away from the set)",
+                set.name(),
+                set.quantity(),
+                before,
+                after
+            ),
+            Error::Diverged {
+                what,
+                value,
+                reason,
+            } => write!(f, "diverged: {what} = {value:.3e}: {reason}"),
         }
     }
 }
 
 #[cfg(feature = "std")]
 impl std::error::Error for Error {}
+
+impl Error {
+    /// A [`Error::NonFinite`] if any of `values` is not finite, naming `what` and the largest
+    /// magnitude among `inputs`.
+    pub(crate) fn check_output<'a>(
+        what: &'static str,
+        values: impl IntoIterator<Item = &'a f64>,
+        inputs: impl IntoIterator<Item = &'a f64>,
+    ) -> Result<()> {
+        if values.into_iter().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        let input = inputs
+            .into_iter()
+            .fold(0.0f64, |m, v| m.max(crate::math::abs(*v)));
+        Err(Error::NonFinite { what, input })
+    }
+}
 
 /// Result alias for this crate's core.
 pub type Result<T> = core::result::Result<T, Error>;

@@ -101,11 +101,17 @@ impl Device {
         let dec = Decoupling::new(&it, theta3, u1, u2);
         let y3 = psi - it.f[2] * theta3;
         let y3d = it.f[0] * u1 + it.f[1] * u2 - it.f_dot(2, u1, u2) * theta3;
-        Ok(FlatJet {
+        let jet = FlatJet {
             y: Vector3::new(theta, phi, y3),
             yd: Vector3::new(u1, u2, y3d),
             ydd: Vector3::new(accels[0], accels[1], dec.y3_ddot(accels, u3)),
-        })
+        };
+        Error::check_output(
+            "flat outputs",
+            [&jet.y[2], &jet.yd[2], &jet.ydd[2]],
+            posture.iter().chain(rates.iter()).chain(accels.iter()),
+        )?;
+        Ok(jet)
     }
 
     /// Inverse map (eq. 15–16, and θ̇3 from the third row of eq. 14): flat outputs and two
@@ -121,13 +127,21 @@ impl Device {
         let accels = Vector2::new(jet.ydd[0], jet.ydd[1]);
         let u3 = Decoupling::new(&it, theta3, u1, u2).theta3_dot(&accels, jet.ydd[2]);
         let rates = Vector3::new(u1, u2, u3);
-        Ok(FlatState {
+        let state = FlatState {
             posture: Vector4::new(psi, theta, phi, theta3),
             rates,
             accels,
             rotor_speeds: self.rotor_speeds_with(&it, theta, phi, &rates),
             margins,
-        })
+        };
+        Error::check_output(
+            "state from the flat outputs",
+            [&psi, &theta3, &u3]
+                .into_iter()
+                .chain(state.rotor_speeds.iter()),
+            jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()),
+        )?;
+        Ok(state)
     }
 
     /// λ1..λ4 at a state (eq. 14). Fails on cos θ = 0 or D = 0.
@@ -139,8 +153,15 @@ impl Device {
         theta_dot: f64,
         phi_dot: f64,
     ) -> Result<Decoupling> {
+        check_finite_all([theta, phi, theta3, theta_dot, phi_dot].iter())?;
         let it = self.input_transform(theta, phi)?;
-        Ok(Decoupling::new(&it, theta3, theta_dot, phi_dot))
+        let dec = Decoupling::new(&it, theta3, theta_dot, phi_dot);
+        Error::check_output(
+            "decoupling lambda",
+            dec.lambda.iter(),
+            [&theta3, &theta_dot, &phi_dot],
+        )?;
+        Ok(dec)
     }
 }
 

@@ -103,17 +103,22 @@ impl InputTransform {
         self.f_theta[k] * theta_dot + self.f_phi[k] * phi_dot
     }
 
-    /// Normalised ḟ13 margin, see [`Margins`].
+    /// Normalised ḟ13 margin, see [`Margins`]. Both vectors are scaled by their largest
+    /// component first, so that the cosine does not overflow for huge rates.
     pub fn f13_dot_margin(&self, theta_dot: f64, phi_dot: f64) -> f64 {
-        let grad = sqrt(self.f_theta[2] * self.f_theta[2] + self.f_phi[2] * self.f_phi[2]);
-        let speed = sqrt(theta_dot * theta_dot + phi_dot * phi_dot);
-        let den = grad * speed;
-        if den > 0.0 {
-            self.f_dot(2, theta_dot, phi_dot) / den
-        } else {
-            0.0
-        }
+        cosine([self.f_theta[2], self.f_phi[2]], [theta_dot, phi_dot])
     }
+}
+
+/// The cosine of the angle between two plane vectors; 0 when either is zero (or NaN).
+fn cosine(a: [f64; 2], b: [f64; 2]) -> f64 {
+    let sa = abs(a[0]).max(abs(a[1]));
+    let sb = abs(b[0]).max(abs(b[1]));
+    if !(sa > 0.0 && sb > 0.0) {
+        return 0.0;
+    }
+    let (a0, a1, b0, b1) = (a[0] / sa, a[1] / sa, b[0] / sb, b[1] / sb);
+    (a0 * b0 + a1 * b1) / (sqrt(a0 * a0 + a1 * a1) * sqrt(b0 * b0 + b1 * b1))
 }
 
 impl Device {
@@ -173,6 +178,16 @@ impl Device {
                 tolerance: SINGULAR_TOLERANCE,
             })?;
         check_margin(SingularSet::InputTransform, it.d / self.an_norm())?;
+        let derived =
+            it.f.iter()
+                .chain(&it.f_theta)
+                .chain(&it.f_phi)
+                .chain(&it.f_theta_theta)
+                .chain(&it.f_theta_phi)
+                .chain(&it.f_phi_phi);
+        // Only a device far outside any physical range (|A n| near the smallest floats) makes
+        // 1/D overflow here.
+        Error::check_output("input transformation", derived, [&it.d, &self.an_norm()])?;
         Ok(it)
     }
 
@@ -240,7 +255,9 @@ impl Device {
     /// ψ̇ from eq. (7), ω0 from eq. (1), θ̇1, θ̇2 from the x0 and z0 rows of A ω0 + B θ̇r = 0.
     pub fn rotor_speeds(&self, theta: f64, phi: f64, u: &Vector3<f64>) -> Result<Vector3<f64>> {
         let it = self.input_transform(theta, phi)?;
-        Ok(self.rotor_speeds_with(&it, theta, phi, u))
+        let w = self.rotor_speeds_with(&it, theta, phi, u);
+        Error::check_output("rotor speeds", w.iter(), u.iter())?;
+        Ok(w)
     }
 
     /// [`Device::rotor_speeds`] with a precomputed input transformation (no checks). When
@@ -271,6 +288,7 @@ impl Device {
         rotor_speeds: &Vector3<f64>,
     ) -> Result<nalgebra::Vector4<f64>> {
         let q = self.fbar(theta, phi)? * rotor_speeds;
+        Error::check_output("posture rates", q.iter(), rotor_speeds.iter())?;
         Ok(nalgebra::Vector4::new(q[0], q[1], q[2], rotor_speeds[2]))
     }
 

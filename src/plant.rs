@@ -25,6 +25,10 @@ use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
 use crate::math::{exp, sincos, sincos_step};
 
+/// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
+/// meaningless and the step fails with [`Error::Diverged`].
+pub const MAX_STEP_TURN: f64 = 1.0;
+
 /// A rotor-speed servo: first-order lag with time constant `time_constant` (s; 0 = ideal)
 /// and optional saturation |speed| ≤ `limit` (rad/s).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -212,10 +216,20 @@ impl Plant {
     }
 
     /// One RK4 step of length `dt` with `command` held over the step (zero-order hold).
-    /// Fails on a non-finite command or `dt`, or when a stage reaches cos θ = 0 (a step that
-    /// ends there fails on the next step).
+    /// Fails on a non-finite command, state or `dt`; when a stage reaches cos θ = 0 (a step
+    /// that ends there fails on the next step) or the step jumps over it ([`Error::Crossed`]);
+    /// and when ψ, θ or φ change by more than [`MAX_STEP_TURN`] or overflow
+    /// ([`Error::Diverged`], [`Error::InvalidParameter`]).
     pub fn step(&self, state: &PlantState, command: &Vector3<f64>, dt: f64) -> Result<PlantState> {
         check_finite("plant command", command.iter())?;
+        check_finite(
+            "plant state",
+            state
+                .posture
+                .iter()
+                .chain(state.rotor_angles.iter())
+                .chain(state.speeds.iter()),
+        )?;
         if !dt.is_finite() || dt <= 0.0 {
             return Err(Error::InvalidParameter {
                 what: "dt",
@@ -255,17 +269,48 @@ impl Plant {
             [st, ct, sp, cp]
         };
         let k1 = self.rates_trig(&trig, &s0)?;
-        let k2 = self.rates_trig(&at(k1 * h), &s_half)?;
-        let k3 = self.rates_trig(&at(k2 * h), &s_half)?;
-        let k4 = self.rates_trig(&at(k3 * dt), &s1)?;
+        let t2 = at(k1 * h);
+        let k2 = self.rates_trig(&t2, &s_half)?;
+        let t3 = at(k2 * h);
+        let k3 = self.rates_trig(&t3, &s_half)?;
+        let t4 = at(k3 * dt);
+        let k4 = self.rates_trig(&t4, &s1)?;
         let mut posture = q + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
         // θ̇3 = s3 does not depend on the posture: θ3 advances by the exact travel.
         posture[3] = q[3] + travel[2];
-        Ok(PlantState {
+        let next = PlantState {
             posture,
             rotor_angles: state.rotor_angles + Vector2::new(travel[0], travel[1]),
             speeds: s1,
-        })
+        };
+        check_finite(
+            "plant state after the step",
+            next.posture
+                .iter()
+                .chain(next.rotor_angles.iter())
+                .chain(next.speeds.iter()),
+        )?;
+        let turn = (posture - q).xyz().amax();
+        if turn > MAX_STEP_TURN {
+            return Err(Error::Diverged {
+                what: "base rotation in one plant step (rad)",
+                value: turn,
+                reason: "RK4 cannot integrate more than 1 rad per step meaningfully: the closed \
+                         loop diverged, or the step is too long (use a shorter dt or substeps)",
+            });
+        }
+        // cos θ keeps its sign unless the step jumped over the Euler singular set.
+        let (_, ct_end) = sincos_step(trig[0], trig[1], posture[1], posture[1] - q[1]);
+        for c in [t2[1], t3[1], t4[1], ct_end] {
+            if (c > 0.0) != (ct > 0.0) {
+                return Err(Error::Crossed {
+                    set: SingularSet::Euler,
+                    before: ct,
+                    after: c,
+                });
+            }
+        }
+        Ok(next)
     }
 
     /// `substeps` RK4 steps of `dt / substeps` each, with `command` held throughout.

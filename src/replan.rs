@@ -109,6 +109,13 @@ pub fn simulate_replanning(
             return Err(invalid(what, v));
         }
     }
+    if replan.period < config.sample_time {
+        return Err(Error::InvalidParameter {
+            what: "replan period",
+            value: replan.period,
+            reason: "must be at least the controller's sample time (one replan per sample at most)",
+        });
+    }
     if !(replan.stop_fraction.is_finite() && (0.0..1.0).contains(&replan.stop_fraction)) {
         return Err(Error::InvalidParameter {
             what: "replan stop_fraction",

@@ -9,6 +9,11 @@ use crate::error::{Error, Result};
 use crate::noise::Sensor;
 use crate::plant::{Plant, PlantState};
 
+/// Most controller samples one run may have (the record keeps every one of them).
+pub const MAX_SAMPLES: usize = 1_000_000;
+/// Most RK4 substeps per sample.
+pub const MAX_SUBSTEPS: usize = 1000;
+
 /// How to run a simulation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SimOptions {
@@ -130,7 +135,22 @@ where
             reason: "t0 and duration must be finite, duration >= 0",
         });
     }
-    let n = (options.duration / dt).round() as usize;
+    let samples = (options.duration / dt).round();
+    if samples > MAX_SAMPLES as f64 {
+        return Err(Error::InvalidParameter {
+            what: "duration / sample_time",
+            value: samples,
+            reason: "a run has at most 1e6 samples: lengthen the sample time or shorten the run",
+        });
+    }
+    if options.substeps == 0 || options.substeps > MAX_SUBSTEPS {
+        return Err(Error::InvalidParameter {
+            what: "substeps",
+            value: options.substeps as f64,
+            reason: "must be in 1..=1000",
+        });
+    }
+    let n = samples as usize;
     let mut sensor = options.sensor;
     let mut rec = Record::default();
     let mut state = initial;

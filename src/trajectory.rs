@@ -10,7 +10,7 @@
 use nalgebra::{Vector2, Vector3, Vector4};
 
 use crate::device::Device;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::Margins;
 
@@ -267,6 +267,18 @@ impl Trajectory {
         channels: [Poly; 3],
         psi0: f64,
     ) -> Result<Self> {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(Error::InvalidParameter {
+                what: "trajectory duration",
+                value: duration,
+                reason: "must be positive and finite",
+            });
+        }
+        crate::plant::check_finite("trajectory psi0", [psi0].iter())?;
+        crate::plant::check_finite(
+            "trajectory channel coefficient",
+            channels.iter().flat_map(|c| c.coeffs.iter()),
+        )?;
         let mut traj = Trajectory {
             device,
             family,
@@ -319,8 +331,13 @@ impl Trajectory {
     /// Everything but ψ and the flat outputs at time t (cheaper: no quadrature), for checking
     /// constraints along the trajectory.
     pub fn motion(&self, t: f64) -> Result<Motion> {
+        crate::plant::check_finite("t", [t].iter())?;
         let tau = (t / self.duration).clamp(0.0, 1.0);
         let [c0, c1, c2] = self.channel_jets(tau);
+        crate::plant::check_finite(
+            "trajectory value",
+            c0.iter().chain(c1.iter()).chain(c2.iter()),
+        )?;
         let (theta, phi, theta3, rates, accels, psi) = match self.family {
             Family::Angles => (
                 c0[0],

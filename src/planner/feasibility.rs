@@ -23,6 +23,14 @@ pub struct Precheck {
     pub flat: (FlatJet, FlatJet),
 }
 
+/// Shortest maneuver duration the planner accepts (s): below it t² underflows the basis scale.
+pub const MIN_DURATION: f64 = 1e-3;
+/// Longest maneuver duration the planner accepts (s).
+pub const MAX_DURATION: f64 = 1e4;
+/// Largest |angle| (rad) of a boundary posture or θ3 limit. It keeps the rounding of an angle
+/// (1e-13 rad at 1e3 rad) far below the planner's ψ tolerance (1e-9 rad).
+pub const MAX_ANGLE: f64 = 1e3;
+
 fn invalid(what: &'static str, message: String) -> PlanError {
     PlanError::InvalidInput { what, message }
 }
@@ -31,65 +39,118 @@ fn infeasible(condition: &'static str, message: String) -> PlanError {
     PlanError::Infeasible { condition, message }
 }
 
-fn validate(m: &Maneuver, limits: &Limits) -> Result<(), PlanError> {
-    if !(m.duration.is_finite() && m.duration > 0.0) {
-        return Err(invalid(
-            "duration",
-            format!("duration must be positive and finite, got {}", m.duration),
-        ));
-    }
-    let all = m
-        .start
-        .iter()
-        .chain(m.end.iter())
-        .chain(m.start_rates.iter())
-        .chain(m.end_rates.iter())
-        .chain(m.start_accels.iter())
-        .chain(m.end_accels.iter());
-    if let Some(v) = all.clone().find(|v| !v.is_finite()) {
-        return Err(invalid(
-            "maneuver",
-            format!("boundary data must be finite, got {v}"),
-        ));
-    }
-    let (lo, hi) = limits.theta3;
-    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-        return Err(invalid(
-            "limits",
-            format!("theta3 range must be finite with lo < hi, got ({lo}, {hi})"),
-        ));
-    }
-    for (name, s) in ["rotor 1", "rotor 2", "hinge"]
-        .iter()
-        .zip(limits.speed.iter())
-    {
-        if let Some(l) = s {
-            if !(l.is_finite() && *l > 0.0) {
+impl Maneuver {
+    /// Check the boundary data: a duration in [[`MIN_DURATION`], [`MAX_DURATION`]] s, finite
+    /// postures, rates and accelerations, and postures within ±[`MAX_ANGLE`] rad. The error
+    /// names the value.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return Err(invalid(
+                "duration",
+                format!(
+                    "duration must be positive and finite, got {:?}",
+                    self.duration
+                ),
+            ));
+        }
+        if !(MIN_DURATION..=MAX_DURATION).contains(&self.duration) {
+            return Err(invalid(
+                "duration",
+                format!(
+                    "duration must be in [{MIN_DURATION:?}, {MAX_DURATION:?}] s, got {:?}",
+                    self.duration
+                ),
+            ));
+        }
+        let named = [
+            ("start", self.start.as_slice()),
+            ("end", self.end.as_slice()),
+            ("start_rates", self.start_rates.as_slice()),
+            ("end_rates", self.end_rates.as_slice()),
+            ("start_accels", self.start_accels.as_slice()),
+            ("end_accels", self.end_accels.as_slice()),
+        ];
+        for (name, values) in named {
+            if let Some(k) = values.iter().position(|v| !v.is_finite()) {
                 return Err(invalid(
-                    "limits",
-                    format!("{name} speed limit must be positive and finite, got {l}"),
+                    "maneuver",
+                    format!(
+                        "boundary data must be finite, got {name}[{k}] = {:?}",
+                        values[k]
+                    ),
                 ));
             }
         }
+        for (name, values) in &named[..2] {
+            if let Some(k) = values.iter().position(|v| v.abs() > MAX_ANGLE) {
+                return Err(invalid(
+                    "maneuver",
+                    format!(
+                        "{name}[{k}] = {:?} rad is beyond +-{MAX_ANGLE:?} rad, where angles lose \
+                         the planner's precision: reduce it modulo 2 pi",
+                        values[k]
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
-    if !(limits.euler_margin.is_finite()
-        && (0.0..core::f64::consts::FRAC_PI_2).contains(&limits.euler_margin))
-    {
-        return Err(invalid(
-            "limits",
-            format!(
-                "euler_margin must be in [0, pi/2), got {}",
-                limits.euler_margin
-            ),
-        ));
+}
+
+impl Limits {
+    /// Check the limits: a finite θ3 range with lo < hi inside ±[`MAX_ANGLE`] rad, positive
+    /// finite speed limits, euler_margin in [0, π/2) and flat_margin in [0, 1).
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let (lo, hi) = self.theta3;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(invalid(
+                "limits",
+                format!("theta3 range must be finite with lo < hi, got ({lo:?}, {hi:?})"),
+            ));
+        }
+        if lo.abs() > MAX_ANGLE || hi.abs() > MAX_ANGLE {
+            return Err(invalid(
+                "limits",
+                format!("theta3 range must lie within +-{MAX_ANGLE:?} rad, got ({lo:?}, {hi:?})"),
+            ));
+        }
+        for (name, s) in ["rotor 1", "rotor 2", "hinge"]
+            .iter()
+            .zip(self.speed.iter())
+        {
+            if let Some(l) = s {
+                if !(l.is_finite() && *l > 0.0) {
+                    return Err(invalid(
+                        "limits",
+                        format!("{name} speed limit must be positive and finite, got {l:?}"),
+                    ));
+                }
+            }
+        }
+        if !(self.euler_margin.is_finite()
+            && (0.0..core::f64::consts::FRAC_PI_2).contains(&self.euler_margin))
+        {
+            return Err(invalid(
+                "limits",
+                format!(
+                    "euler_margin must be in [0, pi/2), got {:?}",
+                    self.euler_margin
+                ),
+            ));
+        }
+        if !(self.flat_margin.is_finite() && (0.0..1.0).contains(&self.flat_margin)) {
+            return Err(invalid(
+                "limits",
+                format!("flat_margin must be in [0, 1), got {:?}", self.flat_margin),
+            ));
+        }
+        Ok(())
     }
-    if !(limits.flat_margin.is_finite() && (0.0..1.0).contains(&limits.flat_margin)) {
-        return Err(invalid(
-            "limits",
-            format!("flat_margin must be in [0, 1), got {}", limits.flat_margin),
-        ));
-    }
-    Ok(())
+}
+
+fn validate(m: &Maneuver, limits: &Limits) -> Result<(), PlanError> {
+    m.validate()?;
+    limits.validate()
 }
 
 /// Check a maneuver before planning: valid data, regular end postures, θ3 inside its range,

@@ -14,7 +14,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 use crate::error::Error;
 use crate::trajectory::{Family, Trajectory, TrajectoryPoint};
 
-pub use feasibility::{check, Precheck};
+pub use feasibility::{check, Precheck, MAX_ANGLE, MAX_DURATION, MIN_DURATION};
 pub use scp::{
     min_duration, plan, plan_warm, restore, speed_limit_analysis, DurationReport, SpeedLimitReport,
 };
@@ -149,6 +149,36 @@ pub struct PlanOptions {
     pub wrap_psi: bool,
     /// When the SCP does not converge, retry once with `degree + 2`.
     pub retry_degree: bool,
+}
+
+/// Range of [`PlanOptions::samples`].
+pub const SAMPLES_RANGE: core::ops::RangeInclusive<usize> = 8..=5000;
+/// Range of [`PlanOptions::degree`].
+pub const DEGREE_RANGE: core::ops::RangeInclusive<usize> = 1..=10;
+/// Range of [`PlanOptions::max_iterations`] (each iteration solves at least one QP).
+pub const MAX_ITERATIONS_RANGE: core::ops::RangeInclusive<usize> = 1..=10_000;
+
+impl PlanOptions {
+    /// Check the ranges of `samples`, `degree` and `max_iterations`.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        for (what, value, range) in [
+            ("samples", self.samples, SAMPLES_RANGE),
+            ("degree", self.degree, DEGREE_RANGE),
+            ("max_iterations", self.max_iterations, MAX_ITERATIONS_RANGE),
+        ] {
+            if !range.contains(&value) {
+                return Err(PlanError::InvalidInput {
+                    what,
+                    message: format!(
+                        "{what} must be in {}..={}, got {value}",
+                        range.start(),
+                        range.end()
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for PlanOptions {

@@ -980,18 +980,7 @@ fn build_problem(
     pre: &Precheck,
     peak_scale: [Option<f64>; 3],
 ) -> Result<Problem, PlanError> {
-    if !(1..=10).contains(&opts.degree) {
-        return Err(PlanError::InvalidInput {
-            what: "degree",
-            message: format!("degree of p_k2 must be in 1..=10, got {}", opts.degree),
-        });
-    }
-    if !(8..=5000).contains(&opts.samples) {
-        return Err(PlanError::InvalidInput {
-            what: "samples",
-            message: format!("samples must be in 8..=5000, got {}", opts.samples),
-        });
-    }
+    opts.validate()?;
     let t = m.duration;
     let nf = opts.degree + 1;
     let bnd = |a: [f64; 3], b: [f64; 3]| Boundary { start: a, end: b };
