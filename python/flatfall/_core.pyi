@@ -266,7 +266,10 @@ class ConvergenceError(FlatfallError):
 class Maneuver:
     """A point-to-point maneuver (paper Sec. II-C, Table I): postures (ψ, θ, φ, θ3) (rad),
     rates (θ̇, φ̇, θ̇3) (rad/s) and accelerations (θ̈, φ̈) (rad/s²) at both ends, over
-    ``duration`` seconds or the fall from ``drop_height`` metres (t_f = √(2h/g))."""
+    ``duration`` seconds or the fall from ``drop_height`` metres (t_f = √(2h/g)).
+
+    Raises ParameterError unless the duration is in [1e-3, 1e4] s, every value is finite and
+    every posture angle is within ±1000 rad."""
 
     def __init__(
         self,
@@ -326,8 +329,8 @@ class Limits:
 
     def __init__(
         self,
-        theta3: tuple[float, float] | None = None,
-        rotor_speed: float | tuple[float, float] | None = None,
+        theta3: Sequence[float] | None = None,
+        rotor_speed: float | Sequence[float] | None = None,
         hinge_speed: float | None = None,
         euler_margin: float | None = None,
         flat_margin: float | None = None,
@@ -405,7 +408,9 @@ def plan(
     """Plan a maneuver under limits by sequential convex programming (Clarabel QPs).
     Raises InfeasibleError (``condition`` names it; for speed limits also
     ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``) when no
-    trajectory exists, ConvergenceError when the optimiser stops without a verified plan."""
+    trajectory exists, ConvergenceError when the optimiser stops without a verified plan,
+    ParameterError for ``samples`` outside 8..=5000, ``degree`` outside 1..=10,
+    ``max_iterations`` outside 1..=10000 or an unknown ``family`` / ``objective``."""
 
 def check(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> dict[str, Any]:
     """The feasibility pre-check only: D at the ends, ḟ13 at the ends and the change of
@@ -463,4 +468,11 @@ def simulate(
     while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left.
     Returns numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``, ``commands``,
     ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a ``summary`` dict (final
-    error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans)."""
+    error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans).
+
+    Every array is finite. A run that fails after its first sample (a singular set reached
+    or crossed, a diverging loop: more than 1 rad of base rotation in one plant step, or a
+    command that overflows) ends at the last good sample and ``summary["stopped"]`` is
+    ``(t, reason)``; a failure at the first sample raises. At most 1e6 samples per run;
+    ``kp``, ``kv`` in (0, 1e9]; ``initial_error`` within ±π per angle;
+    ``replan_period`` >= ``dt``."""

@@ -151,6 +151,111 @@ pub(crate) fn common_batch(
     ))
 }
 
+/// A 3×3 matrix argument (nested sequences or an array of shape (3, 3)), every value finite.
+pub(crate) fn read_matrix3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 3]> {
+    let py = obj.py();
+    let arr = as_f64_array(obj, name)?;
+    if arr.shape() != [3, 3] {
+        return Err(parameter_error(
+            py,
+            format!(
+                "{name} must have shape (3, 3); got shape {}",
+                shape_str(arr.shape())
+            ),
+        ));
+    }
+    let ro = arr.readonly();
+    let a = ro.as_array();
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = finite(py, &format!("{name}[{i}, {j}]"), a[[i, j]])?;
+        }
+    }
+    Ok(out)
+}
+
+/// Times: a number or a 1-D array-like of numbers (int or float), every value finite.
+pub(crate) fn read_times(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    let py = obj.py();
+    let arr = as_f64_array(obj, name)?;
+    if arr.ndim() > 1 {
+        return Err(parameter_error(
+            py,
+            format!(
+                "{name} must be a number or a 1-D array; got shape {}",
+                shape_str(arr.shape())
+            ),
+        ));
+    }
+    let ro = arr.readonly();
+    let values: Vec<f64> = ro.as_array().iter().copied().collect();
+    for (k, v) in values.iter().enumerate() {
+        finite(py, &format!("{name}[{k}]"), *v)?;
+    }
+    Ok(values)
+}
+
+/// An integer argument as pyo3 extracts it: Python ints (and numpy integers) of any size are
+/// accepted here and range-checked by [`count`] / [`seed`], so that an out-of-range value is a
+/// `ParameterError` naming the argument rather than an `OverflowError`. Non-integers are a
+/// `TypeError` (from pyo3, with a note naming the argument).
+#[derive(Clone, Debug)]
+pub(crate) enum IntArg {
+    Small(i64),
+    /// Beyond i64: its decimal text.
+    Large(String),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        match obj.extract::<i64>() {
+            Ok(v) => Ok(IntArg::Small(v)),
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => {
+                Ok(IntArg::Large(obj.str()?.to_string()))
+            }
+            Err(e) => Err(e),
+        }
+    }
+}
+
+/// A non-negative count (samples, degree, iterations, substeps); its range is the core's to
+/// check.
+pub(crate) fn count(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<usize> {
+    match value {
+        IntArg::Small(v) if *v >= 0 => usize::try_from(*v)
+            .map_err(|_| parameter_error(py, format!("{name} = {v} is out of range"))),
+        IntArg::Small(v) => Err(parameter_error(
+            py,
+            format!("{name} = {v} must be a non-negative integer"),
+        )),
+        IntArg::Large(text) => Err(parameter_error(
+            py,
+            format!("{name} = {text} is out of range"),
+        )),
+    }
+}
+
+/// A seed in [0, 2^64).
+pub(crate) fn seed(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<u64> {
+    let parsed = match value {
+        IntArg::Small(v) => u64::try_from(*v).ok(),
+        IntArg::Large(text) => text.parse::<u64>().ok(),
+    };
+    parsed.ok_or_else(|| {
+        let text = match value {
+            IntArg::Small(v) => v.to_string(),
+            IntArg::Large(t) => t.clone(),
+        };
+        parameter_error(
+            py,
+            format!("{name} = {text} must be an integer in [0, 2**64)"),
+        )
+    })
+}
+
 /// A finite scalar argument.
 pub(crate) fn finite(py: Python<'_>, name: &str, value: f64) -> PyResult<f64> {
     if value.is_finite() {

@@ -7,10 +7,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::arrays::{
-    column_to_py, common_batch, finite, matrix3_to_py, read_rows, read_vector, rows_to_py,
-    vector3_to_py, DETACH_THRESHOLD,
+    column_to_py, common_batch, finite, matrix3_to_py, read_matrix3, read_rows, read_vector,
+    rows_to_py, vector3_to_py, DETACH_THRESHOLD,
 };
-use super::errors::{core_error, parameter_error};
+use super::errors::{catch_panic, core_error, internal_error, parameter_error};
 use crate::device::{Body, Device, Shape};
 use crate::error::Error;
 use crate::flatness::FlatJet;
@@ -30,17 +30,18 @@ fn check_positive(py: Python<'_>, what: &str, value: f64) -> PyResult<()> {
     if value <= 0.0 {
         return Err(parameter_error(
             py,
-            format!("{what} = {value} must be positive"),
+            format!("{what} = {value:?} must be positive"),
         ));
     }
     Ok(())
 }
 
-fn check_com(py: Python<'_>, what: &str, com: &[f64; 3]) -> PyResult<()> {
-    for (k, &x) in com.iter().enumerate() {
-        finite(py, &format!("{what}.com[{k}]"), x)?;
+/// A centre of mass argument (default the origin), every coordinate finite.
+fn read_com(what: &str, com: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 3]> {
+    match com {
+        Some(c) => read_vector::<3>(c, &format!("{what}.com")),
+        None => Ok([0.0; 3]),
     }
-    Ok(())
 }
 
 /// A solid box: mass (kg), edge lengths along x0, y0, z0 (m), centre of mass in F0 (m).
@@ -57,13 +58,19 @@ pub(crate) struct PyBox {
 #[pymethods]
 impl PyBox {
     #[new]
-    #[pyo3(signature = (mass, size, com = [0.0; 3]))]
-    fn new(py: Python<'_>, mass: f64, size: [f64; 3], com: [f64; 3]) -> PyResult<Self> {
+    #[pyo3(signature = (mass, size, com = None))]
+    fn new(
+        py: Python<'_>,
+        mass: f64,
+        size: &Bound<'_, PyAny>,
+        com: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         check_positive(py, "Box.mass", mass)?;
+        let size = read_vector::<3>(size, "Box.size")?;
         for (k, &s) in size.iter().enumerate() {
             check_positive(py, &format!("Box.size[{k}]"), s)?;
         }
-        check_com(py, "Box", &com)?;
+        let com = read_com("Box", com)?;
         Ok(PyBox { mass, size, com })
     }
 
@@ -116,12 +123,18 @@ pub(crate) struct PyCylinder {
 #[pymethods]
 impl PyCylinder {
     #[new]
-    #[pyo3(signature = (mass, length, radius, com = [0.0; 3]))]
-    fn new(py: Python<'_>, mass: f64, length: f64, radius: f64, com: [f64; 3]) -> PyResult<Self> {
+    #[pyo3(signature = (mass, length, radius, com = None))]
+    fn new(
+        py: Python<'_>,
+        mass: f64,
+        length: f64,
+        radius: f64,
+        com: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         check_positive(py, "Cylinder.mass", mass)?;
         check_positive(py, "Cylinder.length", length)?;
         check_positive(py, "Cylinder.radius", radius)?;
-        check_com(py, "Cylinder", &com)?;
+        let com = read_com("Cylinder", com)?;
         Ok(PyCylinder {
             mass,
             length,
@@ -170,15 +183,16 @@ pub(crate) struct PyInertia {
 #[pymethods]
 impl PyInertia {
     #[new]
-    #[pyo3(signature = (mass, tensor, com = [0.0; 3]))]
-    fn new(py: Python<'_>, mass: f64, tensor: [[f64; 3]; 3], com: [f64; 3]) -> PyResult<Self> {
+    #[pyo3(signature = (mass, tensor, com = None))]
+    fn new(
+        py: Python<'_>,
+        mass: f64,
+        tensor: &Bound<'_, PyAny>,
+        com: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         check_positive(py, "Inertia.mass", mass)?;
-        for (i, row) in tensor.iter().enumerate() {
-            for (j, &x) in row.iter().enumerate() {
-                finite(py, &format!("Inertia.tensor[{i}, {j}]"), x)?;
-            }
-        }
-        check_com(py, "Inertia", &com)?;
+        let tensor = read_matrix3(tensor, "Inertia.tensor")?;
+        let com = read_com("Inertia", com)?;
         Ok(PyInertia { mass, tensor, com })
     }
 
@@ -291,13 +305,20 @@ fn body_repr(body: &Body) -> String {
     }
 }
 
-/// Run `work` detached from the interpreter when the batch is large.
-fn maybe_detach<T: Send>(py: Python<'_>, n: usize, work: impl FnOnce() -> T + Send) -> T {
-    if n >= DETACH_THRESHOLD {
-        py.detach(work)
+/// Run `work` detached from the interpreter when the batch is large; a panic becomes an
+/// internal `FlatfallError` naming the method.
+fn maybe_detach<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    n: usize,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    let result = if n >= DETACH_THRESHOLD {
+        py.detach(|| catch_panic(work))
     } else {
-        work()
-    }
+        catch_panic(work)
+    };
+    result.map_err(|m| internal_error(what, &m))
 }
 
 /// Flat outputs of a batch, row-major (n × 3 each).
@@ -627,7 +648,10 @@ impl PyDevice {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let w = Vector3::from(read_vector::<3>(omega0, "omega0")?);
         let r = Vector3::from(read_vector::<3>(rotor_speeds, "rotor_speeds")?);
-        Ok(vector3_to_py(py, &self.inner.momentum(&w, &r)))
+        let h = self.inner.momentum(&w, &r);
+        Error::check_output("momentum", h.iter(), w.iter().chain(r.iter()))
+            .map_err(|e| core_error(py, e, None))?;
+        Ok(vector3_to_py(py, &h))
     }
 
     /// (λ1, λ2, λ3, λ4) of eq. (14): ÿ3 = λ1 θ̈ + λ2 φ̈ + λ3 θ̇3 + λ4 (λ4 with the first
@@ -679,8 +703,10 @@ impl PyDevice {
         )?;
         let n = p.rows();
         let dev = self.inner;
-        let out = maybe_detach(py, n, || to_flat_rows(&dev, n, &p.data, &r.data, &a.data))
-            .map_err(|(k, e)| core_error(py, e, batch.map(|_| k)))?;
+        let out = maybe_detach(py, "Device.to_flat", n, || {
+            to_flat_rows(&dev, n, &p.data, &r.data, &a.data)
+        })?
+        .map_err(|(k, e)| core_error(py, e, batch.map(|_| k)))?;
         (
             rows_to_py(py, batch, 3, out.y)?,
             rows_to_py(py, batch, 3, out.yd)?,
@@ -711,9 +737,9 @@ impl PyDevice {
         let batch = common_batch(py, &[("y", &y, 3), ("yd", &yd, 3), ("ydd", &ydd, 3)])?;
         let n = y.rows();
         let dev = self.inner;
-        let out = maybe_detach(py, n, || {
+        let out = maybe_detach(py, "Device.from_flat", n, || {
             from_flat_rows(&dev, n, &y.data, &yd.data, &ydd.data)
-        })
+        })?
         .map_err(|(k, e)| core_error(py, e, batch.map(|_| k)))?;
         let d = PyDict::new(py);
         for (key, col) in STATE_KEYS.iter().zip(out.columns) {

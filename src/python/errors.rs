@@ -8,6 +8,9 @@
 //!     └── ParameterError     (also a ValueError: invalid device parameter or input)
 //! ```
 //!
+//! `FlatfallError` itself is raised for a diverged simulation and, through [`catch_panic`],
+//! for an internal error (a Rust panic) inside a binding.
+//!
 //! Sibling binding modules (planner, simulator) raise these through `From<flatfall::Error>`
 //! (`?` on a core `Result`), [`parameter_error`], [`singularity_error`] and
 //! [`InfeasibleError::new_err`].
@@ -19,6 +22,7 @@ use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use crate::error::{Error, SingularSet};
+use crate::kinematics::SINGULAR_TOLERANCE;
 
 create_exception!(
     flatfall,
@@ -115,11 +119,47 @@ pub(crate) fn core_error(py: Python<'_>, error: Error, index: Option<usize>) -> 
             value,
             tolerance,
         } => singularity_error(py, message, set, value, tolerance, index),
+        Error::Crossed { set, after, .. } => {
+            singularity_error(py, message, set, after, SINGULAR_TOLERANCE, index)
+        }
         Error::InvalidParameter { .. }
         | Error::InvalidInertia { .. }
         | Error::NotAxisymmetric { .. }
-        | Error::SingularA { .. } => parameter_error(py, message),
+        | Error::SingularA { .. }
+        | Error::NonFinite { .. } => parameter_error(py, message),
+        Error::Diverged { .. } => FlatfallError::new_err(message),
     }
+}
+
+/// The last line of defence at the binding boundary: run `work` (the Rust call of a binding,
+/// typically inside `py.detach`) and turn a panic into `Err` with the panic's message, so that
+/// the binding raises [`internal_error`] instead of letting pyo3 raise `PanicException` (a
+/// `BaseException`). A panic is a bug in flatfall; the core itself returns typed errors.
+pub(crate) fn catch_panic<T>(work: impl FnOnce() -> T) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)).map_err(|payload| {
+        if let Some(s) = payload.downcast_ref::<&str>() {
+            (*s).to_string()
+        } else if let Some(s) = payload.downcast_ref::<String>() {
+            s.clone()
+        } else {
+            "a panic without a message".to_string()
+        }
+    })
+}
+
+/// A `FlatfallError` for a panic caught by [`catch_panic`] in the binding `what`.
+pub(crate) fn internal_error(what: &str, message: &str) -> PyErr {
+    FlatfallError::new_err(format!(
+        "internal error in flatfall.{what}: {message} (a bug in flatfall; please report it with \
+         the inputs that caused it)"
+    ))
+}
+
+/// Check the guard on a deliberate panic; the tests call it as `flatfall._core._panic_guard_check`.
+#[pyfunction]
+fn _panic_guard_check(py: Python<'_>) -> PyResult<()> {
+    py.detach(|| catch_panic(|| -> () { panic!("deliberate panic to test the guard") }))
+        .map_err(|m| internal_error("_panic_guard_check", &m))
 }
 
 impl From<Error> for PyErr {
@@ -140,5 +180,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SingularityError", singularity)?;
     m.add("InfeasibleError", py.get_type::<InfeasibleError>())?;
     m.add("ParameterError", parameter_error_type(py)?)?;
+    m.add_function(wrap_pyfunction!(_panic_guard_check, m)?)?;
     Ok(())
 }

@@ -6,9 +6,11 @@ use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
-use super::arrays::{finite, read_vector, rows_to_py};
+use super::arrays::{count, finite, read_times, read_vector, rows_to_py, IntArg};
 use super::device::PyDevice;
-use super::errors::{core_error, parameter_error, FlatfallError, InfeasibleError};
+use super::errors::{
+    catch_panic, core_error, internal_error, parameter_error, FlatfallError, InfeasibleError,
+};
 use crate::planner::{
     self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, SpeedLimitReport,
 };
@@ -133,6 +135,14 @@ pub(crate) struct PyManeuver {
     pub(crate) inner: Maneuver,
 }
 
+impl PyManeuver {
+    /// A maneuver that passed the core's [`Maneuver::validate`].
+    fn checked(py: Python<'_>, inner: Maneuver) -> PyResult<Self> {
+        inner.validate().map_err(|e| plan_error(py, e))?;
+        Ok(PyManeuver { inner })
+    }
+}
+
 #[pymethods]
 impl PyManeuver {
     #[new]
@@ -180,8 +190,9 @@ impl PyManeuver {
                 None => Ok([0.0; 2]),
             }
         };
-        Ok(PyManeuver {
-            inner: Maneuver {
+        PyManeuver::checked(
+            py,
+            Maneuver {
                 duration,
                 start: read_vector::<4>(start, "start")?.into(),
                 end: read_vector::<4>(end, "end")?.into(),
@@ -190,7 +201,7 @@ impl PyManeuver {
                 start_accels: accel(start_accels, "start_accels")?.into(),
                 end_accels: accel(end_accels, "end_accels")?.into(),
             },
-        })
+        )
     }
 
     /// Table I of the paper with the rates reversed (toward the target): it plans.
@@ -258,29 +269,13 @@ impl PyManeuver {
     /// this driftless system).
     fn time_scaled(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
         let d = finite(py, "duration", duration)?;
-        if d <= 0.0 {
-            return Err(parameter_error(
-                py,
-                format!("duration must be positive, got {d}"),
-            ));
-        }
-        Ok(PyManeuver {
-            inner: self.inner.time_scaled(d),
-        })
+        PyManeuver::checked(py, self.inner.time_scaled(d))
     }
 
     /// The same boundary data over another duration.
     fn with_duration(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
         let d = finite(py, "duration", duration)?;
-        if d <= 0.0 {
-            return Err(parameter_error(
-                py,
-                format!("duration must be positive, got {d}"),
-            ));
-        }
-        Ok(PyManeuver {
-            inner: self.inner.with_duration(d),
-        })
+        PyManeuver::checked(py, self.inner.with_duration(d))
     }
 
     fn __getnewargs_ex__<'py>(
@@ -331,7 +326,7 @@ impl PyLimits {
     #[pyo3(signature = (theta3=None, rotor_speed=None, hinge_speed=None, euler_margin=None, flat_margin=None))]
     fn new(
         py: Python<'_>,
-        theta3: Option<(f64, f64)>,
+        theta3: Option<&Bound<'_, PyAny>>,
         rotor_speed: Option<&Bound<'_, PyAny>>,
         hinge_speed: Option<f64>,
         euler_margin: Option<f64>,
@@ -339,7 +334,8 @@ impl PyLimits {
     ) -> PyResult<Self> {
         let mut l = Limits::default();
         if let Some(t) = theta3 {
-            l.theta3 = t;
+            let [lo, hi] = read_vector::<2>(t, "theta3")?;
+            l.theta3 = (lo, hi);
         }
         if let Some(r) = rotor_speed {
             if let Ok(x) = r.extract::<f64>() {
@@ -358,40 +354,7 @@ impl PyLimits {
         if let Some(f) = flat_margin {
             l.flat_margin = f;
         }
-        let (lo, hi) = l.theta3;
-        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-            return Err(parameter_error(
-                py,
-                format!("theta3 must be (lo, hi) with lo < hi, got ({lo}, {hi})"),
-            ));
-        }
-        for (name, s) in ["rotor_speed", "rotor_speed", "hinge_speed"]
-            .iter()
-            .zip(l.speed)
-        {
-            if let Some(x) = s {
-                if !(x.is_finite() && x > 0.0) {
-                    return Err(parameter_error(
-                        py,
-                        format!("{name} must be positive and finite, got {x}"),
-                    ));
-                }
-            }
-        }
-        if !(l.euler_margin.is_finite()
-            && (0.0..core::f64::consts::FRAC_PI_2).contains(&l.euler_margin))
-        {
-            return Err(parameter_error(
-                py,
-                format!("euler_margin must be in [0, pi/2), got {}", l.euler_margin),
-            ));
-        }
-        if !(l.flat_margin.is_finite() && (0.0..1.0).contains(&l.flat_margin)) {
-            return Err(parameter_error(
-                py,
-                format!("flat_margin must be in [0, 1), got {}", l.flat_margin),
-            ));
-        }
+        l.validate().map_err(|e| plan_error(py, e))?;
         Ok(PyLimits { inner: l })
     }
 
@@ -459,7 +422,7 @@ impl PyPlan {
     /// (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot), `rotor_speeds` (N, 3) as
     /// (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
     fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
-        let times = read_times(t)?;
+        let times = read_times(t, "t")?;
         let n = times.len();
         let mut cols: [Vec<f64>; 5] = Default::default();
         let mut mats: [Vec<f64>; 5] = Default::default();
@@ -467,7 +430,10 @@ impl PyPlan {
             if tk < 0.0 || tk > self.inner.duration() {
                 return Err(parameter_error(
                     py,
-                    format!("t[{k}] = {tk} is outside [0, {}]", self.inner.duration()),
+                    format!(
+                        "t[{k}] = {tk:?} is outside [0, {:?}]",
+                        self.inner.duration()
+                    ),
                 ));
             }
             let p = self
@@ -592,29 +558,6 @@ impl PyPlan {
     }
 }
 
-/// Times as a scalar or a 1-D sequence / array of finite numbers.
-fn read_times(t: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    let py = t.py();
-    let values: Vec<f64> = if let Ok(x) = t.extract::<f64>() {
-        vec![x]
-    } else if let Ok(a) = t.extract::<numpy::PyReadonlyArray1<'_, f64>>() {
-        a.as_slice()
-            .map(<[f64]>::to_vec)
-            .unwrap_or_else(|_| a.as_array().to_vec())
-    } else if let Ok(v) = t.extract::<Vec<f64>>() {
-        v
-    } else {
-        return Err(parameter_error(
-            py,
-            "t must be a number or a 1-D array of numbers (float64)",
-        ));
-    };
-    for (k, v) in values.iter().enumerate() {
-        finite(py, &format!("t[{k}]"), *v)?;
-    }
-    Ok(values)
-}
-
 fn family_name(f: Family) -> &'static str {
     match f {
         Family::Angles => "angles",
@@ -626,9 +569,9 @@ fn options(
     py: Python<'_>,
     family: &str,
     objective: &str,
-    samples: usize,
-    degree: usize,
-    max_iterations: usize,
+    samples: &IntArg,
+    degree: &IntArg,
+    max_iterations: &IntArg,
 ) -> PyResult<PlanOptions> {
     let family = match family {
         "angles" => Family::Angles,
@@ -650,18 +593,29 @@ fn options(
             ))
         }
     };
-    if max_iterations == 0 {
-        return Err(parameter_error(py, "max_iterations must be positive"));
-    }
-    Ok(PlanOptions {
+    let opts = PlanOptions {
         family,
         objective,
-        samples,
-        degree,
-        max_iterations,
+        samples: count(py, "samples", samples)?,
+        degree: count(py, "degree", degree)?,
+        max_iterations: count(py, "max_iterations", max_iterations)?,
         wrap_psi: true,
         retry_degree: true,
-    })
+    };
+    opts.validate().map_err(|e| plan_error(py, e))?;
+    Ok(opts)
+}
+
+/// Run a planner call with the interpreter detached, converting a panic into an internal
+/// `FlatfallError` and a planner error into its Python exception.
+fn run_planner<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    work: impl FnOnce() -> Result<T, PlanError> + Send,
+) -> PyResult<T> {
+    py.detach(|| catch_panic(work))
+        .map_err(|m| internal_error(what, &m))?
+        .map_err(|e| plan_error(py, e))
 }
 
 fn limits_of(l: Option<&PyLimits>) -> Limits {
@@ -671,7 +625,10 @@ fn limits_of(l: Option<&PyLimits>) -> Limits {
 /// Plan a maneuver under limits by sequential convex programming (Clarabel QPs); raises
 /// InfeasibleError (with the numbers) when no trajectory exists or a speed limit cannot be met.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=100, degree=4, max_iterations=200, warm_start=None))]
+#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None))]
+#[pyo3(
+    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn plan(
     py: Python<'_>,
@@ -680,17 +637,18 @@ pub(crate) fn plan(
     limits: Option<&PyLimits>,
     family: &str,
     objective: &str,
-    samples: usize,
-    degree: usize,
-    max_iterations: usize,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
     warm_start: Option<&PyPlan>,
 ) -> PyResult<PyPlan> {
-    let opts = options(py, family, objective, samples, degree, max_iterations)?;
+    let opts = options(py, family, objective, &samples, &degree, &max_iterations)?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
     let warm = warm_start.map(|p| p.inner.coefficients.clone());
-    py.detach(|| planner::plan_warm(&dev, &m, &lim, &opts, warm.as_deref()))
-        .map(|inner| PyPlan { inner })
-        .map_err(|e| plan_error(py, e))
+    run_planner(py, "plan", || {
+        planner::plan_warm(&dev, &m, &lim, &opts, warm.as_deref())
+    })
+    .map(|inner| PyPlan { inner })
 }
 
 /// The feasibility pre-check only: dict of its figures, or InfeasibleError.
@@ -702,8 +660,8 @@ pub(crate) fn check<'py>(
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let pre = planner::check(&device.inner, &maneuver.inner, &limits_of(limits))
-        .map_err(|e| plan_error(py, e))?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let pre = run_planner(py, "check", || planner::check(&dev, &m, &lim))?;
     let d = PyDict::new(py);
     d.set_item("d", pre.d)?;
     d.set_item("f13_dot", pre.f13_dot)?;
@@ -716,41 +674,43 @@ pub(crate) fn check<'py>(
 /// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
 /// at which the speed limits hold.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=100, degree=4, max_iterations=200))]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
+#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
 pub(crate) fn speed_limit_analysis<'py>(
     py: Python<'py>,
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: &PyLimits,
-    samples: usize,
-    degree: usize,
-    max_iterations: usize,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(py, "angles", "energy", samples, degree, max_iterations)?;
+    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
-    let r = py
-        .detach(|| planner::speed_limit_analysis(&dev, &m, &lim, &opts))
-        .map_err(|e| plan_error(py, e))?;
+    let r = run_planner(py, "speed_limit_analysis", || {
+        planner::speed_limit_analysis(&dev, &m, &lim, &opts)
+    })?;
     speed_report_dict(py, &r)
 }
 
 /// The shortest fall (and drop height) meeting the speed limits, with the plan there.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=100, degree=4, max_iterations=200))]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
+#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
 pub(crate) fn min_duration<'py>(
     py: Python<'py>,
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: &PyLimits,
-    samples: usize,
-    degree: usize,
-    max_iterations: usize,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(py, "angles", "energy", samples, degree, max_iterations)?;
+    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
-    let r = py
-        .detach(|| planner::min_duration(&dev, &m, &lim, &opts))
-        .map_err(|e| plan_error(py, e))?;
+    let r = run_planner(py, "min_duration", || {
+        planner::min_duration(&dev, &m, &lim, &opts)
+    })?;
     let d = speed_report_dict(py, &r.analysis)?;
     d.set_item("plan", PyPlan { inner: r.plan })?;
     Ok(d)

@@ -4,9 +4,9 @@ use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::arrays::{finite, read_vector, rows_to_py};
+use super::arrays::{count, finite, read_vector, rows_to_py, seed as read_seed, IntArg};
 use super::device::PyDevice;
-use super::errors::{core_error, parameter_error};
+use super::errors::{catch_panic, core_error, internal_error, parameter_error};
 use super::plan::PyPlan;
 use crate::controller::{Controller, ControllerConfig};
 use crate::noise::Sensor;
@@ -55,7 +55,10 @@ fn optional3(
 /// `model_momentum` (N, 3) (H of the controller's device on the plant's motion) and
 /// `summary` (dict).
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25))]
+#[pyo3(
+    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25)"
+)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<'py>(
     py: Python<'py>,
@@ -67,11 +70,11 @@ pub(crate) fn simulate<'py>(
     plant: Option<&PyDevice>,
     kp: f64,
     kv: f64,
-    substeps: usize,
+    substeps: IntArg,
     actuator_lag: Option<&Bound<'py, PyAny>>,
     actuator_limit: Option<&Bound<'py, PyAny>>,
     sensor_noise: Option<&Bound<'py, PyAny>>,
-    seed: u64,
+    seed: IntArg,
     speed_limits: Option<&Bound<'py, PyAny>>,
     hinge_rate_limit: f64,
     replan_period: f64,
@@ -94,32 +97,32 @@ pub(crate) fn simulate<'py>(
     if dt <= 0.0 || dt > duration {
         return Err(parameter_error(
             py,
-            format!("dt must be in (0, duration = {duration}] s, got {dt}"),
+            format!("dt must be in (0, duration = {duration:?}] s, got {dt:?}"),
         ));
     }
-    if substeps == 0 || substeps > 1000 {
-        return Err(parameter_error(
-            py,
-            format!("substeps must be in 1..=1000, got {substeps}"),
-        ));
-    }
+    let substeps = count(py, "substeps", &substeps)?;
+    let seed = read_seed(py, "seed", &seed)?;
     for (name, v) in [
         ("kp", kp),
         ("kv", kv),
         ("hinge_rate_limit", hinge_rate_limit),
     ] {
-        let v = finite(py, name, v)?;
-        if v <= 0.0 || v > 1e9 {
-            return Err(parameter_error(
-                py,
-                format!("{name} must be in (0, 1e9], got {v}"),
-            ));
-        }
+        finite(py, name, v)?;
     }
     let err = match initial_error {
         Some(o) => read_vector::<4>(o, "initial_error")?,
         None => [0.0; 4],
     };
+    if let Some(k) = err.iter().position(|e| e.abs() > core::f64::consts::PI) {
+        return Err(parameter_error(
+            py,
+            format!(
+                "initial_error[{k}] = {:?} rad is more than half a turn: an error is within \
+                 [-pi, pi]",
+                err[k]
+            ),
+        ));
+    }
     let lag = optional3(py, actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
     let sat = optional3(py, actuator_limit, "actuator_limit")?;
     let limits = optional3(py, speed_limits, "speed_limits")?;
@@ -157,35 +160,38 @@ pub(crate) fn simulate<'py>(
         stop_fraction: replan_stop_fraction,
     };
     let plan_copy = p.clone();
-    let outcome: crate::error::Result<(Simulation, ReplanStats)> = py.detach(|| {
-        if replanning {
-            simulate_replanning(
-                &model,
-                &plan_copy,
-                &plant,
-                initial,
-                config,
-                &replan_cfg,
-                substeps,
-                sensor,
-            )
-            .map(|r| (r.simulation, r.replans))
-        } else {
-            let reference = PlanReference {
-                trajectory: plan_copy.trajectory,
-                t0: 0.0,
-            };
-            let mut ctrl = Controller::new(model, reference, config, 0.0)?;
-            let options = SimOptions {
-                t0: 0.0,
-                duration,
-                substeps,
-                sensor,
-            };
-            run_simulation(&mut ctrl, &plant, initial, &options)
-                .map(|s| (s, ReplanStats::default()))
-        }
+    let guarded = py.detach(|| {
+        catch_panic(|| -> crate::error::Result<(Simulation, ReplanStats)> {
+            if replanning {
+                simulate_replanning(
+                    &model,
+                    &plan_copy,
+                    &plant,
+                    initial,
+                    config,
+                    &replan_cfg,
+                    substeps,
+                    sensor,
+                )
+                .map(|r| (r.simulation, r.replans))
+            } else {
+                let reference = PlanReference {
+                    trajectory: plan_copy.trajectory,
+                    t0: 0.0,
+                };
+                let mut ctrl = Controller::new(model, reference, config, 0.0)?;
+                let options = SimOptions {
+                    t0: 0.0,
+                    duration,
+                    substeps,
+                    sensor,
+                };
+                run_simulation(&mut ctrl, &plant, initial, &options)
+                    .map(|s| (s, ReplanStats::default()))
+            }
+        })
     });
+    let outcome = guarded.map_err(|m| internal_error("simulate", &m))?;
     let (sim, stats) = outcome.map_err(|e| core_error(py, e, None))?;
     let rec = &sim.record;
     let n = rec.t.len();
