@@ -6,7 +6,7 @@
     flatfall min-duration SCENARIO.toml      the shortest fall meeting the speed limits
 
 Exit status: 0 on success, 2 when the maneuver is infeasible (or the planner fails), 1 on
-a bad file or bad arguments; the reason is printed as one paragraph.
+a bad file or bad arguments, 3 on an internal error; the reason is printed as one paragraph.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import textwrap
 import threading
@@ -29,7 +30,7 @@ from flatfall.scenario import Scenario, ScenarioError, load
 
 T = TypeVar("T")
 
-EXIT_OK, EXIT_BAD_INPUT, EXIT_INFEASIBLE = 0, 1, 2
+EXIT_OK, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _say(text: str) -> None:
@@ -259,6 +260,18 @@ def main(argv: list[str] | None = None) -> int:
     except _core.FlatfallError as e:
         _say(f"failed: {type(e).__name__}: {e}")
         return EXIT_INFEASIBLE
+    except OSError as e:
+        _say(f"error: {e}")
+        return EXIT_BAD_INPUT
+    except Exception as e:
+        # The last line: a one-paragraph message, never a traceback (FLATFALL_DEBUG=1 shows it).
+        if os.environ.get("FLATFALL_DEBUG"):
+            raise
+        _say(
+            f"internal error: {type(e).__name__}: {e}. This is a bug in flatfall; "
+            "FLATFALL_DEBUG=1 shows the traceback."
+        )
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -73,6 +73,12 @@ _LIMITS = {
     "flat_margin",
 }
 _PLANNER = {"family", "objective", "samples", "degree", "max_iterations"}
+# The choices and ranges flatfall.plan accepts (PlanOptions::validate in the Rust core), checked
+# here too so that a bad value is reported with its key and line before any planning.
+_PLANNER_CHOICES = {"family": ("angles", "flat_outputs"), "objective": ("energy", "peak")}
+_PLANNER_RANGES = {"samples": (8, 5000), "degree": (1, 10), "max_iterations": (1, 10_000)}
+# flatfall.simulate: at most this many samples per run (sim::MAX_SAMPLES).
+_MAX_SAMPLES = 1_000_000
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
 _BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
 
@@ -82,22 +88,48 @@ class _Reader:
         self.text = text
         self.path = path
 
+    def _line(self, pos: int) -> int:
+        return self.text.count("\n", 0, pos) + 1
+
+    def _header(self, table: str) -> re.Match[str] | None:
+        parts = r"\s*\.\s*".join(re.escape(p) for p in table.split("."))
+        return re.compile(rf"^\s*\[\s*{parts}\s*\]", re.MULTILINE).search(self.text)
+
     def line_of(self, key: str) -> int | None:
-        leaf = key.split(".")[-1]
-        pattern = re.compile(rf"^\s*{re.escape(leaf)}\s*=", re.MULTILINE)
-        m = pattern.search(self.text)
-        if m is None:
-            pattern = re.compile(rf"^\s*\[\s*{re.escape(key)}\s*\]", re.MULTILINE)
-            m = pattern.search(self.text)
-        return None if m is None else self.text.count("\n", 0, m.start()) + 1
+        """The line of `key` ("table.sub.leaf"): the leaf's assignment inside its table, else
+        the header of the table that `key` names, else the first assignment of the leaf."""
+        table, _, leaf = key.rpartition(".")
+        assign = re.compile(rf"^\s*{re.escape(leaf)}\s*=", re.MULTILINE)
+        next_header = re.compile(r"^\s*\[", re.MULTILINE)
+        if table:
+            head = self._header(table)
+            if head is not None:
+                stop = next_header.search(self.text, head.end())
+                end = stop.start() if stop else len(self.text)
+                m = assign.search(self.text, head.end(), end)
+                if m is not None:
+                    return self._line(m.start())
+        else:
+            first = next_header.search(self.text)
+            m = assign.search(self.text, 0, first.start() if first else len(self.text))
+            if m is not None:
+                return self._line(m.start())
+        head = self._header(key)
+        if head is not None:
+            return self._line(head.start())
+        m = assign.search(self.text)
+        return None if m is None else self._line(m.start())
 
     def error(self, key: str, message: str) -> ScenarioError:
         line = self.line_of(key)
         where = f"{self.path}, line {line}" if line else self.path
         return ScenarioError(f"{where}: key '{key}': {message}")
 
-    def table(self, data: dict, key: str, allowed: set[str]) -> dict:
-        value = data.get(key.split(".")[-1], {})
+    def table(self, data: dict, key: str, allowed: set[str], required: bool = False) -> dict:
+        leaf = key.split(".")[-1]
+        if required and leaf not in data:
+            raise self.error(key, f"the table [{key}] is missing")
+        value = data.get(leaf, {})
         if not isinstance(value, dict):
             raise self.error(key, "must be a table")
         for k in value:
@@ -138,12 +170,26 @@ class _Reader:
             out.append(float(x))
         return out
 
+    def matrix(self, table: dict, key: str, full: str) -> list[list[float]]:
+        v = table.get(key)
+        if not (isinstance(v, list) and len(v) == 3):
+            raise self.error(full, f"must be a 3x3 list of lists of numbers, got {v!r}")
+        return [self.vector({key: row}, key, full, 3) for row in v]
+
+    def integer(self, table: dict, key: str, full: str, lo: int, hi: int) -> int:
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.error(full, f"must be an integer, got {v!r}")
+        if not lo <= v <= hi:
+            raise self.error(full, f"must be in {lo}..={hi}, got {v}")
+        return v
+
 
 def _body(r: _Reader, data: dict, slot: str):
     key = f"device.{slot}"
+    if slot not in data:
+        raise r.error(key, f"the table [{key}] is missing (or give device.preset)")
     t = r.table(data, key, _BODY)
-    if not t:
-        raise r.error(key, "is required (or give device.preset)")
     shape = t.get("shape")
     mass = r.number(t, "mass_kg", f"{key}.mass_kg")
     com = r.vector(t, "com_m", f"{key}.com_m", 3)
@@ -155,13 +201,11 @@ def _body(r: _Reader, data: dict, slot: str):
             radius = r.number(t, "radius_m", f"{key}.radius_m")
             return Cylinder(mass, length, radius, com)
         if shape == "inertia":
-            tensor = t.get("inertia_kg_m2")
-            if not (isinstance(tensor, list) and len(tensor) == 3):
-                raise r.error(f"{key}.inertia_kg_m2", "must be a 3x3 list of lists")
+            tensor = r.matrix(t, "inertia_kg_m2", f"{key}.inertia_kg_m2")
             return Inertia(mass, tensor, com)
-    except FlatfallError as e:
-        if isinstance(e, ScenarioError):
-            raise
+    except ScenarioError:
+        raise
+    except (FlatfallError, TypeError, ValueError) as e:
         raise r.error(key, str(e)) from e
     raise r.error(f"{key}.shape", f"must be 'box', 'cylinder' or 'inertia', got {shape!r}")
 
@@ -182,10 +226,12 @@ def _device(r: _Reader, data: dict) -> Device:
             raise r.error(
                 f"device.{k}", "unknown key; allowed: preset, base, rotor1, rotor2, hinge"
             )
+    if "device" not in data:
+        raise r.error("device", "the table [device] is missing (give preset or the four bodies)")
     bodies = {slot: _body(r, t, slot) for slot in ("base", "rotor1", "rotor2", "hinge")}
     try:
         return Device(**bodies)
-    except FlatfallError as e:
+    except (FlatfallError, TypeError, ValueError) as e:
         raise r.error("device", str(e)) from e
 
 
@@ -194,14 +240,14 @@ def _deg(v: list[float]) -> tuple[float, ...]:
 
 
 def _maneuver(r: _Reader, data: dict) -> Maneuver:
-    t = r.table(data, "maneuver", _MANEUVER)
+    t = r.table(data, "maneuver", _MANEUVER, required=True)
     if ("duration_s" in t) == ("drop_height_m" in t):
         raise r.error("maneuver", "give exactly one of duration_s and drop_height_m")
     kw: dict[str, Any] = {}
-    if "duration_s" in t:
-        kw["duration"] = r.number(t, "duration_s", "maneuver.duration_s")
-    else:
-        kw["drop_height"] = r.number(t, "drop_height_m", "maneuver.drop_height_m")
+    key, arg = ("duration_s", "duration") if "duration_s" in t else ("drop_height_m", "drop_height")
+    kw[arg] = r.number(t, key, f"maneuver.{key}")
+    if kw[arg] <= 0:
+        raise r.error(f"maneuver.{key}", f"must be positive, got {kw[arg]!r}")
     kw["start"] = _deg(r.vector(t, "start_deg", "maneuver.start_deg", 4))
     kw["end"] = _deg(r.vector(t, "end_deg", "maneuver.end_deg", 4))
     kw["start_rates"] = _deg(r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3))
@@ -214,7 +260,7 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     )
     try:
         return Maneuver(**kw)
-    except FlatfallError as e:
+    except (FlatfallError, TypeError, ValueError) as e:
         raise r.error("maneuver", str(e)) from e
 
 
@@ -241,27 +287,27 @@ def _limits(r: _Reader, data: dict) -> Limits:
         kw["flat_margin"] = r.number(t, "flat_margin", "limits.flat_margin")
     try:
         return Limits(**kw)
-    except FlatfallError as e:
+    except (FlatfallError, TypeError, ValueError) as e:
         raise r.error("limits", str(e)) from e
 
 
 def _planner(r: _Reader, data: dict) -> dict[str, Any]:
     t = r.table(data, "planner", _PLANNER)
     out: dict[str, Any] = {}
-    for k in ("family", "objective"):
+    for k, choices in _PLANNER_CHOICES.items():
         if k in t:
             if not isinstance(t[k], str):
                 raise r.error(f"planner.{k}", f"must be a string, got {t[k]!r}")
+            if t[k] not in choices:
+                raise r.error(f"planner.{k}", f"must be one of {', '.join(choices)}; got {t[k]!r}")
             out[k] = t[k]
-    for k in ("samples", "degree", "max_iterations"):
+    for k, (lo, hi) in _PLANNER_RANGES.items():
         if k in t:
-            if isinstance(t[k], bool) or not isinstance(t[k], int) or t[k] <= 0:
-                raise r.error(f"planner.{k}", f"must be a positive integer, got {t[k]!r}")
-            out[k] = t[k]
+            out[k] = r.integer(t, k, f"planner.{k}", lo, hi)
     return out
 
 
-def _simulations(r: _Reader, data: dict) -> list[SimulationSpec]:
+def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec]:
     t = r.table(data, "simulation", _SIMULATION)
     if not t:
         return []
@@ -270,11 +316,19 @@ def _simulations(r: _Reader, data: dict) -> list[SimulationSpec]:
         raise r.error(
             "simulation.controllers", f"must be a list of 'pd'/'replan', got {controllers!r}"
         )
-    err = _deg(r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4))
+    err_deg = r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4)
+    if any(abs(e) > 180.0 for e in err_deg):
+        raise r.error(
+            "simulation.initial_error_deg", f"must lie within [-180, 180] deg, got {err_deg}"
+        )
     dt = r.number(t, "dt_s", "simulation.dt_s", 1e-3)
-    if dt <= 0:
-        raise r.error("simulation.dt_s", f"must be positive, got {dt}")
-    return [SimulationSpec(c, err, dt) for c in controllers]  # type: ignore[arg-type]
+    if not duration / _MAX_SAMPLES <= dt <= duration:
+        raise r.error(
+            "simulation.dt_s",
+            f"must be in [{duration / _MAX_SAMPLES:.3g}, {duration:.6g}] s (at most "
+            f"{_MAX_SAMPLES} samples over the fall of {duration:.6g} s), got {dt!r}",
+        )
+    return [SimulationSpec(c, _deg(err_deg), dt) for c in controllers]  # type: ignore[arg-type]
 
 
 def loads(text: str, path: str = "<scenario>") -> Scenario:
@@ -289,14 +343,16 @@ def loads(text: str, path: str = "<scenario>") -> Scenario:
             raise r.error(k, f"unknown key; allowed: {', '.join(sorted(_TOP))}")
     name = data.get("name", Path(path).stem)
     if not isinstance(name, str):
-        raise r.error("name", "must be a string")
+        raise r.error("name", f"must be a string, got {name!r}")
+    device = _device(r, data)
+    maneuver = _maneuver(r, data)
     return Scenario(
         name=name,
-        device=_device(r, data),
-        maneuver=_maneuver(r, data),
+        device=device,
+        maneuver=maneuver,
         limits=_limits(r, data),
         planner=_planner(r, data),
-        simulations=_simulations(r, data),
+        simulations=_simulations(r, data, maneuver.duration),
         source=path,
     )
 
@@ -308,4 +364,8 @@ def load(path: str | Path) -> Scenario:
         text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ScenarioError(f"{p}: cannot read: {e.strerror}") from e
+    except UnicodeDecodeError as e:
+        raise ScenarioError(
+            f"{p}: not a UTF-8 text file (byte {e.start}: {e.reason}); TOML files are UTF-8"
+        ) from e
     return loads(text, str(p))
