@@ -92,15 +92,15 @@ class _Reader:
         return self.text.count("\n", 0, pos) + 1
 
     def _header(self, table: str) -> re.Match[str] | None:
-        parts = r"\s*\.\s*".join(re.escape(p) for p in table.split("."))
-        return re.compile(rf"^\s*\[\s*{parts}\s*\]", re.MULTILINE).search(self.text)
+        parts = r"[ \t]*\.[ \t]*".join(re.escape(p) for p in table.split("."))
+        return re.compile(rf"^[ \t]*\[[ \t]*{parts}[ \t]*\]", re.MULTILINE).search(self.text)
 
     def line_of(self, key: str) -> int | None:
         """The line of `key` ("table.sub.leaf"): the leaf's assignment inside its table, else
         the header of the table that `key` names, else the first assignment of the leaf."""
         table, _, leaf = key.rpartition(".")
-        assign = re.compile(rf"^\s*{re.escape(leaf)}\s*=", re.MULTILINE)
-        next_header = re.compile(r"^\s*\[", re.MULTILINE)
+        assign = re.compile(rf"^[ \t]*{re.escape(leaf)}[ \t]*=", re.MULTILINE)
+        next_header = re.compile(r"^[ \t]*\[", re.MULTILINE)
         if table:
             head = self._header(table)
             if head is not None:

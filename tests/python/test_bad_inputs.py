@@ -1,0 +1,728 @@
+"""The catalogue of bad inputs (issue 6, item 1): every public entry point, every kind of bad
+value. Each case asserts the exact error class and that the message names the condition and
+the offending number; none may be a PanicException (a BaseException), a hang or a silent NaN.
+
+Areas: bodies and devices, Device methods, Maneuver, Limits, planner options, the planner's
+pre-check, Plan.sample, simulate (arguments and diverging runs), scenario files and the CLI.
+"""
+
+import functools
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import flatfall
+from flatfall import (
+    Box,
+    ConvergenceError,
+    Cylinder,
+    Device,
+    FlatfallError,
+    Inertia,
+    InfeasibleError,
+    Limits,
+    Maneuver,
+    ParameterError,
+    SingularityError,
+    cli,
+    scenario,
+)
+
+NAN, INF = math.nan, math.inf
+DEV = Device.paper_laptop()
+M = Maneuver.paper_reversed()
+KW = dict(start=M.start, end=M.end, start_rates=M.start_rates, end_rates=M.end_rates)
+LAPTOP = dict(
+    base=Box(0.8, (0.32, 0.22, 0.012), (0.16, 0, 0)),
+    rotor1=Cylinder(0.2, 0.12, 0.006, (0.16, 0, 0)),
+    rotor2=Cylinder(0.1, 0.012, 0.06),
+    hinge=Cylinder(0.3, 0.22, 0.006, (0, -0.05, 0)),
+)
+U = (-0.01, 0.02, 0.003)
+
+
+def text(err: BaseException) -> str:
+    """The message and pyo3's notes (which name the argument of a failed conversion)."""
+    return " ".join([str(err), *getattr(err, "__notes__", [])])
+
+
+def expect(exc, pattern, fn, *args, **kwargs):
+    with pytest.raises(BaseException) as info:
+        fn(*args, **kwargs)
+    err = info.value
+    assert type(err).__name__ != "PanicException", f"panic: {err}"
+    assert isinstance(err, exc), f"{type(err).__name__}: {err}"
+    assert re.search(pattern, text(err)), text(err)
+    return err
+
+
+def device(**bodies):
+    return Device(**{**LAPTOP, **bodies})
+
+
+def d_zero_phi(dev=DEV):
+    a = dev.A @ dev.n
+    return math.atan2(a[0], a[1])
+
+
+@functools.cache
+def short_plan():
+    """A quick plan for the sample / simulate cases."""
+    return flatfall.plan(DEV, M)
+
+
+def maneuver(**changes):
+    return Maneuver(**{**KW, "duration": 0.8, **changes})
+
+
+P = ParameterError
+T = TypeError
+
+# --- bodies and devices --------------------------------------------------------------------
+
+BODIES = [
+    ("box mass nan", P, r"Box\.mass = NaN is not a finite", lambda: Box(NAN, (1, 1, 1))),
+    ("box mass inf", P, r"Box\.mass = inf is not a finite", lambda: Box(INF, (1, 1, 1))),
+    ("box mass -inf", P, r"Box\.mass = -inf is not a finite", lambda: Box(-INF, (1, 1, 1))),
+    ("box mass zero", P, r"Box\.mass = 0\.0 must be positive", lambda: Box(0, (1, 1, 1))),
+    ("box mass negative", P, r"Box\.mass = -2\.5 must be positive", lambda: Box(-2.5, (1, 1, 1))),
+    ("box size zero", P, r"Box\.size\[1\] = 0\.0 must be positive", lambda: Box(1, (1, 0, 1))),
+    ("box size negative", P, r"Box\.size\[0\] = -0\.1 must be", lambda: Box(1, (-0.1, 1, 1))),
+    ("box size nan", P, r"Box\.size\[2\] = NaN", lambda: Box(1, (1, 1, NAN))),
+    ("box com inf", P, r"Box\.com\[0\] = inf", lambda: Box(1, (1, 1, 1), (INF, 0, 0))),
+    ("box size shape", P, r"Box\.size must have shape \(3,\).*got shape \(2,\)", lambda: Box(1, (1, 2))),
+    ("box com shape", P, r"Box\.com must have shape \(3,\); got shape \(2, 3\)", lambda: Box(1, (1, 1, 1), np.zeros((2, 3)))),
+    ("box size strings", T, r"Box\.size must be an array of real numbers.*dtype <U", lambda: Box(1, ("a", "b", "c"))),
+    ("box size complex", T, r"Box\.size .*complex128", lambda: Box(1, np.ones(3, complex))),
+    ("box size objects", T, r"Box\.size .*dtype object", lambda: Box(1, np.array([1, None, 2], dtype=object))),
+    ("box size bools", T, r"Box\.size .*dtype bool", lambda: Box(1, np.array([True, True, True]))),
+    ("box mass string", T, r"while processing 'mass'", lambda: Box("heavy", (1, 1, 1))),
+    ("cylinder length zero", P, r"Cylinder\.length = 0\.0 must be positive", lambda: Cylinder(1, 0, 0.1)),
+    ("cylinder radius negative", P, r"Cylinder\.radius = -0\.01 must be", lambda: Cylinder(1, 0.1, -0.01)),
+    ("cylinder mass nan", P, r"Cylinder\.mass = NaN", lambda: Cylinder(NAN, 0.1, 0.01)),
+    ("cylinder com nan", P, r"Cylinder\.com\[1\] = NaN", lambda: Cylinder(1, 0.1, 0.01, (0, NAN, 0))),
+    ("inertia mass zero", P, r"Inertia\.mass = 0\.0 must be positive", lambda: Inertia(0, np.eye(3))),
+    ("inertia tensor nan", P, r"Inertia\.tensor\[1, 2\] = NaN", lambda: Inertia(1, [[1, 0, 0], [0, 1, NAN], [0, 0, 1]])),
+    ("inertia tensor shape", P, r"Inertia\.tensor must have shape \(3, 3\); got shape \(2, 2\)", lambda: Inertia(1, np.eye(2))),
+    ("inertia tensor ragged", P, r"Inertia\.tensor: cannot convert", lambda: Inertia(1, [[1, 0, 0], [0, 1], [0]])),
+    ("inertia tensor strings", T, r"Inertia\.tensor must be an array of real numbers", lambda: Inertia(1, [["a"] * 3] * 3)),
+    (
+        "inertia not positive definite",
+        P,
+        r"invalid inertia of base: tensor must be positive definite .*value -1\.0+e0",
+        lambda: device(base=Inertia(0.8, np.diag([1.0, -1.0, 1.0]))),
+    ),
+    (
+        "inertia not symmetric",
+        P,
+        r"invalid inertia of base: tensor must be symmetric \(value 3\.3",
+        lambda: device(base=Inertia(0.8, [[1e-3, 1e-4, 0], [0, 1e-3, 0], [0, 0, 1e-3]])),
+    ),
+    (
+        "inertia breaks the triangle inequality",
+        P,
+        r"invalid inertia of base: principal moments break the triangle inequality .*value -",
+        lambda: device(base=Inertia(0.8, np.diag([1e-3, 1e-3, 3e-3]))),
+    ),
+    (
+        "inertia zero trace",
+        P,
+        r"invalid inertia of base: trace must be positive \(value 0\.0",
+        lambda: device(base=Inertia(0.8, np.zeros((3, 3)))),
+    ),
+    (
+        "rotor1 not axisymmetric",
+        P,
+        r"rotor1 spins about x0 but is not axisymmetric about it \(relative asymmetry 1\.667e-1\)",
+        lambda: device(rotor1=Inertia(0.2, np.diag([1e-5, 2e-5, 3e-5]), (0.16, 0, 0))),
+    ),
+    (
+        "rotor2 box not axisymmetric",
+        P,
+        r"rotor2 spins about z0 but is not axisymmetric .*asymmetry \d",
+        lambda: device(rotor2=Box(0.1, (0.1, 0.05, 0.01))),
+    ),
+    (
+        "hinge tensor with a product of inertia",
+        P,
+        r"hinge spins about y0 but is not axisymmetric .*asymmetry \d",
+        lambda: device(hinge=Inertia(0.3, [[2e-3, 0, 1e-4], [0, 1.5e-3, 0], [1e-4, 0, 2e-3]])),
+    ),
+    (
+        "masses out of range",
+        P,
+        r"device = .*A, A\^-1 or B\^-1 is not finite: masses or sizes out of range",
+        lambda: Device(
+            Box(1e-320, (0.32, 0.22, 0.012)),
+            Cylinder(1e-320, 0.12, 0.006),
+            Cylinder(1e-320, 0.012, 0.06),
+            Cylinder(1e-320, 0.22, 0.006),
+        ),
+    ),
+    ("body of the wrong type", T, r"base must be a flatfall\.Box, flatfall\.Cylinder or flatfall\.Inertia; got int", lambda: Device(1, *list(LAPTOP.values())[1:])),
+]  # fmt: skip
+
+# --- Device methods ------------------------------------------------------------------------
+
+S = SingularityError
+METHODS = [
+    ("f at theta = +90 deg", S, r"singular set 'euler': cos\(theta\) = 6\.123e-17", lambda: DEV.f(math.pi / 2, 0.3)),
+    ("f at theta = -90 deg", S, r"singular set 'euler': cos\(theta\) = 6\.123e-17", lambda: DEV.f(-math.pi / 2, 0.3)),
+    ("rotor_speeds at theta = 90 deg", S, r"'euler'", lambda: DEV.rotor_speeds(math.pi / 2, 0.0, U)),
+    ("f on D = 0", S, r"singular set 'input_transform': D\(theta, phi\)/\|A n\| = .*e-1[0-9]", lambda: DEV.f(0.0, d_zero_phi())),
+    (
+        "from_flat on f13_dot = 0",
+        S,
+        r"singular set 'flat_map': f13_dot/.* = 0\.000e0",
+        lambda: DEV.from_flat((0.3, 0.2, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    ),
+    ("fbar theta nan", P, r"theta = NaN is not a finite number", lambda: DEV.fbar(NAN, 0.0)),
+    ("D phi inf", P, r"phi = inf is not a finite number", lambda: DEV.D(0.1, INF)),
+    ("margins phi_dot -inf", P, r"phi_dot = -inf is not a finite", lambda: DEV.margins(0.1, 0.2, 0.0, -INF)),
+    ("decoupling theta3 nan", P, r"theta3 = NaN is not a finite", lambda: DEV.decoupling(0.1, 0.2, NAN, 0.01, 0.02)),
+    ("rotor_speeds rates nan", P, r"rates\[1\] = NaN is not a finite", lambda: DEV.rotor_speeds(0.1, 0.2, (0, NAN, 0))),
+    ("rotor_speeds rates shape", P, r"rates must have shape \(3,\); got shape \(2, 3\)", lambda: DEV.rotor_speeds(0.1, 0.2, np.zeros((2, 3)))),
+    ("posture_rates strings", T, r"rotor_speeds must be an array of real numbers", lambda: DEV.posture_rates(0.1, 0.2, ["1", "2", "3"])),
+    ("momentum shape", P, r"omega0 must have shape \(3,\)", lambda: DEV.momentum((1.0, 2.0), (0, 0, 0))),
+    ("f theta string", T, r"while processing 'theta'", lambda: DEV.f("0.1", 0.0)),
+    ("f theta complex", T, r"complex", lambda: DEV.f(0.1j, 0.0)),
+    (
+        "rotor_speeds overflow",
+        P,
+        r"rotor speeds is not finite for inputs as large as 1\.000e308",
+        lambda: DEV.rotor_speeds(0.3, 0.2, (1e308, 1e308, 0.0)),
+    ),
+    (
+        "momentum overflow",
+        P,
+        r"momentum is not finite for inputs as large as 1\.000e200",
+        lambda: Device(
+            Box(1e300, (0.32, 0.22, 0.012), (0.16, 0, 0)),
+            Cylinder(1e300, 0.12, 0.006, (0.16, 0, 0)),
+            Cylinder(1e300, 0.012, 0.06),
+            Cylinder(1e300, 0.22, 0.006, (0, -0.05, 0)),
+        ).momentum((1e200, 0, 0), (0, 0, 0)),
+    ),
+    (
+        "to_flat overflow",
+        P,
+        r"flat outputs is not finite for inputs as large as 1\.000e300",
+        lambda: DEV.to_flat((0.0, 0.1, 0.1, 1e300), (1e300, 1e300, 1e300), (1e300, 1e300)),
+    ),
+    (
+        "from_flat overflow",
+        P,
+        r"state from the flat outputs is not finite for inputs as large as 1\.000e300",
+        lambda: DEV.from_flat((0.1, 0.1, 1e300), (1e300, 1e-300, 1e300), (1e300, 1e300, 1e300)),
+    ),
+    (
+        "decoupling overflow",
+        P,
+        r"decoupling lambda is not finite for inputs as large as 1\.000e300",
+        lambda: DEV.decoupling(0.1, 0.1, 1e300, 1e300, 1e300),
+    ),
+    ("to_flat posture shape", P, r"posture must have shape \(4,\) or \(N, 4\); got shape \(2, 2, 4\)", lambda: DEV.to_flat(np.zeros((2, 2, 4)), U, (0, 0))),
+    ("to_flat batch mismatch", P, r"all 1-D or all 2-D .*posture \(5, 4\), rates \(3,\)", lambda: DEV.to_flat(np.zeros((5, 4)), U, np.zeros((5, 2)))),
+    ("to_flat objects", T, r"posture must be an array of real numbers .*dtype object", lambda: DEV.to_flat(np.array([0, 0, 0, 0], dtype=object), U, (0, 0))),
+    ("to_flat complex", T, r"posture .*complex128", lambda: DEV.to_flat(np.zeros(4, complex), U, (0, 0))),
+    ("to_flat strings", T, r"posture .*dtype <U", lambda: DEV.to_flat("abcd", U, (0, 0))),
+    ("to_flat nan in a batch", P, r"rates\[2, 1\] = inf", lambda: DEV.to_flat(np.zeros((3, 4)), np.array([U, U, (0, INF, 0)]), np.zeros((3, 2)))),
+]  # fmt: skip
+
+# --- Maneuver and Limits -------------------------------------------------------------------
+
+MANEUVERS = [
+    ("duration nan", P, r"duration = NaN is not a finite", lambda: maneuver(duration=NAN)),
+    ("duration inf", P, r"duration = inf is not a finite", lambda: maneuver(duration=INF)),
+    ("duration zero", P, r"duration must be positive, got 0", lambda: maneuver(duration=0.0)),
+    ("duration negative", P, r"duration must be positive, got -1", lambda: maneuver(duration=-1.0)),
+    ("duration too short", P, r"duration must be in \[0\.001, 10000\.0\] s, got 1e-9", lambda: maneuver(duration=1e-9)),
+    ("duration too long", P, r"duration must be in \[0\.001, 10000\.0\] s, got 100000\.0", lambda: maneuver(duration=1e5)),
+    ("drop height zero", P, r"drop_height must be positive, got 0", lambda: Maneuver(**KW, drop_height=0.0)),
+    ("drop height nan", P, r"drop_height = NaN", lambda: Maneuver(**KW, drop_height=NAN)),
+    ("drop height tiny", P, r"duration must be in \[0\.001, .*got 4\.5\d*e-161", lambda: Maneuver(**KW, drop_height=1e-320)),
+    ("duration and drop height", P, r"give exactly one of duration or drop_height", lambda: Maneuver(**KW, duration=0.8, drop_height=1.0)),
+    ("neither duration nor drop height", P, r"give exactly one of duration or drop_height", lambda: Maneuver(**KW)),
+    ("start nan", P, r"start\[2\] = NaN is not a finite", lambda: maneuver(start=(0.5, 0.3, NAN, 0.1))),
+    ("end_rates inf", P, r"end_rates\[0\] = inf", lambda: maneuver(end_rates=(INF, 0, 0))),
+    ("start_accels -inf", P, r"start_accels\[1\] = -inf", lambda: maneuver(start_accels=(0, -INF))),
+    ("start shape", P, r"start must have shape \(4,\).*got shape \(3,\)", lambda: maneuver(start=(0.5, 0.3, 0.2))),
+    ("end batch", P, r"end must have shape \(4,\); got shape \(2, 4\)", lambda: maneuver(end=np.zeros((2, 4)))),
+    ("end_accels shape", P, r"end_accels must have shape \(2,\).*got shape \(3,\)", lambda: maneuver(end_accels=(0, 0, 0))),
+    ("start_rates strings", T, r"start_rates must be an array of real numbers", lambda: maneuver(start_rates=("a", "b", "c"))),
+    ("start angle beyond 1000 rad", P, r"start\[0\] = 10000\.0 rad is beyond \+-1000\.0 rad", lambda: maneuver(start=(1e4, 0.3, 0.3, 0.1))),
+    ("end angle beyond 1000 rad", P, r"end\[3\] = -1e300 rad is beyond", lambda: maneuver(end=(0, 0, 0, -1e300))),
+    ("time_scaled zero", P, r"duration must be positive and finite, got 0\.0", lambda: M.time_scaled(0.0)),
+    ("time_scaled nan", P, r"duration = NaN", lambda: M.time_scaled(NAN)),
+    ("with_duration negative", P, r"duration must be positive and finite, got -1\.0", lambda: M.with_duration(-1.0)),
+    ("with_duration too short", P, r"duration must be in .*got 1e-5", lambda: M.with_duration(1e-5)),
+]  # fmt: skip
+
+LIMITS = [
+    ("theta3 lo > hi", P, r"theta3 range must be finite with lo < hi, got \(1\.0, 0\.5\)", lambda: Limits(theta3=(1.0, 0.5))),
+    ("theta3 lo = hi", P, r"lo < hi, got \(0\.5, 0\.5\)", lambda: Limits(theta3=(0.5, 0.5))),
+    ("theta3 nan", P, r"theta3\[0\] = NaN is not a finite", lambda: Limits(theta3=(NAN, 1.0))),
+    ("theta3 inf", P, r"theta3\[1\] = inf is not a finite", lambda: Limits(theta3=(0.0, INF))),
+    ("theta3 beyond 1000 rad", P, r"theta3 range must lie within \+-1000\.0 rad, got \(-2000\.0, 0\.0\)", lambda: Limits(theta3=(-2000.0, 0.0))),
+    ("theta3 three numbers", P, r"theta3 must have shape \(2,\).*got shape \(3,\)", lambda: Limits(theta3=(0, 1, 2))),
+    ("rotor speed zero", P, r"rotor 1 speed limit must be positive and finite, got 0\.0", lambda: Limits(rotor_speed=0.0)),
+    ("rotor speed negative", P, r"rotor 1 speed limit .*got -3\.0", lambda: Limits(rotor_speed=-3.0)),
+    ("rotor speed nan", P, r"rotor 1 speed limit .*got NaN", lambda: Limits(rotor_speed=NAN)),
+    ("rotor speed inf", P, r"rotor 1 speed limit .*got inf", lambda: Limits(rotor_speed=INF)),
+    ("rotor 2 speed negative", P, r"rotor 2 speed limit .*got -1\.0", lambda: Limits(rotor_speed=(60.0, -1.0))),
+    ("rotor speed three numbers", P, r"rotor_speed must have shape \(2,\)", lambda: Limits(rotor_speed=(1, 2, 3))),
+    ("rotor speed string", T, r"rotor_speed must be an array of real numbers", lambda: Limits(rotor_speed="fast")),
+    ("hinge speed zero", P, r"hinge speed limit must be positive and finite, got 0\.0", lambda: Limits(hinge_speed=0.0)),
+    ("euler margin negative", P, r"euler_margin must be in \[0, pi/2\), got -0\.1", lambda: Limits(euler_margin=-0.1)),
+    ("euler margin pi/2", P, r"euler_margin must be in \[0, pi/2\), got 1\.5707963267948966", lambda: Limits(euler_margin=math.pi / 2)),
+    ("euler margin nan", P, r"euler_margin .*got NaN", lambda: Limits(euler_margin=NAN)),
+    ("flat margin one", P, r"flat_margin must be in \[0, 1\), got 1\.0", lambda: Limits(flat_margin=1.0)),
+    ("flat margin negative", P, r"flat_margin .*got -0\.5", lambda: Limits(flat_margin=-0.5)),
+]  # fmt: skip
+
+# --- planner options and the pre-check -----------------------------------------------------
+
+PLAN_OPTIONS = [
+    ("family unknown", P, r"family must be 'angles' or 'flat_outputs', got \"splines\"", lambda: flatfall.plan(DEV, M, family="splines")),
+    ("objective unknown", P, r"objective must be 'energy' or 'peak', got \"time\"", lambda: flatfall.plan(DEV, M, objective="time")),
+    ("family None", T, r"while processing 'family'", lambda: flatfall.plan(DEV, M, family=None)),
+    ("samples below the range", P, r"samples must be in 8\.\.=5000, got 7", lambda: flatfall.plan(DEV, M, samples=7)),
+    ("samples above the range", P, r"samples must be in 8\.\.=5000, got 5001", lambda: flatfall.plan(DEV, M, samples=5001)),
+    ("samples negative", P, r"samples = -1 must be a non-negative integer", lambda: flatfall.plan(DEV, M, samples=-1)),
+    ("samples huge", P, r"samples = 1000000000000000000000000000000 is out of range", lambda: flatfall.plan(DEV, M, samples=10**30)),
+    ("samples float", T, r"while processing 'samples'", lambda: flatfall.plan(DEV, M, samples=1.5)),
+    ("degree zero", P, r"degree must be in 1\.\.=10, got 0", lambda: flatfall.plan(DEV, M, degree=0)),
+    ("degree eleven", P, r"degree must be in 1\.\.=10, got 11", lambda: flatfall.plan(DEV, M, degree=11)),
+    ("max_iterations zero", P, r"max_iterations must be in 1\.\.=10000, got 0", lambda: flatfall.plan(DEV, M, max_iterations=0)),
+    ("max_iterations above the range", P, r"max_iterations must be in 1\.\.=10000, got 10001", lambda: flatfall.plan(DEV, M, max_iterations=10001)),
+    ("max_iterations huge", P, r"max_iterations = 100000000000000000000 is out of range", lambda: flatfall.plan(DEV, M, max_iterations=10**20)),
+    ("speed_limit_analysis degree", P, r"degree must be in 1\.\.=10, got 40", lambda: flatfall.speed_limit_analysis(DEV, M, Limits(rotor_speed=60.0), degree=40)),
+    ("min_duration samples", P, r"samples = -5 must be a non-negative", lambda: flatfall.min_duration(DEV, M, Limits(rotor_speed=60.0), samples=-5)),
+    ("warm start of the wrong type", T, r"while processing 'warm_start'", lambda: flatfall.plan(DEV, M, warm_start="x")),
+    ("device of the wrong type", T, r"while processing 'device'", lambda: flatfall.plan("laptop", M)),
+    ("limits of the wrong type", T, r"while processing 'limits'", lambda: flatfall.check(DEV, M, (0, 1))),
+    ("min_duration without a limit", P, r"min_duration needs at least one speed limit", lambda: flatfall.min_duration(DEV, M, Limits())),
+]  # fmt: skip
+
+X = InfeasibleError
+PRECHECK = [
+    ("theta +90 deg at the start", X, r"theta at the start is 90\.0000 deg: .* need \|theta\| <= 85\.0000 deg", maneuver(start=(0.5, math.pi / 2, 0.3, 0.1))),
+    ("theta -90 deg at the end", X, r"theta at the end is -90\.0000 deg", maneuver(end=(0.0, -math.pi / 2, 0.0, 0.1))),
+    ("end posture on D = 0", X, r"D\(theta, phi\)/\|A n\| = .*e-1\d at the end posture: it lies on the singular set D = 0", maneuver(end=(0.0, 0.0, d_zero_phi(), 0.1))),
+    ("postures on both sides of D = 0", X, r"D\(theta, phi\)/\|A n\| is 4\.2292e-1 at the start and -.* crosses the singular set D = 0", maneuver(end=(0.0, 0.0, math.radians(-30), 0.1))),
+    ("Table I as printed: sign condition", X, r"sign condition violated: f13_dot = -1\.4180e-6 1/s at t0 and -2\.6625e-5 1/s at tf", Maneuver.paper_as_printed()),
+    ("zero rates at the start", X, r"f13_dot = 0\.000e0 1/s at the start: the flat inverse of eq\. \(15\) divides by it", maneuver(start_rates=(0.0, 0.0, 0.0))),
+    ("theta3 outside its range", X, r"theta3 at the start is 114\.5916 deg, outside the allowed range \[0\.0000, 90\.0000\]", maneuver(start=(0.5, 0.3, 0.3, 2.0))),
+    ("boundary rates that overflow", P, r"flat outputs is not finite for inputs as large as 1\.000e300", maneuver(start_rates=(-1e300, -1e300, 0.0), end_rates=(-1e300, -1e300, 0.0))),
+]  # fmt: skip
+
+CONDITIONS = {
+    "theta +90 deg at the start": "euler",
+    "theta -90 deg at the end": "euler",
+    "end posture on D = 0": "input_transform",
+    "postures on both sides of D = 0": "input_transform",
+    "Table I as printed: sign condition": "sign_condition",
+    "zero rates at the start": "flat_map",
+    "theta3 outside its range": "theta3_range",
+}
+
+# --- Plan.sample and simulate ----------------------------------------------------------------
+
+
+def sample(t):
+    return short_plan().sample(t)
+
+
+def sim(**kwargs):
+    return flatfall.simulate(DEV, short_plan(), **kwargs)
+
+
+SAMPLES = [
+    ("t nan", P, r"t\[0\] = NaN is not a finite", lambda: sample(NAN)),
+    ("t inf in an array", P, r"t\[1\] = inf is not a finite", lambda: sample([0.0, INF])),
+    ("t before the start", P, r"t\[0\] = -0\.1 is outside \[0, 0\.8\]", lambda: sample(-0.1)),
+    ("t after the end", P, r"t\[2\] = 0\.9 is outside \[0, 0\.8\]", lambda: sample([0.1, 0.2, 0.9])),
+    ("t two-dimensional", P, r"t must be a number or a 1-D array; got shape \(2, 2\)", lambda: sample(np.zeros((2, 2)))),
+    ("t string", T, r"t must be an array of real numbers .*dtype <U", lambda: sample("0.1")),
+    ("t complex", T, r"t must be an array of real numbers .*complex128", lambda: sample(np.array([0.1j]))),
+    ("t bool", T, r"t must be an array of real numbers .*dtype bool", lambda: sample(True)),
+    ("t objects", T, r"t .*dtype object", lambda: sample(np.array([0.1, None], dtype=object))),
+]  # fmt: skip
+
+SIMULATE = [
+    ("dt nan", P, r"dt = NaN is not a finite", lambda: sim(dt=NAN)),
+    ("dt inf", P, r"dt = inf is not a finite", lambda: sim(dt=INF)),
+    ("dt zero", P, r"dt must be in \(0, duration = 0\.8\] s, got 0\.0", lambda: sim(dt=0.0)),
+    ("dt negative", P, r"dt must be in .*got -0\.001", lambda: sim(dt=-1e-3)),
+    ("dt longer than the plan", P, r"dt must be in \(0, duration = 0\.8\] s, got 1\.5", lambda: sim(dt=1.5)),
+    ("dt tiny: more than 1e6 samples", P, r"duration / sample_time = 8e299: a run has at most 1e6 samples", lambda: sim(dt=1e-300)),
+    ("kp zero", P, r"kp = 0\.0: must be positive and finite", lambda: sim(kp=0.0)),
+    ("kp negative", P, r"kp = -400\.0: must be positive", lambda: sim(kp=-400.0)),
+    ("kp nan", P, r"kp = NaN is not a finite", lambda: sim(kp=NAN)),
+    ("kp absurd", P, r"kp = 1e300: controller gain must be at most 1e9", lambda: sim(kp=1e300)),
+    ("kv zero", P, r"kv = 0\.0: must be positive", lambda: sim(kv=0.0)),
+    ("kv absurd", P, r"kv = 1e300: controller gain must be at most 1e9", lambda: sim(kv=1e300)),
+    ("hinge rate limit zero", P, r"hinge_rate_limit = 0\.0: must be positive", lambda: sim(hinge_rate_limit=0.0)),
+    ("hinge rate limit nan", P, r"hinge_rate_limit = NaN", lambda: sim(hinge_rate_limit=NAN)),
+    ("initial error nan", P, r"initial_error\[0\] = NaN is not a finite", lambda: sim(initial_error=(NAN, 0, 0, 0))),
+    ("initial error shape", P, r"initial_error must have shape \(4,\).*got shape \(3,\)", lambda: sim(initial_error=(0, 0, 0))),
+    ("initial error beyond half a turn", P, r"initial_error\[1\] = 4\.0 rad is more than half a turn", lambda: sim(initial_error=(0, 4.0, 0, 0))),
+    ("initial error strings", T, r"initial_error must be an array of real numbers", lambda: sim(initial_error="oops")),
+    ("actuator lag negative", P, r"actuator1 = -1\.0: actuator time constant must be finite and >= 0", lambda: sim(actuator_lag=-1.0)),
+    ("actuator lag nan", P, r"actuator_lag = NaN", lambda: sim(actuator_lag=NAN)),
+    ("actuator lag shape", P, r"actuator_lag must have shape \(3,\)", lambda: sim(actuator_lag=(0.01, 0.02))),
+    ("actuator limit zero", P, r"actuator1 = 0\.0: actuator speed limit must be positive", lambda: sim(actuator_limit=0.0)),
+    ("actuator limit inf", P, r"actuator_limit = inf", lambda: sim(actuator_limit=INF)),
+    ("sensor noise negative", P, r"sensor sigma = -1\.0: must be finite and >= 0", lambda: sim(sensor_noise=-1.0)),
+    ("sensor noise nan", P, r"sensor_noise = NaN", lambda: sim(sensor_noise=NAN)),
+    ("sensor noise shape", P, r"sensor_noise must have shape \(4,\)", lambda: sim(sensor_noise=(0.1, 0.1, 0.1))),
+    ("seed negative", P, r"seed = -1 must be an integer in \[0, 2\*\*64\)", lambda: sim(sensor_noise=1e-3, seed=-1)),
+    ("seed too large", P, r"seed = 18446744073709551616 must be an integer", lambda: sim(sensor_noise=1e-3, seed=2**64)),
+    ("speed limits zero", P, r"speed_limit = 0\.0: must be positive", lambda: sim(speed_limits=0.0)),
+    ("speed limits nan", P, r"speed_limits = NaN", lambda: sim(speed_limits=NAN)),
+    ("substeps zero", P, r"substeps = 0\.0: must be in 1\.\.=1000", lambda: sim(substeps=0)),
+    ("substeps too many", P, r"substeps = 1001\.0: must be in 1\.\.=1000", lambda: sim(substeps=1001)),
+    ("substeps negative", P, r"substeps = -1 must be a non-negative integer", lambda: sim(substeps=-1)),
+    ("controller unknown", P, r"controller must be 'pd' or 'replan', got \"lqr\"", lambda: sim(controller="lqr")),
+    ("replan period zero", P, r"replan period = 0\.0: must be positive and finite", lambda: sim(controller="replan", replan_period=0.0)),
+    ("replan period nan", P, r"replan period = NaN", lambda: sim(controller="replan", replan_period=NAN)),
+    ("replan period below dt", P, r"replan period = 1e-300: must be at least the controller's sample time", lambda: sim(controller="replan", replan_period=1e-300)),
+    ("replan min_remaining zero", P, r"replan min_remaining = 0\.0: must be positive", lambda: sim(controller="replan", replan_min_remaining=0.0)),
+    ("replan stop_fraction one", P, r"replan stop_fraction = 1\.0: must be in \[0, 1\)", lambda: sim(controller="replan", replan_stop_fraction=1.0)),
+    ("plant of the wrong type", T, r"while processing 'plant'", lambda: sim(plant="laptop")),
+]  # fmt: skip
+
+
+def cases(table):
+    return [pytest.param(exc, pattern, fn, id=name) for name, exc, pattern, fn in table]
+
+
+@pytest.mark.parametrize(
+    "exc, pattern, fn",
+    cases(BODIES + METHODS + MANEUVERS + LIMITS + PLAN_OPTIONS + SAMPLES + SIMULATE),
+)
+def test_bad_input_raises_a_typed_error_naming_it(exc, pattern, fn):
+    err = expect(exc, pattern, fn)
+    if exc is TypeError:
+        assert not isinstance(err, FlatfallError)
+
+
+@pytest.mark.parametrize(
+    "name, exc, pattern, m", [pytest.param(*case, id=case[0]) for case in PRECHECK]
+)
+def test_precheck_names_the_condition_and_numbers(name, exc, pattern, m):
+    for fn in (flatfall.check, flatfall.plan):
+        err = expect(exc, pattern, fn, DEV, m)
+        if exc is InfeasibleError:
+            assert err.condition == CONDITIONS[name]
+
+
+def test_ints_are_numbers():
+    assert Box(1, np.array([1, 2, 3]), [0, 0, 0]) == Box(1.0, (1.0, 2.0, 3.0))
+    assert Inertia(2, np.eye(3, dtype=np.int64)).tensor.dtype == np.float64
+    a = DEV.to_flat(np.array([0, 0, 0, 0]), np.array([1, 1, 1]), np.array([0, 0]))
+    b = DEV.to_flat((0.0, 0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.0, 0.0))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    assert DEV.f(np.int32(0), 0) == DEV.f(0.0, 0.0)
+    assert maneuver(duration=1, start=(0, 0, 0, 0), end=np.array([0, 0, 0, 1])).end[3] == 1.0
+    assert Limits(theta3=np.array([0, 1]), rotor_speed=np.array([60, 80])).rotor_speed == (60, 80)
+    np.testing.assert_array_equal(sample(np.array([0, 0]))["t"], [0.0, 0.0])
+    assert flatfall.plan(DEV, M, samples=np.int64(40), degree=np.int8(4)).report["degree"] >= 4
+
+
+def test_huge_rates_keep_the_flat_margin():
+    # Overflow in |grad f13| |(theta_dot, phi_dot)| used to report f13_dot = 0 here.
+    small = DEV.margins(0.3, 0.2, 1.0, -2.0)
+    huge = DEV.margins(0.3, 0.2, 1e300, -2e300)
+    assert huge["f13_dot"] == pytest.approx(small["f13_dot"], rel=1e-12)
+    assert abs(huge["f13_dot"]) > 0.5
+
+
+def test_singular_errors_carry_the_set():
+    err = expect(SingularityError, "euler", DEV.f, math.pi / 2, 0.0)
+    assert err.set == "euler" and not isinstance(err, ValueError)
+    err = expect(SingularityError, "input_transform", DEV.f, 0.0, d_zero_phi())
+    assert err.set == "input_transform"
+
+
+def test_panic_guard_turns_a_panic_into_flatfall_error():
+    err = expect(FlatfallError, r"internal error in flatfall\._panic_guard_check: deliberate panic",
+                 flatfall._core._panic_guard_check)  # fmt: skip
+    assert type(err) is FlatfallError
+
+
+# --- runs that must stop with a reason instead of returning NaN ------------------------------
+
+
+def all_finite(run):
+    arrays = {k: v for k, v in run.items() if isinstance(v, np.ndarray)}
+    assert arrays, "simulate returns arrays"
+    bad = [k for k, v in arrays.items() if not np.isfinite(v).all()]
+    assert not bad, f"non-finite arrays: {bad}"
+    s = run["summary"]
+    for key in ("final_error", "final_flat_error", "peak_speeds", "theta3_range"):
+        assert np.isfinite(s[key]).all(), (key, s[key])
+
+
+@pytest.mark.parametrize(
+    "kwargs, reason",
+    [
+        pytest.param(dict(kp=1e9), r"diverged: base rotation in one plant step", id="kp 1e9"),
+        pytest.param(dict(kv=1e9), r"diverged: base rotation in one plant step", id="kv 1e9"),
+        pytest.param(dict(sensor_noise=1e300), r"diverged", id="sensor noise 1e300"),
+        pytest.param(dict(sensor_noise=1.0), r"diverged", id="sensor noise 1 rad"),
+        # The start is past theta = 90 deg: the plant's first step jumps far.
+        pytest.param(dict(initial_error=(0, 1.2218, 0, 0)), r"diverged|crossed", id="theta0 > 90 deg"),
+    ],
+)  # fmt: skip
+def test_a_diverging_run_stops_with_a_reason_and_finite_arrays(kwargs, reason):
+    run = sim(**kwargs)
+    all_finite(run)
+    stopped = run["summary"]["stopped"]
+    assert stopped is not None, "the run should have stopped"
+    t_stop, why = stopped
+    assert re.search(reason, why), why
+    assert re.search(r"-?\d\.\d{3}e-?\d+", why), why  # the offending number
+    assert run["t"][-1] <= t_stop < short_plan().duration
+
+
+@pytest.mark.parametrize("controller", ["pd", "replan"])
+@pytest.mark.parametrize(
+    "bodies",
+    [
+        pytest.param(dict(rotor2=Cylinder(0.1, 0.012, 0.18)), id="rotor2 radius x3"),
+        pytest.param(
+            dict(rotor1=Cylinder(0.2, 0.12, 0.0006, (0.16, 0, 0))), id="rotor1 radius /10"
+        ),
+        pytest.param(dict(base=Box(8.0, (0.32, 0.22, 0.012), (0.16, 0, 0))), id="base mass x10"),
+    ],
+)
+def test_plant_mismatch_never_returns_nan(bodies, controller):
+    # Gross mismatches: with replanning, the first two diverge; with the paper's PD they land
+    # far off. Either way every number returned is finite and a stop has a reason.
+    run = sim(plant=device(**bodies), controller=controller)
+    all_finite(run)
+    stopped = run["summary"]["stopped"]
+    if stopped is not None:
+        assert re.search(r"diverged|crossed|singular", stopped[1]), stopped
+
+
+def test_a_diverging_mismatch_is_reported():
+    run = sim(plant=device(rotor2=Cylinder(0.1, 0.012, 0.18)), controller="replan")
+    all_finite(run)
+    assert run["summary"]["stopped"] is not None
+    assert "diverged" in run["summary"]["stopped"][1]
+
+
+def test_planner_failures_are_typed():
+    # An absurd start acceleration: the optimiser cannot converge and says so with numbers.
+    err = expect(ConvergenceError, r"did not converge .*violation \d", flatfall.plan, DEV,
+                 maneuver(start_accels=(1e300, 1e300)), max_iterations=5)  # fmt: skip
+    assert err.iterations >= 5 and math.isfinite(err.violation)
+
+
+# --- scenario files and the CLI --------------------------------------------------------------
+
+BASE = """\
+name = "demo"
+
+[device]
+preset = "paper_laptop"
+
+[maneuver]
+duration_s = 0.8
+start_deg = [30.0, 20.0, 20.0, 5.0]
+end_deg = [0.0, 0.0, 0.0, 10.0]
+start_rates_deg_s = [-0.0573, -0.0573, -0.0573]
+end_rates_deg_s = [-0.0573, -0.0573, -0.0573]
+
+[limits]
+theta3_deg = [0.0, 90.0]
+
+[planner]
+samples = 100
+
+[simulation]
+controllers = ["pd"]
+dt_s = 0.001
+"""
+
+BODIES_TOML = """\
+[device.base]
+shape = "box"
+mass_kg = 0.8
+size_m = [0.32, 0.22, 0.012]
+com_m = [0.16, 0.0, 0.0]
+
+[device.rotor1]
+shape = "cylinder"
+mass_kg = 0.2
+length_m = 0.12
+radius_m = 0.006
+com_m = [0.16, 0.0, 0.0]
+
+[device.rotor2]
+shape = "cylinder"
+mass_kg = 0.1
+length_m = 0.012
+radius_m = 0.06
+com_m = [0.0, 0.0, 0.0]
+
+[device.hinge]
+shape = "cylinder"
+mass_kg = 0.3
+length_m = 0.22
+radius_m = 0.006
+com_m = [0.0, -0.05, 0.0]
+"""
+
+
+def with_bodies(text: str) -> str:
+    return text.replace('[device]\npreset = "paper_laptop"\n', BODIES_TOML)
+
+
+def sub(old: str, new: str, text: str = BASE) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+def line(text: str, fragment: str) -> int:
+    return next(i for i, ln in enumerate(text.splitlines(), 1) if fragment in ln)
+
+
+def body_line(text: str, table: str, key: str) -> int:
+    head = line(text, f"[{table}]")
+    lines = text.splitlines()
+    return next(i for i in range(head, len(lines) + 1) if lines[i - 1].startswith(key))
+
+
+BODY_TEXT = with_bodies(BASE)
+SCENARIOS = [
+    # (id, text, key, line, message)
+    ("malformed TOML", sub("[device]", "[device"), None, 3, r"not valid TOML: .*line 3"),
+    ("unknown top-level key", "colour = 'red'\n" + BASE, "colour", 1, r"unknown key; allowed:"),
+    ("unknown key in a table", sub("theta3_deg", "theta3_rad = [0, 1]\ntheta3_deg"), "limits.theta3_rad", line(BASE, "theta3_deg"), r"unknown key \(angles in scenario files are in degrees"),
+    ("wrong type: string duration", sub("duration_s = 0.8", 'duration_s = "fast"'), "maneuver.duration_s", line(BASE, "duration_s"), r"must be a number, got 'fast'"),
+    ("wrong type: bool duration", sub("duration_s = 0.8", "duration_s = true"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be a number, got True"),
+    ("nan duration", sub("duration_s = 0.8", "duration_s = nan"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be finite, got nan"),
+    ("negative duration", sub("duration_s = 0.8", "duration_s = -1.0"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be positive, got -1\.0"),
+    ("duration too short", sub("duration_s = 0.8", "duration_s = 1e-6"), "maneuver", line(BASE, "[maneuver]"), r"duration must be in \[0\.001, 10000\.0\] s, got 1e-6"),
+    ("missing maneuver table", BASE.split("[maneuver]")[0], "maneuver", None, r"the table \[maneuver\] is missing"),
+    ("missing device table", BASE.replace('[device]\npreset = "paper_laptop"\n', ""), "device", None, r"the table \[device\] is missing"),
+    ("device not a table", "device = 3\n" + BASE.replace('[device]\npreset = "paper_laptop"\n', ""), "device", 1, r"must be a table"),
+    ("short posture list", sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [30.0, 20.0, 20.0]"), "maneuver.start_deg", line(BASE, "start_deg"), r"must be a list of 4 numbers, got \[30\.0, 20\.0, 20\.0\]"),
+    ("string in a posture list", sub("end_deg = [0.0, 0.0, 0.0, 10.0]", 'end_deg = [0.0, "x", 0.0, 10.0]'), "maneuver.end_deg", line(BASE, "end_deg"), r"must hold finite numbers, got 'x'"),
+    ("theta3 limits reversed", sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [90.0, 0.0]"), "limits", line(BASE, "[limits]"), r"lo < hi, got \(1\.57\d*, 0\.0\)"),
+    ("unknown preset", sub('preset = "paper_laptop"', 'preset = "laptop"'), "device.preset", line(BASE, "preset"), r"unknown preset 'laptop'"),
+    ("unknown family", sub("samples = 100", 'family = "splines"'), "planner.family", line(BASE, "samples = 100"), r"must be one of angles, flat_outputs; got 'splines'"),
+    ("objective not a string", sub("samples = 100", "objective = 3"), "planner.objective", line(BASE, "samples = 100"), r"must be a string, got 3"),
+    ("samples out of range", sub("samples = 100", "samples = 3"), "planner.samples", line(BASE, "samples"), r"must be in 8\.\.=5000, got 3"),
+    ("samples not an integer", sub("samples = 100", "samples = 50.5"), "planner.samples", line(BASE, "samples"), r"must be an integer, got 50\.5"),
+    ("max_iterations out of range", sub("samples = 100", "max_iterations = 100000000"), "planner.max_iterations", line(BASE, "samples"), r"must be in 1\.\.=10000, got 100000000"),
+    ("dt longer than the fall", sub("dt_s = 0.001", "dt_s = 5.0"), "simulation.dt_s", line(BASE, "dt_s"), r"must be in \[8e-07, 0\.8\] s .*got 5\.0"),
+    ("dt too small", sub("dt_s = 0.001", "dt_s = 1e-300"), "simulation.dt_s", line(BASE, "dt_s"), r"got 1e-300"),
+    ("initial error beyond 180 deg", sub("dt_s = 0.001", "initial_error_deg = [0.0, 400.0, 0.0, 0.0]"), "simulation.initial_error_deg", line(BASE, "dt_s"), r"must lie within \[-180, 180\] deg, got \[0\.0, 400\.0"),
+    ("controllers not a list", sub('controllers = ["pd"]', 'controllers = "pd"'), "simulation.controllers", line(BASE, "controllers"), r"must be a list of 'pd'/'replan', got 'pd'"),
+    ("negative mass of rotor1", sub("mass_kg = 0.2", "mass_kg = -0.2", BODY_TEXT), "device.rotor1", line(BODY_TEXT, "[device.rotor1]"), r"Cylinder\.mass = -0\.2 must be positive"),
+    ("misspelt body table", BODY_TEXT.replace("[device.hinge]", "[device.hinge_typo]"), "device.hinge_typo", line(BODY_TEXT, "[device.hinge]"), r"unknown key; allowed: preset, base, rotor1, rotor2, hinge"),
+    ("missing body table", BODY_TEXT.split("[device.hinge]")[0] + BASE.split('preset = "paper_laptop"\n')[1], "device.hinge", None, r"the table \[device\.hinge\] is missing"),
+    ("string mass of rotor2", sub("mass_kg = 0.1", 'mass_kg = "0.1"', BODY_TEXT), "device.rotor2.mass_kg", body_line(BODY_TEXT, "device.rotor2", "mass_kg"), r"must be a number, got '0\.1'"),
+    ("malformed inertia tensor", sub('shape = "box"\nmass_kg = 0.8\nsize_m = [0.32, 0.22, 0.012]', 'shape = "inertia"\nmass_kg = 0.8\ninertia_kg_m2 = [[1.0, 0.0], [0.0, 1.0]]', BODY_TEXT), "device.base.inertia_kg_m2", None, r"must be a 3x3 list of lists of numbers"),
+    ("inertia tensor with strings", sub('shape = "box"\nmass_kg = 0.8\nsize_m = [0.32, 0.22, 0.012]', 'shape = "inertia"\nmass_kg = 0.8\ninertia_kg_m2 = [[1.0, 0.0, 0.0], [0.0, "a", 0.0], [0.0, 0.0, 1.0]]', BODY_TEXT), "device.base.inertia_kg_m2", None, r"must hold finite numbers, got 'a'"),
+    ("non-axisymmetric rotor", sub('shape = "cylinder"\nmass_kg = 0.2\nlength_m = 0.12\nradius_m = 0.006', 'shape = "box"\nmass_kg = 0.2\nsize_m = [0.12, 0.01, 0.02]', BODY_TEXT), "device", None, r"rotor1 spins about x0 but is not axisymmetric"),
+    ("unknown shape", sub('shape = "box"', 'shape = "sphere"', BODY_TEXT), "device.base.shape", body_line(BODY_TEXT, "device.base", "shape"), r"must be 'box', 'cylinder' or 'inertia', got 'sphere'"),
+    ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "source, key, lineno, pattern", [pytest.param(*c[1:], id=c[0]) for c in SCENARIOS]
+)
+def test_scenario_errors_name_key_and_line(source, key, lineno, pattern):
+    with pytest.raises(scenario.ScenarioError) as info:
+        scenario.loads(source, "bad.toml")
+    msg = str(info.value)
+    assert isinstance(info.value, FlatfallError) and isinstance(info.value, ValueError)
+    assert msg.startswith("bad.toml")
+    if key is not None:
+        assert f"key '{key}'" in msg, msg
+    if lineno is not None:
+        assert f"line {lineno}" in msg, msg
+    if pattern is not None:
+        assert re.search(pattern, msg), msg
+    assert "\n" not in msg
+
+
+def test_the_base_scenarios_load():
+    assert scenario.loads(BASE).maneuver.duration == 0.8
+    assert scenario.loads(BODY_TEXT).device == DEV
+
+
+def test_scenario_ranges_match_the_core():
+    # The loader checks the planner's ranges itself (to name the key and line); the core must
+    # reject just outside them too.
+    for key, (lo, hi) in scenario._PLANNER_RANGES.items():
+        for bad in (lo - 1, hi + 1):
+            with pytest.raises(ParameterError, match=key):
+                flatfall.plan(DEV, M, **{key: bad})
+    for key, choices in scenario._PLANNER_CHOICES.items():
+        with pytest.raises(ParameterError, match=key):
+            flatfall.plan(DEV, M, **{key: "no-such-" + key})
+        assert all(isinstance(c, str) for c in choices)
+    p = short_plan()
+    with pytest.raises(ParameterError, match="at most 1e6 samples"):
+        flatfall.simulate(DEV, p, dt=p.duration / (scenario._MAX_SAMPLES + 2))
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        pytest.param(b"\xff\xfe not text", id="binary"),
+        pytest.param(sub("samples = 100", "samples = 3").encode(), id="bad value"),
+        pytest.param(b"[device\n", id="malformed"),
+        pytest.param(sub("[device]", "[device]\nfoo = 1").encode(), id="unknown key"),
+    ],
+)
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_cli_bad_file_exits_1_with_one_paragraph(tmp_path, capsys, content, command):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(content)
+    args = [command, str(path)] + (["--out", str(tmp_path / "out")] if command == "run" else [])
+    assert cli.main(args) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and str(path) in err
+    assert "Traceback" not in err
+    assert "\n\n" not in err.strip()
+
+
+def test_cli_missing_file_and_directory(tmp_path, capsys):
+    for target in (tmp_path / "nope.toml", tmp_path):
+        assert cli.main(["check", str(target)]) == cli.EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and "cannot read" in err
+
+
+def test_cli_infeasible_exits_2(tmp_path, capsys):
+    path = tmp_path / "printed.toml"
+    path.write_text(BASE.replace("-0.0573", "0.0573"))
+    assert cli.main(["check", str(path)]) == cli.EXIT_INFEASIBLE
+    err = capsys.readouterr().err
+    assert err.startswith("infeasible (sign_condition): sign condition violated")
+
+
+def test_cli_process_prints_no_traceback(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(b"\xff\xfe binary")
+    out = subprocess.run(
+        [sys.executable, "-m", "flatfall.cli", "check", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 1
+    assert "Traceback" not in out.stderr and "not a UTF-8 text file" in out.stderr
