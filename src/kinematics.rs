@@ -148,6 +148,7 @@ impl Device {
 
     /// f̄(θ, φ) = −M⁻¹ A⁻¹ B of eq. (6): (ψ̇, θ̇, φ̇) = f̄ θ̇r. Fails on cos θ = 0.
     pub fn fbar(&self, theta: f64, phi: f64) -> Result<Matrix3<f64>> {
+        check_angles(theta, phi)?;
         check_margin(SingularSet::Euler, cos(theta))?;
         let m_inv = euler_rate_inverse(theta, phi);
         Ok(-(m_inv * self.a_inv() * self.b()))
@@ -156,6 +157,7 @@ impl Device {
     /// The closed-form input transformation of eq. (7) at (θ, φ), with derivatives.
     /// Fails on cos θ = 0 (eq. 6 undefined) and on D = 0.
     pub fn input_transform(&self, theta: f64, phi: f64) -> Result<InputTransform> {
+        check_angles(theta, phi)?;
         let (st, ct) = sincos(theta);
         let (sp, cp) = sincos(phi);
         self.input_transform_trig(theta, phi, [st, ct, sp, cp])
@@ -254,6 +256,7 @@ impl Device {
     /// Rotor speeds (θ̇1, θ̇2, θ̇3) that produce u = (θ̇, φ̇, θ̇3) at (θ, φ) with H = 0:
     /// ψ̇ from eq. (7), ω0 from eq. (1), θ̇1, θ̇2 from the x0 and z0 rows of A ω0 + B θ̇r = 0.
     pub fn rotor_speeds(&self, theta: f64, phi: f64, u: &Vector3<f64>) -> Result<Vector3<f64>> {
+        crate::plant::check_finite("rates", u.iter())?;
         let it = self.input_transform(theta, phi)?;
         let w = self.rotor_speeds_with(&it, theta, phi, u);
         Error::check_output("rotor speeds", w.iter(), u.iter())?;
@@ -287,6 +290,7 @@ impl Device {
         phi: f64,
         rotor_speeds: &Vector3<f64>,
     ) -> Result<nalgebra::Vector4<f64>> {
+        crate::plant::check_finite("rotor speeds", rotor_speeds.iter())?;
         let q = self.fbar(theta, phi)? * rotor_speeds;
         Error::check_output("posture rates", q.iter(), rotor_speeds.iter())?;
         Ok(nalgebra::Vector4::new(q[0], q[1], q[2], rotor_speeds[2]))
@@ -299,6 +303,20 @@ impl Device {
         let it = self.input_transform(theta, phi)?;
         Ok([it.f_theta[1] - it.f_phi[0], it.f_theta[2], it.f_phi[2]])
     }
+}
+
+/// θ and φ must be finite (a NaN would otherwise pass for a point on a singular set).
+fn check_angles(theta: f64, phi: f64) -> Result<()> {
+    for (what, value) in [("theta", theta), ("phi", phi)] {
+        if !value.is_finite() {
+            return Err(Error::InvalidParameter {
+                what,
+                value,
+                reason: "must be a finite number",
+            });
+        }
+    }
+    Ok(())
 }
 
 /// M(θ, φ)⁻¹ in closed form (requires cos θ ≠ 0).

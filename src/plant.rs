@@ -192,9 +192,13 @@ impl Plant {
     /// (ψ̇, θ̇, φ̇, θ̇3) for delivered speeds `speeds` at posture `q` (eq. 6), via
     /// M⁻¹(θ, φ) in closed form applied to −A⁻¹ B θ̇r. Fails on cos θ = 0.
     pub fn posture_rates(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Vector4<f64>> {
+        check_finite("posture", q.iter())?;
+        check_finite("speeds", speeds.iter())?;
         let (st, ct) = sincos(q[1]);
         let (sp, cp) = sincos(q[2]);
-        self.rates_trig(&[st, ct, sp, cp], speeds)
+        let rates = self.rates_trig(&[st, ct, sp, cp], speeds)?;
+        Error::check_output("posture rates", rates.iter(), speeds.iter())?;
+        Ok(rates)
     }
 
     /// [`Plant::posture_rates`] with (sin θ, cos θ, sin φ, cos φ) given.
@@ -344,10 +348,12 @@ impl Plant {
     ) -> Result<Momentum> {
         let rates = self.posture_rates(q, speeds)?;
         let omega0 = euler_rate_matrix(q[1], q[2]) * rates.xyz();
-        Ok(Momentum {
+        let m = Momentum {
             h: device.momentum(&omega0, speeds),
             scale: (device.a() * omega0).norm(),
-        })
+        };
+        Error::check_output("momentum", m.h.iter().chain([&m.scale]), speeds.iter())?;
+        Ok(m)
     }
 
     /// H of the plant's own device (eq. 5) at posture `q` with delivered speeds `speeds`.

@@ -292,6 +292,8 @@ impl Trajectory {
                 let b = (k + 1) as f64 / PSI_PANELS as f64;
                 traj.psi_knots[k + 1] = traj.psi_knots[k] + traj.psi_increment(a, b)?;
             }
+            // A duration near the smallest floats makes the rates (value / T) overflow.
+            Error::check_output("trajectory psi", traj.psi_knots.iter(), [&duration])?;
         }
         Ok(traj)
     }
