@@ -1,0 +1,313 @@
+//! Planner stress sweep (issue 6, item 4): random feasible maneuvers on the paper laptop and
+//! on other layouts (centres of mass moved, masses changed), planned with the default options.
+//! Prints the success rate, every failure's reason, the failures grouped by kind and the
+//! solve-time percentiles.
+//!
+//! ```sh
+//! cargo run --release --example planner_stress -- 200        # N maneuvers (default 200)
+//! cargo run --release --example planner_stress -- 1000 7     # N and a seed
+//! ```
+//!
+//! Envelope (the planner issue's): start ψ within ±40°, θ and φ within ±30°, θ3 in 2–40°;
+//! end postures near level (ψ, θ, φ within ±3°, θ3 in 5–60°); durations 0.5–1 s; boundary
+//! rates of 0.001–0.05 rad/s whose (θ̇, φ̇) part points along ±∇D toward the other end's D
+//! (plus a tangential part), which satisfies the sign condition of DESIGN.md §4, and a hinge
+//! rate within ±0.05 rad/s. Candidates the pre-check rejects (mostly end postures on opposite
+//! sides of D = 0) are drawn again and counted apart: the success rate is over maneuvers that
+//! pass the pre-check. Each plan is verified independently: θ3 within its range on a 2000-point
+//! grid and the plan's rotor speeds integrated through eq. (6) by RK4 landing within 0.01°.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use flatfall::planner::{self, Limits, Maneuver, Plan, PlanError, PlanOptions};
+use flatfall::{Body, Device, SplitMix64};
+use nalgebra::{Vector2, Vector3, Vector4};
+
+struct Rng(SplitMix64);
+
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.0.next_open01()
+    }
+}
+
+fn deg(x: f64) -> f64 {
+    x.to_radians()
+}
+
+/// The laptop with centres of mass moved by up to a few centimetres and masses scaled by
+/// 0.7–1.4.
+fn moved_device(rng: &mut Rng) -> Device {
+    let k = |rng: &mut Rng| rng.uniform(0.7, 1.4);
+    let d = |rng: &mut Rng, r: f64| rng.uniform(-r, r);
+    Device::new(
+        Body::cuboid(
+            0.8 * k(rng),
+            [0.32, 0.22, 0.012],
+            [0.16 + d(rng, 0.05), d(rng, 0.02), d(rng, 0.005)],
+        ),
+        Body::cylinder(
+            0.2 * k(rng),
+            0.12,
+            0.006,
+            [0.16 + d(rng, 0.05), d(rng, 0.02), d(rng, 0.01)],
+        ),
+        Body::cylinder(
+            0.1 * k(rng),
+            0.012,
+            0.06,
+            [d(rng, 0.03), d(rng, 0.03), d(rng, 0.01)],
+        ),
+        Body::cylinder(
+            0.3 * k(rng),
+            0.22,
+            0.006,
+            [d(rng, 0.02), -0.05 + d(rng, 0.02), d(rng, 0.01)],
+        ),
+    )
+    .expect("a moved laptop is a valid device")
+}
+
+fn random_maneuver(dev: &Device, rng: &mut Rng) -> Option<Maneuver> {
+    let start = Vector4::new(
+        deg(rng.uniform(-40.0, 40.0)),
+        deg(rng.uniform(-30.0, 30.0)),
+        deg(rng.uniform(-30.0, 30.0)),
+        deg(rng.uniform(2.0, 40.0)),
+    );
+    let end = Vector4::new(
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(-3.0, 3.0)),
+        deg(rng.uniform(5.0, 60.0)),
+    );
+    let dir = (dev.d(end[1], end[2]) - dev.d(start[1], start[2])).signum();
+    let mut rate = |th: f64, ph: f64| -> Option<Vector3<f64>> {
+        let it = dev.input_transform(th, ph).ok()?;
+        let g = Vector2::new(it.d_theta, it.d_phi).normalize();
+        let tangent = Vector2::new(-g[1], g[0]) * rng.uniform(-0.8, 0.8);
+        let v = (g * dir + tangent).normalize() * rng.uniform(0.001, 0.05);
+        Some(Vector3::new(v[0], v[1], rng.uniform(-0.05, 0.05)))
+    };
+    let start_rates = rate(start[1], start[2])?;
+    let end_rates = rate(end[1], end[2])?;
+    Some(Maneuver {
+        duration: rng.uniform(0.5, 1.0),
+        start,
+        end,
+        start_rates,
+        end_rates,
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    })
+}
+
+/// The plan's rotor speeds integrated through eq. (6) by RK4 (independent of the planner's
+/// quadrature), and θ3 checked on a dense grid: `None` if it verifies, else the reason.
+fn verify(dev: &Device, plan: &Plan) -> Option<String> {
+    let (lo, hi) = plan.limits.theta3;
+    for k in 0..=2000 {
+        let p = plan.eval(plan.duration() * k as f64 / 2000.0).ok()?;
+        if p.posture[3] < lo || p.posture[3] > hi {
+            return Some(format!(
+                "theta3 = {:.4} rad outside its range",
+                p.posture[3]
+            ));
+        }
+    }
+    let steps = 4000;
+    let h = plan.duration() / steps as f64;
+    let speeds = |t: f64| plan.eval(t).map(|p| p.rotor_speeds);
+    let rhs = |q: &Vector4<f64>, w: &Vector3<f64>| dev.posture_rates(q[1], q[2], w);
+    let mut q = plan.maneuver.start;
+    for k in 0..steps {
+        let t = k as f64 * h;
+        let step = || -> flatfall::Result<Vector4<f64>> {
+            let (w0, wm, w1) = (speeds(t)?, speeds(t + h / 2.0)?, speeds(t + h)?);
+            let k1 = rhs(&q, &w0)?;
+            let k2 = rhs(&(q + k1 * (h / 2.0)), &wm)?;
+            let k3 = rhs(&(q + k2 * (h / 2.0)), &wm)?;
+            let k4 = rhs(&(q + k3 * h), &w1)?;
+            Ok(q + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0))
+        };
+        q = match step() {
+            Ok(next) => next,
+            Err(e) => return Some(format!("integration failed: {e}")),
+        };
+    }
+    let mut diff = q - plan.maneuver.end;
+    diff[0] -= (diff[0] / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+    let miss = diff.abs().max().to_degrees();
+    (miss >= 0.01).then(|| format!("integrated landing misses by {miss:.3e} deg"))
+}
+
+/// The kind of a failure: the failed condition, and for non-convergence the optimiser's reason.
+fn kind(e: &PlanError) -> String {
+    let msg = e.to_string();
+    match e {
+        PlanError::NotConverged { .. } => {
+            let reason = msg
+                .split_once('(')
+                .and_then(|(_, rest)| rest.split_once(')'))
+                .map(|(r, _)| r.to_string())
+                .filter(|_| msg.starts_with("planner did not converge"))
+                .unwrap_or_else(|| "verification grid still violated".into());
+            let reason = if reason.starts_with("no convergence in") {
+                "iteration limit".to_string()
+            } else {
+                reason
+            };
+            format!("not_converged: {reason}")
+        }
+        other => other.condition().to_string(),
+    }
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
+    sorted[i]
+}
+
+fn summary(label: &str, times: &mut [f64]) {
+    times.sort_by(f64::total_cmp);
+    if times.is_empty() {
+        println!("  {label}: none");
+        return;
+    }
+    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    println!(
+        "  {label} (n = {}): p50 {:.1} ms, p90 {:.1} ms, p99 {:.1} ms, max {:.1} ms, mean {:.1} ms",
+        times.len(),
+        percentile(times, 50.0) * 1e3,
+        percentile(times, 90.0) * 1e3,
+        percentile(times, 99.0) * 1e3,
+        times[times.len() - 1] * 1e3,
+        mean * 1e3
+    );
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let n: usize = match args.next().map(|a| a.parse()) {
+        None => 200,
+        Some(Ok(n)) if n > 0 => n,
+        Some(_) => {
+            eprintln!("usage: planner_stress [N > 0] [SEED]");
+            std::process::exit(2);
+        }
+    };
+    let seed: u64 = args
+        .next()
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(20_261_212);
+    let mut rng = Rng(SplitMix64::new(seed));
+    let limits = Limits::default();
+    let opts = PlanOptions::default();
+    println!(
+        "planner stress: {n} random feasible maneuvers (seed {seed}), default options \
+         (family angles, energy, {} samples, degree {}, {} iterations, retry with degree + 2)",
+        opts.samples, opts.degree, opts.max_iterations
+    );
+    let mut rejected: BTreeMap<String, usize> = BTreeMap::new();
+    let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let (mut ok_times, mut fail_times, mut all_times) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut solved, mut unverified, mut laptop_ok, mut laptop_n) = (0, 0, 0, 0);
+    let mut case = 0;
+    let sweep = Instant::now();
+    while case < n {
+        let laptop = case % 2 == 0;
+        let dev = if laptop {
+            Device::paper_laptop()
+        } else {
+            moved_device(&mut rng)
+        };
+        let Some(m) = random_maneuver(&dev, &mut rng) else {
+            *rejected.entry("input_transform".into()).or_default() += 1;
+            continue;
+        };
+        if let Err(e) = planner::check(&dev, &m, &limits) {
+            *rejected.entry(e.condition().to_string()).or_default() += 1;
+            continue;
+        }
+        case += 1;
+        laptop_n += usize::from(laptop);
+        let clock = Instant::now();
+        let result = planner::plan(&dev, &m, &limits, &opts);
+        let seconds = clock.elapsed().as_secs_f64();
+        all_times.push(seconds);
+        let layout = if laptop { "laptop" } else { "moved" };
+        let describe = || {
+            let d = |v: &[f64]| {
+                v.iter()
+                    .map(|x| format!("{:.1}", x.to_degrees()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            format!(
+                "{layout}, T = {:.3} s, start ({}) deg, end ({}) deg",
+                m.duration,
+                d(m.start.as_slice()),
+                d(m.end.as_slice())
+            )
+        };
+        match result {
+            Ok(p) => {
+                if let Some(why) = verify(&dev, &p) {
+                    unverified += 1;
+                    println!(
+                        "  case {case:4}: PLANNED BUT NOT VERIFIED ({why}): {}",
+                        describe()
+                    );
+                    failures
+                        .entry("planned but not verified".into())
+                        .or_default()
+                        .push(why);
+                } else {
+                    solved += 1;
+                    laptop_ok += usize::from(laptop);
+                }
+                ok_times.push(seconds);
+            }
+            Err(e) => {
+                fail_times.push(seconds);
+                let msg = e.to_string();
+                println!("  case {case:4}: FAILED [{}] {msg}", describe());
+                failures.entry(kind(&e)).or_default().push(msg);
+            }
+        }
+    }
+    let total = sweep.elapsed().as_secs_f64();
+    println!();
+    println!(
+        "success: {solved}/{n} = {:.1} % planned and verified (paper laptop {laptop_ok}/{laptop_n}, \
+         moved layouts {}/{}); {unverified} planned but failed the independent verification",
+        100.0 * solved as f64 / n as f64,
+        solved - laptop_ok,
+        n - laptop_n
+    );
+    let drawn: usize = rejected.values().sum();
+    println!(
+        "candidates rejected by the pre-check and drawn again: {drawn} ({})",
+        rejected
+            .iter()
+            .map(|(k, v)| format!("{k}: {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    println!("failures by kind:");
+    if failures.is_empty() {
+        println!("  none");
+    }
+    for (k, v) in &failures {
+        println!("  {k}: {}", v.len());
+    }
+    println!("solve time (wall clock, one core):");
+    summary("all", &mut all_times);
+    summary("planned", &mut ok_times);
+    summary("failed", &mut fail_times);
+    println!("sweep took {total:.1} s");
+}
