@@ -474,7 +474,6 @@ def all_finite(run):
     [
         pytest.param(dict(kp=1e9), r"diverged: base rotation in one plant step", id="kp 1e9"),
         pytest.param(dict(kv=1e9), r"diverged: base rotation in one plant step", id="kv 1e9"),
-        pytest.param(dict(sensor_noise=1e300), r"diverged", id="sensor noise 1e300"),
         pytest.param(dict(sensor_noise=1.0), r"diverged", id="sensor noise 1 rad"),
         # The start is past theta = 90 deg: the plant's first step jumps far.
         pytest.param(dict(initial_error=(0, 1.2218, 0, 0)), r"diverged|crossed", id="theta0 > 90 deg"),
@@ -489,6 +488,12 @@ def test_a_diverging_run_stops_with_a_reason_and_finite_arrays(kwargs, reason):
     assert re.search(reason, why), why
     assert re.search(r"-?\d\.\d{3}e-?\d+", why), why  # the offending number
     assert run["t"][-1] <= t_stop < short_plan().duration
+
+
+def test_absurd_sensor_noise_fails_at_the_first_sample():
+    # The first measurement is off by ~1e300 rad: the command it gives overflows the momentum.
+    expect(ParameterError, r"momentum is not finite for inputs as large as \d\.\d{3}e30\d",
+           sim, sensor_noise=1e300)  # fmt: skip
 
 
 @pytest.mark.parametrize("controller", ["pd", "replan"])
