@@ -35,6 +35,8 @@ pub use sim::{simulate, simulate_with, Record, SimOptions, Simulation, Stop, Sum
 pub mod trajectory;
 
 #[cfg(feature = "std")]
+pub mod montecarlo;
+#[cfg(feature = "std")]
 pub mod planner;
 #[cfg(feature = "std")]
 pub mod replan;
