@@ -9,8 +9,9 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 use super::arrays::{finite, read_vector, rows_to_py};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallError, InfeasibleError};
+use crate::device::Device;
 use crate::planner::{
-    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, SpeedLimitReport,
+    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report, SpeedLimitReport,
 };
 use crate::trajectory::Family;
 
@@ -448,9 +449,13 @@ impl PyLimits {
 }
 
 /// A planned maneuver: exact to evaluate at any time (polynomials and quadrature).
+/// Pickles by its parts (device, maneuver, limits, options, free coefficients and report);
+/// unpickling rebuilds the same trajectory without solving.
 #[pyclass(module = "flatfall", name = "Plan", frozen)]
 pub(crate) struct PyPlan {
     pub(crate) inner: Plan,
+    /// The device it was planned for.
+    pub(crate) device: Device,
 }
 
 #[pymethods]
@@ -508,6 +513,12 @@ impl PyPlan {
     #[getter]
     fn duration(&self) -> f64 {
         self.inner.duration()
+    }
+
+    /// The device planned for.
+    #[getter]
+    fn device(&self) -> PyDevice {
+        PyDevice { inner: self.device }
     }
 
     /// The maneuver planned.
@@ -579,6 +590,35 @@ impl PyPlan {
         Ok(d)
     }
 
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let p = slf.get();
+        let o = &p.inner.options;
+        let options = (
+            family_name(o.family),
+            objective_name(o.objective),
+            o.samples,
+            o.degree,
+            o.max_iterations,
+            o.wrap_psi,
+            o.retry_degree,
+        );
+        let restore = py.import("flatfall._core")?.getattr("_restore_plan")?;
+        let args = (
+            p.device(),
+            PyManeuver {
+                inner: p.inner.maneuver,
+            },
+            PyLimits {
+                inner: p.inner.limits,
+            },
+            options,
+            p.inner.coefficients.clone(),
+            report_state(py, &p.inner.report)?,
+        );
+        (restore, args).into_pyobject(py)
+    }
+
     fn __repr__(&self) -> String {
         let r = &self.inner.report;
         format!(
@@ -613,6 +653,126 @@ fn read_times(t: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         finite(py, &format!("t[{k}]"), *v)?;
     }
     Ok(values)
+}
+
+/// The report's fields by their Rust names, for pickling.
+fn report_state<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("status", r.status)?;
+    d.set_item("iterations", r.iterations)?;
+    d.set_item("qp_solves", r.qp_solves)?;
+    d.set_item("qp_iterations", r.qp_iterations)?;
+    d.set_item("solve_seconds", r.solve_seconds)?;
+    d.set_item("qp_seconds", r.qp_seconds)?;
+    d.set_item("objective", r.objective)?;
+    d.set_item("energy", r.energy)?;
+    d.set_item("peak_speeds", r.peak_speeds)?;
+    d.set_item("theta3_range", r.theta3_range)?;
+    d.set_item("min_abs_d", r.min_abs_d)?;
+    d.set_item("min_abs_f13_dot", r.min_abs_f13_dot)?;
+    d.set_item("min_abs_cos_theta", r.min_abs_cos_theta)?;
+    d.set_item("psi_dot_ends", r.psi_dot_ends)?;
+    d.set_item("psi_ddot_ends", r.psi_ddot_ends)?;
+    d.set_item("end_error", r.end_error)?;
+    d.set_item("psi_turns", r.psi_turns)?;
+    d.set_item("margin_theta3", r.margin_theta3)?;
+    d.set_item("margin_speed", r.margin_speed)?;
+    d.set_item("margin_flat", r.margin_flat)?;
+    d.set_item("samples", r.samples)?;
+    d.set_item("verified_points", r.verified_points)?;
+    Ok(d)
+}
+
+fn state_item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str) -> PyResult<T> {
+    let py = d.py();
+    let v = d
+        .get_item(key)?
+        .ok_or_else(|| parameter_error(py, format!("plan state: report field {key:?} missing")))?;
+    v.extract::<T>().map_err(|e| {
+        let e: PyErr = e.into();
+        parameter_error(
+            py,
+            format!("plan state: report field {key:?} has the wrong type ({e})"),
+        )
+    })
+}
+
+fn report_from_state(d: &Bound<'_, PyDict>) -> PyResult<Report> {
+    let py = d.py();
+    let status: String = state_item(d, "status")?;
+    let status = match status.as_str() {
+        "solved" => "solved",
+        "feasible_iteration_limit" => "feasible_iteration_limit",
+        other => {
+            return Err(parameter_error(
+                py,
+                format!("plan state: unknown status {other:?}"),
+            ))
+        }
+    };
+    Ok(Report {
+        status,
+        iterations: state_item(d, "iterations")?,
+        qp_solves: state_item(d, "qp_solves")?,
+        qp_iterations: state_item(d, "qp_iterations")?,
+        solve_seconds: state_item(d, "solve_seconds")?,
+        qp_seconds: state_item(d, "qp_seconds")?,
+        objective: state_item(d, "objective")?,
+        energy: state_item(d, "energy")?,
+        peak_speeds: state_item(d, "peak_speeds")?,
+        theta3_range: state_item(d, "theta3_range")?,
+        min_abs_d: state_item(d, "min_abs_d")?,
+        min_abs_f13_dot: state_item(d, "min_abs_f13_dot")?,
+        min_abs_cos_theta: state_item(d, "min_abs_cos_theta")?,
+        psi_dot_ends: state_item(d, "psi_dot_ends")?,
+        psi_ddot_ends: state_item(d, "psi_ddot_ends")?,
+        end_error: state_item(d, "end_error")?,
+        psi_turns: state_item(d, "psi_turns")?,
+        margin_theta3: state_item(d, "margin_theta3")?,
+        margin_speed: state_item(d, "margin_speed")?,
+        margin_flat: state_item(d, "margin_flat")?,
+        samples: state_item(d, "samples")?,
+        verified_points: state_item(d, "verified_points")?,
+    })
+}
+
+/// Rebuild a pickled Plan from its parts without solving (the target of `Plan.__reduce__`).
+#[pyfunction]
+#[pyo3(name = "_restore_plan")]
+pub(crate) fn restore_plan(
+    py: Python<'_>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    options: (String, String, usize, usize, usize, bool, bool),
+    coefficients: Vec<f64>,
+    report: &Bound<'_, PyDict>,
+) -> PyResult<PyPlan> {
+    let (family, objective, samples, degree, max_iterations, wrap_psi, retry_degree) = options;
+    let opts = PlanOptions {
+        wrap_psi,
+        retry_degree,
+        ..self::options(py, &family, &objective, samples, degree, max_iterations)?
+    };
+    let report = report_from_state(report)?;
+    let dev = device.inner;
+    planner::restore(
+        &dev,
+        &maneuver.inner,
+        &limits.inner,
+        &opts,
+        coefficients,
+        report,
+    )
+    .map(|inner| PyPlan { inner, device: dev })
+    .map_err(|e| plan_error(py, e))
+}
+
+fn objective_name(o: Objective) -> &'static str {
+    match o {
+        Objective::Energy => "energy",
+        Objective::Peak => "peak",
+    }
 }
 
 fn family_name(f: Family) -> &'static str {
@@ -689,7 +849,7 @@ pub(crate) fn plan(
     let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
     let warm = warm_start.map(|p| p.inner.coefficients.clone());
     py.detach(|| planner::plan_warm(&dev, &m, &lim, &opts, warm.as_deref()))
-        .map(|inner| PyPlan { inner })
+        .map(|inner| PyPlan { inner, device: dev })
         .map_err(|e| plan_error(py, e))
 }
 
@@ -752,7 +912,13 @@ pub(crate) fn min_duration<'py>(
         .detach(|| planner::min_duration(&dev, &m, &lim, &opts))
         .map_err(|e| plan_error(py, e))?;
     let d = speed_report_dict(py, &r.analysis)?;
-    d.set_item("plan", PyPlan { inner: r.plan })?;
+    d.set_item(
+        "plan",
+        PyPlan {
+            inner: r.plan,
+            device: dev,
+        },
+    )?;
     Ok(d)
 }
 
@@ -765,5 +931,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(speed_limit_analysis, m)?)?;
     m.add_function(wrap_pyfunction!(min_duration, m)?)?;
+    m.add_function(wrap_pyfunction!(restore_plan, m)?)?;
     Ok(())
 }
