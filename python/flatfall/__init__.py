@@ -15,6 +15,10 @@ Main names:
   :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`.
 - :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
   parameter mismatch, servo lag and saturation, sensor noise.
+- :func:`monte_carlo` -- landing statistics over random dispersions (initial errors, mass
+  and centre-of-mass mismatch, actuator lag, sensor noise), PD vs replanning, in parallel
+  over the cores or through any ``concurrent.futures.Executor`` (see
+  :mod:`flatfall.montecarlo`).
 - :class:`FlatfallError` and its subclasses :class:`SingularityError`,
   :class:`ParameterError` (also a ``ValueError``), :class:`InfeasibleError` and
   :class:`ConvergenceError`.
@@ -41,6 +45,7 @@ from flatfall._core import (
     simulate,
     speed_limit_analysis,
 )
+from flatfall.montecarlo import monte_carlo
 
 __all__ = [
     "SINGULAR_TOLERANCE",
@@ -59,6 +64,7 @@ __all__ = [
     "__version__",
     "check",
     "min_duration",
+    "monte_carlo",
     "plan",
     "simulate",
     "speed_limit_analysis",

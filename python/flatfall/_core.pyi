@@ -364,7 +364,11 @@ class _Sample(TypedDict):
     ydd: _F64Array
 
 class Plan:
-    """A planned maneuver, exact to evaluate at any time (polynomials and quadrature)."""
+    """A planned maneuver, exact to evaluate at any time (polynomials and quadrature).
+
+    Pickles by its parts (device, maneuver, limits, options, free coefficients, report):
+    unpickling rebuilds the same trajectory without solving, so a restored plan samples
+    bit for bit like the original."""
 
     def sample(self, t: float | npt.ArrayLike) -> _Sample:
         """Evaluate at time(s) ``t`` (s, within [0, duration]): (N,) angles and ψ̇, (N, 3)
@@ -372,6 +376,9 @@ class Plan:
     @property
     def duration(self) -> float:
         """Fall time (s)."""
+    @property
+    def device(self) -> Device:
+        """The device planned for."""
     @property
     def maneuver(self) -> Maneuver:
         """The maneuver planned."""
@@ -389,6 +396,7 @@ class Plan:
     def export(self) -> dict[str, Any]:
         """Compact export for an embedded controller: family, duration, the channel
         polynomials in τ = t/T (3 × 17, power basis) and ψ at the quadrature knots."""
+    def __reduce__(self) -> tuple[Any, ...]: ...
 
 def plan(
     device: Device,
@@ -464,3 +472,61 @@ def simulate(
     Returns numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``, ``commands``,
     ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a ``summary`` dict (final
     error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans)."""
+
+# Private helpers: the target of Plan.__reduce__ and the Monte Carlo runner behind
+# flatfall.monte_carlo (python/flatfall/montecarlo.py).
+
+def _restore_plan(
+    device: Device,
+    maneuver: Maneuver,
+    limits: Limits,
+    options: tuple[str, str, int, int, int, bool, bool],
+    coefficients: Sequence[float],
+    report: dict[str, Any],
+) -> Plan:
+    """Rebuild a pickled Plan without solving. ``options``: (family, objective, samples,
+    degree, max_iterations, wrap_psi, retry_degree); ``report``: the report's fields."""
+
+def _monte_carlo_runs(
+    device: Device,
+    plan: Plan,
+    indices: Sequence[int] | npt.NDArray[np.int64],
+    *,
+    controller: Literal["pd", "replan"] = "pd",
+    seed: int = 0,
+    tolerance: float = ...,
+    theta3_slack: float = 0.0,
+    initial_error: Sequence[float] | None = None,
+    mass_rel: float = 0.0,
+    com: float = 0.0,
+    lag: tuple[float, float] = (0.0, 0.0),
+    sensor_noise: Sequence[float] | None = None,
+    dt: float = 1e-3,
+    kp: float = 400.0,
+    kv: float = 40.0,
+    substeps: int = 1,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """The Monte Carlo runs with these indices (radians, SI units), in parallel on a thread
+    pool of its own (``threads``, default one per core) with the GIL
+    released: a dict of numpy arrays, one row per index (see ``flatfall.monte_carlo``)."""
+
+def _monte_carlo_summary(
+    index: Sequence[int] | npt.NDArray[np.int64],
+    final_error: npt.NDArray[np.float64],
+    theta3_within: Sequence[bool] | npt.NDArray[np.bool_],
+    stopped: Sequence[bool] | npt.NDArray[np.bool_],
+    success: Sequence[bool] | npt.NDArray[np.bool_],
+    rejected: Sequence[int] | npt.NDArray[np.int64],
+    *,
+    tolerance: float,
+    keep_worst: int = 5,
+) -> dict[str, Any]:
+    """Statistics of (merged) runs: counts, mean and std of the landing error, percentiles of
+    its magnitude, and the indices of the worst runs."""
+
+def _monte_carlo_plant(
+    device: Device, mass_factor: Sequence[float] | npt.ArrayLike, com_offset: npt.ArrayLike
+) -> Device:
+    """The plant device of a draw: masses scaled by ``mass_factor`` (4), centres of mass
+    moved by ``com_offset`` (4 × 3, m)."""

@@ -4,6 +4,9 @@
                                              trajectory.csv and the figures
     flatfall check SCENARIO.toml             the feasibility pre-check only
     flatfall min-duration SCENARIO.toml      the shortest fall meeting the speed limits
+    flatfall montecarlo SCENARIO.toml -n N   landing statistics over random dispersions,
+        [--controller pd|replan|both]        PD vs replanning; writes montecarlo.json (the
+        [--seed S] [--out DIR]               statistics and worst cases) and a histogram
 
 Exit status: 0 on success, 2 when the maneuver is infeasible (or the planner fails), 1 on
 a bad file or bad arguments; the reason is printed as one paragraph.
@@ -25,7 +28,8 @@ from typing import Any, TypeVar
 import numpy as np
 
 from flatfall import _core
-from flatfall.scenario import Scenario, ScenarioError, load
+from flatfall.montecarlo import DEFAULT_DISPERSIONS, monte_carlo
+from flatfall.scenario import MonteCarloSpec, Scenario, ScenarioError, load
 
 T = TypeVar("T")
 
@@ -234,6 +238,142 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _deg_list(v: Any) -> list[float]:
+    return [_deg(float(x)) for x in v]
+
+
+def _mc_json(r: dict[str, Any], seconds: float) -> dict[str, Any]:
+    s = r["summary"]
+    worst = []
+    for w in s["worst"]:
+        d = w["draw"]
+        worst.append(
+            {
+                "index": w["index"],
+                "success": w["success"],
+                "final_error_deg": _deg_list(w["final_error"]),
+                "theta3_range_deg": _deg_list(w["theta3_range"]),
+                "theta3_within": w["theta3_within"],
+                "peak_speeds_rad_s": list(w["peak_speeds"]),
+                "stop_reason": w["stop_reason"],
+                "draw": {
+                    "initial_error_deg": _deg_list(d["initial_error"]),
+                    "mass_factor": list(d["mass_factor"]),
+                    "com_offset_m": [list(c) for c in d["com_offset"]],
+                    "lag_s": list(d["lag"]),
+                    "sensor_seed": d["sensor_seed"],
+                    "rejected": d["rejected"],
+                },
+            }
+        )
+    levels = [int(x) for x in s["percentile_levels"]]
+    return {
+        "runs": s["runs"],
+        "successes": s["successes"],
+        "success_rate": s["success_rate"],
+        "within_tolerance": s["within_tolerance"],
+        "theta3_within": s["theta3_within"],
+        "stopped": s["stopped"],
+        "rejected_draws": s["rejected_draws"],
+        "seconds": seconds,
+        "landing_error_deg": {
+            "mean": _deg_list(s["mean"]),
+            "std": _deg_list(s["std"]),
+            **{f"abs_p{lv}": _deg_list(row) for lv, row in zip(levels, s["abs_percentiles"])},
+        },
+        "worst": worst,
+    }
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    if args.n < 1:
+        raise ScenarioError(f"-n must be a positive number of runs, got {args.n}")
+    if not 0 <= args.seed < 2**64:
+        raise ScenarioError(f"--seed must be in [0, 2**64), got {args.seed}")
+    spec = sc.montecarlo or MonteCarloSpec(dict(DEFAULT_DISPERSIONS))
+    out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
+    out.mkdir(parents=True, exist_ok=True)
+    plan = _plan(sc)
+    controllers = ["pd", "replan"] if args.controller == "both" else [args.controller]
+    results: dict[str, dict[str, Any]] = {}
+    seconds: dict[str, float] = {}
+    for c in controllers:
+        start = time.perf_counter()
+        results[c] = _with_progress(
+            f"monte carlo ({c}, {args.n} runs)",
+            lambda c=c: monte_carlo(
+                sc.device,
+                plan,
+                args.n,
+                dispersions=spec.dispersions,
+                controller=c,
+                seed=args.seed,
+                tolerance=spec.tolerance,
+                theta3_slack=spec.theta3_slack,
+            ),
+        )
+        seconds[c] = time.perf_counter() - start
+    disp = ", ".join(f"{k} = {v}" for k, v in spec.dispersions.items()) or "none"
+    print(
+        f"{sc.name}: {args.n} runs per controller, seed {args.seed}; dispersions: {disp}; "
+        f"success = every |landing error| <= {_deg(spec.tolerance):g} deg, theta3 within "
+        f"its limits (slack {_deg(spec.theta3_slack):g} deg) and no stop"
+    )
+    table = [("", *controllers)]
+
+    def row(label: str, f: Callable[[dict[str, Any]], str]) -> None:
+        table.append((label, *(f(results[c]) for c in controllers)))
+
+    row(
+        "success",
+        lambda r: (
+            f"{r['summary']['successes']}/{r['summary']['runs']} "
+            f"({100 * r['summary']['success_rate']:.1f} %)"
+        ),
+    )
+    row("|error| <= tolerance", lambda r: str(r["summary"]["within_tolerance"]))
+    row("theta3 within limits", lambda r: str(r["summary"]["theta3_within"]))
+    row("stopped", lambda r: str(r["summary"]["stopped"]))
+    names = ("psi", "theta", "phi", "theta3")
+    for k, name in enumerate(names):
+        row(
+            f"{name} error mean +- std (deg)",
+            lambda r, k=k: (
+                f"{_deg(r['summary']['mean'][k]):+.3g} +- {_deg(r['summary']['std'][k]):.3g}"
+            ),
+        )
+        row(
+            f"{name} |error| p50/p95/max (deg)",
+            lambda r, k=k: "/".join(
+                f"{_deg(r['summary']['abs_percentiles'][i][k]):.3g}" for i in (0, 2, 4)
+            ),
+        )
+    table.append(("runtime (s)", *(f"{seconds[c]:.1f}" for c in controllers)))
+    print(_table(table))
+    report = {
+        "scenario": sc.name,
+        "source": sc.source,
+        "runs": args.n,
+        "seed": args.seed,
+        "dispersions": spec.dispersions,
+        "tolerance_deg": _deg(spec.tolerance),
+        "theta3_slack_deg": _deg(spec.theta3_slack),
+        "controllers": {c: _mc_json(results[c], seconds[c]) for c in controllers},
+    }
+    (out / "montecarlo.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+    written = [str(out / "montecarlo.json")]
+    try:
+        from flatfall import figures as fig
+    except ImportError as e:
+        _say(f"figure skipped: {e} (pip install 'flatfall[plot]' for matplotlib)")
+    else:
+        name = fig.montecarlo_histogram(out, results, spec.tolerance, sc.name)
+        written.append(str(out / name))
+    print("wrote " + ", ".join(written))
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="flatfall", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -247,6 +387,13 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("min-duration", help="the shortest fall meeting the speed limits")
     p.add_argument("scenario")
     p.set_defaults(fn=cmd_min_duration)
+    p = sub.add_parser("montecarlo", help="landing statistics over random dispersions")
+    p.add_argument("scenario")
+    p.add_argument("-n", type=int, default=100, help="runs per controller (default 100)")
+    p.add_argument("--controller", choices=("pd", "replan", "both"), default="both")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="output directory (default out/NAME-montecarlo)")
+    p.set_defaults(fn=cmd_montecarlo)
     args = parser.parse_args(argv)
     try:
         return args.fn(args)

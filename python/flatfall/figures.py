@@ -4,7 +4,8 @@ Fig. 2: planned psi, theta, phi, theta3. Fig. 3: rotor and hinge speeds with the
 Figs. 4-7: closed-loop responses to initial errors, one angle each, every controller run
 overlaid on the plan. A map of the singular sets over the theta-phi plane with the planned
 path: the sign of D (eq. 7 fails on D = 0) and the direction of grad f13 (f13_dot = 0, the
-flat-map singular set, is where the path's velocity is orthogonal to it).
+flat-map singular set, is where the path's velocity is orthogonal to it). Monte Carlo: the
+landing error per angle, one histogram per angle with every controller overlaid.
 """
 
 from __future__ import annotations
@@ -117,6 +118,41 @@ def singular_map(out: Path, device, s: dict[str, np.ndarray]) -> str:
     )
     ax.legend(loc="lower right", fontsize=8)
     return _save(fig, out / "singular_sets.png")
+
+
+def montecarlo_histogram(
+    out: Path, results: dict[str, dict[str, Any]], tolerance: float, title: str
+) -> str:
+    """Histograms of |landing error| per angle (log-spaced bins, degrees), one panel per
+    angle, the controllers' results (``flatfall.monte_carlo`` dicts) overlaid, the tolerance
+    marked. Returns the file name (``montecarlo_hist.png``)."""
+    errors = {c: np.abs(np.degrees(r["final_error"])) for c, r in results.items()}
+    every = np.concatenate([e.ravel() for e in errors.values()])
+    floor = 1e-9
+    finite = every[np.isfinite(every) & (every > floor)]
+    lo = max(floor, finite.min() / 1.5) if finite.size else 1e-6
+    hi = max(finite.max() * 1.5, 10 * lo) if finite.size else 1.0
+    bins = np.geomspace(lo, hi, 41)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    tol = np.degrees(tolerance)
+    for k, (ax, label) in enumerate(zip(axes.ravel(), LABELS)):
+        for c, e in errors.items():
+            n = len(e)
+            ok = results[c]["summary"]["successes"]
+            ax.hist(
+                np.clip(e[:, k], lo, hi),
+                bins=bins,
+                alpha=0.55,
+                label=f"{c} ({ok}/{n} succeed)",
+            )
+        ax.axvline(tol, color="r", ls="--", lw=1.2, label=f"tolerance {tol:g} deg")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"|landing error| of {label} (deg)")
+        ax.set_ylabel("runs")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"Monte Carlo landing errors ({title})")
+    return _save(fig, out / "montecarlo_hist.png")
 
 
 def write_all(

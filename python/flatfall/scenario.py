@@ -5,6 +5,15 @@ speeds limits in ``_rad_s``, masses in ``_kg``, lengths in ``_m``, times in ``_s
 inertia in ``_kg_m2``. Postures are (psi, theta, phi, theta3); rates (theta_dot, phi_dot,
 theta3_dot); accelerations (theta_ddot, phi_ddot). See ``scenarios/`` for examples.
 
+An optional ``[montecarlo]`` table sets the dispersions of ``flatfall montecarlo`` (see
+:mod:`flatfall.montecarlo`): ``initial_error_deg`` and ``sensor_noise_deg`` (standard
+deviations on psi, theta, phi, theta3: a number or a list of 4), ``mass_rel`` (standard
+deviation of each body's relative mass error), ``com_m`` (standard deviation of each body's
+centre-of-mass offset per axis), ``lag_s`` (actuator time constant range ``[lo, hi]``, or one
+number), ``tolerance_deg`` (landing tolerance per angle, default 0.5) and
+``theta3_slack_deg`` (how far theta3 may pass its limits in a successful run, default 0).
+Without the table, :data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
+
 A malformed file raises :class:`ScenarioError`, which names the key and its line.
 """
 
@@ -42,6 +51,17 @@ class SimulationSpec:
 
 
 @dataclass
+class MonteCarloSpec:
+    """The ``[montecarlo]`` table: dispersions in the units of their key names (the
+    ``dispersions`` argument of :func:`flatfall.monte_carlo`), tolerance and theta3 slack
+    in radians."""
+
+    dispersions: dict[str, Any]
+    tolerance: float = math.radians(0.5)
+    theta3_slack: float = 0.0
+
+
+@dataclass
 class Scenario:
     """Everything a scenario file describes, in radians and SI units."""
 
@@ -52,9 +72,19 @@ class Scenario:
     planner: dict[str, Any] = field(default_factory=dict)
     simulations: list[SimulationSpec] = field(default_factory=list)
     source: str = ""
+    montecarlo: MonteCarloSpec | None = None
 
 
-_TOP = {"name", "description", "device", "maneuver", "limits", "planner", "simulation"}
+_TOP = {
+    "name",
+    "description",
+    "device",
+    "maneuver",
+    "limits",
+    "planner",
+    "simulation",
+    "montecarlo",
+}
 _MANEUVER = {
     "duration_s",
     "drop_height_m",
@@ -74,6 +104,15 @@ _LIMITS = {
 }
 _PLANNER = {"family", "objective", "samples", "degree", "max_iterations"}
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
+_MONTECARLO = {
+    "initial_error_deg",
+    "mass_rel",
+    "com_m",
+    "lag_s",
+    "sensor_noise_deg",
+    "tolerance_deg",
+    "theta3_slack_deg",
+}
 _BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
 
 
@@ -277,6 +316,51 @@ def _simulations(r: _Reader, data: dict) -> list[SimulationSpec]:
     return [SimulationSpec(c, err, dt) for c in controllers]  # type: ignore[arg-type]
 
 
+def _montecarlo(r: _Reader, data: dict) -> MonteCarloSpec | None:
+    if "montecarlo" not in data:
+        return None
+    t = r.table(data, "montecarlo", _MONTECARLO)
+
+    def sigma(key: str) -> float:
+        v = r.number(t, key, f"montecarlo.{key}")
+        if v < 0:
+            raise r.error(f"montecarlo.{key}", f"is a standard deviation, must be >= 0, got {v}")
+        return v
+
+    def sigmas(key: str) -> float | list[float]:
+        if isinstance(t[key], list):
+            v = r.vector(t, key, f"montecarlo.{key}", 4)
+            if min(v) < 0:
+                raise r.error(
+                    f"montecarlo.{key}", f"are standard deviations, must be >= 0, got {v}"
+                )
+            return v
+        return sigma(key)
+
+    disp: dict[str, Any] = {}
+    for key in ("initial_error_deg", "sensor_noise_deg"):
+        if key in t:
+            disp[key] = sigmas(key)
+    for key in ("mass_rel", "com_m"):
+        if key in t:
+            disp[key] = sigma(key)
+    if "lag_s" in t:
+        if isinstance(t["lag_s"], list):
+            lo, hi = r.vector(t, "lag_s", "montecarlo.lag_s", 2)
+        else:
+            lo = hi = r.number(t, "lag_s", "montecarlo.lag_s")
+        if lo < 0 or lo > hi:
+            raise r.error("montecarlo.lag_s", f"needs 0 <= lo <= hi, got [{lo}, {hi}]")
+        disp["lag_s"] = (lo, hi)
+    tol = r.number(t, "tolerance_deg", "montecarlo.tolerance_deg", 0.5)
+    if tol <= 0:
+        raise r.error("montecarlo.tolerance_deg", f"must be positive, got {tol}")
+    slack = r.number(t, "theta3_slack_deg", "montecarlo.theta3_slack_deg", 0.0)
+    if slack < 0:
+        raise r.error("montecarlo.theta3_slack_deg", f"must be >= 0, got {slack}")
+    return MonteCarloSpec(disp, math.radians(tol), math.radians(slack))
+
+
 def loads(text: str, path: str = "<scenario>") -> Scenario:
     """Parse a scenario from TOML text."""
     try:
@@ -298,6 +382,7 @@ def loads(text: str, path: str = "<scenario>") -> Scenario:
         planner=_planner(r, data),
         simulations=_simulations(r, data),
         source=path,
+        montecarlo=_montecarlo(r, data),
     )
 
 

@@ -11,6 +11,7 @@ use pyo3::prelude::*;
 pub(crate) mod arrays;
 pub(crate) mod device;
 pub(crate) mod errors;
+pub(crate) mod montecarlo;
 pub(crate) mod plan;
 pub(crate) mod sim;
 
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     device::register(m)?;
     plan::register(m)?;
     sim::register(m)?;
+    montecarlo::register(m)?;
     Ok(())
 }

@@ -50,9 +50,26 @@ def test_singularity_error_attributes_are_stubbed():
     assert {"set", "value", "tolerance", "index"} <= stub_classes()["SingularityError"]
 
 
+# Public names implemented in Python (typed inline), by module.
+PYTHON_NAMES = {"monte_carlo": "flatfall.montecarlo"}
+
+
 def test_all_names_come_from_the_native_module():
     for name in flatfall.__all__:
-        assert getattr(flatfall, name) is getattr(flatfall._core, name)
+        obj = getattr(flatfall, name)
+        if name in PYTHON_NAMES:
+            assert obj.__module__ == PYTHON_NAMES[name]
+            assert not hasattr(flatfall._core, name)
+        else:
+            assert obj is getattr(flatfall._core, name)
+
+
+def test_private_native_helpers_are_stubbed():
+    tree = ast.parse(STUB.read_text(encoding="utf-8"))
+    stubbed = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    runtime = {n for n in vars(flatfall._core) if n.startswith("_") and not n.startswith("__")}
+    helpers = {n for n in runtime if callable(getattr(flatfall._core, n))}
+    assert helpers <= stubbed, sorted(helpers - stubbed)
 
 
 def test_paper_example_runs_and_reports_the_sign_condition():

@@ -1,0 +1,349 @@
+"""Monte Carlo landing statistics: :func:`monte_carlo` runs one plan in closed loop many times
+with random dispersions and reports the landing-error distribution per angle, the success rate
+within a tolerance and the worst cases, each with what is needed to re-run it exactly.
+
+The runs are done by the Rust core (``flatfall._core._monte_carlo_runs``), in parallel over the
+cores with the GIL released. With an ``executor`` (any :class:`concurrent.futures.Executor`:
+a ``ProcessPoolExecutor``, ``dask.distributed.Client(...).get_executor()``, a Ray-backed
+executor, ...) the run indices are sent to it in batches instead; each batch is a call of the
+module-level function :func:`run_batch` with the pickled device, plan and options. Run ``i``
+draws its dispersions from a random stream seeded by (``seed``, ``i``) alone, so the merged
+result is identical to the local one, whatever the batches, workers or thread counts.
+
+Dispersions (a dict; units are part of the key names, a missing key means no dispersion of
+that kind, ``None`` means :data:`DEFAULT_DISPERSIONS`):
+
+``initial_error_deg``
+    standard deviation of the initial posture error on (psi, theta, phi, theta3), degrees:
+    a number (all four) or four numbers. Added to the plan's start posture.
+``mass_rel``
+    standard deviation of each body's relative mass error: the plant's body k has mass
+    m_k (1 + mass_rel z), z ~ N(0, 1). Shapes keep their geometry (their inertia scales with
+    the mass); an ``Inertia`` tensor is scaled by the same factor. The controller keeps the
+    nominal device (parameter mismatch).
+``com_m``
+    standard deviation of each body's centre-of-mass offset, per axis, metres.
+``lag_s``
+    range (lo, hi) of the actuator servo time constants, seconds, drawn uniformly per actuator
+    (rotor 1, rotor 2, hinge); a number is a fixed lag.
+``sensor_noise_deg``
+    standard deviation of the measurement noise on (psi, theta, phi, theta3), degrees, every
+    sample: a number (all four) or four numbers.
+
+A mass or centre-of-mass draw that makes an invalid device (a mass <= 0, say) is rejected and
+drawn again from the run's stream; the count is kept (``rejected``).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+import numpy as np
+
+from flatfall import _core
+from flatfall._core import Device, ParameterError, Plan
+
+DEFAULT_DISPERSIONS: dict[str, Any] = {
+    "initial_error_deg": 0.5,
+    "mass_rel": 0.02,
+    "com_m": 0.001,
+    "lag_s": (0.0, 0.005),
+    "sensor_noise_deg": 0.005,
+}
+"""The dispersions used when ``dispersions=None``."""
+
+DISPERSION_KEYS: dict[str, str] = {
+    "initial_error_deg": "sigma of the initial posture error (psi, theta, phi, theta3), deg",
+    "mass_rel": "sigma of each body's relative mass error",
+    "com_m": "sigma of each body's centre-of-mass offset per axis, m",
+    "lag_s": "actuator time constant range (lo, hi), s, uniform per actuator",
+    "sensor_noise_deg": "sigma of the sensor noise on (psi, theta, phi, theta3), deg",
+}
+"""The keys of a dispersions dict and what they mean."""
+
+DEFAULT_BATCH_SIZE = 16
+"""Runs per executor batch when ``batch_size`` is not given."""
+
+# Per-run arrays of a result, in the order of the rows (run indices).
+RUN_KEYS = (
+    "index",
+    "success",
+    "final_error",
+    "theta3_range",
+    "theta3_within",
+    "peak_speeds",
+    "t_end",
+    "stopped",
+    "stop_time",
+    "stop_reason",
+    "replans",
+    "replan_failures",
+    "initial_error",
+    "mass_factor",
+    "com_offset",
+    "lag",
+    "sensor_seed",
+    "rejected",
+)
+
+
+def _real(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{what} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(f"{what} must be finite, got {v}")
+    return v
+
+
+def _sigma(value: Any, what: str) -> float:
+    v = _real(value, what)
+    if v < 0:
+        raise ParameterError(f"{what} is a standard deviation and must be >= 0, got {v}")
+    return v
+
+
+def _sigmas4(value: Any, what: str) -> tuple[float, float, float, float]:
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        s = _sigma(value, what)
+        return (s, s, s, s)
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+        raise ParameterError(f"{what} must be a number or 4 numbers, got {value!r}")
+    items = list(value)
+    if len(items) != 4:
+        raise ParameterError(f"{what} must be a number or 4 numbers, got {len(items)}")
+    a, b, c, d = (_sigma(x, f"{what}[{k}]") for k, x in enumerate(items))
+    return (a, b, c, d)
+
+
+def _lag(value: Any, what: str) -> tuple[float, float]:
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        lo = hi = _real(value, what)
+    else:
+        if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
+            raise ParameterError(f"{what} must be a number or (lo, hi), got {value!r}")
+        items = list(value)
+        if len(items) != 2:
+            raise ParameterError(f"{what} must be (lo, hi), got {len(items)} numbers")
+        lo, hi = (_real(x, f"{what}[{k}]") for k, x in enumerate(items))
+    if lo < 0:
+        raise ParameterError(f"{what}: time constants must be >= 0, got lo = {lo}")
+    if lo > hi:
+        raise ParameterError(f"{what}: the range needs lo <= hi, got lo = {lo} > hi = {hi}")
+    return (lo, hi)
+
+
+def core_dispersions(dispersions: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Validate a dispersions dict (see the module docstring) and convert it to the keyword
+    arguments of the core runner, in radians and SI units. Raises ParameterError naming the
+    key and the number."""
+    d = DEFAULT_DISPERSIONS if dispersions is None else dispersions
+    if not isinstance(d, Mapping):
+        raise ParameterError(f"dispersions must be a dict or None, got {type(d).__name__}")
+    for k in d:
+        if k not in DISPERSION_KEYS:
+            raise ParameterError(
+                f"unknown dispersion key {k!r}; known: {', '.join(sorted(DISPERSION_KEYS))}"
+            )
+
+    def name(k: str) -> str:
+        return f"dispersions[{k!r}]"
+
+    out: dict[str, Any] = {
+        "initial_error": tuple(
+            math.radians(s)
+            for s in _sigmas4(d.get("initial_error_deg", 0.0), name("initial_error_deg"))
+        ),
+        "mass_rel": _sigma(d.get("mass_rel", 0.0), name("mass_rel")),
+        "com": _sigma(d.get("com_m", 0.0), name("com_m")),
+        "lag": _lag(d.get("lag_s", 0.0), name("lag_s")),
+        "sensor_noise": tuple(
+            math.radians(s)
+            for s in _sigmas4(d.get("sensor_noise_deg", 0.0), name("sensor_noise_deg"))
+        ),
+    }
+    return out
+
+
+def run_batch(
+    device: Device, plan: Plan, indices: Sequence[int] | np.ndarray, options: dict[str, Any]
+) -> dict[str, Any]:
+    """Run the Monte Carlo runs ``indices`` of a study (``options``: the core runner's keyword
+    arguments). A module-level function, so that an executor can pickle a call of it."""
+    return _core._monte_carlo_runs(device, plan, np.asarray(indices, dtype=np.int64), **options)
+
+
+def _merge(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k in RUN_KEYS:
+        if k == "stop_reason":
+            out[k] = [r for p in parts for r in p[k]]
+        else:
+            out[k] = np.concatenate([p[k] for p in parts])
+    return out
+
+
+def _int(value: Any, what: str, lo: int, hi: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ParameterError(f"{what} must be an integer, got {value!r}")
+    v = int(value)
+    if v < lo or (hi is not None and v > hi):
+        bound = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ParameterError(f"{what} must be {bound}, got {v}")
+    return v
+
+
+def monte_carlo(
+    device: Device,
+    plan: Plan,
+    n: int,
+    *,
+    dispersions: Mapping[str, Any] | None = None,
+    controller: str = "pd",
+    seed: int = 0,
+    tolerance: float = math.radians(0.5),
+    theta3_slack: float = 0.0,
+    executor: Executor | None = None,
+    batch_size: int | None = None,
+    dt: float = 1e-3,
+    kp: float = 400.0,
+    kv: float = 40.0,
+    substeps: int = 1,
+    keep_worst: int = 5,
+    threads: int | None = None,
+) -> dict[str, Any]:
+    """Run ``plan`` in closed loop ``n`` times with random dispersions.
+
+    ``device`` is the nominal device (the plan's and the controller's model); each run's plant
+    is perturbed from it. ``controller`` is ``"pd"`` (the paper's flat-output PD, eq. 17-18)
+    or ``"replan"`` (PD on theta and phi with replanning from the measured state, as in
+    :func:`flatfall.simulate`). ``dispersions``: see :mod:`flatfall.montecarlo` (keys
+    ``initial_error_deg``, ``mass_rel``, ``com_m``, ``lag_s``, ``sensor_noise_deg``).
+
+    A run succeeds when every |landing error| <= ``tolerance`` (rad, default 0.5 deg; the
+    landing error is the last posture minus the maneuver's end posture, psi wrapped to
+    (-pi, pi]), theta3 stayed within the plan's theta3 limits widened by ``theta3_slack``
+    (rad, default 0) at every sample, and the run did not stop on an error.
+
+    ``executor``: any :class:`concurrent.futures.Executor`; batches of ``batch_size`` run
+    indices (default 16) are submitted to it as calls of :func:`run_batch`. The result is the
+    same as without one, for the same ``seed``. ``threads``: threads per batch (default one
+    per core of the machine that runs it; with a process pool of one worker per core, 1
+    avoids oversubscription). Each call starts its own thread pool, so fork-based process
+    pools work too.
+
+    Returns a dict with one row per run (in index order): ``index`` (n,), ``success``,
+    ``final_error`` (n, 4) rad, ``theta3_range`` (n, 2), ``theta3_within``, ``peak_speeds``
+    (n, 3) rad/s, ``t_end``, ``stopped``, ``stop_time`` (NaN if none), ``stop_reason`` (list
+    of str or None), ``replans``, ``replan_failures``; the draws ``initial_error`` (n, 4) rad,
+    ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s, ``sensor_seed``,
+    ``rejected``; and ``summary``: counts (``runs``, ``successes``, ``success_rate``,
+    ``within_tolerance``, ``theta3_within``, ``stopped``, ``rejected_draws``), the signed
+    landing error's ``mean`` and ``std`` (4,), ``abs_percentiles`` (5, 4) of |landing error|
+    at ``percentile_levels`` (50, 90, 95, 99, 100), and ``worst``: the ``keep_worst`` worst
+    runs (failures first, then by the largest |landing error|), each a dict with its index,
+    figures, draws and ``simulate_kwargs`` such that ``flatfall.simulate(device, plan,
+    **simulate_kwargs)`` re-runs it exactly.
+    """
+    if not isinstance(device, Device):
+        raise TypeError(f"device must be a flatfall.Device, got {type(device).__name__}")
+    if not isinstance(plan, Plan):
+        raise TypeError(f"plan must be a flatfall.Plan, got {type(plan).__name__}")
+    n = _int(n, "n (the number of runs)", 1)
+    seed = _int(seed, "seed", 0, 2**64 - 1)
+    keep_worst = _int(keep_worst, "keep_worst", 0)
+    if controller not in ("pd", "replan"):
+        raise ParameterError(f"controller must be 'pd' or 'replan', got {controller!r}")
+    tolerance = _real(tolerance, "tolerance")
+    if tolerance <= 0:
+        raise ParameterError(f"tolerance must be positive, got {tolerance}")
+    theta3_slack = _real(theta3_slack, "theta3_slack")
+    if theta3_slack < 0:
+        raise ParameterError(f"theta3_slack must be >= 0, got {theta3_slack}")
+    disp = core_dispersions(dispersions)
+    options: dict[str, Any] = {
+        "controller": controller,
+        "seed": seed,
+        "tolerance": tolerance,
+        "theta3_slack": theta3_slack,
+        "dt": dt,
+        "kp": kp,
+        "kv": kv,
+        "substeps": substeps,
+        "threads": None if threads is None else _int(threads, "threads", 1),
+        **disp,
+    }
+    indices = np.arange(n, dtype=np.int64)
+    if executor is None:
+        runs = run_batch(device, plan, indices, options)
+        runs = {k: runs[k] for k in RUN_KEYS}
+    else:
+        size = DEFAULT_BATCH_SIZE if batch_size is None else _int(batch_size, "batch_size", 1)
+        if not callable(getattr(executor, "submit", None)):
+            raise TypeError(
+                f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"
+            )
+        futures = [
+            executor.submit(run_batch, device, plan, indices[k : k + size], options)
+            for k in range(0, n, size)
+        ]
+        runs = _merge([f.result() for f in futures])
+    summary = _core._monte_carlo_summary(
+        runs["index"],
+        runs["final_error"],
+        runs["theta3_within"],
+        runs["stopped"],
+        runs["success"],
+        runs["rejected"],
+        tolerance=tolerance,
+        keep_worst=keep_worst,
+    )
+    summary["controller"] = controller
+    summary["seed"] = seed
+    summary["theta3_slack"] = theta3_slack
+    summary["dispersions"] = dict(DEFAULT_DISPERSIONS if dispersions is None else dispersions)
+    row = {int(i): k for k, i in enumerate(runs["index"])}
+    summary["worst"] = [_case(device, runs, row[i], options) for i in summary["worst"]]
+    runs["summary"] = summary
+    return runs
+
+
+def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any]) -> dict[str, Any]:
+    """One run of a result: its figures, its draws and the arguments that re-run it."""
+    sigma = tuple(options["sensor_noise"])
+    draw = {
+        "initial_error": tuple(float(x) for x in runs["initial_error"][k]),
+        "mass_factor": tuple(float(x) for x in runs["mass_factor"][k]),
+        "com_offset": [tuple(float(x) for x in r) for r in runs["com_offset"][k]],
+        "lag": tuple(float(x) for x in runs["lag"][k]),
+        "sensor_seed": int(runs["sensor_seed"][k]),
+        "rejected": int(runs["rejected"][k]),
+    }
+    return {
+        "index": int(runs["index"][k]),
+        "success": bool(runs["success"][k]),
+        "final_error": tuple(float(x) for x in runs["final_error"][k]),
+        "theta3_range": tuple(float(x) for x in runs["theta3_range"][k]),
+        "theta3_within": bool(runs["theta3_within"][k]),
+        "peak_speeds": tuple(float(x) for x in runs["peak_speeds"][k]),
+        "stop_reason": runs["stop_reason"][k],
+        "draw": draw,
+        "simulate_kwargs": {
+            "controller": options["controller"],
+            "dt": options["dt"],
+            "kp": options["kp"],
+            "kv": options["kv"],
+            "substeps": options["substeps"],
+            "initial_error": draw["initial_error"],
+            "plant": _core._monte_carlo_plant(
+                device, runs["mass_factor"][k], runs["com_offset"][k]
+            ),
+            "actuator_lag": draw["lag"],
+            "sensor_noise": sigma if any(s > 0 for s in sigma) else None,
+            "seed": draw["sensor_seed"],
+        },
+    }
