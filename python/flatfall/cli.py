@@ -242,8 +242,16 @@ def _deg_list(v: Any) -> list[float]:
     return [_deg(float(x)) for x in v]
 
 
-def _mc_json(r: dict[str, Any], seconds: float) -> dict[str, Any]:
+def _theta3_excess_deg(r: dict[str, Any], limits: tuple[float, float]) -> np.ndarray:
+    """How far theta3 went past its limits in each run (deg; 0 when within)."""
+    lo, hi = limits
+    e = np.maximum(lo - r["theta3_range"][:, 0], r["theta3_range"][:, 1] - hi)
+    return np.degrees(np.maximum(e, 0.0))
+
+
+def _mc_json(r: dict[str, Any], seconds: float, limits: tuple[float, float]) -> dict[str, Any]:
     s = r["summary"]
+    excess = _theta3_excess_deg(r, limits)
     worst = []
     for w in s["worst"]:
         d = w["draw"]
@@ -280,6 +288,9 @@ def _mc_json(r: dict[str, Any], seconds: float) -> dict[str, Any]:
             "mean": _deg_list(s["mean"]),
             "std": _deg_list(s["std"]),
             **{f"abs_p{lv}": _deg_list(row) for lv, row in zip(levels, s["abs_percentiles"])},
+        },
+        "theta3_past_limits_deg": {
+            f"p{q}": float(np.percentile(excess, q)) for q in (50, 90, 95, 99, 100)
         },
         "worst": worst,
     }
@@ -349,6 +360,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                 f"{_deg(r['summary']['abs_percentiles'][i][k]):.3g}" for i in (0, 2, 4)
             ),
         )
+    row(
+        "theta3 past limits p50/p95/max (deg)",
+        lambda r: "/".join(
+            f"{np.percentile(_theta3_excess_deg(r, plan.limits.theta3), q):.3g}"
+            for q in (50, 95, 100)
+        ),
+    )
     table.append(("runtime (s)", *(f"{seconds[c]:.1f}" for c in controllers)))
     print(_table(table))
     report = {
@@ -359,7 +377,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "dispersions": spec.dispersions,
         "tolerance_deg": _deg(spec.tolerance),
         "theta3_slack_deg": _deg(spec.theta3_slack),
-        "controllers": {c: _mc_json(results[c], seconds[c]) for c in controllers},
+        "controllers": {
+            c: _mc_json(results[c], seconds[c], plan.limits.theta3) for c in controllers
+        },
     }
     (out / "montecarlo.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
     written = [str(out / "montecarlo.json")]

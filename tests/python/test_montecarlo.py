@@ -358,6 +358,8 @@ def test_cli_montecarlo_writes_the_statistics_and_the_histogram(tmp_path, capsys
         assert c["runs"] == 2 and len(c["worst"]) == 2
         assert {"index", "final_error_deg", "draw"} <= set(c["worst"][0])
         assert len(c["worst"][0]["draw"]["com_offset_m"]) == 4
+        past = c["theta3_past_limits_deg"]
+        assert 0.0 <= past["p50"] <= past["p100"]
     pytest.importorskip("matplotlib")
     assert (out / "montecarlo_hist.png").stat().st_size > 10_000
 
