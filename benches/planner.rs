@@ -43,6 +43,34 @@ fn bench_planner(c: &mut Criterion) {
             planner::plan_warm(black_box(&dev), &m, &lim, &opts, Some(&p.coefficients)).unwrap()
         })
     });
+    // A replan in flight: from the plan's own state at t = 0.2 s to the end, warm-started
+    // from the plan's coefficients (what the replanning controller does every 50 ms).
+    let t = 0.2;
+    let here = p.eval(t).unwrap();
+    let tail = Maneuver {
+        duration: m.duration - t,
+        start: here.posture,
+        start_rates: here.rates,
+        start_accels: here.accels,
+        ..m
+    };
+    let mut replans: Vec<f64> = (0..20)
+        .map(|_| {
+            let c = Instant::now();
+            black_box(planner::plan_warm(&dev, &tail, &lim, &opts, Some(&p.coefficients)).unwrap());
+            c.elapsed().as_secs_f64()
+        })
+        .collect();
+    replans.sort_by(f64::total_cmp);
+    println!(
+        "warm-started replan at t = 0.2 s: median {:.2} ms (goal <= 2 ms)",
+        1e3 * replans[10]
+    );
+    group.bench_function("replan_warm_t0.2", |b| {
+        b.iter(|| {
+            planner::plan_warm(black_box(&dev), &tail, &lim, &opts, Some(&p.coefficients)).unwrap()
+        })
+    });
     group.finish();
 }
 

@@ -49,6 +49,13 @@ fn replanning_lands_where_the_paper_pd_cannot() {
         run.stopped
     );
 
+    // The paper's PD corrects ψ through λ3 = −ḟ13 and takes θ3 far outside its range.
+    assert!(
+        s.theta3_range[1] > std::f64::consts::FRAC_PI_2,
+        "PD theta3 range {:?}",
+        s.theta3_range
+    );
+
     // Replanning.
     let config = ControllerConfig {
         hinge_feedforward: true,

@@ -1,0 +1,125 @@
+"""The flatfall command end to end on the shipped scenarios."""
+
+import csv
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import flatfall
+from flatfall.scenario import ScenarioError, load, loads
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SCEN = ROOT / "scenarios"
+
+
+def run(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "flatfall.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=cwd,
+    )
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    r = run("run", str(SCEN / "paper_reversed.toml"), "--out", str(out))
+    return r, out
+
+
+def test_main_demo_writes_report_csv_and_figures(demo):
+    r, out = demo
+    assert r.returncode == 0, r.stderr
+    assert "plan status" in r.stdout and "replan: final error" in r.stdout
+    report = json.loads((out / "report.json").read_text())
+    assert report["plan"]["status"] in ("solved", "feasible_iteration_limit")
+    assert set(report["simulations"]) == {"pd", "replan"}
+    for name in (
+        "fig2_plan_angles.png",
+        "fig3_speeds.png",
+        "fig4_response_psi.png",
+        "fig5_response_theta.png",
+        "fig6_response_phi.png",
+        "fig7_response_theta3.png",
+        "singular_sets.png",
+    ):
+        data = (out / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000, name
+
+
+def test_csv_agrees_with_plan_sample(demo):
+    _, out = demo
+    with open(out / "trajectory.csv", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if r["source"] == "plan"]
+    sc = load(SCEN / "paper_reversed.toml")
+    plan = flatfall.plan(sc.device, sc.maneuver, sc.limits, **sc.planner)
+    t = np.array([float(r["t"]) for r in rows[::97]])
+    s = plan.sample(t)
+    for key, col in (("psi", "psi"), ("theta3", "theta3")):
+        got = np.array([float(r[col]) for r in rows[::97]])
+        np.testing.assert_allclose(got, s[key], atol=1e-9)
+    got = np.array([float(r["theta1_dot"]) for r in rows[::97]])
+    np.testing.assert_allclose(got, s["rotor_speeds"][:, 0], rtol=1e-9, atol=1e-9)
+
+
+def test_table_one_as_printed_explains_and_exits_2(tmp_path):
+    for cmd in (("check",), ("run", "--out", str(tmp_path))):
+        r = run(cmd[0], str(SCEN / "paper_as_printed.toml"), *cmd[1:])
+        assert r.returncode == 2
+        assert "sign condition" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_check_passes_on_the_demo():
+    r = run("check", str(SCEN / "paper_reversed.toml"))
+    assert r.returncode == 0 and "pre-check passes" in r.stdout
+
+
+def test_min_duration_under_sixty_rad_per_second():
+    r = run("min-duration", str(SCEN / "paper_reversed_60rads.toml"))
+    assert r.returncode == 0, r.stderr
+    assert "shortest fall meeting the limits" in r.stdout
+
+
+def test_sized_rotors_meet_every_limit(tmp_path):
+    r = run("run", str(SCEN / "sized_rotors.toml"), "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert max(rep["plan"]["peak_speeds"]) <= 60.0
+    rp = rep["simulations"]["replan"]
+    assert rp["theta3_within_limits"] and max(rp["peak_speeds"]) <= 60.0
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("name = 1\n", "key 'name'"),
+        ("[device]\npreset = 'x'\n", "unknown preset"),
+        ("[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 0.8\n", "start_deg"),
+        (
+            "[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 0.8\nstart_rad = [0,0,0,0]\n",
+            "line 5",
+        ),
+        ("[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 'fast'\n", "must be a number"),
+        ("[device\n", "not valid TOML"),
+        ("[limits]\ntheta3_deg = [90, 0]\n[device]\npreset = 'paper_laptop'\n", "maneuver"),
+    ],
+)
+def test_malformed_scenarios_name_the_key(text, needle):
+    with pytest.raises(ScenarioError) as e:
+        loads(text, "bad.toml")
+    assert needle in str(e.value)
+
+
+def test_malformed_file_exits_1_with_one_paragraph(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = -0.8\n")
+    r = run("check", str(bad))
+    assert r.returncode == 1 and "bad.toml" in r.stderr and "Traceback" not in r.stderr
+    r = run("check", str(tmp_path / "missing.toml"))
+    assert r.returncode == 1 and "cannot read" in r.stderr
