@@ -13,6 +13,7 @@ import flatfall
 from flatfall.scenario import ScenarioError, load, loads
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+LAPTOP = "[device]\npreset = 'paper_laptop'\n"
 SCEN = ROOT / "scenarios"
 
 
@@ -101,11 +102,8 @@ def test_sized_rotors_meet_every_limit(tmp_path):
         ("name = 1\n", "key 'name'"),
         ("[device]\npreset = 'x'\n", "unknown preset"),
         ("[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 0.8\n", "start_deg"),
-        (
-            "[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 0.8\nstart_rad = [0,0,0,0]\n",
-            "line 5",
-        ),
-        ("[device]\npreset = 'paper_laptop'\n[maneuver]\nduration_s = 'fast'\n", "must be a number"),
+        (LAPTOP + "[maneuver]\nduration_s = 0.8\nstart_rad = [0,0,0,0]\n", "line 5"),
+        (LAPTOP + "[maneuver]\nduration_s = 'fast'\n", "must be a number"),
         ("[device\n", "not valid TOML"),
         ("[limits]\ntheta3_deg = [90, 0]\n[device]\npreset = 'paper_laptop'\n", "maneuver"),
     ],
