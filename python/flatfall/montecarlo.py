@@ -49,12 +49,15 @@ from flatfall._core import Device, ParameterError, Plan
 
 DEFAULT_DISPERSIONS: dict[str, Any] = {
     "initial_error_deg": 0.5,
-    "mass_rel": 0.02,
-    "com_m": 0.001,
-    "lag_s": (0.0, 0.005),
+    "mass_rel": 0.01,
+    "com_m": 0.0005,
+    "lag_s": (0.0, 0.0001),
     "sensor_noise_deg": 0.005,
 }
-"""The dispersions used when ``dispersions=None``."""
+"""The dispersions used when ``dispersions=None`` (those of ``scenarios/paper_reversed.toml``).
+The lag range is short on purpose: the replanning loop feeds the plan's hinge rate forward
+(up to ~90 rad/s on Table I), so a hinge servo lag tau shifts theta3 by about tau times that
+rate between replans; 0-0.5 ms already costs about a degree of theta3 at landing."""
 
 DISPERSION_KEYS: dict[str, str] = {
     "initial_error_deg": "sigma of the initial posture error (psi, theta, phi, theta3), deg",
