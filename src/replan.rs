@@ -12,7 +12,8 @@
 //! is only to remove what is left). Each replan starts from the measured posture, the
 //! controller's integrator rates (θ̇, φ̇), the current plan's θ̇3 and (θ̈, φ̈) at that time,
 //! and ends at the maneuver's end data; it is warm-started from the previous plan's
-//! coefficients. A replan that fails keeps the current plan and is counted.
+//! coefficients, with θ3 kept `theta3_margin` inside its range. A replan that fails keeps the
+//! current plan and is counted.
 
 use std::time::Instant;
 
@@ -50,6 +51,11 @@ pub struct ReplanConfig {
     /// Defaults 0.1 s and 0.25.
     pub min_remaining: f64,
     pub stop_fraction: f64,
+    /// Replans keep θ3 this far (rad) inside the plan's θ3 range, so that the closed loop
+    /// (servo lag, the held hinge rate between replans) has room before the true limits.
+    /// Default 0.5°. Where the measured or final θ3 is closer to a limit, the margin on that
+    /// side shrinks to it.
+    pub theta3_margin: f64,
 }
 
 impl Default for ReplanConfig {
@@ -58,6 +64,7 @@ impl Default for ReplanConfig {
             period: 0.05,
             min_remaining: 0.1,
             stop_fraction: 0.25,
+            theta3_margin: 0.5f64.to_radians(),
         }
     }
 }
@@ -109,6 +116,13 @@ pub fn simulate_replanning(
             return Err(invalid(what, v));
         }
     }
+    if !(replan.theta3_margin.is_finite() && replan.theta3_margin >= 0.0) {
+        return Err(Error::InvalidParameter {
+            what: "replan theta3_margin",
+            value: replan.theta3_margin,
+            reason: "must be finite and >= 0",
+        });
+    }
     if !(replan.stop_fraction.is_finite() && (0.0..1.0).contains(&replan.stop_fraction)) {
         return Err(Error::InvalidParameter {
             what: "replan stop_fraction",
@@ -149,8 +163,15 @@ pub fn simulate_replanning(
             start_accels: here.accels,
             end_accels: plan.maneuver.end_accels,
         };
+        let (lo, hi) = plan.limits.theta3;
+        let (a, b) = (measured[3].min(m.end[3]), measured[3].max(m.end[3]));
+        let margin = replan.theta3_margin.min(0.25 * (hi - lo));
+        let limits = planner::Limits {
+            theta3: ((lo + margin).min(a), (hi - margin).max(b)),
+            ..plan.limits
+        };
         let clock = Instant::now();
-        match planner::plan_warm(model, &m, &plan.limits, &plan.options, Some(&warm)) {
+        match planner::plan_warm(model, &m, &limits, &plan.options, Some(&warm)) {
             Ok(p) => {
                 stats.times.push(t);
                 stats.solve_seconds.push(clock.elapsed().as_secs_f64());

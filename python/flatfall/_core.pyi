@@ -463,12 +463,14 @@ def simulate(
     replan_period: float = 0.05,
     replan_min_remaining: float = 0.1,
     replan_stop_fraction: float = 0.25,
+    replan_theta3_margin: float | None = None,
 ) -> dict[str, Any]:
     """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).
 
     ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
     plan's hinge rate, and replanning from the measured state every ``replan_period`` s
-    while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left.
+    while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left,
+    keeping θ3 ``replan_theta3_margin`` (rad, default 0.5°) inside its range.
     Returns numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``, ``commands``,
     ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a ``summary`` dict (final
     error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans)."""

@@ -48,9 +48,15 @@ def _with_progress(label: str, fn: Callable[[], T]) -> T:
     def ticker() -> None:
         if done.wait(1.0):
             return
-        while not done.wait(0.5):
-            print(f"\r{label} ... {time.perf_counter() - start:5.1f} s", end="", file=sys.stderr)
-        print(f"\r{label} ... done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+        if sys.stderr.isatty():
+            while not done.wait(0.5):
+                elapsed = time.perf_counter() - start
+                print(f"\r{label} ... {elapsed:5.1f} s", end="", file=sys.stderr, flush=True)
+            print(file=sys.stderr)
+        else:
+            print(f"{label} ...", file=sys.stderr, flush=True)
+            done.wait()
+        print(f"{label}: done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
 
     th = threading.Thread(target=ticker, daemon=True)
     th.start()

@@ -42,7 +42,8 @@ fn optional3(
 /// `controller="pd"` is the paper's flat-output PD (eq. 17-18, gains `kp`, `kv`) tracking the
 /// plan; `"replan"` tracks with PD on theta and phi, the plan's own hinge rate, and replans
 /// from the measured state every `replan_period` s while at least
-/// max(`replan_min_remaining`, `replan_stop_fraction` * t_f) is left.
+/// max(`replan_min_remaining`, `replan_stop_fraction` * t_f) is left, keeping theta3
+/// `replan_theta3_margin` (rad, default 0.5 deg) inside its range.
 /// `initial_error` (rad) is added to the plan's start posture (psi, theta, phi, theta3);
 /// `plant` is a Device for the plant (parameter mismatch; default the plan's device);
 /// `actuator_lag` (s) first-order servo time constants and `actuator_limit` (rad/s) their
@@ -55,7 +56,7 @@ fn optional3(
 /// `model_momentum` (N, 3) (H of the controller's device on the plant's motion) and
 /// `summary` (dict).
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25, replan_theta3_margin=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<'py>(
     py: Python<'py>,
@@ -77,6 +78,7 @@ pub(crate) fn simulate<'py>(
     replan_period: f64,
     replan_min_remaining: f64,
     replan_stop_fraction: f64,
+    replan_theta3_margin: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let replanning = match controller {
         "pd" => false,
@@ -155,6 +157,10 @@ pub(crate) fn simulate<'py>(
         period: replan_period,
         min_remaining: replan_min_remaining,
         stop_fraction: replan_stop_fraction,
+        theta3_margin: match replan_theta3_margin {
+            Some(m) => finite(py, "replan_theta3_margin", m)?,
+            None => ReplanConfig::default().theta3_margin,
+        },
     };
     let plan_copy = p.clone();
     let outcome: crate::error::Result<(Simulation, ReplanStats)> = py.detach(|| {
