@@ -255,7 +255,10 @@ impl Problem {
         }
     }
 
-    fn linearize(&self, c: &[f64], want_jac: bool) -> Option<Lin> {
+    /// Everything the merit function and the QP need at `c`: objective pieces, ψ(tf), and
+    /// the constraints at the samples plus the θ3 range at the extra times `extra` (the
+    /// extrema of θ3 found by [`Problem::theta3_extrema`]).
+    fn linearize(&self, c: &[f64], want_jac: bool, extra: &[f64]) -> Option<Lin> {
         let nc = self.nc;
         let mut lin = Lin {
             energy: 0.0,
@@ -406,7 +409,48 @@ impl Problem {
                 }
             }
         }
+        // θ3 at its own extrema between the samples (exact rows: θ3 is a channel).
+        let (lo_b, hi_b) = (lo + BACKOFF * range, hi - BACKOFF * range);
+        for &tau in extra {
+            let node = self.node(tau, 0.0);
+            let t3 = self.channel(&node, c, 2)[0];
+            if want_jac {
+                row.iter_mut().for_each(|x| *x = 0.0);
+                let off = self.offsets[2];
+                for (j, b) in node.free[2].iter().enumerate() {
+                    row[off + j] = b[0];
+                }
+            }
+            push(&mut lin, (lo_b - t3) / range, &row, -1.0 / range);
+            push(&mut lin, (t3 - hi_b) / range, &row, 1.0 / range);
+        }
         Some(lin)
+    }
+
+    /// Times of the local extrema of θ3 that come within 5 % of the range of a bound, for the
+    /// Angles family (θ3 is a polynomial channel there): a dense scan of the polynomial, then
+    /// the parabolic vertex. Between the samples such a peak can otherwise overshoot.
+    fn theta3_extrema(&self, c: &[f64]) -> Vec<f64> {
+        if self.family != Family::Angles {
+            return Vec::new();
+        }
+        let off = self.offsets[2];
+        let poly = self.bases[2].compose(&c[off..off + self.bases[2].n_free]);
+        let (lo, hi) = self.limits.theta3;
+        let near = 0.05 * (hi - lo);
+        let n = 400;
+        let v: Vec<f64> = (0..=n).map(|k| poly.eval(k as f64 / n as f64)[0]).collect();
+        let mut out = Vec::new();
+        for k in 1..n {
+            let (a, b, d) = (v[k - 1], v[k], v[k + 1]);
+            let peak = b >= a && b >= d && b > hi - near;
+            let dip = b <= a && b <= d && b < lo + near;
+            if peak || dip {
+                let x = [(k - 1) as f64, k as f64, (k + 1) as f64].map(|i| i / n as f64);
+                out.push(parabola_vertex(x, [a, b, d]).unwrap_or(x[1]));
+            }
+        }
+        out
     }
 
     fn objective_value(&self, lin: &Lin) -> f64 {
@@ -647,7 +691,8 @@ fn run_scp(
         psi_error: lin.map_or(f64::NAN, |l| l.psi_err),
         reason,
     };
-    let Some(mut lin) = problem.linearize(c, true) else {
+    let mut extra = problem.theta3_extrema(c);
+    let Some(mut lin) = problem.linearize(c, true, &extra) else {
         return Err(stalled(
             None,
             "the initial trajectory touches a singular set".into(),
@@ -690,7 +735,7 @@ fn run_scp(
             continue;
         }
         let mut trial: Vec<f64> = c.iter().zip(&dc).map(|(a, b)| a + b).collect();
-        let trial_lin = problem.linearize(&trial, false);
+        let trial_lin = problem.linearize(&trial, false, &extra);
         let mut ratio = match &trial_lin {
             Some(t) => (merit - problem.merit(t, mu)) / pred,
             None => -1.0,
@@ -718,7 +763,7 @@ fn run_scp(
                 }) = res
                 {
                     let trial2: Vec<f64> = c.iter().zip(&dsoc).map(|(a, b)| a + b).collect();
-                    if let Some(t2) = problem.linearize(&trial2, false) {
+                    if let Some(t2) = problem.linearize(&trial2, false, &extra) {
                         let r2 = (merit - problem.merit(&t2, mu)) / pred;
                         if r2 >= 0.1 {
                             ratio = r2;
@@ -747,8 +792,15 @@ fn run_scp(
             } else {
                 0
             };
+            // Keep every extremum seen (the set only grows), so that the rows of successive
+            // iterates agree and the trust-region test compares like with like.
+            for tau in problem.theta3_extrema(c) {
+                if extra.iter().all(|e| (e - tau).abs() > 2e-3) {
+                    extra.push(tau);
+                }
+            }
             lin = problem
-                .linearize(c, true)
+                .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
             if ratio > 0.75 && step_norm > 0.9 * rho {
                 rho = (2.0 * rho).min(RHO_MAX);
@@ -1095,7 +1147,7 @@ fn solve(
         Some(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => w.to_vec(),
         _ => vec![0.0; problem.nc],
     };
-    if let Some(l0) = problem.linearize(&c, false) {
+    if let Some(l0) = problem.linearize(&c, false, &[]) {
         if opts.wrap_psi && opts.family == Family::Angles {
             // ψf and ψf + 2πk are the same landing posture: aim at the one nearest to where
             // the initial trajectory lands.
@@ -1150,7 +1202,7 @@ fn solve(
                 });
             }
             let lin = problem
-                .linearize(&c, false)
+                .linearize(&c, false, &[])
                 .expect("converged iterate is regular");
             return Ok(finish(
                 &problem,
