@@ -142,11 +142,27 @@ fn verify(dev: &Device, plan: &Plan) -> Option<String> {
     (miss >= 0.01).then(|| format!("integrated landing misses by {miss:.3e} deg"))
 }
 
-/// The kind of a failure: the failed condition, and for non-convergence the optimiser's reason.
+/// The kind of a failure: the failed condition, and for non-convergence the optimiser's reason
+/// and how far the last iterate was from a plan (feasible and ψ within 1e-3°, or ψ off by more
+/// than a degree: the turn may not exist).
 fn kind(e: &PlanError) -> String {
     let msg = e.to_string();
     match e {
-        PlanError::NotConverged { .. } => {
+        PlanError::NotConverged {
+            violation,
+            psi_error,
+            ..
+        } => {
+            let miss = psi_error.abs().to_degrees();
+            let state = if *violation <= 1e-6 && miss < 1e-3 {
+                "stalled feasible with psi within 1e-3 deg"
+            } else if miss > 1.0 {
+                "psi off by more than 1 deg"
+            } else if violation.is_nan() {
+                "dense grid violated"
+            } else {
+                "constraints violated"
+            };
             let reason = msg
                 .split_once('(')
                 .and_then(|(_, rest)| rest.split_once(')'))
@@ -158,7 +174,7 @@ fn kind(e: &PlanError) -> String {
             } else {
                 reason
             };
-            format!("not_converged: {reason}")
+            format!("not_converged: {reason}; {state}")
         }
         other => other.condition().to_string(),
     }

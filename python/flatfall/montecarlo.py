@@ -258,7 +258,8 @@ def monte_carlo(
         raise TypeError(f"plan must be a flatfall.Plan, got {type(plan).__name__}")
     n = _int(n, "n (the number of runs)", 1)
     seed = _int(seed, "seed", 0, 2**64 - 1)
-    keep_worst = _int(keep_worst, "keep_worst", 0)
+    keep_worst = min(_int(keep_worst, "keep_worst", 0), n)
+    substeps = _int(substeps, "substeps", 1, 1000)
     if controller not in ("pd", "replan"):
         raise ParameterError(f"controller must be 'pd' or 'replan', got {controller!r}")
     tolerance = _real(tolerance, "tolerance")
@@ -277,7 +278,7 @@ def monte_carlo(
         "kp": kp,
         "kv": kv,
         "substeps": substeps,
-        "threads": None if threads is None else _int(threads, "threads", 1),
+        "threads": None if threads is None else _int(threads, "threads", 1, 4096),
         **disp,
     }
     indices = np.arange(n, dtype=np.int64)

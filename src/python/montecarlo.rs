@@ -83,7 +83,17 @@ pub(crate) fn runs<'py>(
     if dt <= 0.0 || dt > duration {
         return Err(parameter_error(
             py,
-            format!("dt must be in (0, duration = {duration}] s, got {dt}"),
+            format!("dt must be in (0, duration = {duration:?}] s, got {dt:?}"),
+        ));
+    }
+    // Every run would fail on this (sim::simulate): say it once, up front.
+    if (duration / dt).round() > crate::sim::MAX_SAMPLES as f64 {
+        return Err(parameter_error(
+            py,
+            format!(
+                "dt = {dt:?} gives {:e} samples over {duration:?} s; a run has at most 1e6",
+                (duration / dt).round()
+            ),
         ));
     }
     if substeps == 0 || substeps > 1000 {
@@ -97,7 +107,7 @@ pub(crate) fn runs<'py>(
         if v <= 0.0 || v > 1e9 {
             return Err(parameter_error(
                 py,
-                format!("{name} must be in (0, 1e9], got {v}"),
+                format!("{name} must be in (0, 1e9], got {v:?}"),
             ));
         }
     }

@@ -397,13 +397,39 @@ SIMULATE = [
 ]  # fmt: skip
 
 
+def mc(**kwargs):
+    return flatfall.monte_carlo(DEV, short_plan(), kwargs.pop("n", 2), **kwargs)
+
+
+MONTE_CARLO = [
+    ("n zero", P, r"n \(the number of runs\) must be >= 1, got 0", lambda: mc(n=0)),
+    ("n a float", P, r"n \(the number of runs\) must be an integer, got 2\.5", lambda: mc(n=2.5)),
+    ("seed negative", P, r"seed must be in \[0, 18446744073709551615\], got -1", lambda: mc(seed=-1)),
+    ("substeps negative", P, r"substeps must be in \[1, 1000\], got -1", lambda: mc(substeps=-1)),
+    ("substeps huge", P, r"substeps must be in \[1, 1000\], got 10{30}", lambda: mc(substeps=10**30)),
+    ("threads huge", P, r"threads must be in \[1, 4096\], got 10{30}", lambda: mc(threads=10**30)),
+    ("keep_worst negative", P, r"keep_worst must be >= 0, got -1", lambda: mc(keep_worst=-1)),
+    ("dt tiny: more than 1e6 samples", P, r"dt = 1e-300 gives 8e299 samples over 0\.8 s; a run has at most 1e6", lambda: mc(dt=1e-300)),
+    ("dt longer than the plan", P, r"dt must be in \(0, duration = 0\.8\] s, got 2\.0", lambda: mc(dt=2.0)),
+    ("kp absurd", P, r"kp must be in \(0, 1e9\], got 1e300", lambda: mc(kp=1e300)),
+    ("controller unknown", P, r"controller must be 'pd' or 'replan', got 'lqr'", lambda: mc(controller="lqr")),
+    ("tolerance zero", P, r"tolerance must be positive, got 0", lambda: mc(tolerance=0.0)),
+    ("dispersion nan", P, r"dispersions\['com_m'\] must be finite, got nan", lambda: mc(dispersions={"com_m": NAN})),
+    ("dispersion negative", P, r"mass_rel.* must be >= 0, got -0\.1", lambda: mc(dispersions={"mass_rel": -0.1})),
+    ("dispersion unknown key", P, r"mass_kg", lambda: mc(dispersions={"mass_kg": 0.1})),
+    ("lag range reversed", P, r"lo <= hi, got lo = 0\.01 > hi = 0\.001", lambda: mc(dispersions={"lag_s": (0.01, 0.001)})),
+    ("executor of the wrong type", T, r"executor must be a concurrent\.futures\.Executor, got str", lambda: mc(executor="pool")),
+    ("plan of the wrong type", T, r"plan must be a flatfall\.Plan, got str", lambda: flatfall.monte_carlo(DEV, "plan", 2)),
+]  # fmt: skip
+
+
 def cases(table):
     return [pytest.param(exc, pattern, fn, id=name) for name, exc, pattern, fn in table]
 
 
 @pytest.mark.parametrize(
     "exc, pattern, fn",
-    cases(BODIES + METHODS + MANEUVERS + LIMITS + PLAN_OPTIONS + SAMPLES + SIMULATE),
+    cases(BODIES + METHODS + MANEUVERS + LIMITS + PLAN_OPTIONS + SAMPLES + SIMULATE + MONTE_CARLO),
 )
 def test_bad_input_raises_a_typed_error_naming_it(exc, pattern, fn):
     err = expect(exc, pattern, fn)
@@ -642,6 +668,9 @@ SCENARIOS = [
     ("non-axisymmetric rotor", sub('shape = "cylinder"\nmass_kg = 0.2\nlength_m = 0.12\nradius_m = 0.006', 'shape = "box"\nmass_kg = 0.2\nsize_m = [0.12, 0.01, 0.02]', BODY_TEXT), "device", None, r"rotor1 spins about x0 but is not axisymmetric"),
     ("unknown shape", sub('shape = "box"', 'shape = "sphere"', BODY_TEXT), "device.base.shape", body_line(BODY_TEXT, "device.base", "shape"), r"must be 'box', 'cylinder' or 'inertia', got 'sphere'"),
     ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
+    ("unknown key in [montecarlo]", BASE + "[montecarlo]\nmass_kg = 0.1\n", "montecarlo.mass_kg", BASE.count("\n") + 2, r"unknown key; allowed:"),
+    ("negative sigma in [montecarlo]", BASE + "[montecarlo]\nmass_rel = -0.1\n", "montecarlo.mass_rel", BASE.count("\n") + 2, r"must be >= 0, got -0\.1"),
+    ("lag range reversed in [montecarlo]", BASE + "[montecarlo]\nlag_s = [0.01, 0.001]\n", "montecarlo.lag_s", BASE.count("\n") + 2, r"needs 0 <= lo <= hi, got \[0\.01, 0\.001\]"),
 ]  # fmt: skip
 
 

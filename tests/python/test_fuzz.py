@@ -44,7 +44,7 @@ def assert_finite(value, key=None):
     if isinstance(value, float):
         assert math.isfinite(value) or key in INFINITE_OK, (key, value)
     elif isinstance(value, np.ndarray):
-        assert value.dtype.kind in "fiu", (key, value.dtype)
+        assert value.dtype.kind in "fiub", (key, value.dtype)
         assert np.isfinite(value).all() or key in INFINITE_OK, (key, value)
     elif isinstance(value, dict):
         for k, v in value.items():
@@ -470,6 +470,75 @@ def test_simulate(kw):
         stopped = run["summary"]["stopped"]
         if stopped is not None:
             assert stopped[1] and run["t"][-1] <= stopped[0]
+
+
+dispersions = st.one_of(
+    st.none(),
+    st.fixed_dictionaries(
+        {},
+        optional={
+            "initial_error_deg": st.one_of(st.floats(0.0, 2.0), vector(4), scalars),
+            "mass_rel": st.one_of(st.floats(0.0, 0.05), scalars),
+            "com_m": st.one_of(st.floats(0.0, 0.002), scalars),
+            "lag_s": st.one_of(st.floats(0.0, 1e-3), vector(2), scalars),
+            "sensor_noise_deg": st.one_of(st.floats(0.0, 0.01), vector(4), scalars),
+        },
+    ),
+    st.dictionaries(st.text(max_size=8), scalars, max_size=2),
+    junk,
+)
+valid_mc_kwargs = st.fixed_dictionaries(
+    {"dispersions": dispersions},
+    optional={
+        "controller": st.sampled_from(["pd", "pd", "replan"]),
+        "seed": st.integers(0, 2**64 - 1),
+        "tolerance": st.floats(1e-4, 0.1),
+        "theta3_slack": st.floats(0.0, 0.1),
+        "dt": st.floats(1e-3, 1e-2),
+        "kp": st.floats(1.0, 2000.0),
+        "kv": st.floats(1.0, 200.0),
+        "substeps": st.integers(1, 2),
+        "keep_worst": st.integers(0, 4),
+        "threads": st.integers(1, 2),
+    },
+)
+wild_mc_kwargs = st.fixed_dictionaries(
+    {},
+    optional={
+        "dispersions": dispersions,
+        "controller": st.one_of(st.text(max_size=6), junk),
+        "seed": st.one_of(ints, junk),
+        "tolerance": scalars,
+        "theta3_slack": scalars,
+        "dt": st.one_of(scalars, st.sampled_from([1e-300, 0.0])),
+        "kp": scalars,
+        "kv": scalars,
+        "substeps": st.one_of(ints, junk),
+        "keep_worst": st.one_of(ints, junk),
+        "threads": st.one_of(ints, junk),
+        "batch_size": st.one_of(ints, junk),
+    },
+)
+
+
+@examples(0.1)
+@given(n=st.integers(1, 3), kw=st.one_of(valid_mc_kwargs, valid_mc_kwargs, wild_mc_kwargs))
+def test_monte_carlo(n, kw):
+    # Documented non-finite fields: stop_time is NaN for a run that did not stop.
+    try:
+        res = flatfall.monte_carlo(LAPTOP, short_plan(), n, **kw)
+    except BaseException as err:
+        if type(err).__name__ == "PanicException":
+            pytest.fail(f"Rust panic crossed the boundary: {err!r}")
+        if not isinstance(err, ALLOWED) or isinstance(err, OverflowError):
+            raise
+        assert str(err).strip()
+        return
+    stopped = np.asarray(res["stopped"])
+    assert np.isfinite(res["stop_time"][stopped]).all()
+    assert np.isnan(res["stop_time"][~stopped]).all()
+    assert_finite({k: v for k, v in res.items() if k not in ("stop_time", "summary")})
+    assert 0.0 <= res["summary"]["success_rate"] <= 1.0
 
 
 # --- scenario files and the CLI -----------------------------------------------------------------
