@@ -68,6 +68,9 @@ DISPERSION_KEYS: dict[str, str] = {
 }
 """The keys of a dispersions dict and what they mean."""
 
+MAX_RUNS = 10_000_000
+"""Most runs one call accepts (each keeps a record of a few hundred bytes)."""
+
 DEFAULT_BATCH_SIZE = 16
 """Runs per executor batch when ``batch_size`` is not given."""
 
@@ -256,7 +259,7 @@ def monte_carlo(
         raise TypeError(f"device must be a flatfall.Device, got {type(device).__name__}")
     if not isinstance(plan, Plan):
         raise TypeError(f"plan must be a flatfall.Plan, got {type(plan).__name__}")
-    n = _int(n, "n (the number of runs)", 1)
+    n = _int(n, "n (the number of runs)", 1, MAX_RUNS)
     seed = _int(seed, "seed", 0, 2**64 - 1)
     keep_worst = min(_int(keep_worst, "keep_worst", 0), n)
     substeps = _int(substeps, "substeps", 1, 1000)

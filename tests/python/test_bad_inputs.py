@@ -402,7 +402,8 @@ def mc(**kwargs):
 
 
 MONTE_CARLO = [
-    ("n zero", P, r"n \(the number of runs\) must be >= 1, got 0", lambda: mc(n=0)),
+    ("n zero", P, r"n \(the number of runs\) must be in \[1, 10000000\], got 0", lambda: mc(n=0)),
+    ("n huge", P, r"n \(the number of runs\) must be in \[1, 10000000\], got 10{12}", lambda: mc(n=10**12)),
     ("n a float", P, r"n \(the number of runs\) must be an integer, got 2\.5", lambda: mc(n=2.5)),
     ("seed negative", P, r"seed must be in \[0, 18446744073709551615\], got -1", lambda: mc(seed=-1)),
     ("substeps negative", P, r"substeps must be in \[1, 1000\], got -1", lambda: mc(substeps=-1)),

@@ -236,7 +236,7 @@ def test_a_dask_cluster_gives_the_local_result(plan, pd_result):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(n=0), r"n \(the number of runs\) must be >= 1, got 0"),
+        (dict(n=0), r"n \(the number of runs\) must be in \[1, 10000000\], got 0"),
         (dict(n=-3), "got -3"),
         (dict(n=2.5), "must be an integer"),
         (dict(controller="lqr"), "'pd' or 'replan', got 'lqr'"),
@@ -252,7 +252,7 @@ def test_a_dask_cluster_gives_the_local_result(plan, pd_result):
         (dict(dispersions={"sensor_noise": 0.1}), "unknown dispersion key 'sensor_noise'"),
         (dict(dispersions=[0.1]), "dict or None"),
         (dict(batch_size=0, executor=ThreadPoolExecutor(1)), "batch_size must be >= 1"),
-        (dict(threads=0), "threads must be >= 1"),
+        (dict(threads=0), r"threads must be in \[1, 4096\], got 0"),
         (dict(dt=-1e-3), "dt must be in"),
     ],
 )
