@@ -25,11 +25,17 @@ use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Tr
 const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
 const PSI_TOL: f64 = 1e-9;
+/// ψ(tf) − ψf (rad) accepted from an iterate that stalls or reaches the iteration limit
+/// while feasible: 1e-5 rad is 5.7e-4°, a twentieth of the 0.01° landing requirement.
+const PSI_ACCEPT: f64 = 1e-5;
+/// Steps in a row without progress, feasible with ψ within PSI_ACCEPT, after which the
+/// iterate is final.
+const LOOSE_STALL_ITERATIONS: usize = 20;
 /// Back-off of θ3 and speed bounds at the samples (fraction of the range/limit), so that the
 /// trajectory between samples stays inside the true bounds checked by the verification.
 const BACKOFF: f64 = 1e-3;
 /// The same for the ḟ13 margin (fraction of the required value).
-const FLAT_BACKOFF: f64 = 1e-2;
+const FLAT_BACKOFF: f64 = 1e-1;
 /// Relative predicted merit reduction below which an iterate is stationary.
 const OPT_TOL: f64 = 1e-8;
 /// A feasible iterate whose accepted steps gained less than this (relative) for
@@ -663,6 +669,27 @@ struct Step {
     lambda: f64,
 }
 
+/// Half-width (in τ) of the cluster of θ3 rows placed around each extremum of θ3, and the
+/// spacing of its rows.
+const CLUSTER_HALF_WIDTH: f64 = 0.0075;
+const CLUSTER_SPACING: f64 = 0.0025;
+
+/// Add rows for θ3 around each extremum in `taus`: a cluster of times spaced
+/// CLUSTER_SPACING within ±CLUSTER_HALF_WIDTH, so that when a step moves the peak (by up to
+/// the half width) it still falls between rows close enough that the overshoot there stays
+/// below the back-off. Times closer than half a spacing to an existing row are skipped.
+fn add_extrema(extra: &mut Vec<f64>, taus: Vec<f64>) {
+    let k = (CLUSTER_HALF_WIDTH / CLUSTER_SPACING).round() as i32;
+    for tau in taus {
+        for j in -k..=k {
+            let t = tau + f64::from(j) * CLUSTER_SPACING;
+            if t > 0.0 && t < 1.0 && extra.iter().all(|e| (e - t).abs() > 0.5 * CLUSTER_SPACING) {
+                extra.push(t);
+            }
+        }
+    }
+}
+
 /// Statistics of one SCP run.
 #[derive(Default)]
 struct Stats {
@@ -691,7 +718,8 @@ fn run_scp(
         psi_error: lin.map_or(f64::NAN, |l| l.psi_err),
         reason,
     };
-    let mut extra = problem.theta3_extrema(c);
+    let mut extra = Vec::new();
+    add_extrema(&mut extra, problem.theta3_extrema(c));
     let Some(mut lin) = problem.linearize(c, true, &extra) else {
         return Err(stalled(
             None,
@@ -702,6 +730,7 @@ fn run_scp(
     let mut mu = MU0;
     let mut lambda_psi = 0.0;
     let mut slow = 0;
+    let mut loose = 0;
     let mut iters = 0;
     while iters < max_iter {
         iters += 1;
@@ -794,11 +823,7 @@ fn run_scp(
             };
             // Keep every extremum seen (the set only grows), so that the rows of successive
             // iterates agree and the trust-region test compares like with like.
-            for tau in problem.theta3_extrema(c) {
-                if extra.iter().all(|e| (e - tau).abs() > 2e-3) {
-                    extra.push(tau);
-                }
-            }
+            add_extrema(&mut extra, problem.theta3_extrema(c));
             lin = problem
                 .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
@@ -809,6 +834,20 @@ fn run_scp(
                 && lin.violation() <= FEAS_TOL
                 && lin.psi_err.abs() <= PSI_TOL
             {
+                return Ok(());
+            }
+            // ψ creeping toward the target with no progress otherwise: stop once it is
+            // within PSI_ACCEPT, as at the iteration limit (flagged the same way).
+            loose = if lin.violation() <= FEAS_TOL
+                && lin.psi_err.abs() <= PSI_ACCEPT
+                && gain <= STALL_TOL * merit.abs().max(1.0)
+            {
+                loose + 1
+            } else {
+                0
+            };
+            if loose >= LOOSE_STALL_ITERATIONS {
+                stats.hit_iteration_limit = true;
                 return Ok(());
             }
         } else {
@@ -822,9 +861,9 @@ fn run_scp(
             }
         }
     }
-    if lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL {
-        // Feasible but not proven stationary: the plan is still verified below, and the
-        // report says how it ended.
+    if lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_ACCEPT {
+        // Feasible (ψ within PSI_ACCEPT) but not proven stationary: the plan is still
+        // verified below, and the report says how it ended and its end error.
         stats.hit_iteration_limit = true;
         return Ok(());
     }
