@@ -3,6 +3,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
 use flatfall::Device;
+use nalgebra::Vector4;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -43,34 +44,49 @@ fn bench_planner(c: &mut Criterion) {
             planner::plan_warm(black_box(&dev), &m, &lim, &opts, Some(&p.coefficients)).unwrap()
         })
     });
-    // A replan in flight: from the plan's own state at t = 0.2 s to the end, warm-started
-    // from the plan's coefficients (what the replanning controller does every 50 ms).
+    // A replan in flight at t = 0.2 s from a measured state off the plan by
+    // (+0.5°, −0.5°, +0.5°, +0.25°) on (ψ, θ, φ, θ3), warm-started from the plan's tail (what
+    // the replanning controller does every 50 ms), and the same from the plan's own state.
     let t = 0.2;
     let here = p.eval(t).unwrap();
-    let tail = Maneuver {
-        duration: m.duration - t,
-        start: here.posture,
-        start_rates: here.rates,
-        start_accels: here.accels,
-        ..m
-    };
-    let mut replans: Vec<f64> = (0..20)
-        .map(|_| {
-            let c = Instant::now();
-            black_box(planner::plan_warm(&dev, &tail, &lim, &opts, Some(&p.coefficients)).unwrap());
-            c.elapsed().as_secs_f64()
-        })
-        .collect();
-    replans.sort_by(f64::total_cmp);
-    println!(
-        "warm-started replan at t = 0.2 s: median {:.2} ms (goal <= 2 ms)",
-        1e3 * replans[10]
-    );
-    group.bench_function("replan_warm_t0.2", |b| {
-        b.iter(|| {
-            planner::plan_warm(black_box(&dev), &tail, &lim, &opts, Some(&p.coefficients)).unwrap()
-        })
-    });
+    let off = Vector4::new(0.5, -0.5, 0.5, 0.25).map(f64::to_radians);
+    for (label, start) in [
+        ("measured state 0.5 deg off the plan", here.posture + off),
+        ("the plan's own state", here.posture),
+    ] {
+        let tail = Maneuver {
+            duration: m.duration - t,
+            start,
+            start_rates: here.rates,
+            start_accels: here.accels,
+            ..m
+        };
+        let one = planner::replan(&dev, &tail, &lim, &opts, &p.trajectory, t).unwrap();
+        let mut replans: Vec<f64> = (0..50)
+            .map(|_| {
+                let c = Instant::now();
+                black_box(planner::replan(&dev, &tail, &lim, &opts, &p.trajectory, t).unwrap());
+                c.elapsed().as_secs_f64()
+            })
+            .collect();
+        replans.sort_by(f64::total_cmp);
+        println!(
+            "replan at t = 0.2 s from {label}: median {:.2} ms (goal <= 2 ms), fastest {:.2} ms; \
+             {} SCP iterations, {} QPs, {} samples",
+            1e3 * replans[25],
+            1e3 * replans[0],
+            one.report.iterations,
+            one.report.qp_solves,
+            one.report.samples
+        );
+        if start != here.posture {
+            group.bench_function("replan_t0.2_measured_off_plan", |b| {
+                b.iter(|| {
+                    planner::replan(black_box(&dev), &tail, &lim, &opts, &p.trajectory, t).unwrap()
+                })
+            });
+        }
+    }
     group.finish();
 }
 

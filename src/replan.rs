@@ -11,9 +11,10 @@
 //! (a short remaining time needs speeds that grow like 1/T_remaining, and the PD's job there
 //! is only to remove what is left). Each replan starts from the measured posture, the
 //! controller's integrator rates (θ̇, φ̇), the current plan's θ̇3 and (θ̈, φ̈) at that time,
-//! and ends at the maneuver's end data; it is warm-started from the previous plan's
-//! coefficients, with θ3 kept `theta3_margin` inside its range. A replan that fails keeps the
-//! current plan and is counted.
+//! and ends at the maneuver's end data, with θ3 kept `theta3_margin` inside its range. It is
+//! [`planner::replan`]: warm-started from the current plan's tail, the smallest change of it
+//! that meets the constraints and lands ψ (a few QPs), verified on the dense grid like any
+//! plan. A replan that fails keeps the current plan and is counted.
 
 use std::time::Instant;
 
@@ -145,7 +146,7 @@ pub fn simulate_replanning(
     };
     let mut controller = Controller::new(*model, reference, config, 0.0)?;
     let mut stats = ReplanStats::default();
-    let mut warm = plan.coefficients.clone();
+    let mut options = plan.options;
     let mut next = 0.0;
     let half_sample = 0.5 * config.sample_time;
     let hook = |t: f64, measured: &Vector4<f64>, ctrl: &mut Controller<PlanReference>| {
@@ -178,7 +179,15 @@ pub fn simulate_replanning(
             ..plan.limits
         };
         let clock = Instant::now();
-        match planner::plan_warm(model, &m, &limits, &plan.options, Some(&warm)) {
+        let replanned = planner::replan(
+            model,
+            &m,
+            &limits,
+            &options,
+            &current.trajectory,
+            t - current.t0,
+        );
+        match replanned {
             Ok(p) => {
                 stats.times.push(t);
                 stats.solve_seconds.push(clock.elapsed().as_secs_f64());
@@ -186,7 +195,7 @@ pub fn simulate_replanning(
                     trajectory: p.trajectory,
                     t0: t,
                 });
-                warm = p.coefficients;
+                options = p.options;
             }
             Err(e) => stats.failures.push((t, e.to_string())),
         }

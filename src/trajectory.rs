@@ -54,6 +54,17 @@ impl Poly {
         [p, d1, d2]
     }
 
+    /// The polynomial τ ↦ p(a + b τ): a time shift and scaling (for example the tail of a
+    /// trajectory from τ = a, re-expressed on its own normalised time). Horner in polynomials.
+    pub fn affine(&self, a: f64, b: f64) -> Poly {
+        let x = Poly::from_slice(&[a, b]);
+        self.coeffs.iter().rev().fold(Poly::default(), |acc, &c| {
+            let mut next = acc.mul(&x);
+            next.coeffs[0] += c;
+            next
+        })
+    }
+
     fn mul(&self, other: &Poly) -> Poly {
         let mut out = Poly::default();
         for (i, a) in self.coeffs.iter().enumerate() {
@@ -93,6 +104,8 @@ pub struct Boundary {
 /// The polynomial basis of one channel: Hermite part and free basis functions.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ChannelBasis {
+    /// Contact order r: value, rate (and for r = 3 acceleration) fixed at both ends.
+    pub order: usize,
     pub hermite: Poly,
     pub free: [Poly; MAX_FREE],
     pub n_free: usize,
@@ -150,6 +163,7 @@ impl ChannelBasis {
             cur = next;
         }
         ChannelBasis {
+            order: r,
             hermite,
             free,
             n_free,
@@ -407,5 +421,31 @@ impl Trajectory {
             flat,
             margins: m.margins,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// p(a + bτ) by composition against direct evaluation, values and both derivatives
+    /// (chain rule: d/dτ = b d/dx).
+    #[test]
+    fn affine_composition_matches_direct_evaluation() {
+        let p = Poly::from_slice(&[0.3, -1.0, 2.5, 0.7, -4.0, 1.5, 0.25, -0.125, 3.0, -2.0, 0.5]);
+        let (a, b) = (0.25, 0.6);
+        let q = p.affine(a, b);
+        for k in 0..=20 {
+            let tau = k as f64 / 20.0;
+            let direct = p.eval(a + b * tau);
+            let composed = q.eval(tau);
+            for (d, (x, y)) in direct.iter().zip(composed).enumerate() {
+                let expected = x * b.powi(d as i32);
+                assert!(
+                    (expected - y).abs() < 1e-12 * (1.0 + expected.abs()),
+                    "{d}: {expected} vs {y}"
+                );
+            }
+        }
     }
 }

@@ -394,3 +394,75 @@ fn psi_quadrature_is_accurate_to_1e12() {
     println!("psi quadrature: worst difference to the 4096-panel reference {worst:.2e} rad");
     assert!(worst < 1e-12, "{worst:e}");
 }
+
+/// The tail of Table I reversed from t0, as a maneuver starting at `offset` from the plan's
+/// state there.
+fn tail_of(plan: &Plan, t0: f64, offset: Vector4<f64>) -> Maneuver {
+    let here = plan.eval(t0).unwrap();
+    Maneuver {
+        duration: plan.duration() - t0,
+        start: here.posture + offset,
+        start_rates: here.rates,
+        start_accels: here.accels,
+        ..plan.maneuver
+    }
+}
+
+#[test]
+fn replan_from_the_plans_own_state_is_its_tail() {
+    let dev = Device::paper_laptop();
+    let lim = Limits::default();
+    let opts = PlanOptions::default();
+    let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
+    for t0 in [0.05, 0.2, 0.5] {
+        let m = tail_of(&p, t0, Vector4::zeros());
+        let r = planner::replan(&dev, &m, &lim, &opts, &p.trajectory, t0).unwrap();
+        // Already feasible: no QP, and the new plan is the old one from t0 on (an
+        // independent route: the old plan evaluated at shifted times).
+        assert_eq!(r.report.qp_solves, 0, "t0 {t0}: {:?}", r.report);
+        assert_eq!(r.report.status, "feasible");
+        let mut worst: f64 = 0.0;
+        for k in 0..=50 {
+            let t = m.duration * k as f64 / 50.0;
+            let (a, b) = (r.eval(t).unwrap(), p.eval(t0 + t).unwrap());
+            worst = worst
+                .max((a.posture - b.posture).abs().max())
+                .max((a.rates - b.rates).abs().max());
+        }
+        assert!(worst < 1e-8, "t0 {t0}: tail differs by {worst}");
+        // Same density of samples in time as the plan.
+        let expected = (opts.samples as f64 * m.duration / p.duration()).round() as usize;
+        assert_eq!(r.report.samples, expected.max(24));
+    }
+}
+
+#[test]
+fn replan_from_a_measured_state_off_the_plan_lands() {
+    let dev = Device::paper_laptop();
+    let lim = Limits::default();
+    let opts = PlanOptions::default();
+    let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
+    for (t0, off) in [(0.05, 1.0), (0.2, 0.5), (0.5, 0.1)] {
+        let offset = Vector4::new(off, -off, off, 0.5 * off).map(deg);
+        let m = tail_of(&p, t0, offset);
+        let r = planner::replan(&dev, &m, &lim, &opts, &p.trajectory, t0).unwrap();
+        println!("t0 {t0}, {off} deg off: {:?}", r.report);
+        assert_eq!(r.report.status, "feasible");
+        assert!(
+            r.report.qp_solves <= 6,
+            "a replan near the plan takes few QPs: {}",
+            r.report.qp_solves
+        );
+        assert!(r.report.end_error.iter().all(|e| e.abs() < 1e-8));
+        assert_verified(&dev, &r);
+        // Not the energy optimum (a full plan of the same maneuver), but within 2× of it
+        // (1.2–1.5× here).
+        let best = planner::plan(&dev, &m, &lim, &opts).unwrap().report.energy;
+        println!("  energy {} vs the optimum {best}", r.report.energy);
+        assert!(
+            r.report.energy >= best * (1.0 - 1e-6) && r.report.energy < 2.0 * best,
+            "energy {} vs the optimum {best}",
+            r.report.energy
+        );
+    }
+}

@@ -16,7 +16,8 @@ use crate::trajectory::{Family, Trajectory, TrajectoryPoint};
 
 pub use feasibility::{check, Precheck, MAX_ANGLE, MAX_DURATION, MIN_DURATION};
 pub use scp::{
-    min_duration, plan, plan_warm, restore, speed_limit_analysis, DurationReport, SpeedLimitReport,
+    min_duration, plan, plan_warm, replan, restore, speed_limit_analysis, DurationReport,
+    SpeedLimitReport,
 };
 
 /// Standard gravity (m/s²), for drop heights: t_f = √(2h/g).

@@ -36,6 +36,10 @@ const LOOSE_STALL_ITERATIONS: usize = 20;
 const BACKOFF: f64 = 1e-3;
 /// The same for the ḟ13 margin (fraction of the required value).
 const FLAT_BACKOFF: f64 = 1e-1;
+/// The ḟ13 requirement of a replan is capped at CAP_FRACTION of what its predecessor had,
+/// never below CAP_FLOOR of the usual requirement.
+const CAP_FRACTION: f64 = 0.9;
+const CAP_FLOOR: f64 = 1e-3;
 /// Relative predicted merit reduction below which an iterate is stationary.
 const OPT_TOL: f64 = 1e-8;
 /// A feasible iterate whose accepted steps gained less than this (relative) for
@@ -43,6 +47,13 @@ const OPT_TOL: f64 = 1e-8;
 const STALL_TOL: f64 = 1e-6;
 const STALL_ITERATIONS: usize = 5;
 const RHO0: f64 = 0.5;
+/// Fewest constraint samples of a replan.
+const MIN_REPLAN_SAMPLES: usize = 24;
+/// First trust region of a replan: its warm start is close to the answer.
+const REPLAN_RHO0: f64 = 0.05;
+/// Violation of the backed-off constraints at the samples that a replan accepts (half the
+/// back-off: the true bounds hold there).
+const REPLAN_FEAS_TOL: f64 = 0.5 * BACKOFF;
 const RHO_MAX: f64 = 8.0;
 const RHO_MIN: f64 = 1e-12;
 const MU0: f64 = 100.0;
@@ -91,6 +102,14 @@ struct Problem {
     /// (fraction of the mean rate |Δf13|/T), blended by (4τ(1 − τ))².
     flat_end: f64,
     flat_mid: f64,
+    /// For a replan from the tail of an earlier trajectory at t0: the ḟ13 requirement is
+    /// capped at CAP_FRACTION of what that trajectory has at the same time (net of the
+    /// back-off), so that a replan never asks for more flat-map margin than its predecessor
+    /// had and the exact tail is feasible.
+    flat_cap: Option<(Trajectory, f64)>,
+    /// For a replan: the warm start c0. The objective is then ½‖c − c0‖² (the smallest
+    /// change of the carried-over tail that meets the constraints), not the energy.
+    anchor: Option<Vec<f64>>,
     samples: Vec<Node>,
     quad: Vec<Node>,
     e_ref: f64,
@@ -114,6 +133,8 @@ struct Lin {
     psi_jac: Vec<f64>,
     /// Hessian of ψ(tf) in the coefficients (Angles family).
     psi_hess: Vec<f64>,
+    /// With an anchor c0: c − c0.
+    anchor_offset: Vec<f64>,
 }
 
 impl Lin {
@@ -136,7 +157,18 @@ impl Problem {
     /// The |ḟ13| the trajectory must keep at τ (see `flat_end`, `flat_mid`).
     fn flat_required(&self, tau: f64) -> f64 {
         let bump = 4.0 * tau * (1.0 - tau);
-        self.flat_end.max(self.flat_mid * bump * bump)
+        let need = self.flat_end.max(self.flat_mid * bump * bump);
+        match &self.flat_cap {
+            None => need,
+            Some((prev, t0)) => {
+                let t = (t0 + tau * self.duration).min(prev.duration);
+                let had = prev
+                    .motion(t)
+                    .map_or(0.0, |m| (self.flat_sign * m.f13_dot).max(0.0));
+                need.min(CAP_FRACTION * had / (1.0 + FLAT_BACKOFF))
+                    .max(CAP_FLOOR * need)
+            }
+        }
     }
 
     fn node(&self, tau: f64, weight: f64) -> Node {
@@ -286,6 +318,9 @@ impl Problem {
             } else {
                 Vec::new()
             },
+            anchor_offset: self.anchor.as_ref().map_or_else(Vec::new, |c0| {
+                c.iter().zip(c0).map(|(a, b)| a - b).collect()
+            }),
         };
         let mut hs = vec![0.0; 6 * nc];
         let mut row = vec![0.0; nc];
@@ -322,7 +357,8 @@ impl Problem {
             }
             for i in 0..3 {
                 lin.energy += node.weight * p.speeds[i] * p.speeds[i];
-                if want_jac {
+                // With an anchor the energy is only reported, not minimised.
+                if want_jac && self.anchor.is_none() {
                     self.chain(&smp, &p.g_speeds[i], &mut row);
                     let w = node.weight;
                     for a in 0..nc {
@@ -460,6 +496,9 @@ impl Problem {
     }
 
     fn objective_value(&self, lin: &Lin) -> f64 {
+        if self.anchor.is_some() {
+            return 0.5 * lin.anchor_offset.iter().map(|d| d * d).sum::<f64>();
+        }
         match self.objective {
             Objective::Energy => lin.energy / self.e_ref,
             Objective::Peak => lin.peak / self.p_ref + PEAK_ENERGY_WEIGHT * lin.energy / self.e_ref,
@@ -483,7 +522,8 @@ impl Problem {
         stats: &mut Stats,
     ) -> Option<Step> {
         let nc = self.nc;
-        let peak = self.objective == Objective::Peak;
+        let anchored = self.anchor.is_some();
+        let peak = self.objective == Objective::Peak && !anchored;
         let (i_sig, i_psi, i_t) = (nc, nc + 1, nc + 2);
         let n = nc + 2 + usize::from(peak);
         let mut qp = Qp::new(n);
@@ -491,8 +531,20 @@ impl Problem {
             Objective::Energy => 1.0,
             Objective::Peak => PEAK_ENERGY_WEIGHT,
         } / self.e_ref;
-        let mut hess =
-            nalgebra::DMatrix::from_fn(nc, nc, |a, b| 2.0 * ew * lin.energy_hess[a * nc + b]);
+        // The objective's Hessian and gradient: ½‖c − c0‖² with an anchor, else the
+        // Gauss–Newton energy.
+        let (obj_hess, obj_grad): (Vec<f64>, Vec<f64>) = if anchored {
+            let eye = (0..nc * nc)
+                .map(|k| if k % (nc + 1) == 0 { 1.0 } else { 0.0 })
+                .collect();
+            (eye, lin.anchor_offset.clone())
+        } else {
+            (
+                lin.energy_hess.iter().map(|h| 2.0 * ew * h).collect(),
+                lin.energy_grad.iter().map(|g| 2.0 * ew * g).collect(),
+            )
+        };
+        let mut hess = nalgebra::DMatrix::from_fn(nc, nc, |a, b| obj_hess[a * nc + b]);
         if !lin.psi_hess.is_empty() && lambda_psi != 0.0 {
             hess +=
                 nalgebra::DMatrix::from_fn(nc, nc, |a, b| lambda_psi * lin.psi_hess[a * nc + b]);
@@ -507,7 +559,7 @@ impl Problem {
                 qp.p[a * n + b] = hess[(a, b)];
             }
             qp.p[a * n + a] += 1e-12;
-            qp.q[a] = 2.0 * ew * lin.energy_grad[a];
+            qp.q[a] = obj_grad[a];
         }
         qp.q[i_sig] = mu;
         qp.q[i_psi] = mu;
@@ -646,9 +698,15 @@ impl Problem {
             quad += dc[a] * (pa + 2.0 * lin.energy_grad[a]);
         }
         let energy_model = (lin.energy + quad) * ew;
-        let obj_model = match self.objective {
-            Objective::Energy => energy_model,
-            Objective::Peak => x[i_t] / self.p_ref + energy_model,
+        let obj_model = if anchored {
+            // Exact: the objective is quadratic in c.
+            let moved = lin.anchor_offset.iter().zip(&dc).map(|(o, d)| o + d);
+            0.5 * moved.map(|v| v * v).sum::<f64>()
+        } else {
+            match self.objective {
+                Objective::Energy => energy_model,
+                Objective::Peak => x[i_t] / self.p_ref + energy_model,
+            }
         };
         // The Lagrangian curvature term of the model: ½ λ Δcᵀ ∇²ψ Δc is part of ψ's
         // second-order model, not of the objective; the merit model keeps the linear ψ.
@@ -698,6 +756,8 @@ struct Stats {
     qp_iterations: usize,
     qp_seconds: f64,
     hit_iteration_limit: bool,
+    /// The run stopped at its first feasible iterate (no polishing).
+    first_feasible: bool,
 }
 
 /// Outcome of an SCP run that did not converge.
@@ -711,6 +771,7 @@ fn run_scp(
     problem: &Problem,
     c: &mut Vec<f64>,
     max_iter: usize,
+    polish: bool,
     stats: &mut Stats,
 ) -> Result<(), Stalled> {
     let stalled = |lin: Option<&Lin>, reason: String| Stalled {
@@ -726,7 +787,14 @@ fn run_scp(
             "the initial trajectory touches a singular set".into(),
         ));
     };
-    let mut rho = RHO0;
+    // Without polishing, an iterate within REPLAN_FEAS_TOL of the backed-off bounds at the
+    // samples (inside the true bounds) is final; the dense verification decides.
+    let meets = |lin: &Lin| lin.violation() <= REPLAN_FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
+    if !polish && meets(&lin) {
+        stats.first_feasible = true;
+        return Ok(());
+    }
+    let mut rho = if polish { RHO0 } else { REPLAN_RHO0 };
     let mut mu = MU0;
     let mut lambda_psi = 0.0;
     let mut slow = 0;
@@ -827,6 +895,10 @@ fn run_scp(
             lin = problem
                 .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
+            if !polish && meets(&lin) {
+                stats.first_feasible = true;
+                return Ok(());
+            }
             if ratio > 0.75 && step_norm > 0.9 * rho {
                 rho = (2.0 * rho).min(RHO_MAX);
             }
@@ -1125,6 +1197,8 @@ fn build_problem(
         flat_sign,
         flat_end: flat_end.max(f64::MIN_POSITIVE),
         flat_mid,
+        flat_cap: None,
+        anchor: None,
         samples: Vec::new(),
         quad: Vec::new(),
         e_ref: 1.0,
@@ -1159,6 +1233,69 @@ fn peak_scales(limits: &Limits, only: Option<usize>) -> [Option<f64>; 3] {
     out
 }
 
+/// Where an SCP run starts.
+#[derive(Clone, Copy)]
+enum Warm<'a> {
+    /// Zero free coefficients: the Hermite interpolants of the boundary data.
+    Cold,
+    /// Free coefficients of an earlier plan of the same family and degree.
+    Coefficients(&'a [f64]),
+    /// The part of an earlier trajectory from t0 (s) on, fitted to this problem's basis.
+    Tail(&'a Trajectory, f64),
+}
+
+impl<'a> From<Option<&'a [f64]>> for Warm<'a> {
+    fn from(c: Option<&'a [f64]>) -> Self {
+        c.map_or(Warm::Cold, Warm::Coefficients)
+    }
+}
+
+impl Problem {
+    /// Free coefficients that carry the part of `prev` from `t0` on over to this problem.
+    ///
+    /// The tail g(τ) of each channel, re-expressed on this problem's normalised time, is a
+    /// member of the family built on g's own boundary data (the family holds every polynomial
+    /// of degree ≤ 2r + n_free − 1 meeting its boundary data): its free coefficients are fitted
+    /// (least squares on Chebyshev points, exact up to rounding when the degrees agree). With
+    /// this problem's Hermite part the channel is then g plus the Hermite correction of the
+    /// boundary mismatch (a measured start off the plan), which fades toward the end like
+    /// (1 − τ)^r, so the slow end — where the ḟ13 margin is tight — is left as planned.
+    /// `None` for another family or a non-finite fit.
+    fn fit_tail(&self, prev: &Trajectory, t0: f64) -> Option<Vec<f64>> {
+        if prev.family != self.family || !(t0.is_finite() && prev.duration > 0.0) {
+            return None;
+        }
+        let (a, b) = (t0 / prev.duration, self.duration / prev.duration);
+        let mut c = vec![0.0; self.nc];
+        for ch in 0..3 {
+            let target = prev.channels[ch].affine(a, b);
+            let basis = &self.bases[ch];
+            let nf = basis.n_free;
+            let t = self.duration;
+            let physical = |d: [f64; 3]| [d[0], d[1] / t, d[2] / (t * t)];
+            let own = ChannelBasis::new(
+                &Boundary {
+                    start: physical(target.eval(0.0)),
+                    end: physical(target.eval(1.0)),
+                },
+                basis.order,
+                nf,
+                t,
+            );
+            let taus = chebyshev_samples(4 * nf);
+            let design =
+                nalgebra::DMatrix::from_fn(taus.len(), nf, |i, j| own.free[j].eval(taus[i])[0]);
+            let rhs = nalgebra::DVector::from_fn(taus.len(), |i, _| {
+                target.eval(taus[i])[0] - own.hermite.eval(taus[i])[0]
+            });
+            let fit = design.svd(true, true).solve(&rhs, 1e-13).ok()?;
+            let off = self.offsets[ch];
+            c[off..off + nf].copy_from_slice(fit.as_slice());
+        }
+        c.iter().all(|x| x.is_finite()).then_some(c)
+    }
+}
+
 /// One SCP solve with refinement and verification; shared by [`plan`] and the analyses.
 fn solve(
     dev: &Device,
@@ -1166,13 +1303,25 @@ fn solve(
     limits: &Limits,
     opts: &PlanOptions,
     peak_scale: [Option<f64>; 3],
-    warm: Option<&[f64]>,
+    warm: Warm,
 ) -> Result<Plan, PlanError> {
+    // A replan in flight takes the first verified feasible iterate (see [`replan`]).
+    let polish = !matches!(warm, Warm::Tail(..));
     let start = Instant::now();
     let pre = check(dev, m, limits)?;
     let mut problem = build_problem(dev, m, limits, opts, &pre, peak_scale)?;
     let mut c = match warm {
-        Some(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => w.to_vec(),
+        Warm::Coefficients(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => {
+            w.to_vec()
+        }
+        Warm::Tail(traj, t0) => {
+            problem.flat_cap = Some((*traj, t0));
+            let c0 = problem
+                .fit_tail(traj, t0)
+                .unwrap_or_else(|| vec![0.0; problem.nc]);
+            problem.anchor = Some(c0.clone());
+            c0
+        }
         _ => vec![0.0; problem.nc],
     };
     if let Some(l0) = problem.linearize(&c, false, &[]) {
@@ -1192,7 +1341,7 @@ fn solve(
     let mut taus = chebyshev_samples(opts.samples);
     let mut rounds = 0;
     loop {
-        if let Err(st) = run_scp(&problem, &mut c, opts.max_iterations, &mut stats) {
+        if let Err(st) = run_scp(&problem, &mut c, opts.max_iterations, polish, &mut stats) {
             return Err(PlanError::NotConverged {
                 iterations: stats.iterations,
                 violation: st.violation,
@@ -1305,6 +1454,8 @@ fn finish(
     let report = Report {
         status: if stats.hit_iteration_limit {
             "feasible_iteration_limit"
+        } else if stats.first_feasible {
+            "feasible"
         } else {
             "solved"
         },
@@ -1360,6 +1511,48 @@ pub fn plan_warm(
     opts: &PlanOptions,
     warm: Option<&[f64]>,
 ) -> Result<Plan, PlanError> {
+    plan_with(dev, m, limits, opts, warm.into())
+}
+
+/// Replan in flight: [`plan`] the maneuver `m`, which starts at time `t0` (s) of the earlier
+/// trajectory `previous` (typically from a state measured there), warm-started from the part
+/// of `previous` after `t0` fitted to the new basis ([`Trajectory::duration`] of the new plan
+/// is `m.duration`). When `m` starts and ends where `previous` does at t0 and at its end,
+/// the warm start already meets every constraint `previous` met.
+///
+/// A replan in flight needs a feasible plan now more than the optimal one later, so it
+/// differs from [`plan`] in three ways: its objective is the smallest change ½‖c − c0‖² of
+/// the carried-over coefficients c0 (not the energy); it stops at the first iterate that
+/// meets the constraints at the samples (within half the back-off, inside the true bounds)
+/// and lands ψ, which the dense verification then checks as for any plan (status
+/// `"feasible"`); its ḟ13 requirement is capped at 90 % of what `previous` has at the same
+/// time, so that it never asks for more flat-map margin than its predecessor had. It keeps
+/// the constraint samples' density in time: `opts.samples` × `m.duration` /
+/// `previous.duration`, at least 24.
+pub fn replan(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    previous: &Trajectory,
+    t0: f64,
+) -> Result<Plan, PlanError> {
+    // The same sample density in time as `previous` (the counts telescope along a chain of
+    // replans, so density stays that of the first plan).
+    let fraction = (m.duration / previous.duration).clamp(0.0, 1.0);
+    let samples = ((opts.samples as f64 * fraction).round() as usize)
+        .clamp(MIN_REPLAN_SAMPLES.min(opts.samples), opts.samples);
+    let opts = PlanOptions { samples, ..*opts };
+    plan_with(dev, m, limits, &opts, Warm::Tail(previous, t0))
+}
+
+fn plan_with(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    warm: Warm,
+) -> Result<Plan, PlanError> {
     let scales = peak_scales(limits, None);
     let first = solve(dev, m, limits, opts, scales, warm);
     // A richer family often finds the path that the paper's degree misses: retry once with
@@ -1371,7 +1564,11 @@ pub fn plan_warm(
                 retry_degree: false,
                 ..*opts
             };
-            solve(dev, m, limits, &richer, scales, None).or(first)
+            let again = match warm {
+                Warm::Tail(..) => warm,
+                _ => Warm::Cold,
+            };
+            solve(dev, m, limits, &richer, scales, again).or(first)
         }
         other => other,
     };
@@ -1389,7 +1586,7 @@ pub fn plan_warm(
                     limits,
                     opts,
                     scales,
-                    Some(&report.min_peak_coefficients),
+                    Warm::Coefficients(&report.min_peak_coefficients),
                 )
             }
         }
@@ -1495,14 +1692,14 @@ pub fn speed_limit_analysis(
         ..*opts
     };
     let scales = peak_scales(limits, None);
-    let energy = solve(dev, m, &free, opts, [None; 3], None)?;
+    let energy = solve(dev, m, &free, opts, [None; 3], Warm::Cold)?;
     let minmax = solve(
         dev,
         m,
         &free,
         &peak_opts,
         scales,
-        Some(&energy.coefficients),
+        Warm::Coefficients(&energy.coefficients),
     )?;
     let ratio = (0..3)
         .filter_map(|i| limits.speed[i].map(|l| minmax.report.peak_speeds[i] / l))
@@ -1516,7 +1713,7 @@ pub fn speed_limit_analysis(
                 &free,
                 &peak_opts,
                 peak_scales(limits, Some(i)),
-                Some(&minmax.coefficients),
+                Warm::Coefficients(&minmax.coefficients),
             )?;
             *e = Some(one.report.peak_speeds[i]);
         }
@@ -1532,7 +1729,7 @@ pub fn speed_limit_analysis(
             &free,
             &peak_opts,
             scales,
-            Some(&warm),
+            Warm::Coefficients(&warm),
         )?;
         let r = (0..3)
             .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
@@ -1589,7 +1786,7 @@ pub fn min_duration(
         limits,
         opts,
         peak_scales(limits, None),
-        Some(&analysis.min_peak_coefficients),
+        Warm::Coefficients(&analysis.min_peak_coefficients),
     )?;
     Ok(DurationReport { analysis, plan })
 }
