@@ -2,7 +2,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
-use flatfall::Device;
+use flatfall::replan::{simulate_replanning, ReplanConfig};
+use flatfall::{ControllerConfig, Device, Plant, PlantState};
 use nalgebra::Vector4;
 use std::hint::black_box;
 use std::time::Instant;
@@ -87,6 +88,38 @@ fn bench_planner(c: &mut Criterion) {
             });
         }
     }
+    // The replans of a whole closed-loop run: Table I reversed from the paper's kind of
+    // initial error (+2°, −2°, +2°, +1°), replanning every 50 ms.
+    let plant = Plant::new(dev);
+    let config = ControllerConfig {
+        hinge_feedforward: true,
+        ..ControllerConfig::default()
+    };
+    let start =
+        PlantState::at_rest(m.start + Vector4::new(2.0, -2.0, 2.0, 1.0).map(f64::to_radians));
+    let mut in_loop: Vec<f64> = Vec::new();
+    for _ in 0..5 {
+        let run = simulate_replanning(
+            &dev,
+            &p,
+            &plant,
+            start,
+            config,
+            &ReplanConfig::default(),
+            1,
+            None,
+        )
+        .unwrap();
+        in_loop.extend(run.replans.solve_seconds);
+    }
+    in_loop.sort_by(f64::total_cmp);
+    println!(
+        "replans in the closed loop (Table I reversed, (+2, -2, +2, +1) deg initial error, 5 runs, {} replans): \
+         median {:.2} ms (goal <= 2 ms), slowest {:.2} ms",
+        in_loop.len(),
+        1e3 * in_loop[in_loop.len() / 2],
+        1e3 * in_loop[in_loop.len() - 1]
+    );
     group.finish();
 }
 

@@ -41,12 +41,14 @@ impl Poly {
         p
     }
 
-    /// Value and first two τ-derivatives at τ (Horner).
+    /// Value and first two τ-derivatives at τ (Horner from the highest non-zero
+    /// coefficient).
     #[inline]
     pub fn eval(&self, tau: f64) -> [f64; 3] {
         let c = &self.coeffs;
+        let top = c.iter().rposition(|x| *x != 0.0).unwrap_or(0);
         let (mut p, mut d1, mut d2) = (0.0, 0.0, 0.0);
-        for k in (0..=MAX_DEGREE).rev() {
+        for k in (0..=top).rev() {
             d2 = d2 * tau + 2.0 * d1;
             d1 = d1 * tau + p;
             p = p * tau + c[k];

@@ -453,7 +453,13 @@ fn replan_from_a_measured_state_off_the_plan_lands() {
             "a replan near the plan takes few QPs: {}",
             r.report.qp_solves
         );
-        assert!(r.report.end_error.iter().all(|e| e.abs() < 1e-8));
+        // ψ within the replan tolerance of 1e-5 rad, the other angles exact (up to the
+        // rounding of the fit).
+        let e = r.report.end_error;
+        assert!(
+            e[0].abs() <= 1e-5 && e[1..].iter().all(|x| x.abs() < 1e-9),
+            "{e:?}"
+        );
         assert_verified(&dev, &r);
         // Not the energy optimum (a full plan of the same maneuver), but within 2× of it
         // (1.2–1.5× here).

@@ -69,10 +69,11 @@ const QUAD_PANELS: usize = 16;
 /// Basis values of one node: per channel, Hermite part and free functions as
 /// (value, d/dt, d²/dt²).
 struct Node {
-    tau: f64,
     weight: f64,
     herm: [[f64; 3]; 3],
     free: [Vec<[f64; 3]>; 3],
+    /// The ḟ13 requirement at τ (constraint samples only; see `Problem::flat_required`).
+    need: f64,
 }
 
 /// A sample: state s = (θ, φ, θ3, θ̇, φ̇, θ̇3), its Jacobian in the coefficients (6 × nc,
@@ -180,15 +181,21 @@ impl Problem {
             free[ch] = f;
         }
         Node {
-            tau,
             weight,
             herm,
             free,
+            need: 0.0,
         }
     }
 
     fn set_samples(&mut self, taus: &[f64]) {
-        self.samples = taus.iter().map(|&t| self.node(t, 0.0)).collect();
+        self.samples = taus
+            .iter()
+            .map(|&t| Node {
+                need: self.flat_required(t),
+                ..self.node(t, 0.0)
+            })
+            .collect();
     }
 
     /// Channel jets (value, d/dt, d²/dt²) at a node, and their rows in coefficient space.
@@ -313,7 +320,8 @@ impl Problem {
             energy_grad: if want_jac { vec![0.0; nc] } else { Vec::new() },
             psi_err: 0.0,
             psi_jac: if want_jac { vec![0.0; nc] } else { Vec::new() },
-            psi_hess: if want_jac && self.family == Family::Angles {
+            // A replan's steps are small corrections: Gauss–Newton on ψ, no Hessian.
+            psi_hess: if want_jac && self.family == Family::Angles && self.anchor.is_none() {
                 vec![0.0; nc * nc]
             } else {
                 Vec::new()
@@ -336,22 +344,24 @@ impl Problem {
                     *a += node.weight * b;
                 }
                 // Sᵀ H S with S the state Jacobian.
-                for i in 0..6 {
-                    for a in 0..nc {
-                        let mut v = 0.0;
-                        for j in 0..6 {
-                            v += p.h_psi_dot[i * 6 + j] * smp.jac[j * nc + a];
+                if !lin.psi_hess.is_empty() {
+                    for i in 0..6 {
+                        for a in 0..nc {
+                            let mut v = 0.0;
+                            for j in 0..6 {
+                                v += p.h_psi_dot[i * 6 + j] * smp.jac[j * nc + a];
+                            }
+                            hs[i * nc + a] = v;
                         }
-                        hs[i * nc + a] = v;
                     }
-                }
-                for a in 0..nc {
-                    for b in a..nc {
-                        let mut v = 0.0;
-                        for i in 0..6 {
-                            v += smp.jac[i * nc + a] * hs[i * nc + b];
+                    for a in 0..nc {
+                        for b in a..nc {
+                            let mut v = 0.0;
+                            for i in 0..6 {
+                                v += smp.jac[i * nc + a] * hs[i * nc + b];
+                            }
+                            lin.psi_hess[a * nc + b] += node.weight * v;
                         }
-                        lin.psi_hess[a * nc + b] += node.weight * v;
                     }
                 }
             }
@@ -419,7 +429,7 @@ impl Problem {
             push(&mut lin, -s[0] - theta_bound, &row, -1.0);
             // ḟ13 keeps its sign with a margin.
             self.chain(&smp, &p.g_f13_dot, &mut row);
-            let need = self.flat_required(node.tau);
+            let need = node.need;
             let k = -self.flat_sign / need;
             let required = need * (1.0 + FLAT_BACKOFF);
             push(
@@ -788,8 +798,9 @@ fn run_scp(
         ));
     };
     // Without polishing, an iterate within REPLAN_FEAS_TOL of the backed-off bounds at the
-    // samples (inside the true bounds) is final; the dense verification decides.
-    let meets = |lin: &Lin| lin.violation() <= REPLAN_FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
+    // samples (inside the true bounds) that lands ψ within PSI_ACCEPT is final; the dense
+    // verification decides.
+    let meets = |lin: &Lin| lin.violation() <= REPLAN_FEAS_TOL && lin.psi_err.abs() <= PSI_ACCEPT;
     if !polish && meets(&lin) {
         stats.first_feasible = true;
         return Ok(());
@@ -1316,6 +1327,7 @@ fn solve(
         }
         Warm::Tail(traj, t0) => {
             problem.flat_cap = Some((*traj, t0));
+            problem.set_samples(&chebyshev_samples(opts.samples));
             let c0 = problem
                 .fit_tail(traj, t0)
                 .unwrap_or_else(|| vec![0.0; problem.nc]);
@@ -1524,8 +1536,8 @@ pub fn plan_warm(
 /// differs from [`plan`] in three ways: its objective is the smallest change ½‖c − c0‖² of
 /// the carried-over coefficients c0 (not the energy); it stops at the first iterate that
 /// meets the constraints at the samples (within half the back-off, inside the true bounds)
-/// and lands ψ, which the dense verification then checks as for any plan (status
-/// `"feasible"`); its ḟ13 requirement is capped at 90 % of what `previous` has at the same
+/// and lands ψ within 1e-5 rad (5.7e-4°; the next replan or the tracking takes up the
+/// rest), which the dense verification then checks as for any plan (status `"feasible"`); its ḟ13 requirement is capped at 90 % of what `previous` has at the same
 /// time, so that it never asks for more flat-map margin than its predecessor had. It keeps
 /// the constraint samples' density in time: `opts.samples` × `m.duration` /
 /// `previous.duration`, at least 24.
