@@ -420,6 +420,20 @@ def plan(
     ParameterError for ``samples`` outside 8..=5000, ``degree`` outside 1..=10,
     ``max_iterations`` outside 1..=10000 or an unknown ``family`` / ``objective``."""
 
+def replan(
+    device: Device,
+    maneuver: Maneuver,
+    previous: Plan,
+    t0: float,
+    limits: Limits | None = None,
+) -> Plan:
+    """Replan in flight: ``maneuver`` starts at time ``t0`` (s) of ``previous``, typically
+    from a state measured there. Warm-started from the tail of ``previous``; returns the
+    smallest change of that tail which meets the constraints and lands ψ within 1e-5 rad,
+    verified on the dense grid like any plan (``report["status"] == "feasible"``), not the
+    energy optimum. Family and degree are those of ``previous``. ParameterError for ``t0``
+    outside [0, previous duration); otherwise the errors of :func:`plan`."""
+
 def check(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> dict[str, Any]:
     """The feasibility pre-check only: D at the ends, ḟ13 at the ends and the change of
     f13, cos θ, ψ̇ at the ends; raises InfeasibleError naming the condition."""

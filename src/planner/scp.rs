@@ -1549,6 +1549,15 @@ pub fn replan(
     previous: &Trajectory,
     t0: f64,
 ) -> Result<Plan, PlanError> {
+    if !(t0.is_finite() && (0.0..previous.duration).contains(&t0)) {
+        return Err(PlanError::InvalidInput {
+            what: "t0",
+            message: format!(
+                "t0 must be a time of the previous plan, in [0, {}) s, got {t0}",
+                previous.duration
+            ),
+        });
+    }
     // The same sample density in time as `previous` (the counts telescope along a chain of
     // replans, so density stays that of the first plan).
     let fraction = (m.duration / previous.duration).clamp(0.0, 1.0);

@@ -811,6 +811,28 @@ pub(crate) fn plan(
     .map(|inner| PyPlan { inner, device: dev })
 }
 
+/// Replan in flight: `maneuver` starts at time `t0` of `previous` (typically from a state
+/// measured there); warm-started from the tail of `previous`, the smallest change of it that
+/// meets the constraints, verified like any plan (report status "feasible"). Options
+/// (family, degree) are those of `previous`.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, previous, t0, limits=None))]
+pub(crate) fn replan(
+    py: Python<'_>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    previous: &PyPlan,
+    t0: f64,
+    limits: Option<&PyLimits>,
+) -> PyResult<PyPlan> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let (opts, prev) = (previous.inner.options, previous.inner.trajectory);
+    run_planner(py, "replan", || {
+        planner::replan(&dev, &m, &lim, &opts, &prev, t0)
+    })
+    .map(|inner| PyPlan { inner, device: dev })
+}
+
 /// The feasibility pre-check only: dict of its figures, or InfeasibleError.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits=None))]
@@ -888,6 +910,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLimits>()?;
     m.add_class::<PyPlan>()?;
     m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(replan, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(speed_limit_analysis, m)?)?;
     m.add_function(wrap_pyfunction!(min_duration, m)?)?;

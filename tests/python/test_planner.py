@@ -118,3 +118,32 @@ def test_planning_releases_the_gil():
     for t in threads:
         t.join()
     assert len(results) == 2
+
+
+def test_replan_from_a_measured_state_lands(reversed_plan):
+    p, t0 = reversed_plan, 0.2
+    s = p.sample(t0)
+    off = np.radians([0.5, -0.5, 0.5, 0.25])
+    start = np.array([s["psi"][0], s["theta"][0], s["phi"][0], s["theta3"][0]]) + off
+    m = p.maneuver
+    tail = flatfall.Maneuver(
+        duration=p.duration - t0,
+        start=start,
+        end=m.end,
+        start_rates=(s["yd"][0, 0], s["yd"][0, 1], s["rotor_speeds"][0, 2]),
+        end_rates=m.end_rates,
+        start_accels=s["ydd"][0, :2],
+        end_accels=m.end_accels,
+    )
+    r = flatfall.replan(DEV, tail, p, t0)
+    assert r.report["status"] == "feasible"
+    assert r.report["qp_solves"] <= 6
+    assert r.duration == pytest.approx(p.duration - t0)
+    assert abs(r.report["end_error"][0]) <= 1e-5
+    q = r.sample(np.linspace(0, r.duration, 2001))
+    assert q["theta3"].min() >= 0.0 and q["theta3"].max() <= math.pi / 2
+    np.testing.assert_allclose(
+        [q["psi"][0], q["theta"][0], q["phi"][0], q["theta3"][0]], start, atol=1e-12
+    )
+    with pytest.raises(flatfall.ParameterError, match="t0"):
+        flatfall.replan(DEV, tail, p, p.duration + 1.0)
