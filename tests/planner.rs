@@ -430,6 +430,15 @@ fn replan_from_the_plans_own_state_is_its_tail() {
                 .max((a.rates - b.rates).abs().max());
         }
         assert!(worst < 1e-8, "t0 {t0}: tail differs by {worst}");
+        // t0 outside the previous plan is a typed error naming it.
+        for bad in [f64::NAN, -0.1, p.duration()] {
+            match planner::replan(&dev, &m, &lim, &opts, &p.trajectory, bad) {
+                Err(PlanError::InvalidInput { what, message }) => {
+                    assert_eq!(what, "t0", "{message}")
+                }
+                other => panic!("t0 = {bad}: {other:?}"),
+            }
+        }
         // Same density of samples in time as the plan.
         let expected = (opts.samples as f64 * m.duration / p.duration()).round() as usize;
         assert_eq!(r.report.samples, expected.max(24));

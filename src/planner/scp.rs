@@ -61,6 +61,8 @@ const MU_MAX: f64 = 1e10;
 const PEAK_ENERGY_WEIGHT: f64 = 1e-3;
 /// Rows within this (normalised) distance of being active enter the first QP of a step.
 const ACTIVE_BAND: f64 = 0.05;
+/// Rows whose dual exceeds this in a QP enter the first QP of the next step too.
+const ACTIVE_DUAL: f64 = 1e-6;
 const REFINEMENTS: usize = 6;
 /// Gauss–Legendre panels (8 nodes each) for ψ(tf) and the energy inside the SCP; the plan's
 /// own ψ uses the finer PSI_PANELS rule, and its end error is verified.
@@ -530,6 +532,7 @@ impl Problem {
         rho: f64,
         lambda_psi: f64,
         stats: &mut Stats,
+        hint: &mut Vec<bool>,
     ) -> Option<Step> {
         let nc = self.nc;
         let anchored = self.anchor.is_some();
@@ -620,7 +623,15 @@ impl Problem {
         // Constraint generation: start from the rows that are violated or nearly active,
         // solve, add every omitted row the step violates, and solve again.
         let lin_at = |g: &[f64], dc: &[f64]| g.iter().zip(dc).map(|(a, b)| a * b).sum::<f64>();
-        let mut in_ineq: Vec<bool> = lin.ineq.iter().map(|v| *v > -ACTIVE_BAND).collect();
+        // Rows near activity, and those active (positive dual) in the previous QP: the
+        // active set changes little from one step to the next, so fewer re-solves.
+        let mut in_ineq: Vec<bool> = lin
+            .ineq
+            .iter()
+            .enumerate()
+            .map(|(l, v)| *v > -ACTIVE_BAND || hint.get(l).copied().unwrap_or(false))
+            .collect();
+        let (mut qp_row_of, mut qp_row_index): (Vec<usize>, Vec<usize>) = (Vec::new(), Vec::new());
         let mut in_peak: Vec<bool> = lin
             .speeds
             .iter()
@@ -632,6 +643,8 @@ impl Problem {
             for (l, v) in lin.ineq.iter().enumerate() {
                 if in_ineq[l] && !added_ineq[l] {
                     let g = &lin.ineq_jac[l * nc..(l + 1) * nc];
+                    qp_row_of.push(l);
+                    qp_row_index.push(qp.rows());
                     put(&mut qp, &mut row, &[(i_sig, -1.0)], Some((g, 1.0)), -v);
                     added_ineq[l] = true;
                 }
@@ -695,6 +708,11 @@ impl Problem {
         ) && sol.x.iter().all(|v| v.is_finite());
         if !ok {
             return None;
+        }
+        hint.clear();
+        hint.resize(lin.ineq.len(), false);
+        for (&l, &r) in qp_row_of.iter().zip(&qp_row_index) {
+            hint[l] = sol.z[r] > ACTIVE_DUAL;
         }
         let x = sol.x;
         let dc = x[..nc].to_vec();
@@ -806,6 +824,7 @@ fn run_scp(
         return Ok(());
     }
     let mut rho = if polish { RHO0 } else { REPLAN_RHO0 };
+    let mut hint = Vec::new();
     let mut mu = MU0;
     let mut lambda_psi = 0.0;
     let mut slow = 0;
@@ -815,7 +834,8 @@ fn run_scp(
         iters += 1;
         stats.iterations += 1;
         let merit = problem.merit(&lin, mu);
-        let Some(Step { dc, model, lambda }) = problem.step(&lin, mu, rho, lambda_psi, stats)
+        let Some(Step { dc, model, lambda }) =
+            problem.step(&lin, mu, rho, lambda_psi, stats, &mut hint)
         else {
             rho *= 0.25;
             if rho < RHO_MIN {
@@ -861,7 +881,7 @@ fn run_scp(
                 }
                 lin.psi_err =
                     t.psi_err - lin.psi_jac.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
-                let res = problem.step(&lin, mu, rho, lambda_psi, stats);
+                let res = problem.step(&lin, mu, rho, lambda_psi, stats, &mut hint);
                 lin.ineq = ineq0;
                 lin.psi_err = psi0;
                 if let Some(Step {
