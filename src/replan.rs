@@ -44,12 +44,19 @@ impl Reference for PlanReference {
 }
 
 /// When to replan.
+///
+/// The defaults come from the Monte Carlo study of README ("Monte Carlo": Table I reversed,
+/// σ 0.5° initial errors, 1 % mass and 0.5 mm centre-of-mass mismatch, servo lags, sensor
+/// noise): a replan cannot see the model error, so what decides the landing is how much
+/// motion is left after the last one. Every 50 ms until 25 % of t_f was left landed 93 of
+/// 100 runs within 0.5°; every 25 ms until 15 % is left, 99 (replans take about a
+/// millisecond, see [`planner::replan`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReplanConfig {
-    /// Time between replans (s). Default 0.05.
+    /// Time between replans (s). Default 0.025.
     pub period: f64,
     /// No replans once less than `max(min_remaining, stop_fraction · t_f)` is left.
-    /// Defaults 0.1 s and 0.25.
+    /// Defaults 0.1 s and 0.15.
     pub min_remaining: f64,
     pub stop_fraction: f64,
     /// Replans keep θ3 this far (rad) inside the plan's θ3 range, so that the closed loop
@@ -62,9 +69,9 @@ pub struct ReplanConfig {
 impl Default for ReplanConfig {
     fn default() -> Self {
         ReplanConfig {
-            period: 0.05,
+            period: 0.025,
             min_remaining: 0.1,
-            stop_fraction: 0.25,
+            stop_fraction: 0.15,
             theta3_margin: 0.5f64.to_radians(),
         }
     }

@@ -479,9 +479,9 @@ def simulate(
     seed: int = 0,
     speed_limits: float | Sequence[float] | None = None,
     hinge_rate_limit: float = 60.0,
-    replan_period: float = 0.05,
+    replan_period: float = 0.025,
     replan_min_remaining: float = 0.1,
-    replan_stop_fraction: float = 0.25,
+    replan_stop_fraction: float = 0.15,
     replan_theta3_margin: float | None = None,
 ) -> dict[str, Any]:
     """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).

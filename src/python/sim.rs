@@ -56,9 +56,9 @@ fn optional3(
 /// `model_momentum` (N, 3) (H of the controller's device on the plant's motion) and
 /// `summary` (dict).
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25, replan_theta3_margin=None))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None))]
 #[pyo3(
-    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.05, replan_min_remaining=0.1, replan_stop_fraction=0.25, replan_theta3_margin=None)"
+    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<'py>(
