@@ -52,7 +52,7 @@ use crate::error::{Error, Result};
 use crate::flatness::{Decoupling, FlatJet};
 use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
 use crate::math::{sincos, sincos_step};
-use crate::plant::check_finite;
+use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
 
 /// A desired trajectory of the flat outputs: y_d, ẏ_d, ÿ_d at time t (eq. 11).
@@ -249,7 +249,7 @@ impl<R: Reference> Controller<R> {
     /// to hold until the next sample. See the module documentation for the law, the
     /// midpoint hold and the policies.
     pub fn step(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
-        check_finite("measured posture", measured.iter())?;
+        check_all_finite("measured posture", measured.as_slice())?;
         let half = 0.5 * self.config.sample_time;
         let u = self.u;
         let (st, ct) = sincos(measured[1]);
@@ -285,22 +285,11 @@ impl<R: Reference> Controller<R> {
         let next_u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
         // A diverging loop (gains far too high for the sample time, a plant far from the
         // model) overflows here first: stop with a typed error instead of commanding NaN.
-        if !(speeds.iter().chain(rates.iter()).all(|x| x.is_finite())
-            && next_u.iter().all(|x| x.is_finite()))
-        {
-            let worst = speeds.iter().chain(next_u.iter()).fold(0.0f64, |m, x| {
-                if x.is_finite() {
-                    m.max(x.abs())
-                } else {
-                    f64::INFINITY
-                }
-            });
-            return Err(Error::Diverged {
-                what: "controller command",
-                value: worst,
-                reason: "the command overflowed (gains too high for the sample time, or a plant \
-                         far from the controller's model)",
-            });
+        let out = [
+            speeds[0], speeds[1], speeds[2], rates[0], rates[1], rates[2], next_u[0], next_u[1],
+        ];
+        if !all_finite(&out) {
+            return Err(diverged(&speeds, &next_u));
         }
         self.u = next_u;
         Ok(Command {
@@ -316,12 +305,15 @@ impl<R: Reference> Controller<R> {
 
     /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy;
     /// `trig` = (sin θ, cos θ, sin φ, cos φ).
-    #[inline]
+    #[inline(always)]
     fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>, trig: [f64; 4]) -> Result<Law> {
         let jet = self.reference.jet(t)?;
-        check_finite(
+        let (y, yd, ydd) = (&jet.y, &jet.yd, &jet.ydd);
+        check_all_finite(
             "reference",
-            jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()),
+            &[
+                y[0], y[1], y[2], yd[0], yd[1], yd[2], ydd[0], ydd[1], ydd[2],
+            ],
         )?;
         let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
         let it = self.device.input_transform_trig(theta, phi, trig)?;
@@ -372,6 +364,24 @@ impl<R: Reference> Controller<R> {
             lambda3: dec.lambda[2],
             flags,
         })
+    }
+}
+
+/// The error of a command that overflowed, naming the largest speed or integrator state.
+#[cold]
+fn diverged(speeds: &Vector3<f64>, next_u: &Vector2<f64>) -> Error {
+    let worst = speeds.iter().chain(next_u.iter()).fold(0.0f64, |m, x| {
+        if x.is_finite() {
+            m.max(x.abs())
+        } else {
+            f64::INFINITY
+        }
+    });
+    Error::Diverged {
+        what: "controller command",
+        value: worst,
+        reason: "the command overflowed (gains too high for the sample time, or a plant far \
+                 from the controller's model)",
     }
 }
 

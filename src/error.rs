@@ -157,10 +157,20 @@ impl Error {
         if values.into_iter().all(|v| v.is_finite()) {
             return Ok(());
         }
+        Err(Error::non_finite(what, inputs))
+    }
+
+    /// The [`Error::NonFinite`] of [`Error::check_output`], for callers that have tested the
+    /// values themselves.
+    #[cold]
+    pub(crate) fn non_finite<'a>(
+        what: &'static str,
+        inputs: impl IntoIterator<Item = &'a f64>,
+    ) -> Error {
         let input = inputs
             .into_iter()
             .fold(0.0f64, |m, v| m.max(crate::math::abs(*v)));
-        Err(Error::NonFinite { what, input })
+        Error::NonFinite { what, input }
     }
 }
 

@@ -103,6 +103,22 @@ impl InputTransform {
         self.f_theta[k] * theta_dot + self.f_phi[k] * phi_dot
     }
 
+    /// True if f1k and all its partial derivatives are finite (one test for the 18 values).
+    #[inline]
+    fn derived_finite(&self) -> bool {
+        let derived = [
+            &self.f,
+            &self.f_theta,
+            &self.f_phi,
+            &self.f_theta_theta,
+            &self.f_theta_phi,
+            &self.f_phi_phi,
+        ];
+        derived
+            .iter()
+            .fold(true, |ok, a| ok & crate::plant::all_finite(&a[..]))
+    }
+
     /// Normalised ḟ13 margin, see [`Margins`]. Both vectors are scaled by their largest
     /// component first, so that the cosine does not overflow for huge rates.
     pub fn f13_dot_margin(&self, theta_dot: f64, phi_dot: f64) -> f64 {
@@ -180,16 +196,14 @@ impl Device {
                 tolerance: SINGULAR_TOLERANCE,
             })?;
         check_margin(SingularSet::InputTransform, it.d / self.an_norm())?;
-        let derived =
-            it.f.iter()
-                .chain(&it.f_theta)
-                .chain(&it.f_phi)
-                .chain(&it.f_theta_theta)
-                .chain(&it.f_theta_phi)
-                .chain(&it.f_phi_phi);
         // Only a device far outside any physical range (|A n| near the smallest floats) makes
         // 1/D overflow here.
-        Error::check_output("input transformation", derived, [&it.d, &self.an_norm()])?;
+        if !it.derived_finite() {
+            return Err(Error::non_finite(
+                "input transformation",
+                [&it.d, &self.an_norm()],
+            ));
+        }
         Ok(it)
     }
 

@@ -362,6 +362,34 @@ impl Plant {
     }
 }
 
+/// [`check_finite`] on a few values at once: one test of all of them on the common path,
+/// the search for the first non-finite one only when there is one.
+#[inline]
+pub(crate) fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    if all_finite(values) {
+        Ok(())
+    } else {
+        Err(first_non_finite(what, values))
+    }
+}
+
+/// True if every value is finite, without a branch per value.
+#[inline]
+pub(crate) fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+#[cold]
+#[inline(never)]
+fn first_non_finite(what: &'static str, values: &[f64]) -> Error {
+    let value = values.iter().copied().find(|v| !v.is_finite());
+    Error::InvalidParameter {
+        what,
+        value: value.unwrap_or(f64::NAN),
+        reason: "must be a finite number",
+    }
+}
+
 pub(crate) fn check_finite<'a>(
     what: &'static str,
     values: impl Iterator<Item = &'a f64>,
