@@ -103,20 +103,25 @@ impl InputTransform {
         self.f_theta[k] * theta_dot + self.f_phi[k] * phi_dot
     }
 
-    /// True if f1k and all its partial derivatives are finite (one test for the 18 values).
+    /// True if f1k and all their partial derivatives are finite, tested on those of f13.
+    ///
+    /// At a point that passed the margin checks (D ≠ 0, |D| ≥ 1e-9 |a|) this is the same test
+    /// as on all 18 values. f13 and its partials are −c times R = 1/D and its partials, with c
+    /// = n · b3 = −J3 finite and non-zero, so they are finite exactly when R's are. Then every
+    /// other value is a sum of products of g, h or a3 (each at most |a|) with R or one of its
+    /// partials (at most about 1e9/|a|, 2e18/|a| and 8e27/|a| for the orders 0, 1, 2, since
+    /// |D| ≥ 1e-9 |a| and D's partials are at most 2 |a|): at most about 2e28, never an
+    /// overflow or a NaN.
     #[inline]
     fn derived_finite(&self) -> bool {
-        let derived = [
-            &self.f,
-            &self.f_theta,
-            &self.f_phi,
-            &self.f_theta_theta,
-            &self.f_theta_phi,
-            &self.f_phi_phi,
-        ];
-        derived
-            .iter()
-            .fold(true, |ok, a| ok & crate::plant::all_finite(&a[..]))
+        crate::plant::all_finite(&[
+            self.f[2],
+            self.f_theta[2],
+            self.f_phi[2],
+            self.f_theta_theta[2],
+            self.f_theta_phi[2],
+            self.f_phi_phi[2],
+        ])
     }
 
     /// Normalised ḟ13 margin, see [`Margins`]. Both vectors are scaled by their largest
@@ -180,7 +185,7 @@ impl Device {
     }
 
     /// [`Device::input_transform`] with (sin θ, cos θ, sin φ, cos φ) given.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn input_transform_trig(
         &self,
         theta: f64,
