@@ -192,8 +192,8 @@ impl Plant {
     /// (ψ̇, θ̇, φ̇, θ̇3) for delivered speeds `speeds` at posture `q` (eq. 6), via
     /// M⁻¹(θ, φ) in closed form applied to −A⁻¹ B θ̇r. Fails on cos θ = 0.
     pub fn posture_rates(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Vector4<f64>> {
-        check_finite("posture", q.iter())?;
-        check_finite("speeds", speeds.iter())?;
+        check_all_finite("posture", q.as_slice())?;
+        check_all_finite("speeds", speeds.as_slice())?;
         let (st, ct) = sincos(q[1]);
         let (sp, cp) = sincos(q[2]);
         let rates = self.rates_trig(&[st, ct, sp, cp], speeds)?;
@@ -225,14 +225,11 @@ impl Plant {
     /// and when ψ, θ or φ change by more than [`MAX_STEP_TURN`] or overflow
     /// ([`Error::Diverged`], [`Error::InvalidParameter`]).
     pub fn step(&self, state: &PlantState, command: &Vector3<f64>, dt: f64) -> Result<PlantState> {
-        check_finite("plant command", command.iter())?;
-        check_finite(
+        check_all_finite("plant command", command.as_slice())?;
+        let (q, r, s) = (&state.posture, &state.rotor_angles, &state.speeds);
+        check_all_finite(
             "plant state",
-            state
-                .posture
-                .iter()
-                .chain(state.rotor_angles.iter())
-                .chain(state.speeds.iter()),
+            &[q[0], q[1], q[2], q[3], r[0], r[1], s[0], s[1], s[2]],
         )?;
         if !dt.is_finite() || dt <= 0.0 {
             return Err(Error::InvalidParameter {
@@ -287,12 +284,12 @@ impl Plant {
             rotor_angles: state.rotor_angles + Vector2::new(travel[0], travel[1]),
             speeds: s1,
         };
-        check_finite(
+        let (qn, rn, sn) = (&next.posture, &next.rotor_angles, &next.speeds);
+        check_all_finite(
             "plant state after the step",
-            next.posture
-                .iter()
-                .chain(next.rotor_angles.iter())
-                .chain(next.speeds.iter()),
+            &[
+                qn[0], qn[1], qn[2], qn[3], rn[0], rn[1], sn[0], sn[1], sn[2],
+            ],
         )?;
         let turn = (posture - q).xyz().amax();
         if turn > MAX_STEP_TURN {
@@ -373,10 +370,12 @@ pub(crate) fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()>
     }
 }
 
-/// True if every value is finite, without a branch per value.
+/// True if every value is finite, without a branch per value: x − x is 0 for a finite x and
+/// NaN for ±∞ and NaN, so the sum of the differences is 0 exactly when all values are finite.
 #[inline]
+#[allow(clippy::eq_op)] // v - v is the test, not a mistake
 pub(crate) fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(true, |ok, v| ok & v.is_finite())
+    values.iter().fold(0.0, |sum, v| sum + (v - v)) == 0.0
 }
 
 #[cold]
