@@ -196,27 +196,11 @@ impl Plant {
         check_all_finite("speeds", speeds.as_slice())?;
         let (st, ct) = sincos(q[1]);
         let (sp, cp) = sincos(q[2]);
-        let rates = self.rates_trig(&[st, ct, sp, cp], speeds)?;
-        Error::check_output("posture rates", rates.iter(), speeds.iter())?;
+        let rates = rates_trig(&[st, ct, sp, cp], &(self.omega_gain * speeds), speeds[2])?;
+        if !all_finite(rates.as_slice()) {
+            return Err(Error::non_finite("posture rates", speeds.iter()));
+        }
         Ok(rates)
-    }
-
-    /// [`Plant::posture_rates`] with (sin θ, cos θ, sin φ, cos φ) given.
-    #[inline]
-    fn rates_trig(
-        &self,
-        &[st, ct, sp, cp]: &[f64; 4],
-        speeds: &Vector3<f64>,
-    ) -> Result<Vector4<f64>> {
-        check_margin(SingularSet::Euler, ct)?;
-        let w = self.omega_gain * speeds;
-        let psi_dot = (cp * w[0] - sp * w[1]) / ct;
-        Ok(Vector4::new(
-            psi_dot,
-            sp * w[0] + cp * w[1],
-            w[2] - st * psi_dot,
-            speeds[2],
-        ))
     }
 
     /// One RK4 step of length `dt` with `command` held over the step (zero-order hold).
@@ -245,9 +229,11 @@ impl Plant {
         let mut s_half = setpoint;
         let mut s1 = setpoint;
         let mut travel = setpoint * dt;
+        let mut lagged = false;
         for (i, act) in self.actuators.iter().enumerate() {
             let tau = act.time_constant;
             if tau > 0.0 {
+                lagged = true;
                 let gap = state.speeds[i] - setpoint[i];
                 let decay_half = exp(-0.5 * dt / tau);
                 let decay = decay_half * decay_half;
@@ -257,25 +243,26 @@ impl Plant {
                 travel[i] += gap * tau * (1.0 - decay);
             }
         }
+        // ω0 = −A⁻¹ B s at the stage times; one product when every speed is held.
+        let gain = &self.omega_gain;
+        let (w0, w_half, w1) = if lagged {
+            (gain * s0, gain * s_half, gain * s1)
+        } else {
+            let w = gain * setpoint;
+            (w, w, w)
+        };
         let q = state.posture;
         let h = 0.5 * dt;
         let (st, ct) = sincos(q[1]);
         let (sp, cp) = sincos(q[2]);
         let trig = [st, ct, sp, cp];
-        // Sines and cosines at the stages by angle addition from those at q.
-        let at = |dq: Vector4<f64>| -> [f64; 4] {
-            let x = q + dq;
-            let (st, ct) = sincos_step(trig[0], trig[1], x[1], dq[1]);
-            let (sp, cp) = sincos_step(trig[2], trig[3], x[2], dq[2]);
-            [st, ct, sp, cp]
-        };
-        let k1 = self.rates_trig(&trig, &s0)?;
-        let t2 = at(k1 * h);
-        let k2 = self.rates_trig(&t2, &s_half)?;
-        let t3 = at(k2 * h);
-        let k3 = self.rates_trig(&t3, &s_half)?;
-        let t4 = at(k3 * dt);
-        let k4 = self.rates_trig(&t4, &s1)?;
+        let k1 = rates_trig(&trig, &w0, s0[2])?;
+        let t2 = stage_trig(&trig, &q, &(k1 * h));
+        let k2 = rates_trig(&t2, &w_half, s_half[2])?;
+        let t3 = stage_trig(&trig, &q, &(k2 * h));
+        let k3 = rates_trig(&t3, &w_half, s_half[2])?;
+        let t4 = stage_trig(&trig, &q, &(k3 * dt));
+        let k4 = rates_trig(&t4, &w1, s1[2])?;
         let mut posture = q + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
         // θ̇3 = s3 does not depend on the posture: θ3 advances by the exact travel.
         posture[3] = q[3] + travel[2];
@@ -357,6 +344,34 @@ impl Plant {
     pub fn momentum(&self, q: &Vector4<f64>, speeds: &Vector3<f64>) -> Result<Momentum> {
         self.momentum_of(&self.device, q, speeds)
     }
+}
+
+/// (ψ̇, θ̇, φ̇, θ̇3) from ω0 = −A⁻¹ B s and (sin θ, cos θ, sin φ, cos φ) through the rows of
+/// M⁻¹ in closed form, with `s3` the hinge speed; fails on cos θ = 0.
+///
+/// ψ̇ = p/cθ and φ̇ = ω0z − tan θ · p with p = cφ ω0x − sφ ω0y: RK4's stages learn θ before φ
+/// (θ̇ needs only φ), so 1/cθ and tan θ are ready when p is, and no division waits on the φ
+/// chain that links one stage to the next.
+#[inline(always)]
+fn rates_trig(&[st, ct, sp, cp]: &[f64; 4], w: &Vector3<f64>, s3: f64) -> Result<Vector4<f64>> {
+    check_margin(SingularSet::Euler, ct)?;
+    let inv_ct = 1.0 / ct;
+    let p = cp * w[0] - sp * w[1];
+    Ok(Vector4::new(
+        p * inv_ct,
+        sp * w[0] + cp * w[1],
+        w[2] - st * inv_ct * p,
+        s3,
+    ))
+}
+
+/// Sines and cosines of θ and φ at the posture q + `dq` of an RK4 stage, by angle addition
+/// from `trig` = (sin θ, cos θ, sin φ, cos φ) at q.
+#[inline(always)]
+fn stage_trig(trig: &[f64; 4], q: &Vector4<f64>, dq: &Vector4<f64>) -> [f64; 4] {
+    let (st, ct) = sincos_step(trig[0], trig[1], q[1] + dq[1], dq[1]);
+    let (sp, cp) = sincos_step(trig[2], trig[3], q[2] + dq[2], dq[2]);
+    [st, ct, sp, cp]
 }
 
 /// [`check_finite`] on a few values at once: one test of all of them on the common path,
