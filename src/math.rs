@@ -44,9 +44,13 @@ const STEP_SMALL: f64 = 1.0 / 64.0;
 /// angle addition with the Taylor series of sin δ and cos δ, truncated below 3e-18 (terms to
 /// δ⁹ and δ¹⁰; to δ⁷ and δ⁶ when |δ| ≤ 1/64, truncation below 1e-19), so the result is as
 /// accurate as `sincos(x)` at a fraction of its cost; `sincos(x)` otherwise.
+///
+/// The series are evaluated in δ² and δ⁴ (Estrin's scheme) rather than by Horner's rule: the
+/// integrators chain a step's result into the next δ, and the shallower evaluation shortens
+/// that chain.
 #[inline]
 pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
-    // Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)!, Horner in δ².
+    // Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)!.
     const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
     const C: [f64; 5] = [
         -1.0 / 2.0,
@@ -57,15 +61,17 @@ pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
     ];
     let a = abs(delta);
     let d2 = delta * delta;
+    let d4 = d2 * d2;
+    let d3 = delta * d2;
     let (sd, cd) = if a <= STEP_SMALL {
         (
-            delta + delta * d2 * (S[0] + d2 * (S[1] + d2 * S[2])),
-            1.0 + d2 * (C[0] + d2 * (C[1] + d2 * C[2])),
+            delta + d3 * ((S[0] + d2 * S[1]) + d4 * S[2]),
+            1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * C[2]),
         )
     } else if a <= STEP_MAX {
         (
-            delta + delta * d2 * (S[0] + d2 * (S[1] + d2 * (S[2] + d2 * S[3]))),
-            1.0 + d2 * (C[0] + d2 * (C[1] + d2 * (C[2] + d2 * (C[3] + d2 * C[4])))),
+            delta + d3 * ((S[0] + d2 * S[1]) + d4 * (S[2] + d2 * S[3])),
+            1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * ((C[2] + d2 * C[3]) + d4 * C[4])),
         )
     } else {
         return sincos(x);
