@@ -51,7 +51,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::{Decoupling, FlatJet};
 use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
-use crate::math::{sincos, sincos_step};
+use crate::math::{sincos2, sincos_step};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
 
@@ -252,9 +252,7 @@ impl<R: Reference> Controller<R> {
         check_all_finite("measured posture", measured.as_slice())?;
         let half = 0.5 * self.config.sample_time;
         let u = self.u;
-        let (st, ct) = sincos(measured[1]);
-        let (sp, cp) = sincos(measured[2]);
-        let at_sample = self.law(t, measured, &u, [st, ct, sp, cp])?;
+        let at_sample = self.law(t, measured, &u, sincos2(measured[1], measured[2]))?;
         let u_m = u + at_sample.w * half;
         let psi_dot = at_sample
             .it

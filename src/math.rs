@@ -20,9 +20,77 @@ pub(crate) fn abs(x: f64) -> f64 {
     libm::fabs(x)
 }
 
+/// sin and cos of `x`. For 2^-27·√2 ≤ |x| ≲ π/4 (libm's own bounds, on the high word of x)
+/// the fdlibm kernels below run inline: the operations `libm::sincos` performs there, so the
+/// same results, without a call (across which the caller must save every live float
+/// register). `libm::sincos` otherwise.
 #[inline]
 pub(crate) fn sincos(x: f64) -> (f64, f64) {
-    libm::sincos(x)
+    let high = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
+    if (0x3e46_a09e..=0x3fe9_21fb).contains(&high) {
+        (kernel_sin(x), kernel_cos(x))
+    } else {
+        libm::sincos(x)
+    }
+}
+
+/// [`sincos`] of two angles: (sin a, cos a, sin b, cos b). With both in the kernels' range the
+/// two evaluations run side by side (pairs of lanes), otherwise one after the other.
+#[inline]
+pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
+    let in_range = |x: f64| {
+        let high = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
+        (0x3e46_a09e..=0x3fe9_21fb).contains(&high)
+    };
+    if in_range(a) & in_range(b) {
+        [kernel_sin(a), kernel_cos(a), kernel_sin(b), kernel_cos(b)]
+    } else {
+        let ((sa, ca), (sb, cb)) = (sincos(a), sincos(b));
+        [sa, ca, sb, cb]
+    }
+}
+
+// The fdlibm kernels k_sin.c and k_cos.c for a reduced argument x with no tail (y = 0), as
+// ported in the libm crate; the coefficients are given by their bits, as fdlibm lists them.
+//
+// Copyright (C) 1993 by Sun Microsystems, Inc. All rights reserved.
+//
+// Developed at SunPro, a Sun Microsystems, Inc. business.
+// Permission to use, copy, modify, and distribute this
+// software is freely granted, provided that this notice
+// is preserved.
+
+/// sin x on [−π/4, π/4] (fdlibm `__kernel_sin` with y = 0, iy = 0).
+#[inline]
+fn kernel_sin(x: f64) -> f64 {
+    const S1: f64 = f64::from_bits(0xbfc5_5555_5555_5549);
+    const S2: f64 = f64::from_bits(0x3f81_1111_1110_f8a6);
+    const S3: f64 = f64::from_bits(0xbf2a_01a0_19c1_61d5);
+    const S4: f64 = f64::from_bits(0x3ec7_1de3_57b1_fe7d);
+    const S5: f64 = f64::from_bits(0xbe5a_e5e6_8a2b_9ceb);
+    const S6: f64 = f64::from_bits(0x3de5_d93a_5acf_d57c);
+    let z = x * x;
+    let w = z * z;
+    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let v = z * x;
+    x + v * (S1 + z * r)
+}
+
+/// cos x on [−π/4, π/4] (fdlibm `__kernel_cos` with y = 0; its term x·y is then 0).
+#[inline]
+fn kernel_cos(x: f64) -> f64 {
+    const C1: f64 = f64::from_bits(0x3fa5_5555_5555_554c);
+    const C2: f64 = f64::from_bits(0xbf56_c16c_16c1_5177);
+    const C3: f64 = f64::from_bits(0x3efa_01a0_19cb_1590);
+    const C4: f64 = f64::from_bits(0xbe92_7e4f_809c_52ad);
+    const C5: f64 = f64::from_bits(0x3e21_ee9e_bdb4_b1c4);
+    const C6: f64 = f64::from_bits(0xbda8_fae9_be88_38d4);
+    let z = x * x;
+    let w = z * z;
+    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + z * r)
 }
 
 #[inline]
@@ -74,7 +142,7 @@ pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
             1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * ((C[2] + d2 * C[3]) + d4 * C[4])),
         )
     } else {
-        return sincos(x);
+        return libm::sincos(x);
     };
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
 }
@@ -82,6 +150,34 @@ pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The inline kernels give libm's results bit for bit on their range, and the bounds of
+    /// the range fall back to libm.
+    #[test]
+    fn sincos_matches_libm() {
+        let mut x: f64 = 1e-9;
+        while x < 4.0 {
+            for v in [x, -x, x.next_up(), x.next_down()] {
+                assert_eq!(sincos(v), libm::sincos(v), "x = {v:e}");
+            }
+            x *= 1.0 + 1.0 / 4096.0;
+        }
+        for v in [
+            0.0,
+            -0.0,
+            f64::NAN,
+            f64::INFINITY,
+            1e300,
+            core::f64::consts::FRAC_PI_4,
+        ] {
+            let (s, c) = sincos(v);
+            let (ls, lc) = libm::sincos(v);
+            assert!(
+                s.to_bits() == ls.to_bits() && c.to_bits() == lc.to_bits(),
+                "x = {v:e}"
+            );
+        }
+    }
 
     /// Agreement within a few units of the last place of x: x = x0 + δ is itself rounded.
     #[test]

@@ -23,7 +23,7 @@ use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
-use crate::math::{exp, sincos, sincos_step};
+use crate::math::{exp, sincos, sincos2, sincos_step};
 
 /// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
 /// meaningless and the step fails with [`Error::Diverged`].
@@ -253,9 +253,7 @@ impl Plant {
         };
         let q = state.posture;
         let h = 0.5 * dt;
-        let (st, ct) = sincos(q[1]);
-        let (sp, cp) = sincos(q[2]);
-        let trig = [st, ct, sp, cp];
+        let trig = sincos2(q[1], q[2]);
         let k1 = rates_trig(&trig, &w0, s0[2])?;
         let t2 = stage_trig(&trig, &q, &(k1 * h));
         let k2 = rates_trig(&t2, &w_half, s_half[2])?;
@@ -289,6 +287,7 @@ impl Plant {
         }
         // cos θ keeps its sign unless the step jumped over the Euler singular set.
         let (_, ct_end) = sincos_step(trig[0], trig[1], posture[1], posture[1] - q[1]);
+        let ct = trig[1];
         for c in [t2[1], t3[1], t4[1], ct_end] {
             if (c > 0.0) != (ct > 0.0) {
                 return Err(Error::Crossed {
