@@ -50,7 +50,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::{Decoupling, FlatJet};
-use crate::kinematics::{InputTransform, SINGULAR_TOLERANCE};
+use crate::kinematics::SINGULAR_TOLERANCE;
 use crate::math::{sincos2, sincos_step};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
@@ -254,11 +254,9 @@ impl<R: Reference> Controller<R> {
         let u = self.u;
         let at_sample = self.law(t, measured, &u, sincos2(measured[1], measured[2]))?;
         let u_m = u + at_sample.w * half;
-        let psi_dot = at_sample
-            .it
-            .psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
+        let psi_dot = at_sample.psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
         let q_m = measured + Vector4::new(psi_dot, u[0], u[1], at_sample.u3) * half;
-        let trig = at_sample.it.sin_cos;
+        let trig = at_sample.trig;
         let (st, ct) = sincos_step(trig[0], trig[1], q_m[1], q_m[1] - measured[1]);
         let (sp, cp) = sincos_step(trig[2], trig[3], q_m[2], q_m[2] - measured[2]);
         let mid = self.law(t + half, &q_m, &u_m, [st, ct, sp, cp])?;
@@ -266,7 +264,7 @@ impl<R: Reference> Controller<R> {
         let mut rates = Vector3::new(u_m[0], u_m[1], mid.u3);
         let mut speeds = self
             .device
-            .rotor_speeds_with(&mid.it, q_m[1], q_m[2], &rates);
+            .rotor_speeds_trig(mid.psi_dot(&rates), &mid.trig, &rates);
         let mut scale: f64 = 1.0;
         for (s, limit) in speeds.iter().zip(self.config.speed_limits.iter()) {
             if let Some(l) = *limit {
@@ -283,10 +281,10 @@ impl<R: Reference> Controller<R> {
         let next_u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
         // A diverging loop (gains far too high for the sample time, a plant far from the
         // model) overflows here first: stop with a typed error instead of commanding NaN.
-        let out = [
-            speeds[0], speeds[1], speeds[2], rates[0], rates[1], rates[2], next_u[0], next_u[1],
-        ];
-        if !all_finite(&out) {
+        // This tests every speed and rate: the scale and u3 (policy or flat map) are always
+        // finite, and a non-finite u_m makes next_u non-finite (it enters as u_m (1 − scale),
+        // after u_m − u = w T/2), so speeds[2] = u3 α and the rates α (u_m, u3) need no test.
+        if !all_finite(&[speeds[0], speeds[1], next_u[0], next_u[1]]) {
             return Err(diverged(&speeds, &next_u));
         }
         self.u = next_u;
@@ -303,6 +301,11 @@ impl<R: Reference> Controller<R> {
 
     /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy;
     /// `trig` = (sin θ, cos θ, sin φ, cos φ).
+    ///
+    /// f13's partials enter only through R = 1/D: with f1k = −(g, a3, c)_k R (DESIGN.md §2)
+    /// and g′ = h, λ3 = −ḟ13 = c Ṙ and
+    /// λ4 = ḟ11 θ̇ + ḟ12 φ̇ − θ3 u·∇²f13·u = −Ṙ (g θ̇ + a3 φ̇) − h R θ̇ φ̇ + c θ3 u·∇²R·u,
+    /// u = (θ̇, φ̇), which is what [`Decoupling::new`] computes from the whole transformation.
     #[inline(always)]
     fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>, trig: [f64; 4]) -> Result<Law> {
         let jet = self.reference.jet(t)?;
@@ -314,36 +317,51 @@ impl<R: Reference> Controller<R> {
             ],
         )?;
         let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
-        let it = self.device.input_transform_trig(theta, phi, trig)?;
+        let rec = self.device.reciprocal_trig(trig)?;
+        let (g, h, a3, c) = (rec.g, rec.h, self.device.an()[2], self.device.c());
+        let [r, r_t, r_p, r_tt, r_tp, r_pp] = rec.r;
         let (u1, u2) = (u[0], u[1]);
-        let f13_dot = it.f_dot(2, u1, u2);
-        let y = Vector3::new(theta, phi, psi - it.f[2] * theta3);
-        let yd = Vector3::new(u1, u2, it.f[0] * u1 + it.f[1] * u2 - f13_dot * theta3);
+        let f = [-g * r, -a3 * r, -c * r];
+        // −∇f13 = c ∇R, and λ3 = −ḟ13.
+        let (c_t, c_p) = (c * r_t, c * r_p);
+        let lambda3 = c_t * u1 + c_p * u2;
+        let y = Vector3::new(theta, phi, psi - f[2] * theta3);
+        let yd = Vector3::new(u1, u2, f[0] * u1 + f[1] * u2 + lambda3 * theta3);
         let e = jet.y - y;
         let ed = jet.yd - yd;
         let v = jet.ydd + self.config.kv.component_mul(&ed) + self.config.kp.component_mul(&e);
         let w = v.xy();
-        let dec = Decoupling::new(&it, theta3, u1, u2);
+        let r_dot = r_t * u1 + r_p * u2;
+        let hessian = (r_tt * u1 + r_tp * u2) * u1 + (r_tp * u1 + r_pp * u2) * u2;
+        let dec = Decoupling {
+            lambda: [
+                f[0] + c_t * theta3,
+                f[1] + c_p * theta3,
+                lambda3,
+                -r_dot * (g * u1 + a3 * u2) - h * r * u1 * u2 + c * theta3 * hessian,
+            ],
+        };
         let mut flags = Flags::default();
         if self.config.hinge_feedforward {
             let u3 = self.device.from_flat(&jet)?.rates[2];
             return Ok(Law {
-                it,
+                f,
+                trig,
                 e,
                 ed,
                 w,
                 u3,
-                lambda3: dec.lambda[2],
+                lambda3,
                 flags,
             });
         }
         let raw = dec.theta3_dot(&w, v[2]);
         // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
         // (0 at u = 0), compared in squares.
-        let grad2 = it.f_theta[2] * it.f_theta[2] + it.f_phi[2] * it.f_phi[2];
-        let singular = f13_dot * f13_dot
+        let grad2 = c_t * c_t + c_p * c_p;
+        let singular = lambda3 * lambda3
             < SINGULAR_TOLERANCE * SINGULAR_TOLERANCE * grad2 * (u1 * u1 + u2 * u2)
-            || f13_dot == 0.0;
+            || lambda3 == 0.0;
         let u3 = if singular || !raw.is_finite() {
             flags.decoupling_singular = true;
             0.0
@@ -354,12 +372,13 @@ impl<R: Reference> Controller<R> {
             raw
         };
         Ok(Law {
-            it,
+            f,
+            trig,
             e,
             ed,
             w,
             u3,
-            lambda3: dec.lambda[2],
+            lambda3,
             flags,
         })
     }
@@ -385,11 +404,22 @@ fn diverged(speeds: &Vector3<f64>, next_u: &Vector2<f64>) -> Error {
 
 /// The law's output at one (t, q, u).
 struct Law {
-    it: InputTransform,
+    /// f11, f12, f13 (eq. 7) at q.
+    f: [f64; 3],
+    /// (sin θ, cos θ, sin φ, cos φ) at q.
+    trig: [f64; 4],
     e: Vector3<f64>,
     ed: Vector3<f64>,
     w: Vector2<f64>,
     u3: f64,
     lambda3: f64,
     flags: Flags,
+}
+
+impl Law {
+    /// ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3 (first row of eq. 7) for rates u = (θ̇, φ̇, θ̇3).
+    #[inline]
+    fn psi_dot(&self, u: &Vector3<f64>) -> f64 {
+        self.f[0] * u[0] + self.f[1] * u[1] + self.f[2] * u[2]
+    }
 }

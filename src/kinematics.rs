@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
-use crate::math::{abs, cos, sin, sincos, sqrt};
+use crate::math::{abs, cos, sin, sincos, sincos2, sqrt};
 
 /// Normalised margins below this count as *on* a singular set.
 pub const SINGULAR_TOLERANCE: f64 = 1e-9;
@@ -103,31 +103,43 @@ impl InputTransform {
         self.f_theta[k] * theta_dot + self.f_phi[k] * phi_dot
     }
 
-    /// True if f1k and all their partial derivatives are finite, tested on those of f13.
-    ///
-    /// At a point that passed the margin checks (D ≠ 0, |D| ≥ 1e-9 |a|) this is the same test
-    /// as on all 18 values. f13 and its partials are −c times R = 1/D and its partials, with c
-    /// = n · b3 = −J3 finite and non-zero, so they are finite exactly when R's are. Then every
-    /// other value is a sum of products of g, h or a3 (each at most |a|) with R or one of its
-    /// partials (at most about 1e9/|a|, 2e18/|a| and 8e27/|a| for the orders 0, 1, 2, since
-    /// |D| ≥ 1e-9 |a| and D's partials are at most 2 |a|): at most about 2e28, never an
-    /// overflow or a NaN.
-    #[inline]
-    fn derived_finite(&self) -> bool {
-        crate::plant::all_finite(&[
-            self.f[2],
-            self.f_theta[2],
-            self.f_phi[2],
-            self.f_theta_theta[2],
-            self.f_theta_phi[2],
-            self.f_phi_phi[2],
-        ])
-    }
-
     /// Normalised ḟ13 margin, see [`Margins`]. Both vectors are scaled by their largest
     /// component first, so that the cosine does not overflow for huge rates.
     pub fn f13_dot_margin(&self, theta_dot: f64, phi_dot: f64) -> f64 {
         cosine([self.f_theta[2], self.f_phi[2]], [theta_dot, phi_dot])
+    }
+}
+
+/// D(θ, φ) and R = 1/D with their partial derivatives, at one point: what the closed forms
+/// f11 = −g R, f12 = −a3 R, f13 = −c R of [`InputTransform`] are made of, for callers that need
+/// only some of its values (the controller).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Reciprocal {
+    /// g(φ) = a1 sφ + a2 cφ.
+    pub g: f64,
+    /// h(φ) = g′(φ) = a1 cφ − a2 sφ.
+    pub h: f64,
+    pub d: f64,
+    pub d_theta: f64,
+    pub d_phi: f64,
+    /// R, ∂R/∂θ, ∂R/∂φ, ∂²R/∂θ², ∂²R/∂θ∂φ, ∂²R/∂φ².
+    pub r: [f64; 6],
+}
+
+impl Reciprocal {
+    /// True if R and its partials are finite, which is the test of f1k and all their partial
+    /// derivatives being finite.
+    ///
+    /// At a point that passed the margin checks (D ≠ 0, |D| ≥ 1e-9 |a|) the two tests agree.
+    /// f13 and its partials are −c times R and its partials, with c = n · b3 = −J3 non-zero, so
+    /// they are finite exactly when R's are (J3 ≤ A_yy ≤ |A n| = |a| keeps the products from
+    /// overflowing). Then every other value is a sum of products of g, h or a3 (each at most
+    /// |a|) with R or one of its partials (at most about 1e9/|a|, 2e18/|a| and 8e27/|a| for the
+    /// orders 0, 1, 2, since |D| ≥ 1e-9 |a| and D's partials are at most 2 |a|): at most about
+    /// 2e28, never an overflow or a NaN.
+    #[inline]
+    fn finite(&self) -> bool {
+        crate::plant::all_finite(&self.r)
     }
 }
 
@@ -185,31 +197,38 @@ impl Device {
     }
 
     /// [`Device::input_transform`] with (sin θ, cos θ, sin φ, cos φ) given.
-    #[inline(always)]
+    #[inline]
     pub(crate) fn input_transform_trig(
         &self,
         theta: f64,
         phi: f64,
         trig: [f64; 4],
     ) -> Result<InputTransform> {
+        let rec = self.reciprocal_trig(trig)?;
+        Ok(self.transform_from(&rec, theta, phi, trig))
+    }
+
+    /// D, R = 1/D and their partials at (sin θ, cos θ, sin φ, cos φ), with the checks of
+    /// [`Device::input_transform`]: cos θ = 0 and D = 0 (margins below [`SINGULAR_TOLERANCE`])
+    /// fail, and so does an overflow of R's partials.
+    #[inline(always)]
+    pub(crate) fn reciprocal_trig(&self, trig: [f64; 4]) -> Result<Reciprocal> {
         check_margin(SingularSet::Euler, trig[1])?;
-        let it = self
-            .transform_from_trig(theta, phi, trig)
-            .ok_or(Error::Singular {
-                set: SingularSet::InputTransform,
-                value: 0.0,
-                tolerance: SINGULAR_TOLERANCE,
-            })?;
-        check_margin(SingularSet::InputTransform, it.d / self.an_norm())?;
+        let rec = self.reciprocal(trig).ok_or(Error::Singular {
+            set: SingularSet::InputTransform,
+            value: 0.0,
+            tolerance: SINGULAR_TOLERANCE,
+        })?;
+        check_margin(SingularSet::InputTransform, rec.d / self.an_norm())?;
         // Only a device far outside any physical range (|A n| near the smallest floats) makes
         // 1/D overflow here.
-        if !it.derived_finite() {
+        if !rec.finite() {
             return Err(Error::non_finite(
                 "input transformation",
-                [&it.d, &self.an_norm()],
+                [&rec.d, &self.an_norm()],
             ));
         }
-        Ok(it)
+        Ok(rec)
     }
 
     /// As [`Device::input_transform`] without the singularity checks; `None` only if D = 0
@@ -217,18 +236,14 @@ impl Device {
     pub fn input_transform_unchecked(&self, theta: f64, phi: f64) -> Option<InputTransform> {
         let (st, ct) = sincos(theta);
         let (sp, cp) = sincos(phi);
-        self.transform_from_trig(theta, phi, [st, ct, sp, cp])
+        let trig = [st, ct, sp, cp];
+        Some(self.transform_from(&self.reciprocal(trig)?, theta, phi, trig))
     }
 
-    #[inline]
-    fn transform_from_trig(
-        &self,
-        theta: f64,
-        phi: f64,
-        [st, ct, sp, cp]: [f64; 4],
-    ) -> Option<InputTransform> {
+    /// [`Reciprocal`] at (sin θ, cos θ, sin φ, cos φ), unchecked; `None` if D = 0.
+    #[inline(always)]
+    fn reciprocal(&self, [st, ct, sp, cp]: [f64; 4]) -> Option<Reciprocal> {
         let a = self.an();
-        let c = self.c();
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
         let g = a[0] * sp + a[1] * cp;
         let h = a[0] * cp - a[1] * sp;
@@ -250,17 +265,39 @@ impl Device {
         let r_tt = -d_tt * r2 + 2.0 * d_t * d_t * r3;
         let r_tp = -d_tp * r2 + 2.0 * d_t * d_p * r3;
         let r_pp = -d_pp * r2 + 2.0 * d_p * d_p * r3;
-        // f11 = −g R; f12 = −a3 R; f13 = −c R.
-        let f = [-g * r, -a[2] * r, -c * r];
-        let f_theta = [-g * r_t, -a[2] * r_t, -c * r_t];
-        let f_phi = [-h * r - g * r_p, -a[2] * r_p, -c * r_p];
-        let f_theta_theta = [-g * r_tt, -a[2] * r_tt, -c * r_tt];
-        let f_theta_phi = [-h * r_t - g * r_tp, -a[2] * r_tp, -c * r_tp];
-        let f_phi_phi = [g * r - 2.0 * h * r_p - g * r_pp, -a[2] * r_pp, -c * r_pp];
-        Some(InputTransform {
+        Some(Reciprocal {
+            g,
+            h,
             d,
             d_theta: d_t,
             d_phi: d_p,
+            r: [r, r_t, r_p, r_tt, r_tp, r_pp],
+        })
+    }
+
+    /// The input transformation from D and R's partials at (θ, φ), `trig` its sines and cosines.
+    #[inline]
+    fn transform_from(
+        &self,
+        rec: &Reciprocal,
+        theta: f64,
+        phi: f64,
+        trig: [f64; 4],
+    ) -> InputTransform {
+        let (a3, c) = (self.an()[2], self.c());
+        let (g, h) = (rec.g, rec.h);
+        let [r, r_t, r_p, r_tt, r_tp, r_pp] = rec.r;
+        // f11 = −g R; f12 = −a3 R; f13 = −c R.
+        let f = [-g * r, -a3 * r, -c * r];
+        let f_theta = [-g * r_t, -a3 * r_t, -c * r_t];
+        let f_phi = [-h * r - g * r_p, -a3 * r_p, -c * r_p];
+        let f_theta_theta = [-g * r_tt, -a3 * r_tt, -c * r_tt];
+        let f_theta_phi = [-h * r_t - g * r_tp, -a3 * r_tp, -c * r_tp];
+        let f_phi_phi = [g * r - 2.0 * h * r_p - g * r_pp, -a3 * r_pp, -c * r_pp];
+        InputTransform {
+            d: rec.d,
+            d_theta: rec.d_theta,
+            d_phi: rec.d_phi,
             f,
             f_theta,
             f_phi,
@@ -268,8 +305,8 @@ impl Device {
             f_theta_phi,
             f_phi_phi,
             theta_phi: [theta, phi],
-            sin_cos: [st, ct, sp, cp],
-        })
+            sin_cos: trig,
+        }
     }
 
     /// Rotor speeds (θ̇1, θ̇2, θ̇3) that produce u = (θ̇, φ̇, θ̇3) at (θ, φ) with H = 0:
@@ -292,14 +329,31 @@ impl Device {
         phi: f64,
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let m = if it.theta_phi == [theta, phi] {
-            euler_rate_matrix_trig(&it.sin_cos)
+        let trig = if it.theta_phi == [theta, phi] {
+            it.sin_cos
         } else {
-            euler_rate_matrix(theta, phi)
+            sincos2(theta, phi)
         };
-        let omega0 = m * Vector3::new(it.psi_dot(u), u[0], u[1]);
-        let r = self.rotor_gain() * omega0;
-        Vector3::new(r[0], r[1], u[2])
+        self.rotor_speeds_trig(it.psi_dot(u), &trig, u)
+    }
+
+    /// [`Device::rotor_speeds_with`] from ψ̇ and (sin θ, cos θ, sin φ, cos φ): ω0 = M (ψ̇, θ̇, φ̇)
+    /// (eq. 1, written out without M's zeros) and the x0, z0 rows of −B⁻¹ A ω0.
+    #[inline]
+    pub(crate) fn rotor_speeds_trig(
+        &self,
+        psi_dot: f64,
+        &[st, ct, sp, cp]: &[f64; 4],
+        u: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let omega0 = [
+            ct * cp * psi_dot + sp * u[0],
+            -ct * sp * psi_dot + cp * u[0],
+            st * psi_dot + u[1],
+        ];
+        let g = self.rotor_gain();
+        let row = |i: usize| g[(i, 0)] * omega0[0] + g[(i, 1)] * omega0[1] + g[(i, 2)] * omega0[2];
+        Vector3::new(row(0), row(1), u[2])
     }
 
     /// (ψ̇, θ̇, φ̇, θ̇3) from the rotor speeds through eq. (6) (the plant's right-hand side).

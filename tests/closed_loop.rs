@@ -574,3 +574,90 @@ fn controller_rejects_bad_input_and_keeps_its_state() {
         assert!(Controller::new(dev, r.clone(), bad, 0.0).is_err());
     }
 }
+
+/// The law of eq. (11)–(18) and the midpoint hold written with the public maps (the whole
+/// input transformation, `Device::decoupling`, `Device::rotor_speeds`): (w, u3, e, ė, λ3).
+fn law_by_public_maps(
+    dev: &Device,
+    config: &ControllerConfig,
+    jet: &FlatJet,
+    q: &Vector4<f64>,
+    u: &Vector2<f64>,
+) -> (Vector2<f64>, f64, Vector3<f64>, Vector3<f64>, f64) {
+    let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
+    let it = dev.input_transform(theta, phi).unwrap();
+    let f13_dot = it.f_dot(2, u[0], u[1]);
+    let y = Vector3::new(theta, phi, psi - it.f[2] * theta3);
+    let yd = Vector3::new(
+        u[0],
+        u[1],
+        it.f[0] * u[0] + it.f[1] * u[1] - f13_dot * theta3,
+    );
+    let (e, ed) = (jet.y - y, jet.yd - yd);
+    let v = jet.ydd + config.kv.component_mul(&ed) + config.kp.component_mul(&e);
+    let dec = dev.decoupling(theta, phi, theta3, u[0], u[1]).unwrap();
+    let u3 = dec.theta3_dot(&v.xy(), v[2]);
+    (v.xy(), u3, e, ed, dec.lambda[2])
+}
+
+#[test]
+fn a_step_matches_the_law_written_with_the_public_maps() {
+    let skewed = Device::new(
+        Body::cuboid(0.7, [0.3, 0.2, 0.02], [0.12, 0.01, 0.004]),
+        Body::cylinder(0.15, 0.1, 0.01, [0.14, -0.02, 0.01]),
+        Body::cylinder(0.12, 0.015, 0.05, [-0.02, 0.03, -0.01]),
+        Body::cylinder(0.25, 0.2, 0.008, [0.01, -0.06, 0.02]),
+    )
+    .unwrap();
+    assert!(skewed.an()[2].abs() > 1e-4, "f12 must not vanish");
+    let mut checked = 0;
+    for dev in [Device::paper_laptop(), skewed] {
+        let r = PostureReference::brisk(dev);
+        let config = ControllerConfig {
+            hinge_rate_limit: 1e6,
+            ..ControllerConfig::default()
+        };
+        let half = 0.5 * config.sample_time;
+        for k in 1..40 {
+            let t = 0.02 * k as f64;
+            // Off the reference, so that every error and the decoupling terms are non-zero.
+            let q = r.posture(t) + Vector4::new(1e-3, -2e-3, 1.5e-3, 4e-3);
+            let u = r.rates(t).xy() + Vector2::new(0.02, -0.03);
+            let mut c = Controller::new(dev, r.clone(), config, t).unwrap();
+            c.set_rates(u);
+            let cmd = c.step(t, &q).unwrap();
+            if cmd.flags.any() {
+                continue;
+            }
+            let (w, u3, e, ed, lambda3) =
+                law_by_public_maps(&dev, &config, &r.jet(t).unwrap(), &q, &u);
+            let it = dev.input_transform(q[1], q[2]).unwrap();
+            let u_m = u + w * half;
+            let psi_dot = it.psi_dot(&Vector3::new(u[0], u[1], u3));
+            let q_m = q + Vector4::new(psi_dot, u[0], u[1], u3) * half;
+            let jet_m = r.jet(t + half).unwrap();
+            let (w_m, u3_m, ..) = law_by_public_maps(&dev, &config, &jet_m, &q_m, &u_m);
+            let rates = Vector3::new(u_m[0], u_m[1], u3_m);
+            let speeds = dev.rotor_speeds(q_m[1], q_m[2], &rates).unwrap();
+            let close = |a: &[f64], b: &[f64]| {
+                let scale = b.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
+                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+            };
+            assert!(close(cmd.rates.as_slice(), rates.as_slice()), "t = {t}");
+            assert!(
+                close(cmd.rotor_speeds.as_slice(), speeds.as_slice()),
+                "t = {t}"
+            );
+            assert!(close(cmd.flat_error.as_slice(), e.as_slice()), "t = {t}");
+            assert!(
+                close(cmd.flat_error_rate.as_slice(), ed.as_slice()),
+                "t = {t}"
+            );
+            assert!(close(&[cmd.lambda3], &[lambda3]), "t = {t}");
+            let next = u + w_m * config.sample_time;
+            assert!(close(c.rates().as_slice(), next.as_slice()), "t = {t}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 60, "{checked} steps compared");
+}
