@@ -55,15 +55,17 @@ impl Margins {
     }
 }
 
+#[inline]
 pub(crate) fn check_margin(set: SingularSet, value: f64) -> Result<()> {
-    if abs(value) < SINGULAR_TOLERANCE || value.is_nan() {
+    // One comparison: false for |value| < tol and for NaN.
+    if abs(value) >= SINGULAR_TOLERANCE {
+        Ok(())
+    } else {
         Err(Error::Singular {
             set,
             value,
             tolerance: SINGULAR_TOLERANCE,
         })
-    } else {
-        Ok(())
     }
 }
 

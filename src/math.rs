@@ -107,11 +107,14 @@ pub(crate) fn ln(x: f64) -> f64 {
 const STEP_MAX: f64 = 0.125;
 /// Below this |δ| a shorter series suffices.
 const STEP_SMALL: f64 = 1.0 / 64.0;
+/// Below this |δ| (a sample or an RK4 stage at 1 kHz) a shorter one still.
+const STEP_TINY: f64 = 1.0 / 512.0;
 
 /// sin and cos of `x` = x0 + `delta`, given s0 = sin x0 and c0 = cos x0. For |δ| ≤ 1/8 by
 /// angle addition with the Taylor series of sin δ and cos δ, truncated below 3e-18 (terms to
-/// δ⁹ and δ¹⁰; to δ⁷ and δ⁶ when |δ| ≤ 1/64, truncation below 1e-19), so the result is as
-/// accurate as `sincos(x)` at a fraction of its cost; `sincos(x)` otherwise.
+/// δ⁹ and δ¹⁰; to δ⁷ and δ⁶ when |δ| ≤ 1/64, truncation below 1e-19; to δ⁵ and δ⁴ when
+/// |δ| ≤ 1/512, truncation below 1e-19), so the result is as accurate as `sincos(x)` at a
+/// fraction of its cost; `sincos(x)` otherwise.
 ///
 /// The series are evaluated in δ² and δ⁴ (Estrin's scheme) rather than by Horner's rule: the
 /// integrators chain a step's result into the next δ, and the shallower evaluation shortens
@@ -131,7 +134,12 @@ pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
     let d2 = delta * delta;
     let d4 = d2 * d2;
     let d3 = delta * d2;
-    let (sd, cd) = if a <= STEP_SMALL {
+    let (sd, cd) = if a <= STEP_TINY {
+        (
+            delta + d3 * (S[0] + d2 * S[1]),
+            1.0 + d2 * (C[0] + d2 * C[1]),
+        )
+    } else if a <= STEP_SMALL {
         (
             delta + d3 * ((S[0] + d2 * S[1]) + d4 * S[2]),
             1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * C[2]),
@@ -186,9 +194,13 @@ mod tests {
         for i in -50..=50 {
             let x0 = 0.37 * i as f64;
             let (s0, c0) = sincos(x0);
-            for j in -40..=40 {
-                let delta = STEP_MAX * j as f64 / 40.0;
+            // Every branch: steps of 1/320 up to 1/8, and of 1/5120 up to a little beyond
+            // 1/512; δ is then taken as the rounded x minus x0.
+            let coarse = (-40..=40).map(|j| STEP_MAX * j as f64 / 40.0);
+            let fine = (-12..=12).map(|j| STEP_TINY * j as f64 / 10.0);
+            for delta in coarse.chain(fine) {
                 let x = x0 + delta;
+                let delta = x - x0;
                 let (s, c) = sincos_step(s0, c0, x, delta);
                 let (se, ce) = sincos(x);
                 let ulp = f64::EPSILON * x.abs().max(1.0);
