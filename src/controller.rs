@@ -281,9 +281,10 @@ impl<R: Reference> Controller<R> {
         let next_u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
         // A diverging loop (gains far too high for the sample time, a plant far from the
         // model) overflows here first: stop with a typed error instead of commanding NaN.
-        // This tests every speed and rate: the scale and u3 (policy or flat map) are always
-        // finite, and a non-finite u_m makes next_u non-finite (it enters as u_m (1 − scale),
-        // after u_m − u = w T/2), so speeds[2] = u3 α and the rates α (u_m, u3) need no test.
+        // The two rotor speeds and next_u cover the rest: the scale α ∈ [0, 1] and u3 (policy
+        // or flat map) are always finite, so speeds[2] = rates[2] = α u3 are, and rates[0..2]
+        // = α u_m are not finite only with u_m, which then makes next_u = u + w_m T − (1 − α)
+        // u_m not finite either (u_m = u + w T/2).
         if !all_finite(&[speeds[0], speeds[1], next_u[0], next_u[1]]) {
             return Err(diverged(&speeds, &next_u));
         }

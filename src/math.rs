@@ -34,8 +34,8 @@ pub(crate) fn sincos(x: f64) -> (f64, f64) {
     }
 }
 
-/// [`sincos`] of two angles: (sin a, cos a, sin b, cos b). With both in the kernels' range the
-/// two evaluations run side by side (pairs of lanes), otherwise one after the other.
+/// [`sincos`] of two angles: (sin a, cos a, sin b, cos b), with one branch on both being in
+/// the kernels' range.
 #[inline]
 pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
     let in_range = |x: f64| {

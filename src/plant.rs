@@ -348,9 +348,9 @@ impl Plant {
 /// (ψ̇, θ̇, φ̇, θ̇3) from ω0 = −A⁻¹ B s and (sin θ, cos θ, sin φ, cos φ) through the rows of
 /// M⁻¹ in closed form, with `s3` the hinge speed; fails on cos θ = 0.
 ///
-/// ψ̇ = p/cθ and φ̇ = ω0z − tan θ · p with p = cφ ω0x − sφ ω0y: RK4's stages learn θ before φ
-/// (θ̇ needs only φ), so 1/cθ and tan θ are ready when p is, and no division waits on the φ
-/// chain that links one stage to the next.
+/// ψ̇ = p/cθ and φ̇ = ω0z − tan θ · p with p = cφ ω0x − sφ ω0y. θ̇ = sφ ω0x + cφ ω0y needs
+/// only φ, so each RK4 stage knows its θ (and 1/cθ, tan θ) before its φ, and no division lies
+/// on the chain φ → (sin φ, cos φ) → φ̇ that links one stage to the next.
 #[inline(always)]
 fn rates_trig(&[st, ct, sp, cp]: &[f64; 4], w: &Vector3<f64>, s3: f64) -> Result<Vector4<f64>> {
     check_margin(SingularSet::Euler, ct)?;
