@@ -93,3 +93,53 @@ fn replanning_lands_where_the_paper_pd_cannot() {
     assert!(e.abs().max().to_degrees() < 0.1, "final error {e}");
     assert!(s.theta3_range[0] >= 0.0 && s.theta3_range[1] <= std::f64::consts::FRAC_PI_2);
 }
+
+/// From zero initial error on Table I reversed: the paper's PD (θ3 through λ3 = −ḟ13, which
+/// is 1e-6–1e-2 1/s along this plan) cannot hold θ3, while the replanning controller's
+/// tracker (PD on θ, φ and the plan's own hinge rate) follows the plan without any replan:
+/// θ, φ within 1e-4° at 1 kHz, every angle within 1e-3° at 2 kHz, errors falling as T².
+#[test]
+fn zero_error_on_table_one_paper_pd_vs_hinge_feedforward() {
+    let dev = Device::paper_laptop();
+    let plan = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    let run = |hinge_feedforward: bool, sample_time: f64| {
+        let config = ControllerConfig {
+            hinge_feedforward,
+            sample_time,
+            ..ControllerConfig::default()
+        };
+        let reference = PlanReference {
+            trajectory: plan.trajectory,
+            t0: 0.0,
+        };
+        let mut c = Controller::new(dev, reference, config, 0.0).unwrap();
+        let sim = simulate(
+            &mut c,
+            &Plant::new(dev),
+            PlantState::at_rest(plan.maneuver.start),
+            &SimOptions::new(0.0, plan.duration()),
+        )
+        .unwrap();
+        let q = Vector4::from(*sim.record.posture.last().unwrap());
+        (q - plan.maneuver.end).map(f64::to_degrees)
+    };
+    let pd = run(false, 1e-3);
+    let ff1 = run(true, 1e-3);
+    let ff2 = run(true, 5e-4);
+    println!("zero error, final error (deg): paper PD 1 kHz {pd:?}; feed-forward 1 kHz {ff1:?}, 2 kHz {ff2:?}");
+    assert!(pd[3].abs() > 1.0, "the paper PD's theta3 {pd:?}");
+    assert!(ff1[1].abs() < 1e-4 && ff1[2].abs() < 1e-4, "{ff1:?}");
+    assert!(ff1.abs().max() < 2e-3, "{ff1:?}");
+    assert!(ff2.abs().max() < 1e-3, "{ff2:?}");
+    // Second order in T: halving the sample time divides the ψ and θ3 errors by about 4.
+    for k in [0, 3] {
+        let ratio = ff1[k].abs() / ff2[k].abs();
+        assert!((3.0..5.5).contains(&ratio), "angle {k}: ratio {ratio}");
+    }
+}
