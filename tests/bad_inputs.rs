@@ -617,14 +617,7 @@ fn simulations() {
 
 #[test]
 fn replanning_configuration() {
-    let dev = Device::paper_laptop();
-    let plan = planner::plan(
-        &dev,
-        &Maneuver::paper_reversed(),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let (dev, plan) = common::paper_plan();
     let plant = Plant::new(dev);
     let start = PlantState::at_rest(plan.maneuver.start);
     let config = ControllerConfig {

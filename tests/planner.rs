@@ -395,6 +395,14 @@ fn psi_quadrature_is_accurate_to_1e12() {
     assert!(worst < 1e-12, "{worst:e}");
 }
 
+/// Table I reversed on the paper laptop with the default limits and options, and its plan.
+fn table_one() -> (Device, Limits, PlanOptions, Plan) {
+    let dev = Device::paper_laptop();
+    let (lim, opts) = (Limits::default(), PlanOptions::default());
+    let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
+    (dev, lim, opts, p)
+}
+
 /// The tail of Table I reversed from t0, as a maneuver starting at `offset` from the plan's
 /// state there.
 fn tail_of(plan: &Plan, t0: f64, offset: Vector4<f64>) -> Maneuver {
@@ -410,10 +418,7 @@ fn tail_of(plan: &Plan, t0: f64, offset: Vector4<f64>) -> Maneuver {
 
 #[test]
 fn replan_from_the_plans_own_state_is_its_tail() {
-    let dev = Device::paper_laptop();
-    let lim = Limits::default();
-    let opts = PlanOptions::default();
-    let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
+    let (dev, lim, opts, p) = table_one();
     for t0 in [0.05, 0.2, 0.5] {
         let m = tail_of(&p, t0, Vector4::zeros());
         let r = planner::replan(&dev, &m, &lim, &opts, &p.trajectory, t0).unwrap();
@@ -447,10 +452,7 @@ fn replan_from_the_plans_own_state_is_its_tail() {
 
 #[test]
 fn replan_from_a_measured_state_off_the_plan_lands() {
-    let dev = Device::paper_laptop();
-    let lim = Limits::default();
-    let opts = PlanOptions::default();
-    let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
+    let (dev, lim, opts, p) = table_one();
     for (t0, off) in [(0.05, 1.0), (0.2, 0.5), (0.5, 0.1)] {
         let offset = Vector4::new(off, -off, off, 0.5 * off).map(deg);
         let m = tail_of(&p, t0, offset);

@@ -1,9 +1,10 @@
 //! Replanning vs the paper's PD on Table I (rates reversed) with the paper's kind of initial
 //! errors.
 
-use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+mod common;
+
 use flatfall::replan::{simulate_replanning, PlanReference, ReplanConfig};
-use flatfall::{simulate, Controller, ControllerConfig, Device, Plant, PlantState, SimOptions};
+use flatfall::{simulate, Controller, ControllerConfig, Plant, PlantState, SimOptions};
 use nalgebra::Vector4;
 
 fn deg(v: [f64; 4]) -> Vector4<f64> {
@@ -12,14 +13,7 @@ fn deg(v: [f64; 4]) -> Vector4<f64> {
 
 #[test]
 fn replanning_lands_where_the_paper_pd_cannot() {
-    let dev = Device::paper_laptop();
-    let plan = planner::plan(
-        &dev,
-        &Maneuver::paper_reversed(),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let (dev, plan) = common::paper_plan();
     let plant = Plant::new(dev);
     let err = deg([2.0, -2.0, 2.0, 1.0]);
     let start = PlantState::at_rest(plan.maneuver.start + err);
@@ -100,14 +94,7 @@ fn replanning_lands_where_the_paper_pd_cannot() {
 /// θ, φ within 1e-4° at 1 kHz, every angle within 1e-3° at 2 kHz, errors falling as T².
 #[test]
 fn zero_error_on_table_one_paper_pd_vs_hinge_feedforward() {
-    let dev = Device::paper_laptop();
-    let plan = planner::plan(
-        &dev,
-        &Maneuver::paper_reversed(),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let (dev, plan) = common::paper_plan();
     let run = |hinge_feedforward: bool, sample_time: f64| {
         let config = ControllerConfig {
             hinge_feedforward,

@@ -234,3 +234,17 @@ impl Reference for PostureReference {
             .to_flat(&self.posture(t), &self.rates(t), &self.accels(t))
     }
 }
+
+/// Table I with the rates reversed, planned on the paper laptop with the default options.
+pub fn paper_plan() -> (Device, flatfall::planner::Plan) {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let dev = Device::paper_laptop();
+    let plan = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .expect("Table I reversed plans");
+    (dev, plan)
+}
