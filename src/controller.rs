@@ -50,7 +50,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::{Decoupling, FlatJet};
-use crate::kinematics::SINGULAR_TOLERANCE;
+use crate::kinematics::{Reciprocal, SINGULAR_TOLERANCE};
 use crate::math::{sincos2, sincos_step};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
@@ -252,14 +252,25 @@ impl<R: Reference> Controller<R> {
         check_all_finite("measured posture", measured.as_slice())?;
         let half = 0.5 * self.config.sample_time;
         let u = self.u;
-        let at_sample = self.law(t, measured, &u, sincos2(measured[1], measured[2]))?;
+        let trig = sincos2(measured[1], measured[2]);
+        // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
+        // partials are computed before the law at the sample (and checked when the midpoint's
+        // law runs): that takes them off the chain from one law evaluation to the next.
+        let (theta_m, phi_m) = (measured[1] + u[0] * half, measured[2] + u[1] * half);
+        let (st, ct) = sincos_step(trig[0], trig[1], theta_m, theta_m - measured[1]);
+        let (sp, cp) = sincos_step(trig[2], trig[3], phi_m, phi_m - measured[2]);
+        let trig_m = [st, ct, sp, cp];
+        let rec_m = self.device.reciprocal(trig_m);
+        let at_sample = self.law(t, measured, &u, trig, self.device.reciprocal(trig))?;
         let u_m = u + at_sample.w * half;
         let psi_dot = at_sample.psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
-        let q_m = measured + Vector4::new(psi_dot, u[0], u[1], at_sample.u3) * half;
-        let trig = at_sample.trig;
-        let (st, ct) = sincos_step(trig[0], trig[1], q_m[1], q_m[1] - measured[1]);
-        let (sp, cp) = sincos_step(trig[2], trig[3], q_m[2], q_m[2] - measured[2]);
-        let mid = self.law(t + half, &q_m, &u_m, [st, ct, sp, cp])?;
+        let q_m = Vector4::new(
+            measured[0] + psi_dot * half,
+            theta_m,
+            phi_m,
+            measured[3] + at_sample.u3 * half,
+        );
+        let mid = self.law(t + half, &q_m, &u_m, trig_m, rec_m)?;
         let mut flags = mid.flags;
         let mut rates = Vector3::new(u_m[0], u_m[1], mid.u3);
         let mut speeds = self
@@ -301,14 +312,22 @@ impl<R: Reference> Controller<R> {
     }
 
     /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy;
-    /// `trig` = (sin θ, cos θ, sin φ, cos φ).
+    /// `trig` = (sin θ, cos θ, sin φ, cos φ) and `rec` D, 1/D and their partials there (`None`
+    /// for D = 0), not yet checked.
     ///
     /// f13's partials enter only through R = 1/D: with f1k = −(g, a3, c)_k R (DESIGN.md §2)
     /// and g′ = h, λ3 = −ḟ13 = c Ṙ and
     /// λ4 = ḟ11 θ̇ + ḟ12 φ̇ − θ3 u·∇²f13·u = −Ṙ (g θ̇ + a3 φ̇) − h R θ̇ φ̇ + c θ3 u·∇²R·u,
     /// u = (θ̇, φ̇), which is what [`Decoupling::new`] computes from the whole transformation.
     #[inline(always)]
-    fn law(&self, t: f64, q: &Vector4<f64>, u: &Vector2<f64>, trig: [f64; 4]) -> Result<Law> {
+    fn law(
+        &self,
+        t: f64,
+        q: &Vector4<f64>,
+        u: &Vector2<f64>,
+        trig: [f64; 4],
+        rec: Option<Reciprocal>,
+    ) -> Result<Law> {
         let jet = self.reference.jet(t)?;
         let (y, yd, ydd) = (&jet.y, &jet.yd, &jet.ydd);
         check_all_finite(
@@ -318,7 +337,7 @@ impl<R: Reference> Controller<R> {
             ],
         )?;
         let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
-        let rec = self.device.reciprocal_trig(trig)?;
+        let rec = self.device.check_reciprocal(trig[1], rec)?;
         let (g, h, a3, c) = (rec.g, rec.h, self.device.an()[2], self.device.c());
         let [r, r_t, r_p, r_tt, r_tp, r_pp] = rec.r;
         let (u1, u2) = (u[0], u[1]);

@@ -215,8 +215,15 @@ impl Device {
     /// fail, and so does an overflow of R's partials.
     #[inline(always)]
     pub(crate) fn reciprocal_trig(&self, trig: [f64; 4]) -> Result<Reciprocal> {
-        check_margin(SingularSet::Euler, trig[1])?;
-        let rec = self.reciprocal(trig).ok_or(Error::Singular {
+        self.check_reciprocal(trig[1], self.reciprocal(trig))
+    }
+
+    /// The checks of [`Device::reciprocal_trig`], in the same order, on a
+    /// [`Device::reciprocal`] computed at a point with cos θ = `ct`.
+    #[inline(always)]
+    pub(crate) fn check_reciprocal(&self, ct: f64, rec: Option<Reciprocal>) -> Result<Reciprocal> {
+        check_margin(SingularSet::Euler, ct)?;
+        let rec = rec.ok_or(Error::Singular {
             set: SingularSet::InputTransform,
             value: 0.0,
             tolerance: SINGULAR_TOLERANCE,
@@ -244,7 +251,7 @@ impl Device {
 
     /// [`Reciprocal`] at (sin θ, cos θ, sin φ, cos φ), unchecked; `None` if D = 0.
     #[inline(always)]
-    fn reciprocal(&self, [st, ct, sp, cp]: [f64; 4]) -> Option<Reciprocal> {
+    pub(crate) fn reciprocal(&self, [st, ct, sp, cp]: [f64; 4]) -> Option<Reciprocal> {
         let a = self.an();
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
         let g = a[0] * sp + a[1] * cp;
