@@ -141,14 +141,7 @@ fn precheck_names_each_condition() {
 
 #[test]
 fn reversed_table_one_plans_and_lands() {
-    let dev = Device::paper_laptop();
-    let p = planner::plan(
-        &dev,
-        &Maneuver::paper_reversed(),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let (dev, _, _, p) = table_one();
     println!("{:#?}", p.report);
     assert!(
         p.report.end_error.iter().all(|e| e.abs() < 1e-8),
@@ -368,14 +361,7 @@ fn random_feasible_maneuvers_sweep() {
 
 #[test]
 fn psi_quadrature_is_accurate_to_1e12() {
-    let dev = Device::paper_laptop();
-    let p = planner::plan(
-        &dev,
-        &Maneuver::paper_reversed(),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let (_, _, _, p) = table_one();
     let tr = &p.trajectory;
     // Reference: 4096 panels of 8-point Gauss–Legendre on ψ̇ from the exact polynomials.
     let panels = 4096;
