@@ -19,7 +19,7 @@ pub fn euler_rate_matrix(theta: f64, phi: f64) -> Matrix3<f64> {
 
 /// M of eq. (1) from (sin θ, cos θ, sin φ, cos φ).
 #[inline]
-fn euler_rate_matrix_trig(&[st, ct, sp, cp]: &[f64; 4]) -> Matrix3<f64> {
+pub(crate) fn euler_rate_matrix_trig(&[st, ct, sp, cp]: &[f64; 4]) -> Matrix3<f64> {
     Matrix3::new(ct * cp, sp, 0.0, -ct * sp, cp, 0.0, st, 0.0, 1.0)
 }
 

@@ -394,6 +394,26 @@ impl Trajectory {
         })
     }
 
+    /// ḟ13 = (∂f13/∂θ) θ̇ + (∂f13/∂φ) φ̇ at time t (eq. 7; the flat map of eq. 15 needs it of
+    /// one sign, DESIGN.md §4): [`Motion::f13_dot`] without the rest of the motion. For the
+    /// Angles family it takes two channels and D with its partials (f13 = −c/D, so
+    /// ∇f13 = −c ∇(1/D)); with the same errors as [`Trajectory::motion`].
+    pub fn f13_dot(&self, t: f64) -> Result<f64> {
+        if self.family == Family::FlatOutputs {
+            return Ok(self.motion(t)?.f13_dot);
+        }
+        crate::plant::check_finite("t", [t].iter())?;
+        let tau = (t / self.duration).clamp(0.0, 1.0);
+        let [th, th_d, _] = self.channels[0].eval(tau);
+        let [ph, ph_d, _] = self.channels[1].eval(tau);
+        let (th_d, ph_d) = (th_d / self.duration, ph_d / self.duration);
+        crate::plant::check_finite("trajectory value", [th, ph, th_d, ph_d].iter())?;
+        let (st, ct) = crate::math::sincos(th);
+        let (sp, cp) = crate::math::sincos(ph);
+        let rec = self.device.reciprocal_trig([st, ct, sp, cp])?;
+        Ok(-self.device.c() * (rec.r[1] * th_d + rec.r[2] * ph_d))
+    }
+
     /// Everything at time t ∈ [0, T]: posture, rates, rotor speeds, flat outputs. Fails if
     /// the trajectory is on a singular set there.
     pub fn eval(&self, t: f64) -> Result<TrajectoryPoint> {
@@ -429,6 +449,37 @@ impl Trajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The ḟ13 shortcut against the full motion, on both families.
+    #[test]
+    fn f13_dot_matches_the_motion() {
+        let dev = Device::paper_laptop();
+        let poly = |c: &[f64]| Poly::from_slice(c);
+        for family in [Family::Angles, Family::FlatOutputs] {
+            let channels = match family {
+                Family::Angles => [
+                    poly(&[0.5, -0.3, 0.2, 0.1]),
+                    poly(&[-0.2, 0.4, -0.1]),
+                    poly(&[0.3, 0.6, -0.2]),
+                ],
+                Family::FlatOutputs => [
+                    poly(&[0.5, -0.3, 0.2, 0.1]),
+                    poly(&[-0.2, 0.4, -0.1]),
+                    poly(&[0.1, -0.05, 0.02, 0.01]),
+                ],
+            };
+            let traj = Trajectory::new(dev, family, 0.8, channels, 0.0).unwrap();
+            for k in 0..=20 {
+                let t = 0.04 * f64::from(k);
+                let want = traj.motion(t).unwrap().f13_dot;
+                let got = traj.f13_dot(t).unwrap();
+                assert!(
+                    (got - want).abs() <= 1e-13 * (1.0 + want.abs()),
+                    "{family:?} t {t}: {got} vs {want}"
+                );
+            }
+        }
+    }
 
     /// p(a + bτ) by composition against direct evaluation, values and both derivatives
     /// (chain rule: d/dτ = b d/dx).

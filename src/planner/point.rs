@@ -4,8 +4,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
-use crate::kinematics::euler_rate_matrix;
-use crate::math::{cos, sin};
+use crate::kinematics::euler_rate_matrix_trig;
 
 /// Index of each component of the sample state.
 pub(crate) const THETA: usize = 0;
@@ -27,22 +26,44 @@ pub(crate) struct Point {
     pub g_f13_dot: Grad,
 }
 
-/// ∂M/∂θ and ∂M/∂φ of eq. (1).
-fn euler_rate_partials(theta: f64, phi: f64) -> (Matrix3<f64>, Matrix3<f64>) {
-    let (st, ct) = (sin(theta), cos(theta));
-    let (sp, cp) = (sin(phi), cos(phi));
+/// How much of a [`Point`] to compute: the derivative fields not asked for are zero.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Order {
+    /// ψ̇, the speeds and ḟ13 only.
+    Values,
+    /// And their gradients.
+    Gradients,
+    /// And the Hessian of ψ̇.
+    Hessian,
+}
+
+/// ∂M/∂θ and ∂M/∂φ of eq. (1) from (sin θ, cos θ, sin φ, cos φ).
+fn euler_rate_partials([st, ct, sp, cp]: [f64; 4]) -> (Matrix3<f64>, Matrix3<f64>) {
     let dt = Matrix3::new(-st * cp, 0.0, 0.0, st * sp, 0.0, 0.0, ct, 0.0, 0.0);
     let dp = Matrix3::new(-ct * sp, cp, 0.0, -ct * cp, -sp, 0.0, 0.0, 0.0, 0.0);
     (dt, dp)
 }
 
-/// Pointwise quantities at `s`; `None` exactly on D = 0.
-pub(crate) fn point(dev: &Device, s: &[f64; 6]) -> Option<Point> {
+/// Pointwise quantities at `s` up to `order`; `None` exactly on D = 0.
+pub(crate) fn point(dev: &Device, s: &[f64; 6], order: Order) -> Option<Point> {
     let (th, ph) = (s[THETA], s[PHI]);
     let (u1, u2, u3) = (s[THETA_DOT], s[PHI_DOT], s[THETA3_DOT]);
     let it = dev.input_transform_unchecked(th, ph)?;
     let f = it.f;
     let psi_dot = f[0] * u1 + f[1] * u2 + f[2] * u3;
+    let f13_dot = it.f_theta[2] * u1 + it.f_phi[2] * u2;
+    if order == Order::Values {
+        let w = dev.rotor_speeds_trig(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
+        return Some(Point {
+            psi_dot,
+            g_psi_dot: [0.0; 6],
+            h_psi_dot: [0.0; 36],
+            speeds: [w[0], w[1], w[2]],
+            g_speeds: [[0.0; 6]; 3],
+            f13_dot,
+            g_f13_dot: [0.0; 6],
+        });
+    }
     let mut g_psi_dot = [0.0; 6];
     g_psi_dot[THETA] = it.f_theta[0] * u1 + it.f_theta[1] * u2 + it.f_theta[2] * u3;
     g_psi_dot[PHI] = it.f_phi[0] * u1 + it.f_phi[1] * u2 + it.f_phi[2] * u3;
@@ -51,7 +72,7 @@ pub(crate) fn point(dev: &Device, s: &[f64; 6]) -> Option<Point> {
     g_psi_dot[THETA3_DOT] = f[2];
 
     let mut h_psi_dot = [0.0; 36];
-    {
+    if order == Order::Hessian {
         let mut set = |i: usize, j: usize, v: f64| {
             h_psi_dot[i * 6 + j] = v;
             h_psi_dot[j * 6 + i] = v;
@@ -68,11 +89,11 @@ pub(crate) fn point(dev: &Device, s: &[f64; 6]) -> Option<Point> {
 
     // Rotor speeds w = K M (ψ̇, θ̇, φ̇) for rotors 1, 2; w3 = θ̇3.
     let k = dev.rotor_gain();
-    let m = euler_rate_matrix(th, ph);
-    let (m_t, m_p) = euler_rate_partials(th, ph);
+    let m = euler_rate_matrix_trig(&it.sin_cos);
+    let (m_t, m_p) = euler_rate_partials(it.sin_cos);
     let v = Vector3::new(psi_dot, u1, u2);
     let km = k * m;
-    let w = km * v;
+    let w = dev.rotor_speeds_trig(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
     let e1 = Vector3::x();
     let dw = [
         k * (m_t * v) + km * e1 * g_psi_dot[THETA],
@@ -90,7 +111,6 @@ pub(crate) fn point(dev: &Device, s: &[f64; 6]) -> Option<Point> {
     }
     g_speeds[2][THETA3_DOT] = 1.0;
 
-    let f13_dot = it.f_theta[2] * u1 + it.f_phi[2] * u2;
     let mut g_f13_dot = [0.0; 6];
     g_f13_dot[THETA] = it.f_theta_theta[2] * u1 + it.f_theta_phi[2] * u2;
     g_f13_dot[PHI] = it.f_theta_phi[2] * u1 + it.f_phi_phi[2] * u2;
@@ -121,13 +141,29 @@ mod tests {
         )
         .unwrap();
         let s = [0.3, -0.2, 0.4, 0.7, -0.5, 1.1];
-        let p = point(&dev, &s).unwrap();
+        let p = point(&dev, &s, Order::Hessian).unwrap();
+        // The lower orders agree with the full point on what they compute.
+        let (v, g) = (
+            point(&dev, &s, Order::Values).unwrap(),
+            point(&dev, &s, Order::Gradients).unwrap(),
+        );
+        for q in [&v, &g] {
+            assert_eq!(q.psi_dot.to_bits(), p.psi_dot.to_bits());
+            assert_eq!(q.f13_dot.to_bits(), p.f13_dot.to_bits());
+            assert_eq!(q.speeds, p.speeds);
+        }
+        assert_eq!(g.g_psi_dot, p.g_psi_dot);
+        assert_eq!(g.g_speeds, p.g_speeds);
+        assert_eq!(g.g_f13_dot, p.g_f13_dot);
         let h = 1e-6;
         for j in 0..6 {
             let (mut sp, mut sm) = (s, s);
             sp[j] += h;
             sm[j] -= h;
-            let (a, b) = (point(&dev, &sp).unwrap(), point(&dev, &sm).unwrap());
+            let (a, b) = (
+                point(&dev, &sp, Order::Hessian).unwrap(),
+                point(&dev, &sm, Order::Hessian).unwrap(),
+            );
             let fd = |x: f64, y: f64| (x - y) / (2.0 * h);
             let close = |an: f64, fd: f64| (an - fd).abs() <= 1e-6 * (1.0 + fd.abs());
             assert!(

@@ -14,7 +14,7 @@ use clarabel::solver::SolverStatus;
 use nalgebra::Vector3;
 
 use super::feasibility::{check, Precheck};
-use super::point::{point, Point};
+use super::point::{point, Order, Point};
 use super::qp::Qp;
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
 use crate::device::Device;
@@ -71,6 +71,7 @@ const QUAD_PANELS: usize = 16;
 /// Basis values of one node: per channel, Hermite part and free functions as
 /// (value, d/dt, d²/dt²).
 struct Node {
+    tau: f64,
     weight: f64,
     herm: [[f64; 3]; 3],
     free: [Vec<[f64; 3]>; 3],
@@ -78,11 +79,10 @@ struct Node {
     need: f64,
 }
 
-/// A sample: state s = (θ, φ, θ3, θ̇, φ̇, θ̇3), its Jacobian in the coefficients (6 × nc,
-/// row-major) and the pointwise quantities.
+/// A sample: state s = (θ, φ, θ3, θ̇, φ̇, θ̇3) and the pointwise quantities; its Jacobian
+/// in the coefficients (6 × nc, row-major) goes to a buffer of the caller's.
 struct Sample {
     s: [f64; 6],
-    jac: Vec<f64>,
     point: Point,
 }
 
@@ -166,8 +166,8 @@ impl Problem {
             Some((prev, t0)) => {
                 let t = (t0 + tau * self.duration).min(prev.duration);
                 let had = prev
-                    .motion(t)
-                    .map_or(0.0, |m| (self.flat_sign * m.f13_dot).max(0.0));
+                    .f13_dot(t)
+                    .map_or(0.0, |d| (self.flat_sign * d).max(0.0));
                 need.min(CAP_FRACTION * had / (1.0 + FLAT_BACKOFF))
                     .max(CAP_FLOOR * need)
             }
@@ -183,6 +183,7 @@ impl Problem {
             free[ch] = f;
         }
         Node {
+            tau,
             weight,
             herm,
             free,
@@ -212,20 +213,21 @@ impl Problem {
         v
     }
 
-    fn sample(&self, node: &Node, c: &[f64], want_jac: bool) -> Option<Sample> {
+    /// The sample at `node` up to `order`; with gradients its Jacobian is written to `jac`
+    /// (6 × nc, row-major; left alone for [`Order::Values`]).
+    fn sample(&self, node: &Node, c: &[f64], order: Order, jac: &mut [f64]) -> Option<Sample> {
         let nc = self.nc;
+        let want_jac = order != Order::Values;
         let jets = [
             self.channel(node, c, 0),
             self.channel(node, c, 1),
             self.channel(node, c, 2),
         ];
-        let mut jac = if want_jac {
-            vec![0.0; 6 * nc]
-        } else {
-            Vec::new()
-        };
+        if want_jac {
+            jac[..6 * nc].iter_mut().for_each(|x| *x = 0.0);
+        }
         // Row of channel `ch`, derivative order `o`, scaled by `k`, added into state row `r`.
-        let add_row = |jac: &mut Vec<f64>, r: usize, ch: usize, o: usize, k: f64| {
+        let add_row = |jac: &mut [f64], r: usize, ch: usize, o: usize, k: f64| {
             if want_jac {
                 let off = self.offsets[ch];
                 for (j, b) in node.free[ch].iter().enumerate() {
@@ -239,7 +241,7 @@ impl Problem {
                     .iter()
                     .enumerate()
                 {
-                    add_row(&mut jac, r, *ch, *o, 1.0);
+                    add_row(jac, r, *ch, *o, 1.0);
                 }
                 [
                     jets[0][0], jets[1][0], jets[2][0], jets[0][1], jets[1][1], jets[2][1],
@@ -252,7 +254,7 @@ impl Problem {
                 ];
                 let (t3, t3d) = self.flat_theta3(&z)?;
                 for (r, (ch, o)) in [(0, (0, 0)), (1, (1, 0)), (3, (0, 1)), (4, (1, 1))] {
-                    add_row(&mut jac, r, ch, o, 1.0);
+                    add_row(jac, r, ch, o, 1.0);
                 }
                 if want_jac {
                     // (θ3, θ̇3) as functions of z by central differences, chained to the coefficients.
@@ -264,15 +266,15 @@ impl Problem {
                         let (a, b) = (self.flat_theta3(&zp)?, self.flat_theta3(&zm)?);
                         let (g3, g3d) = ((a.0 - b.0) / (2.0 * h), (a.1 - b.1) / (2.0 * h));
                         let (ch, o) = (zi % 3, zi / 3);
-                        add_row(&mut jac, 2, ch, o, g3);
-                        add_row(&mut jac, 5, ch, o, g3d);
+                        add_row(jac, 2, ch, o, g3);
+                        add_row(jac, 5, ch, o, g3d);
                     }
                 }
                 [z[0], z[1], t3, z[3], z[4], t3d]
             }
         };
-        let point = point(&self.dev, &s)?;
-        Some(Sample { s, jac, point })
+        let point = point(&self.dev, &s, order)?;
+        Some(Sample { s, point })
     }
 
     /// θ3 and θ̇3 from the flat jet z = (y, ẏ, ÿ) channel-major by derivative (eq. 15, 14).
@@ -286,16 +288,14 @@ impl Problem {
         Some((st.posture[3], st.rates[2]))
     }
 
-    /// Gradient row (nc) of a pointwise quantity with state gradient `g`.
-    fn chain(&self, sample: &Sample, g: &[f64; 6], out: &mut [f64]) {
+    /// Gradient row (nc) of a pointwise quantity with state gradient `g`, through a sample's
+    /// Jacobian `jac`.
+    fn chain(&self, jac: &[f64], g: &[f64; 6], out: &mut [f64]) {
         let nc = self.nc;
         out.iter_mut().for_each(|x| *x = 0.0);
-        if sample.jac.is_empty() {
-            return;
-        }
         for (r, gr) in g.iter().enumerate() {
             if *gr != 0.0 {
-                for (o, j) in out.iter_mut().zip(&sample.jac[r * nc..(r + 1) * nc]) {
+                for (o, j) in out.iter_mut().zip(&jac[r * nc..(r + 1) * nc]) {
                     *o += gr * j;
                 }
             }
@@ -305,7 +305,7 @@ impl Problem {
     /// Everything the merit function and the QP need at `c`: objective pieces, ψ(tf), and
     /// the constraints at the samples plus the θ3 range at the extra times `extra` (the
     /// extrema of θ3 found by [`Problem::theta3_extrema`]).
-    fn linearize(&self, c: &[f64], want_jac: bool, extra: &[f64]) -> Option<Lin> {
+    fn linearize(&self, c: &[f64], want_jac: bool, extra: &[Node]) -> Option<Lin> {
         let nc = self.nc;
         let mut lin = Lin {
             energy: 0.0,
@@ -334,14 +334,20 @@ impl Problem {
         };
         let mut hs = vec![0.0; 6 * nc];
         let mut row = vec![0.0; nc];
+        let mut jac = vec![0.0; 6 * nc];
+        let (quad_order, sample_order) = match (want_jac, lin.psi_hess.is_empty()) {
+            (false, _) => (Order::Values, Order::Values),
+            (true, true) => (Order::Gradients, Order::Gradients),
+            (true, false) => (Order::Hessian, Order::Gradients),
+        };
         // Quadrature nodes: ψ(tf) and the energy.
         let mut psi = self.psi0;
         for node in &self.quad {
-            let smp = self.sample(node, c, want_jac)?;
+            let smp = self.sample(node, c, quad_order, &mut jac)?;
             let p = &smp.point;
             psi += node.weight * p.psi_dot;
             if want_jac && self.family == Family::Angles {
-                self.chain(&smp, &p.g_psi_dot, &mut row);
+                self.chain(&jac, &p.g_psi_dot, &mut row);
                 for (a, b) in lin.psi_jac.iter_mut().zip(&row) {
                     *a += node.weight * b;
                 }
@@ -351,7 +357,7 @@ impl Problem {
                         for a in 0..nc {
                             let mut v = 0.0;
                             for j in 0..6 {
-                                v += p.h_psi_dot[i * 6 + j] * smp.jac[j * nc + a];
+                                v += p.h_psi_dot[i * 6 + j] * jac[j * nc + a];
                             }
                             hs[i * nc + a] = v;
                         }
@@ -360,7 +366,7 @@ impl Problem {
                         for b in a..nc {
                             let mut v = 0.0;
                             for i in 0..6 {
-                                v += smp.jac[i * nc + a] * hs[i * nc + b];
+                                v += jac[i * nc + a] * hs[i * nc + b];
                             }
                             lin.psi_hess[a * nc + b] += node.weight * v;
                         }
@@ -371,7 +377,7 @@ impl Problem {
                 lin.energy += node.weight * p.speeds[i] * p.speeds[i];
                 // With an anchor the energy is only reported, not minimised.
                 if want_jac && self.anchor.is_none() {
-                    self.chain(&smp, &p.g_speeds[i], &mut row);
+                    self.chain(&jac, &p.g_speeds[i], &mut row);
                     let w = node.weight;
                     for a in 0..nc {
                         lin.energy_grad[a] += w * p.speeds[i] * row[a];
@@ -411,7 +417,7 @@ impl Problem {
         };
         let mut g6 = [0.0; 6];
         for node in &self.samples {
-            let smp = self.sample(node, c, want_jac)?;
+            let smp = self.sample(node, c, sample_order, &mut jac)?;
             let s = &smp.s;
             let p = &smp.point;
             // θ3 range.
@@ -420,17 +426,23 @@ impl Problem {
                 g[k] = 1.0;
                 g
             };
-            self.chain(&smp, &unit(2), &mut row);
+            if want_jac {
+                self.chain(&jac, &unit(2), &mut row);
+            }
             let lo_b = lo + BACKOFF * range;
             let hi_b = hi - BACKOFF * range;
             push(&mut lin, (lo_b - s[2]) / range, &row, -1.0 / range);
             push(&mut lin, (s[2] - hi_b) / range, &row, 1.0 / range);
             // Euler margin on θ.
-            self.chain(&smp, &unit(0), &mut row);
+            if want_jac {
+                self.chain(&jac, &unit(0), &mut row);
+            }
             push(&mut lin, s[0] - theta_bound, &row, 1.0);
             push(&mut lin, -s[0] - theta_bound, &row, -1.0);
             // ḟ13 keeps its sign with a margin.
-            self.chain(&smp, &p.g_f13_dot, &mut row);
+            if want_jac {
+                self.chain(&jac, &p.g_f13_dot, &mut row);
+            }
             let need = node.need;
             let k = -self.flat_sign / need;
             let required = need * (1.0 + FLAT_BACKOFF);
@@ -448,7 +460,9 @@ impl Problem {
                     continue;
                 }
                 g6.copy_from_slice(&p.g_speeds[i]);
-                self.chain(&smp, &g6, &mut row);
+                if want_jac {
+                    self.chain(&jac, &g6, &mut row);
+                }
                 if let Some(l) = limited {
                     let lb = l * (1.0 - BACKOFF);
                     push(&mut lin, (p.speeds[i] - lb) / l, &row, 1.0 / l);
@@ -465,9 +479,8 @@ impl Problem {
         }
         // θ3 at its own extrema between the samples (exact rows: θ3 is a channel).
         let (lo_b, hi_b) = (lo + BACKOFF * range, hi - BACKOFF * range);
-        for &tau in extra {
-            let node = self.node(tau, 0.0);
-            let t3 = self.channel(&node, c, 2)[0];
+        for node in extra {
+            let t3 = self.channel(node, c, 2)[0];
             if want_jac {
                 row.iter_mut().for_each(|x| *x = 0.0);
                 let off = self.offsets[2];
@@ -764,13 +777,18 @@ const CLUSTER_SPACING: f64 = 0.0025;
 /// CLUSTER_SPACING within ±CLUSTER_HALF_WIDTH, so that when a step moves the peak (by up to
 /// the half width) it still falls between rows close enough that the overshoot there stays
 /// below the back-off. Times closer than half a spacing to an existing row are skipped.
-fn add_extrema(extra: &mut Vec<f64>, taus: Vec<f64>) {
+fn add_extrema(problem: &Problem, extra: &mut Vec<Node>, taus: Vec<f64>) {
     let k = (CLUSTER_HALF_WIDTH / CLUSTER_SPACING).round() as i32;
     for tau in taus {
         for j in -k..=k {
             let t = tau + f64::from(j) * CLUSTER_SPACING;
-            if t > 0.0 && t < 1.0 && extra.iter().all(|e| (e - t).abs() > 0.5 * CLUSTER_SPACING) {
-                extra.push(t);
+            if t > 0.0
+                && t < 1.0
+                && extra
+                    .iter()
+                    .all(|e| (e.tau - t).abs() > 0.5 * CLUSTER_SPACING)
+            {
+                extra.push(problem.node(t, 0.0));
             }
         }
     }
@@ -808,7 +826,7 @@ fn run_scp(
         reason,
     };
     let mut extra = Vec::new();
-    add_extrema(&mut extra, problem.theta3_extrema(c));
+    add_extrema(problem, &mut extra, problem.theta3_extrema(c));
     let Some(mut lin) = problem.linearize(c, true, &extra) else {
         return Err(stalled(
             None,
@@ -922,7 +940,7 @@ fn run_scp(
             };
             // Keep every extremum seen (the set only grows), so that the rows of successive
             // iterates agree and the trust-region test compares like with like.
-            add_extrema(&mut extra, problem.theta3_extrema(c));
+            add_extrema(problem, &mut extra, problem.theta3_extrema(c));
             lin = problem
                 .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
@@ -1035,17 +1053,18 @@ fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
     (v > x[0] && v < x[2]).then_some(v)
 }
 
-/// Check every constraint on a grid 10× denser than the samples (Chebyshev and uniform
-/// points), and at the parabolic vertex of every local extremum of θ3, the ḟ13 margin and
-/// the speeds, so that an excursion between grid points is caught too.
+/// Check every constraint on a grid 10× denser than the samples everywhere (Chebyshev
+/// points of 10× their number, plus both ends), and at the parabolic vertex of every local
+/// extremum of θ3, the ḟ13 margin and the speeds, so that an excursion between grid points
+/// is caught too.
 fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
     let n = 10 * problem.samples.len().max(10);
     let (lo, hi) = problem.limits.theta3;
     let theta_bound = core::f64::consts::FRAC_PI_2 - problem.limits.euler_margin;
-    let mut grid = chebyshev_samples(n);
-    grid.extend((0..=n).map(|k| k as f64 / n as f64));
-    grid.sort_by(f64::total_cmp);
-    grid.dedup();
+    let mut grid = Vec::with_capacity(n + 2);
+    grid.push(0.0);
+    grid.extend(chebyshev_samples(n));
+    grid.push(1.0);
     let mut failing = Vec::new();
     let mut points = Vec::with_capacity(grid.len());
     for &tau in &grid {
@@ -1141,9 +1160,9 @@ fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
         }
     }
     // One new sample per run of neighbouring failures (its middle), so that a refinement
-    // adds few, informative rows.
+    // adds few, informative rows. Neighbours: closer than the widest grid spacing, π/(2n).
     failing.sort_by(f64::total_cmp);
-    let spacing = 1.5 / n as f64;
+    let spacing = 2.0 / n as f64;
     let mut runs: Vec<Vec<f64>> = Vec::new();
     for tau in failing {
         match runs.last_mut() {
