@@ -54,6 +54,9 @@ const REPLAN_RHO0: f64 = 0.05;
 /// Violation of the backed-off constraints at the samples that a replan accepts (half the
 /// back-off: the true bounds hold there).
 const REPLAN_FEAS_TOL: f64 = 0.5 * BACKOFF;
+/// A replan's iterate that meets the constraints with |ψ(tf) − ψf| at most this (rad) first
+/// tries a ψ projection (see [`Problem::psi_projection`]) before another QP.
+const PROJECT_PSI: f64 = 1e-2;
 const RHO_MAX: f64 = 8.0;
 const RHO_MIN: f64 = 1e-12;
 const MU0: f64 = 100.0;
@@ -520,6 +523,24 @@ impl Problem {
         out
     }
 
+    /// The smallest change of `c` that zeroes the linearised ψ(tf) error: Δc = −e g/‖g‖²,
+    /// g = ∂ψ(tf)/∂c (one Gauss–Newton step on ψ alone, the least change in the anchored
+    /// objective ½‖c − c0‖²), with the values at the new iterate (`None` if it touches a
+    /// singular set or g = 0). For a replan whose iterate already meets the constraints, with
+    /// ψ(tf) close: the quadratic convergence of that step usually finishes it without a QP;
+    /// the caller accepts the new iterate only if it meets the constraints too.
+    fn psi_projection(&self, c: &[f64], lin: &Lin, extra: &[Node]) -> Option<(Vec<f64>, Lin)> {
+        let g = &lin.psi_jac;
+        let gg: f64 = g.iter().map(|x| x * x).sum();
+        if self.family != Family::Angles || !(gg > 0.0 && gg.is_finite()) {
+            return None;
+        }
+        let k = -lin.psi_err / gg;
+        let projected: Vec<f64> = c.iter().zip(g).map(|(a, b)| a + k * b).collect();
+        let at = self.linearize(&projected, false, extra)?;
+        Some((projected, at))
+    }
+
     fn objective_value(&self, lin: &Lin) -> f64 {
         if self.anchor.is_some() {
             return 0.5 * lin.anchor_offset.iter().map(|d| d * d).sum::<f64>();
@@ -837,8 +858,26 @@ fn run_scp(
     // samples (inside the true bounds) that lands ψ within PSI_ACCEPT is final; the dense
     // verification decides.
     let meets = |lin: &Lin| lin.violation() <= REPLAN_FEAS_TOL && lin.psi_err.abs() <= PSI_ACCEPT;
-    if !polish && meets(&lin) {
-        stats.first_feasible = true;
+    // The same, or a ψ projection from it that does (the projected iterate replaces `c`).
+    let finished = |c: &mut Vec<f64>, lin: &Lin, extra: &[Node], stats: &mut Stats| {
+        if meets(lin) {
+            stats.first_feasible = true;
+            return true;
+        }
+        if lin.violation() > REPLAN_FEAS_TOL || lin.psi_err.abs() > PROJECT_PSI {
+            return false;
+        }
+        match problem.psi_projection(c, lin, extra) {
+            Some((projected, at)) if meets(&at) => {
+                *c = projected;
+                stats.iterations += 1;
+                stats.first_feasible = true;
+                true
+            }
+            _ => false,
+        }
+    };
+    if !polish && finished(c, &lin, &extra, stats) {
         return Ok(());
     }
     let mut rho = if polish { RHO0 } else { REPLAN_RHO0 };
@@ -944,8 +983,7 @@ fn run_scp(
             lin = problem
                 .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
-            if !polish && meets(&lin) {
-                stats.first_feasible = true;
+            if !polish && finished(c, &lin, &extra, stats) {
                 return Ok(());
             }
             if ratio > 0.75 && step_norm > 0.9 * rho {
