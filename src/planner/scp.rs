@@ -291,6 +291,16 @@ impl Problem {
         Some((st.posture[3], st.rates[2]))
     }
 
+    /// The coefficients that state row `r` of a sample's Jacobian can depend on: its own
+    /// channel's, except θ3 and θ̇3 of the flat-output family (through eq. 15, all).
+    fn state_columns(&self, r: usize) -> core::ops::Range<usize> {
+        let ch = r % 3;
+        if self.family == Family::FlatOutputs && ch == 2 {
+            return 0..self.nc;
+        }
+        self.offsets[ch]..self.offsets[ch] + self.bases[ch].n_free
+    }
+
     /// Gradient row (nc) of a pointwise quantity with state gradient `g`, through a sample's
     /// Jacobian `jac`.
     fn chain(&self, jac: &[f64], g: &[f64; 6], out: &mut [f64]) {
@@ -298,7 +308,11 @@ impl Problem {
         out.iter_mut().for_each(|x| *x = 0.0);
         for (r, gr) in g.iter().enumerate() {
             if *gr != 0.0 {
-                for (o, j) in out.iter_mut().zip(&jac[r * nc..(r + 1) * nc]) {
+                let cols = self.state_columns(r);
+                for (o, j) in out[cols.clone()]
+                    .iter_mut()
+                    .zip(&jac[r * nc + cols.start..r * nc + cols.end])
+                {
                     *o += gr * j;
                 }
             }
@@ -335,7 +349,6 @@ impl Problem {
                 c.iter().zip(c0).map(|(a, b)| a - b).collect()
             }),
         };
-        let mut hs = vec![0.0; 6 * nc];
         let mut row = vec![0.0; nc];
         let mut jac = vec![0.0; 6 * nc];
         let (quad_order, sample_order) = match (want_jac, lin.psi_hess.is_empty()) {
@@ -354,24 +367,22 @@ impl Problem {
                 for (a, b) in lin.psi_jac.iter_mut().zip(&row) {
                     *a += node.weight * b;
                 }
-                // Sᵀ H S with S the state Jacobian.
+                // Sᵀ H S with S the state Jacobian (upper triangle), over the nonzeros of H
+                // and the columns where each row of S can be nonzero.
                 if !lin.psi_hess.is_empty() {
                     for i in 0..6 {
-                        for a in 0..nc {
-                            let mut v = 0.0;
-                            for j in 0..6 {
-                                v += p.h_psi_dot[i * 6 + j] * jac[j * nc + a];
+                        for j in 0..6 {
+                            let h = p.h_psi_dot[i * 6 + j];
+                            if h == 0.0 {
+                                continue;
                             }
-                            hs[i * nc + a] = v;
-                        }
-                    }
-                    for a in 0..nc {
-                        for b in a..nc {
-                            let mut v = 0.0;
-                            for i in 0..6 {
-                                v += jac[i * nc + a] * hs[i * nc + b];
+                            let cols_j = self.state_columns(j);
+                            for a in self.state_columns(i) {
+                                let sa = node.weight * h * jac[i * nc + a];
+                                for b in a.max(cols_j.start)..cols_j.end {
+                                    lin.psi_hess[a * nc + b] += sa * jac[j * nc + b];
+                                }
                             }
-                            lin.psi_hess[a * nc + b] += node.weight * v;
                         }
                     }
                 }
