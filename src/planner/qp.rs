@@ -65,7 +65,8 @@ impl Qp {
         CscMatrix::new(rows, cols, colptr, rowval, nzval)
     }
 
-    pub fn solve(&self) -> QpSolution {
+    /// Solve to Clarabel's gap and feasibility tolerance `tol`.
+    pub fn solve(&self, tol: f64) -> QpSolution {
         let n = self.n;
         let m = self.rows();
         let p = Self::csc(n, n, |r, c| if r <= c { self.p[r * n + c] } else { 0.0 });
@@ -74,13 +75,9 @@ impl Qp {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(200)
-            // Steps of an SCP need no more accuracy than this: feasibility and ψ(tf) of the
-            // iterates are evaluated exactly on their own (to 1e-8 and 1e-9), so an inexact
-            // step costs at most another step. Against 1e-7: 16 % fewer Clarabel iterations
-            // over a 120-maneuver sweep (fewer in 108 of 115), the same successes.
-            .tol_gap_abs(1e-5)
-            .tol_gap_rel(1e-5)
-            .tol_feas(1e-5)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
             .iterative_refinement_enable(false)
             .build()
             .expect("valid Clarabel settings");

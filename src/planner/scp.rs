@@ -57,6 +57,14 @@ const REPLAN_FEAS_TOL: f64 = 0.5 * BACKOFF;
 /// A replan's iterate that meets the constraints with |ψ(tf) − ψf| at most this (rad) first
 /// tries a ψ projection (see [`Problem::psi_projection`]) before another QP.
 const PROJECT_PSI: f64 = 1e-2;
+/// Clarabel's tolerance for a step: QP_TOL_FRACTION of the relative merit reduction the last
+/// step predicted, within [QP_TOL_MIN, QP_TOL_MAX], and tightened tenfold after a rejected
+/// step. Feasibility and ψ(tf) of every iterate are evaluated exactly by the SCP itself, so a
+/// loose QP far from the solution costs at most a step; near it, the predicted reduction
+/// must be resolved for the trust-region ratio and the stationarity test (OPT_TOL).
+const QP_TOL_MAX: f64 = 1e-5;
+const QP_TOL_MIN: f64 = 1e-7;
+const QP_TOL_FRACTION: f64 = 1e-2;
 const RHO_MAX: f64 = 8.0;
 const RHO_MIN: f64 = 1e-12;
 const MU0: f64 = 100.0;
@@ -570,12 +578,14 @@ impl Problem {
     /// energy Hessian plus λψ ∇²ψ(tf) (the Lagrangian curvature of the ψ constraint, with the
     /// multiplier of the previous QP), projected onto the positive semidefinite cone.
     /// Returns (Δc, model merit, new λψ), QP iterations and seconds.
+    #[allow(clippy::too_many_arguments)]
     fn step(
         &self,
         lin: &Lin,
         mu: f64,
         rho: f64,
         lambda_psi: f64,
+        tol: f64,
         stats: &mut Stats,
         hint: &mut Vec<bool>,
     ) -> Option<Step> {
@@ -702,7 +712,7 @@ impl Problem {
                     added_peak[l] = true;
                 }
             }
-            let sol = qp.solve();
+            let sol = qp.solve(tol);
             stats.qp_solves += 1;
             stats.qp_iterations += sol.iterations as usize;
             stats.qp_seconds += sol.seconds;
@@ -895,6 +905,7 @@ fn run_scp(
     let mut hint = Vec::new();
     let mut mu = MU0;
     let mut lambda_psi = 0.0;
+    let mut qp_tol = QP_TOL_MAX;
     let mut slow = 0;
     let mut loose = 0;
     let mut iters = 0;
@@ -903,7 +914,7 @@ fn run_scp(
         stats.iterations += 1;
         let merit = problem.merit(&lin, mu);
         let Some(Step { dc, model, lambda }) =
-            problem.step(&lin, mu, rho, lambda_psi, stats, &mut hint)
+            problem.step(&lin, mu, rho, lambda_psi, qp_tol, stats, &mut hint)
         else {
             rho *= 0.25;
             if rho < RHO_MIN {
@@ -915,6 +926,8 @@ fn run_scp(
             continue;
         };
         let pred = merit - model;
+        let next_tol =
+            (QP_TOL_FRACTION * pred / merit.abs().max(1.0)).clamp(QP_TOL_MIN, QP_TOL_MAX);
         let step_norm = dc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if pred <= OPT_TOL * merit.abs().max(1.0) || step_norm < 1e-13 {
             let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
@@ -949,7 +962,7 @@ fn run_scp(
                 }
                 lin.psi_err =
                     t.psi_err - lin.psi_jac.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
-                let res = problem.step(&lin, mu, rho, lambda_psi, stats, &mut hint);
+                let res = problem.step(&lin, mu, rho, lambda_psi, qp_tol, stats, &mut hint);
                 lin.ineq = ineq0;
                 lin.psi_err = psi0;
                 if let Some(Step {
@@ -979,6 +992,7 @@ fn run_scp(
             );
         }
         if ratio >= 0.1 {
+            qp_tol = next_tol;
             lambda_psi = lambda;
             *c = trial;
             let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
@@ -1022,6 +1036,7 @@ fn run_scp(
             }
         } else {
             rho = 0.25 * rho.min(step_norm);
+            qp_tol = (0.1 * qp_tol).max(QP_TOL_MIN);
             if rho < RHO_MIN {
                 let feasible = lin.violation() <= FEAS_TOL && lin.psi_err.abs() <= PSI_TOL;
                 if feasible {
