@@ -13,6 +13,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use flatfall::{
     Controller, ControllerConfig, Device, Error, FlatJet, Plant, PlantState, Reference,
 };
+use nalgebra::Vector4;
 
 /// The test manoeuvre's flat jet tabulated every T/2: the controller's two reference
 /// evaluations per sample become lookups, so the benches time the controller, not the
@@ -105,16 +106,32 @@ fn benches(c: &mut Criterion) {
     let table = Table::new(&r, config.sample_time);
     let plant = Plant::new(dev);
 
-    let t = 0.4;
-    let q = r.posture(t);
-    let mut controller = Controller::new(dev, table.clone(), config, t).unwrap();
-    let u = controller.rates();
+    // The controller steps through the test manoeuvre's samples, measured on the reference
+    // (zero error), as in a run: a step uses what the previous one left (the controller's
+    // state). After the last sample a new run starts from the first, with the integrator
+    // states reset: one step in 800 is a run's first.
+    let steps = (r.t_f / config.sample_time).round() as usize;
+    let samples: Vec<(f64, Vector4<f64>)> = (0..steps)
+        .map(|k| {
+            let t = k as f64 * config.sample_time;
+            (t, r.posture(t))
+        })
+        .collect();
+    let mut controller = Controller::new(dev, table.clone(), config, 0.0).unwrap();
+    let u0 = controller.rates();
+    let mut k = 0;
     timed(c, "controller step", Duration::from_nanos(100), || {
-        controller.set_rates(u);
-        black_box(controller.step(black_box(t), black_box(&q)).unwrap());
+        if k == steps {
+            k = 0;
+            controller.set_rates(u0);
+        }
+        let (t, q) = &samples[k];
+        black_box(controller.step(black_box(*t), black_box(q)).unwrap());
+        k += 1;
     });
 
-    let x = PlantState::at_rest(q);
+    let t = 0.4;
+    let x = PlantState::at_rest(r.posture(t));
     let command = r.rotor_speeds(t);
     timed(c, "RK4 plant step", Duration::from_nanos(150), || {
         black_box(
@@ -126,8 +143,6 @@ fn benches(c: &mut Criterion) {
 
     let mut controller = Controller::new(dev, table, config, 0.0).unwrap();
     let start = PlantState::at_rest(r.posture(0.0));
-    let u0 = controller.rates();
-    let steps = (r.t_f / config.sample_time).round() as usize;
     timed(
         c,
         "closed loop 0.8 s at 1 kHz",
