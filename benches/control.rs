@@ -35,16 +35,19 @@ impl Table {
 
 impl Reference for Table {
     fn jet(&self, t: f64) -> flatfall::Result<FlatJet> {
-        let k = (t / self.h).round();
-        if k >= 0.0 && (k as usize) < self.jets.len() {
-            Ok(self.jets[k as usize])
-        } else {
-            Err(Error::InvalidParameter {
-                what: "t",
-                value: t,
-                reason: "outside the tabulated reference",
-            })
+        // The nearest node, rounding by truncation: a call to `round` would add its own
+        // saving and restoring of the caller's registers to the time of each lookup.
+        let k = t / self.h + 0.5;
+        if k >= 0.0 {
+            if let Some(jet) = self.jets.get(k as usize) {
+                return Ok(*jet);
+            }
         }
+        Err(Error::InvalidParameter {
+            what: "t",
+            value: t,
+            reason: "outside the tabulated reference",
+        })
     }
 }
 
