@@ -49,8 +49,8 @@ use nalgebra::{Vector2, Vector3, Vector4};
 
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::flatness::{Decoupling, FlatJet};
-use crate::kinematics::{Reciprocal, SINGULAR_TOLERANCE};
+use crate::flatness::FlatJet;
+use crate::kinematics::{DTerms, SINGULAR_TOLERANCE};
 use crate::math::{sincos2, sincos_step};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
@@ -249,33 +249,43 @@ impl<R: Reference> Controller<R> {
     /// to hold until the next sample. See the module documentation for the law, the
     /// midpoint hold and the policies.
     pub fn step(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
-        check_all_finite("measured posture", measured.as_slice())?;
         let half = 0.5 * self.config.sample_time;
+        // The reference's jets depend on t alone: evaluated first, a call into the reference
+        // has few values live across it. They are checked below, in the order they are used.
+        let (jet, jet_m) = (self.reference.jet(t), self.reference.jet(t + half));
+        check_all_finite("measured posture", measured.as_slice())?;
         let u = self.u;
-        let trig = sincos2(measured[1], measured[2]);
         // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
-        // partials are computed before the law at the sample (and checked when the midpoint's
-        // law runs): that takes them off the chain from one law evaluation to the next.
-        let (theta_m, phi_m) = (measured[1] + u[0] * half, measured[2] + u[1] * half);
-        let (st, ct) = sincos_step(trig[0], trig[1], theta_m, theta_m - measured[1]);
-        let (sp, cp) = sincos_step(trig[2], trig[3], phi_m, phi_m - measured[2]);
-        let trig_m = [st, ct, sp, cp];
-        let rec_m = self.device.reciprocal(trig_m);
-        let at_sample = self.law(t, measured, &u, trig, self.device.reciprocal(trig))?;
-        let u_m = u + at_sample.w * half;
-        let psi_dot = at_sample.psi_dot(&Vector3::new(u[0], u[1], at_sample.u3));
+        // partials are computed first (and checked when the midpoint's law runs): the chain
+        // to the command starts at the measurement. The sample's sines and cosines follow
+        // from the midpoint's by angle addition, off that chain.
+        let (theta, phi) = (measured[1], measured[2]);
+        let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
+        let trig_m = sincos2(theta_m, phi_m);
+        let terms_m = self.device.d_terms(trig_m);
+        let (st, ct) = sincos_step(trig_m[0], trig_m[1], theta, theta - theta_m);
+        let (sp, cp) = sincos_step(trig_m[2], trig_m[3], phi, phi - phi_m);
+        let trig = [st, ct, sp, cp];
+        let jet = checked(jet)?;
+        let terms = self.device.d_terms(trig);
+        let r = self.reciprocal(ct, &terms)?;
+        let at_sample = self.outputs(&jet, measured, &u, &terms, r);
+        let (u3, _) = self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample)?;
+        let u_m = u + at_sample.w() * half;
         let q_m = Vector4::new(
-            measured[0] + psi_dot * half,
+            measured[0] + at_sample.psi_dot(u3) * half,
             theta_m,
             phi_m,
-            measured[3] + at_sample.u3 * half,
+            measured[3] + u3 * half,
         );
-        let mid = self.law(t + half, &q_m, &u_m, trig_m, rec_m)?;
-        let mut flags = mid.flags;
-        let mut rates = Vector3::new(u_m[0], u_m[1], mid.u3);
+        let jet_m = checked(jet_m)?;
+        let r_m = self.reciprocal(trig_m[1], &terms_m)?;
+        let mid = self.outputs(&jet_m, &q_m, &u_m, &terms_m, r_m);
+        let (u3_m, mut flags) = self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid)?;
+        let mut rates = Vector3::new(u_m[0], u_m[1], u3_m);
         let mut speeds = self
             .device
-            .rotor_speeds_trig(mid.psi_dot(&rates), &mid.trig, &rates);
+            .rotor_speeds_trig(mid.psi_dot(u3_m), &trig_m, &rates);
         let mut scale: f64 = 1.0;
         for (s, limit) in speeds.iter().zip(self.config.speed_limits.iter()) {
             if let Some(l) = *limit {
@@ -289,7 +299,7 @@ impl<R: Reference> Controller<R> {
             speeds *= scale;
             rates *= scale;
         }
-        let next_u = u + mid.w * self.config.sample_time - u_m * (1.0 - scale);
+        let next_u = u + mid.w() * self.config.sample_time - u_m * (1.0 - scale);
         // A diverging loop (gains far too high for the sample time, a plant far from the
         // model) overflows here first: stop with a typed error instead of commanding NaN.
         // The two rotor speeds and next_u cover the rest: the scale α ∈ [0, 1] and u3 (policy
@@ -311,77 +321,101 @@ impl<R: Reference> Controller<R> {
         })
     }
 
-    /// The control law of eq. (11), (13), (14), (17), (18) at (t, q, u), with the λ3 policy;
-    /// `trig` = (sin θ, cos θ, sin φ, cos φ) and `rec` D, 1/D and their partials there (`None`
-    /// for D = 0), not yet checked.
-    ///
-    /// f13's partials enter only through R = 1/D: with f1k = −(g, a3, c)_k R (DESIGN.md §2)
-    /// and g′ = h, λ3 = −ḟ13 = c Ṙ and
-    /// λ4 = ḟ11 θ̇ + ḟ12 φ̇ − θ3 u·∇²f13·u = −Ṙ (g θ̇ + a3 φ̇) − h R θ̇ φ̇ + c θ3 u·∇²R·u,
-    /// u = (θ̇, φ̇), which is what [`Decoupling::new`] computes from the whole transformation.
+    /// R = 1/D at a point with cos θ = `ct` and D's `terms`, after the checks of
+    /// [`Device::input_transform`] there; R³ (R's partials up to second order are R² and R³
+    /// times D's) must be finite too, which fails only for a device far outside any physical
+    /// range.
     #[inline(always)]
-    fn law(
+    fn reciprocal(&self, ct: f64, terms: &DTerms) -> Result<f64> {
+        self.device.check_d(ct, terms)?;
+        let r = 1.0 / terms.d;
+        if !(r * r * r).is_finite() {
+            return Err(self.device.reciprocal_overflow(terms));
+        }
+        Ok(r)
+    }
+
+    /// Steps 1 and 2 of the control law (eq. 11, 13, 18) at (q, u) for the reference `jet`
+    /// there, with D's `terms` and R = 1/D at (θ, φ).
+    ///
+    /// f11 = −g R, f12 = −a3 R, f13 = −c R (DESIGN.md §2), so with Ḋ = ∇D·u, u = (θ̇, φ̇):
+    /// f11 θ̇ + f12 φ̇ = −R (g θ̇ + a3 φ̇) and λ3 = −ḟ13 = c Ṙ = −c Ḋ R².
+    #[inline(always)]
+    fn outputs(
         &self,
-        t: f64,
+        jet: &FlatJet,
         q: &Vector4<f64>,
         u: &Vector2<f64>,
-        trig: [f64; 4],
-        rec: Option<Reciprocal>,
-    ) -> Result<Law> {
-        let jet = self.reference.jet(t)?;
-        let (y, yd, ydd) = (&jet.y, &jet.yd, &jet.ydd);
-        check_all_finite(
-            "reference",
-            &[
-                y[0], y[1], y[2], yd[0], yd[1], yd[2], ydd[0], ydd[1], ydd[2],
-            ],
-        )?;
+        terms: &DTerms,
+        r: f64,
+    ) -> Outputs {
         let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
-        let rec = self.device.check_reciprocal(trig[1], rec)?;
-        let (g, h, a3, c) = (rec.g, rec.h, self.device.an()[2], self.device.c());
-        let [r, r_t, r_p, r_tt, r_tp, r_pp] = rec.r;
+        let (a3, c) = (self.device.an()[2], self.device.c());
         let (u1, u2) = (u[0], u[1]);
-        let f = [-g * r, -a3 * r, -c * r];
-        // −∇f13 = c ∇R, and λ3 = −ḟ13.
-        let (c_t, c_p) = (c * r_t, c * r_p);
-        let lambda3 = c_t * u1 + c_p * u2;
-        let y = Vector3::new(theta, phi, psi - f[2] * theta3);
-        let yd = Vector3::new(u1, u2, f[0] * u1 + f[1] * u2 + lambda3 * theta3);
+        let r2 = r * r;
+        let d_dot = terms.d_theta * u1 + terms.d_phi * u2;
+        let gu = terms.g * u1 + a3 * u2;
+        let lambda3 = -c * d_dot * r2;
+        let y = Vector3::new(theta, phi, psi + c * r * theta3);
+        let yd = Vector3::new(u1, u2, -r * gu + lambda3 * theta3);
         let e = jet.y - y;
         let ed = jet.yd - yd;
         let v = jet.ydd + self.config.kv.component_mul(&ed) + self.config.kp.component_mul(&e);
-        let w = v.xy();
-        let r_dot = r_t * u1 + r_p * u2;
-        let hessian = (r_tt * u1 + r_tp * u2) * u1 + (r_tp * u1 + r_pp * u2) * u2;
-        let dec = Decoupling {
-            lambda: [
-                f[0] + c_t * theta3,
-                f[1] + c_p * theta3,
-                lambda3,
-                -r_dot * (g * u1 + a3 * u2) - h * r * u1 * u2 + c * theta3 * hessian,
-            ],
-        };
+        Outputs {
+            r,
+            r2,
+            gu,
+            d_dot,
+            e,
+            ed,
+            v,
+            lambda3,
+            c,
+        }
+    }
+
+    /// Step 3 of the control law (eq. 14, 17) for the hinge, with the λ3 policy: u3 at
+    /// (q, u) from its [`Outputs`] `out` and D's `terms` there, `trig` = (sin θ, cos θ,
+    /// sin φ, cos φ) (or the reference's own hinge rate with `hinge_feedforward`), and what
+    /// the policy did.
+    ///
+    /// With R = 1/D (DESIGN.md §2), Ṙ = −Ḋ R² and u·∇²R·u = R² (2 R Ḋ² − D̈) along
+    /// u = (θ̇, φ̇) (D̈ = u·∇²D·u):
+    /// λ1 θ̈ + λ2 φ̈ = −R (g θ̈ + a3 φ̈) − c θ3 R² ∇D·(θ̈, φ̈) and
+    /// λ4 = ḟ11 θ̇ + ḟ12 φ̇ − θ3 u·∇²f13·u = −Ṙ (g θ̇ + a3 φ̇) − h R θ̇ φ̇ + c θ3 u·∇²R·u,
+    /// which is what [`Decoupling::new`](crate::flatness::Decoupling::new) computes from the whole transformation.
+    #[inline(always)]
+    fn hinge_rate(
+        &self,
+        jet: &FlatJet,
+        q: &Vector4<f64>,
+        u: &Vector2<f64>,
+        trig: [f64; 4],
+        terms: &DTerms,
+        out: &Outputs,
+    ) -> Result<(f64, Flags)> {
         let mut flags = Flags::default();
         if self.config.hinge_feedforward {
-            let u3 = self.device.from_flat(&jet)?.rates[2];
-            return Ok(Law {
-                f,
-                trig,
-                e,
-                ed,
-                w,
-                u3,
-                lambda3,
-                flags,
-            });
+            // A copy made here: the call takes the jet by address.
+            let jet = *jet;
+            return Ok((self.device.from_flat(&jet)?.rates[2], flags));
         }
-        let raw = dec.theta3_dot(&w, v[2]);
+        let theta3 = q[3];
+        let a3 = self.device.an()[2];
+        let (u1, u2) = (u[0], u[1]);
+        let (r, r2, d_dot, c) = (out.r, out.r2, out.d_dot, out.c);
+        let w = out.w();
+        let lambda_w = -r * (terms.g * w[0] + a3 * w[1])
+            - c * theta3 * r2 * (terms.d_theta * w[0] + terms.d_phi * w[1]);
+        let hessian = r2 * (2.0 * r * d_dot * d_dot - terms.d_ddot(trig[0], trig[1], u1, u2));
+        let lambda4 = d_dot * r2 * out.gu - terms.h * r * u1 * u2 + c * theta3 * hessian;
+        let raw = (out.v[2] - lambda_w - lambda4) / out.lambda3;
         // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
-        // (0 at u = 0), compared in squares.
-        let grad2 = c_t * c_t + c_p * c_p;
-        let singular = lambda3 * lambda3
+        // (0 at u = 0), compared in squares: ∇f13 = c R² ∇D, so it is |Ḋ| < tol |∇D| |u|.
+        let grad2 = terms.d_theta * terms.d_theta + terms.d_phi * terms.d_phi;
+        let singular = d_dot * d_dot
             < SINGULAR_TOLERANCE * SINGULAR_TOLERANCE * grad2 * (u1 * u1 + u2 * u2)
-            || lambda3 == 0.0;
+            || d_dot == 0.0;
         let u3 = if singular || !raw.is_finite() {
             flags.decoupling_singular = true;
             0.0
@@ -391,17 +425,22 @@ impl<R: Reference> Controller<R> {
         } else {
             raw
         };
-        Ok(Law {
-            f,
-            trig,
-            e,
-            ed,
-            w,
-            u3,
-            lambda3,
-            flags,
-        })
+        Ok((u3, flags))
     }
+}
+
+/// A reference jet, checked to be finite.
+#[inline(always)]
+fn checked(jet: Result<FlatJet>) -> Result<FlatJet> {
+    let jet = jet?;
+    let (y, yd, ydd) = (&jet.y, &jet.yd, &jet.ydd);
+    check_all_finite(
+        "reference",
+        &[
+            y[0], y[1], y[2], yd[0], yd[1], yd[2], ydd[0], ydd[1], ydd[2],
+        ],
+    )?;
+    Ok(jet)
 }
 
 /// The error of a command that overflowed, naming the largest speed or integrator state.
@@ -422,24 +461,35 @@ fn diverged(speeds: &Vector3<f64>, next_u: &Vector2<f64>) -> Error {
     }
 }
 
-/// The law's output at one (t, q, u).
-struct Law {
-    /// f11, f12, f13 (eq. 7) at q.
-    f: [f64; 3],
-    /// (sin θ, cos θ, sin φ, cos φ) at q.
-    trig: [f64; 4],
+/// Steps 1 and 2 of the law at one (t, q, u): what the sample reports and the midpoint
+/// prediction needs, and the hinge rate is made of.
+struct Outputs {
+    /// R = 1/D and R² at q.
+    r: f64,
+    r2: f64,
+    /// g θ̇ + a3 φ̇ and Ḋ = ∇D·(θ̇, φ̇) at (q, u).
+    gu: f64,
+    d_dot: f64,
     e: Vector3<f64>,
     ed: Vector3<f64>,
-    w: Vector2<f64>,
-    u3: f64,
+    /// v of eq. (18).
+    v: Vector3<f64>,
     lambda3: f64,
-    flags: Flags,
+    /// c = n·b3 (f13 = −c R).
+    c: f64,
 }
 
-impl Law {
-    /// ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3 (first row of eq. 7) for rates u = (θ̇, φ̇, θ̇3).
+impl Outputs {
+    /// w = (v1, v2): (θ̈, φ̈) of eq. (17).
     #[inline]
-    fn psi_dot(&self, u: &Vector3<f64>) -> f64 {
-        self.f[0] * u[0] + self.f[1] * u[1] + self.f[2] * u[2]
+    fn w(&self) -> Vector2<f64> {
+        self.v.xy()
+    }
+
+    /// ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3 = −R (g θ̇ + a3 φ̇ + c θ̇3) (first row of eq. 7), for
+    /// these (θ̇, φ̇) and θ̇3 = `u3`.
+    #[inline]
+    fn psi_dot(&self, u3: f64) -> f64 {
+        -self.r * (self.gu + self.c * u3)
     }
 }

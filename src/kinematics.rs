@@ -112,11 +112,11 @@ impl InputTransform {
     }
 }
 
-/// D(θ, φ) and R = 1/D with their partial derivatives, at one point: what the closed forms
-/// f11 = −g R, f12 = −a3 R, f13 = −c R of [`InputTransform`] are made of, for callers that need
-/// only some of its values (the controller).
+/// D(θ, φ) with its gradient, and g, h, at one point: what the closed forms f11 = −g R,
+/// f12 = −a3 R, f13 = −c R (R = 1/D) of [`InputTransform`] and their partials are made of,
+/// for callers that need only some of them (the controller).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Reciprocal {
+pub(crate) struct DTerms {
     /// g(φ) = a1 sφ + a2 cφ.
     pub g: f64,
     /// h(φ) = g′(φ) = a1 cφ − a2 sφ.
@@ -124,11 +124,47 @@ pub(crate) struct Reciprocal {
     pub d: f64,
     pub d_theta: f64,
     pub d_phi: f64,
+}
+
+impl DTerms {
+    /// u·∇²D·u for u = (θ̇, φ̇), at the point with sin θ = `st`, cos θ = `ct`:
+    /// ∂²D/∂θ² = −D, ∂²D/∂θ∂φ = sθ g, ∂²D/∂φ² = −cθ h.
+    #[inline(always)]
+    pub fn d_ddot(&self, st: f64, ct: f64, u1: f64, u2: f64) -> f64 {
+        -self.d * u1 * u1 + 2.0 * st * self.g * u1 * u2 - ct * self.h * u2 * u2
+    }
+}
+
+/// D(θ, φ) and R = 1/D with their partial derivatives, at one point.
+#[derive(Clone, Copy, Debug)]
+struct Reciprocal {
+    terms: DTerms,
     /// R, ∂R/∂θ, ∂R/∂φ, ∂²R/∂θ², ∂²R/∂θ∂φ, ∂²R/∂φ².
-    pub r: [f64; 6],
+    r: [f64; 6],
 }
 
 impl Reciprocal {
+    /// R's partials from D's terms (D ≠ 0) at the point with sin θ = `st`, cos θ = `ct`.
+    #[inline(always)]
+    fn new(t: &DTerms, st: f64, ct: f64) -> Self {
+        let (d, d_t, d_p) = (t.d, t.d_theta, t.d_phi);
+        let d_tt = -d;
+        let d_tp = st * t.g;
+        let d_pp = -ct * t.h;
+        let r = 1.0 / d;
+        let r2 = r * r;
+        let r3 = r2 * r;
+        let r_t = -d_t * r2;
+        let r_p = -d_p * r2;
+        let r_tt = -d_tt * r2 + 2.0 * d_t * d_t * r3;
+        let r_tp = -d_tp * r2 + 2.0 * d_t * d_p * r3;
+        let r_pp = -d_pp * r2 + 2.0 * d_p * d_p * r3;
+        Reciprocal {
+            terms: *t,
+            r: [r, r_t, r_p, r_tt, r_tp, r_pp],
+        }
+    }
+
     /// True if R and its partials are finite, which is the test of f1k and all their partial
     /// derivatives being finite.
     ///
@@ -211,33 +247,42 @@ impl Device {
     }
 
     /// D, R = 1/D and their partials at (sin θ, cos θ, sin φ, cos φ), with the checks of
-    /// [`Device::input_transform`]: cos θ = 0 and D = 0 (margins below [`SINGULAR_TOLERANCE`])
-    /// fail, and so does an overflow of R's partials.
+    /// [`Device::input_transform`]: those of [`Device::check_d`], and an overflow of R's
+    /// partials fails.
     #[inline(always)]
-    pub(crate) fn reciprocal_trig(&self, trig: [f64; 4]) -> Result<Reciprocal> {
-        self.check_reciprocal(trig[1], self.reciprocal(trig))
-    }
-
-    /// The checks of [`Device::reciprocal_trig`], in the same order, on a
-    /// [`Device::reciprocal`] computed at a point with cos θ = `ct`.
-    #[inline(always)]
-    pub(crate) fn check_reciprocal(&self, ct: f64, rec: Option<Reciprocal>) -> Result<Reciprocal> {
-        check_margin(SingularSet::Euler, ct)?;
-        let rec = rec.ok_or(Error::Singular {
-            set: SingularSet::InputTransform,
-            value: 0.0,
-            tolerance: SINGULAR_TOLERANCE,
-        })?;
-        check_margin(SingularSet::InputTransform, rec.d / self.an_norm())?;
+    fn reciprocal_trig(&self, trig: [f64; 4]) -> Result<Reciprocal> {
+        let terms = self.d_terms(trig);
+        self.check_d(trig[1], &terms)?;
+        let rec = Reciprocal::new(&terms, trig[0], trig[1]);
         // Only a device far outside any physical range (|A n| near the smallest floats) makes
         // 1/D overflow here.
         if !rec.finite() {
-            return Err(Error::non_finite(
-                "input transformation",
-                [&rec.d, &self.an_norm()],
-            ));
+            return Err(self.reciprocal_overflow(&terms));
         }
         Ok(rec)
+    }
+
+    /// The checks of [`Device::input_transform`] on D's terms at a point with cos θ = `ct`,
+    /// in this order: cos θ = 0, D = 0 exactly, then D = 0 within [`SINGULAR_TOLERANCE`] (the
+    /// margin D/|A n|).
+    #[inline(always)]
+    pub(crate) fn check_d(&self, ct: f64, terms: &DTerms) -> Result<()> {
+        check_margin(SingularSet::Euler, ct)?;
+        if terms.d == 0.0 {
+            return Err(Error::Singular {
+                set: SingularSet::InputTransform,
+                value: 0.0,
+                tolerance: SINGULAR_TOLERANCE,
+            });
+        }
+        check_margin(SingularSet::InputTransform, terms.d / self.an_norm())
+    }
+
+    /// The error of R = 1/D or its partials overflowing at a point that passed
+    /// [`Device::check_d`].
+    #[cold]
+    pub(crate) fn reciprocal_overflow(&self, terms: &DTerms) -> Error {
+        Error::non_finite("input transformation", [&terms.d, &self.an_norm()])
     }
 
     /// As [`Device::input_transform`] without the singularity checks; `None` only if D = 0
@@ -246,42 +291,29 @@ impl Device {
         let (st, ct) = sincos(theta);
         let (sp, cp) = sincos(phi);
         let trig = [st, ct, sp, cp];
-        Some(self.transform_from(&self.reciprocal(trig)?, theta, phi, trig))
+        let terms = self.d_terms(trig);
+        if terms.d == 0.0 {
+            return None;
+        }
+        let rec = Reciprocal::new(&terms, st, ct);
+        Some(self.transform_from(&rec, theta, phi, trig))
     }
 
-    /// [`Reciprocal`] at (sin θ, cos θ, sin φ, cos φ), unchecked; `None` if D = 0.
+    /// [`DTerms`] at (sin θ, cos θ, sin φ, cos φ).
     #[inline(always)]
-    pub(crate) fn reciprocal(&self, [st, ct, sp, cp]: [f64; 4]) -> Option<Reciprocal> {
+    pub(crate) fn d_terms(&self, [st, ct, sp, cp]: [f64; 4]) -> DTerms {
         let a = self.an();
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
         let g = a[0] * sp + a[1] * cp;
         let h = a[0] * cp - a[1] * sp;
         let d = ct * h + a[2] * st;
-        if d == 0.0 {
-            return None;
-        }
-        let d_t = -st * h + a[2] * ct;
-        let d_p = -ct * g;
-        let d_tt = -d;
-        let d_tp = st * g;
-        let d_pp = -ct * h;
-        // R = 1/D and its derivatives.
-        let r = 1.0 / d;
-        let r2 = r * r;
-        let r3 = r2 * r;
-        let r_t = -d_t * r2;
-        let r_p = -d_p * r2;
-        let r_tt = -d_tt * r2 + 2.0 * d_t * d_t * r3;
-        let r_tp = -d_tp * r2 + 2.0 * d_t * d_p * r3;
-        let r_pp = -d_pp * r2 + 2.0 * d_p * d_p * r3;
-        Some(Reciprocal {
+        DTerms {
             g,
             h,
             d,
-            d_theta: d_t,
-            d_phi: d_p,
-            r: [r, r_t, r_p, r_tt, r_tp, r_pp],
-        })
+            d_theta: -st * h + a[2] * ct,
+            d_phi: -ct * g,
+        }
     }
 
     /// The input transformation from D and R's partials at (θ, φ), `trig` its sines and cosines.
@@ -294,7 +326,8 @@ impl Device {
         trig: [f64; 4],
     ) -> InputTransform {
         let (a3, c) = (self.an()[2], self.c());
-        let (g, h) = (rec.g, rec.h);
+        let t = &rec.terms;
+        let (g, h) = (t.g, t.h);
         let [r, r_t, r_p, r_tt, r_tp, r_pp] = rec.r;
         // f11 = −g R; f12 = −a3 R; f13 = −c R.
         let f = [-g * r, -a3 * r, -c * r];
@@ -304,9 +337,9 @@ impl Device {
         let f_theta_phi = [-h * r_t - g * r_tp, -a3 * r_tp, -c * r_tp];
         let f_phi_phi = [g * r - 2.0 * h * r_p - g * r_pp, -a3 * r_pp, -c * r_pp];
         InputTransform {
-            d: rec.d,
-            d_theta: rec.d_theta,
-            d_phi: rec.d_phi,
+            d: t.d,
+            d_theta: t.d_theta,
+            d_phi: t.d_phi,
             f,
             f_theta,
             f_phi,
@@ -348,7 +381,7 @@ impl Device {
 
     /// [`Device::rotor_speeds_with`] from ψ̇ and (sin θ, cos θ, sin φ, cos φ): ω0 = M (ψ̇, θ̇, φ̇)
     /// (eq. 1, written out without M's zeros) and the x0, z0 rows of −B⁻¹ A ω0.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn rotor_speeds_trig(
         &self,
         psi_dot: f64,

@@ -396,7 +396,7 @@ impl Trajectory {
 
     /// ḟ13 = (∂f13/∂θ) θ̇ + (∂f13/∂φ) φ̇ at time t (eq. 7; the flat map of eq. 15 needs it of
     /// one sign, DESIGN.md §4): [`Motion::f13_dot`] without the rest of the motion. For the
-    /// Angles family it takes two channels and D with its partials (f13 = −c/D, so
+    /// Angles family it takes two channels and D with its gradient (f13 = −c/D, so
     /// ∇f13 = −c ∇(1/D)); with the same errors as [`Trajectory::motion`].
     pub fn f13_dot(&self, t: f64) -> Result<f64> {
         if self.family == Family::FlatOutputs {
@@ -410,8 +410,15 @@ impl Trajectory {
         crate::plant::check_finite("trajectory value", [th, ph, th_d, ph_d].iter())?;
         let (st, ct) = crate::math::sincos(th);
         let (sp, cp) = crate::math::sincos(ph);
-        let rec = self.device.reciprocal_trig([st, ct, sp, cp])?;
-        Ok(-self.device.c() * (rec.r[1] * th_d + rec.r[2] * ph_d))
+        let terms = self.device.d_terms([st, ct, sp, cp]);
+        self.device.check_d(ct, &terms)?;
+        // ∇(1/D) = −∇D/D², so ḟ13 = c (∇D·(θ̇, φ̇))/D².
+        let r = 1.0 / terms.d;
+        let f13_dot = self.device.c() * r * r * (terms.d_theta * th_d + terms.d_phi * ph_d);
+        if !f13_dot.is_finite() {
+            return Err(self.device.reciprocal_overflow(&terms));
+        }
+        Ok(f13_dot)
     }
 
     /// Everything at time t ∈ [0, T]: posture, rates, rotor speeds, flat outputs. Fails if
