@@ -16,19 +16,36 @@
 //! continuous one: with the paper's gains that leaves errors of order T·(jerk of the
 //! reference)/Kp, which the hinge, with its tiny authority λ3, turns into large θ3 excursions.
 //! [`Controller::step`] therefore holds the law's value at the middle of the interval (the
-//! explicit midpoint rule on the closed loop, second order in T):
+//! explicit midpoint rule on the closed loop, second order in T), with one evaluation of the
+//! law per sample, there:
 //!
-//! 1. the law at (t_k, q_k, u_k), q_k measured, gives w_k, u3_k and the reported error e_k;
-//! 2. the state is predicted to t_m = t_k + T/2: u_m = u_k + w_k T/2,
-//!    q_m = q_k + (ψ̇, u1, u2, u3_k) T/2, ψ̇ = f11 u1 + f12 u2 + f13 u3_k (eq. 7);
+//! 1. at the sample (t_k, q_k, u_k), q_k measured: e_k, ė_k (eq. 11, 13, 18) and λ3 (eq. 14),
+//!    which the command reports, and w_k = (v1, v2) (eq. 17–18), which needs only y1 = θ,
+//!    y2 = φ and u_k;
+//! 2. the state is predicted to t_m = t_k + T/2: u_m = u_k + w_k T/2 and
+//!    q_m = q_k + (ψ̇, u1, u2, ũ3) T/2, ψ̇ = f11 u1 + f12 u2 + f13 ũ3 (eq. 7 at q_k), where ũ3
+//!    is the hinge rate of the previous command (after its saturation scale);
 //! 3. the law at (t_m, q_m, u_m) gives w_m, u3_m;
 //! 4. the command realises (u_m, u3_m) at (θ_m, φ_m), and u_{k+1} = u_k + w_m T.
+//!
+//! Of the midpoint state only ψ_m and θ3_m need a hinge rate at t_k. The law's own, u3_k,
+//! would take the decoupling (eq. 14, 17) at the sample as well, in series with the
+//! midpoint's. ũ3 is the law's value at the previous midpoint t_k − T/2, so (away from the
+//! switches of the λ3 policy) it differs from u3_k by O(T): q_m is still predicted to O(T²),
+//! and the loop stays second order in T. A step without a previous command to go by — a new
+//! controller's first, and the first after [`Controller::set_rates`] (a new run) or
+//! [`Controller::set_reference`] (the last command followed another reference) — takes
+//! ũ3 = u3_k from the law at the sample, λ3 policy included: that step is the explicit
+//! midpoint rule with two evaluations of the law. A step that fails leaves ũ3 as it was, with
+//! the rest of the state. With `hinge_feedforward` the midpoint law feeds back only θ and φ,
+//! and ũ3 does not reach the command.
 //!
 //! # Policies
 //!
 //! *Decoupling near λ3 = 0 (ḟ13 → 0, eq. 14).* The hinge rate u3 = (…)/λ3 grows without
-//! bound as λ3 → 0. Two rules keep it finite at both evaluations of a sample; [`Flags`] report
-//! what they did to the command (the midpoint evaluation):
+//! bound as λ3 → 0. Two rules keep it finite wherever the law gives u3 (at the midpoint, and
+//! at the sample of a step without a previous command); [`Flags`] report what they did to the
+//! command (the midpoint's):
 //! - when the normalised margin |ḟ13|/(|∇f13| |u|) is below [`SINGULAR_TOLERANCE`] (this
 //!   includes u = 0) or the quotient is not finite, the y3 channel is not controllable at this
 //!   instant: u3 = 0 (the hinge is held) and `decoupling_singular` is set;
@@ -198,6 +215,9 @@ pub struct Controller<R> {
     config: ControllerConfig,
     /// Prolongation states (u1, u2) = (θ̇, φ̇) (eq. 10).
     u: Vector2<f64>,
+    /// The hinge rate θ̇3 of the last command (after the saturation scale), which predicts θ3
+    /// over the first half of the next sample; `None` before a run's first command.
+    held_hinge_rate: Option<f64>,
 }
 
 impl<R: Reference> Controller<R> {
@@ -212,6 +232,7 @@ impl<R: Reference> Controller<R> {
             reference,
             config,
             u: jet.yd.xy(),
+            held_hinge_rate: None,
         })
     }
 
@@ -231,8 +252,11 @@ impl<R: Reference> Controller<R> {
     }
 
     /// Replace the reference (for example with a new plan); the integrator states are kept.
+    /// The next step predicts its midpoint as a run's first step does (see the module
+    /// documentation): the last command followed the old reference's law.
     pub fn set_reference(&mut self, reference: R) {
         self.reference = reference;
+        self.held_hinge_rate = None;
     }
 
     /// The integrator states (u1, u2) = (θ̇, φ̇) of eq. (10).
@@ -240,9 +264,11 @@ impl<R: Reference> Controller<R> {
         self.u
     }
 
-    /// Set the integrator states (u1, u2).
+    /// Set the integrator states (u1, u2), for example to start a new run: the next step is
+    /// then a run's first (see the module documentation).
     pub fn set_rates(&mut self, u: Vector2<f64>) {
         self.u = u;
+        self.held_hinge_rate = None;
     }
 
     /// One sample at time `t` with measured posture (ψ, θ, φ, θ3): the rotor-speed commands
@@ -270,7 +296,15 @@ impl<R: Reference> Controller<R> {
         let terms = self.device.d_terms(trig);
         let r = self.reciprocal(ct, &terms)?;
         let at_sample = self.outputs(&jet, measured, &u, &terms, r);
-        let (u3, _) = self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample)?;
+        // The hinge rate over the first half of the sample: the last command's, or on a
+        // run's first step the law's at the sample (its flags do not reach the command).
+        let u3 = match self.held_hinge_rate {
+            Some(u3) => u3,
+            None => {
+                self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample)?
+                    .0
+            }
+        };
         let u_m = u + at_sample.w() * half;
         let q_m = Vector4::new(
             measured[0] + at_sample.psi_dot(u3) * half,
@@ -310,6 +344,7 @@ impl<R: Reference> Controller<R> {
             return Err(diverged(&speeds, &next_u));
         }
         self.u = next_u;
+        self.held_hinge_rate = Some(rates[2]);
         Ok(Command {
             rotor_speeds: speeds,
             rates,

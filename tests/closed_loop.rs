@@ -575,8 +575,9 @@ fn controller_rejects_bad_input_and_keeps_its_state() {
     }
 }
 
-/// The law of eq. (11)–(18) and the midpoint hold written with the public maps (the whole
-/// input transformation, `Device::decoupling`, `Device::rotor_speeds`): (w, u3, e, ė, λ3).
+/// The law of eq. (11)–(18) written with the public maps (the whole input transformation,
+/// `Device::decoupling`): (w, u3, e, ė, λ3) at (q, u) for the reference jet there, u3 without
+/// the λ3 policy.
 fn law_by_public_maps(
     dev: &Device,
     config: &ControllerConfig,
@@ -600,6 +601,42 @@ fn law_by_public_maps(
     (v.xy(), u3, e, ed, dec.lambda[2])
 }
 
+/// What one sample commands and reports by the module documentation's scheme, with the public
+/// maps: the law at the sample (t, q, u) for e, ė, λ3 and w; the midpoint state predicted with
+/// the hinge rate `held` of the previous command, or, without one, with the law's u3 at the
+/// sample; the law at the midpoint; the rotor speeds there. (rates, rotor speeds, e, ė, λ3,
+/// next u).
+#[allow(clippy::type_complexity)]
+fn sample_by_public_maps(
+    dev: &Device,
+    config: &ControllerConfig,
+    r: &PostureReference,
+    t: f64,
+    q: &Vector4<f64>,
+    u: &Vector2<f64>,
+    held: Option<f64>,
+) -> (
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+    Vector3<f64>,
+    f64,
+    Vector2<f64>,
+) {
+    let half = 0.5 * config.sample_time;
+    let (w, u3, e, ed, lambda3) = law_by_public_maps(dev, config, &r.jet(t).unwrap(), q, u);
+    let u3 = held.unwrap_or(u3);
+    let it = dev.input_transform(q[1], q[2]).unwrap();
+    let psi_dot = it.psi_dot(&Vector3::new(u[0], u[1], u3));
+    let q_m = q + Vector4::new(psi_dot, u[0], u[1], u3) * half;
+    let u_m = u + w * half;
+    let (w_m, u3_m, ..) = law_by_public_maps(dev, config, &r.jet(t + half).unwrap(), &q_m, &u_m);
+    let rates = Vector3::new(u_m[0], u_m[1], u3_m);
+    let speeds = dev.rotor_speeds(q_m[1], q_m[2], &rates).unwrap();
+    let next = u + w_m * config.sample_time;
+    (rates, speeds, e, ed, lambda3, next)
+}
+
 #[test]
 fn a_step_matches_the_law_written_with_the_public_maps() {
     let skewed = Device::new(
@@ -610,14 +647,17 @@ fn a_step_matches_the_law_written_with_the_public_maps() {
     )
     .unwrap();
     assert!(skewed.an()[2].abs() > 1e-4, "f12 must not vanish");
-    let mut checked = 0;
+    let close = |a: &[f64], b: &[f64]| {
+        let scale = b.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+    };
+    let mut checked = [0, 0];
     for dev in [Device::paper_laptop(), skewed] {
         let r = PostureReference::brisk(dev);
         let config = ControllerConfig {
             hinge_rate_limit: 1e6,
             ..ControllerConfig::default()
         };
-        let half = 0.5 * config.sample_time;
         for k in 1..40 {
             let t = 0.02 * k as f64;
             // Off the reference, so that every error and the decoupling terms are non-zero.
@@ -625,39 +665,57 @@ fn a_step_matches_the_law_written_with_the_public_maps() {
             let u = r.rates(t).xy() + Vector2::new(0.02, -0.03);
             let mut c = Controller::new(dev, r.clone(), config, t).unwrap();
             c.set_rates(u);
-            let cmd = c.step(t, &q).unwrap();
-            if cmd.flags.any() {
-                continue;
+            // A run's first step (no previous command), then the next sample's, which predicts
+            // its midpoint with the first step's hinge rate. Both off the reference.
+            let t2 = t + config.sample_time;
+            let q2 = r.posture(t2) + Vector4::new(-2e-3, 1e-3, 2e-3, -3e-3);
+            let first = c.step(t, &q).unwrap();
+            let u2 = c.rates();
+            let second = c.step(t2, &q2).unwrap();
+            for (i, (cmd, t, q, u, held, next)) in [
+                (first, t, q, u, None, u2),
+                (second, t2, q2, u2, Some(first.rates[2]), c.rates()),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                if cmd.flags.any() {
+                    continue;
+                }
+                let (rates, speeds, e, ed, lambda3, next_u) =
+                    sample_by_public_maps(&dev, &config, &r, t, &q, &u, held);
+                assert!(close(cmd.rates.as_slice(), rates.as_slice()), "t = {t}");
+                assert!(
+                    close(cmd.rotor_speeds.as_slice(), speeds.as_slice()),
+                    "t = {t}"
+                );
+                assert!(close(cmd.flat_error.as_slice(), e.as_slice()), "t = {t}");
+                assert!(
+                    close(cmd.flat_error_rate.as_slice(), ed.as_slice()),
+                    "t = {t}"
+                );
+                assert!(close(&[cmd.lambda3], &[lambda3]), "t = {t}");
+                assert!(close(next.as_slice(), next_u.as_slice()), "t = {t}");
+                checked[i] += 1;
             }
-            let (w, u3, e, ed, lambda3) =
-                law_by_public_maps(&dev, &config, &r.jet(t).unwrap(), &q, &u);
-            let it = dev.input_transform(q[1], q[2]).unwrap();
-            let u_m = u + w * half;
-            let psi_dot = it.psi_dot(&Vector3::new(u[0], u[1], u3));
-            let q_m = q + Vector4::new(psi_dot, u[0], u[1], u3) * half;
-            let jet_m = r.jet(t + half).unwrap();
-            let (w_m, u3_m, ..) = law_by_public_maps(&dev, &config, &jet_m, &q_m, &u_m);
-            let rates = Vector3::new(u_m[0], u_m[1], u3_m);
-            let speeds = dev.rotor_speeds(q_m[1], q_m[2], &rates).unwrap();
-            let close = |a: &[f64], b: &[f64]| {
-                let scale = b.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
-                a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-9 * scale)
+            // The held hinge rate changes the command, and a new run or a new reference drops
+            // it: the step is then a run's first, as a new controller's.
+            let fresh = |u: Vector2<f64>| {
+                let mut c = Controller::new(dev, r.clone(), config, t2).unwrap();
+                c.set_rates(u);
+                c.step(t2, &q2).unwrap()
             };
-            assert!(close(cmd.rates.as_slice(), rates.as_slice()), "t = {t}");
-            assert!(
-                close(cmd.rotor_speeds.as_slice(), speeds.as_slice()),
-                "t = {t}"
-            );
-            assert!(close(cmd.flat_error.as_slice(), e.as_slice()), "t = {t}");
-            assert!(
-                close(cmd.flat_error_rate.as_slice(), ed.as_slice()),
-                "t = {t}"
-            );
-            assert!(close(&[cmd.lambda3], &[lambda3]), "t = {t}");
-            let next = u + w_m * config.sample_time;
-            assert!(close(c.rates().as_slice(), next.as_slice()), "t = {t}");
-            checked += 1;
+            assert_ne!(second, fresh(u2), "t = {t}");
+            c.set_rates(u2);
+            assert_eq!(c.step(t2, &q2).unwrap(), fresh(u2), "t = {t}");
+            let u3 = c.rates();
+            c.set_reference(r.clone());
+            assert_eq!(c.rates(), u3);
+            assert_eq!(c.step(t2, &q2).unwrap(), fresh(u3), "t = {t}");
         }
     }
-    assert!(checked > 60, "{checked} steps compared");
+    assert!(
+        checked.iter().all(|&n| n > 60),
+        "{checked:?} steps compared"
+    );
 }
