@@ -384,12 +384,12 @@ pub(crate) fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()>
     }
 }
 
-/// True if every value is finite, without a branch per value: x − x is 0 for a finite x and
-/// NaN for ±∞ and NaN, so the sum of the differences is 0 exactly when all values are finite.
+/// True if every value is finite, with one multiplication per value and no branch: 0·x is
+/// ±0 for a finite x and NaN for ±∞ and NaN, so 0 times all the values is 0 exactly when all
+/// are finite.
 #[inline]
-#[allow(clippy::eq_op)] // v - v is the test, not a mistake
 pub(crate) fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(0.0, |sum, v| sum + (v - v)) == 0.0
+    values.iter().fold(0.0, |product, v| product * v) == 0.0
 }
 
 #[cold]
@@ -417,4 +417,32 @@ pub(crate) fn check_finite<'a>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    /// Finite values of every kind pass, in any order; one ±∞ or NaN anywhere fails.
+    #[test]
+    fn all_finite_tells_finite_from_infinite_and_nan() {
+        let finite = [
+            0.0,
+            -0.0,
+            f64::MIN_POSITIVE / 4.0,
+            -1.5,
+            f64::MAX,
+            f64::MIN,
+            1e-300,
+        ];
+        assert!(all_finite(&[]));
+        assert!(all_finite(&finite));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            for i in 0..=finite.len() {
+                let mut values = finite.to_vec();
+                values.insert(i, bad);
+                assert!(!all_finite(&values), "{bad} at {i}");
+            }
+        }
+    }
 }
