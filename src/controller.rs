@@ -317,9 +317,20 @@ impl<R: Reference> Controller<R> {
         let mid = self.outputs(&jet_m, &q_m, &u_m, &terms_m, r_m);
         let (u3_m, mut flags) = self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid)?;
         let mut rates = Vector3::new(u_m[0], u_m[1], u3_m);
-        let mut speeds = self
-            .device
-            .rotor_speeds_trig(mid.psi_dot(u3_m), &trig_m, &rates);
+        // The rotor speeds are affine in u3 (through ψ̇ = −R (g θ̇ + a3 φ̇) − R c u3, eq. 7):
+        // the rest is formed while u3 is computed.
+        let speeds_0 = self.device.rotor_speeds_trig(
+            mid.psi_dot(0.0),
+            &trig_m,
+            &Vector3::new(u_m[0], u_m[1], 0.0),
+        );
+        let per_psi_dot = self.device.psi_dot_rotor_speeds(&trig_m);
+        let psi_dot_u3 = -mid.r * mid.c * u3_m;
+        let mut speeds = Vector3::new(
+            speeds_0[0] + per_psi_dot[0] * psi_dot_u3,
+            speeds_0[1] + per_psi_dot[1] * psi_dot_u3,
+            u3_m,
+        );
         let mut scale: f64 = 1.0;
         for (s, limit) in speeds.iter().zip(self.config.speed_limits.iter()) {
             if let Some(l) = *limit {
@@ -444,7 +455,9 @@ impl<R: Reference> Controller<R> {
             - c * theta3 * r2 * (terms.d_theta * w[0] + terms.d_phi * w[1]);
         let hessian = r2 * (2.0 * r * d_dot * d_dot - terms.d_ddot(trig[0], trig[1], u1, u2));
         let lambda4 = d_dot * r2 * out.gu - terms.h * r * u1 * u2 + c * theta3 * hessian;
-        let raw = (out.v[2] - lambda_w - lambda4) / out.lambda3;
+        // 1/λ3 = −D²/(c Ḋ) needs only D and Ḋ, so it is formed alongside R rather than
+        // after the numerator.
+        let raw = (out.v[2] - lambda_w - lambda4) * (-(terms.d * terms.d) / (c * d_dot));
         // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
         // (0 at u = 0), compared in squares: ∇f13 = c R² ∇D, so it is |Ḋ| < tol |∇D| |u|.
         let grad2 = terms.d_theta * terms.d_theta + terms.d_phi * terms.d_phi;

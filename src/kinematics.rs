@@ -398,6 +398,16 @@ impl Device {
         Vector3::new(row(0), row(1), u[2])
     }
 
+    /// ∂(θ̇1, θ̇2)/∂ψ̇ of [`Device::rotor_speeds_trig`] at (sin θ, cos θ, sin φ, cos φ): the
+    /// x0 and z0 rows of −B⁻¹ A times M e1 (eq. 1).
+    #[inline(always)]
+    pub(crate) fn psi_dot_rotor_speeds(&self, &[st, ct, sp, cp]: &[f64; 4]) -> [f64; 2] {
+        let m = [ct * cp, -ct * sp, st];
+        let g = self.rotor_gain();
+        let row = |i: usize| g[(i, 0)] * m[0] + g[(i, 1)] * m[1] + g[(i, 2)] * m[2];
+        [row(0), row(1)]
+    }
+
     /// (ψ̇, θ̇, φ̇, θ̇3) from the rotor speeds through eq. (6) (the plant's right-hand side).
     pub fn posture_rates(
         &self,
