@@ -1462,10 +1462,19 @@ fn solve(
                 violation: st.violation,
                 psi_error: st.psi_error,
                 message: format!(
-                    "planner did not converge ({}) after {} iterations: worst normalised constraint violation {:.3e}, \
-                     psi(tf) misses the target by {:.3e} deg{}",
+                    "planner did not converge ({}) after {} iterations{}: worst normalised constraint violation \
+                     {:.3e}, psi(tf) misses the target by {:.3e} deg{}",
                     st.reason,
                     stats.iterations,
+                    if rounds > 0 {
+                        format!(
+                            " in all, over {} rounds (a round resumes from the last iterate when the dense \
+                             verification finds points that violate a constraint)",
+                            rounds + 1
+                        )
+                    } else {
+                        String::new()
+                    },
                     st.violation,
                     st.psi_error.to_degrees(),
                     if st.psi_error.abs() > 1e-2 {
