@@ -35,8 +35,9 @@ pub(crate) fn sincos(x: f64) -> (f64, f64) {
 }
 
 /// [`sincos`] of two angles: (sin a, cos a, sin b, cos b), with one branch on both being in
-/// the kernels' range.
-#[inline]
+/// the kernels' range. Always inlined: as a call it made the RK4 step save and restore its
+/// live float registers around it.
+#[inline(always)]
 pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
     let in_range = |x: f64| {
         let high = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
@@ -118,8 +119,9 @@ const STEP_TINY: f64 = 1.0 / 512.0;
 ///
 /// The series are evaluated in δ² and δ⁴ (Estrin's scheme) rather than by Horner's rule: the
 /// integrators chain a step's result into the next δ, and the shallower evaluation shortens
-/// that chain.
-#[inline]
+/// that chain. Always inlined, as [`sincos2`]; where only the cosine is used, the sine's
+/// operations are then dropped.
+#[inline(always)]
 pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
     // Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)!.
     const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
