@@ -442,9 +442,7 @@ impl<R: Reference> Controller<R> {
     ) -> Result<(f64, Flags)> {
         let mut flags = Flags::default();
         if self.config.hinge_feedforward {
-            // A copy made here: the call takes the jet by address.
-            let jet = *jet;
-            return Ok((self.device.from_flat(&jet)?.rates[2], flags));
+            return Ok((self.device.from_flat(jet)?.rates[2], flags));
         }
         let theta3 = q[3];
         let a3 = self.device.an()[2];
