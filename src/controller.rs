@@ -294,7 +294,7 @@ impl<R: Reference> Controller<R> {
         let trig = [st, ct, sp, cp];
         let jet = checked(jet)?;
         let terms = self.device.d_terms(trig);
-        let r = self.reciprocal(ct, &terms)?;
+        let r = self.device.checked_reciprocal(ct, &terms)?;
         let at_sample = self.outputs(&jet, measured, &u, &terms, r);
         // The hinge rate over the first half of the sample: the last command's, or on a
         // run's first step the law's at the sample (its flags do not reach the command).
@@ -313,7 +313,7 @@ impl<R: Reference> Controller<R> {
             measured[3] + u3 * half,
         );
         let jet_m = checked(jet_m)?;
-        let r_m = self.reciprocal(trig_m[1], &terms_m)?;
+        let r_m = self.device.checked_reciprocal(trig_m[1], &terms_m)?;
         let mid = self.outputs(&jet_m, &q_m, &u_m, &terms_m, r_m);
         let (u3_m, mut flags) = self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid)?;
         let mut rates = Vector3::new(u_m[0], u_m[1], u3_m);
@@ -365,20 +365,6 @@ impl<R: Reference> Controller<R> {
             scale,
             flags,
         })
-    }
-
-    /// R = 1/D at a point with cos θ = `ct` and D's `terms`, after the checks of
-    /// [`Device::input_transform`] there; R³ (R's partials up to second order are R² and R³
-    /// times D's) must be finite too, which fails only for a device far outside any physical
-    /// range.
-    #[inline(always)]
-    fn reciprocal(&self, ct: f64, terms: &DTerms) -> Result<f64> {
-        self.device.check_d(ct, terms)?;
-        let r = 1.0 / terms.d;
-        if !(r * r * r).is_finite() {
-            return Err(self.device.reciprocal_overflow(terms));
-        }
-        Ok(r)
     }
 
     /// Steps 1 and 2 of the control law (eq. 11, 13, 18) at (q, u) for the reference `jet`
@@ -442,7 +428,10 @@ impl<R: Reference> Controller<R> {
     ) -> Result<(f64, Flags)> {
         let mut flags = Flags::default();
         if self.config.hinge_feedforward {
-            return Ok((self.device.from_flat(jet)?.rates[2], flags));
+            // A copy made here: passed the caller's jet by address, the step keeps it in
+            // memory and loads it back (about 20 more instructions per step).
+            let jet = *jet;
+            return Ok((self.device.from_flat(&jet)?.rates[2], flags));
         }
         let theta3 = q[3];
         let a3 = self.device.an()[2];

@@ -127,11 +127,18 @@ pub(crate) struct DTerms {
 }
 
 impl DTerms {
-    /// u·∇²D·u for u = (θ̇, φ̇), at the point with sin θ = `st`, cos θ = `ct`:
-    /// ∂²D/∂θ² = −D, ∂²D/∂θ∂φ = sθ g, ∂²D/∂φ² = −cθ h.
+    /// D's second partials (∂²D/∂θ², ∂²D/∂θ∂φ, ∂²D/∂φ²) = (−D, sθ g, −cθ h) at the point
+    /// with sin θ = `st`, cos θ = `ct`.
+    #[inline(always)]
+    fn second_partials(&self, st: f64, ct: f64) -> [f64; 3] {
+        [-self.d, st * self.g, -ct * self.h]
+    }
+
+    /// u·∇²D·u for u = (θ̇, φ̇), at the point with sin θ = `st`, cos θ = `ct`.
     #[inline(always)]
     pub fn d_ddot(&self, st: f64, ct: f64, u1: f64, u2: f64) -> f64 {
-        -self.d * u1 * u1 + 2.0 * st * self.g * u1 * u2 - ct * self.h * u2 * u2
+        let [d_tt, d_tp, d_pp] = self.second_partials(st, ct);
+        (d_tt * u1 + 2.0 * d_tp * u2) * u1 + d_pp * u2 * u2
     }
 }
 
@@ -148,9 +155,7 @@ impl Reciprocal {
     #[inline(always)]
     fn new(t: &DTerms, st: f64, ct: f64) -> Self {
         let (d, d_t, d_p) = (t.d, t.d_theta, t.d_phi);
-        let d_tt = -d;
-        let d_tp = st * t.g;
-        let d_pp = -ct * t.h;
+        let [d_tt, d_tp, d_pp] = t.second_partials(st, ct);
         let r = 1.0 / d;
         let r2 = r * r;
         let r3 = r2 * r;
@@ -266,7 +271,7 @@ impl Device {
     /// in this order: cos θ = 0, D = 0 exactly, then D = 0 within [`SINGULAR_TOLERANCE`] (the
     /// margin D/|A n|).
     #[inline(always)]
-    pub(crate) fn check_d(&self, ct: f64, terms: &DTerms) -> Result<()> {
+    fn check_d(&self, ct: f64, terms: &DTerms) -> Result<()> {
         check_margin(SingularSet::Euler, ct)?;
         if terms.d == 0.0 {
             return Err(Error::Singular {
@@ -276,6 +281,19 @@ impl Device {
             });
         }
         check_margin(SingularSet::InputTransform, terms.d / self.an_norm())
+    }
+
+    /// R = 1/D at a point with cos θ = `ct` and D's `terms`, after the checks of
+    /// [`Device::check_d`]; R³ (R's partials up to second order are R² and R³ times D's) must
+    /// be finite too, which fails only for a device far outside any physical range.
+    #[inline(always)]
+    pub(crate) fn checked_reciprocal(&self, ct: f64, terms: &DTerms) -> Result<f64> {
+        self.check_d(ct, terms)?;
+        let r = 1.0 / terms.d;
+        if !(r * r * r).is_finite() {
+            return Err(self.reciprocal_overflow(terms));
+        }
+        Ok(r)
     }
 
     /// The error of R = 1/D or its partials overflowing at a point that passed

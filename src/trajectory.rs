@@ -411,9 +411,8 @@ impl Trajectory {
         let (st, ct) = crate::math::sincos(th);
         let (sp, cp) = crate::math::sincos(ph);
         let terms = self.device.d_terms([st, ct, sp, cp]);
-        self.device.check_d(ct, &terms)?;
+        let r = self.device.checked_reciprocal(ct, &terms)?;
         // ∇(1/D) = −∇D/D², so ḟ13 = c (∇D·(θ̇, φ̇))/D².
-        let r = 1.0 / terms.d;
         let f13_dot = self.device.c() * r * r * (terms.d_theta * th_d + terms.d_phi * ph_d);
         if !f13_dot.is_finite() {
             return Err(self.device.reciprocal_overflow(&terms));
