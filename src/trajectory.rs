@@ -16,8 +16,10 @@ use crate::kinematics::Margins;
 
 /// Highest polynomial degree a channel may have.
 pub const MAX_DEGREE: usize = 16;
-/// Largest number of free coefficients per channel.
-pub const MAX_FREE: usize = 11;
+/// Largest number of free coefficients per channel: the θ3 channel of the angles family
+/// at the highest degree of p_k2 the planner accepts (10) has 13 (its basis has contact
+/// order 2, so two more than the degree-10 p_k2's 11).
+pub const MAX_FREE: usize = 13;
 
 /// A polynomial in τ, power basis, degree ≤ [`MAX_DEGREE`].
 #[derive(Clone, Copy, Debug, PartialEq)]

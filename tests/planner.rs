@@ -157,6 +157,39 @@ fn reversed_table_one_plans_and_lands() {
     assert!((jet.y - pt.flat.y).abs().max() < 1e-12);
 }
 
+/// Every degree of p_k2 the options accept builds its basis in both families (degree 10
+/// once overran the θ3 channel's coefficient store and panicked), and the angles family
+/// plans the reversed Table I at the highest degree too.
+#[test]
+fn every_accepted_degree_builds_in_both_families() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    for family in [Family::Angles, Family::FlatOutputs] {
+        for degree in planner::DEGREE_RANGE {
+            let opts = PlanOptions {
+                family,
+                degree,
+                max_iterations: 2,
+                retry_degree: false,
+                ..PlanOptions::default()
+            };
+            match planner::plan(&dev, &m, &Limits::default(), &opts) {
+                Ok(p) => assert_eq!(p.options.degree, degree),
+                Err(e) => assert!(
+                    matches!(e, PlanError::NotConverged { .. }),
+                    "{family:?} degree {degree}: {e:?}"
+                ),
+            }
+        }
+    }
+    let opts = PlanOptions {
+        degree: *planner::DEGREE_RANGE.end(),
+        ..PlanOptions::default()
+    };
+    let p = planner::plan(&dev, &m, &Limits::default(), &opts).expect("degree 10 plans");
+    assert_verified(&dev, &p);
+}
+
 #[test]
 fn flat_output_family_is_measured_honestly() {
     // The paper's family: either a verified plan or a typed error, never a violating plan.
