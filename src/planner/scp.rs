@@ -587,7 +587,7 @@ impl Problem {
         lambda_psi: f64,
         tol: f64,
         stats: &mut Stats,
-        hint: &mut Vec<bool>,
+        hint: &mut RowHint,
     ) -> Option<Step> {
         let nc = self.nc;
         let anchored = self.anchor.is_some();
@@ -678,13 +678,26 @@ impl Problem {
         // Constraint generation: start from the rows that are violated or nearly active,
         // solve, add every omitted row the step violates, and solve again.
         let lin_at = |g: &[f64], dc: &[f64]| g.iter().zip(dc).map(|(a, b)| a * b).sum::<f64>();
-        // Rows near activity, and those active (positive dual) in the previous QP: the
-        // active set changes little from one step to the next, so fewer re-solves.
+        // Rows near activity, those active (positive dual) in the previous QP, and those the
+        // previous QP's step would violate from here (see [`RowHint`]): fewer re-solves.
+        // Before any QP, a cold start's first step is expected to reach the trust region's
+        // edge, so the rows that some point of the box |Δc| ≤ ρ violates start in it (on
+        // Table I reversed: one QP of 211 rows instead of three of 38, 131 and 169). A
+        // replan's anchored first step stays near its start, so it begins from the band.
         let mut in_ineq: Vec<bool> = lin
             .ineq
             .iter()
             .enumerate()
-            .map(|(l, v)| *v > -ACTIVE_BAND || hint.get(l).copied().unwrap_or(false))
+            .map(|(l, v)| {
+                *v > -ACTIVE_BAND || hint.active.get(l).copied().unwrap_or(false) || {
+                    let g = &lin.ineq_jac[l * nc..(l + 1) * nc];
+                    if hint.last_step.len() == nc {
+                        v + lin_at(g, &hint.last_step) > -ACTIVE_BAND
+                    } else {
+                        !anchored && v + rho * g.iter().map(|x| x.abs()).sum::<f64>() > -ACTIVE_BAND
+                    }
+                }
+            })
             .collect();
         let (mut qp_row_of, mut qp_row_index): (Vec<usize>, Vec<usize>) = (Vec::new(), Vec::new());
         let mut in_peak: Vec<bool> = lin
@@ -764,13 +777,14 @@ impl Problem {
         if !ok {
             return None;
         }
-        hint.clear();
-        hint.resize(lin.ineq.len(), false);
+        hint.active.clear();
+        hint.active.resize(lin.ineq.len(), false);
         for (&l, &r) in qp_row_of.iter().zip(&qp_row_index) {
-            hint[l] = sol.z[r] > ACTIVE_DUAL;
+            hint.active[l] = sol.z[r] > ACTIVE_DUAL;
         }
         let x = sol.x;
         let dc = x[..nc].to_vec();
+        hint.last_step.clone_from(&dc);
         // Model merit at the step.
         let mut quad = 0.0;
         for a in 0..nc {
@@ -801,6 +815,17 @@ impl Problem {
         };
         Some(Step { dc, model, lambda })
     }
+}
+
+/// What the previous QP tells the next one about its rows: which were active (positive
+/// dual), and the step it took. The active set changes little from one step to the next, and
+/// steps often continue in the same direction: rows active in the previous QP, or violated
+/// (within the band) by the previous step taken from the current iterate, start in the QP,
+/// so that fewer re-solves are needed.
+#[derive(Default)]
+struct RowHint {
+    active: Vec<bool>,
+    last_step: Vec<f64>,
 }
 
 /// A QP step: Δc, the model merit there and the new ψ multiplier.
@@ -902,7 +927,7 @@ fn run_scp(
         return Ok(());
     }
     let mut rho = if polish { RHO0 } else { REPLAN_RHO0 };
-    let mut hint = Vec::new();
+    let mut hint = RowHint::default();
     let mut mu = MU0;
     let mut lambda_psi = 0.0;
     let mut qp_tol = QP_TOL_MAX;
