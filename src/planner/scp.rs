@@ -1503,9 +1503,12 @@ fn solve(
                     st.violation,
                     st.psi_error.to_degrees(),
                     if st.psi_error.abs() > 1e-2 {
-                        ". psi is turned by the path's geometric phase in (theta, phi), and D(theta, phi) must \
-                         stay monotone between its end values: when those are close, the phase available is small. \
-                         A longer fall, other end postures, or a wider theta3 range may make the turn possible"
+                        ". psi is turned by the geometric phase of the path in (theta, phi, theta3) (theta3's share \
+                         is small), along which D(theta, phi) must stay monotone between its end values. This family \
+                         of paths did not reach the turn, which does not prove that no path does: a higher degree \
+                         (up to 10), end postures whose values of D lie further apart, or a wider theta3 range may \
+                         make it reachable. The fall time matters little: without speed limits, time scaling leaves \
+                         the geometry of the path unchanged"
                     } else {
                         ""
                     }
