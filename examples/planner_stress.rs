@@ -232,6 +232,8 @@ fn main() {
     let mut failures: BTreeMap<String, Vec<String>> = BTreeMap::new();
     let (mut ok_times, mut fail_times, mut all_times) = (Vec::new(), Vec::new(), Vec::new());
     let (mut solved, mut unverified, mut laptop_ok, mut laptop_n) = (0, 0, 0, 0);
+    // Solver work over the planned maneuvers: machine-independent, unlike the clock.
+    let (mut qp_solves, mut qp_iterations) = (0, 0);
     let mut case = 0;
     let sweep = Instant::now();
     while case < n {
@@ -272,6 +274,8 @@ fn main() {
         };
         match result {
             Ok(p) => {
+                qp_solves += p.report.qp_solves;
+                qp_iterations += p.report.qp_iterations;
                 if let Some(why) = verify(&dev, &p) {
                     unverified += 1;
                     println!(
@@ -321,6 +325,13 @@ fn main() {
     for (k, v) in &failures {
         println!("  {k}: {}", v.len());
     }
+    println!(
+        "solver work over the {} planned: {qp_solves} QPs, {qp_iterations} Clarabel iterations \
+         ({:.1} QPs and {:.0} Clarabel iterations per plan)",
+        ok_times.len(),
+        qp_solves as f64 / ok_times.len().max(1) as f64,
+        qp_iterations as f64 / ok_times.len().max(1) as f64
+    );
     println!("solve time (wall clock, one core):");
     summary("all", &mut all_times);
     summary("planned", &mut ok_times);
