@@ -277,45 +277,43 @@ impl<R: Reference> Controller<R> {
     pub fn step(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
         let half = 0.5 * self.config.sample_time;
         // The reference's jets depend on t alone: evaluated first, a call into the reference
-        // has few values live across it. They are checked below, in the order they are used.
-        let (jet, jet_m) = (self.reference.jet(t), self.reference.jet(t + half));
-        check_all_finite("measured posture", measured.as_slice())?;
+        // has few values live across it. The step's inputs are checked together, at its end.
+        let (jet, jet_m) = match (self.reference.jet(t), self.reference.jet(t + half)) {
+            (Ok(jet), Ok(jet_m)) => (jet, jet_m),
+            (jet, jet_m) => self.check_inputs(measured, jet, jet_m)?,
+        };
         let u = self.u;
         // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
-        // partials are computed first (and checked when the midpoint's law runs): the chain
-        // to the command starts at the measurement. The sample's sines and cosines follow
-        // from the midpoint's by angle addition, off that chain.
-        let (theta, phi) = (measured[1], measured[2]);
-        let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
-        let trig_m = sincos2(theta_m, phi_m);
+        // partials are computed first: the chain to the command starts at the measurement.
+        let (trig, trig_m) = sines_and_cosines(measured, &u, half);
         let terms_m = self.device.d_terms(trig_m);
-        let (st, ct) = sincos_step(trig_m[0], trig_m[1], theta, theta - theta_m);
-        let (sp, cp) = sincos_step(trig_m[2], trig_m[3], phi, phi - phi_m);
-        let trig = [st, ct, sp, cp];
-        let jet = checked(jet)?;
         let terms = self.device.d_terms(trig);
-        let r = self.device.checked_reciprocal(ct, &terms)?;
+        let regular =
+            self.device.is_regular(trig[1], &terms) & self.device.is_regular(trig_m[1], &terms_m);
+        let (r, r_m) = (1.0 / terms.d, 1.0 / terms_m.d);
         let at_sample = self.outputs(&jet, measured, &u, &terms, r);
         // The hinge rate over the first half of the sample: the last command's, or on a
         // run's first step the law's at the sample (its flags do not reach the command).
-        let u3 = match self.held_hinge_rate {
-            Some(u3) => u3,
-            None => {
-                self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample)?
-                    .0
-            }
+        let (u3, first_ok) = match self.held_hinge_rate {
+            Some(u3) => (u3, true),
+            None => match self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample) {
+                Ok((u3, _)) => (u3, true),
+                Err(_) => (0.0, false),
+            },
         };
         let u_m = u + at_sample.w() * half;
         let q_m = Vector4::new(
             measured[0] + at_sample.psi_dot(u3) * half,
-            theta_m,
-            phi_m,
+            measured[1] + u[0] * half,
+            measured[2] + u[1] * half,
             measured[3] + u3 * half,
         );
-        let jet_m = checked(jet_m)?;
-        let r_m = self.device.checked_reciprocal(trig_m[1], &terms_m)?;
         let mid = self.outputs(&jet_m, &q_m, &u_m, &terms_m, r_m);
-        let (u3_m, mut flags) = self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid)?;
+        let (u3_m, mut flags, mid_ok) =
+            match self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid) {
+                Ok((u3_m, flags)) => (u3_m, flags, true),
+                Err(_) => (0.0, Flags::default(), false),
+            };
         let mut rates = Vector3::new(u_m[0], u_m[1], u3_m);
         // The rotor speeds are affine in u3 (through ψ̇ = −R (g θ̇ + a3 φ̇) − R c u3, eq. 7):
         // the rest is formed while u3 is computed.
@@ -345,14 +343,36 @@ impl<R: Reference> Controller<R> {
             rates *= scale;
         }
         let next_u = u + mid.w() * self.config.sample_time - u_m * (1.0 - scale);
-        // A diverging loop (gains far too high for the sample time, a plant far from the
-        // model) overflows here first: stop with a typed error instead of commanding NaN.
-        // The two rotor speeds and next_u cover the rest: the scale α ∈ [0, 1] and u3 (policy
-        // or flat map) are always finite, so speeds[2] = rates[2] = α u3 are, and rates[0..2]
-        // = α u_m are not finite only with u_m, which then makes next_u = u + w_m T − (1 − α)
-        // u_m not finite either (u_m = u + w T/2).
-        if !all_finite(&[speeds[0], speeds[1], next_u[0], next_u[1]]) {
-            return Err(diverged(&speeds, &next_u));
+        // One test for every input check and the divergence check: a non-finite measurement
+        // or reference value makes v at the sample or at the midpoint non-finite (v is made
+        // of every component of the jet there, and at the sample of every measured angle:
+        // θ3 through c R θ3, R ≠ 0), and a diverging loop (gains far too high for the sample
+        // time, a plant far from the model) overflows the two rotor speeds or next_u first.
+        // The scale α ∈ [0, 1] and u3 (policy or flat map) are always finite, so
+        // speeds[2] = rates[2] = α u3 are, and rates[0..2] = α u_m are not finite only with
+        // u_m, which then makes next_u = u + w_m T − (1 − α) u_m not finite either
+        // (u_m = u + w T/2). R³ at both points covers the overflow of R's partials.
+        let finite = all_finite(&[
+            r * r * r,
+            r_m * r_m * r_m,
+            at_sample.v[0],
+            at_sample.v[1],
+            at_sample.v[2],
+            mid.v[0],
+            mid.v[1],
+            mid.v[2],
+            speeds[0],
+            speeds[1],
+            next_u[0],
+            next_u[1],
+        ]);
+        if !(regular & finite & first_ok & mid_ok) {
+            // Which check failed, in the order of the module documentation; none did if only
+            // an intermediate value overflowed.
+            self.check_inputs(measured, Ok(jet), Ok(jet_m))?;
+            if !all_finite(&[speeds[0], speeds[1], next_u[0], next_u[1]]) {
+                return Err(diverged(&speeds, &next_u));
+            }
         }
         self.u = next_u;
         self.held_hinge_rate = Some(rates[2]);
@@ -365,6 +385,35 @@ impl<R: Reference> Controller<R> {
             scale,
             flags,
         })
+    }
+
+    /// The checks of a step's inputs, in this order: the measured posture is finite; the
+    /// reference at the sample is, and the sample is regular (cos θ ≠ 0, D ≠ 0, R³ finite);
+    /// with `hinge_feedforward`, a run's first step has the reference's hinge rate there;
+    /// then the same at the midpoint. Returns the two jets.
+    #[cold]
+    #[inline(never)]
+    fn check_inputs(
+        &self,
+        measured: &Vector4<f64>,
+        jet: Result<FlatJet>,
+        jet_m: Result<FlatJet>,
+    ) -> Result<(FlatJet, FlatJet)> {
+        check_all_finite("measured posture", measured.as_slice())?;
+        let jet = checked(jet)?;
+        let (trig, trig_m) = sines_and_cosines(measured, &self.u, 0.5 * self.config.sample_time);
+        self.device
+            .checked_reciprocal(trig[1], &self.device.d_terms(trig))?;
+        if self.config.hinge_feedforward && self.held_hinge_rate.is_none() {
+            self.device.from_flat(&jet)?;
+        }
+        let jet_m = checked(jet_m)?;
+        self.device
+            .checked_reciprocal(trig_m[1], &self.device.d_terms(trig_m))?;
+        if self.config.hinge_feedforward {
+            self.device.from_flat(&jet_m)?;
+        }
+        Ok((jet, jet_m))
     }
 
     /// Steps 1 and 2 of the control law (eq. 11, 13, 18) at (q, u) for the reference `jet`
@@ -462,6 +511,19 @@ impl<R: Reference> Controller<R> {
         };
         Ok((u3, flags))
     }
+}
+
+/// (sin θ, cos θ, sin φ, cos φ) at the sample, `measured`, and at the midpoint, θ and φ
+/// predicted with the rates `u` over `half` the sample. The midpoint's come first, from the
+/// inline kernels; the sample's follow by angle addition, off the chain to the command.
+#[inline(always)]
+fn sines_and_cosines(measured: &Vector4<f64>, u: &Vector2<f64>, half: f64) -> ([f64; 4], [f64; 4]) {
+    let (theta, phi) = (measured[1], measured[2]);
+    let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
+    let trig_m = sincos2(theta_m, phi_m);
+    let (st, ct) = sincos_step(trig_m[0], trig_m[1], theta, theta - theta_m);
+    let (sp, cp) = sincos_step(trig_m[2], trig_m[3], phi, phi - phi_m);
+    ([st, ct, sp, cp], trig_m)
 }
 
 /// A reference jet, checked to be finite.

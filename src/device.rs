@@ -4,6 +4,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::error::{Error, Result};
+use crate::kinematics::SINGULAR_TOLERANCE;
 use crate::math::abs;
 
 /// Geometry (or raw inertia) of one body.
@@ -235,6 +236,21 @@ fn check_axisymmetric(slot: Slot, i: &Matrix3<f64>) -> Result<()> {
     Ok(())
 }
 
+/// The smallest x ≥ 0 with x/`an_norm` ≥ [`SINGULAR_TOLERANCE`] as rounded, for a positive
+/// finite `an_norm`: rounded division is non-decreasing in x, so |D| ≥ this is the margin
+/// test |D|/|A n| ≥ tolerance exactly. The product tolerance·|A n| is within a few units in
+/// the last place of it; the loops step there.
+fn regular_d_threshold(an_norm: f64) -> f64 {
+    let mut x = SINGULAR_TOLERANCE * an_norm;
+    while x > 0.0 && x.next_down() / an_norm >= SINGULAR_TOLERANCE {
+        x = x.next_down();
+    }
+    while x / an_norm < SINGULAR_TOLERANCE {
+        x = x.next_up();
+    }
+    x
+}
+
 /// A twin-body device: base (body 0), rotor 1 (about x0), rotor 2 (about z0) and the hinged
 /// body 3 (about y0), with the constant matrices of eq. (5) and the derived quantities of
 /// DESIGN.md §2. Immutable once built; cheap to copy (no heap).
@@ -253,6 +269,9 @@ pub struct Device {
     /// a = A n.
     an: Vector3<f64>,
     an_norm: f64,
+    /// The smallest |D| whose margin |D|/|A n| (as computed, rounded) is at least
+    /// [`SINGULAR_TOLERANCE`]: the margin test of D without its division.
+    d_regular: f64,
     /// c = n · b3.
     c: f64,
 }
@@ -321,6 +340,7 @@ impl Device {
         let n = b.column(0).cross(&b.column(1)).normalize();
         let an = a * n;
         let c = n.dot(&b.column(2));
+        let an_norm = an.norm();
         Ok(Device {
             bodies,
             mass,
@@ -331,7 +351,8 @@ impl Device {
             rotor_gain,
             n,
             an,
-            an_norm: an.norm(),
+            an_norm,
+            d_regular: regular_d_threshold(an_norm),
             c,
         })
     }
@@ -402,6 +423,11 @@ impl Device {
         self.an_norm
     }
 
+    /// The smallest |D| whose margin |D|/|A n| is at least [`SINGULAR_TOLERANCE`].
+    pub(crate) fn d_regular(&self) -> f64 {
+        self.d_regular
+    }
+
     /// c = n · b3 (DESIGN.md §2).
     pub fn c(&self) -> f64 {
         self.c
@@ -410,5 +436,34 @@ impl Device {
     /// Angular momentum H = A ω0 + B θ̇r about C*, in F0 (eq. 5).
     pub fn momentum(&self, omega0: &Vector3<f64>, rotor_speeds: &Vector3<f64>) -> Vector3<f64> {
         self.a * omega0 + self.b * rotor_speeds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The threshold of D is the margin test |D|/|A n| ≥ tolerance exactly: the margin at it
+    /// reaches the tolerance, one step below it does not.
+    #[test]
+    fn regular_d_threshold_is_the_margin_test() {
+        let mut scales = vec![
+            Device::paper_laptop().an_norm(),
+            1.0,
+            3.0,
+            0.1,
+            1e-300,
+            1e300,
+        ];
+        let mut n: f64 = 1.234e-12;
+        while n < 1e12 {
+            scales.push(n);
+            n *= 1.0137;
+        }
+        for n in scales {
+            let x = regular_d_threshold(n);
+            assert!(x / n >= SINGULAR_TOLERANCE, "|A n| = {n:e}");
+            assert!(x.next_down() / n < SINGULAR_TOLERANCE, "|A n| = {n:e}");
+        }
     }
 }

@@ -272,6 +272,27 @@ impl Device {
     /// margin D/|A n|).
     #[inline(always)]
     fn check_d(&self, ct: f64, terms: &DTerms) -> Result<()> {
+        if self.is_regular(ct, terms) {
+            Ok(())
+        } else {
+            self.singular_d(ct, terms)
+        }
+    }
+
+    /// True if [`Device::check_d`] passes, in two comparisons and without its division:
+    /// |cos θ| ≥ [`SINGULAR_TOLERANCE`], and |D| at least the smallest value whose margin
+    /// |D|/|A n| reaches the tolerance (a positive value, so D ≠ 0 as well). Both are false
+    /// for NaN.
+    #[inline(always)]
+    pub(crate) fn is_regular(&self, ct: f64, terms: &DTerms) -> bool {
+        (abs(ct) >= SINGULAR_TOLERANCE) & (abs(terms.d) >= self.d_regular())
+    }
+
+    /// [`Device::check_d`] test by test, for the error of a point that failed
+    /// [`Device::is_regular`].
+    #[cold]
+    #[inline(never)]
+    fn singular_d(&self, ct: f64, terms: &DTerms) -> Result<()> {
         check_margin(SingularSet::Euler, ct)?;
         if terms.d == 0.0 {
             return Err(Error::Singular {
