@@ -278,9 +278,11 @@ impl<R: Reference> Controller<R> {
         let half = 0.5 * self.config.sample_time;
         // The reference's jets depend on t alone: evaluated first, a call into the reference
         // has few values live across it. The step's inputs are checked together, at its end.
-        let (jet, jet_m) = match (self.reference.jet(t), self.reference.jet(t + half)) {
+        let jet_result = self.reference.jet(t);
+        let jet_m_result = self.reference.jet(t + half);
+        let (jet, jet_m) = match (&jet_result, &jet_m_result) {
             (Ok(jet), Ok(jet_m)) => (jet, jet_m),
-            (jet, jet_m) => self.check_inputs(measured, jet, jet_m)?,
+            _ => self.check_inputs(measured, &jet_result, &jet_m_result)?,
         };
         let u = self.u;
         // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
@@ -291,12 +293,12 @@ impl<R: Reference> Controller<R> {
         let regular =
             self.device.is_regular(trig[1], &terms) & self.device.is_regular(trig_m[1], &terms_m);
         let (r, r_m) = (1.0 / terms.d, 1.0 / terms_m.d);
-        let at_sample = self.outputs(&jet, measured, &u, &terms, r);
+        let at_sample = self.outputs(jet, measured, &u, &terms, r);
         // The hinge rate over the first half of the sample: the last command's, or on a
         // run's first step the law's at the sample (its flags do not reach the command).
         let (u3, first_ok) = match self.held_hinge_rate {
             Some(u3) => (u3, true),
-            None => match self.hinge_rate(&jet, measured, &u, trig, &terms, &at_sample) {
+            None => match self.hinge_rate(jet, measured, &u, trig, &terms, &at_sample) {
                 Ok((u3, _)) => (u3, true),
                 Err(_) => (0.0, false),
             },
@@ -308,9 +310,9 @@ impl<R: Reference> Controller<R> {
             measured[2] + u[1] * half,
             measured[3] + u3 * half,
         );
-        let mid = self.outputs(&jet_m, &q_m, &u_m, &terms_m, r_m);
+        let mid = self.outputs(jet_m, &q_m, &u_m, &terms_m, r_m);
         let (u3_m, mut flags, mid_ok) =
-            match self.hinge_rate(&jet_m, &q_m, &u_m, trig_m, &terms_m, &mid) {
+            match self.hinge_rate(jet_m, &q_m, &u_m, trig_m, &terms_m, &mid) {
                 Ok((u3_m, flags)) => (u3_m, flags, true),
                 Err(_) => (0.0, Flags::default(), false),
             };
@@ -369,7 +371,7 @@ impl<R: Reference> Controller<R> {
         if !(regular & finite & first_ok & mid_ok) {
             // Which check failed, in the order of the module documentation; none did if only
             // an intermediate value overflowed.
-            self.check_inputs(measured, Ok(jet), Ok(jet_m))?;
+            self.check_inputs(measured, &jet_result, &jet_m_result)?;
             if !all_finite(&[speeds[0], speeds[1], next_u[0], next_u[1]]) {
                 return Err(diverged(&speeds, &next_u));
             }
@@ -393,25 +395,25 @@ impl<R: Reference> Controller<R> {
     /// then the same at the midpoint. Returns the two jets.
     #[cold]
     #[inline(never)]
-    fn check_inputs(
+    fn check_inputs<'a>(
         &self,
         measured: &Vector4<f64>,
-        jet: Result<FlatJet>,
-        jet_m: Result<FlatJet>,
-    ) -> Result<(FlatJet, FlatJet)> {
+        jet: &'a Result<FlatJet>,
+        jet_m: &'a Result<FlatJet>,
+    ) -> Result<(&'a FlatJet, &'a FlatJet)> {
         check_all_finite("measured posture", measured.as_slice())?;
         let jet = checked(jet)?;
         let (trig, trig_m) = sines_and_cosines(measured, &self.u, 0.5 * self.config.sample_time);
         self.device
             .checked_reciprocal(trig[1], &self.device.d_terms(trig))?;
         if self.config.hinge_feedforward && self.held_hinge_rate.is_none() {
-            self.device.from_flat(&jet)?;
+            self.device.from_flat(jet)?;
         }
         let jet_m = checked(jet_m)?;
         self.device
             .checked_reciprocal(trig_m[1], &self.device.d_terms(trig_m))?;
         if self.config.hinge_feedforward {
-            self.device.from_flat(&jet_m)?;
+            self.device.from_flat(jet_m)?;
         }
         Ok((jet, jet_m))
     }
@@ -478,7 +480,7 @@ impl<R: Reference> Controller<R> {
         let mut flags = Flags::default();
         if self.config.hinge_feedforward {
             // A copy made here: passed the caller's jet by address, the step keeps it in
-            // memory and loads it back (about 20 more instructions per step).
+            // memory and loads it back (a few more instructions per step).
             let jet = *jet;
             return Ok((self.device.from_flat(&jet)?.rates[2], flags));
         }
@@ -527,9 +529,8 @@ fn sines_and_cosines(measured: &Vector4<f64>, u: &Vector2<f64>, half: f64) -> ([
 }
 
 /// A reference jet, checked to be finite.
-#[inline(always)]
-fn checked(jet: Result<FlatJet>) -> Result<FlatJet> {
-    let jet = jet?;
+fn checked(jet: &Result<FlatJet>) -> Result<&FlatJet> {
+    let jet = jet.as_ref().map_err(|e| *e)?;
     let (y, yd, ydd) = (&jet.y, &jet.yd, &jet.ydd);
     check_all_finite(
         "reference",
