@@ -1,5 +1,7 @@
 //! Scalar functions that work with and without `std` (libm underneath).
 
+use core::ops::{Add, Mul, Sub};
+
 #[inline]
 pub(crate) fn sin(x: f64) -> f64 {
     libm::sin(x)
@@ -35,7 +37,8 @@ pub(crate) fn sincos(x: f64) -> (f64, f64) {
 }
 
 /// [`sincos`] of two angles: (sin a, cos a, sin b, cos b), with one branch on both being in
-/// the kernels' range. Always inlined: as a call it made the RK4 step save and restore its
+/// the kernels' range, where the kernels run on both angles at once (a [`Pair`]). Always
+/// inlined: as a call it made the RK4 step save and restore its
 /// live float registers around it.
 #[inline(always)]
 pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
@@ -44,7 +47,9 @@ pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
         (0x3e46_a09e..=0x3fe9_21fb).contains(&high)
     };
     if in_range(a) & in_range(b) {
-        [kernel_sin(a), kernel_cos(a), kernel_sin(b), kernel_cos(b)]
+        let x = Pair::new(a, b);
+        let ([sa, sb], [ca, cb]) = (kernel_sin(x).lanes(), kernel_cos(x).lanes());
+        [sa, ca, sb, cb]
     } else {
         let ((sa, ca), (sb, cb)) = (sincos(a), sincos(b));
         [sa, ca, sb, cb]
@@ -61,9 +66,142 @@ pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
 // software is freely granted, provided that this notice
 // is preserved.
 
+/// The arithmetic of the kernels, on one value or on a [`Pair`].
+trait Lanes: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + From<f64> {}
+
+impl Lanes for f64 {}
+
+/// Two values with lane-wise arithmetic, each lane's operations those of `f64`, so the
+/// same results bit for bit. On x86_64 the pair is one SSE2 register and each operation one
+/// packed instruction (the compiler does not pack the two angles of [`sincos2`] by itself);
+/// elsewhere it is two scalars.
+#[derive(Clone, Copy)]
+struct Pair(lanes::Repr);
+
+#[cfg(target_arch = "x86_64")]
+mod lanes {
+    // SAFETY (every block below): these SSE2 intrinsics only need the `sse2` target feature,
+    // which every x86_64 target has (it is part of the baseline x86-64 instruction set), and
+    // they have no other precondition.
+    use core::arch::x86_64::*;
+
+    pub(super) type Repr = __m128d;
+
+    #[inline(always)]
+    pub(super) fn new(a: f64, b: f64) -> Repr {
+        unsafe { _mm_set_pd(b, a) }
+    }
+
+    #[inline(always)]
+    pub(super) fn splat(x: f64) -> Repr {
+        unsafe { _mm_set1_pd(x) }
+    }
+
+    #[inline(always)]
+    pub(super) fn lanes(x: Repr) -> [f64; 2] {
+        unsafe { [_mm_cvtsd_f64(x), _mm_cvtsd_f64(_mm_unpackhi_pd(x, x))] }
+    }
+
+    #[inline(always)]
+    pub(super) fn add(x: Repr, y: Repr) -> Repr {
+        unsafe { _mm_add_pd(x, y) }
+    }
+
+    #[inline(always)]
+    pub(super) fn sub(x: Repr, y: Repr) -> Repr {
+        unsafe { _mm_sub_pd(x, y) }
+    }
+
+    #[inline(always)]
+    pub(super) fn mul(x: Repr, y: Repr) -> Repr {
+        unsafe { _mm_mul_pd(x, y) }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod lanes {
+    pub(super) type Repr = [f64; 2];
+
+    #[inline(always)]
+    pub(super) fn new(a: f64, b: f64) -> Repr {
+        [a, b]
+    }
+
+    #[inline(always)]
+    pub(super) fn splat(x: f64) -> Repr {
+        [x, x]
+    }
+
+    #[inline(always)]
+    pub(super) fn lanes(x: Repr) -> [f64; 2] {
+        x
+    }
+
+    #[inline(always)]
+    pub(super) fn add(x: Repr, y: Repr) -> Repr {
+        [x[0] + y[0], x[1] + y[1]]
+    }
+
+    #[inline(always)]
+    pub(super) fn sub(x: Repr, y: Repr) -> Repr {
+        [x[0] - y[0], x[1] - y[1]]
+    }
+
+    #[inline(always)]
+    pub(super) fn mul(x: Repr, y: Repr) -> Repr {
+        [x[0] * y[0], x[1] * y[1]]
+    }
+}
+
+impl Pair {
+    #[inline(always)]
+    fn new(a: f64, b: f64) -> Self {
+        Pair(lanes::new(a, b))
+    }
+
+    #[inline(always)]
+    fn lanes(self) -> [f64; 2] {
+        lanes::lanes(self.0)
+    }
+}
+
+impl From<f64> for Pair {
+    #[inline(always)]
+    fn from(x: f64) -> Self {
+        Pair(lanes::splat(x))
+    }
+}
+
+impl Add for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn add(self, o: Pair) -> Pair {
+        Pair(lanes::add(self.0, o.0))
+    }
+}
+
+impl Sub for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn sub(self, o: Pair) -> Pair {
+        Pair(lanes::sub(self.0, o.0))
+    }
+}
+
+impl Mul for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn mul(self, o: Pair) -> Pair {
+        Pair(lanes::mul(self.0, o.0))
+    }
+}
+
+impl Lanes for Pair {}
+
 /// sin x on [−π/4, π/4] (fdlibm `__kernel_sin` with y = 0, iy = 0).
-#[inline]
-fn kernel_sin(x: f64) -> f64 {
+#[inline(always)]
+fn kernel_sin<T: Lanes>(x: T) -> T {
+    let c = T::from;
     const S1: f64 = f64::from_bits(0xbfc5_5555_5555_5549);
     const S2: f64 = f64::from_bits(0x3f81_1111_1110_f8a6);
     const S3: f64 = f64::from_bits(0xbf2a_01a0_19c1_61d5);
@@ -72,14 +210,15 @@ fn kernel_sin(x: f64) -> f64 {
     const S6: f64 = f64::from_bits(0x3de5_d93a_5acf_d57c);
     let z = x * x;
     let w = z * z;
-    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let r = c(S2) + z * (c(S3) + z * c(S4)) + z * w * (c(S5) + z * c(S6));
     let v = z * x;
-    x + v * (S1 + z * r)
+    x + v * (c(S1) + z * r)
 }
 
 /// cos x on [−π/4, π/4] (fdlibm `__kernel_cos` with y = 0; its term x·y is then 0).
-#[inline]
-fn kernel_cos(x: f64) -> f64 {
+#[inline(always)]
+fn kernel_cos<T: Lanes>(x: T) -> T {
+    let c = T::from;
     const C1: f64 = f64::from_bits(0x3fa5_5555_5555_554c);
     const C2: f64 = f64::from_bits(0xbf56_c16c_16c1_5177);
     const C3: f64 = f64::from_bits(0x3efa_01a0_19cb_1590);
@@ -88,10 +227,10 @@ fn kernel_cos(x: f64) -> f64 {
     const C6: f64 = f64::from_bits(0xbda8_fae9_be88_38d4);
     let z = x * x;
     let w = z * z;
-    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    w + (((1.0 - w) - hz) + z * r)
+    let r = z * (c(C1) + z * (c(C2) + z * c(C3))) + w * w * (c(C4) + z * (c(C5) + z * c(C6)));
+    let hz = c(0.5) * z;
+    let w = c(1.0) - hz;
+    w + (((c(1.0) - w) - hz) + z * r)
 }
 
 #[inline]
@@ -186,6 +325,21 @@ mod tests {
                 s.to_bits() == ls.to_bits() && c.to_bits() == lc.to_bits(),
                 "x = {v:e}"
             );
+        }
+    }
+
+    /// The kernels on a pair of angles give [`sincos`] of each, bit for bit, in and out of
+    /// their range.
+    #[test]
+    fn sincos2_matches_sincos() {
+        let mut x: f64 = 1e-9;
+        while x < 4.0 {
+            for (a, b) in [(x, -0.7 * x), (-x, 0.3), (x.next_up(), x * 1.5), (2.0, x)] {
+                let ((sa, ca), (sb, cb)) = (sincos(a), sincos(b));
+                let bits = |v: [f64; 4]| v.map(f64::to_bits);
+                assert_eq!(bits(sincos2(a, b)), bits([sa, ca, sb, cb]), "{a:e}, {b:e}");
+            }
+            x *= 1.0 + 1.0 / 1024.0;
         }
     }
 
