@@ -68,7 +68,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::{DTerms, SINGULAR_TOLERANCE};
-use crate::math::{sincos2, sincos_step};
+use crate::math::{sincos2, sincos_step2};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
 
@@ -523,9 +523,8 @@ fn sines_and_cosines(measured: &Vector4<f64>, u: &Vector2<f64>, half: f64) -> ([
     let (theta, phi) = (measured[1], measured[2]);
     let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
     let trig_m = sincos2(theta_m, phi_m);
-    let (st, ct) = sincos_step(trig_m[0], trig_m[1], theta, theta - theta_m);
-    let (sp, cp) = sincos_step(trig_m[2], trig_m[3], phi, phi - phi_m);
-    ([st, ct, sp, cp], trig_m)
+    let trig = sincos_step2(&trig_m, [theta, phi], [theta - theta_m, phi - phi_m]);
+    (trig, trig_m)
 }
 
 /// A reference jet, checked to be finite.

@@ -243,6 +243,17 @@ pub(crate) fn ln(x: f64) -> f64 {
     libm::log(x)
 }
 
+/// Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)! of sin δ/δ − 1 and cos δ − 1 (from
+/// k = 1) for [`sincos_step`].
+const STEP_SIN: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
+const STEP_COS: [f64; 5] = [
+    -1.0 / 2.0,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40_320.0,
+    -1.0 / 3_628_800.0,
+];
+
 /// Largest |δ| for which [`sincos_step`] uses angle addition.
 const STEP_MAX: f64 = 0.125;
 /// Below this |δ| a shorter series suffices.
@@ -262,15 +273,8 @@ const STEP_TINY: f64 = 1.0 / 512.0;
 /// operations are then dropped.
 #[inline(always)]
 pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
-    // Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)!.
-    const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
-    const C: [f64; 5] = [
-        -1.0 / 2.0,
-        1.0 / 24.0,
-        -1.0 / 720.0,
-        1.0 / 40_320.0,
-        -1.0 / 3_628_800.0,
-    ];
+    const S: [f64; 4] = STEP_SIN;
+    const C: [f64; 5] = STEP_COS;
     let a = abs(delta);
     let d2 = delta * delta;
     let d4 = d2 * d2;
@@ -294,6 +298,30 @@ pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
         return libm::sincos(x);
     };
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+}
+
+/// [`sincos_step`] of two angles: (sin a, cos a, sin b, cos b) at (a, b) = `x` = x0 +
+/// `delta`, from `trig0` = (sin, cos, sin, cos) at x0. When both steps are at most 1/512 (a
+/// sample at 1 kHz) the shortest series and the angle addition run on both at once (a
+/// [`Pair`]), with the operations of [`sincos_step`] per lane, so the same results;
+/// otherwise [`sincos_step`] of each.
+#[inline(always)]
+pub(crate) fn sincos_step2(trig0: &[f64; 4], x: [f64; 2], delta: [f64; 2]) -> [f64; 4] {
+    if (abs(delta[0]) <= STEP_TINY) & (abs(delta[1]) <= STEP_TINY) {
+        let c = Pair::from;
+        let (s0, c0) = (Pair::new(trig0[0], trig0[2]), Pair::new(trig0[1], trig0[3]));
+        let delta = Pair::new(delta[0], delta[1]);
+        let d2 = delta * delta;
+        let d3 = delta * d2;
+        let sd = delta + d3 * (c(STEP_SIN[0]) + d2 * c(STEP_SIN[1]));
+        let cd = c(1.0) + d2 * (c(STEP_COS[0]) + d2 * c(STEP_COS[1]));
+        let ([sa, sb], [ca, cb]) = ((s0 * cd + c0 * sd).lanes(), (c0 * cd - s0 * sd).lanes());
+        [sa, ca, sb, cb]
+    } else {
+        let (sa, ca) = sincos_step(trig0[0], trig0[1], x[0], delta[0]);
+        let (sb, cb) = sincos_step(trig0[2], trig0[3], x[1], delta[1]);
+        [sa, ca, sb, cb]
+    }
 }
 
 #[cfg(test)]
@@ -340,6 +368,31 @@ mod tests {
                 assert_eq!(bits(sincos2(a, b)), bits([sa, ca, sb, cb]), "{a:e}, {b:e}");
             }
             x *= 1.0 + 1.0 / 1024.0;
+        }
+    }
+
+    /// [`sincos_step2`] is [`sincos_step`] of each angle, bit for bit, on both of its paths.
+    #[test]
+    fn sincos_step2_matches_sincos_step() {
+        for i in -30..=30 {
+            let x0 = [0.37 * i as f64, -0.21 * i as f64 + 0.1];
+            let ((sa, ca), (sb, cb)) = (sincos(x0[0]), sincos(x0[1]));
+            let trig0 = [sa, ca, sb, cb];
+            for j in -40..=40 {
+                for k in [-3.0, 0.5, 1.0, 7.0] {
+                    let d = STEP_TINY * j as f64 / 37.0;
+                    let x = [x0[0] + d, x0[1] + k * d];
+                    let delta = [x[0] - x0[0], x[1] - x0[1]];
+                    let (sa, ca) = sincos_step(trig0[0], trig0[1], x[0], delta[0]);
+                    let (sb, cb) = sincos_step(trig0[2], trig0[3], x[1], delta[1]);
+                    let bits = |v: [f64; 4]| v.map(f64::to_bits);
+                    assert_eq!(
+                        bits(sincos_step2(&trig0, x, delta)),
+                        bits([sa, ca, sb, cb]),
+                        "x0 = {x0:?}, delta = {delta:?}"
+                    );
+                }
+            }
         }
     }
 
