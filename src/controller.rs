@@ -68,7 +68,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::{DTerms, SINGULAR_TOLERANCE};
-use crate::math::{sincos2, sincos_step2};
+use crate::math::{sincos2, sincos_step2, Pair};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
 
@@ -285,34 +285,68 @@ impl<R: Reference> Controller<R> {
             _ => self.check_inputs(measured, &jet_result, &jet_m_result)?,
         };
         let u = self.u;
+        let (psi, theta, phi, theta3) = (measured[0], measured[1], measured[2], measured[3]);
+        let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
+        // The law for y1 = θ and y2 = φ needs neither the input transformation nor the hinge:
+        // at the sample it gives the midpoint's u, at the midpoint its w.
+        let [e12, ed12, w] = self.planar(jet, Pair::new(theta, phi), Pair::new(u[0], u[1]));
+        let [u_m1, u_m2] = (Pair::new(u[0], u[1]) + w * Pair::from(half)).lanes();
+        let [.., w_m] = self.planar(jet_m, Pair::new(theta_m, phi_m), Pair::new(u_m1, u_m2));
         // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
         // partials are computed first: the chain to the command starts at the measurement.
+        // D's terms, R and the rates of the outputs follow at the sample and at the midpoint
+        // at once (the two lanes of each Pair).
         let (trig, trig_m) = sines_and_cosines(measured, &u, half);
-        let terms_m = self.device.d_terms(trig_m);
-        let terms = self.device.d_terms(trig);
+        let both = |i: usize| Pair::new(trig[i], trig_m[i]);
+        let terms2 = self.device.d_terms([both(0), both(1), both(2), both(3)]);
+        let [terms, terms_m] = terms2.lanes();
         let regular =
             self.device.is_regular(trig[1], &terms) & self.device.is_regular(trig_m[1], &terms_m);
-        let (r, r_m) = (1.0 / terms.d, 1.0 / terms_m.d);
-        let at_sample = self.outputs(jet, measured, &u, &terms, r);
+        let rates2 = self.outputs(&terms2, Pair::new(u[0], u_m1), Pair::new(u[1], u_m2));
+        // y3 and its rate and error, and v3, at the sample and the midpoint, from ψ and θ3
+        // there (eq. 11, 13, 18).
+        let (kp, kv) = (&self.config.kp, &self.config.kv);
+        let third = |psi: Pair, theta3: Pair| {
+            let (r, c) = (rates2.r, Pair::from(rates2.c));
+            let e = Pair::new(jet.y[2], jet_m.y[2]) - (psi + c * r * theta3);
+            let ed = Pair::new(jet.yd[2], jet_m.yd[2]) - (-r * rates2.gu + rates2.lambda3 * theta3);
+            let v = Pair::new(jet.ydd[2], jet_m.ydd[2])
+                + Pair::from(kv[2]) * ed
+                + Pair::from(kp[2]) * e;
+            [e, ed, v]
+        };
+        let [at_sample, _] = rates2.lanes();
+        let w = w.lanes();
         // The hinge rate over the first half of the sample: the last command's, or on a
-        // run's first step the law's at the sample (its flags do not reach the command).
+        // run's first step the law's at the sample (its flags do not reach the command),
+        // which needs v3 there: the sample's lane of `third` needs only the sample's ψ, θ3.
         let (u3, first_ok) = match self.held_hinge_rate {
             Some(u3) => (u3, true),
-            None => match self.hinge_rate(jet, measured, &u, trig, &terms, &at_sample) {
-                Ok((u3, _)) => (u3, true),
-                Err(_) => (0.0, false),
-            },
+            None => {
+                let v3 = third(Pair::from(psi), Pair::from(theta3))[2].lanes()[0];
+                let out = Outputs {
+                    v: Vector3::new(w[0], w[1], v3),
+                    ..at_sample
+                };
+                match self.hinge_rate(jet, theta3, &u, trig, &terms, &out) {
+                    Ok((u3, _)) => (u3, true),
+                    Err(_) => (0.0, false),
+                }
+            }
         };
-        let u_m = u + at_sample.w() * half;
-        let q_m = Vector4::new(
-            measured[0] + at_sample.psi_dot(u3) * half,
-            measured[1] + u[0] * half,
-            measured[2] + u[1] * half,
-            measured[3] + u3 * half,
-        );
-        let mid = self.outputs(jet_m, &q_m, &u_m, &terms_m, r_m);
+        let theta3_m = theta3 + u3 * half;
+        let psi_m = psi + at_sample.psi_dot(u3) * half;
+        let [e3, ed3, v3] = third(Pair::new(psi, psi_m), Pair::new(theta3, theta3_m));
+        let (e3, ed3, v3) = (e3.lanes()[0], ed3.lanes()[0], v3.lanes());
+        let [_, mid] = rates2.lanes();
+        let w_m = w_m.lanes();
+        let mid = Outputs {
+            v: Vector3::new(w_m[0], w_m[1], v3[1]),
+            ..mid
+        };
+        let u_m = Vector2::new(u_m1, u_m2);
         let (u3_m, mut flags, mid_ok) =
-            match self.hinge_rate(jet_m, &q_m, &u_m, trig_m, &terms_m, &mid) {
+            match self.hinge_rate(jet_m, theta3_m, &u_m, trig_m, &terms_m, &mid) {
                 Ok((u3_m, flags)) => (u3_m, flags, true),
                 Err(_) => (0.0, Flags::default(), false),
             };
@@ -354,19 +388,10 @@ impl<R: Reference> Controller<R> {
         // speeds[2] = rates[2] = α u3 are, and rates[0..2] = α u_m are not finite only with
         // u_m, which then makes next_u = u + w_m T − (1 − α) u_m not finite either
         // (u_m = u + w T/2). R³ at both points covers the overflow of R's partials.
+        let r3 = (rates2.r2 * rates2.r).lanes();
         let finite = all_finite(&[
-            r * r * r,
-            r_m * r_m * r_m,
-            at_sample.v[0],
-            at_sample.v[1],
-            at_sample.v[2],
-            mid.v[0],
-            mid.v[1],
-            mid.v[2],
-            speeds[0],
-            speeds[1],
-            next_u[0],
-            next_u[1],
+            r3[0], r3[1], w[0], w[1], v3[0], w_m[0], w_m[1], v3[1], speeds[0], speeds[1],
+            next_u[0], next_u[1],
         ]);
         if !(regular & finite & first_ok & mid_ok) {
             // Which check failed, in the order of the module documentation; none did if only
@@ -378,12 +403,14 @@ impl<R: Reference> Controller<R> {
         }
         self.u = next_u;
         self.held_hinge_rate = Some(rates[2]);
+        let [e1, e2] = e12.lanes();
+        let [ed1, ed2] = ed12.lanes();
         Ok(Command {
             rotor_speeds: speeds,
             rates,
-            flat_error: at_sample.e,
-            flat_error_rate: at_sample.ed,
-            lambda3: at_sample.lambda3,
+            flat_error: Vector3::new(e1, e2, e3),
+            flat_error_rate: Vector3::new(ed1, ed2, ed3),
+            lambda3: rates2.lambda3.lanes()[0],
             scale,
             flags,
         })
@@ -418,41 +445,37 @@ impl<R: Reference> Controller<R> {
         Ok((jet, jet_m))
     }
 
-    /// Steps 1 and 2 of the control law (eq. 11, 13, 18) at (q, u) for the reference `jet`
-    /// there, with D's `terms` and R = 1/D at (θ, φ).
+    /// Steps 1 and 2 of the control law (eq. 11, 13, 18) for y1 = θ and y2 = φ at
+    /// (θ, φ) = `angles` and (θ̇, φ̇) = `u` for the reference `jet` there: e, ė and v = w of
+    /// the two outputs, one in each lane.
+    #[inline(always)]
+    fn planar(&self, jet: &FlatJet, angles: Pair, u: Pair) -> [Pair; 3] {
+        let (kp, kv) = (&self.config.kp, &self.config.kv);
+        let e = Pair::new(jet.y[0], jet.y[1]) - angles;
+        let ed = Pair::new(jet.yd[0], jet.yd[1]) - u;
+        let v = Pair::new(jet.ydd[0], jet.ydd[1])
+            + Pair::new(kv[0], kv[1]) * ed
+            + Pair::new(kp[0], kp[1]) * e;
+        [e, ed, v]
+    }
+
+    /// The parts of steps 1 and 2 of the law (eq. 13) that need D's terms and u = (θ̇, φ̇)
+    /// alone, with `terms` and `u1`, `u2` at the sample and at the midpoint (the lanes).
     ///
-    /// f11 = −g R, f12 = −a3 R, f13 = −c R (DESIGN.md §2), so with Ḋ = ∇D·u, u = (θ̇, φ̇):
+    /// f11 = −g R, f12 = −a3 R, f13 = −c R (DESIGN.md §2), so with Ḋ = ∇D·u:
     /// f11 θ̇ + f12 φ̇ = −R (g θ̇ + a3 φ̇) and λ3 = −ḟ13 = c Ṙ = −c Ḋ R².
     #[inline(always)]
-    fn outputs(
-        &self,
-        jet: &FlatJet,
-        q: &Vector4<f64>,
-        u: &Vector2<f64>,
-        terms: &DTerms,
-        r: f64,
-    ) -> Outputs {
-        let (psi, theta, phi, theta3) = (q[0], q[1], q[2], q[3]);
+    fn outputs(&self, terms: &DTerms<Pair>, u1: Pair, u2: Pair) -> Rates<Pair> {
         let (a3, c) = (self.device.an()[2], self.device.c());
-        let (u1, u2) = (u[0], u[1]);
+        let r = Pair::from(1.0) / terms.d;
         let r2 = r * r;
         let d_dot = terms.d_theta * u1 + terms.d_phi * u2;
-        let gu = terms.g * u1 + a3 * u2;
-        let lambda3 = -c * d_dot * r2;
-        let y = Vector3::new(theta, phi, psi + c * r * theta3);
-        let yd = Vector3::new(u1, u2, -r * gu + lambda3 * theta3);
-        let e = jet.y - y;
-        let ed = jet.yd - yd;
-        let v = jet.ydd + self.config.kv.component_mul(&ed) + self.config.kp.component_mul(&e);
-        Outputs {
+        Rates {
             r,
             r2,
-            gu,
+            gu: terms.g * u1 + Pair::from(a3) * u2,
             d_dot,
-            e,
-            ed,
-            v,
-            lambda3,
+            lambda3: Pair::from(-c) * d_dot * r2,
             c,
         }
     }
@@ -471,7 +494,7 @@ impl<R: Reference> Controller<R> {
     fn hinge_rate(
         &self,
         jet: &FlatJet,
-        q: &Vector4<f64>,
+        theta3: f64,
         u: &Vector2<f64>,
         trig: [f64; 4],
         terms: &DTerms,
@@ -484,7 +507,6 @@ impl<R: Reference> Controller<R> {
             let jet = *jet;
             return Ok((self.device.from_flat(&jet)?.rates[2], flags));
         }
-        let theta3 = q[3];
         let a3 = self.device.an()[2];
         let (u1, u2) = (u[0], u[1]);
         let (r, r2, d_dot, c) = (out.r, out.r2, out.d_dot, out.c);
@@ -558,8 +580,9 @@ fn diverged(speeds: &Vector3<f64>, next_u: &Vector2<f64>) -> Error {
     }
 }
 
-/// Steps 1 and 2 of the law at one (t, q, u): what the sample reports and the midpoint
-/// prediction needs, and the hinge rate is made of.
+/// What steps 1 and 2 of the law (eq. 11, 13, 18) at one (t, q, u) give the hinge rate
+/// and the midpoint prediction.
+#[derive(Clone, Copy)]
 struct Outputs {
     /// R = 1/D and R² at q.
     r: f64,
@@ -567,13 +590,39 @@ struct Outputs {
     /// g θ̇ + a3 φ̇ and Ḋ = ∇D·(θ̇, φ̇) at (q, u).
     gu: f64,
     d_dot: f64,
-    e: Vector3<f64>,
-    ed: Vector3<f64>,
     /// v of eq. (18).
     v: Vector3<f64>,
-    lambda3: f64,
     /// c = n·b3 (f13 = −c R).
     c: f64,
+}
+
+/// The part of [`Outputs`] and λ3 that [`Controller::outputs`] gives, with `T` = [`Pair`]
+/// at the sample and at the midpoint.
+#[derive(Clone, Copy)]
+struct Rates<T> {
+    r: T,
+    r2: T,
+    gu: T,
+    d_dot: T,
+    /// λ3 = −ḟ13 (eq. 14).
+    lambda3: T,
+    c: f64,
+}
+
+impl Rates<Pair> {
+    /// The [`Outputs`] at the sample and at the midpoint, v to be set.
+    #[inline(always)]
+    fn lanes(&self) -> [Outputs; 2] {
+        let [r, r2, gu, d_dot] = [self.r, self.r2, self.gu, self.d_dot].map(Pair::lanes);
+        [0, 1].map(|i| Outputs {
+            r: r[i],
+            r2: r2[i],
+            gu: gu[i],
+            d_dot: d_dot[i],
+            v: Vector3::zeros(),
+            c: self.c,
+        })
+    }
 }
 
 impl Outputs {

@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
-use crate::math::{abs, cos, sin, sincos, sincos2, sqrt};
+use crate::math::{abs, cos, sin, sincos, sincos2, sqrt, Lanes, Pair};
 
 /// Normalised margins below this count as *on* a singular set.
 pub const SINGULAR_TOLERANCE: f64 = 1e-9;
@@ -115,15 +115,33 @@ impl InputTransform {
 /// D(θ, φ) with its gradient, and g, h, at one point: what the closed forms f11 = −g R,
 /// f12 = −a3 R, f13 = −c R (R = 1/D) of [`InputTransform`] and their partials are made of,
 /// for callers that need only some of them (the controller).
+///
+/// With `T` = [`Pair`], the terms at two points at once.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct DTerms {
+pub(crate) struct DTerms<T = f64> {
     /// g(φ) = a1 sφ + a2 cφ.
-    pub g: f64,
+    pub g: T,
     /// h(φ) = g′(φ) = a1 cφ − a2 sφ.
-    pub h: f64,
-    pub d: f64,
-    pub d_theta: f64,
-    pub d_phi: f64,
+    pub h: T,
+    pub d: T,
+    pub d_theta: T,
+    pub d_phi: T,
+}
+
+impl DTerms<Pair> {
+    /// The terms at each of the two points.
+    #[inline(always)]
+    pub fn lanes(&self) -> [DTerms; 2] {
+        let [g, h, d, d_theta, d_phi] =
+            [self.g, self.h, self.d, self.d_theta, self.d_phi].map(Pair::lanes);
+        [0, 1].map(|i| DTerms {
+            g: g[i],
+            h: h[i],
+            d: d[i],
+            d_theta: d_theta[i],
+            d_phi: d_phi[i],
+        })
+    }
 }
 
 impl DTerms {
@@ -338,10 +356,11 @@ impl Device {
         Some(self.transform_from(&rec, theta, phi, trig))
     }
 
-    /// [`DTerms`] at (sin θ, cos θ, sin φ, cos φ).
+    /// [`DTerms`] at (sin θ, cos θ, sin φ, cos φ), of one point or (with [`Pair`]s) two.
     #[inline(always)]
-    pub(crate) fn d_terms(&self, [st, ct, sp, cp]: [f64; 4]) -> DTerms {
-        let a = self.an();
+    pub(crate) fn d_terms<T: Lanes>(&self, [st, ct, sp, cp]: [T; 4]) -> DTerms<T> {
+        let an = self.an();
+        let a = [an[0], an[1], an[2]].map(T::from);
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
         let g = a[0] * sp + a[1] * cp;
         let h = a[0] * cp - a[1] * sp;

@@ -1,6 +1,6 @@
 //! Scalar functions that work with and without `std` (libm underneath).
 
-use core::ops::{Add, Mul, Sub};
+use core::ops::{Add, Div, Mul, Neg, Sub};
 
 #[inline]
 pub(crate) fn sin(x: f64) -> f64 {
@@ -66,17 +66,27 @@ pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
 // software is freely granted, provided that this notice
 // is preserved.
 
-/// The arithmetic of the kernels, on one value or on a [`Pair`].
-trait Lanes: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + From<f64> {}
+/// The arithmetic of the kernels (and of D's terms, `Device::d_terms`), on one value or on a
+/// [`Pair`]; `From<f64>` gives a constant.
+pub(crate) trait Lanes:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + From<f64>
+{
+}
 
 impl Lanes for f64 {}
 
 /// Two values with lane-wise arithmetic, each lane's operations those of `f64`, so the
 /// same results bit for bit. On x86_64 the pair is one SSE2 register and each operation one
-/// packed instruction (the compiler does not pack the two angles of [`sincos2`] by itself);
-/// elsewhere it is two scalars.
+/// packed instruction (the compiler does not pack the two angles of [`sincos2`], or the
+/// controller's sample and midpoint, by itself); elsewhere it is two scalars.
 #[derive(Clone, Copy)]
-struct Pair(lanes::Repr);
+pub(crate) struct Pair(lanes::Repr);
 
 #[cfg(target_arch = "x86_64")]
 mod lanes {
@@ -116,6 +126,17 @@ mod lanes {
     pub(super) fn mul(x: Repr, y: Repr) -> Repr {
         unsafe { _mm_mul_pd(x, y) }
     }
+
+    #[inline(always)]
+    pub(super) fn div(x: Repr, y: Repr) -> Repr {
+        unsafe { _mm_div_pd(x, y) }
+    }
+
+    /// −x: the sign bits flipped, as scalar negation does.
+    #[inline(always)]
+    pub(super) fn neg(x: Repr) -> Repr {
+        unsafe { _mm_xor_pd(x, _mm_set1_pd(-0.0)) }
+    }
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -151,17 +172,43 @@ mod lanes {
     pub(super) fn mul(x: Repr, y: Repr) -> Repr {
         [x[0] * y[0], x[1] * y[1]]
     }
+
+    #[inline(always)]
+    pub(super) fn div(x: Repr, y: Repr) -> Repr {
+        [x[0] / y[0], x[1] / y[1]]
+    }
+
+    #[inline(always)]
+    pub(super) fn neg(x: Repr) -> Repr {
+        [-x[0], -x[1]]
+    }
 }
 
 impl Pair {
     #[inline(always)]
-    fn new(a: f64, b: f64) -> Self {
+    pub(crate) fn new(a: f64, b: f64) -> Self {
         Pair(lanes::new(a, b))
     }
 
     #[inline(always)]
-    fn lanes(self) -> [f64; 2] {
+    pub(crate) fn lanes(self) -> [f64; 2] {
         lanes::lanes(self.0)
+    }
+}
+
+impl Div for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn div(self, o: Pair) -> Pair {
+        Pair(lanes::div(self.0, o.0))
+    }
+}
+
+impl Neg for Pair {
+    type Output = Pair;
+    #[inline(always)]
+    fn neg(self) -> Pair {
+        Pair(lanes::neg(self.0))
     }
 }
 
