@@ -373,12 +373,15 @@ impl<R: Reference> Controller<R> {
                 }
             }
         }
+        // The integrator's update needs the scale only when a limit was hit: unscaled, it
+        // does not wait for the rotor speeds, and the next step's midpoint need not either.
+        let mut next_u = u + mid.w() * self.config.sample_time;
         if scale < 1.0 {
             flags.saturated = true;
             speeds *= scale;
             rates *= scale;
+            next_u -= u_m * (1.0 - scale);
         }
-        let next_u = u + mid.w() * self.config.sample_time - u_m * (1.0 - scale);
         // One test for every input check and the divergence check: a non-finite measurement
         // or reference value makes v at the sample or at the midpoint non-finite (v is made
         // of every component of the jet there, and at the sample of every measured angle:
