@@ -23,7 +23,7 @@ use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
-use crate::math::{exp, sincos, sincos2, sincos_step, sincos_step2};
+use crate::math::{exp, sincos, sincos2, sincos_step};
 
 /// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
 /// meaningless and the step fails with [`Error::Diverged`].
@@ -368,7 +368,9 @@ fn rates_trig(&[st, ct, sp, cp]: &[f64; 4], w: &Vector3<f64>, s3: f64) -> Result
 /// from `trig` = (sin θ, cos θ, sin φ, cos φ) at q.
 #[inline(always)]
 fn stage_trig(trig: &[f64; 4], q: &Vector4<f64>, dq: &Vector4<f64>) -> [f64; 4] {
-    sincos_step2(trig, [q[1] + dq[1], q[2] + dq[2]], [dq[1], dq[2]])
+    let (st, ct) = sincos_step(trig[0], trig[1], q[1] + dq[1], dq[1]);
+    let (sp, cp) = sincos_step(trig[2], trig[3], q[2] + dq[2], dq[2]);
+    [st, ct, sp, cp]
 }
 
 /// [`check_finite`] on a few values at once: one test of all of them on the common path,
