@@ -60,7 +60,12 @@
 //! u_{k+1} = u_k + w_m T − (1 − α) u_m.
 //!
 //! Leaving the regular set (cos θ = 0 or D = 0), a non-finite measurement or reference is a
-//! typed [`Error`]; the controller's state is then left unchanged.
+//! typed [`Error`]; the controller's state is then left unchanged. Of several, the step
+//! reports the first in this order: the measured posture, the reference at the sample (its
+//! own error, then a non-finite value), the sample's regular set, with `hinge_feedforward`
+//! on a run's first step the flat inverse there, the same three at the midpoint, then a
+//! command that overflowed. A step tests all of these at once, at its end, and looks for the
+//! first only when one failed.
 
 use nalgebra::{Vector2, Vector3, Vector4};
 
