@@ -305,8 +305,7 @@ impl<R: Reference> Controller<R> {
         let both = |i: usize| Pair::new(trig[i], trig_m[i]);
         let terms2 = self.device.d_terms([both(0), both(1), both(2), both(3)]);
         let [terms, terms_m] = terms2.lanes();
-        let regular =
-            self.device.is_regular(trig[1], &terms) & self.device.is_regular(trig_m[1], &terms_m);
+        let regular = self.device.are_regular(both(1), &terms2);
         let rates2 = self.outputs(&terms2, Pair::new(u[0], u_m1), Pair::new(u[1], u_m2));
         // y3 and its rate and error, and v3, at the sample and the midpoint, from ψ and θ3
         // there (eq. 11, 13, 18).
@@ -321,6 +320,7 @@ impl<R: Reference> Controller<R> {
             [e, ed, v]
         };
         let [at_sample, _] = rates2.lanes();
+        let w_pair = w;
         let w = w.lanes();
         // The hinge rate over the first half of the sample: the last command's, or on a
         // run's first step the law's at the sample (its flags do not reach the command),
@@ -341,9 +341,10 @@ impl<R: Reference> Controller<R> {
         };
         let theta3_m = theta3 + u3 * half;
         let psi_m = psi + at_sample.psi_dot(u3) * half;
-        let [e3, ed3, v3] = third(Pair::new(psi, psi_m), Pair::new(theta3, theta3_m));
-        let (e3, ed3, v3) = (e3.lanes()[0], ed3.lanes()[0], v3.lanes());
+        let [e3, ed3, v3_pair] = third(Pair::new(psi, psi_m), Pair::new(theta3, theta3_m));
+        let (e3, ed3, v3) = (e3.lanes()[0], ed3.lanes()[0], v3_pair.lanes());
         let [_, mid] = rates2.lanes();
+        let w_m_pair = w_m;
         let w_m = w_m.lanes();
         let mid = Outputs {
             v: Vector3::new(w_m[0], w_m[1], v3[1]),
@@ -396,10 +397,13 @@ impl<R: Reference> Controller<R> {
         // speeds[2] = rates[2] = α u3 are, and rates[0..2] = α u_m are not finite only with
         // u_m, which then makes next_u = u + w_m T − (1 − α) u_m not finite either
         // (u_m = u + w T/2). R³ at both points covers the overflow of R's partials.
-        let r3 = (rates2.r2 * rates2.r).lanes();
-        let finite = all_finite(&[
-            r3[0], r3[1], w[0], w[1], v3[0], w_m[0], w_m[1], v3[1], speeds[0], speeds[1],
-            next_u[0], next_u[1],
+        let finite = Pair::all_finite(&[
+            rates2.r2 * rates2.r,
+            w_pair,
+            v3_pair,
+            w_m_pair,
+            Pair::new(speeds[0], speeds[1]),
+            Pair::new(next_u[0], next_u[1]),
         ]);
         if !(regular & finite & first_ok & mid_ok) {
             // Which check failed, in the order of the module documentation; none did if only

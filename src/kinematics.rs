@@ -306,6 +306,14 @@ impl Device {
         (abs(ct) >= SINGULAR_TOLERANCE) & (abs(terms.d) >= self.d_regular())
     }
 
+    /// [`Device::is_regular`] at two points at once: `ct` and `terms` hold them in their
+    /// lanes.
+    #[inline(always)]
+    pub(crate) fn are_regular(&self, ct: Pair, terms: &DTerms<Pair>) -> bool {
+        ct.abs().all_at_least(Pair::from(SINGULAR_TOLERANCE))
+            & terms.d.abs().all_at_least(Pair::from(self.d_regular()))
+    }
+
     /// [`Device::check_d`] test by test, for the error of a point that failed
     /// [`Device::is_regular`].
     #[cold]

@@ -137,6 +137,18 @@ mod lanes {
     pub(super) fn neg(x: Repr) -> Repr {
         unsafe { _mm_xor_pd(x, _mm_set1_pd(-0.0)) }
     }
+
+    /// |x|: the sign bits cleared, as `f64::abs` does.
+    #[inline(always)]
+    pub(super) fn abs(x: Repr) -> Repr {
+        unsafe { _mm_andnot_pd(_mm_set1_pd(-0.0), x) }
+    }
+
+    /// x ≥ y in both lanes (false where either is NaN).
+    #[inline(always)]
+    pub(super) fn all_ge(x: Repr, y: Repr) -> bool {
+        unsafe { _mm_movemask_pd(_mm_cmpge_pd(x, y)) == 3 }
+    }
 }
 
 #[cfg(not(target_arch = "x86_64"))]
@@ -182,6 +194,16 @@ mod lanes {
     pub(super) fn neg(x: Repr) -> Repr {
         [-x[0], -x[1]]
     }
+
+    #[inline(always)]
+    pub(super) fn abs(x: Repr) -> Repr {
+        [x[0].abs(), x[1].abs()]
+    }
+
+    #[inline(always)]
+    pub(super) fn all_ge(x: Repr, y: Repr) -> bool {
+        (x[0] >= y[0]) & (x[1] >= y[1])
+    }
 }
 
 impl Pair {
@@ -193,6 +215,29 @@ impl Pair {
     #[inline(always)]
     pub(crate) fn lanes(self) -> [f64; 2] {
         lanes::lanes(self.0)
+    }
+
+    /// |x| lane by lane.
+    #[inline(always)]
+    pub(crate) fn abs(self) -> Self {
+        Pair(lanes::abs(self.0))
+    }
+
+    /// True if both lanes are at least `min`'s (false for NaN).
+    #[inline(always)]
+    pub(crate) fn all_at_least(self, min: Pair) -> bool {
+        lanes::all_ge(self.0, min.0)
+    }
+
+    /// True if every lane of every value is finite: `crate::plant::all_finite` with a
+    /// product per pair.
+    #[inline(always)]
+    pub(crate) fn all_finite(values: &[Pair]) -> bool {
+        let [a, b] = values
+            .iter()
+            .fold(Pair::from(0.0), |product, &v| product * v)
+            .lanes();
+        a * b == 0.0
     }
 }
 
@@ -440,6 +485,31 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// Pair's tests lane by lane: one non-finite value in either lane fails `all_finite`, and
+    /// `all_at_least` is false where either lane is below its bound or NaN.
+    #[test]
+    fn pair_tests_each_lane() {
+        let finite = [0.0, -0.0, 1e-310, -2.5, f64::MAX];
+        let pairs: Vec<Pair> = finite.iter().map(|&x| Pair::new(x, -x)).collect();
+        assert!(Pair::all_finite(&pairs));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            for lane in 0..2 {
+                let mut with_bad = pairs.clone();
+                with_bad[2] = if lane == 0 {
+                    Pair::new(bad, 1.0)
+                } else {
+                    Pair::new(1.0, bad)
+                };
+                assert!(!Pair::all_finite(&with_bad), "{bad} in lane {lane}");
+            }
+        }
+        let min = Pair::new(1.0, 2.0);
+        assert!(Pair::new(-1.0, -2.0).abs().all_at_least(min));
+        for [a, b] in [[0.5, 2.0], [1.0, 1.5], [f64::NAN, 3.0], [3.0, f64::NAN]] {
+            assert!(!Pair::new(a, b).abs().all_at_least(min), "{a}, {b}");
         }
     }
 
