@@ -112,25 +112,17 @@ mod lanes {
         unsafe { [_mm_cvtsd_f64(x), _mm_cvtsd_f64(_mm_unpackhi_pd(x, x))] }
     }
 
-    #[inline(always)]
-    pub(super) fn add(x: Repr, y: Repr) -> Repr {
-        unsafe { _mm_add_pd(x, y) }
+    /// The lane-wise binary operations, one packed instruction each.
+    macro_rules! packed {
+        ($($name:ident => $intrinsic:ident),*) => {$(
+            #[inline(always)]
+            pub(super) fn $name(x: Repr, y: Repr) -> Repr {
+                unsafe { $intrinsic(x, y) }
+            }
+        )*};
     }
 
-    #[inline(always)]
-    pub(super) fn sub(x: Repr, y: Repr) -> Repr {
-        unsafe { _mm_sub_pd(x, y) }
-    }
-
-    #[inline(always)]
-    pub(super) fn mul(x: Repr, y: Repr) -> Repr {
-        unsafe { _mm_mul_pd(x, y) }
-    }
-
-    #[inline(always)]
-    pub(super) fn div(x: Repr, y: Repr) -> Repr {
-        unsafe { _mm_div_pd(x, y) }
-    }
+    packed!(add => _mm_add_pd, sub => _mm_sub_pd, mul => _mm_mul_pd, div => _mm_div_pd);
 
     /// −x: the sign bits flipped, as scalar negation does.
     #[inline(always)]
@@ -170,25 +162,17 @@ mod lanes {
         x
     }
 
-    #[inline(always)]
-    pub(super) fn add(x: Repr, y: Repr) -> Repr {
-        [x[0] + y[0], x[1] + y[1]]
+    /// The lane-wise binary operations, the scalar operator on each lane.
+    macro_rules! per_lane {
+        ($($name:ident => $op:tt),*) => {$(
+            #[inline(always)]
+            pub(super) fn $name(x: Repr, y: Repr) -> Repr {
+                [x[0] $op y[0], x[1] $op y[1]]
+            }
+        )*};
     }
 
-    #[inline(always)]
-    pub(super) fn sub(x: Repr, y: Repr) -> Repr {
-        [x[0] - y[0], x[1] - y[1]]
-    }
-
-    #[inline(always)]
-    pub(super) fn mul(x: Repr, y: Repr) -> Repr {
-        [x[0] * y[0], x[1] * y[1]]
-    }
-
-    #[inline(always)]
-    pub(super) fn div(x: Repr, y: Repr) -> Repr {
-        [x[0] / y[0], x[1] / y[1]]
-    }
+    per_lane!(add => +, sub => -, mul => *, div => /);
 
     #[inline(always)]
     pub(super) fn neg(x: Repr) -> Repr {
@@ -241,14 +225,6 @@ impl Pair {
     }
 }
 
-impl Div for Pair {
-    type Output = Pair;
-    #[inline(always)]
-    fn div(self, o: Pair) -> Pair {
-        Pair(lanes::div(self.0, o.0))
-    }
-}
-
 impl Neg for Pair {
     type Output = Pair;
     #[inline(always)]
@@ -264,29 +240,20 @@ impl From<f64> for Pair {
     }
 }
 
-impl Add for Pair {
-    type Output = Pair;
-    #[inline(always)]
-    fn add(self, o: Pair) -> Pair {
-        Pair(lanes::add(self.0, o.0))
-    }
+/// The binary operators of [`Pair`], lane by lane.
+macro_rules! pair_operators {
+    ($($trait:ident $name:ident),*) => {$(
+        impl $trait for Pair {
+            type Output = Pair;
+            #[inline(always)]
+            fn $name(self, o: Pair) -> Pair {
+                Pair(lanes::$name(self.0, o.0))
+            }
+        }
+    )*};
 }
 
-impl Sub for Pair {
-    type Output = Pair;
-    #[inline(always)]
-    fn sub(self, o: Pair) -> Pair {
-        Pair(lanes::sub(self.0, o.0))
-    }
-}
-
-impl Mul for Pair {
-    type Output = Pair;
-    #[inline(always)]
-    fn mul(self, o: Pair) -> Pair {
-        Pair(lanes::mul(self.0, o.0))
-    }
-}
+pair_operators!(Add add, Sub sub, Mul mul, Div div);
 
 impl Lanes for Pair {}
 
