@@ -73,7 +73,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::{DTerms, SINGULAR_TOLERANCE};
-use crate::math::{sincos2, sincos_step2, Pair};
+use crate::math::{fma, sincos2, sincos_step2, Pair};
 use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
 
@@ -279,7 +279,37 @@ impl<R: Reference> Controller<R> {
     /// One sample at time `t` with measured posture (ψ, θ, φ, θ3): the rotor-speed commands
     /// to hold until the next sample. See the module documentation for the law, the
     /// midpoint hold and the policies.
+    ///
+    /// On x86-64 with `std`, a CPU with FMA (and AVX2) runs a build of the step compiled for
+    /// it, whose sums of products are fused multiply–adds (one rounding each instead of two):
+    /// the step is bound by floating-point throughput, and this build is about a quarter
+    /// faster. Its results differ from the baseline build's by rounding (at most 1e-11 of a
+    /// command's size, tested). Built for a CPU with FMA (`-C target-cpu`), the step is the
+    /// fused one everywhere.
+    #[inline]
     pub fn step(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
+        #[cfg(all(target_arch = "x86_64", feature = "std", not(target_feature = "fma")))]
+        if crate::cpu::fused() {
+            // SAFETY: the CPU has every feature `step_fused` is compiled with (`cpu::fused`).
+            return unsafe { self.step_fused(t, measured) };
+        }
+        self.step_with::<{ cfg!(all(target_arch = "x86_64", target_feature = "fma")) }>(t, measured)
+    }
+
+    /// [`Controller::step`] compiled with FMA, its sums of products fused.
+    #[cfg(all(target_arch = "x86_64", feature = "std", not(target_feature = "fma")))]
+    #[target_feature(enable = "avx,avx2,fma")]
+    pub(crate) fn step_fused(&mut self, t: f64, measured: &Vector4<f64>) -> Result<Command> {
+        self.step_with::<true>(t, measured)
+    }
+
+    /// [`Controller::step`], its sums of products fused when `F` (see [`fma`]).
+    #[inline(always)]
+    pub(crate) fn step_with<const F: bool>(
+        &mut self,
+        t: f64,
+        measured: &Vector4<f64>,
+    ) -> Result<Command> {
         let half = 0.5 * self.config.sample_time;
         // The reference's jets depend on t alone: evaluated first, a call into the reference
         // has few values live across it. The step's inputs are checked together, at its end.
@@ -291,32 +321,37 @@ impl<R: Reference> Controller<R> {
         };
         let u = self.u;
         let (psi, theta, phi, theta3) = (measured[0], measured[1], measured[2], measured[3]);
-        let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
+        let (theta_m, phi_m) = (fma::<F, _>(u[0], half, theta), fma::<F, _>(u[1], half, phi));
         // The law for y1 = θ and y2 = φ needs neither the input transformation nor the hinge:
         // at the sample it gives the midpoint's u, at the midpoint its w.
-        let [e12, ed12, w] = self.planar(jet, Pair::new(theta, phi), Pair::new(u[0], u[1]));
-        let [u_m1, u_m2] = (Pair::new(u[0], u[1]) + w * Pair::from(half)).lanes();
-        let [.., w_m] = self.planar(jet_m, Pair::new(theta_m, phi_m), Pair::new(u_m1, u_m2));
+        let [e12, ed12, w] = self.planar::<F>(jet, Pair::new(theta, phi), Pair::new(u[0], u[1]));
+        let [u_m1, u_m2] = fma::<F, _>(w, Pair::from(half), Pair::new(u[0], u[1])).lanes();
+        let [.., w_m] = self.planar::<F>(jet_m, Pair::new(theta_m, phi_m), Pair::new(u_m1, u_m2));
         // θ and φ at the midpoint need only u, so its sines and cosines, D, 1/D and their
         // partials are computed first: the chain to the command starts at the measurement.
         // D's terms, R and the rates of the outputs follow at the sample and at the midpoint
         // at once (the two lanes of each Pair).
-        let (trig, trig_m) = sines_and_cosines(measured, &u, half);
+        let (trig, trig_m) = sines_and_cosines::<F>(measured, &u, half);
         let both = |i: usize| Pair::new(trig[i], trig_m[i]);
-        let terms2 = self.device.d_terms([both(0), both(1), both(2), both(3)]);
+        let terms2 = self
+            .device
+            .d_terms::<F, _>([both(0), both(1), both(2), both(3)]);
         let [terms, terms_m] = terms2.lanes();
         let regular = self.device.are_regular(both(1), &terms2);
-        let rates2 = self.outputs(&terms2, Pair::new(u[0], u_m1), Pair::new(u[1], u_m2));
+        let rates2 = self.outputs::<F>(&terms2, Pair::new(u[0], u_m1), Pair::new(u[1], u_m2));
         // y3 and its rate and error, and v3, at the sample and the midpoint, from ψ and θ3
         // there (eq. 11, 13, 18).
         let (kp, kv) = (&self.config.kp, &self.config.kv);
         let third = |psi: Pair, theta3: Pair| {
             let (r, c) = (rates2.r, Pair::from(rates2.c));
-            let e = Pair::new(jet.y[2], jet_m.y[2]) - (psi + c * r * theta3);
-            let ed = Pair::new(jet.yd[2], jet_m.yd[2]) - (-r * rates2.gu + rates2.lambda3 * theta3);
-            let v = Pair::new(jet.ydd[2], jet_m.ydd[2])
-                + Pair::from(kv[2]) * ed
-                + Pair::from(kp[2]) * e;
+            let e = Pair::new(jet.y[2], jet_m.y[2]) - fma::<F, _>(c * r, theta3, psi);
+            let ed = Pair::new(jet.yd[2], jet_m.yd[2])
+                - fma::<F, _>(-r, rates2.gu, rates2.lambda3 * theta3);
+            let v = fma::<F, _>(
+                Pair::from(kp[2]),
+                e,
+                fma::<F, _>(Pair::from(kv[2]), ed, Pair::new(jet.ydd[2], jet_m.ydd[2])),
+            );
             [e, ed, v]
         };
         let [at_sample, _] = rates2.lanes();
@@ -333,14 +368,14 @@ impl<R: Reference> Controller<R> {
                     v: Vector3::new(w[0], w[1], v3),
                     ..at_sample
                 };
-                match self.hinge_rate(jet, theta3, &u, trig, &terms, &out) {
+                match self.hinge_rate::<F>(jet, theta3, &u, trig, &terms, &out) {
                     Ok((u3, _)) => (u3, true),
                     Err(_) => (0.0, false),
                 }
             }
         };
-        let theta3_m = theta3 + u3 * half;
-        let psi_m = psi + at_sample.psi_dot(u3) * half;
+        let theta3_m = fma::<F, _>(u3, half, theta3);
+        let psi_m = fma::<F, _>(at_sample.psi_dot::<F>(u3), half, psi);
         let [e3, ed3, v3_pair] = third(Pair::new(psi, psi_m), Pair::new(theta3, theta3_m));
         let (e3, ed3, v3) = (e3.lanes()[0], ed3.lanes()[0], v3_pair.lanes());
         let [_, mid] = rates2.lanes();
@@ -352,23 +387,23 @@ impl<R: Reference> Controller<R> {
         };
         let u_m = Vector2::new(u_m1, u_m2);
         let (u3_m, mut flags, mid_ok) =
-            match self.hinge_rate(jet_m, theta3_m, &u_m, trig_m, &terms_m, &mid) {
+            match self.hinge_rate::<F>(jet_m, theta3_m, &u_m, trig_m, &terms_m, &mid) {
                 Ok((u3_m, flags)) => (u3_m, flags, true),
                 Err(_) => (0.0, Flags::default(), false),
             };
         let mut rates = Vector3::new(u_m[0], u_m[1], u3_m);
         // The rotor speeds are affine in u3 (through ψ̇ = −R (g θ̇ + a3 φ̇) − R c u3, eq. 7):
         // the rest is formed while u3 is computed.
-        let speeds_0 = self.device.rotor_speeds_trig(
-            mid.psi_dot(0.0),
+        let speeds_0 = self.device.rotor_speeds_trig::<F>(
+            mid.psi_dot::<F>(0.0),
             &trig_m,
             &Vector3::new(u_m[0], u_m[1], 0.0),
         );
-        let per_psi_dot = self.device.psi_dot_rotor_speeds(&trig_m);
+        let per_psi_dot = self.device.psi_dot_rotor_speeds::<F>(&trig_m);
         let psi_dot_u3 = -mid.r * mid.c * u3_m;
         let mut speeds = Vector3::new(
-            speeds_0[0] + per_psi_dot[0] * psi_dot_u3,
-            speeds_0[1] + per_psi_dot[1] * psi_dot_u3,
+            fma::<F, _>(per_psi_dot[0], psi_dot_u3, speeds_0[0]),
+            fma::<F, _>(per_psi_dot[1], psi_dot_u3, speeds_0[1]),
             u3_m,
         );
         let mut scale: f64 = 1.0;
@@ -381,7 +416,11 @@ impl<R: Reference> Controller<R> {
         }
         // The integrator's update needs the scale only when a limit was hit: unscaled, it
         // does not wait for the rotor speeds, and the next step's midpoint need not either.
-        let mut next_u = u + mid.w() * self.config.sample_time;
+        let sample_time = self.config.sample_time;
+        let mut next_u = Vector2::new(
+            fma::<F, _>(mid.v[0], sample_time, u[0]),
+            fma::<F, _>(mid.v[1], sample_time, u[1]),
+        );
         if scale < 1.0 {
             flags.saturated = true;
             speeds *= scale;
@@ -442,15 +481,16 @@ impl<R: Reference> Controller<R> {
     ) -> Result<(&'a FlatJet, &'a FlatJet)> {
         check_all_finite("measured posture", measured.as_slice())?;
         let jet = checked(jet)?;
-        let (trig, trig_m) = sines_and_cosines(measured, &self.u, 0.5 * self.config.sample_time);
+        let (trig, trig_m) =
+            sines_and_cosines::<false>(measured, &self.u, 0.5 * self.config.sample_time);
         self.device
-            .checked_reciprocal(trig[1], &self.device.d_terms(trig))?;
+            .checked_reciprocal(trig[1], &self.device.d_terms::<false, _>(trig))?;
         if self.config.hinge_feedforward && self.held_hinge_rate.is_none() {
             self.device.from_flat(jet)?;
         }
         let jet_m = checked(jet_m)?;
         self.device
-            .checked_reciprocal(trig_m[1], &self.device.d_terms(trig_m))?;
+            .checked_reciprocal(trig_m[1], &self.device.d_terms::<false, _>(trig_m))?;
         if self.config.hinge_feedforward {
             self.device.from_flat(jet_m)?;
         }
@@ -461,13 +501,19 @@ impl<R: Reference> Controller<R> {
     /// (θ, φ) = `angles` and (θ̇, φ̇) = `u` for the reference `jet` there: e, ė and v = w of
     /// the two outputs, one in each lane.
     #[inline(always)]
-    fn planar(&self, jet: &FlatJet, angles: Pair, u: Pair) -> [Pair; 3] {
+    fn planar<const F: bool>(&self, jet: &FlatJet, angles: Pair, u: Pair) -> [Pair; 3] {
         let (kp, kv) = (&self.config.kp, &self.config.kv);
         let e = Pair::new(jet.y[0], jet.y[1]) - angles;
         let ed = Pair::new(jet.yd[0], jet.yd[1]) - u;
-        let v = Pair::new(jet.ydd[0], jet.ydd[1])
-            + Pair::new(kv[0], kv[1]) * ed
-            + Pair::new(kp[0], kp[1]) * e;
+        let v = fma::<F, _>(
+            Pair::new(kp[0], kp[1]),
+            e,
+            fma::<F, _>(
+                Pair::new(kv[0], kv[1]),
+                ed,
+                Pair::new(jet.ydd[0], jet.ydd[1]),
+            ),
+        );
         [e, ed, v]
     }
 
@@ -477,15 +523,15 @@ impl<R: Reference> Controller<R> {
     /// f11 = −g R, f12 = −a3 R, f13 = −c R (DESIGN.md §2), so with Ḋ = ∇D·u:
     /// f11 θ̇ + f12 φ̇ = −R (g θ̇ + a3 φ̇) and λ3 = −ḟ13 = c Ṙ = −c Ḋ R².
     #[inline(always)]
-    fn outputs(&self, terms: &DTerms<Pair>, u1: Pair, u2: Pair) -> Rates<Pair> {
+    fn outputs<const F: bool>(&self, terms: &DTerms<Pair>, u1: Pair, u2: Pair) -> Rates<Pair> {
         let (a3, c) = (self.device.an()[2], self.device.c());
         let r = Pair::from(1.0) / terms.d;
         let r2 = r * r;
-        let d_dot = terms.d_theta * u1 + terms.d_phi * u2;
+        let d_dot = fma::<F, _>(terms.d_theta, u1, terms.d_phi * u2);
         Rates {
             r,
             r2,
-            gu: terms.g * u1 + Pair::from(a3) * u2,
+            gu: fma::<F, _>(terms.g, u1, Pair::from(a3) * u2),
             d_dot,
             lambda3: Pair::from(-c) * d_dot * r2,
             c,
@@ -503,7 +549,7 @@ impl<R: Reference> Controller<R> {
     /// λ4 = ḟ11 θ̇ + ḟ12 φ̇ − θ3 u·∇²f13·u = −Ṙ (g θ̇ + a3 φ̇) − h R θ̇ φ̇ + c θ3 u·∇²R·u,
     /// which is what [`Decoupling::new`](crate::flatness::Decoupling::new) computes from the whole transformation.
     #[inline(always)]
-    fn hinge_rate(
+    fn hinge_rate<const F: bool>(
         &self,
         jet: &FlatJet,
         theta3: f64,
@@ -523,16 +569,28 @@ impl<R: Reference> Controller<R> {
         let (u1, u2) = (u[0], u[1]);
         let (r, r2, d_dot, c) = (out.r, out.r2, out.d_dot, out.c);
         let w = out.w();
-        let lambda_w = -r * (terms.g * w[0] + a3 * w[1])
-            - c * theta3 * r2 * (terms.d_theta * w[0] + terms.d_phi * w[1]);
-        let hessian = r2 * (2.0 * r * d_dot * d_dot - terms.d_ddot(trig[0], trig[1], u1, u2));
-        let lambda4 = d_dot * r2 * out.gu - terms.h * r * u1 * u2 + c * theta3 * hessian;
+        let lambda_w = fma::<F, _>(
+            -r,
+            fma::<F, _>(terms.g, w[0], a3 * w[1]),
+            -(c * theta3 * r2 * fma::<F, _>(terms.d_theta, w[0], terms.d_phi * w[1])),
+        );
+        let hessian = r2
+            * fma::<F, _>(
+                2.0 * r * d_dot,
+                d_dot,
+                -terms.d_ddot::<F>(trig[0], trig[1], u1, u2),
+            );
+        let lambda4 = fma::<F, _>(
+            c * theta3,
+            hessian,
+            fma::<F, _>(d_dot * r2, out.gu, -(terms.h * r * u1 * u2)),
+        );
         // 1/λ3 = −D²/(c Ḋ) needs only D and Ḋ, so it is formed alongside R rather than
         // after the numerator.
         let raw = (out.v[2] - lambda_w - lambda4) * (-(terms.d * terms.d) / (c * d_dot));
         // |ḟ13| < tol |∇f13| |u|, the normalised margin of `InputTransform::f13_dot_margin`
         // (0 at u = 0), compared in squares: ∇f13 = c R² ∇D, so it is |Ḋ| < tol |∇D| |u|.
-        let grad2 = terms.d_theta * terms.d_theta + terms.d_phi * terms.d_phi;
+        let grad2 = fma::<F, _>(terms.d_theta, terms.d_theta, terms.d_phi * terms.d_phi);
         let singular = d_dot * d_dot
             < SINGULAR_TOLERANCE * SINGULAR_TOLERANCE * grad2 * (u1 * u1 + u2 * u2)
             || d_dot == 0.0;
@@ -553,11 +611,15 @@ impl<R: Reference> Controller<R> {
 /// predicted with the rates `u` over `half` the sample. The midpoint's come first, from the
 /// inline kernels; the sample's follow by angle addition, off the chain to the command.
 #[inline(always)]
-fn sines_and_cosines(measured: &Vector4<f64>, u: &Vector2<f64>, half: f64) -> ([f64; 4], [f64; 4]) {
+fn sines_and_cosines<const F: bool>(
+    measured: &Vector4<f64>,
+    u: &Vector2<f64>,
+    half: f64,
+) -> ([f64; 4], [f64; 4]) {
     let (theta, phi) = (measured[1], measured[2]);
-    let (theta_m, phi_m) = (theta + u[0] * half, phi + u[1] * half);
-    let trig_m = sincos2(theta_m, phi_m);
-    let trig = sincos_step2(&trig_m, [theta, phi], [theta - theta_m, phi - phi_m]);
+    let (theta_m, phi_m) = (fma::<F, _>(u[0], half, theta), fma::<F, _>(u[1], half, phi));
+    let trig_m = sincos2::<F>(theta_m, phi_m);
+    let trig = sincos_step2::<F>(&trig_m, [theta, phi], [theta - theta_m, phi - phi_m]);
     (trig, trig_m)
 }
 
@@ -647,7 +709,7 @@ impl Outputs {
     /// ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3 = −R (g θ̇ + a3 φ̇ + c θ̇3) (first row of eq. 7), for
     /// these (θ̇, φ̇) and θ̇3 = `u3`.
     #[inline]
-    fn psi_dot(&self, u3: f64) -> f64 {
-        -self.r * (self.gu + self.c * u3)
+    fn psi_dot<const F: bool>(&self, u3: f64) -> f64 {
+        -self.r * fma::<F, _>(self.c, u3, self.gu)
     }
 }

@@ -5,7 +5,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
-use crate::math::{abs, cos, sin, sincos, sincos2, sqrt, Lanes, Pair};
+use crate::math::{abs, cos, fma, sin, sincos, sincos2, sqrt, Lanes, Pair};
 
 /// Normalised margins below this count as *on* a singular set.
 pub const SINGULAR_TOLERANCE: f64 = 1e-9;
@@ -152,11 +152,12 @@ impl DTerms {
         [-self.d, st * self.g, -ct * self.h]
     }
 
-    /// u·∇²D·u for u = (θ̇, φ̇), at the point with sin θ = `st`, cos θ = `ct`.
+    /// u·∇²D·u for u = (θ̇, φ̇), at the point with sin θ = `st`, cos θ = `ct`; its sums of
+    /// products fused when `F` (see [`fma`]).
     #[inline(always)]
-    pub fn d_ddot(&self, st: f64, ct: f64, u1: f64, u2: f64) -> f64 {
+    pub(crate) fn d_ddot<const F: bool>(&self, st: f64, ct: f64, u1: f64, u2: f64) -> f64 {
         let [d_tt, d_tp, d_pp] = self.second_partials(st, ct);
-        (d_tt * u1 + 2.0 * d_tp * u2) * u1 + d_pp * u2 * u2
+        fma::<F, _>(fma::<F, _>(d_tt, u1, 2.0 * d_tp * u2), u1, d_pp * u2 * u2)
     }
 }
 
@@ -274,7 +275,7 @@ impl Device {
     /// partials fails.
     #[inline(always)]
     fn reciprocal_trig(&self, trig: [f64; 4]) -> Result<Reciprocal> {
-        let terms = self.d_terms(trig);
+        let terms = self.d_terms::<false, _>(trig);
         self.check_d(trig[1], &terms)?;
         let rec = Reciprocal::new(&terms, trig[0], trig[1]);
         // Only a device far outside any physical range (|A n| near the smallest floats) makes
@@ -356,7 +357,7 @@ impl Device {
         let (st, ct) = sincos(theta);
         let (sp, cp) = sincos(phi);
         let trig = [st, ct, sp, cp];
-        let terms = self.d_terms(trig);
+        let terms = self.d_terms::<false, _>(trig);
         if terms.d == 0.0 {
             return None;
         }
@@ -366,18 +367,18 @@ impl Device {
 
     /// [`DTerms`] at (sin θ, cos θ, sin φ, cos φ), of one point or (with [`Pair`]s) two.
     #[inline(always)]
-    pub(crate) fn d_terms<T: Lanes>(&self, [st, ct, sp, cp]: [T; 4]) -> DTerms<T> {
+    pub(crate) fn d_terms<const F: bool, T: Lanes>(&self, [st, ct, sp, cp]: [T; 4]) -> DTerms<T> {
         let an = self.an();
         let a = [an[0], an[1], an[2]].map(T::from);
         // g(φ) = a1 sφ + a2 cφ, h(φ) = g'(φ) = a1 cφ − a2 sφ, g'' = −g.
-        let g = a[0] * sp + a[1] * cp;
-        let h = a[0] * cp - a[1] * sp;
-        let d = ct * h + a[2] * st;
+        let g = fma::<F, _>(a[0], sp, a[1] * cp);
+        let h = fma::<F, _>(a[0], cp, -(a[1] * sp));
+        let d = fma::<F, _>(ct, h, a[2] * st);
         DTerms {
             g,
             h,
             d,
-            d_theta: -st * h + a[2] * ct,
+            d_theta: fma::<F, _>(-st, h, a[2] * ct),
             d_phi: -ct * g,
         }
     }
@@ -440,37 +441,52 @@ impl Device {
         let trig = if it.theta_phi == [theta, phi] {
             it.sin_cos
         } else {
-            sincos2(theta, phi)
+            sincos2::<false>(theta, phi)
         };
-        self.rotor_speeds_trig(it.psi_dot(u), &trig, u)
+        self.rotor_speeds_trig::<false>(it.psi_dot(u), &trig, u)
     }
 
     /// [`Device::rotor_speeds_with`] from ψ̇ and (sin θ, cos θ, sin φ, cos φ): ω0 = M (ψ̇, θ̇, φ̇)
     /// (eq. 1, written out without M's zeros) and the x0, z0 rows of −B⁻¹ A ω0.
     #[inline(always)]
-    pub(crate) fn rotor_speeds_trig(
+    pub(crate) fn rotor_speeds_trig<const F: bool>(
         &self,
         psi_dot: f64,
         &[st, ct, sp, cp]: &[f64; 4],
         u: &Vector3<f64>,
     ) -> Vector3<f64> {
         let omega0 = [
-            ct * cp * psi_dot + sp * u[0],
-            -ct * sp * psi_dot + cp * u[0],
-            st * psi_dot + u[1],
+            fma::<F, _>(ct * cp, psi_dot, sp * u[0]),
+            fma::<F, _>(-ct * sp, psi_dot, cp * u[0]),
+            fma::<F, _>(st, psi_dot, u[1]),
         ];
         let g = self.rotor_gain();
-        let row = |i: usize| g[(i, 0)] * omega0[0] + g[(i, 1)] * omega0[1] + g[(i, 2)] * omega0[2];
+        let row = |i: usize| {
+            fma::<F, _>(
+                g[(i, 2)],
+                omega0[2],
+                fma::<F, _>(g[(i, 0)], omega0[0], g[(i, 1)] * omega0[1]),
+            )
+        };
         Vector3::new(row(0), row(1), u[2])
     }
 
     /// ∂(θ̇1, θ̇2)/∂ψ̇ of [`Device::rotor_speeds_trig`] at (sin θ, cos θ, sin φ, cos φ): the
     /// x0 and z0 rows of −B⁻¹ A times M e1 (eq. 1).
     #[inline(always)]
-    pub(crate) fn psi_dot_rotor_speeds(&self, &[st, ct, sp, cp]: &[f64; 4]) -> [f64; 2] {
+    pub(crate) fn psi_dot_rotor_speeds<const F: bool>(
+        &self,
+        &[st, ct, sp, cp]: &[f64; 4],
+    ) -> [f64; 2] {
         let m = [ct * cp, -ct * sp, st];
         let g = self.rotor_gain();
-        let row = |i: usize| g[(i, 0)] * m[0] + g[(i, 1)] * m[1] + g[(i, 2)] * m[2];
+        let row = |i: usize| {
+            fma::<F, _>(
+                g[(i, 2)],
+                m[2],
+                fma::<F, _>(g[(i, 0)], m[0], g[(i, 1)] * m[1]),
+            )
+        };
         [row(0), row(1)]
     }
 

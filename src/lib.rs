@@ -9,6 +9,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod controller;
+mod cpu;
 pub mod device;
 pub mod error;
 pub mod flatness;

@@ -30,7 +30,7 @@ pub(crate) fn abs(x: f64) -> f64 {
 pub(crate) fn sincos(x: f64) -> (f64, f64) {
     let high = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
     if (0x3e46_a09e..=0x3fe9_21fb).contains(&high) {
-        (kernel_sin(x), kernel_cos(x))
+        (kernel_sin::<false, _>(x), kernel_cos::<false, _>(x))
     } else {
         libm::sincos(x)
     }
@@ -39,16 +39,17 @@ pub(crate) fn sincos(x: f64) -> (f64, f64) {
 /// [`sincos`] of two angles: (sin a, cos a, sin b, cos b), with one branch on both being in
 /// the kernels' range, where the kernels run on both angles at once (a [`Pair`]). Always
 /// inlined: as a call it made the RK4 step save and restore its
-/// live float registers around it.
+/// live float registers around it. With `F` the kernels' sums of products are fused (see
+/// [`fma`]): within one unit in the last place of `libm`'s results (tested in `crate::cpu`).
 #[inline(always)]
-pub(crate) fn sincos2(a: f64, b: f64) -> [f64; 4] {
+pub(crate) fn sincos2<const F: bool>(a: f64, b: f64) -> [f64; 4] {
     let in_range = |x: f64| {
         let high = (x.to_bits() >> 32) as u32 & 0x7fff_ffff;
         (0x3e46_a09e..=0x3fe9_21fb).contains(&high)
     };
     if in_range(a) & in_range(b) {
         let x = Pair::new(a, b);
-        let ([sa, sb], [ca, cb]) = (kernel_sin(x).lanes(), kernel_cos(x).lanes());
+        let ([sa, sb], [ca, cb]) = (kernel_sin::<F, _>(x).lanes(), kernel_cos::<F, _>(x).lanes());
         [sa, ca, sb, cb]
     } else {
         let ((sa, ca), (sb, cb)) = (sincos(a), sincos(b));
@@ -77,9 +78,65 @@ pub(crate) trait Lanes:
     + Neg<Output = Self>
     + From<f64>
 {
+    /// self · b + c with one rounding (a fused multiply–add). Reached only from code compiled
+    /// with the `fma` target feature (see [`fma`]).
+    fn fused_mul_add(self, b: Self, c: Self) -> Self;
 }
 
-impl Lanes for f64 {}
+impl Lanes for f64 {
+    #[inline(always)]
+    fn fused_mul_add(self, b: f64, c: f64) -> f64 {
+        fused::scalar(self, b, c)
+    }
+}
+
+/// a · b + c: fused (one rounding) when `FUSED`, else a product then a sum, as written.
+/// `FUSED` is true only in code compiled with the `fma` target feature (the fused builds of
+/// the controller and plant steps, see `crate::cpu`), where it is one instruction. With
+/// `FUSED` false the operations are exactly those written before the fusion, so the
+/// baseline builds keep their results bit for bit (the tests below compare them with
+/// `sincos` and `libm`).
+#[inline(always)]
+pub(crate) fn fma<const FUSED: bool, T: Lanes>(a: T, b: T, c: T) -> T {
+    if FUSED {
+        a.fused_mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod fused {
+    use core::arch::x86_64::*;
+
+    /// a · b + c, fused.
+    #[inline(always)]
+    pub(super) fn scalar(a: f64, b: f64, c: f64) -> f64 {
+        // SAFETY: `fma` with FUSED = true, the only caller, runs only in functions compiled
+        // with the `fma` target feature, which are called only on a CPU that has it.
+        unsafe { _mm_cvtsd_f64(_mm_fmadd_sd(_mm_set_sd(a), _mm_set_sd(b), _mm_set_sd(c))) }
+    }
+
+    /// The same on both lanes.
+    #[inline(always)]
+    pub(super) fn packed(a: __m128d, b: __m128d, c: __m128d) -> __m128d {
+        // SAFETY: as for `scalar`.
+        unsafe { _mm_fmadd_pd(a, b, c) }
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+mod fused {
+    #[inline(always)]
+    pub(super) fn scalar(a: f64, b: f64, c: f64) -> f64 {
+        libm::fma(a, b, c)
+    }
+
+    #[inline(always)]
+    pub(super) fn packed(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> [f64; 2] {
+        [libm::fma(a[0], b[0], c[0]), libm::fma(a[1], b[1], c[1])]
+    }
+}
 
 /// Two values with lane-wise arithmetic, each lane's operations those of `f64`, so the
 /// same results bit for bit. On x86_64 the pair is one SSE2 register and each operation one
@@ -255,11 +312,16 @@ macro_rules! pair_operators {
 
 pair_operators!(Add add, Sub sub, Mul mul, Div div);
 
-impl Lanes for Pair {}
+impl Lanes for Pair {
+    #[inline(always)]
+    fn fused_mul_add(self, b: Pair, c: Pair) -> Pair {
+        Pair(fused::packed(self.0, b.0, c.0))
+    }
+}
 
 /// sin x on [−π/4, π/4] (fdlibm `__kernel_sin` with y = 0, iy = 0).
 #[inline(always)]
-fn kernel_sin<T: Lanes>(x: T) -> T {
+fn kernel_sin<const F: bool, T: Lanes>(x: T) -> T {
     let c = T::from;
     const S1: f64 = f64::from_bits(0xbfc5_5555_5555_5549);
     const S2: f64 = f64::from_bits(0x3f81_1111_1110_f8a6);
@@ -269,14 +331,18 @@ fn kernel_sin<T: Lanes>(x: T) -> T {
     const S6: f64 = f64::from_bits(0x3de5_d93a_5acf_d57c);
     let z = x * x;
     let w = z * z;
-    let r = c(S2) + z * (c(S3) + z * c(S4)) + z * w * (c(S5) + z * c(S6));
+    let r = fma::<F, _>(
+        z * w,
+        fma::<F, _>(z, c(S6), c(S5)),
+        fma::<F, _>(z, fma::<F, _>(z, c(S4), c(S3)), c(S2)),
+    );
     let v = z * x;
-    x + v * (c(S1) + z * r)
+    fma::<F, _>(v, fma::<F, _>(z, r, c(S1)), x)
 }
 
 /// cos x on [−π/4, π/4] (fdlibm `__kernel_cos` with y = 0; its term x·y is then 0).
 #[inline(always)]
-fn kernel_cos<T: Lanes>(x: T) -> T {
+fn kernel_cos<const F: bool, T: Lanes>(x: T) -> T {
     let c = T::from;
     const C1: f64 = f64::from_bits(0x3fa5_5555_5555_554c);
     const C2: f64 = f64::from_bits(0xbf56_c16c_16c1_5177);
@@ -286,10 +352,14 @@ fn kernel_cos<T: Lanes>(x: T) -> T {
     const C6: f64 = f64::from_bits(0xbda8_fae9_be88_38d4);
     let z = x * x;
     let w = z * z;
-    let r = z * (c(C1) + z * (c(C2) + z * c(C3))) + w * w * (c(C4) + z * (c(C5) + z * c(C6)));
+    let r = fma::<F, _>(
+        w * w,
+        fma::<F, _>(z, fma::<F, _>(z, c(C6), c(C5)), c(C4)),
+        z * fma::<F, _>(z, fma::<F, _>(z, c(C3), c(C2)), c(C1)),
+    );
     let hz = c(0.5) * z;
     let w = c(1.0) - hz;
-    w + (((c(1.0) - w) - hz) + z * r)
+    w + fma::<F, _>(z, r, (c(1.0) - w) - hz)
 }
 
 #[inline]
@@ -324,61 +394,65 @@ const STEP_TINY: f64 = 1.0 / 512.0;
 /// angle addition with the Taylor series of sin δ and cos δ, truncated below 3e-18 (terms to
 /// δ⁹ and δ¹⁰; to δ⁷ and δ⁶ when |δ| ≤ 1/64, truncation below 1e-19; to δ⁵ and δ⁴ when
 /// |δ| ≤ 1/512, truncation below 1e-19), so the result is as accurate as `sincos(x)` at a
-/// fraction of its cost; `sincos(x)` otherwise.
+/// fraction of its cost; `sincos(x)` otherwise. With `F` the sums of products are fused
+/// (see [`fma`]).
 ///
 /// The series are evaluated in δ² and δ⁴ (Estrin's scheme) rather than by Horner's rule: the
 /// integrators chain a step's result into the next δ, and the shallower evaluation shortens
 /// that chain. Always inlined, as [`sincos2`]; where only the cosine is used, the sine's
 /// operations are then dropped.
 #[inline(always)]
-pub(crate) fn sincos_step(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
+pub(crate) fn sincos_step<const F: bool>(s0: f64, c0: f64, x: f64, delta: f64) -> (f64, f64) {
     const S: [f64; 4] = STEP_SIN;
     const C: [f64; 5] = STEP_COS;
+    let f = fma::<F, f64>;
     let a = abs(delta);
     let d2 = delta * delta;
     let d4 = d2 * d2;
     let d3 = delta * d2;
+    let (s01, c01) = (f(d2, S[1], S[0]), f(d2, C[1], C[0]));
     let (sd, cd) = if a <= STEP_TINY {
-        (
-            delta + d3 * (S[0] + d2 * S[1]),
-            1.0 + d2 * (C[0] + d2 * C[1]),
-        )
+        (f(d3, s01, delta), f(d2, c01, 1.0))
     } else if a <= STEP_SMALL {
-        (
-            delta + d3 * ((S[0] + d2 * S[1]) + d4 * S[2]),
-            1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * C[2]),
-        )
+        (f(d3, f(d4, S[2], s01), delta), f(d2, f(d4, C[2], c01), 1.0))
     } else if a <= STEP_MAX {
         (
-            delta + d3 * ((S[0] + d2 * S[1]) + d4 * (S[2] + d2 * S[3])),
-            1.0 + d2 * ((C[0] + d2 * C[1]) + d4 * ((C[2] + d2 * C[3]) + d4 * C[4])),
+            f(d3, f(d4, f(d2, S[3], S[2]), s01), delta),
+            f(d2, f(d4, f(d4, C[4], f(d2, C[3], C[2])), c01), 1.0),
         )
     } else {
         return libm::sincos(x);
     };
-    (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+    (f(s0, cd, c0 * sd), f(c0, cd, -(s0 * sd)))
 }
 
 /// [`sincos_step`] of two angles: (sin a, cos a, sin b, cos b) at (a, b) = `x` = x0 +
 /// `delta`, from `trig0` = (sin, cos, sin, cos) at x0. When both steps are at most 1/512 (a
 /// sample at 1 kHz) the shortest series and the angle addition run on both at once (a
-/// [`Pair`]), with the operations of [`sincos_step`] per lane, so the same results;
-/// otherwise [`sincos_step`] of each.
+/// [`Pair`]), with the operations of [`sincos_step`] per lane (fused with it when `F`), so
+/// the same results; otherwise [`sincos_step`] of each.
 #[inline(always)]
-pub(crate) fn sincos_step2(trig0: &[f64; 4], x: [f64; 2], delta: [f64; 2]) -> [f64; 4] {
+pub(crate) fn sincos_step2<const F: bool>(
+    trig0: &[f64; 4],
+    x: [f64; 2],
+    delta: [f64; 2],
+) -> [f64; 4] {
     if (abs(delta[0]) <= STEP_TINY) & (abs(delta[1]) <= STEP_TINY) {
         let c = Pair::from;
         let (s0, c0) = (Pair::new(trig0[0], trig0[2]), Pair::new(trig0[1], trig0[3]));
         let delta = Pair::new(delta[0], delta[1]);
         let d2 = delta * delta;
         let d3 = delta * d2;
-        let sd = delta + d3 * (c(STEP_SIN[0]) + d2 * c(STEP_SIN[1]));
-        let cd = c(1.0) + d2 * (c(STEP_COS[0]) + d2 * c(STEP_COS[1]));
-        let ([sa, sb], [ca, cb]) = ((s0 * cd + c0 * sd).lanes(), (c0 * cd - s0 * sd).lanes());
+        let sd = fma::<F, _>(d3, fma::<F, _>(d2, c(STEP_SIN[1]), c(STEP_SIN[0])), delta);
+        let cd = fma::<F, _>(d2, fma::<F, _>(d2, c(STEP_COS[1]), c(STEP_COS[0])), c(1.0));
+        let ([sa, sb], [ca, cb]) = (
+            fma::<F, _>(s0, cd, c0 * sd).lanes(),
+            fma::<F, _>(c0, cd, -(s0 * sd)).lanes(),
+        );
         [sa, ca, sb, cb]
     } else {
-        let (sa, ca) = sincos_step(trig0[0], trig0[1], x[0], delta[0]);
-        let (sb, cb) = sincos_step(trig0[2], trig0[3], x[1], delta[1]);
+        let (sa, ca) = sincos_step::<F>(trig0[0], trig0[1], x[0], delta[0]);
+        let (sb, cb) = sincos_step::<F>(trig0[2], trig0[3], x[1], delta[1]);
         [sa, ca, sb, cb]
     }
 }
@@ -424,7 +498,11 @@ mod tests {
             for (a, b) in [(x, -0.7 * x), (-x, 0.3), (x.next_up(), x * 1.5), (2.0, x)] {
                 let ((sa, ca), (sb, cb)) = (sincos(a), sincos(b));
                 let bits = |v: [f64; 4]| v.map(f64::to_bits);
-                assert_eq!(bits(sincos2(a, b)), bits([sa, ca, sb, cb]), "{a:e}, {b:e}");
+                assert_eq!(
+                    bits(sincos2::<false>(a, b)),
+                    bits([sa, ca, sb, cb]),
+                    "{a:e}, {b:e}"
+                );
             }
             x *= 1.0 + 1.0 / 1024.0;
         }
@@ -442,11 +520,11 @@ mod tests {
                     let d = STEP_TINY * j as f64 / 37.0;
                     let x = [x0[0] + d, x0[1] + k * d];
                     let delta = [x[0] - x0[0], x[1] - x0[1]];
-                    let (sa, ca) = sincos_step(trig0[0], trig0[1], x[0], delta[0]);
-                    let (sb, cb) = sincos_step(trig0[2], trig0[3], x[1], delta[1]);
+                    let (sa, ca) = sincos_step::<false>(trig0[0], trig0[1], x[0], delta[0]);
+                    let (sb, cb) = sincos_step::<false>(trig0[2], trig0[3], x[1], delta[1]);
                     let bits = |v: [f64; 4]| v.map(f64::to_bits);
                     assert_eq!(
-                        bits(sincos_step2(&trig0, x, delta)),
+                        bits(sincos_step2::<false>(&trig0, x, delta)),
                         bits([sa, ca, sb, cb]),
                         "x0 = {x0:?}, delta = {delta:?}"
                     );
@@ -494,7 +572,7 @@ mod tests {
             for delta in coarse.chain(fine) {
                 let x = x0 + delta;
                 let delta = x - x0;
-                let (s, c) = sincos_step(s0, c0, x, delta);
+                let (s, c) = sincos_step::<false>(s0, c0, x, delta);
                 let (se, ce) = sincos(x);
                 let ulp = f64::EPSILON * x.abs().max(1.0);
                 worst = worst.max((s - se).abs() / ulp).max((c - ce).abs() / ulp);

@@ -23,7 +23,7 @@ use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
-use crate::math::{exp, sincos, sincos2, sincos_step};
+use crate::math::{exp, fma, sincos, sincos2, sincos_step};
 
 /// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
 /// meaningless and the step fails with [`Error::Diverged`].
@@ -196,7 +196,7 @@ impl Plant {
         check_all_finite("speeds", speeds.as_slice())?;
         let (st, ct) = sincos(q[1]);
         let (sp, cp) = sincos(q[2]);
-        let rates = rates_trig(&[st, ct, sp, cp], &(self.omega_gain * speeds), speeds[2])?;
+        let rates = rates_trig::<false>(&[st, ct, sp, cp], &(self.omega_gain * speeds), speeds[2])?;
         if !all_finite(rates.as_slice()) {
             return Err(Error::non_finite("posture rates", speeds.iter()));
         }
@@ -208,7 +208,43 @@ impl Plant {
     /// that ends there fails on the next step) or the step jumps over it ([`Error::Crossed`]);
     /// and when ψ, θ or φ change by more than [`MAX_STEP_TURN`] or overflow
     /// ([`Error::Diverged`], [`Error::InvalidParameter`]).
+    ///
+    /// On x86-64 with `std`, a CPU with FMA (and AVX2) runs a build of the step compiled for
+    /// it, whose sums of products are fused multiply–adds, as
+    /// [`Controller::step`](crate::Controller::step) does; its results differ from the
+    /// baseline build's by rounding (tested).
+    #[inline]
     pub fn step(&self, state: &PlantState, command: &Vector3<f64>, dt: f64) -> Result<PlantState> {
+        #[cfg(all(target_arch = "x86_64", feature = "std", not(target_feature = "fma")))]
+        if crate::cpu::fused() {
+            // SAFETY: the CPU has every feature `step_fused` is compiled with (`cpu::fused`).
+            return unsafe { self.step_fused(state, command, dt) };
+        }
+        self.step_with::<{ cfg!(all(target_arch = "x86_64", target_feature = "fma")) }>(
+            state, command, dt,
+        )
+    }
+
+    /// [`Plant::step`] compiled with FMA, its sums of products fused.
+    #[cfg(all(target_arch = "x86_64", feature = "std", not(target_feature = "fma")))]
+    #[target_feature(enable = "avx,avx2,fma")]
+    pub(crate) fn step_fused(
+        &self,
+        state: &PlantState,
+        command: &Vector3<f64>,
+        dt: f64,
+    ) -> Result<PlantState> {
+        self.step_with::<true>(state, command, dt)
+    }
+
+    /// [`Plant::step`], its sums of products fused when `F` (see [`fma`]).
+    #[inline(always)]
+    pub(crate) fn step_with<const F: bool>(
+        &self,
+        state: &PlantState,
+        command: &Vector3<f64>,
+        dt: f64,
+    ) -> Result<PlantState> {
         check_all_finite("plant command", command.as_slice())?;
         let (q, r, s) = (&state.posture, &state.rotor_angles, &state.speeds);
         check_all_finite(
@@ -253,14 +289,14 @@ impl Plant {
         };
         let q = state.posture;
         let h = 0.5 * dt;
-        let trig = sincos2(q[1], q[2]);
-        let k1 = rates_trig(&trig, &w0, s0[2])?;
-        let t2 = stage_trig(&trig, &q, &(k1 * h));
-        let k2 = rates_trig(&t2, &w_half, s_half[2])?;
-        let t3 = stage_trig(&trig, &q, &(k2 * h));
-        let k3 = rates_trig(&t3, &w_half, s_half[2])?;
-        let t4 = stage_trig(&trig, &q, &(k3 * dt));
-        let k4 = rates_trig(&t4, &w1, s1[2])?;
+        let trig = sincos2::<F>(q[1], q[2]);
+        let k1 = rates_trig::<F>(&trig, &w0, s0[2])?;
+        let t2 = stage_trig::<F>(&trig, &q, &(k1 * h));
+        let k2 = rates_trig::<F>(&t2, &w_half, s_half[2])?;
+        let t3 = stage_trig::<F>(&trig, &q, &(k2 * h));
+        let k3 = rates_trig::<F>(&t3, &w_half, s_half[2])?;
+        let t4 = stage_trig::<F>(&trig, &q, &(k3 * dt));
+        let k4 = rates_trig::<F>(&t4, &w1, s1[2])?;
         let mut posture = q + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0);
         // θ̇3 = s3 does not depend on the posture: θ3 advances by the exact travel.
         posture[3] = q[3] + travel[2];
@@ -286,7 +322,7 @@ impl Plant {
             });
         }
         // cos θ keeps its sign unless the step jumped over the Euler singular set.
-        let (_, ct_end) = sincos_step(trig[0], trig[1], posture[1], posture[1] - q[1]);
+        let (_, ct_end) = sincos_step::<F>(trig[0], trig[1], posture[1], posture[1] - q[1]);
         let ct = trig[1];
         for c in [t2[1], t3[1], t4[1], ct_end] {
             if (c > 0.0) != (ct > 0.0) {
@@ -352,14 +388,18 @@ impl Plant {
 /// only φ, so each RK4 stage knows its θ (and 1/cθ, tan θ) before its φ, and no division lies
 /// on the chain φ → (sin φ, cos φ) → φ̇ that links one stage to the next.
 #[inline(always)]
-fn rates_trig(&[st, ct, sp, cp]: &[f64; 4], w: &Vector3<f64>, s3: f64) -> Result<Vector4<f64>> {
+fn rates_trig<const F: bool>(
+    &[st, ct, sp, cp]: &[f64; 4],
+    w: &Vector3<f64>,
+    s3: f64,
+) -> Result<Vector4<f64>> {
     check_margin(SingularSet::Euler, ct)?;
     let inv_ct = 1.0 / ct;
-    let p = cp * w[0] - sp * w[1];
+    let p = fma::<F, _>(cp, w[0], -(sp * w[1]));
     Ok(Vector4::new(
         p * inv_ct,
-        sp * w[0] + cp * w[1],
-        w[2] - st * inv_ct * p,
+        fma::<F, _>(sp, w[0], cp * w[1]),
+        fma::<F, _>(-(st * inv_ct), p, w[2]),
         s3,
     ))
 }
@@ -367,9 +407,9 @@ fn rates_trig(&[st, ct, sp, cp]: &[f64; 4], w: &Vector3<f64>, s3: f64) -> Result
 /// Sines and cosines of θ and φ at the posture q + `dq` of an RK4 stage, by angle addition
 /// from `trig` = (sin θ, cos θ, sin φ, cos φ) at q.
 #[inline(always)]
-fn stage_trig(trig: &[f64; 4], q: &Vector4<f64>, dq: &Vector4<f64>) -> [f64; 4] {
-    let (st, ct) = sincos_step(trig[0], trig[1], q[1] + dq[1], dq[1]);
-    let (sp, cp) = sincos_step(trig[2], trig[3], q[2] + dq[2], dq[2]);
+fn stage_trig<const F: bool>(trig: &[f64; 4], q: &Vector4<f64>, dq: &Vector4<f64>) -> [f64; 4] {
+    let (st, ct) = sincos_step::<F>(trig[0], trig[1], q[1] + dq[1], dq[1]);
+    let (sp, cp) = sincos_step::<F>(trig[2], trig[3], q[2] + dq[2], dq[2]);
     [st, ct, sp, cp]
 }
 

@@ -412,7 +412,7 @@ impl Trajectory {
         crate::plant::check_finite("trajectory value", [th, ph, th_d, ph_d].iter())?;
         let (st, ct) = crate::math::sincos(th);
         let (sp, cp) = crate::math::sincos(ph);
-        let terms = self.device.d_terms([st, ct, sp, cp]);
+        let terms = self.device.d_terms::<false, _>([st, ct, sp, cp]);
         let r = self.device.checked_reciprocal(ct, &terms)?;
         // ∇(1/D) = −∇D/D², so ḟ13 = c (∇D·(θ̇, φ̇))/D².
         let f13_dot = self.device.c() * r * r * (terms.d_theta * th_d + terms.d_phi * ph_d);

@@ -53,7 +53,7 @@ pub(crate) fn point(dev: &Device, s: &[f64; 6], order: Order) -> Option<Point> {
     let psi_dot = f[0] * u1 + f[1] * u2 + f[2] * u3;
     let f13_dot = it.f_theta[2] * u1 + it.f_phi[2] * u2;
     if order == Order::Values {
-        let w = dev.rotor_speeds_trig(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
+        let w = dev.rotor_speeds_trig::<false>(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
         return Some(Point {
             psi_dot,
             g_psi_dot: [0.0; 6],
@@ -93,7 +93,7 @@ pub(crate) fn point(dev: &Device, s: &[f64; 6], order: Order) -> Option<Point> {
     let (m_t, m_p) = euler_rate_partials(it.sin_cos);
     let v = Vector3::new(psi_dot, u1, u2);
     let km = k * m;
-    let w = dev.rotor_speeds_trig(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
+    let w = dev.rotor_speeds_trig::<false>(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
     let e1 = Vector3::x();
     let dw = [
         k * (m_t * v) + km * e1 * g_psi_dot[THETA],
