@@ -46,7 +46,12 @@ const OPT_TOL: f64 = 1e-8;
 /// STALL_ITERATIONS steps in a row is final.
 const STALL_TOL: f64 = 1e-6;
 const STALL_ITERATIONS: usize = 5;
-const RHO0: f64 = 0.5;
+/// First trust region (on the coefficients, max norm) of a cold plan. From the Hermite start
+/// the first steps reach the edge of any smaller one: with 0.5, Table I reversed took 12 QPs
+/// (206 Clarabel iterations), with 1.0 it takes 9 (164); on the stress sweep the two plan
+/// the same maneuvers with about the same work (91.9 and 93.7 QPs per plan), 2.0 and 4.0
+/// no better.
+const RHO0: f64 = 1.0;
 /// Fewest constraint samples of a replan.
 const MIN_REPLAN_SAMPLES: usize = 24;
 /// First trust region of a replan: its warm start is close to the answer.
