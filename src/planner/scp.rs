@@ -687,7 +687,8 @@ impl Problem {
         // previous QP's step would violate from here (see [`RowHint`]): fewer re-solves.
         // Before any QP, a cold start's first step is expected to reach the trust region's
         // edge, so the rows that some point of the box |Δc| ≤ ρ violates start in it (on
-        // Table I reversed: one QP of 211 rows instead of three of 38, 131 and 169). A
+        // Table I reversed with ρ = 0.5: one QP of 211 rows instead of three of 38, 131 and
+        // 169; with the default ρ = RHO0 = 1, one of 297 rows). A
         // replan's anchored first step stays near its start, so it begins from the band.
         let mut in_ineq: Vec<bool> = lin
             .ineq
