@@ -282,8 +282,8 @@ impl<R: Reference> Controller<R> {
     ///
     /// On x86-64 with `std`, a CPU with FMA (and AVX2) runs a build of the step compiled for
     /// it, whose sums of products are fused multiply–adds (one rounding each instead of two):
-    /// the step is bound by floating-point throughput, and this build is about a quarter
-    /// faster. Its results differ from the baseline build's by rounding (at most 1e-11 of a
+    /// the step is bound by floating-point throughput, and this build ran about a fifth
+    /// faster on the bench machine (README). Its results differ from the baseline build's by rounding (at most 1e-11 of a
     /// command's size, tested). Built for a CPU with FMA (`-C target-cpu`), the step is the
     /// fused one everywhere.
     #[inline]
