@@ -545,9 +545,11 @@ def test_plant_mismatch_never_returns_nan(bodies, controller):
 
 
 def test_a_diverging_mismatch_is_reported():
-    # Rotor 2's radius x4 in the plant: the replanned commands spin the base faster than RK4
-    # can follow (x3 sits at the edge: depending on the replans it diverges or lands far off).
-    run = sim(plant=device(rotor2=Cylinder(0.1, 0.012, 0.24)), controller="replan")
+    # Rotor 2's radius x6 in the plant: the replanned commands spin the base faster than RK4
+    # can follow. x3 and x4 sit at the edge: depending on the replans (a plan that moves by
+    # the planner's tolerance changes them) they diverge or land far off; x5 to x10 diverge
+    # with either controller.
+    run = sim(plant=device(rotor2=Cylinder(0.1, 0.012, 0.36)), controller="replan")
     all_finite(run)
     assert run["summary"]["stopped"] is not None
     assert "diverged" in run["summary"]["stopped"][1]
