@@ -293,7 +293,7 @@ impl<R: Reference> Controller<R> {
             // SAFETY: the CPU has every feature `step_fused` is compiled with (`cpu::fused`).
             return unsafe { self.step_fused(t, measured) };
         }
-        self.step_with::<{ cfg!(all(target_arch = "x86_64", target_feature = "fma")) }>(t, measured)
+        self.step_with::<{ crate::cpu::COMPILED_FUSED }>(t, measured)
     }
 
     /// [`Controller::step`] compiled with FMA, its sums of products fused.

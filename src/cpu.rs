@@ -10,6 +10,10 @@
 //! target-cpu`), the steps are the fused ones everywhere; without `std` and without `fma`
 //! enabled, they are the baseline builds.
 
+/// Whether the crate itself is compiled with FMA (`-C target-cpu` of a CPU with it): then the
+/// steps' baseline builds are the fused ones, and there is nothing to detect.
+pub(crate) const COMPILED_FUSED: bool = cfg!(all(target_arch = "x86_64", target_feature = "fma"));
+
 /// Whether this CPU runs the fused build: it has AVX, AVX2 and FMA (the features that build
 /// is compiled with). Detected on the first call, then one load.
 #[cfg(all(target_arch = "x86_64", feature = "std", not(target_feature = "fma")))]

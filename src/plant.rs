@@ -220,9 +220,7 @@ impl Plant {
             // SAFETY: the CPU has every feature `step_fused` is compiled with (`cpu::fused`).
             return unsafe { self.step_fused(state, command, dt) };
         }
-        self.step_with::<{ cfg!(all(target_arch = "x86_64", target_feature = "fma")) }>(
-            state, command, dt,
-        )
+        self.step_with::<{ crate::cpu::COMPILED_FUSED }>(state, command, dt)
     }
 
     /// [`Plant::step`] compiled with FMA, its sums of products fused.
