@@ -180,6 +180,9 @@ fn kind(e: &PlanError) -> String {
     }
 }
 
+/// A failure whose every landing path tilts the base this far (deg) is counted apart.
+const STEEP: f64 = 60.0;
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -234,6 +237,10 @@ fn main() {
     let (mut solved, mut unverified, mut laptop_ok, mut laptop_n) = (0, 0, 0, 0);
     // Solver work over the planned maneuvers: machine-independent, unlike the clock.
     let (mut qp_solves, mut qp_iterations) = (0, 0);
+    // The |θ| (deg) that every path landing at ψf reaches (planner::psi_reach), for the
+    // failures whose paths must wind around a level circle of D (a tumble) and for the others
+    // that must tilt to STEEP or more.
+    let (mut tumbles, mut steep) = (Vec::new(), Vec::new());
     let mut case = 0;
     let sweep = Instant::now();
     while case < n {
@@ -296,6 +303,15 @@ fn main() {
                 fail_times.push(seconds);
                 let msg = e.to_string();
                 println!("  case {case:4}: FAILED [{}] {msg}", describe());
+                // What the geometric bound says of the turn (independent of the family).
+                if let Ok(r) = planner::psi_reach(&dev, &m, &limits) {
+                    let tilt = r.theta_needed.map(f64::to_degrees);
+                    match tilt {
+                        Some(t) if r.winds => tumbles.push(t),
+                        Some(t) if t >= STEEP => steep.push(t),
+                        _ => {}
+                    }
+                }
                 failures.entry(kind(&e)).or_default().push(msg);
             }
         }
@@ -308,6 +324,24 @@ fn main() {
         100.0 * solved as f64 / n as f64,
         solved - laptop_ok,
         n - laptop_n
+    );
+    let span = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        match (v.first(), v.last()) {
+            (Some(a), Some(b)) => format!("{a:.1}..{b:.1} deg"),
+            _ => "-".into(),
+        }
+    };
+    let (nt, ns) = (tumbles.len(), steep.len());
+    println!(
+        "the geometric bound (planner::psi_reach) on the {} failures: {nt} have turns that only a tumble makes \
+         (every admissible path that lands at psi_f winds around a level circle of D, |theta| reaching {}), \
+         {ns} more need |theta| >= {STEEP} deg ({}); success over the other maneuvers: {solved}/{} = {:.1} %",
+        n - solved,
+        span(&mut tumbles),
+        span(&mut steep),
+        n - nt - ns,
+        100.0 * solved as f64 / (n - nt - ns).max(1) as f64
     );
     let drawn: usize = rejected.values().sum();
     println!(

@@ -354,7 +354,7 @@ fn moved_device(rng: &mut Lcg) -> Device {
 #[test]
 fn random_feasible_maneuvers_sweep() {
     let mut rng = Lcg(20261212);
-    let (mut tried, mut solved) = (0, 0);
+    let (mut tried, mut solved, mut steep) = (0, 0, 0);
     let mut failures = Vec::new();
     while tried < 40 {
         let dev = if tried % 2 == 0 {
@@ -369,26 +369,57 @@ fn random_feasible_maneuvers_sweep() {
             continue;
         }
         tried += 1;
+        let reach = planner::psi_reach(&dev, &m, &Limits::default()).unwrap();
         match planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()) {
             Ok(p) => {
                 assert_verified(&dev, &p);
+                assert_within_reach(&p, &reach);
                 solved += 1;
             }
             Err(e) => {
                 if std::env::var("FLATFALL_SWEEP_DUMP").is_ok() {
                     println!("FAILED {tried}: {:?} {:?}", dev.bodies(), m);
                 }
+                // The planner gives up only on turns that the bound says need a steep path.
+                let tilt = reach.theta_needed.map_or(90.0, f64::to_degrees);
+                assert!(
+                    tilt >= 60.0,
+                    "failed although a path with |theta| <= {tilt:.1} deg makes the turn: {e}"
+                );
+                steep += 1;
                 failures.push(e.to_string())
             }
         }
     }
-    println!("random sweep: {solved}/{tried} feasible maneuvers planned and verified");
+    println!(
+        "random sweep: {solved}/{tried} feasible maneuvers planned and verified; the {steep} failures \
+         need |theta| >= 60 deg (planner::psi_reach)"
+    );
     for f in &failures {
         println!("  failure: {f}");
     }
     assert!(
         solved as f64 >= 0.8 * tried as f64,
         "success rate {solved}/{tried}"
+    );
+}
+
+/// A plan is one of the admissible paths the geometric bound ranges over: its turn lies in
+/// the bound's range, and it tilts the base at least as far as the bound says landing takes.
+fn assert_within_reach(p: &Plan, reach: &planner::PsiReach) {
+    let turn = p.eval(p.duration()).unwrap().posture[0] - p.maneuver.start[0];
+    assert!(
+        turn >= reach.turn.0 - reach.slack && turn <= reach.turn.1 + reach.slack,
+        "the plan turns psi by {turn} rad, outside the bound's {:?}",
+        reach.turn
+    );
+    let tilt = (0..=2000)
+        .map(|k| p.eval(p.duration() * k as f64 / 2000.0).unwrap().posture[1].abs())
+        .fold(0.0f64, f64::max);
+    let needed = reach.theta_needed.expect("a planned turn is reachable");
+    assert!(
+        tilt >= needed - 1e-3,
+        "the plan reaches |theta| = {tilt} rad, below the {needed} rad the bound says every landing path reaches"
     );
 }
 

@@ -12,8 +12,9 @@ Main names:
   inverse map of eq. (15)-(16), vectorised over rows.
 - :class:`Maneuver`, :class:`Limits`, :func:`plan` -> :class:`Plan` -- constrained
   point-to-point maneuvers planned by sequential convex programming (Clarabel);
-  :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`; :func:`replan` from a
-  state measured in flight, warm-started from the current plan's tail.
+  :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`, :func:`psi_reach` (which
+  ψ turns any admissible path makes); :func:`replan` from a state measured in flight,
+  warm-started from the current plan's tail.
 - :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
   parameter mismatch, servo lag and saturation, sensor noise.
 - :func:`monte_carlo` -- landing statistics over random dispersions (initial errors, mass
@@ -43,6 +44,7 @@ from flatfall._core import (
     check,
     min_duration,
     plan,
+    psi_reach,
     replan,
     simulate,
     speed_limit_analysis,
@@ -68,6 +70,7 @@ __all__ = [
     "min_duration",
     "monte_carlo",
     "plan",
+    "psi_reach",
     "replan",
     "simulate",
     "speed_limit_analysis",

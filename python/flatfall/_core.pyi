@@ -462,6 +462,15 @@ def min_duration(
     """``speed_limit_analysis`` plus ``plan``: the verified plan at the minimum duration
     with the maneuver's own boundary rates."""
 
+def psi_reach(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> dict[str, Any]:
+    """Which ψ turns any admissible path makes, independent of the trajectory family (rad):
+    ``turn`` (lo, hi) over paths with D monotone, |θ| ≤ 90° − euler margin and θ3 in range
+    ((-inf, inf) when a level circle of D can be wound around), ``hinge_share`` (θ3's part),
+    ``needed`` (ψf − ψ0), ``gap`` (from the nearest ψf − ψ0 + 2πk to ``turn``), ``slack``
+    (the bound's allowance), ``reachable``, ``theta_needed`` (the |θ| every landing path
+    reaches, or None) and ``winds`` (landing takes a tumble around a level circle of D).
+    InfeasibleError from the pre-check."""
+
 def simulate(
     device: Device,
     plan: Plan,

@@ -5,6 +5,7 @@
 mod feasibility;
 mod point;
 mod qp;
+mod reach;
 mod scp;
 
 use std::fmt;
@@ -15,6 +16,7 @@ use crate::error::Error;
 use crate::trajectory::{Family, Trajectory, TrajectoryPoint};
 
 pub use feasibility::{check, Precheck, MAX_ANGLE, MAX_DURATION, MIN_DURATION};
+pub use reach::{psi_reach, PsiReach};
 pub use scp::{
     min_duration, plan, plan_warm, replan, restore, speed_limit_analysis, DurationReport,
     SpeedLimitReport,

@@ -16,6 +16,7 @@ use nalgebra::Vector3;
 use super::feasibility::{check, Precheck};
 use super::point::{point, Order, Point};
 use super::qp::Qp;
+use super::reach::{psi_reach, unreachable_error};
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
 use crate::device::Device;
 use crate::flatness::FlatJet;
@@ -25,6 +26,9 @@ use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Tr
 const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
 const PSI_TOL: f64 = 1e-9;
+/// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the error
+/// says so, and the geometric bound ([`psi_reach`]) is consulted.
+const PSI_OFF: f64 = 1e-2;
 /// ψ(tf) − ψf (rad) accepted from an iterate that stalls or reaches the iteration limit
 /// while feasible: 1e-5 rad is 5.7e-4°, a twentieth of the 0.01° landing requirement.
 const PSI_ACCEPT: f64 = 1e-5;
@@ -1508,7 +1512,7 @@ fn solve(
                     },
                     st.violation,
                     st.psi_error.to_degrees(),
-                    if st.psi_error.abs() > 1e-2 {
+                    if st.psi_error.abs() > PSI_OFF {
                         ". psi is turned by the geometric phase of the path in (theta, phi, theta3) (theta3's share \
                          is small), along which D(theta, phi) must stay monotone between its end values. This family \
                          of paths did not reach the turn, which does not prove that no path does: a higher degree \
@@ -1722,6 +1726,20 @@ fn plan_with(
 ) -> Result<Plan, PlanError> {
     let scales = peak_scales(limits, None);
     let first = solve(dev, m, limits, opts, scales, warm);
+    // A plan (not a replan in flight) that missed ψf: ask the geometric bound whether any
+    // admissible path makes the turn before trying a richer family.
+    let reach = match (&first, warm) {
+        (Err(PlanError::NotConverged { psi_error, .. }), Warm::Cold | Warm::Coefficients(_))
+            if psi_error.abs() > PSI_OFF =>
+        {
+            let r = psi_reach(dev, m, limits)?;
+            if !r.reachable() {
+                return Err(unreachable_error(&r, limits));
+            }
+            Some(r)
+        }
+        _ => None,
+    };
     // A richer family often finds the path that the paper's degree misses: retry once with
     // p_k2 two degrees higher before giving up (the plan's options record the degree used).
     let result = match first {
@@ -1738,6 +1756,23 @@ fn plan_with(
             solve(dev, m, limits, &richer, scales, again).or(first)
         }
         other => other,
+    };
+    let result = match (result, reach) {
+        (
+            Err(PlanError::NotConverged {
+                iterations,
+                violation,
+                psi_error,
+                message,
+            }),
+            Some(r),
+        ) => Err(PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            message: message + &r.explain(),
+        }),
+        (other, _) => other,
     };
     match result {
         Ok(p) => Ok(p),

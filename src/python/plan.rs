@@ -1,5 +1,5 @@
 //! Bindings of the planner: `Maneuver`, `Limits`, `Plan`, `plan`, `check`, `min_duration`,
-//! `speed_limit_analysis` and the planner's exceptions. The solve runs with the GIL released.
+//! `speed_limit_analysis`, `psi_reach` and the planner's exceptions. The solve runs with the GIL released.
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::create_exception;
@@ -904,6 +904,31 @@ pub(crate) fn min_duration<'py>(
     Ok(d)
 }
 
+/// Which ψ turns any admissible path of the maneuver makes (planner::psi_reach): a bound
+/// independent of the trajectory family. Dict of its figures (radians), or InfeasibleError
+/// from the pre-check.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None))]
+pub(crate) fn psi_reach<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let r = run_planner(py, "psi_reach", || planner::psi_reach(&dev, &m, &lim))?;
+    let d = PyDict::new(py);
+    d.set_item("turn", r.turn)?;
+    d.set_item("hinge_share", r.hinge_share)?;
+    d.set_item("needed", r.needed)?;
+    d.set_item("gap", r.gap)?;
+    d.set_item("slack", r.slack)?;
+    d.set_item("reachable", r.reachable())?;
+    d.set_item("theta_needed", r.theta_needed)?;
+    d.set_item("winds", r.winds)?;
+    Ok(d)
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConvergenceError", m.py().get_type::<ConvergenceError>())?;
     m.add_class::<PyManeuver>()?;
@@ -914,6 +939,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(speed_limit_analysis, m)?)?;
     m.add_function(wrap_pyfunction!(min_duration, m)?)?;
+    m.add_function(wrap_pyfunction!(psi_reach, m)?)?;
     m.add_function(wrap_pyfunction!(restore_plan, m)?)?;
     Ok(())
 }

@@ -147,3 +147,37 @@ def test_replan_from_a_measured_state_lands(reversed_plan):
     )
     with pytest.raises(flatfall.ParameterError, match="t0"):
         flatfall.replan(DEV, tail, p, p.duration + 1.0)
+
+
+def test_psi_reach_bounds_the_plan_and_certifies_an_unreachable_turn(reversed_plan):
+    m = flatfall.Maneuver.paper_reversed()
+    r = flatfall.psi_reach(DEV, m)
+    assert r["reachable"] and r["gap"] == 0.0
+    # The plan is one of the paths the bound ranges over: its turn lies inside, and it tilts
+    # the base at least as far as the bound says landing takes.
+    s = reversed_plan.sample(np.linspace(0, reversed_plan.duration, 2001))
+    turn = s["psi"][-1] - s["psi"][0]
+    lo, hi = r["turn"]
+    assert lo - r["slack"] <= turn <= hi + r["slack"]
+    assert np.abs(s["theta"]).max() >= r["theta_needed"] - 1e-3
+    # Sweep case 141 of the stress example under |theta| <= 70 deg: the level circles of D
+    # are cut by the caps and the turn range is bounded; aim psi_f opposite its middle.
+    start = (-0.150793088, -0.266432509, -0.052997672, 0.465485515)
+    end = [-0.017752824, -0.034896572, -0.047753379, 0.995413234]
+    rates = dict(
+        start_rates=(-9.387e-6, 0.00149118, -0.036330245),
+        end_rates=(0.02456887, 0.036085, -0.048372022),
+    )
+    lim = flatfall.Limits(euler_margin=math.radians(20))
+    base = flatfall.psi_reach(
+        DEV, flatfall.Maneuver(duration=0.812, start=start, end=end, **rates), lim
+    )
+    lo, hi = base["turn"]
+    assert math.isfinite(lo) and hi - lo < 2 * math.pi and not base["winds"]
+    end[0] = start[0] + 0.5 * (lo + hi) + math.pi
+    far = flatfall.Maneuver(duration=0.812, start=start, end=end, **rates)
+    r = flatfall.psi_reach(DEV, far, lim)
+    assert not r["reachable"] and r["theta_needed"] is None and r["gap"] > r["slack"]
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(DEV, far, lim)
+    assert e.value.condition == "psi_turn" and "no admissible path turns psi" in str(e.value)

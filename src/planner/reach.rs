@@ -1,0 +1,678 @@
+//! Which ψ turns any admissible path can make: a bound independent of the trajectory family.
+//!
+//! ψ is turned by the geometric phase of the path (DESIGN.md §5): with θ3 fixed, eq. (7)
+//! gives dψ = f11 dθ + f12 dφ, a 1-form on the (θ, φ) plane. Two facts make the set of turns
+//! that admissible paths reach computable:
+//!
+//! - D(θ, φ) = a · v with v = (cθ cφ, −cθ sφ, sθ) a unit vector (DESIGN.md §2): the level sets
+//!   of D are circles on the sphere of v around the axis â = a/|a|. With polar angle χ
+//!   (cos χ = â · v) and azimuth α around â, "D monotone" (ḟ13 keeps its sign, DESIGN.md §4)
+//!   says χ is monotone along the path, and the Euler margin removes two caps |v_z| > cos m.
+//! - Along a path the turn is additive over its pieces, so the largest turn from the start to
+//!   the end is a dynamic programme over the levels χ_i from χ0 to χf: a radial step
+//!   (α fixed) from one level to the next, then any move along the admissible arc of the new
+//!   level. Per level that is one pass over the azimuth grid.
+//!
+//! θ3's share ∫ f13 dθ3 is bounded exactly: f13 = −c/D is monotone along the path, so
+//! ∫ f13 dθ3 = [f13 θ3] − ∫ θ3 df13 with θ3 within its range. The time law does not enter
+//! (without speed limits a path can be run at any pace), nor does the ḟ13 margin (it asks for
+//! a pace of D, not for a geometry). Every path the planner can return therefore turns ψ by
+//! an amount inside [`PsiReach::turn`]; a maneuver whose turn (ψf − ψ0 + 2πk for every k)
+//! lies outside it has no admissible trajectory at all.
+
+use core::f64::consts::{PI, TAU};
+
+use nalgebra::{Vector3, Vector4};
+
+use super::feasibility::check;
+use super::{Limits, Maneuver, PlanError};
+use crate::device::Device;
+
+/// Levels between the end values of D.
+const LEVELS: usize = 240;
+/// Azimuth grid points per level.
+const AZIMUTHS: usize = 1440;
+/// A level circle that misses both caps and whose holonomy exceeds this (rad) can be wound
+/// around any number of times: every turn is reachable.
+const WINDING: f64 = 1e-9;
+/// Allowance for the discretisation of the bound (rad, plus a fraction of the range): a
+/// turn is declared unreachable only when it misses the computed range by more than this.
+const SLACK_ABS: f64 = 1e-2;
+const SLACK_REL: f64 = 2e-2;
+/// Largest |v_z| = |sin θ| of an admissible grid point.
+const POLE: f64 = 1.0 - 1e-9;
+
+/// The range of ψ turns over every admissible path of a maneuver.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PsiReach {
+    /// Smallest and largest ψ(tf) − ψ(t0) (rad) over paths with D monotone between its end
+    /// values, |θ| ≤ 90° − euler margin and θ3 within its range; (−∞, ∞) when a level circle
+    /// of D can be wound around.
+    pub turn: (f64, f64),
+    /// θ3's part of `turn` (rad): the range of ∫ f13 dθ3.
+    pub hinge_share: (f64, f64),
+    /// ψf − ψ0 (rad) as given; any multiple of 2π may be added to it.
+    pub needed: f64,
+    /// Distance (rad) from the nearest ψf − ψ0 + 2πk to `turn`; 0 if one lies inside.
+    pub gap: f64,
+    /// Allowance (rad) of the bound's discretisation: the turn is unreachable when `gap`
+    /// exceeds it.
+    pub slack: f64,
+    /// The smallest bound on |θ| (rad) under which some admissible path makes the turn:
+    /// every path that lands at ψf reaches |θ| ≥ this somewhere (to the grid's resolution,
+    /// erring low); `None` when the turn lies outside the computed range.
+    pub theta_needed: Option<f64>,
+    /// Whether the paths of `theta_needed` must wind around a level circle of D (a circle
+    /// that lies wholly within the Euler bound, along which ψ turns by its holonomy): a full
+    /// tumble of the base.
+    pub winds: bool,
+}
+
+impl PsiReach {
+    /// Whether some ψf − ψ0 + 2πk may be reachable (within the allowance).
+    pub fn reachable(&self) -> bool {
+        self.gap <= self.slack
+    }
+}
+
+/// The frame (e1, e2, â) of the sphere: v(χ, α) = sχ (cα e1 + sα e2) + cχ â.
+struct Frame {
+    e1: Vector3<f64>,
+    e2: Vector3<f64>,
+    axis: Vector3<f64>,
+}
+
+impl Frame {
+    fn new(axis: Vector3<f64>) -> Self {
+        let helper = if axis[2].abs() < 0.9 {
+            Vector3::z()
+        } else {
+            Vector3::x()
+        };
+        let e1 = helper.cross(&axis).normalize();
+        let e2 = axis.cross(&e1);
+        Frame { e1, e2, axis }
+    }
+
+    /// v and its derivatives along α and along χ, from (sin, cos) of χ and of α.
+    fn at(&self, (sc, cc): (f64, f64), (sa, ca): (f64, f64)) -> [Vector3<f64>; 3] {
+        let radial = self.e1 * ca + self.e2 * sa;
+        [
+            radial * sc + self.axis * cc,
+            (self.e2 * ca - self.e1 * sa) * sc,
+            radial * cc - self.axis * sc,
+        ]
+    }
+
+    fn chi_alpha(&self, v: &Vector3<f64>) -> (f64, f64) {
+        let chi = self.axis.dot(v).clamp(-1.0, 1.0).acos();
+        let alpha = self.e2.dot(v).atan2(self.e1.dot(v));
+        (chi, alpha)
+    }
+}
+
+/// dψ along dv at v: f11 dθ + f12 dφ written in v (DESIGN.md §2 closed forms with
+/// sφ = −v_y/cθ, cφ = v_x/cθ, cθ² = v_x² + v_y², dθ = dv_z/cθ,
+/// dφ = (v_y dv_x − v_x dv_y)/cθ²).
+fn psi_form(a: &Vector3<f64>, v: &Vector3<f64>, dv: &Vector3<f64>) -> f64 {
+    let c2 = v[0] * v[0] + v[1] * v[1];
+    let d = a.dot(v);
+    ((a[0] * v[1] - a[1] * v[0]) * dv[2] - a[2] * (v[1] * dv[0] - v[0] * dv[1])) / (c2 * d)
+}
+
+/// One level χ_i of the programme.
+struct Level {
+    /// Admissible arcs as runs of azimuth indices (cyclic order).
+    runs: Vec<Vec<usize>>,
+    /// The run of each index, if admissible.
+    run_of: Vec<Option<usize>>,
+    /// ∫ dψ along the level from the first point of the index's run.
+    potential: Vec<f64>,
+    /// ∫ dψ along the azimuth from the previous level to this one.
+    radial: Vec<f64>,
+}
+
+struct Grid<'a> {
+    a: &'a Vector3<f64>,
+    frame: Frame,
+    alpha0: f64,
+    z_max: f64,
+    /// (sin, cos) of α at the grid points and at the midpoints after them.
+    alpha_sc: Vec<[(f64, f64); 2]>,
+}
+
+impl<'a> Grid<'a> {
+    fn new(a: &'a Vector3<f64>, frame: Frame, alpha0: f64, z_max: f64) -> Self {
+        let h = TAU / AZIMUTHS as f64;
+        let alpha_sc = (0..AZIMUTHS)
+            .map(|j| {
+                let x = alpha0 + h * j as f64;
+                [x.sin_cos(), (x + 0.5 * h).sin_cos()]
+            })
+            .collect();
+        Grid {
+            a,
+            frame,
+            alpha0,
+            z_max,
+            alpha_sc,
+        }
+    }
+
+    fn form_along(&self, chi: (f64, f64), alpha: (f64, f64)) -> (f64, f64) {
+        let [v, dv, _] = self.frame.at(chi, alpha);
+        (v[2], psi_form(self.a, &v, &dv))
+    }
+
+    fn form_across(&self, chi: (f64, f64), alpha: (f64, f64)) -> f64 {
+        let [v, _, dv] = self.frame.at(chi, alpha);
+        psi_form(self.a, &v, &dv)
+    }
+
+    /// ∫ dψ along the level χ from α to α + h (Simpson).
+    fn along(&self, chi: f64, alpha: f64, h: f64) -> f64 {
+        let c = chi.sin_cos();
+        let g = |x: f64| self.form_along(c, x.sin_cos()).1;
+        h / 6.0 * (g(alpha) + 4.0 * g(alpha + h / 2.0) + g(alpha + h))
+    }
+
+    /// Level χ (`prev`: the level before, for the radial steps); `None` when the whole
+    /// circle is admissible and its holonomy lets a path wind around it.
+    fn level(&self, chi: f64, prev: Option<f64>) -> Option<Level> {
+        let h = TAU / AZIMUTHS as f64;
+        let c = chi.sin_cos();
+        // Value of the form (and v_z) at each grid point and midpoint of the level.
+        let mut z = vec![0.0; AZIMUTHS];
+        let mut g = vec![[0.0; 2]; AZIMUTHS];
+        for (j, sc) in self.alpha_sc.iter().enumerate() {
+            let (vz, g0) = self.form_along(c, sc[0]);
+            z[j] = vz;
+            g[j] = [g0, self.form_along(c, sc[1]).1];
+        }
+        let seg = |j: usize| h / 6.0 * (g[j][0] + 4.0 * g[j][1] + g[(j + 1) % AZIMUTHS][0]);
+        // A point is admissible when the cap's edge lies within one azimuth step of it (v_z
+        // changes by at most sin χ · h per step), so that the arcs cover the true ones and the
+        // range errs wide; never at the pole itself, where the Euler angles fail.
+        let z_edge = (self.z_max + c.0.abs() * h).min(POLE);
+        let ok: Vec<bool> = z.iter().map(|vz| vz.abs() <= z_edge).collect();
+        let mut potential = vec![0.0; AZIMUTHS];
+        let mut runs = Vec::new();
+        match ok.iter().position(|x| !x) {
+            None => {
+                let mut p = 0.0;
+                for (j, slot) in potential.iter_mut().enumerate() {
+                    *slot = p;
+                    p += seg(j);
+                }
+                if p.abs() > WINDING {
+                    return None;
+                }
+                runs.push((0..AZIMUTHS).collect());
+            }
+            Some(first_bad) => {
+                let mut run: Vec<usize> = Vec::new();
+                for k in 1..=AZIMUTHS {
+                    let j = (first_bad + k) % AZIMUTHS;
+                    if ok[j] {
+                        potential[j] = run.last().map_or(0.0, |&p| potential[p] + seg(p));
+                        run.push(j);
+                    } else if !run.is_empty() {
+                        runs.push(core::mem::take(&mut run));
+                    }
+                }
+                if !run.is_empty() {
+                    runs.push(run);
+                }
+            }
+        }
+        let mut run_of = vec![None; AZIMUTHS];
+        for (r, run) in runs.iter().enumerate() {
+            for &j in run {
+                run_of[j] = Some(r);
+            }
+        }
+        let radial = match prev {
+            None => Vec::new(),
+            Some(p) => {
+                let dchi = chi - p;
+                let (c0, cm) = (p.sin_cos(), (p + 0.5 * dchi).sin_cos());
+                self.alpha_sc
+                    .iter()
+                    .map(|sc| {
+                        let a = sc[0];
+                        dchi / 6.0
+                            * (self.form_across(c0, a)
+                                + 4.0 * self.form_across(cm, a)
+                                + self.form_across(c, a))
+                    })
+                    .collect()
+            }
+        };
+        Some(Level {
+            runs,
+            run_of,
+            potential,
+            radial,
+        })
+    }
+}
+
+/// The largest s·(turn) (s = ±1) of a path from the start (azimuth index 0 of the first
+/// level) to the end posture (azimuth `alphaf` on the last level) over the levels, and the
+/// path: the azimuth index k_i at which it steps from level i − 1 to level i (i = 1..N),
+/// moving along each level in between.
+fn extreme(
+    grid: &Grid,
+    levels: &[Level],
+    chif: f64,
+    alphaf: f64,
+    s: f64,
+) -> Option<(f64, Vec<usize>)> {
+    let mut value = vec![f64::NEG_INFINITY; AZIMUTHS];
+    value[0] = 0.0;
+    // Per level and run: the index the move along the level starts from.
+    let mut starts: Vec<Vec<usize>> = Vec::with_capacity(levels.len());
+    let best_of = |value: &[f64], level: &Level, run: usize| {
+        level.runs[run]
+            .iter()
+            .map(|&j| (value[j] - s * level.potential[j], j))
+            .fold((f64::NEG_INFINITY, 0), |a, b| if b.0 > a.0 { b } else { a })
+    };
+    let last = levels.len() - 1;
+    for (i, level) in levels.iter().enumerate() {
+        if i > 0 {
+            for (j, v) in value.iter_mut().enumerate() {
+                *v = match level.run_of[j] {
+                    Some(_) if v.is_finite() => *v + s * level.radial[j],
+                    _ => f64::NEG_INFINITY,
+                };
+            }
+        }
+        let bests: Vec<(f64, usize)> = (0..level.runs.len())
+            .map(|r| best_of(&value, level, r))
+            .collect();
+        starts.push(bests.iter().map(|b| b.1).collect());
+        if i == last {
+            // The end posture lies between grid points jf and jf + 1.
+            let step = TAU / AZIMUTHS as f64;
+            let rel = (alphaf - grid.alpha0).rem_euclid(TAU);
+            let jf = ((rel / step).floor() as usize).min(AZIMUTHS - 1);
+            let run = level.run_of[jf]?;
+            let pf = level.potential[jf]
+                + grid.along(chif, grid.alpha0 + step * jf as f64, rel - step * jf as f64);
+            let (best, from) = bests[run];
+            if !best.is_finite() {
+                return None;
+            }
+            // Back along the levels: level i's move ends where level i + 1's step is.
+            let mut ks = vec![0; last];
+            let mut k = from;
+            for i in (1..=last).rev() {
+                ks[i - 1] = k;
+                k = starts[i - 1][levels[i - 1].run_of[k]?];
+            }
+            return Some((best + s * pf, ks));
+        }
+        for (j, v) in value.iter_mut().enumerate() {
+            *v = level.run_of[j].map_or(f64::NEG_INFINITY, |r| bests[r].0 + s * level.potential[j]);
+        }
+    }
+    None
+}
+
+/// The end data of a maneuver on the sphere of v.
+struct Ends {
+    frame: Frame,
+    chi: (f64, f64),
+    alpha: (f64, f64),
+}
+
+impl Ends {
+    fn new(dev: &Device, m: &Maneuver) -> Self {
+        let v_of = |q: &Vector4<f64>| {
+            let (st, ct) = q[1].sin_cos();
+            let (sp, cp) = q[2].sin_cos();
+            Vector3::new(ct * cp, -ct * sp, st)
+        };
+        let frame = Frame::new(dev.an() / dev.an_norm());
+        let (chi0, alpha0) = frame.chi_alpha(&v_of(&m.start));
+        let (chif, alphaf) = frame.chi_alpha(&v_of(&m.end));
+        Ends {
+            frame,
+            chi: (chi0, chif),
+            alpha: (alpha0, alphaf),
+        }
+    }
+}
+
+/// What paths with a given bound on |θ| can do.
+enum Turns {
+    /// A level circle can be wound around: every turn is reachable.
+    Any,
+    /// Smallest and largest geometric turn (rad).
+    Range(f64, f64),
+    /// No admissible path joins the ends.
+    None,
+}
+
+/// The geometric turns of paths with |θ| ≤ `theta_max`.
+fn geometric_range(dev: &Device, ends: Ends, theta_max: f64) -> Turns {
+    let (chi0, chif) = ends.chi;
+    let (alpha0, alphaf) = ends.alpha;
+    let grid = Grid::new(dev.an(), ends.frame, alpha0, theta_max.sin());
+    let dchi = (chif - chi0) / LEVELS as f64;
+    let Some(levels) = (0..=LEVELS)
+        .map(|i| {
+            let chi = chi0 + dchi * i as f64;
+            grid.level(chi, (i > 0).then_some(chi - dchi))
+        })
+        .collect::<Option<Vec<Level>>>()
+    else {
+        return Turns::Any;
+    };
+    let extremes =
+        extreme(&grid, &levels, chif, alphaf, 1.0).zip(extreme(&grid, &levels, chif, alphaf, -1.0));
+    let Some(((t_max, _), (t_min, _))) = extremes else {
+        return Turns::None;
+    };
+    Turns::Range(-t_min, t_max)
+}
+
+/// Distance (rad) from the nearest ψf − ψ0 + 2πk to `turn` (0 inside, and 0 when the range
+/// spans a whole turn).
+fn gap_to(turn: (f64, f64), needed: f64) -> f64 {
+    if turn.0.is_nan() {
+        // No path joins the ends.
+        return f64::INFINITY;
+    }
+    if turn.1 - turn.0 >= TAU {
+        return 0.0;
+    }
+    let k = ((0.5 * (turn.0 + turn.1) - needed) / TAU).round();
+    [k - 1.0, k, k + 1.0]
+        .iter()
+        .map(|k| {
+            let x = needed + k * TAU;
+            (turn.0 - x).max(x - turn.1).max(0.0)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Bisection steps of [`PsiReach::theta_needed`] (its precision: the interval of |θ| bounds
+/// over 2^12, under 0.03°).
+const BISECTIONS: usize = 12;
+
+/// The range of ψ turns that any admissible path of `m` can make (see the module docs),
+/// and whether ψf − ψ0 (modulo 2π) lies in it. Runs the pre-check first.
+pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach, PlanError> {
+    check(dev, m, limits)?;
+    // θ3's share: f13 = −c/D monotone along the path, θ3 within its range.
+    let f13 = |q: &Vector4<f64>| -dev.c() / dev.d(q[1], q[2]);
+    let (f0, ff) = (f13(&m.start), f13(&m.end));
+    let ends = ff * m.end[3] - f0 * m.start[3];
+    let (lo, hi) = limits.theta3;
+    let (x, y) = (lo * (ff - f0), hi * (ff - f0));
+    let hinge_share = (ends - x.max(y), ends - x.min(y));
+    let needed = m.end[0] - m.start[0];
+    let range = |theta_max: f64| match geometric_range(dev, Ends::new(dev, m), theta_max) {
+        Turns::Any => Some((f64::NEG_INFINITY, f64::INFINITY)),
+        Turns::Range(t_min, t_max) => Some((t_min + hinge_share.0, t_max + hinge_share.1)),
+        Turns::None => None,
+    };
+    let theta_limit = PI / 2.0 - limits.euler_margin;
+    // The pre-check has the ends within the Euler bound, so some path joins them.
+    let turn = range(theta_limit).unwrap_or((f64::NAN, f64::NAN));
+    let gap = gap_to(turn, needed);
+    let slack = if turn.0.is_finite() {
+        SLACK_ABS + SLACK_REL * (turn.1 - turn.0)
+    } else {
+        SLACK_ABS
+    };
+    // The smallest |θ| bound under which the turn is reachable: paths that stay closer to
+    // level cannot make it (the arcs of the grid cover the true ones, so the figure errs low).
+    let reaches = |theta_max: f64| range(theta_max).is_some_and(|t| gap_to(t, needed) == 0.0);
+    let theta_needed = (gap == 0.0).then(|| {
+        let mut lo = m.start[1].abs().max(m.end[1].abs());
+        let mut hi = theta_limit;
+        if reaches(lo) {
+            return lo;
+        }
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if reaches(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    });
+    let winds = theta_needed.is_some_and(|t| range(t).is_some_and(|r| r.0.is_infinite()));
+    Ok(PsiReach {
+        turn,
+        hinge_share,
+        needed,
+        gap,
+        slack,
+        theta_needed,
+        winds,
+    })
+}
+
+impl PsiReach {
+    /// What the bound says of a maneuver the planner's family did not solve, for its error.
+    pub(crate) fn explain(&self) -> String {
+        let deg = f64::to_degrees;
+        let bound = "; by the geometric bound (planner::psi_reach)";
+        match self.theta_needed {
+            Some(t) if self.winds => format!(
+                "{bound} every admissible path that lands at psi_f winds around a level circle of D: a full \
+                 tumble of the base, with |theta| reaching {:.1} deg, which this family of polynomial paths \
+                 cannot follow",
+                deg(t)
+            ),
+            Some(t) => format!(
+                "{bound} every admissible path that lands at psi_f reaches |theta| >= {:.1} deg",
+                deg(t)
+            ),
+            None => format!(
+                "{bound} admissible paths turn psi by {:.1} to {:.1} deg: the turn to psi_f lies {:.2} deg \
+                 beyond that range, within the bound's allowance of {:.2} deg, so it is at best marginal",
+                deg(self.turn.0),
+                deg(self.turn.1),
+                deg(self.gap),
+                deg(self.slack)
+            ),
+        }
+    }
+}
+
+/// The error of a maneuver whose ψ turn no admissible path makes.
+pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
+    let deg = f64::to_degrees;
+    PlanError::Infeasible {
+        condition: "psi_turn",
+        message: format!(
+            "no admissible path turns psi by {:.3} deg (modulo 360 deg): with D(theta, phi) monotone between \
+             its end values (the sign of f13_dot, DESIGN.md 4), |theta| <= {:.1} deg (the euler margin) and \
+             theta3 within its range, every path turns psi by between {:.3} and {:.3} deg (theta3's share \
+             {:.4} to {:.4} deg), which misses the nearest turn that lands at psi_f by {:.3} deg. What would \
+             fix it: end postures whose values of D lie further apart (the range grows with the change of D), \
+             a smaller euler margin, or a different psi_f",
+            deg(r.needed),
+            deg(PI / 2.0 - limits.euler_margin),
+            deg(r.turn.0),
+            deg(r.turn.1),
+            deg(r.hinge_share.0),
+            deg(r.hinge_share.1),
+            deg(r.gap)
+        ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::device::Body;
+    use nalgebra::{Vector2, Vector4};
+
+    /// A laptop whose centres of mass are moved off the axes, so that a = A n has all three
+    /// components (the preset has a3 = 0).
+    fn moved() -> Device {
+        Device::new(
+            Body::cuboid(0.9, [0.32, 0.22, 0.012], [0.18, 0.01, 0.004]),
+            Body::cylinder(0.2, 0.12, 0.006, [0.14, -0.01, 0.006]),
+            Body::cylinder(0.1, 0.012, 0.06, [0.02, 0.015, -0.005]),
+            Body::cylinder(0.3, 0.22, 0.006, [0.01, -0.06, 0.008]),
+        )
+        .unwrap()
+    }
+
+    /// Sweep case 141 (the laptop): D changes little between the ends and the level circles
+    /// are cut by the Euler caps, so the range of turns is bounded.
+    fn bounded() -> Maneuver {
+        Maneuver {
+            duration: 0.8122662295872565,
+            start: Vector4::new(-0.150793088, -0.266432509, -0.052997672, 0.465485515),
+            end: Vector4::new(-0.017752824, -0.034896572, -0.047753379, 0.995413234),
+            start_rates: Vector3::new(-9.387121709980527e-6, 0.0014911793653635734, -0.036330245),
+            end_rates: Vector3::new(0.02456887357866626, 0.03608500258704973, -0.048372022),
+            start_accels: Vector2::zeros(),
+            end_accels: Vector2::zeros(),
+        }
+    }
+
+    #[test]
+    fn the_form_in_v_is_eq_7() {
+        for dev in [Device::paper_laptop(), moved()] {
+            let a = *dev.an();
+            for (th, ph, dth, dph) in [
+                (0.3, -0.2, 0.7, -0.4),
+                (-0.9, 1.1, -0.2, 0.5),
+                (1.2, 2.5, 0.3, 0.9),
+            ] {
+                let it = dev.input_transform(th, ph).unwrap();
+                let want = it.f[0] * dth + it.f[1] * dph;
+                let (st, ct) = th.sin_cos();
+                let (sp, cp) = ph.sin_cos();
+                let v = Vector3::new(ct * cp, -ct * sp, st);
+                // dv = ∂v/∂θ dθ + ∂v/∂φ dφ.
+                let dv = Vector3::new(-st * cp, st * sp, ct) * dth
+                    + Vector3::new(-ct * sp, -ct * cp, 0.0) * dph;
+                let got = psi_form(&a, &v, &dv);
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+                    "{got} vs {want}"
+                );
+            }
+        }
+    }
+
+    /// The programme's extreme is the turn of an actual path: rebuild the path it chose and
+    /// integrate ψ along it with eq. (7) in (θ, φ), a route independent of the form in v,
+    /// of the grid's potentials and of the bookkeeping of the levels.
+    #[test]
+    fn the_extremes_are_turns_of_admissible_paths() {
+        for (dev, m) in [(Device::paper_laptop(), bounded()), (moved(), bounded())] {
+            let ends = Ends::new(&dev, &m);
+            let (chi0, chif) = ends.chi;
+            let (alpha0, alphaf) = ends.alpha;
+            let cap = 80f64.to_radians();
+            let grid = Grid::new(dev.an(), ends.frame, alpha0, cap.sin());
+            let dchi = (chif - chi0) / LEVELS as f64;
+            let Some(levels) = (0..=LEVELS)
+                .map(|i| {
+                    let chi = chi0 + dchi * i as f64;
+                    grid.level(chi, (i > 0).then_some(chi - dchi))
+                })
+                .collect::<Option<Vec<Level>>>()
+            else {
+                panic!("no level circle is whole under an 80 deg cap here");
+            };
+            let step = TAU / AZIMUTHS as f64;
+            for s in [1.0, -1.0] {
+                let (value, ks) = extreme(&grid, &levels, chif, alphaf, s).unwrap();
+                // The path's corners on the sphere: along level i from the corner where it
+                // arrived to k_{i+1}, then across to level i + 1.
+                let mut corners = vec![(chi0, alpha0)];
+                for (i, &k) in ks.iter().enumerate() {
+                    let chi = chi0 + dchi * i as f64;
+                    let here = corners.last().unwrap().1;
+                    let mut to = alpha0 + step * k as f64;
+                    // Along the admissible arc: the short way round never crosses a cap here.
+                    to = here + (to - here - PI).rem_euclid(TAU) - PI;
+                    corners.push((chi, to));
+                    corners.push((chi + dchi, to));
+                }
+                let here = corners.last().unwrap().1;
+                corners.push((chif, here + (alphaf - here - PI).rem_euclid(TAU) - PI));
+                let mut turn = 0.0;
+                let mut max_theta = 0.0f64;
+                for w in corners.windows(2) {
+                    let ((c0, a0), (c1, a1)) = (w[0], w[1]);
+                    let pieces = 64;
+                    let point = |x: f64| {
+                        let [v, _, _] = grid.frame.at(
+                            (c0 + (c1 - c0) * x).sin_cos(),
+                            (a0 + (a1 - a0) * x).sin_cos(),
+                        );
+                        (v[2].asin(), (-v[1]).atan2(v[0]))
+                    };
+                    for p in 0..pieces {
+                        let (x0, x1) = (p as f64 / pieces as f64, (p + 1) as f64 / pieces as f64);
+                        let (t0, f0) = point(x0);
+                        let (t1, f1) = point(x1);
+                        let (tm, fm) = point(0.5 * (x0 + x1));
+                        let it = dev.input_transform(tm, fm).unwrap();
+                        let dphi = (f1 - f0 + PI).rem_euclid(TAU) - PI;
+                        turn += it.f[0] * (t1 - t0) + it.f[1] * dphi;
+                        max_theta = max_theta.max(t1.abs());
+                    }
+                }
+                let got = s * value;
+                assert!(
+                    (turn - got).abs() <= 1e-3 * got.abs().max(1.0),
+                    "programme {got} rad, path {turn} rad"
+                );
+                // The cap holds up to the one-step allowance of the grid.
+                assert!(max_theta.sin() <= cap.sin() + step + 1e-9, "{max_theta}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_turn_outside_the_range_is_infeasible() {
+        let dev = Device::paper_laptop();
+        // |θ| ≤ 70°: the level circles stay cut by the caps (under the default 85° one of
+        // them is whole and a tumble around it makes any turn).
+        let limits = Limits {
+            euler_margin: 20f64.to_radians(),
+            ..Limits::default()
+        };
+        let r = psi_reach(&dev, &bounded(), &limits).unwrap();
+        assert!(r.turn.0.is_finite() && r.turn.1 - r.turn.0 < TAU, "{r:?}");
+        // The complement of the range, modulo a turn: aim into its middle.
+        let mut m = bounded();
+        m.end[0] = m.start[0] + 0.5 * (r.turn.0 + r.turn.1) + PI;
+        let r = psi_reach(&dev, &m, &limits).unwrap();
+        assert!(!r.reachable() && r.theta_needed.is_none(), "{r:?}");
+        let e = crate::planner::plan(&dev, &m, &limits, &Default::default()).unwrap_err();
+        assert_eq!(e.condition(), "psi_turn", "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("no admissible path turns psi by") && msg.contains("euler margin"),
+            "{msg}"
+        );
+        // A wider Euler bound lets the same path set reach further.
+        let wider = Limits {
+            euler_margin: 15f64.to_radians(),
+            ..limits
+        };
+        let w = psi_reach(&dev, &bounded(), &wider).unwrap();
+        let base = psi_reach(&dev, &bounded(), &limits).unwrap();
+        assert!(
+            w.turn.1 - w.turn.0 >= base.turn.1 - base.turn.0,
+            "{w:?} {base:?}"
+        );
+    }
+}
