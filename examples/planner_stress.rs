@@ -1,7 +1,9 @@
-//! Planner stress sweep (issue 6, item 4): random feasible maneuvers on the paper laptop and
-//! on other layouts (centres of mass moved, masses changed), planned with the default options.
-//! Prints the success rate, every failure's reason, the failures grouped by kind and the
-//! solve-time percentiles.
+//! Planner stress sweep: random feasible maneuvers on the paper laptop and on other layouts
+//! (centres of mass moved, masses changed), planned with the default options. Prints the
+//! success rate, every failure's reason, the failures grouped by kind, what the geometric bound
+//! (`planner::psi_reach`) says each failure's turn takes (a tumble around a level circle of D,
+//! or a tilt of |θ| ≥ 60°), the success rate over the other maneuvers, and the solve-time
+//! percentiles.
 //!
 //! ```sh
 //! cargo run --release --example planner_stress -- 200        # N maneuvers (default 200)
