@@ -1,9 +1,9 @@
 //! Planner: pre-check, both families, constraint verification, time scaling, speed limits,
-//! and a sweep of random feasible maneuvers.
+//! a sweep of random feasible maneuvers, and the geometric bound on the turn (psi_reach).
 
 use flatfall::planner::{self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
 use flatfall::{Device, Family};
-use nalgebra::{Vector3, Vector4};
+use nalgebra::{Vector2, Vector3, Vector4};
 
 fn deg(x: f64) -> f64 {
     x.to_radians()
@@ -531,5 +531,37 @@ fn replan_from_a_measured_state_off_the_plan_lands() {
             "energy {} vs the optimum {best}",
             r.report.energy
         );
+    }
+}
+
+/// Sweep case 123 of the stress example (the laptop): sign-feasible, but every path that
+/// lands at ψf winds around a level circle of D. The planner's family cannot fly that; the
+/// error says so, with the tilt it takes, instead of only "did not converge".
+#[test]
+fn a_turn_that_takes_a_tumble_is_explained() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver {
+        duration: 0.6309668105130528,
+        start: Vector4::new(-0.075321084, 0.436522082, 0.10968542, 0.437061324),
+        end: Vector4::new(-0.051890903, 0.039523264, 0.048784681, 0.846235345),
+        start_rates: Vector3::new(0.007445692, -0.011049236, -0.042382425),
+        end_rates: Vector3::new(0.024357092, -0.041916955, -0.000275495),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    let limits = Limits::default();
+    let r = planner::psi_reach(&dev, &m, &limits).unwrap();
+    let tilt = r.theta_needed.unwrap().to_degrees();
+    assert!(r.winds && tilt > 70.0 && tilt < 85.0, "{r:?}");
+    match planner::plan(&dev, &m, &limits, &PlanOptions::default()) {
+        Err(e @ PlanError::NotConverged { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("winds around a level circle of D")
+                    && msg.contains(&format!("{tilt:.1} deg")),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
     }
 }

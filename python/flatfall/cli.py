@@ -4,11 +4,14 @@
                                              trajectory.csv and the figures
     flatfall check SCENARIO.toml             the feasibility pre-check only
     flatfall min-duration SCENARIO.toml      the shortest fall meeting the speed limits
+    flatfall reach SCENARIO.toml             which psi turns any admissible path makes, and
+                                             the tilt that landing at psi_f takes
     flatfall montecarlo SCENARIO.toml -n N   landing statistics over random dispersions,
         [--controller pd|replan|both]        PD vs replanning; writes montecarlo.json (the
         [--seed S] [--out DIR]               statistics and worst cases) and a histogram
 
-Exit status: 0 on success, 2 when the maneuver is infeasible (or the planner fails), 1 on
+Exit status: 0 on success, 2 when the maneuver is infeasible (or the planner fails; for
+``reach``, when no admissible path makes the turn), 1 on
 a bad file or bad arguments, 3 on an internal error; the reason is printed as one paragraph.
 """
 
@@ -143,6 +146,40 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         f"{p['peak_speeds'][0]:.3f}, {p['peak_speeds'][1]:.3f}, {p['peak_speeds'][2]:.3f} rad/s"
     )
     return EXIT_OK
+
+
+def _reach_text(sc: Scenario) -> tuple[bool, str]:
+    r = _core.psi_reach(sc.device, sc.maneuver, sc.limits)
+    lo, hi = r["turn"]
+    span = (
+        "any turn (a level circle of D lies wholly within the Euler bound and can be wound around)"
+        if math.isinf(lo)
+        else f"{_deg(lo):.3f} to {_deg(hi):.3f} deg"
+    )
+    text = (
+        f"{sc.name}: psi_f - psi_0 = {_deg(r['needed']):.3f} deg (modulo 360); admissible paths "
+        f"(D monotone, |theta| within the Euler bound, theta3 in range) turn psi by {span}; "
+        f"theta3's share {_deg(r['hinge_share'][0]):.4f} to {_deg(r['hinge_share'][1]):.4f} deg."
+    )
+    if r["theta_needed"] is not None:
+        how = " and wind around a level circle of D (a tumble)" if r["winds"] else ""
+        text += (
+            f" Every path that lands at psi_f reaches |theta| >= "
+            f"{_deg(r['theta_needed']):.1f} deg{how}."
+        )
+    else:
+        text += (
+            f" The nearest turn that lands at psi_f lies {_deg(r['gap']):.3f} deg outside the "
+            f"range (the bound's allowance is {_deg(r['slack']):.3f} deg)."
+        )
+    return r["reachable"], text
+
+
+def cmd_reach(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    ok, text = _reach_text(sc)
+    print(text)
+    return EXIT_OK if ok else EXIT_INFEASIBLE
 
 
 def _table(rows: list[tuple[str, ...]]) -> str:
@@ -414,6 +451,9 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("min-duration", help="the shortest fall meeting the speed limits")
     p.add_argument("scenario")
     p.set_defaults(fn=cmd_min_duration)
+    p = sub.add_parser("reach", help="which psi turns any admissible path makes")
+    p.add_argument("scenario")
+    p.set_defaults(fn=cmd_reach)
     p = sub.add_parser("montecarlo", help="landing statistics over random dispersions")
     p.add_argument("scenario")
     p.add_argument("-n", type=int, default=100, help="runs per controller (default 100)")

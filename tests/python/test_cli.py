@@ -81,6 +81,30 @@ def test_check_passes_on_the_demo():
     assert r.returncode == 0 and "pre-check passes" in r.stdout
 
 
+def test_reach_says_what_landing_takes():
+    r = run("reach", str(SCEN / "paper_reversed.toml"))
+    assert r.returncode == 0, r.stderr
+    assert "Every path that lands at psi_f reaches |theta| >= 20.0 deg" in r.stdout
+
+
+def test_reach_exits_2_on_a_turn_no_path_makes(tmp_path):
+    # Sweep case 141 of the stress example under |theta| <= 70 deg, psi_f aimed opposite the
+    # middle of its range of turns (93.98 to 337.12 deg).
+    f = tmp_path / "far.toml"
+    f.write_text(
+        LAPTOP
+        + "[maneuver]\nduration_s = 0.8123\n"
+        + "start_deg = [-8.63981, -15.26546, -3.03654, 26.67036]\n"
+        + "end_deg = [26.91019, -1.99943, -2.73607, 57.03298]\n"
+        + "start_rates_deg_s = [-0.00054, 0.08544, -2.08157]\n"
+        + "end_rates_deg_s = [1.40769, 2.06752, -2.77151]\n"
+        + "[limits]\neuler_margin_deg = 20.0\n"
+    )
+    r = run("reach", str(f))
+    assert r.returncode == 2, r.stderr
+    assert "outside the range" in r.stdout and "turn psi by 93.98" in r.stdout
+
+
 def test_min_duration_under_sixty_rad_per_second():
     r = run("min-duration", str(SCEN / "paper_reversed_60rads.toml"))
     assert r.returncode == 0, r.stderr
