@@ -240,7 +240,7 @@ fn main() {
     // Solver work over the planned maneuvers: machine-independent, unlike the clock.
     let (mut qp_solves, mut qp_iterations) = (0, 0);
     // The |θ| (deg) that every path landing at ψf reaches (planner::psi_reach), for the
-    // failures whose paths must wind around a level circle of D (a tumble) and for the others
+    // failures whose paths must go round a level circle of D (a tumble) and for the others
     // that must tilt to STEEP or more.
     let (mut tumbles, mut steep) = (Vec::new(), Vec::new());
     let mut case = 0;
@@ -337,7 +337,7 @@ fn main() {
     let (nt, ns) = (tumbles.len(), steep.len());
     println!(
         "the geometric bound (planner::psi_reach) on the {} failures: {nt} have turns that only a tumble makes \
-         (every admissible path that lands at psi_f winds around a level circle of D, |theta| reaching {}), \
+         (every admissible path that lands at psi_f goes round a level circle of D, |theta| reaching {}), \
          {ns} more need |theta| >= {STEEP} deg ({}); success over the other maneuvers: {solved}/{} = {:.1} %",
         n - solved,
         span(&mut tumbles),

@@ -33,6 +33,7 @@ pub use noise::{Gaussian, Sensor, SplitMix64};
 pub use plant::{Actuator, Momentum, Plant, PlantState};
 #[cfg(feature = "std")]
 pub use sim::{simulate, simulate_with, Record, SimOptions, Simulation, Stop, Summary};
+pub mod sphere;
 pub mod trajectory;
 
 #[cfg(feature = "std")]

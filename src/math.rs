@@ -22,6 +22,21 @@ pub(crate) fn abs(x: f64) -> f64 {
     libm::fabs(x)
 }
 
+#[inline]
+pub(crate) fn asin(x: f64) -> f64 {
+    libm::asin(x)
+}
+
+#[inline]
+pub(crate) fn acos(x: f64) -> f64 {
+    libm::acos(x)
+}
+
+#[inline]
+pub(crate) fn atan2(y: f64, x: f64) -> f64 {
+    libm::atan2(y, x)
+}
+
 /// sin and cos of `x`. For 2^-27·√2 ≤ |x| ≲ π/4 (libm's own bounds, on the high word of x)
 /// the fdlibm kernels below run inline: the operations `libm::sincos` performs there, so the
 /// same results, without a call (across which the caller must save every live float

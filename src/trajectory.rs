@@ -13,6 +13,7 @@ use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::Margins;
+use crate::sphere::{SphereFrame, SpherePoint};
 
 /// Highest polynomial degree a channel may have.
 pub const MAX_DEGREE: usize = 16;
@@ -191,10 +192,27 @@ pub enum Family {
     FlatOutputs,
     /// θ, φ and θ3 themselves, ψ by quadrature of eq. (7) (DESIGN.md §5: well conditioned).
     Angles,
+    /// The polar angle χ and azimuth α of v = M(θ, φ) e1 around A n (see [`crate::sphere`];
+    /// D = |A n| cos χ), and θ3; θ, φ follow from (χ, α), ψ by quadrature of eq. (7). α may
+    /// wind around the axis: the paths of a tumble.
+    Sphere,
+}
+
+impl Family {
+    /// ψ is integrated along the trajectory (not a channel of the family).
+    pub fn psi_by_quadrature(self) -> bool {
+        self != Family::FlatOutputs
+    }
 }
 
 /// Panels of the ψ quadrature.
 pub const PSI_PANELS: usize = 64;
+
+/// `x` moved by a multiple of 2π into [−π, π).
+fn wrap_pi(x: f64) -> f64 {
+    use core::f64::consts::{PI, TAU};
+    x - libm::floor((x + PI) / TAU) * TAU
+}
 
 const GL_NODES: [f64; 8] = [
     -0.960_289_856_497_536_3,
@@ -269,10 +287,15 @@ pub struct Trajectory {
     pub family: Family,
     pub duration: f64,
     /// Polynomials in τ: (θ, φ, θ3) for [`Family::Angles`], (y1, y2, y3) for
-    /// [`Family::FlatOutputs`].
+    /// [`Family::FlatOutputs`], (χ, α, θ3) for [`Family::Sphere`].
     pub channels: [Poly; 3],
-    /// ψ at the panel knots τ = k / PSI_PANELS (Angles family; unused for FlatOutputs).
+    /// ψ at the panel knots τ = k / PSI_PANELS (Angles and Sphere; unused for FlatOutputs).
     pub psi_knots: [f64; PSI_PANELS + 1],
+    /// φ at the panel knots, continued along the trajectory (Sphere family: the map from
+    /// (χ, α) gives φ modulo 2π; unused otherwise).
+    pub phi_knots: [f64; PSI_PANELS + 1],
+    /// The frame of the sphere coordinates (Sphere family).
+    pub frame: SphereFrame,
 }
 
 impl Trajectory {
@@ -303,8 +326,29 @@ impl Trajectory {
             duration,
             channels,
             psi_knots: [psi0; PSI_PANELS + 1],
+            phi_knots: [0.0; PSI_PANELS + 1],
+            frame: SphereFrame::of(&device),
         };
-        if family == Family::Angles {
+        if family == Family::Sphere {
+            // φ continued from its principal value at the start: a panel moves it by far less
+            // than π unless the path passes next to cos θ = 0, which is refused.
+            let mut prev = traj.sphere_point(0.0).phi;
+            traj.phi_knots[0] = prev;
+            for k in 1..=PSI_PANELS {
+                let raw = traj.sphere_point(k as f64 / PSI_PANELS as f64).phi;
+                let step = wrap_pi(raw - prev);
+                if step.is_nan() || step.abs() >= 0.5 * core::f64::consts::PI {
+                    return Err(Error::InvalidParameter {
+                        what: "sphere trajectory",
+                        value: step,
+                        reason: "phi moves by more than 90 deg over one of the 64 panels: the path passes too close to cos(theta) = 0",
+                    });
+                }
+                traj.phi_knots[k] = traj.phi_knots[k - 1] + step;
+                prev = raw;
+            }
+        }
+        if family.psi_by_quadrature() {
             for k in 0..PSI_PANELS {
                 let a = k as f64 / PSI_PANELS as f64;
                 let b = (k + 1) as f64 / PSI_PANELS as f64;
@@ -326,9 +370,26 @@ impl Trajectory {
         out
     }
 
-    /// ψ̇ at τ (Angles family), through the input transformation of eq. (7).
+    /// The sphere point (θ, φ and partials) of the (χ, α) channels at τ (Sphere family).
+    fn sphere_point(&self, tau: f64) -> SpherePoint {
+        self.frame
+            .point(self.channels[0].eval(tau)[0], self.channels[1].eval(tau)[0])
+    }
+
+    /// Jets (value, d/dt, d²/dt²) of θ, φ and θ3 at τ (Angles and Sphere families; for
+    /// Sphere, φ's value is the principal one).
+    fn angle_jets(&self, tau: f64) -> [[f64; 3]; 3] {
+        let [c0, c1, c2] = self.channel_jets(tau);
+        if self.family != Family::Sphere {
+            return [c0, c1, c2];
+        }
+        let [th, ph] = self.frame.point(c0[0], c1[0]).jets(c0, c1);
+        [th, ph, c2]
+    }
+
+    /// ψ̇ at τ (Angles and Sphere families), through the input transformation of eq. (7).
     fn psi_dot_at(&self, tau: f64) -> Result<f64> {
-        let [th, ph, t3] = self.channel_jets(tau);
+        let [th, ph, t3] = self.angle_jets(tau);
         let it = self.device.input_transform(th[0], ph[0])?;
         Ok(it.psi_dot(&Vector3::new(th[1], ph[1], t3[1])))
     }
@@ -359,6 +420,22 @@ impl Trajectory {
             c0.iter().chain(c1.iter()).chain(c2.iter()),
         )?;
         let (theta, phi, theta3, rates, accels, psi) = match self.family {
+            Family::Sphere => {
+                let [th, ph, t3] = self.angle_jets(tau);
+                crate::plant::check_finite("trajectory value", th.iter().chain(ph.iter()))?;
+                // φ on the branch of the nearest knot.
+                let k = libm::round(tau * PSI_PANELS as f64) as usize;
+                let phi = self.phi_knots[k.min(PSI_PANELS)]
+                    + wrap_pi(ph[0] - self.phi_knots[k.min(PSI_PANELS)]);
+                (
+                    th[0],
+                    phi,
+                    t3[0],
+                    Vector3::new(th[1], ph[1], t3[1]),
+                    Vector2::new(th[2], ph[2]),
+                    None,
+                )
+            }
             Family::Angles => (
                 c0[0],
                 c1[0],
@@ -401,7 +478,7 @@ impl Trajectory {
     /// Angles family it takes two channels and D with its gradient (f13 = −c/D, so
     /// ∇f13 = −c ∇(1/D)); with the same errors as [`Trajectory::motion`].
     pub fn f13_dot(&self, t: f64) -> Result<f64> {
-        if self.family == Family::FlatOutputs {
+        if self.family != Family::Angles {
             return Ok(self.motion(t)?.f13_dot);
         }
         crate::plant::check_finite("t", [t].iter())?;
@@ -432,7 +509,9 @@ impl Trajectory {
         };
         let posture = Vector4::new(psi, m.theta, m.phi, m.theta3);
         let flat = match self.family {
-            Family::Angles => self.device.to_flat(&posture, &m.rates, &m.accels)?,
+            Family::Angles | Family::Sphere => {
+                self.device.to_flat(&posture, &m.rates, &m.accels)?
+            }
             Family::FlatOutputs => {
                 let [c0, c1, c2] = self.channel_jets((t / self.duration).clamp(0.0, 1.0));
                 FlatJet {
@@ -463,8 +542,13 @@ mod tests {
     fn f13_dot_matches_the_motion() {
         let dev = Device::paper_laptop();
         let poly = |c: &[f64]| Poly::from_slice(c);
-        for family in [Family::Angles, Family::FlatOutputs] {
+        for family in [Family::Angles, Family::FlatOutputs, Family::Sphere] {
             let channels = match family {
+                Family::Sphere => [
+                    poly(&[1.45, 0.05, -0.02]),
+                    poly(&[0.3, -0.8, 0.4, 0.1]),
+                    poly(&[0.3, 0.6, -0.2]),
+                ],
                 Family::Angles => [
                     poly(&[0.5, -0.3, 0.2, 0.1]),
                     poly(&[-0.2, 0.4, -0.1]),
@@ -487,6 +571,66 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// A sphere-family trajectory whose azimuth winds once around the axis: θ, φ rates and
+    /// accelerations against central differences of the values (φ continued along the
+    /// trajectory), ψ(tf) of the 64-panel quadrature against a 4096-panel reference, and D
+    /// against |A n| cos χ.
+    #[test]
+    fn sphere_family_rates_follow_the_values() {
+        let dev = Device::paper_laptop();
+        let tau = core::f64::consts::TAU;
+        let channels = [
+            Poly::from_slice(&[1.40, 0.06, -0.02]),
+            Poly::from_slice(&[0.2, tau + 0.3, -0.3]),
+            Poly::from_slice(&[0.3, 0.6, -0.2]),
+        ];
+        let traj = Trajectory::new(dev, Family::Sphere, 0.8, channels, 0.1).unwrap();
+        let h = 1e-5;
+        let mut phi_range = (f64::INFINITY, f64::NEG_INFINITY);
+        for k in 1..40 {
+            let t = 0.02 * f64::from(k);
+            let (a, m, b) = (
+                traj.motion(t - h).unwrap(),
+                traj.motion(t).unwrap(),
+                traj.motion(t + h).unwrap(),
+            );
+            phi_range = (phi_range.0.min(m.phi), phi_range.1.max(m.phi));
+            for (i, (lo, mid, hi)) in [(a.theta, m.theta, b.theta), (a.phi, m.phi, b.phi)]
+                .into_iter()
+                .enumerate()
+            {
+                let rate = (hi - lo) / (2.0 * h);
+                let accel = (hi - 2.0 * mid + lo) / (h * h);
+                assert!(
+                    (rate - m.rates[i]).abs() < 1e-6 * (1.0 + rate.abs()),
+                    "t {t} rate {i}: {rate} vs {}",
+                    m.rates[i]
+                );
+                assert!(
+                    (accel - m.accels[i]).abs() < 1e-3 * (1.0 + accel.abs()),
+                    "t {t} accel {i}: {accel} vs {}",
+                    m.accels[i]
+                );
+            }
+            let chi = traj.channels[0].eval(t / 0.8)[0];
+            let d = dev.d(m.theta, m.phi);
+            assert!((d - dev.an_norm() * chi.cos()).abs() < 1e-15, "{d}");
+        }
+        // The winding shows in φ: it sweeps through 2.5 rad and more without a jump (the
+        // difference quotients above would catch one).
+        assert!(phi_range.1 - phi_range.0 > 2.5, "{phi_range:?}");
+        let fine = 4096;
+        let mut psi = 0.1;
+        for k in 0..fine {
+            let (a, b) = (k as f64 / fine as f64, (k + 1) as f64 / fine as f64);
+            for (x, w) in gauss_legendre(a, b) {
+                psi += w * 0.8 * traj.psi_dot_at(x).unwrap();
+            }
+        }
+        let got = traj.eval(0.8).unwrap().posture[0];
+        assert!((got - psi).abs() < 1e-10, "{got} vs {psi}");
     }
 
     /// p(a + bτ) by composition against direct evaluation, values and both derivatives

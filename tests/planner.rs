@@ -535,12 +535,9 @@ fn replan_from_a_measured_state_off_the_plan_lands() {
 }
 
 /// Sweep case 123 of the stress example (the laptop): sign-feasible, but every path that
-/// lands at ψf winds around a level circle of D. The planner's family cannot fly that; the
-/// error says so, with the tilt it takes, instead of only "did not converge".
-#[test]
-fn a_turn_that_takes_a_tumble_is_explained() {
-    let dev = Device::paper_laptop();
-    let m = Maneuver {
+/// lands at ψf tumbles the base (the bound's tilt is where the level circles of D close up).
+fn tumble_maneuver() -> Maneuver {
+    Maneuver {
         duration: 0.6309668105130528,
         start: Vector4::new(-0.075321084, 0.436522082, 0.10968542, 0.437061324),
         end: Vector4::new(-0.051890903, 0.039523264, 0.048784681, 0.846235345),
@@ -548,17 +545,100 @@ fn a_turn_that_takes_a_tumble_is_explained() {
         end_rates: Vector3::new(0.024357092, -0.041916955, -0.000275495),
         start_accels: Vector2::zeros(),
         end_accels: Vector2::zeros(),
-    };
+    }
+}
+
+/// The paths in θ, φ miss the turn; the planner falls back on paths in the polar angle and
+/// azimuth around A n (Family::Sphere), which plan it: the plan lands through eq. (6),
+/// keeps θ3 in range and tilts as far as the bound says landing takes.
+#[test]
+fn a_tumble_is_planned_in_the_sphere_family() {
+    let dev = Device::paper_laptop();
+    let m = tumble_maneuver();
     let limits = Limits::default();
-    let r = planner::psi_reach(&dev, &m, &limits).unwrap();
+    let reach = planner::psi_reach(&dev, &m, &limits).unwrap();
+    assert!(reach.winds, "{reach:?}");
+    let p = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
+    assert_eq!(p.options.family, Family::Sphere, "{:?}", p.options);
+    println!("tumble: windings {}, {:?}", p.options.windings, p.report);
+    assert!(
+        p.report.end_error.iter().all(|e| e.abs() < 1e-8),
+        "{:?}",
+        p.report.end_error
+    );
+    assert_verified(&dev, &p);
+    assert_within_reach(&p, &reach);
+    // Asked for directly, each winding plans too.
+    for windings in [0, 1, -1] {
+        let opts = PlanOptions {
+            family: Family::Sphere,
+            windings,
+            ..PlanOptions::default()
+        };
+        let q = planner::plan(&dev, &m, &limits, &opts).unwrap();
+        assert_verified(&dev, &q);
+    }
+}
+
+/// A replan of a sphere-family plan from its own state is its tail; from a state off the
+/// plan it lands (the azimuth kept on the plan's branch across the replan, which winds).
+#[test]
+fn a_tumble_replans_in_flight() {
+    let dev = Device::paper_laptop();
+    let limits = Limits::default();
+    let opts = PlanOptions {
+        family: Family::Sphere,
+        windings: 1,
+        ..PlanOptions::default()
+    };
+    let p = planner::plan(&dev, &tumble_maneuver(), &limits, &opts).unwrap();
+    for t0 in [0.1, 0.3] {
+        let m = tail_of(&p, t0, Vector4::zeros());
+        let r = planner::replan(&dev, &m, &limits, &p.options, &p.trajectory, t0).unwrap();
+        assert_eq!(r.report.qp_solves, 0, "t0 {t0}: {:?}", r.report);
+        let mut worst: f64 = 0.0;
+        for k in 0..=50 {
+            let t = m.duration * k as f64 / 50.0;
+            let (a, b) = (r.eval(t).unwrap(), p.eval(t0 + t).unwrap());
+            worst = worst.max((a.posture - b.posture).abs().max());
+        }
+        assert!(worst < 1e-7, "t0 {t0}: tail differs by {worst}");
+    }
+    // Mid-tumble the path runs almost along a level circle of D (ḟ13 = 2e-4 1/s at 0.1 s
+    // against rates of 50 rad/s), so a state 0.2° off may already break the sign condition;
+    // at 0.3 s D moves fast enough.
+    let off = tail_of(&p, 0.3, Vector4::new(0.2, -0.2, 0.2, 0.1).map(deg));
+    let r = planner::replan(&dev, &off, &limits, &p.options, &p.trajectory, 0.3).unwrap();
+    assert_verified(&dev, &r);
+}
+
+/// Sweep case 141 (the laptop): the tumble needs |θ| ≥ 83.3° against the 85° Euler bound,
+/// and neither family finds it in 60 iterations. The error says what landing takes.
+#[test]
+fn a_tumble_the_families_miss_is_explained() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver {
+        duration: 0.8122662295872565,
+        start: Vector4::new(-0.150793088, -0.266432509, -0.052997672, 0.465485515),
+        end: Vector4::new(-0.017752824, -0.034896572, -0.047753379, 0.995413234),
+        start_rates: Vector3::new(-9.387121709980527e-6, 0.0014911793653635734, -0.036330245),
+        end_rates: Vector3::new(0.02456887357866626, 0.03608500258704973, -0.048372022),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    let opts = PlanOptions {
+        max_iterations: 60,
+        ..PlanOptions::default()
+    };
+    let r = planner::psi_reach(&dev, &m, &Limits::default()).unwrap();
     let tilt = r.theta_needed.unwrap().to_degrees();
-    assert!(r.winds && tilt > 70.0 && tilt < 85.0, "{r:?}");
-    match planner::plan(&dev, &m, &limits, &PlanOptions::default()) {
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
         Err(e @ PlanError::NotConverged { .. }) => {
             let msg = e.to_string();
             assert!(
-                msg.contains("winds around a level circle of D")
-                    && msg.contains(&format!("{tilt:.1} deg")),
+                msg.contains("landing takes a tumble")
+                    && msg.contains(&format!("{tilt:.1} deg"))
+                    && msg.contains("family 'sphere'"),
                 "{msg}"
             );
         }

@@ -152,6 +152,9 @@ pub struct PlanOptions {
     pub wrap_psi: bool,
     /// When the SCP does not converge, retry once with `degree + 2`.
     pub retry_degree: bool,
+    /// [`Family::Sphere`]: the azimuth α ends this many extra turns around the axis (0: the
+    /// shorter way from the start's azimuth to the end's). Ignored by the other families.
+    pub windings: i32,
 }
 
 /// Range of [`PlanOptions::samples`].
@@ -180,9 +183,23 @@ impl PlanOptions {
                 });
             }
         }
+        if !WINDINGS_RANGE.contains(&self.windings) {
+            return Err(PlanError::InvalidInput {
+                what: "windings",
+                message: format!(
+                    "windings must be in {}..={}, got {}",
+                    WINDINGS_RANGE.start(),
+                    WINDINGS_RANGE.end(),
+                    self.windings
+                ),
+            });
+        }
         Ok(())
     }
 }
+
+/// Range of [`PlanOptions::windings`].
+pub const WINDINGS_RANGE: core::ops::RangeInclusive<i32> = -3..=3;
 
 impl Default for PlanOptions {
     fn default() -> Self {
@@ -194,6 +211,7 @@ impl Default for PlanOptions {
             max_iterations: 200,
             wrap_psi: true,
             retry_degree: true,
+            windings: 0,
         }
     }
 }

@@ -62,9 +62,10 @@ pub struct PsiReach {
     /// every path that lands at ψf reaches |θ| ≥ this somewhere (to the grid's resolution,
     /// erring low); `None` when the turn lies outside the computed range.
     pub theta_needed: Option<f64>,
-    /// Whether the paths of `theta_needed` must wind around a level circle of D (a circle
-    /// that lies wholly within the Euler bound, along which ψ turns by its holonomy): a full
-    /// tumble of the base.
+    /// Whether `theta_needed` is the tilt at which a whole level circle of D first lies
+    /// within the bound: below it the circles are cut by the caps, and no path makes the
+    /// turn; landing takes a tumble of the base round (part of) such a circle, along which ψ
+    /// turns by several revolutions.
     pub winds: bool,
 }
 
@@ -466,9 +467,8 @@ impl PsiReach {
         let bound = "; by the geometric bound (planner::psi_reach)";
         match self.theta_needed {
             Some(t) if self.winds => format!(
-                "{bound} every admissible path that lands at psi_f winds around a level circle of D: a full \
-                 tumble of the base, with |theta| reaching {:.1} deg, which this family of polynomial paths \
-                 cannot follow",
+                "{bound} landing takes a tumble: every admissible path that lands at psi_f reaches |theta| >= \
+                 {:.1} deg, where the level circles of D close up, and goes round one",
                 deg(t)
             ),
             Some(t) => format!(

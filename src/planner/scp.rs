@@ -20,12 +20,15 @@ use super::reach::{psi_reach, unreachable_error};
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
 use crate::device::Device;
 use crate::flatness::FlatJet;
+use crate::sphere::SphereFrame;
 use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory};
 
 /// Feasibility tolerance on the normalised constraints.
 const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
 const PSI_TOL: f64 = 1e-9;
+/// Windings of the Sphere family that a plan whose θ, φ paths missed ψf tries, in order.
+const SPHERE_WINDINGS: [i32; 3] = [0, 1, -1];
 /// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the error
 /// says so, and the geometric bound ([`psi_reach`]) is consulted.
 const PSI_OFF: f64 = 1e-2;
@@ -109,6 +112,8 @@ struct Sample {
 /// The problem in coefficient space.
 struct Problem {
     dev: Device,
+    /// Sphere coordinates of the device (Sphere family).
+    frame: SphereFrame,
     family: Family,
     duration: f64,
     bases: [ChannelBasis; 3],
@@ -267,6 +272,25 @@ impl Problem {
                     jets[0][0], jets[1][0], jets[2][0], jets[0][1], jets[1][1], jets[2][1],
                 ]
             }
+            Family::Sphere => {
+                let p = self.frame.point(jets[0][0], jets[1][0]);
+                let [th, ph] = p.jets(jets[0], jets[1]);
+                if want_jac {
+                    let (cd, ad) = (jets[0][1], jets[1][1]);
+                    // θ, φ (rows 0, 1) and their rates (rows 3, 4) through the map's partials.
+                    for i in 0..2 {
+                        add_row(jac, i, 0, 0, p.d[i][0]);
+                        add_row(jac, i, 1, 0, p.d[i][1]);
+                        add_row(jac, 3 + i, 0, 0, p.dd[i][0][0] * cd + p.dd[i][0][1] * ad);
+                        add_row(jac, 3 + i, 1, 0, p.dd[i][1][0] * cd + p.dd[i][1][1] * ad);
+                        add_row(jac, 3 + i, 0, 1, p.d[i][0]);
+                        add_row(jac, 3 + i, 1, 1, p.d[i][1]);
+                    }
+                    add_row(jac, 2, 2, 0, 1.0);
+                    add_row(jac, 5, 2, 1, 1.0);
+                }
+                [th[0], ph[0], jets[2][0], th[1], ph[1], jets[2][1]]
+            }
             Family::FlatOutputs => {
                 let z = [
                     jets[0][0], jets[1][0], jets[2][0], jets[0][1], jets[1][1], jets[2][1],
@@ -314,6 +338,10 @@ impl Problem {
         let ch = r % 3;
         if self.family == Family::FlatOutputs && ch == 2 {
             return 0..self.nc;
+        }
+        if self.family == Family::Sphere && ch < 2 {
+            // θ, φ and their rates depend on both χ and α.
+            return self.offsets[0]..self.offsets[1] + self.bases[1].n_free;
         }
         self.offsets[ch]..self.offsets[ch] + self.bases[ch].n_free
     }
@@ -379,7 +407,7 @@ impl Problem {
             let smp = self.sample(node, c, quad_order, &mut jac)?;
             let p = &smp.point;
             psi += node.weight * p.psi_dot;
-            if want_jac && self.family == Family::Angles {
+            if want_jac && self.family.psi_by_quadrature() {
                 self.chain(&jac, &p.g_psi_dot, &mut row);
                 for (a, b) in lin.psi_jac.iter_mut().zip(&row) {
                     *a += node.weight * b;
@@ -431,7 +459,7 @@ impl Problem {
                 }
             }
         }
-        lin.psi_err = if self.family == Family::Angles {
+        lin.psi_err = if self.family.psi_by_quadrature() {
             psi - self.psi_target
         } else {
             0.0
@@ -529,7 +557,7 @@ impl Problem {
     /// Angles family (θ3 is a polynomial channel there): a dense scan of the polynomial, then
     /// the parabolic vertex. Between the samples such a peak can otherwise overshoot.
     fn theta3_extrema(&self, c: &[f64]) -> Vec<f64> {
-        if self.family != Family::Angles {
+        if self.family == Family::FlatOutputs {
             return Vec::new();
         }
         let off = self.offsets[2];
@@ -560,7 +588,7 @@ impl Problem {
     fn psi_projection(&self, c: &[f64], lin: &Lin, extra: &[Node]) -> Option<(Vec<f64>, Lin)> {
         let g = &lin.psi_jac;
         let gg: f64 = g.iter().map(|x| x * x).sum();
-        if self.family != Family::Angles || !(gg > 0.0 && gg.is_finite()) {
+        if !(self.family.psi_by_quadrature() && gg > 0.0 && gg.is_finite()) {
             return None;
         }
         let k = -lin.psi_err / gg;
@@ -667,7 +695,7 @@ impl Problem {
         put(&mut qp, &mut row, &[(i_sig, -1.0)], None, 0.0);
         put(&mut qp, &mut row, &[(i_psi, -1.0)], None, 0.0);
         let psi_rows = qp.rows();
-        if self.family == Family::Angles {
+        if self.family.psi_by_quadrature() {
             let g = &lin.psi_jac[..];
             put(
                 &mut qp,
@@ -818,7 +846,7 @@ impl Problem {
         // The Lagrangian curvature term of the model: ½ λ Δcᵀ ∇²ψ Δc is part of ψ's
         // second-order model, not of the objective; the merit model keeps the linear ψ.
         let model = obj_model + mu * (x[i_sig].max(0.0) + x[i_psi].max(0.0));
-        let lambda = if self.family == Family::Angles {
+        let lambda = if self.family.psi_by_quadrature() {
             sol.z[psi_rows] - sol.z[psi_rows + 1]
         } else {
             0.0
@@ -1284,6 +1312,57 @@ fn chebyshev_samples(n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// `x` moved by a multiple of 2π into [−π, π).
+fn wrap_pi(x: f64) -> f64 {
+    use core::f64::consts::{PI, TAU};
+    x - ((x + PI) / TAU).floor() * TAU
+}
+
+/// Boundary jets of χ and α for the Sphere family: from the posture angles, rates and
+/// accelerations at the ends through [`crate::sphere::SpherePoint::inverse_jets`]; α ends `windings` turns
+/// past the start's side of the end azimuth (0: the shorter way round).
+fn sphere_boundary(
+    frame: &SphereFrame,
+    m: &Maneuver,
+    windings: i32,
+) -> Result<(Boundary, Boundary), PlanError> {
+    use core::f64::consts::{PI, TAU};
+    for (end, q) in [("start", &m.start), ("end", &m.end)] {
+        if !(-PI..=PI).contains(&q[2]) {
+            return Err(PlanError::InvalidInput {
+                what: "phi",
+                message: format!(
+                    "the sphere family takes phi in [-180, 180] deg at both ends; phi at the {end} is {:.4} deg",
+                    q[2].to_degrees()
+                ),
+            });
+        }
+    }
+    let jets = |q: &nalgebra::Vector4<f64>,
+                r: &Vector3<f64>,
+                a: &nalgebra::Vector2<f64>,
+                turn: f64| {
+        let (chi, alpha) = frame.chi_alpha(q[1], q[2]);
+        let alpha = alpha + turn;
+        frame
+            .point(chi, alpha)
+            .inverse_jets(chi, alpha, [q[1], r[0], a[0]], [q[2], r[1], a[1]])
+            .ok_or_else(|| PlanError::InvalidInput {
+                what: "sphere coordinates",
+                message: "the posture lies on an axis of the sphere coordinates (D = ±|A n|) or at cos(theta) = 0".into(),
+            })
+    };
+    let [c0, a0] = jets(&m.start, &m.start_rates, &m.start_accels, 0.0)?;
+    let (_, alpha_f) = frame.chi_alpha(m.end[1], m.end[2]);
+    let short = wrap_pi(alpha_f - a0[0]);
+    let turn = a0[0] + short + TAU * f64::from(windings) - alpha_f;
+    let [c1, a1] = jets(&m.end, &m.end_rates, &m.end_accels, turn)?;
+    Ok((
+        Boundary { start: c0, end: c1 },
+        Boundary { start: a0, end: a1 },
+    ))
+}
+
 fn build_problem(
     dev: &Device,
     m: &Maneuver,
@@ -1296,7 +1375,21 @@ fn build_problem(
     let t = m.duration;
     let nf = opts.degree + 1;
     let bnd = |a: [f64; 3], b: [f64; 3]| Boundary { start: a, end: b };
+    let frame = SphereFrame::of(dev);
     let (bases, offsets, nc) = match opts.family {
+        Family::Sphere => {
+            let (chi, alpha) = sphere_boundary(&frame, m, opts.windings)?;
+            let t3 = bnd(
+                [m.start[3], m.start_rates[2], 0.0],
+                [m.end[3], m.end_rates[2], 0.0],
+            );
+            let bases = [
+                ChannelBasis::new(&chi, 3, nf, t),
+                ChannelBasis::new(&alpha, 3, nf, t),
+                ChannelBasis::new(&t3, 2, nf + 2, t),
+            ];
+            (bases, [0, nf, 2 * nf], 3 * nf + 2)
+        }
         Family::Angles => {
             let th = bnd(
                 [m.start[1], m.start_rates[0], m.start_accels[0]],
@@ -1333,6 +1426,7 @@ fn build_problem(
     let flat_mid = limits.flat_margin * pre.f13_change.abs() / t;
     let mut problem = Problem {
         dev: *dev,
+        frame,
         family: opts.family,
         duration: t,
         bases,
@@ -1353,10 +1447,16 @@ fn build_problem(
         e_ref: 1.0,
         p_ref: 1.0,
     };
-    let mut quad = Vec::with_capacity(QUAD_PANELS * 8);
-    for k in 0..QUAD_PANELS {
-        let a = k as f64 / QUAD_PANELS as f64;
-        let b = (k + 1) as f64 / QUAD_PANELS as f64;
+    // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
+    // Sphere family integrates on the trajectory's own 64 panels.
+    let panels = match opts.family {
+        Family::Sphere => crate::trajectory::PSI_PANELS,
+        _ => QUAD_PANELS,
+    };
+    let mut quad = Vec::with_capacity(panels * 8);
+    for k in 0..panels {
+        let a = k as f64 / panels as f64;
+        let b = (k + 1) as f64 / panels as f64;
         for (x, w) in gauss_legendre(a, b) {
             quad.push(problem.node(x, w * t));
         }
@@ -1417,7 +1517,14 @@ impl Problem {
         let (a, b) = (t0 / prev.duration, self.duration / prev.duration);
         let mut c = vec![0.0; self.nc];
         for ch in 0..3 {
-            let target = prev.channels[ch].affine(a, b);
+            let mut target = prev.channels[ch].affine(a, b);
+            if self.family == Family::Sphere && ch == 1 {
+                // The azimuth on this problem's branch: it starts at the principal α of the
+                // measured start, the tail at α(t0), which may have wound.
+                let shift = self.bases[1].hermite.eval(0.0)[0] - target.eval(0.0)[0];
+                target.coeffs[0] +=
+                    core::f64::consts::TAU * (shift / core::f64::consts::TAU).round();
+            }
             let basis = &self.bases[ch];
             let nf = basis.n_free;
             let t = self.duration;
@@ -1475,7 +1582,7 @@ fn solve(
         _ => vec![0.0; problem.nc],
     };
     if let Some(l0) = problem.linearize(&c, false, &[]) {
-        if opts.wrap_psi && opts.family == Family::Angles {
+        if opts.wrap_psi && opts.family.psi_by_quadrature() {
             // ψf and ψf + 2πk are the same landing posture: aim at the one nearest to where
             // the initial trajectory lands.
             let turns = (l0.psi_err / core::f64::consts::TAU).round();
@@ -1613,6 +1720,11 @@ fn finish(
     let mut e = p1.posture - m.end;
     let turns = (e[0] / core::f64::consts::TAU).round();
     e[0] -= turns * core::f64::consts::TAU;
+    if problem.family == Family::Sphere {
+        // A tumble whose circle goes round the pole of the Euler angles ends with φ one turn
+        // on: the same posture.
+        e[2] -= (e[2] / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+    }
     let report = Report {
         status: if stats.hit_iteration_limit {
             "feasible_iteration_limit"
@@ -1713,7 +1825,18 @@ pub fn replan(
     let fraction = (m.duration / previous.duration).clamp(0.0, 1.0);
     let samples = ((opts.samples as f64 * fraction).round() as usize)
         .clamp(MIN_REPLAN_SAMPLES.min(opts.samples), opts.samples);
-    let opts = PlanOptions { samples, ..*opts };
+    let mut opts = PlanOptions { samples, ..*opts };
+    if previous.family == Family::Sphere {
+        // α ends where the previous plan's does: its remaining turns from t0, counted from
+        // the measured start's azimuth (see [`Problem::fit_tail`]).
+        let frame = SphereFrame::of(dev);
+        let alpha = |tau: f64| previous.channels[1].eval(tau)[0];
+        let (_, a_start) = frame.chi_alpha(m.start[1], m.start[2]);
+        let (_, a_end) = frame.chi_alpha(m.end[1], m.end[2]);
+        let remaining = alpha(1.0) - alpha(t0 / previous.duration);
+        let short = wrap_pi(a_end - a_start);
+        opts.windings = ((remaining - short) / core::f64::consts::TAU).round() as i32;
+    }
     plan_with(dev, m, limits, &opts, Warm::Tail(previous, t0))
 }
 
@@ -1740,6 +1863,24 @@ fn plan_with(
         }
         _ => None,
     };
+    // The turn is reachable but these paths in θ, φ missed it: the paths that make it often
+    // tumble (see the bound's tilt), which paths in (χ, α) follow with D monotone. Try the
+    // Sphere family, α the shorter way round, then one turn either way (the plan's options
+    // record the family and windings used).
+    let sphere_tried = reach.is_some() && opts.family == Family::Angles && opts.retry_degree;
+    if sphere_tried {
+        for windings in SPHERE_WINDINGS {
+            let sphere = PlanOptions {
+                family: Family::Sphere,
+                windings,
+                retry_degree: false,
+                ..*opts
+            };
+            if let Ok(p) = solve(dev, m, limits, &sphere, scales, Warm::Cold) {
+                return Ok(p);
+            }
+        }
+    }
     // A richer family often finds the path that the paper's degree misses: retry once with
     // p_k2 two degrees higher before giving up (the plan's options record the degree used).
     let result = match first {
@@ -1770,7 +1911,14 @@ fn plan_with(
             iterations,
             violation,
             psi_error,
-            message: message + &r.explain(),
+            message: message
+                + &r.explain()
+                + if sphere_tried {
+                    "; paths in the polar angle and azimuth around A n (family 'sphere', windings 0, 1 and -1) \
+                     did not reach it either"
+                } else {
+                    ""
+                },
         }),
         (other, _) => other,
     };
