@@ -398,7 +398,10 @@ class Plan:
         worst margins)."""
     def export(self) -> dict[str, Any]:
         """Compact export for an embedded controller: family, duration, the channel
-        polynomials in τ = t/T (3 × 17, power basis) and ψ at the quadrature knots."""
+        polynomials in τ = t/T (3 × 17, power basis) and ψ at the quadrature knots; for the
+        sphere family also ``frame`` (rows e1, e2, A n/|A n|: v = sin χ (cos α e1 + sin α e2)
+        + cos χ axis, θ = asin v_z, φ = atan2(−v_y, v_x)) and ``phi_knots`` (φ continued
+        along the trajectory at the same knots)."""
     def __reduce__(self) -> tuple[Any, ...]: ...
 
 def plan(
@@ -406,19 +409,27 @@ def plan(
     maneuver: Maneuver,
     limits: Limits | None = None,
     *,
-    family: Literal["angles", "flat_outputs"] = "angles",
+    family: Literal["angles", "flat_outputs", "sphere"] = "angles",
     objective: Literal["energy", "peak"] = "energy",
     samples: int = 100,
     degree: int = 4,
     max_iterations: int = 200,
     warm_start: Plan | None = None,
+    windings: int = 0,
 ) -> Plan:
     """Plan a maneuver under limits by sequential convex programming (Clarabel QPs).
+    ``family``: polynomials on θ, φ, θ3 (``"angles"``), on the flat outputs (the paper's),
+    or on the polar angle χ and azimuth α of M(θ, φ) e1 around A n, and θ3 (``"sphere"``:
+    D = |A n| cos χ, and α may wind ``windings`` extra turns, the paths of a tumble). With
+    the default family a plan whose paths miss ψf, although the turn is reachable
+    (:func:`psi_reach`), is retried in the sphere family with windings 0, 1, -1; the
+    report's ``family`` and ``windings`` say which planned it.
     Raises InfeasibleError (``condition`` names it; for speed limits also
-    ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``) when no
-    trajectory exists, ConvergenceError when the optimiser stops without a verified plan,
-    ParameterError for ``samples`` outside 8..=5000, ``degree`` outside 1..=10,
-    ``max_iterations`` outside 1..=10000 or an unknown ``family`` / ``objective``."""
+    ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``; for a
+    turn that no admissible path makes ``"psi_turn"``) when no trajectory exists,
+    ConvergenceError when the optimiser stops without a verified plan, ParameterError for
+    ``samples`` outside 8..=5000, ``degree`` outside 1..=10, ``max_iterations`` outside
+    1..=10000, ``windings`` outside -3..=3 or an unknown ``family`` / ``objective``."""
 
 def replan(
     device: Device,

@@ -162,7 +162,7 @@ def _reach_text(sc: Scenario) -> tuple[bool, str]:
         f"theta3's share {_deg(r['hinge_share'][0]):.4f} to {_deg(r['hinge_share'][1]):.4f} deg."
     )
     if r["theta_needed"] is not None:
-        how = " and wind around a level circle of D (a tumble)" if r["winds"] else ""
+        how = " and go round a level circle of D (a tumble)" if r["winds"] else ""
         text += (
             f" Every path that lands at psi_f reaches |theta| >= "
             f"{_deg(r['theta_needed']):.1f} deg{how}."

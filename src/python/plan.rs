@@ -521,6 +521,17 @@ impl PyPlan {
         let width = tr.channels[0].coeffs.len();
         d.set_item("channels", rows_to_py(py, Some(3), width, coeffs)?)?;
         d.set_item("psi_knots", PyArray1::from_slice(py, &tr.psi_knots))?;
+        if tr.family == Family::Sphere {
+            // θ, φ from the channels χ, α: v = sin χ (cos α e1 + sin α e2) + cos χ axis,
+            // θ = asin v_z, φ = atan2(−v_y, v_x) continued from phi_knots.
+            let f = &tr.frame;
+            let rows: Vec<f64> = [f.e1, f.e2, f.axis]
+                .iter()
+                .flat_map(|v| [v[0], v[1], v[2]])
+                .collect();
+            d.set_item("frame", rows_to_py(py, Some(3), 3, rows)?)?;
+            d.set_item("phi_knots", PyArray1::from_slice(py, &tr.phi_knots))?;
+        }
         Ok(d)
     }
 
@@ -532,6 +543,7 @@ impl PyPlan {
         d.set_item("status", r.status)?;
         d.set_item("family", family_name(self.inner.options.family))?;
         d.set_item("degree", self.inner.options.degree)?;
+        d.set_item("windings", self.inner.options.windings)?;
         d.set_item("iterations", r.iterations)?;
         d.set_item("qp_solves", r.qp_solves)?;
         d.set_item("qp_iterations", r.qp_iterations)?;
@@ -568,6 +580,7 @@ impl PyPlan {
             o.max_iterations,
             o.wrap_psi,
             o.retry_degree,
+            o.windings,
         );
         let restore = py.import("flatfall._core")?.getattr("_restore_plan")?;
         let args = (
@@ -687,16 +700,19 @@ pub(crate) fn restore_plan(
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: &PyLimits,
-    options: (String, String, IntArg, IntArg, IntArg, bool, bool),
+    options: (String, String, IntArg, IntArg, IntArg, bool, bool, IntArg),
     coefficients: Vec<f64>,
     report: &Bound<'_, PyDict>,
 ) -> PyResult<PyPlan> {
-    let (family, objective, samples, degree, max_iterations, wrap_psi, retry_degree) = options;
+    let (family, objective, samples, degree, max_iterations, wrap_psi, retry_degree, windings) =
+        options;
     let opts = PlanOptions {
         wrap_psi,
         retry_degree,
+        windings: winding_count(py, &windings)?,
         ..self::options(py, &family, &objective, &samples, &degree, &max_iterations)?
     };
+    opts.validate().map_err(|e| plan_error(py, e))?;
     let report = report_from_state(report)?;
     let dev = device.inner;
     planner::restore(
@@ -711,6 +727,18 @@ pub(crate) fn restore_plan(
     .map_err(|e| plan_error(py, e))
 }
 
+/// The Sphere family's extra turns of α (its range is the core's to check).
+fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
+    match value {
+        IntArg::Small(v) => i32::try_from(*v)
+            .map_err(|_| parameter_error(py, format!("windings = {v} is out of range"))),
+        IntArg::Large(text) => Err(parameter_error(
+            py,
+            format!("windings = {text} is out of range"),
+        )),
+    }
+}
+
 fn objective_name(o: Objective) -> &'static str {
     match o {
         Objective::Energy => "energy",
@@ -722,6 +750,7 @@ fn family_name(f: Family) -> &'static str {
     match f {
         Family::Angles => "angles",
         Family::FlatOutputs => "flat_outputs",
+        Family::Sphere => "sphere",
     }
 }
 
@@ -736,10 +765,11 @@ fn options(
     let family = match family {
         "angles" => Family::Angles,
         "flat_outputs" => Family::FlatOutputs,
+        "sphere" => Family::Sphere,
         other => {
             return Err(parameter_error(
                 py,
-                format!("family must be 'angles' or 'flat_outputs', got {other:?}"),
+                format!("family must be 'angles', 'flat_outputs' or 'sphere', got {other:?}"),
             ))
         }
     };
@@ -761,6 +791,7 @@ fn options(
         max_iterations: count(py, "max_iterations", max_iterations)?,
         wrap_psi: true,
         retry_degree: true,
+        windings: 0,
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     Ok(opts)
@@ -785,9 +816,9 @@ fn limits_of(l: Option<&PyLimits>) -> Limits {
 /// Plan a maneuver under limits by sequential convex programming (Clarabel QPs); raises
 /// InfeasibleError (with the numbers) when no trajectory exists or a speed limit cannot be met.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None))]
+#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None, windings=IntArg::Small(0)))]
 #[pyo3(
-    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None)"
+    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None, windings=0)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn plan(
@@ -801,8 +832,13 @@ pub(crate) fn plan(
     degree: IntArg,
     max_iterations: IntArg,
     warm_start: Option<&PyPlan>,
+    windings: IntArg,
 ) -> PyResult<PyPlan> {
-    let opts = options(py, family, objective, &samples, &degree, &max_iterations)?;
+    let opts = PlanOptions {
+        windings: winding_count(py, &windings)?,
+        ..options(py, family, objective, &samples, &degree, &max_iterations)?
+    };
+    opts.validate().map_err(|e| plan_error(py, e))?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
     let warm = warm_start.map(|p| p.inner.coefficients.clone());
     run_planner(py, "plan", || {

@@ -287,7 +287,7 @@ LIMITS = [
 # --- planner options and the pre-check -----------------------------------------------------
 
 PLAN_OPTIONS = [
-    ("family unknown", P, r"family must be 'angles' or 'flat_outputs', got \"splines\"", lambda: flatfall.plan(DEV, M, family="splines")),
+    ("family unknown", P, r"family must be 'angles', 'flat_outputs' or 'sphere', got \"splines\"", lambda: flatfall.plan(DEV, M, family="splines")),
     ("objective unknown", P, r"objective must be 'energy' or 'peak', got \"time\"", lambda: flatfall.plan(DEV, M, objective="time")),
     ("family None", T, r"while processing 'family'", lambda: flatfall.plan(DEV, M, family=None)),
     ("samples below the range", P, r"samples must be in 8\.\.=5000, got 7", lambda: flatfall.plan(DEV, M, samples=7)),
@@ -297,6 +297,8 @@ PLAN_OPTIONS = [
     ("samples float", T, r"while processing 'samples'", lambda: flatfall.plan(DEV, M, samples=1.5)),
     ("degree zero", P, r"degree must be in 1\.\.=10, got 0", lambda: flatfall.plan(DEV, M, degree=0)),
     ("degree eleven", P, r"degree must be in 1\.\.=10, got 11", lambda: flatfall.plan(DEV, M, degree=11)),
+    ("windings five", P, r"windings must be in -3\.\.=3, got 5", lambda: flatfall.plan(DEV, M, family="sphere", windings=5)),
+    ("windings huge", P, r"windings = \d+ is out of range", lambda: flatfall.plan(DEV, M, windings=2**70)),
     ("max_iterations zero", P, r"max_iterations must be in 1\.\.=10000, got 0", lambda: flatfall.plan(DEV, M, max_iterations=0)),
     ("max_iterations above the range", P, r"max_iterations must be in 1\.\.=10000, got 10001", lambda: flatfall.plan(DEV, M, max_iterations=10001)),
     ("max_iterations huge", P, r"max_iterations = 100000000000000000000 is out of range", lambda: flatfall.plan(DEV, M, max_iterations=10**20)),

@@ -181,3 +181,37 @@ def test_psi_reach_bounds_the_plan_and_certifies_an_unreachable_turn(reversed_pl
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.plan(DEV, far, lim)
     assert e.value.condition == "psi_turn" and "no admissible path turns psi" in str(e.value)
+
+
+# Sweep case 123 of the stress example: every path that lands at psi_f tumbles the base.
+TUMBLE = dict(
+    duration=0.6309668105130528,
+    start=(-0.075321084, 0.436522082, 0.10968542, 0.437061324),
+    end=(-0.051890903, 0.039523264, 0.048784681, 0.846235345),
+    start_rates=(0.007445692, -0.011049236, -0.042382425),
+    end_rates=(0.024357092, -0.041916955, -0.000275495),
+)
+
+
+def test_a_tumble_plans_in_the_sphere_family_and_round_trips():
+    m = flatfall.Maneuver(**TUMBLE)
+    reach = flatfall.psi_reach(DEV, m)
+    assert reach["winds"]
+    p = flatfall.plan(DEV, m)  # paths in theta, phi miss the turn; the fallback finds it
+    r = p.report
+    assert r["family"] == "sphere" and r["windings"] in (0, 1, -1)
+    assert max(abs(e) for e in r["end_error"]) < 1e-8
+    s = p.sample(np.linspace(0, p.duration, 1001))
+    assert np.abs(s["theta"]).max() >= reach["theta_needed"] - 1e-3
+    assert np.all(np.abs(np.diff(s["phi"])) < 0.2)  # phi continuous through the tumble
+    ex = p.export()
+    assert ex["family"] == "sphere" and ex["frame"].shape == (3, 3)
+    np.testing.assert_allclose(ex["frame"] @ ex["frame"].T, np.eye(3), atol=1e-14)
+    q = pickle.loads(pickle.dumps(p))
+    np.testing.assert_array_equal(q.sample([0.3])["psi"], p.sample([0.3])["psi"])
+    assert q.report["windings"] == r["windings"]
+    # Each winding asked for directly.
+    w = flatfall.plan(DEV, m, family="sphere", windings=1)
+    assert w.report["windings"] == 1 and w.report["family"] == "sphere"
+    with pytest.raises(flatfall.ParameterError, match=r"windings must be in -3\.\.=3, got 4"):
+        flatfall.plan(DEV, m, family="sphere", windings=4)
