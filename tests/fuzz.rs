@@ -213,7 +213,7 @@ proptest! {
     fn trajectories_evaluate_or_fail(
         coeffs in prop::collection::vec(prop::collection::vec(-1.0..1.0f64, 1..8), 3),
         duration in prop_oneof![0.1..2.0f64, wild()],
-        angles in any::<bool>(),
+        family in prop::sample::select(vec![Family::Angles, Family::FlatOutputs, Family::Sphere]),
         psi0 in wild(),
         ts in prop::collection::vec(prop_oneof![-0.5..2.5f64, wild()], 1..6),
     ) {
@@ -222,9 +222,8 @@ proptest! {
             Poly::from_slice(&coeffs[1]),
             Poly::from_slice(&coeffs[2]),
         ];
-        let family = if angles { Family::Angles } else { Family::FlatOutputs };
         let tr = Trajectory::new(Device::paper_laptop(), family, duration, ch, psi0);
-        let ok = ok_or_typed(&tr, |t| finite(t.psi_knots.iter()));
+        let ok = ok_or_typed(&tr, |t| finite(t.psi_knots.iter().chain(t.phi_knots.iter())));
         prop_assert!(ok);
         if let Ok(tr) = tr {
             for t in ts {
@@ -338,21 +337,19 @@ fn limits() -> impl Strategy<Value = Limits> {
 
 fn options() -> impl Strategy<Value = PlanOptions> {
     (
-        any::<bool>(),
+        prop::sample::select(vec![Family::Angles, Family::FlatOutputs, Family::Sphere]),
         any::<bool>(),
         // In range and cheap, or just outside the ranges (a verification grid of 5000 × 10
         // points is valid but too slow for CI).
         prop_oneof![9 => 8usize..40, 1 => prop::sample::select(vec![0, 7, 5001, usize::MAX])],
         prop_oneof![9 => 1usize..6, 1 => prop::sample::select(vec![0, 11, 1000])],
         prop_oneof![9 => 1usize..30, 1 => prop::sample::select(vec![0, 10_001])],
+        prop_oneof![9 => -1i32..=1, 1 => prop::sample::select(vec![-4, 4, i32::MIN])],
     )
         .prop_map(
-            |(angles, energy, samples, degree, max_iterations)| PlanOptions {
-                family: if angles {
-                    Family::Angles
-                } else {
-                    Family::FlatOutputs
-                },
+            |(family, energy, samples, degree, max_iterations, windings)| PlanOptions {
+                family,
+                windings,
                 objective: if energy {
                     Objective::Energy
                 } else {

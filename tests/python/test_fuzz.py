@@ -321,11 +321,12 @@ def feasible(draw, dev):
 # with values out of range or of the wrong type (never a valid but slow value).
 valid_options = st.fixed_dictionaries(
     {
-        "family": st.sampled_from(["angles", "angles", "flat_outputs"]),
+        "family": st.sampled_from(["angles", "angles", "flat_outputs", "sphere"]),
         "objective": st.sampled_from(["energy", "peak"]),
         "samples": st.integers(8, 40),
         "degree": st.integers(1, 5),
         "max_iterations": st.one_of(st.integers(1, 6), st.integers(20, 60)),
+        "windings": st.integers(-1, 1),
     }
 )
 samples = st.one_of(st.integers(8, 30), st.sampled_from([-1, 0, 7, 5001, 10**30, 1.5, "40"]))
@@ -333,11 +334,14 @@ degrees = st.one_of(st.integers(1, 5), st.sampled_from([-1, 0, 11, 2**64, 2.0, N
 iterations = st.one_of(st.integers(1, 6), st.sampled_from([-5, 0, 10_001, 10**40, 3.5]))
 wild_options = st.fixed_dictionaries(
     {
-        "family": st.one_of(st.sampled_from(["angles", "flat_outputs"]), st.text(max_size=6), junk),
+        "family": st.one_of(
+            st.sampled_from(["angles", "flat_outputs", "sphere"]), st.text(max_size=6), junk
+        ),
         "objective": st.one_of(st.sampled_from(["energy", "peak"]), st.text(max_size=6), junk),
         "samples": samples,
         "degree": degrees,
         "max_iterations": iterations,
+        "windings": st.one_of(st.integers(-1, 1), st.sampled_from([-4, 4, 2**40, 1.0, "1", None])),
     }
 )
 options = st.one_of(valid_options, valid_options, valid_options, wild_options)
