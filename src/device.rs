@@ -439,6 +439,19 @@ impl Device {
     }
 }
 
+/// A laptop whose centres of mass are moved off the axes, so that a = A n has all three
+/// components (the preset has a3 = 0): for the crate's unit tests.
+#[cfg(test)]
+pub(crate) fn moved_laptop() -> Device {
+    Device::new(
+        Body::cuboid(0.9, [0.32, 0.22, 0.012], [0.18, 0.01, 0.004]),
+        Body::cylinder(0.2, 0.12, 0.006, [0.14, -0.01, 0.006]),
+        Body::cylinder(0.1, 0.012, 0.06, [0.02, 0.015, -0.005]),
+        Body::cylinder(0.3, 0.22, 0.006, [0.01, -0.06, 0.008]),
+    )
+    .unwrap()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -49,21 +49,24 @@ impl SphereFrame {
         SphereFrame { e1, e2, axis }
     }
 
+    /// v, v_α and v_χ from (sin, cos) of χ and of α.
+    pub(crate) fn at(&self, (sc, cc): (f64, f64), (sa, ca): (f64, f64)) -> [Vector3<f64>; 3] {
+        let radial = self.e1 * ca + self.e2 * sa;
+        [
+            radial * sc + self.axis * cc,
+            (self.e2 * ca - self.e1 * sa) * sc,
+            radial * cc - self.axis * sc,
+        ]
+    }
+
     /// v(χ, α) and its partials: v_χ, v_α, v_χχ, v_χα, v_αα.
     fn v(&self, chi: f64, alpha: f64) -> [Vector3<f64>; 6] {
         let (sc, cc) = sincos(chi);
         let (sa, ca) = sincos(alpha);
+        let [v, va, vc] = self.at((sc, cc), (sa, ca));
         let radial = self.e1 * ca + self.e2 * sa;
         let tangent = self.e2 * ca - self.e1 * sa;
-        let v = radial * sc + self.axis * cc;
-        [
-            v,
-            radial * cc - self.axis * sc,
-            tangent * sc,
-            -v,
-            tangent * cc,
-            -radial * sc,
-        ]
+        [v, vc, va, -v, tangent * cc, -radial * sc]
     }
 
     /// (χ, α) of the posture angles (θ, φ).
@@ -170,17 +173,7 @@ impl SpherePoint {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::device::Body;
-
-    fn moved() -> Device {
-        Device::new(
-            Body::cuboid(0.9, [0.32, 0.22, 0.012], [0.18, 0.01, 0.004]),
-            Body::cylinder(0.2, 0.12, 0.006, [0.14, -0.01, 0.006]),
-            Body::cylinder(0.1, 0.012, 0.06, [0.02, 0.015, -0.005]),
-            Body::cylinder(0.3, 0.22, 0.006, [0.01, -0.06, 0.008]),
-        )
-        .unwrap()
-    }
+    use crate::device::moved_laptop as moved;
 
     /// The frame is orthonormal and D = |a| cos χ.
     #[test]

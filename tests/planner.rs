@@ -612,12 +612,10 @@ fn a_tumble_replans_in_flight() {
     assert_verified(&dev, &r);
 }
 
-/// Sweep case 141 (the laptop): the tumble needs |θ| ≥ 83.3° against the 85° Euler bound,
-/// and neither family finds it in 60 iterations. The error says what landing takes.
-#[test]
-fn a_tumble_the_families_miss_is_explained() {
-    let dev = Device::paper_laptop();
-    let m = Maneuver {
+/// Sweep case 141 of the stress example (the laptop): D changes little between the ends,
+/// and the tumble the turn takes needs |θ| ≥ 83.3° against the 85° Euler bound.
+fn case_141() -> Maneuver {
+    Maneuver {
         duration: 0.8122662295872565,
         start: Vector4::new(-0.150793088, -0.266432509, -0.052997672, 0.465485515),
         end: Vector4::new(-0.017752824, -0.034896572, -0.047753379, 0.995413234),
@@ -625,7 +623,51 @@ fn a_tumble_the_families_miss_is_explained() {
         end_rates: Vector3::new(0.02456887357866626, 0.03608500258704973, -0.048372022),
         start_accels: Vector2::zeros(),
         end_accels: Vector2::zeros(),
+    }
+}
+
+/// Under |θ| ≤ 70° the level circles of case 141 are cut by the caps and its range of turns
+/// is bounded; aimed into the complement of the range, the turn is refused before any
+/// fallback, with the numbers.
+#[test]
+fn a_turn_outside_the_range_is_infeasible() {
+    let dev = Device::paper_laptop();
+    let limits = Limits {
+        euler_margin: 20f64.to_radians(),
+        ..Limits::default()
     };
+    let r = planner::psi_reach(&dev, &case_141(), &limits).unwrap();
+    let width = r.turn.1 - r.turn.0;
+    assert!(
+        r.turn.0.is_finite() && width < std::f64::consts::TAU,
+        "{r:?}"
+    );
+    let mut m = case_141();
+    m.end[0] = m.start[0] + 0.5 * (r.turn.0 + r.turn.1) + std::f64::consts::PI;
+    let far = planner::psi_reach(&dev, &m, &limits).unwrap();
+    assert!(!far.reachable() && far.theta_needed.is_none(), "{far:?}");
+    let e = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap_err();
+    assert_eq!(e.condition(), "psi_turn", "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("no admissible path turns psi by") && msg.contains("euler margin"),
+        "{msg}"
+    );
+    // A wider Euler bound admits more paths, so a wider range.
+    let wider = Limits {
+        euler_margin: 15f64.to_radians(),
+        ..limits
+    };
+    let w = planner::psi_reach(&dev, &case_141(), &wider).unwrap();
+    assert!(w.turn.1 - w.turn.0 >= width, "{w:?} {r:?}");
+}
+
+/// Case 141 under the default limits: neither family finds the tumble in 60 iterations; the
+/// error says what landing takes.
+#[test]
+fn a_tumble_the_families_miss_is_explained() {
+    let dev = Device::paper_laptop();
+    let m = case_141();
     let opts = PlanOptions {
         max_iterations: 60,
         ..PlanOptions::default()

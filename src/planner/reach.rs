@@ -27,6 +27,7 @@ use nalgebra::{Vector3, Vector4};
 use super::feasibility::check;
 use super::{Limits, Maneuver, PlanError};
 use crate::device::Device;
+use crate::sphere::SphereFrame;
 
 /// Levels between the end values of D.
 const LEVELS: usize = 240;
@@ -76,42 +77,6 @@ impl PsiReach {
     }
 }
 
-/// The frame (e1, e2, â) of the sphere: v(χ, α) = sχ (cα e1 + sα e2) + cχ â.
-struct Frame {
-    e1: Vector3<f64>,
-    e2: Vector3<f64>,
-    axis: Vector3<f64>,
-}
-
-impl Frame {
-    fn new(axis: Vector3<f64>) -> Self {
-        let helper = if axis[2].abs() < 0.9 {
-            Vector3::z()
-        } else {
-            Vector3::x()
-        };
-        let e1 = helper.cross(&axis).normalize();
-        let e2 = axis.cross(&e1);
-        Frame { e1, e2, axis }
-    }
-
-    /// v and its derivatives along α and along χ, from (sin, cos) of χ and of α.
-    fn at(&self, (sc, cc): (f64, f64), (sa, ca): (f64, f64)) -> [Vector3<f64>; 3] {
-        let radial = self.e1 * ca + self.e2 * sa;
-        [
-            radial * sc + self.axis * cc,
-            (self.e2 * ca - self.e1 * sa) * sc,
-            radial * cc - self.axis * sc,
-        ]
-    }
-
-    fn chi_alpha(&self, v: &Vector3<f64>) -> (f64, f64) {
-        let chi = self.axis.dot(v).clamp(-1.0, 1.0).acos();
-        let alpha = self.e2.dot(v).atan2(self.e1.dot(v));
-        (chi, alpha)
-    }
-}
-
 /// dψ along dv at v: f11 dθ + f12 dφ written in v (DESIGN.md §2 closed forms with
 /// sφ = −v_y/cθ, cφ = v_x/cθ, cθ² = v_x² + v_y², dθ = dv_z/cθ,
 /// dφ = (v_y dv_x − v_x dv_y)/cθ²).
@@ -135,7 +100,7 @@ struct Level {
 
 struct Grid<'a> {
     a: &'a Vector3<f64>,
-    frame: Frame,
+    frame: SphereFrame,
     alpha0: f64,
     z_max: f64,
     /// (sin, cos) of α at the grid points and at the midpoints after them.
@@ -143,7 +108,7 @@ struct Grid<'a> {
 }
 
 impl<'a> Grid<'a> {
-    fn new(a: &'a Vector3<f64>, frame: Frame, alpha0: f64, z_max: f64) -> Self {
+    fn new(a: &'a Vector3<f64>, frame: SphereFrame, alpha0: f64, z_max: f64) -> Self {
         let h = TAU / AZIMUTHS as f64;
         let alpha_sc = (0..AZIMUTHS)
             .map(|j| {
@@ -323,21 +288,16 @@ fn extreme(
 
 /// The end data of a maneuver on the sphere of v.
 struct Ends {
-    frame: Frame,
+    frame: SphereFrame,
     chi: (f64, f64),
     alpha: (f64, f64),
 }
 
 impl Ends {
     fn new(dev: &Device, m: &Maneuver) -> Self {
-        let v_of = |q: &Vector4<f64>| {
-            let (st, ct) = q[1].sin_cos();
-            let (sp, cp) = q[2].sin_cos();
-            Vector3::new(ct * cp, -ct * sp, st)
-        };
-        let frame = Frame::new(dev.an() / dev.an_norm());
-        let (chi0, alpha0) = frame.chi_alpha(&v_of(&m.start));
-        let (chif, alphaf) = frame.chi_alpha(&v_of(&m.end));
+        let frame = SphereFrame::of(dev);
+        let (chi0, alpha0) = frame.chi_alpha(m.start[1], m.start[2]);
+        let (chif, alphaf) = frame.chi_alpha(m.end[1], m.end[2]);
         Ends {
             frame,
             chi: (chi0, chif),
@@ -356,19 +316,23 @@ enum Turns {
     None,
 }
 
+/// The LEVELS + 1 levels from χ0 to χf; `None` when one of them can be wound around.
+fn levels(grid: &Grid, chi0: f64, chif: f64) -> Option<Vec<Level>> {
+    let dchi = (chif - chi0) / LEVELS as f64;
+    (0..=LEVELS)
+        .map(|i| {
+            let chi = chi0 + dchi * i as f64;
+            grid.level(chi, (i > 0).then_some(chi - dchi))
+        })
+        .collect()
+}
+
 /// The geometric turns of paths with |θ| ≤ `theta_max`.
 fn geometric_range(dev: &Device, ends: Ends, theta_max: f64) -> Turns {
     let (chi0, chif) = ends.chi;
     let (alpha0, alphaf) = ends.alpha;
     let grid = Grid::new(dev.an(), ends.frame, alpha0, theta_max.sin());
-    let dchi = (chif - chi0) / LEVELS as f64;
-    let Some(levels) = (0..=LEVELS)
-        .map(|i| {
-            let chi = chi0 + dchi * i as f64;
-            grid.level(chi, (i > 0).then_some(chi - dchi))
-        })
-        .collect::<Option<Vec<Level>>>()
-    else {
+    let Some(levels) = levels(&grid, chi0, chif) else {
         return Turns::Any;
     };
     let extremes =
@@ -513,34 +477,7 @@ pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::device::Body;
-    use nalgebra::{Vector2, Vector4};
-
-    /// A laptop whose centres of mass are moved off the axes, so that a = A n has all three
-    /// components (the preset has a3 = 0).
-    fn moved() -> Device {
-        Device::new(
-            Body::cuboid(0.9, [0.32, 0.22, 0.012], [0.18, 0.01, 0.004]),
-            Body::cylinder(0.2, 0.12, 0.006, [0.14, -0.01, 0.006]),
-            Body::cylinder(0.1, 0.012, 0.06, [0.02, 0.015, -0.005]),
-            Body::cylinder(0.3, 0.22, 0.006, [0.01, -0.06, 0.008]),
-        )
-        .unwrap()
-    }
-
-    /// Sweep case 141 (the laptop): D changes little between the ends and the level circles
-    /// are cut by the Euler caps, so the range of turns is bounded.
-    fn bounded() -> Maneuver {
-        Maneuver {
-            duration: 0.8122662295872565,
-            start: Vector4::new(-0.150793088, -0.266432509, -0.052997672, 0.465485515),
-            end: Vector4::new(-0.017752824, -0.034896572, -0.047753379, 0.995413234),
-            start_rates: Vector3::new(-9.387121709980527e-6, 0.0014911793653635734, -0.036330245),
-            end_rates: Vector3::new(0.02456887357866626, 0.03608500258704973, -0.048372022),
-            start_accels: Vector2::zeros(),
-            end_accels: Vector2::zeros(),
-        }
-    }
+    use crate::device::moved_laptop as moved;
 
     #[test]
     fn the_form_in_v_is_eq_7() {
@@ -573,22 +510,16 @@ mod tests {
     /// of the grid's potentials and of the bookkeeping of the levels.
     #[test]
     fn the_extremes_are_turns_of_admissible_paths() {
-        for (dev, m) in [(Device::paper_laptop(), bounded()), (moved(), bounded())] {
+        let m = Maneuver::paper_reversed();
+        for dev in [Device::paper_laptop(), moved()] {
             let ends = Ends::new(&dev, &m);
             let (chi0, chif) = ends.chi;
             let (alpha0, alphaf) = ends.alpha;
-            let cap = 80f64.to_radians();
+            // Under |θ| ≤ 60° every level circle of Table I reversed is cut by the caps.
+            let cap = 60f64.to_radians();
             let grid = Grid::new(dev.an(), ends.frame, alpha0, cap.sin());
             let dchi = (chif - chi0) / LEVELS as f64;
-            let Some(levels) = (0..=LEVELS)
-                .map(|i| {
-                    let chi = chi0 + dchi * i as f64;
-                    grid.level(chi, (i > 0).then_some(chi - dchi))
-                })
-                .collect::<Option<Vec<Level>>>()
-            else {
-                panic!("no level circle is whole under an 80 deg cap here");
-            };
+            let levels = levels(&grid, chi0, chif).expect("no whole level circle under 60 deg");
             let step = TAU / AZIMUTHS as f64;
             for s in [1.0, -1.0] {
                 let (value, ks) = extreme(&grid, &levels, chif, alphaf, s).unwrap();
@@ -638,41 +569,5 @@ mod tests {
                 assert!(max_theta.sin() <= cap.sin() + step + 1e-9, "{max_theta}");
             }
         }
-    }
-
-    #[test]
-    fn a_turn_outside_the_range_is_infeasible() {
-        let dev = Device::paper_laptop();
-        // |θ| ≤ 70°: the level circles stay cut by the caps (under the default 85° one of
-        // them is whole and a tumble around it makes any turn).
-        let limits = Limits {
-            euler_margin: 20f64.to_radians(),
-            ..Limits::default()
-        };
-        let r = psi_reach(&dev, &bounded(), &limits).unwrap();
-        assert!(r.turn.0.is_finite() && r.turn.1 - r.turn.0 < TAU, "{r:?}");
-        // The complement of the range, modulo a turn: aim into its middle.
-        let mut m = bounded();
-        m.end[0] = m.start[0] + 0.5 * (r.turn.0 + r.turn.1) + PI;
-        let r = psi_reach(&dev, &m, &limits).unwrap();
-        assert!(!r.reachable() && r.theta_needed.is_none(), "{r:?}");
-        let e = crate::planner::plan(&dev, &m, &limits, &Default::default()).unwrap_err();
-        assert_eq!(e.condition(), "psi_turn", "{e}");
-        let msg = e.to_string();
-        assert!(
-            msg.contains("no admissible path turns psi by") && msg.contains("euler margin"),
-            "{msg}"
-        );
-        // A wider Euler bound lets the same path set reach further.
-        let wider = Limits {
-            euler_margin: 15f64.to_radians(),
-            ..limits
-        };
-        let w = psi_reach(&dev, &bounded(), &wider).unwrap();
-        let base = psi_reach(&dev, &bounded(), &limits).unwrap();
-        assert!(
-            w.turn.1 - w.turn.0 >= base.turn.1 - base.turn.0,
-            "{w:?} {base:?}"
-        );
     }
 }

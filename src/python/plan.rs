@@ -809,6 +809,19 @@ fn run_planner<T: Send>(
         .map_err(|e| plan_error(py, e))
 }
 
+/// [`run_planner`] on a device, a maneuver and optional limits (the defaults when `None`).
+fn run_on<T: Send>(
+    py: Python<'_>,
+    what: &str,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+    work: impl FnOnce(&Device, &Maneuver, &Limits) -> Result<T, PlanError> + Send,
+) -> PyResult<T> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    run_planner(py, what, || work(&dev, &m, &lim))
+}
+
 fn limits_of(l: Option<&PyLimits>) -> Limits {
     l.map_or_else(Limits::default, |l| l.inner)
 }
@@ -878,8 +891,7 @@ pub(crate) fn check<'py>(
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
-    let pre = run_planner(py, "check", || planner::check(&dev, &m, &lim))?;
+    let pre = run_on(py, "check", device, maneuver, limits, planner::check)?;
     let d = PyDict::new(py);
     d.set_item("d", pre.d)?;
     d.set_item("f13_dot", pre.f13_dot)?;
@@ -951,8 +963,14 @@ pub(crate) fn psi_reach<'py>(
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
-    let r = run_planner(py, "psi_reach", || planner::psi_reach(&dev, &m, &lim))?;
+    let r = run_on(
+        py,
+        "psi_reach",
+        device,
+        maneuver,
+        limits,
+        planner::psi_reach,
+    )?;
     let d = PyDict::new(py);
     d.set_item("turn", r.turn)?;
     d.set_item("hinge_share", r.hinge_share)?;
