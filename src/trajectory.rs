@@ -209,7 +209,7 @@ impl Family {
 pub const PSI_PANELS: usize = 64;
 
 /// `x` moved by a multiple of 2π into [−π, π).
-fn wrap_pi(x: f64) -> f64 {
+pub(crate) fn wrap_pi(x: f64) -> f64 {
     use core::f64::consts::{PI, TAU};
     x - libm::floor((x + PI) / TAU) * TAU
 }
@@ -424,9 +424,9 @@ impl Trajectory {
                 let [th, ph, t3] = self.angle_jets(tau);
                 crate::plant::check_finite("trajectory value", th.iter().chain(ph.iter()))?;
                 // φ on the branch of the nearest knot.
-                let k = libm::round(tau * PSI_PANELS as f64) as usize;
-                let phi = self.phi_knots[k.min(PSI_PANELS)]
-                    + wrap_pi(ph[0] - self.phi_knots[k.min(PSI_PANELS)]);
+                let knot =
+                    self.phi_knots[(libm::round(tau * PSI_PANELS as f64) as usize).min(PSI_PANELS)];
+                let phi = knot + wrap_pi(ph[0] - knot);
                 (
                     th[0],
                     phi,

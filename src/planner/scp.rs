@@ -21,7 +21,9 @@ use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
 use crate::device::Device;
 use crate::flatness::FlatJet;
 use crate::sphere::SphereFrame;
-use crate::trajectory::{gauss_legendre, Boundary, ChannelBasis, Family, Poly, Trajectory};
+use crate::trajectory::{
+    gauss_legendre, wrap_pi, Boundary, ChannelBasis, Family, Poly, Trajectory,
+};
 
 /// Feasibility tolerance on the normalised constraints.
 const FEAS_TOL: f64 = 1e-8;
@@ -1310,12 +1312,6 @@ fn chebyshev_samples(n: usize) -> Vec<f64> {
     (0..n)
         .map(|j| 0.5 * (1.0 - (core::f64::consts::PI * (j as f64 + 0.5) / n as f64).cos()))
         .collect()
-}
-
-/// `x` moved by a multiple of 2π into [−π, π).
-fn wrap_pi(x: f64) -> f64 {
-    use core::f64::consts::{PI, TAU};
-    x - ((x + PI) / TAU).floor() * TAU
 }
 
 /// Boundary jets of χ and α for the Sphere family: from the posture angles, rates and
