@@ -207,6 +207,8 @@ impl Family {
 
 /// Panels of the ψ quadrature.
 pub const PSI_PANELS: usize = 64;
+/// Steps per panel over which a sphere-family trajectory continues φ.
+const PHI_STEPS: usize = 16;
 
 /// `x` moved by a multiple of 2π into [−π, π).
 pub(crate) fn wrap_pi(x: f64) -> f64 {
@@ -291,8 +293,8 @@ pub struct Trajectory {
     pub channels: [Poly; 3],
     /// ψ at the panel knots τ = k / PSI_PANELS (Angles and Sphere; unused for FlatOutputs).
     pub psi_knots: [f64; PSI_PANELS + 1],
-    /// φ at the panel knots, continued along the trajectory (Sphere family: the map from
-    /// (χ, α) gives φ modulo 2π; unused otherwise).
+    /// φ at the panel knots, continued along the trajectory in 16 steps per panel (Sphere
+    /// family: the map from (χ, α) gives φ modulo 2π; unused otherwise).
     pub phi_knots: [f64; PSI_PANELS + 1],
     /// The frame of the sphere coordinates (Sphere family).
     pub frame: SphereFrame,
@@ -330,22 +332,26 @@ impl Trajectory {
             frame: SphereFrame::of(&device),
         };
         if family == Family::Sphere {
-            // φ continued from its principal value at the start: a panel moves it by far less
-            // than π unless the path passes next to cos θ = 0, which is refused.
-            let mut prev = traj.sphere_point(0.0).phi;
-            traj.phi_knots[0] = prev;
-            for k in 1..=PSI_PANELS {
-                let raw = traj.sphere_point(k as f64 / PSI_PANELS as f64).phi;
-                let step = wrap_pi(raw - prev);
-                if step.is_nan() || step.abs() >= 0.5 * core::f64::consts::PI {
-                    return Err(Error::InvalidParameter {
-                        what: "sphere trajectory",
-                        value: step,
-                        reason: "phi moves by more than 90 deg over one of the 64 panels: the path passes too close to cos(theta) = 0",
-                    });
+            // φ continued from its principal value at the start, PHI_STEPS steps per panel:
+            // near cos θ = 0 it turns fast, and a step of 90° or more means the path passes
+            // next to the pole itself, which is refused.
+            let mut phi = traj.sphere_point(0.0).phi;
+            traj.phi_knots[0] = phi;
+            let steps = (PSI_PANELS * PHI_STEPS) as f64;
+            for k in 0..PSI_PANELS {
+                for j in 1..=PHI_STEPS {
+                    let tau = (k * PHI_STEPS + j) as f64 / steps;
+                    let step = wrap_pi(traj.sphere_point(tau).phi - phi);
+                    if step.is_nan() || step.abs() >= 0.5 * core::f64::consts::PI {
+                        return Err(Error::InvalidParameter {
+                            what: "sphere trajectory",
+                            value: step,
+                            reason: "phi turns by 90 deg or more within 1/1024 of the trajectory: the path passes next to cos(theta) = 0",
+                        });
+                    }
+                    phi += step;
                 }
-                traj.phi_knots[k] = traj.phi_knots[k - 1] + step;
-                prev = raw;
+                traj.phi_knots[k + 1] = phi;
             }
         }
         if family.psi_by_quadrature() {
@@ -423,10 +429,16 @@ impl Trajectory {
             Family::Sphere => {
                 let [th, ph, t3] = self.angle_jets(tau);
                 crate::plant::check_finite("trajectory value", th.iter().chain(ph.iter()))?;
-                // φ on the branch of the nearest knot.
-                let knot =
-                    self.phi_knots[(libm::round(tau * PSI_PANELS as f64) as usize).min(PSI_PANELS)];
-                let phi = knot + wrap_pi(ph[0] - knot);
+                // φ continued from the knot at the start of τ's panel, in steps no longer
+                // than those of the knots.
+                let k = ((tau * PSI_PANELS as f64) as usize).min(PSI_PANELS - 1);
+                let from = k as f64 / PSI_PANELS as f64;
+                let n = libm::ceil((tau - from) * (PSI_PANELS * PHI_STEPS) as f64).max(1.0);
+                let mut phi = self.phi_knots[k];
+                for j in 1..=n as usize {
+                    let x = from + (tau - from) * j as f64 / n;
+                    phi += wrap_pi(self.sphere_point(x).phi - phi);
+                }
                 (
                     th[0],
                     phi,
