@@ -174,6 +174,7 @@ impl SpherePoint {
 mod tests {
     use super::*;
     use crate::device::moved_laptop as moved;
+    use crate::trajectory::wrap_pi;
 
     /// The frame is orthonormal and D = |a| cos χ.
     #[test]
@@ -191,8 +192,7 @@ mod tests {
                 );
                 let p = f.point(chi, alpha);
                 assert!((p.theta - th).abs() < 1e-12, "{} vs {th}", p.theta);
-                let dphi = (p.phi - ph + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU)
-                    - core::f64::consts::PI;
+                let dphi = wrap_pi(p.phi - ph);
                 assert!(dphi.abs() < 1e-12, "{} vs {ph}", p.phi);
             }
         }
@@ -208,9 +208,7 @@ mod tests {
             let at = |c: f64, a: f64| {
                 let q = f.point(c, a);
                 // φ continued from p's branch.
-                let dphi = (q.phi - p.phi + core::f64::consts::PI)
-                    .rem_euclid(core::f64::consts::TAU)
-                    - core::f64::consts::PI;
+                let dphi = wrap_pi(q.phi - p.phi);
                 [
                     q.theta,
                     p.phi + dphi,

@@ -478,6 +478,7 @@ pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
 mod tests {
     use super::*;
     use crate::device::moved_laptop as moved;
+    use crate::trajectory::wrap_pi;
 
     #[test]
     fn the_form_in_v_is_eq_7() {
@@ -531,12 +532,12 @@ mod tests {
                     let here = corners.last().unwrap().1;
                     let mut to = alpha0 + step * k as f64;
                     // Along the admissible arc: the short way round never crosses a cap here.
-                    to = here + (to - here - PI).rem_euclid(TAU) - PI;
+                    to = here + wrap_pi(to - here);
                     corners.push((chi, to));
                     corners.push((chi + dchi, to));
                 }
                 let here = corners.last().unwrap().1;
-                corners.push((chif, here + (alphaf - here - PI).rem_euclid(TAU) - PI));
+                corners.push((chif, here + wrap_pi(alphaf - here)));
                 let mut turn = 0.0;
                 let mut max_theta = 0.0f64;
                 for w in corners.windows(2) {
@@ -555,7 +556,7 @@ mod tests {
                         let (t1, f1) = point(x1);
                         let (tm, fm) = point(0.5 * (x0 + x1));
                         let it = dev.input_transform(tm, fm).unwrap();
-                        let dphi = (f1 - f0 + PI).rem_euclid(TAU) - PI;
+                        let dphi = wrap_pi(f1 - f0);
                         turn += it.f[0] * (t1 - t0) + it.f[1] * dphi;
                         max_theta = max_theta.max(t1.abs());
                     }
