@@ -687,3 +687,27 @@ fn a_tumble_the_families_miss_is_explained() {
         other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
     }
 }
+
+/// A run stopped with a constraint violated says which constraint, where and by how much.
+#[test]
+fn a_stopped_run_names_the_constraint_it_violates() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let opts = PlanOptions {
+        max_iterations: 3,
+        retry_degree: false,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(e @ PlanError::NotConverged { violation, .. }) => {
+            let msg = e.to_string();
+            assert!(violation > 0.0, "{msg}");
+            assert!(
+                msg.contains("(the worst: f13_dot = ")
+                    && msg.contains("short of the 10 % back-off"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged with a constraint violated, got {other:?}"),
+    }
+}

@@ -1170,6 +1170,116 @@ fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<Assessed> {
     })
 }
 
+/// The constraint that a trajectory violates most at the times `taus` (fractions of the
+/// duration), in words and units: which bound, at what time, the value and the bound. With
+/// `backed_off`, a bound counts as the SCP's rows hold it (θ3 and speeds a 0.1 % back-off
+/// inside their limits, ḟ13 10 % above its margin), else as the verification does. `None`
+/// when nothing is violated (or no time is regular).
+fn worst_violation(
+    problem: &Problem,
+    traj: &Trajectory,
+    taus: &[f64],
+    backed_off: bool,
+) -> Option<String> {
+    let limits = &problem.limits;
+    let (lo, hi) = limits.theta3;
+    let range = hi - lo;
+    let theta_bound = core::f64::consts::FRAC_PI_2 - limits.euler_margin;
+    let (back, flat_back) = if backed_off {
+        (BACKOFF, FLAT_BACKOFF)
+    } else {
+        (0.0, 0.0)
+    };
+    let deg = f64::to_degrees;
+    // (normalised excess as the rows measure it, description)
+    let mut worst: Option<(f64, String)> = None;
+    let mut offer = |excess: f64, text: &dyn Fn() -> String| {
+        if excess > 0.0 && worst.as_ref().is_none_or(|w| excess > w.0) {
+            worst = Some((excess, text()));
+        }
+    };
+    for &tau in taus {
+        let Some(a) = assess(problem, traj, tau) else {
+            continue;
+        };
+        let t = tau * traj.duration;
+        // Past a limit, or (rows only) inside it but within its back-off.
+        let side = |crossed: bool, past: &str, inside: &str| {
+            if crossed {
+                past.to_string()
+            } else {
+                format!("within the {:.1} % back-off {inside}", 100.0 * back)
+            }
+        };
+        offer((lo + back * range - a.theta3) / range, &|| {
+            format!(
+                "theta3 = {:.3} deg at t = {t:.3} s, {} the lower limit {:.3} deg (Limits.theta3)",
+                deg(a.theta3),
+                side(a.theta3 < lo, "below", "above"),
+                deg(lo)
+            )
+        });
+        offer((a.theta3 - hi + back * range) / range, &|| {
+            format!(
+                "theta3 = {:.3} deg at t = {t:.3} s, {} the upper limit {:.3} deg (Limits.theta3)",
+                deg(a.theta3),
+                side(a.theta3 > hi, "above", "below"),
+                deg(hi)
+            )
+        });
+        offer(a.theta.abs() - theta_bound, &|| {
+            format!(
+                "|theta| = {:.3} deg at t = {t:.3} s, beyond the Euler bound {:.3} deg (90 deg less \
+                 Limits.euler_margin)",
+                deg(a.theta.abs()),
+                deg(theta_bound)
+            )
+        });
+        let need = problem.flat_required(tau);
+        let along = problem.flat_sign * a.f13_dot;
+        offer((need * (1.0 + flat_back) - along) / need, &|| {
+            if along <= 0.0 {
+                format!(
+                    "f13_dot = {:.3e} 1/s at t = {t:.3} s has the wrong sign: D(theta, phi) must stay \
+                     monotone between its end values (the sign condition of the pre-check), and this \
+                     path turns back",
+                    a.f13_dot
+                )
+            } else {
+                format!(
+                    "f13_dot = {:.3e} 1/s at t = {t:.3} s, {:.0} % of the {:.3e} 1/s that the f13_dot \
+                     margin requires there (Limits.flat_margin = {}){}",
+                    a.f13_dot,
+                    100.0 * along / need,
+                    problem.flat_sign * need,
+                    limits.flat_margin,
+                    if along < need {
+                        "; the sign of f13_dot holds, and a smaller flat_margin relaxes the margin"
+                            .to_string()
+                    } else {
+                        format!(
+                            ", short of the {:.0} % back-off above it",
+                            100.0 * flat_back
+                        )
+                    }
+                )
+            }
+        });
+        for (i, name) in ["rotor 1", "rotor 2", "the hinge"].iter().enumerate() {
+            if let Some(l) = limits.speed[i] {
+                offer((a.speeds[i] - l * (1.0 - back)) / l, &|| {
+                    format!(
+                        "the speed of {name} is {:.3} rad/s at t = {t:.3} s, {} its limit {l} rad/s",
+                        a.speeds[i],
+                        side(a.speeds[i] > l, "above", "below")
+                    )
+                });
+            }
+        }
+    }
+    worst.map(|w| w.1)
+}
+
 /// Vertex of the parabola through three samples (a local extremum between grid points).
 fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
     let d1 = (y[1] - y[0]) / (x[1] - x[0]);
@@ -1595,13 +1705,24 @@ fn solve(
     let mut rounds = 0;
     loop {
         if let Err(st) = run_scp(&problem, &mut c, opts.max_iterations, polish, &mut stats) {
+            // The constraint the last iterate violates most, at its samples and θ3 extrema.
+            let worst = if st.violation > 0.0 {
+                let mut at: Vec<f64> = problem.samples.iter().map(|n| n.tau).collect();
+                at.extend(problem.theta3_extrema(&c));
+                trajectory(&problem, &c)
+                    .ok()
+                    .and_then(|traj| worst_violation(&problem, &traj, &at, true))
+                    .map_or(String::new(), |w| format!(" (the worst: {w})"))
+            } else {
+                String::new()
+            };
             return Err(PlanError::NotConverged {
                 iterations: stats.iterations,
                 violation: st.violation,
                 psi_error: st.psi_error,
                 message: format!(
                     "planner did not converge ({}) after {} iterations{}: worst normalised constraint violation \
-                     {:.3e}, psi(tf) misses the target by {:.3e} deg{}",
+                     {:.3e}{worst}, psi(tf) misses the target by {:.3e} deg{}",
                     st.reason,
                     stats.iterations,
                     if rounds > 0 {
@@ -1638,8 +1759,10 @@ fn solve(
                     psi_error: f64::NAN,
                     message: format!(
                         "planner converged on its samples but {} points of the dense verification grid still \
-                         violate a constraint after {rounds} refinements",
-                        v.failing.len()
+                         violate a constraint after {rounds} refinements{}",
+                        v.failing.len(),
+                        worst_violation(&problem, &traj, &v.failing, false)
+                            .map_or(String::new(), |w| format!(" (the worst: {w})"))
                     ),
                 });
             }
@@ -2135,4 +2258,100 @@ pub fn min_duration(
         Warm::Coefficients(&analysis.min_peak_coefficients),
     )?;
     Ok(DurationReport { analysis, plan })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::trajectory::Motion;
+
+    /// The plan of Table I reversed, and the problem built for it under `limits`.
+    fn problem_under(limits: &Limits) -> (Plan, Problem) {
+        let (dev, m) = (Device::paper_laptop(), Maneuver::paper_reversed());
+        let opts = PlanOptions::default();
+        let plan = plan(&dev, &m, &Limits::default(), &opts).expect("Table I reversed plans");
+        let pre = check(&dev, &m, &Limits::default()).expect("the pre-check passes");
+        let problem = build_problem(&dev, &m, limits, &opts, &pre, peak_scales(limits, None))
+            .expect("valid problem");
+        (plan, problem)
+    }
+
+    /// The largest of `f` over a grid of the plan, and its time.
+    fn peak_of(plan: &Plan, taus: &[f64], f: impl Fn(f64, &Motion) -> f64) -> (f64, f64) {
+        taus.iter()
+            .map(|&tau| {
+                let t = tau * plan.trajectory.duration;
+                (f(tau, &plan.trajectory.motion(t).unwrap()), t)
+            })
+            .fold(
+                (f64::NEG_INFINITY, 0.0),
+                |a, b| if b.0 > a.0 { b } else { a },
+            )
+    }
+
+    #[test]
+    fn worst_violation_names_the_bound_the_time_and_the_value() {
+        let grid: Vec<f64> = (0..=1000).map(|k| k as f64 / 1000.0).collect();
+        // The plan meets its own limits: nothing to report.
+        let (plan, problem) = problem_under(&Limits::default());
+        assert_eq!(
+            worst_violation(&problem, &plan.trajectory, &grid, false),
+            None
+        );
+        // θ3 limited to 80°: the worst is the plan's largest θ3 (89.9°), where it is.
+        let hi = 80f64.to_radians();
+        let (plan, problem) = problem_under(&Limits {
+            theta3: (0.0, hi),
+            ..Limits::default()
+        });
+        let (top, at) = peak_of(&plan, &grid, |_, p| p.theta3);
+        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let want = format!(
+            "theta3 = {:.3} deg at t = {at:.3} s, above the upper limit 80.000 deg",
+            top.to_degrees()
+        );
+        assert!(text.starts_with(&want), "{text}\nwant {want}");
+        // An Euler bound of 15° (the start tilts 20°): the worst |θ| is at the start.
+        let (plan, problem) = problem_under(&Limits {
+            euler_margin: 75f64.to_radians(),
+            ..Limits::default()
+        });
+        let (top, at) = peak_of(&plan, &grid, |_, p| p.theta.abs());
+        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let want = format!(
+            "|theta| = {:.3} deg at t = {at:.3} s, beyond the Euler bound 15.000 deg",
+            top.to_degrees()
+        );
+        assert!(text.starts_with(&want), "{text}\nwant {want}");
+        // Rotor 1 limited to 1000 rad/s: the worst is its peak (4696 rad/s).
+        let (plan, problem) = problem_under(&Limits {
+            speed: [Some(1000.0), None, None],
+            ..Limits::default()
+        });
+        let (top, at) = peak_of(&plan, &grid, |_, p| p.rotor_speeds[0].abs());
+        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let want = format!(
+            "the speed of rotor 1 is {top:.3} rad/s at t = {at:.3} s, above its limit 1000 rad/s"
+        );
+        assert_eq!(text, want);
+        // A ḟ13 margin of 0.99 of the smaller end value and of the mean rate: where ḟ13 falls
+        // shortest of it, with the fraction it reaches.
+        let (plan, problem) = problem_under(&Limits {
+            flat_margin: 0.99,
+            ..Limits::default()
+        });
+        let (short, at) = peak_of(&plan, &grid, |tau, p| {
+            let need = problem.flat_required(tau);
+            (need - problem.flat_sign * p.f13_dot) / need
+        });
+        assert!(short > 0.0, "the plan keeps 0.99 of the margin: {short}");
+        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let want = format!(
+            "f13_dot = {:.3e} 1/s at t = {at:.3} s, {:.0} % of the ",
+            plan.trajectory.motion(at).unwrap().f13_dot,
+            100.0 * (1.0 - short)
+        );
+        assert!(text.starts_with(&want), "{text}\nwant {want}");
+        assert!(text.contains("Limits.flat_margin = 0.99"), "{text}");
+    }
 }
