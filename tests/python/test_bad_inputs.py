@@ -562,6 +562,10 @@ def test_planner_failures_are_typed():
     err = expect(ConvergenceError, r"did not converge .*violation \d", flatfall.plan, DEV,
                  maneuver(start_accels=(1e300, 1e300)), max_iterations=5)  # fmt: skip
     assert err.iterations >= 5 and math.isfinite(err.violation)
+    # Stopped early with a constraint violated: the error names it, its time and its value.
+    err = expect(ConvergenceError, r"the worst: f13_dot = \S+ 1/s at t = 0\.\d{3} s, \d+ % of",
+                 flatfall.plan, DEV, flatfall.Maneuver.paper_reversed(), max_iterations=3)  # fmt: skip
+    assert err.violation > 0
 
 
 # --- scenario files and the CLI --------------------------------------------------------------
