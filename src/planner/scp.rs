@@ -371,11 +371,14 @@ impl Problem {
     /// extrema of θ3 found by [`Problem::theta3_extrema`]).
     fn linearize(&self, c: &[f64], want_jac: bool, extra: &[Node]) -> Option<Lin> {
         let nc = self.nc;
+        // Rows: per sample θ3 (2), θ (2), ḟ13 and 2 per speed limit; 2 per extra node.
+        let limited = self.limits.speed.iter().flatten().count();
+        let rows = self.samples.len() * (5 + 2 * limited) + 2 * extra.len();
         let mut lin = Lin {
             energy: 0.0,
             peak: 0.0,
-            ineq: Vec::new(),
-            ineq_jac: Vec::new(),
+            ineq: Vec::with_capacity(rows),
+            ineq_jac: Vec::with_capacity(if want_jac { rows * nc } else { 0 }),
             speeds: Vec::new(),
             speeds_jac: Vec::new(),
             energy_hess: if want_jac {
