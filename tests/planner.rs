@@ -1,7 +1,9 @@
 //! Planner: pre-check, both families, constraint verification, time scaling, speed limits,
 //! a sweep of random feasible maneuvers, and the geometric bound on the turn (psi_reach).
 
-use flatfall::planner::{self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
+use flatfall::planner::{
+    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Violated,
+};
 use flatfall::{Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
 
@@ -699,9 +701,16 @@ fn a_stopped_run_names_the_constraint_it_violates() {
         ..PlanOptions::default()
     };
     match planner::plan(&dev, &m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { violation, .. }) => {
+        Err(
+            e @ PlanError::NotConverged {
+                violation,
+                constraint,
+                ..
+            },
+        ) => {
             let msg = e.to_string();
             assert!(violation > 0.0, "{msg}");
+            assert_eq!(constraint, Some(Violated::FlatMargin), "{msg}");
             assert!(
                 msg.contains("(the worst: f13_dot = ")
                     && msg.contains("short of the 10 % back-off"),
@@ -710,4 +719,112 @@ fn a_stopped_run_names_the_constraint_it_violates() {
         }
         other => panic!("expected NotConverged with a constraint violated, got {other:?}"),
     }
+}
+
+/// Sweep case 120 of `examples/planner_stress.rs` (seed 20261212): a moved layout whose end
+/// posture lies close to D = 0, so that f13 changes by 1.3 rad/rad.
+fn case_120() -> (Device, Maneuver) {
+    use flatfall::Body;
+    let dev = Device::new(
+        Body::cuboid(
+            0.6603418454521046,
+            [0.32, 0.22, 0.012],
+            [
+                0.14192038820598657,
+                -0.0024992741556993277,
+                -0.003103165937938068,
+            ],
+        ),
+        Body::cylinder(
+            0.17137721370179465,
+            0.12,
+            0.006,
+            [
+                0.17155868101617866,
+                -0.0014422881486983383,
+                0.008010937843694417,
+            ],
+        ),
+        Body::cylinder(
+            0.07896212951535107,
+            0.012,
+            0.06,
+            [
+                -0.025377774216140733,
+                0.026410064412027028,
+                -0.0020446732388895075,
+            ],
+        ),
+        Body::cylinder(
+            0.2602413243502087,
+            0.22,
+            0.006,
+            [
+                -0.014813183315072243,
+                -0.03265503540592886,
+                0.0017021922034103423,
+            ],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver {
+        duration: 0.8703208927409923,
+        start: Vector4::new(
+            0.5526415247769051,
+            -0.2780600504172338,
+            0.31897441860244913,
+            0.381183543084292,
+        ),
+        end: Vector4::new(
+            -0.03889598288292142,
+            0.028017974580519224,
+            -0.04930261734540829,
+            0.1881121451771568,
+        ),
+        start_rates: Vector3::new(
+            0.012228130650837978,
+            -0.04352117200677761,
+            -0.004787293414754298,
+        ),
+        end_rates: Vector3::new(
+            0.004422346259509024,
+            -0.009761802196266503,
+            -0.045579151568746194,
+        ),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    (dev, m)
+}
+
+/// The ḟ13 margin stops case 120 (ḟ13 keeps its sign but reaches 15 % of the margin): the
+/// error names it and says that a fifth of the margin plans, which it does, and lands.
+#[test]
+fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
+    let (dev, m) = case_120();
+    let opts = PlanOptions::default();
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(
+            e @ PlanError::NotConverged {
+                constraint: Some(Violated::FlatMargin),
+                ..
+            },
+        ) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("the f13_dot margin requires")
+                    && msg.contains(
+                        "with Limits.flat_margin = 0.05 (a fifth) the planner finds a verified plan"
+                    ),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged on the f13_dot margin, got {other:?}"),
+    }
+    let relaxed = Limits {
+        flat_margin: 0.05,
+        ..Limits::default()
+    };
+    let p = planner::plan(&dev, &m, &relaxed, &opts).expect("a fifth of the margin plans");
+    assert_verified(&dev, &p);
 }

@@ -256,12 +256,16 @@ class Device:
     __hash__: ClassVar[None]  # type: ignore[assignment]
 
 class ConvergenceError(FlatfallError):
-    """The planner stopped without a verified trajectory."""
+    """The planner stopped without a verified trajectory. ``constraint`` names the constraint
+    that its last iterate violates most ("theta3", "euler", "flat_margin", "flat_sign",
+    "rotor1_speed", "rotor2_speed" or "hinge_speed"; None when none is violated), and the
+    message gives its time, value and bound."""
 
     condition: str
     iterations: int
     violation: float
     psi_error: float
+    constraint: str | None
 
 class Maneuver:
     """A point-to-point maneuver (paper Sec. II-C, Table I): postures (ψ, θ, φ, θ3) (rad),

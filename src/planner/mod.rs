@@ -295,8 +295,43 @@ pub enum PlanError {
         iterations: usize,
         violation: f64,
         psi_error: f64,
+        /// The constraint that the last iterate (or the dense verification) violates most,
+        /// when one does; the message gives its time, value and bound.
+        constraint: Option<Violated>,
         message: String,
     },
+}
+
+/// A constraint of the planner, as the one a stopped run violates most
+/// ([`PlanError::NotConverged`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Violated {
+    /// θ3 outside `Limits::theta3`.
+    Theta3,
+    /// |θ| beyond 90° less `Limits::euler_margin` (the Euler singularity, eq. 15).
+    Euler,
+    /// ḟ13 keeps its sign but falls short of the margin `Limits::flat_margin` asks.
+    FlatMargin,
+    /// ḟ13 changes sign: D(θ, φ) is not monotone (the sign condition, DESIGN.md §4).
+    FlatSign,
+    /// The speed of actuator `i` (0 rotor 1, 1 rotor 2, 2 the hinge) above its limit.
+    Speed(usize),
+}
+
+impl Violated {
+    /// Short name: "theta3", "euler", "flat_margin", "flat_sign", "rotor1_speed",
+    /// "rotor2_speed" or "hinge_speed".
+    pub fn name(&self) -> &'static str {
+        match self {
+            Violated::Theta3 => "theta3",
+            Violated::Euler => "euler",
+            Violated::FlatMargin => "flat_margin",
+            Violated::FlatSign => "flat_sign",
+            Violated::Speed(0) => "rotor1_speed",
+            Violated::Speed(1) => "rotor2_speed",
+            Violated::Speed(_) => "hinge_speed",
+        }
+    }
 }
 
 impl PlanError {

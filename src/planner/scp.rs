@@ -17,7 +17,7 @@ use super::feasibility::{check, Precheck};
 use super::point::{point, Order, Point};
 use super::qp::Qp;
 use super::reach::{psi_reach, unreachable_error};
-use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report};
+use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report, Violated};
 use crate::device::Device;
 use crate::flatness::FlatJet;
 use crate::sphere::SphereFrame;
@@ -878,6 +878,9 @@ struct Step {
     lambda: f64,
 }
 
+/// When the ḟ13 margin stops a plan, the planner tries the margin divided by this.
+const FLAT_MARGIN_RELAX: f64 = 5.0;
+
 /// Half-width (in τ) of the cluster of θ3 rows placed around each extremum of θ3, and the
 /// spacing of its rows.
 const CLUSTER_HALF_WIDTH: f64 = 0.0075;
@@ -1183,7 +1186,7 @@ fn worst_violation(
     traj: &Trajectory,
     taus: &[f64],
     backed_off: bool,
-) -> Option<String> {
+) -> Option<(Violated, String)> {
     let limits = &problem.limits;
     let (lo, hi) = limits.theta3;
     let range = hi - lo;
@@ -1194,11 +1197,11 @@ fn worst_violation(
         (0.0, 0.0)
     };
     let deg = f64::to_degrees;
-    // (normalised excess as the rows measure it, description)
-    let mut worst: Option<(f64, String)> = None;
-    let mut offer = |excess: f64, text: &dyn Fn() -> String| {
+    // (normalised excess as the rows measure it, constraint, description)
+    let mut worst: Option<(f64, Violated, String)> = None;
+    let mut offer = |excess: f64, kind: Violated, text: &dyn Fn() -> String| {
         if excess > 0.0 && worst.as_ref().is_none_or(|w| excess > w.0) {
-            worst = Some((excess, text()));
+            worst = Some((excess, kind, text()));
         }
     };
     for &tau in taus {
@@ -1214,23 +1217,31 @@ fn worst_violation(
                 format!("within the {:.1} % back-off {inside}", 100.0 * back)
             }
         };
-        offer((lo + back * range - a.theta3) / range, &|| {
-            format!(
+        offer(
+            (lo + back * range - a.theta3) / range,
+            Violated::Theta3,
+            &|| {
+                format!(
                 "theta3 = {:.3} deg at t = {t:.3} s, {} the lower limit {:.3} deg (Limits.theta3)",
                 deg(a.theta3),
                 side(a.theta3 < lo, "below", "above"),
                 deg(lo)
             )
-        });
-        offer((a.theta3 - hi + back * range) / range, &|| {
-            format!(
+            },
+        );
+        offer(
+            (a.theta3 - hi + back * range) / range,
+            Violated::Theta3,
+            &|| {
+                format!(
                 "theta3 = {:.3} deg at t = {t:.3} s, {} the upper limit {:.3} deg (Limits.theta3)",
                 deg(a.theta3),
                 side(a.theta3 > hi, "above", "below"),
                 deg(hi)
             )
-        });
-        offer(a.theta.abs() - theta_bound, &|| {
+            },
+        );
+        offer(a.theta.abs() - theta_bound, Violated::Euler, &|| {
             format!(
                 "|theta| = {:.3} deg at t = {t:.3} s, beyond the Euler bound {:.3} deg (90 deg less \
                  Limits.euler_margin)",
@@ -1240,7 +1251,12 @@ fn worst_violation(
         });
         let need = problem.flat_required(tau);
         let along = problem.flat_sign * a.f13_dot;
-        offer((need * (1.0 + flat_back) - along) / need, &|| {
+        let flat = if along > 0.0 {
+            Violated::FlatMargin
+        } else {
+            Violated::FlatSign
+        };
+        offer((need * (1.0 + flat_back) - along) / need, flat, &|| {
             if along <= 0.0 {
                 format!(
                     "f13_dot = {:.3e} 1/s at t = {t:.3} s has the wrong sign: D(theta, phi) must stay \
@@ -1270,17 +1286,21 @@ fn worst_violation(
         });
         for (i, name) in ["rotor 1", "rotor 2", "the hinge"].iter().enumerate() {
             if let Some(l) = limits.speed[i] {
-                offer((a.speeds[i] - l * (1.0 - back)) / l, &|| {
-                    format!(
+                offer(
+                    (a.speeds[i] - l * (1.0 - back)) / l,
+                    Violated::Speed(i),
+                    &|| {
+                        format!(
                         "the speed of {name} is {:.3} rad/s at t = {t:.3} s, {} its limit {l} rad/s",
                         a.speeds[i],
                         side(a.speeds[i] > l, "above", "below")
                     )
-                });
+                    },
+                );
             }
         }
     }
-    worst.map(|w| w.1)
+    worst.map(|w| (w.1, w.2))
 }
 
 /// Vertex of the parabola through three samples (a local extremum between grid points).
@@ -1715,14 +1735,18 @@ fn solve(
                 trajectory(&problem, &c)
                     .ok()
                     .and_then(|traj| worst_violation(&problem, &traj, &at, true))
-                    .map_or(String::new(), |w| format!(" (the worst: {w})"))
             } else {
-                String::new()
+                None
+            };
+            let (constraint, worst) = match worst {
+                Some((kind, text)) => (Some(kind), format!(" (the worst: {text})")),
+                None => (None, String::new()),
             };
             return Err(PlanError::NotConverged {
                 iterations: stats.iterations,
                 violation: st.violation,
                 psi_error: st.psi_error,
+                constraint,
                 message: format!(
                     "planner did not converge ({}) after {} iterations{}: worst normalised constraint violation \
                      {:.3e}{worst}, psi(tf) misses the target by {:.3e} deg{}",
@@ -1756,16 +1780,17 @@ fn solve(
         let v = verify(&problem, &traj)?;
         if v.failing.is_empty() || rounds >= REFINEMENTS {
             if !v.failing.is_empty() {
+                let worst = worst_violation(&problem, &traj, &v.failing, false);
                 return Err(PlanError::NotConverged {
                     iterations: stats.iterations,
                     violation: f64::NAN,
                     psi_error: f64::NAN,
+                    constraint: worst.as_ref().map(|w| w.0),
                     message: format!(
                         "planner converged on its samples but {} points of the dense verification grid still \
                          violate a constraint after {rounds} refinements{}",
                         v.failing.len(),
-                        worst_violation(&problem, &traj, &v.failing, false)
-                            .map_or(String::new(), |w| format!(" (the worst: {w})"))
+                        worst.map_or(String::new(), |w| format!(" (the worst: {})", w.1))
                     ),
                 });
             }
@@ -1907,7 +1932,7 @@ pub fn plan_warm(
     opts: &PlanOptions,
     warm: Option<&[f64]>,
 ) -> Result<Plan, PlanError> {
-    plan_with(dev, m, limits, opts, warm.into())
+    plan_with(dev, m, limits, opts, warm.into(), true)
 }
 
 /// Replan in flight: [`plan`] the maneuver `m`, which starts at time `t0` (s) of the earlier
@@ -1959,15 +1984,17 @@ pub fn replan(
         let short = wrap_pi(a_end - a_start);
         opts.windings = ((remaining - short) / core::f64::consts::TAU).round() as i32;
     }
-    plan_with(dev, m, limits, &opts, Warm::Tail(previous, t0))
+    plan_with(dev, m, limits, &opts, Warm::Tail(previous, t0), true)
 }
 
+/// `relax_margin`: when the ḟ13 margin stops the plan, try a fifth of it (see the end).
 fn plan_with(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
     warm: Warm,
+    relax_margin: bool,
 ) -> Result<Plan, PlanError> {
     let scales = peak_scales(limits, None);
     let first = solve(dev, m, limits, opts, scales, warm);
@@ -2026,6 +2053,7 @@ fn plan_with(
                 iterations,
                 violation,
                 psi_error,
+                constraint,
                 message,
             }),
             Some(r),
@@ -2033,6 +2061,7 @@ fn plan_with(
             iterations,
             violation,
             psi_error,
+            constraint,
             message: message
                 + &r.explain()
                 + if sphere_tried {
@@ -2044,7 +2073,7 @@ fn plan_with(
         }),
         (other, _) => other,
     };
-    match result {
+    let result = match result {
         Ok(p) => Ok(p),
         Err(PlanError::NotConverged { .. }) if limits.speed.iter().any(Option::is_some) => {
             let report = speed_limit_analysis(dev, m, limits, opts)?;
@@ -2063,6 +2092,42 @@ fn plan_with(
             }
         }
         Err(e) => Err(e),
+    };
+    // The ḟ13 margin keeps the flat inverse (eq. 15) regular; it is a choice, not physics.
+    // When it is what stops a plan, say whether a fifth of it would do (the same planning,
+    // once), so that the caller knows what to relax.
+    match result {
+        Err(PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            constraint: Some(Violated::FlatMargin),
+            message,
+        }) if relax_margin && limits.flat_margin > 0.0 && !matches!(warm, Warm::Tail(..)) => {
+            let relaxed = Limits {
+                flat_margin: limits.flat_margin / FLAT_MARGIN_RELAX,
+                ..*limits
+            };
+            let verdict = match plan_with(dev, m, &relaxed, opts, Warm::Cold, false) {
+                Ok(p) => format!(
+                    "; with Limits.flat_margin = {} (a fifth) the planner finds a verified plan, whose \
+                     smallest |f13_dot| is {:.3e} 1/s",
+                    relaxed.flat_margin, p.report.min_abs_f13_dot
+                ),
+                Err(_) => format!(
+                    "; with Limits.flat_margin = {} (a fifth) it does not find one either",
+                    relaxed.flat_margin
+                ),
+            };
+            Err(PlanError::NotConverged {
+                iterations,
+                violation,
+                psi_error,
+                constraint: Some(Violated::FlatMargin),
+                message: message + &verdict,
+            })
+        }
+        other => other,
     }
 }
 
@@ -2308,7 +2373,8 @@ mod tests {
             ..Limits::default()
         });
         let (top, at) = peak_of(&plan, &grid, |_, p| p.theta3);
-        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let (kind, text) = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        assert_eq!(kind, Violated::Theta3);
         let want = format!(
             "theta3 = {:.3} deg at t = {at:.3} s, above the upper limit 80.000 deg",
             top.to_degrees()
@@ -2320,7 +2386,8 @@ mod tests {
             ..Limits::default()
         });
         let (top, at) = peak_of(&plan, &grid, |_, p| p.theta.abs());
-        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let (kind, text) = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        assert_eq!(kind, Violated::Euler);
         let want = format!(
             "|theta| = {:.3} deg at t = {at:.3} s, beyond the Euler bound 15.000 deg",
             top.to_degrees()
@@ -2332,7 +2399,8 @@ mod tests {
             ..Limits::default()
         });
         let (top, at) = peak_of(&plan, &grid, |_, p| p.rotor_speeds[0].abs());
-        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let (kind, text) = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        assert_eq!(kind, Violated::Speed(0));
         let want = format!(
             "the speed of rotor 1 is {top:.3} rad/s at t = {at:.3} s, above its limit 1000 rad/s"
         );
@@ -2348,7 +2416,8 @@ mod tests {
             (need - problem.flat_sign * p.f13_dot) / need
         });
         assert!(short > 0.0, "the plan keeps 0.99 of the margin: {short}");
-        let text = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        let (kind, text) = worst_violation(&problem, &plan.trajectory, &grid, false).unwrap();
+        assert_eq!(kind, Violated::FlatMargin);
         let want = format!(
             "f13_dot = {:.3e} 1/s at t = {at:.3} s, {:.0} % of the ",
             plan.trajectory.motion(at).unwrap().f13_dot,

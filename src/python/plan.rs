@@ -52,6 +52,7 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
             iterations,
             violation,
             psi_error,
+            constraint,
             ..
         } => {
             let items = (|| -> PyResult<Vec<(&str, Py<PyAny>)>> {
@@ -67,6 +68,14 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
                     (
                         "psi_error",
                         psi_error.into_pyobject(py)?.into_any().unbind(),
+                    ),
+                    (
+                        "constraint",
+                        constraint
+                            .map(|c| c.name())
+                            .into_pyobject(py)?
+                            .into_any()
+                            .unbind(),
                     ),
                 ])
             })();

@@ -561,11 +561,12 @@ def test_planner_failures_are_typed():
     # An absurd start acceleration: the optimiser cannot converge and says so with numbers.
     err = expect(ConvergenceError, r"did not converge .*violation \d", flatfall.plan, DEV,
                  maneuver(start_accels=(1e300, 1e300)), max_iterations=5)  # fmt: skip
-    assert err.iterations >= 5 and math.isfinite(err.violation)
+    assert err.iterations >= 5 and math.isfinite(err.violation) and err.constraint == "flat_sign"
     # Stopped early with a constraint violated: the error names it, its time and its value.
     err = expect(ConvergenceError, r"the worst: f13_dot = \S+ 1/s at t = 0\.\d{3} s, \d+ % of",
                  flatfall.plan, DEV, flatfall.Maneuver.paper_reversed(), max_iterations=3)  # fmt: skip
-    assert err.violation > 0
+    assert err.violation > 0 and err.constraint == "flat_margin"
+    assert "with Limits.flat_margin = 0.05 (a fifth)" in str(err)
 
 
 # --- scenario files and the CLI --------------------------------------------------------------
