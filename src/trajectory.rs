@@ -400,6 +400,17 @@ impl Trajectory {
         Ok(it.psi_dot(&Vector3::new(th[1], ph[1], t3[1])))
     }
 
+    /// ψ(tf) − ψ(0) by the same rule on `split` sub-panels of each panel (Angles and Sphere
+    /// families): against `psi_knots`, a check that the panels resolve ψ̇.
+    pub(crate) fn psi_turn_on_subpanels(&self, split: usize) -> Result<f64> {
+        let n = (PSI_PANELS * split) as f64;
+        let mut turn = 0.0;
+        for k in 0..PSI_PANELS * split {
+            turn += self.psi_increment(k as f64 / n, (k + 1) as f64 / n)?;
+        }
+        Ok(turn)
+    }
+
     fn psi_increment(&self, a: f64, b: f64) -> Result<f64> {
         let mut sum = 0.0;
         for (x, w) in gauss_legendre(a, b) {
@@ -643,6 +654,62 @@ mod tests {
         }
         let got = traj.eval(0.8).unwrap().posture[0];
         assert!((got - psi).abs() < 1e-10, "{got} vs {psi}");
+    }
+
+    /// ψ(tf) on the panels against the same rule on sub-panels: they agree on a smooth path
+    /// and disagree where the panels do not resolve ψ̇ (three windings close to the pole of
+    /// the Euler angles, where φ spins fast), and the finer rule is then the nearer to a
+    /// 4096-panel reference.
+    #[test]
+    fn subpanels_show_whether_the_panels_resolve_psi() {
+        let dev = Device::paper_laptop();
+        let reference = |traj: &Trajectory| {
+            let n = 4096;
+            let mut turn = 0.0;
+            for k in 0..n {
+                turn += traj
+                    .psi_increment(k as f64 / n as f64, (k + 1) as f64 / n as f64)
+                    .unwrap();
+            }
+            turn
+        };
+        let smooth = Trajectory::new(
+            dev,
+            Family::Sphere,
+            0.8,
+            [
+                Poly::from_slice(&[1.40, 0.06, -0.02]),
+                Poly::from_slice(&[0.2, core::f64::consts::TAU + 0.3, -0.3]),
+                Poly::from_slice(&[0.3, 0.6, -0.2]),
+            ],
+            0.0,
+        )
+        .unwrap();
+        let coarse = smooth.psi_knots[PSI_PANELS] - smooth.psi_knots[0];
+        let fine = smooth.psi_turn_on_subpanels(2).unwrap();
+        assert!((fine - coarse).abs() < 1e-10, "{coarse} vs {fine}");
+        // χ a little off the pole's polar angle, α three turns round.
+        let pole = SphereFrame::of(&dev).axis[2].acos();
+        let violent = Trajectory::new(
+            dev,
+            Family::Sphere,
+            0.8,
+            [
+                Poly::from_slice(&[pole + 0.04, 0.001]),
+                Poly::from_slice(&[0.2, 3.0 * core::f64::consts::TAU]),
+                Poly::from_slice(&[0.3]),
+            ],
+            0.0,
+        )
+        .unwrap();
+        let coarse = violent.psi_knots[PSI_PANELS] - violent.psi_knots[0];
+        let fine = violent.psi_turn_on_subpanels(2).unwrap();
+        let truth = reference(&violent);
+        assert!((fine - coarse).abs() > 1e-6, "{coarse} vs {fine}");
+        assert!(
+            (fine - truth).abs() < (coarse - truth).abs(),
+            "{coarse} {fine} {truth}"
+        );
     }
 
     /// p(a + bτ) by composition against direct evaluation, values and both derivatives

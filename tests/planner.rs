@@ -828,3 +828,108 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
     let p = planner::plan(&dev, &m, &relaxed, &opts).expect("a fifth of the margin plans");
     assert_verified(&dev, &p);
 }
+
+/// Case 222 of `examples/planner_stress.rs` with seed 7: a moved layout whose landing takes a
+/// tumble (|θ| ≥ 78.8° on every path).
+fn case_222_seed_7() -> (Device, Maneuver) {
+    use flatfall::Body;
+    let dev = Device::new(
+        Body::cuboid(
+            0.7625155984111172,
+            [0.32, 0.22, 0.012],
+            [
+                0.1531380620566495,
+                -0.007588347747710316,
+                0.003017946917376218,
+            ],
+        ),
+        Body::cylinder(
+            0.2486341180329933,
+            0.12,
+            0.006,
+            [
+                0.1432908518521585,
+                -0.01687849120595721,
+                0.007657111034339874,
+            ],
+        ),
+        Body::cylinder(
+            0.08710980812327261,
+            0.012,
+            0.06,
+            [
+                0.004160574353304275,
+                -0.026380545669380924,
+                -0.002906966874507066,
+            ],
+        ),
+        Body::cylinder(
+            0.3517061446968753,
+            0.22,
+            0.006,
+            [
+                0.01736712442217526,
+                -0.06418811624361141,
+                0.0038862143290707193,
+            ],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver {
+        duration: 0.5547511578537268,
+        start: Vector4::new(
+            -0.4197062719508108,
+            -0.40810331871432676,
+            0.029154033288550048,
+            0.3754476958304903,
+        ),
+        end: Vector4::new(
+            -0.024522634709077243,
+            0.006650224300181031,
+            0.02042628964661568,
+            0.5638940428133314,
+        ),
+        start_rates: Vector3::new(
+            0.011161268871910908,
+            0.03109773047151957,
+            0.003591091932125999,
+        ),
+        end_rates: Vector3::new(
+            -0.00015582397218973643,
+            0.038718616823289476,
+            0.009022807571802419,
+        ),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    (dev, m)
+}
+
+/// In the sphere family at degree 8 the SCP converges on case 222 (seed 7) to a tumble whose
+/// ψ̇ the 64 quadrature panels do not resolve: such a plan would land 4° off (its rotor speeds
+/// integrated through eq. 6 miss ψf by 4.1°). The planner refuses it and says by how much.
+#[test]
+fn a_path_the_psi_quadrature_does_not_resolve_is_refused() {
+    let (dev, m) = case_222_seed_7();
+    let opts = PlanOptions {
+        family: Family::Sphere,
+        degree: 8,
+        retry_degree: false,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(e @ PlanError::NotConverged { psi_error, .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("its psi quadrature does not resolve the path"),
+                "{msg}"
+            );
+            assert!(psi_error.abs().to_degrees() > 1.0, "{psi_error} {msg}");
+        }
+        Ok(p) => {
+            // Were it returned, it would have to land (it does not: 4.1° off).
+            assert_verified(&dev, &p);
+        }
+        Err(other) => panic!("expected the quadrature's refusal, got {other:?}"),
+    }
+}

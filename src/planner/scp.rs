@@ -22,15 +22,20 @@ use crate::device::Device;
 use crate::flatness::FlatJet;
 use crate::sphere::SphereFrame;
 use crate::trajectory::{
-    gauss_legendre, wrap_pi, Boundary, ChannelBasis, Family, Poly, Trajectory,
+    gauss_legendre, wrap_pi, Boundary, ChannelBasis, Family, Poly, Trajectory, PSI_PANELS,
 };
 
 /// Feasibility tolerance on the normalised constraints.
 const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
 const PSI_TOL: f64 = 1e-9;
-/// Windings of the Sphere family that a plan whose θ, φ paths missed ψf tries, in order.
-const SPHERE_WINDINGS: [i32; 3] = [0, 1, -1];
+/// (extra degree of p_k2, windings) of the Sphere family that a plan whose θ, φ paths missed
+/// ψf tries, in order: the plan's degree with α the shorter way round and one turn either
+/// way, then the shorter way with p_k2 two and four degrees higher (up to 10).
+const SPHERE_TRIES: [(usize, i32); 5] = [(0, 0), (0, 1), (0, -1), (2, 0), (4, 0)];
+/// Largest difference (rad) between ψ(tf) on the plan's quadrature panels and on twice as
+/// many that a plan may have (0.0057°; on Table I reversed it is 1e-13).
+const PSI_QUADRATURE_TOL: f64 = 1e-4;
 /// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the error
 /// says so, and the geometric bound ([`psi_reach`]) is consulted.
 const PSI_OFF: f64 = 1e-2;
@@ -1579,7 +1584,7 @@ fn build_problem(
     // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
     // Sphere family integrates on the trajectory's own 64 panels.
     let panels = match opts.family {
-        Family::Sphere => crate::trajectory::PSI_PANELS,
+        Family::Sphere => PSI_PANELS,
         _ => QUAD_PANELS,
     };
     let mut quad = Vec::with_capacity(panels * 8);
@@ -1777,6 +1782,31 @@ fn solve(
             });
         }
         let traj = trajectory(&problem, &c)?;
+        // The plan's ψ comes from Gauss–Legendre on PSI_PANELS panels; on twice as many the
+        // same rule must agree, else ψ̇ varies too fast for the panels (a violent tumble) and
+        // the plan would land elsewhere than it says. The report's ψ end error is the finer
+        // rule's.
+        let mut psi_shift = 0.0;
+        if problem.family.psi_by_quadrature() {
+            let coarse = traj.psi_knots[PSI_PANELS] - traj.psi_knots[0];
+            let fine = traj.psi_turn_on_subpanels(2)?;
+            psi_shift = fine - coarse;
+            if psi_shift.abs() > PSI_QUADRATURE_TOL {
+                return Err(PlanError::NotConverged {
+                    iterations: stats.iterations,
+                    violation: f64::NAN,
+                    psi_error: fine - coarse,
+                    constraint: None,
+                    message: format!(
+                        "planner converged, but its psi quadrature does not resolve the path: \
+                         psi(tf) - psi(0) is {coarse:.9} rad on {PSI_PANELS} panels and {fine:.9} rad \
+                         on {}, so the plan would land {:.3e} deg off",
+                        2 * PSI_PANELS,
+                        (fine - coarse).to_degrees()
+                    ),
+                });
+            }
+        }
         let v = verify(&problem, &traj)?;
         if v.failing.is_empty() || rounds >= REFINEMENTS {
             if !v.failing.is_empty() {
@@ -1800,6 +1830,7 @@ fn solve(
             return Ok(finish(
                 &problem,
                 traj,
+                psi_shift,
                 m,
                 limits,
                 opts,
@@ -1849,10 +1880,12 @@ fn psi_ddot_at_end(traj: &Trajectory, at_end: bool) -> f64 {
         / (12.0 * h)
 }
 
+/// `psi_shift`: ψ(tf) on twice the trajectory's quadrature panels less its own ψ(tf).
 #[allow(clippy::too_many_arguments)]
 fn finish(
     problem: &Problem,
     traj: Trajectory,
+    psi_shift: f64,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
@@ -1865,6 +1898,7 @@ fn finish(
     let p0 = traj.eval(0.0).expect("verified");
     let p1 = traj.eval(traj.duration).expect("verified");
     let mut e = p1.posture - m.end;
+    e[0] += psi_shift;
     let turns = (e[0] / core::f64::consts::TAU).round();
     e[0] -= turns * core::f64::consts::TAU;
     if problem.family == Family::Sphere {
@@ -2014,13 +2048,18 @@ fn plan_with(
     };
     // The turn is reachable but these paths in θ, φ missed it: the paths that make it often
     // tumble (see the bound's tilt), which paths in (χ, α) follow with D monotone. Try the
-    // Sphere family, α the shorter way round, then one turn either way (the plan's options
-    // record the family and windings used).
+    // Sphere family, α the shorter way round, then one turn either way, then richer
+    // polynomials (see SPHERE_TRIES; the plan's options record the family, degree and
+    // windings used).
     let sphere_tried = reach.is_some() && opts.family == Family::Angles && opts.retry_degree;
     if sphere_tried {
-        for windings in SPHERE_WINDINGS {
+        for (extra, windings) in SPHERE_TRIES {
+            if opts.degree + extra > *super::DEGREE_RANGE.end() {
+                continue;
+            }
             let sphere = PlanOptions {
                 family: Family::Sphere,
+                degree: opts.degree + extra,
                 windings,
                 retry_degree: false,
                 ..*opts
@@ -2065,7 +2104,8 @@ fn plan_with(
             message: message
                 + &r.explain()
                 + if sphere_tried {
-                    "; paths in the polar angle and azimuth around A n (family 'sphere', windings 0, 1 and -1) \
+                    "; paths in the polar angle and azimuth around A n (family 'sphere': windings 0, 1 and -1, \
+                     and windings 0 with p_k2 two and four degrees higher) \
                      did not reach it either"
                 } else {
                     ""
