@@ -239,8 +239,8 @@ pub struct Report {
     /// ψ̇ and ψ̈ at t0 and tf (rad/s, rad/s²).
     pub psi_dot_ends: (f64, f64),
     pub psi_ddot_ends: (f64, f64),
-    /// Posture at tf minus the maneuver's end posture (rad; ψ modulo 2π, with ψ(tf) from
-    /// the same quadrature rule on twice the trajectory's panels).
+    /// Posture at tf minus the maneuver's end posture (rad; ψ modulo 2π; in the sphere
+    /// family with ψ(tf) from the quadrature rule on twice the trajectory's panels).
     pub end_error: [f64; 4],
     /// Whole turns of ψ between the plan's ψ(tf) and the maneuver's ψf (0 unless
     /// `wrap_psi` chose an equivalent target).

@@ -1782,31 +1782,6 @@ fn solve(
             });
         }
         let traj = trajectory(&problem, &c)?;
-        // The plan's ψ comes from Gauss–Legendre on PSI_PANELS panels; on twice as many the
-        // same rule must agree, else ψ̇ varies too fast for the panels (a violent tumble) and
-        // the plan would land elsewhere than it says. The report's ψ end error is the finer
-        // rule's.
-        let mut psi_shift = 0.0;
-        if problem.family.psi_by_quadrature() {
-            let coarse = traj.psi_knots[PSI_PANELS] - traj.psi_knots[0];
-            let fine = traj.psi_turn_on_subpanels(2)?;
-            psi_shift = fine - coarse;
-            if psi_shift.abs() > PSI_QUADRATURE_TOL {
-                return Err(PlanError::NotConverged {
-                    iterations: stats.iterations,
-                    violation: f64::NAN,
-                    psi_error: fine - coarse,
-                    constraint: None,
-                    message: format!(
-                        "planner converged, but its psi quadrature does not resolve the path: \
-                         psi(tf) - psi(0) is {coarse:.9} rad on {PSI_PANELS} panels and {fine:.9} rad \
-                         on {}, so the plan would land {:.3e} deg off",
-                        2 * PSI_PANELS,
-                        (fine - coarse).to_degrees()
-                    ),
-                });
-            }
-        }
         let v = verify(&problem, &traj)?;
         if v.failing.is_empty() || rounds >= REFINEMENTS {
             if !v.failing.is_empty() {
@@ -1827,6 +1802,7 @@ fn solve(
             let lin = problem
                 .linearize(&c, false, &[])
                 .expect("converged iterate is regular");
+            let psi_shift = psi_quadrature_check(&problem, &traj, &lin, stats.iterations)?;
             return Ok(finish(
                 &problem,
                 traj,
@@ -1880,7 +1856,50 @@ fn psi_ddot_at_end(traj: &Trajectory, at_end: bool) -> f64 {
         / (12.0 * h)
 }
 
-/// `psi_shift`: ψ(tf) on twice the trajectory's quadrature panels less its own ψ(tf).
+/// Whether the plan's ψ quadrature (Gauss–Legendre on PSI_PANELS panels) resolves ψ̇ along
+/// the path, by a second rule: in the Angles family the optimiser's own ψ(tf), on
+/// QUAD_PANELS panels, which met ψf; in the Sphere family, whose optimiser uses the plan's
+/// panels, the same rule on twice as many (a violent tumble near the pole of the Euler angles
+/// can outrun the panels, and its plan would land elsewhere than it says). Returns the second
+/// rule's ψ(tf) less the plan's where that rule is the finer (Sphere), else 0; refuses the
+/// plan when they differ by more than PSI_QUADRATURE_TOL.
+fn psi_quadrature_check(
+    problem: &Problem,
+    traj: &Trajectory,
+    lin: &Lin,
+    iterations: usize,
+) -> Result<f64, PlanError> {
+    let turn = traj.psi_knots[PSI_PANELS] - traj.psi_knots[0];
+    let (other, panels, shift) = match problem.family {
+        Family::FlatOutputs => return Ok(0.0),
+        Family::Angles => (
+            problem.psi_target + lin.psi_err - problem.psi0,
+            QUAD_PANELS,
+            0.0,
+        ),
+        Family::Sphere => {
+            let fine = traj.psi_turn_on_subpanels(2)?;
+            (fine, 2 * PSI_PANELS, fine - turn)
+        }
+    };
+    if (other - turn).abs() <= PSI_QUADRATURE_TOL {
+        return Ok(shift);
+    }
+    Err(PlanError::NotConverged {
+        iterations,
+        violation: f64::NAN,
+        psi_error: other - turn,
+        constraint: None,
+        message: format!(
+            "planner converged, but its psi quadrature does not resolve the path: psi(tf) - psi(0) \
+             is {turn:.9} rad on the plan's {PSI_PANELS} panels and {other:.9} rad on {panels}, \
+             {:.3e} deg apart",
+            (other - turn).to_degrees()
+        ),
+    })
+}
+
+/// `psi_shift`: a finer rule's ψ(tf) less the trajectory's (see [`psi_quadrature_check`]).
 #[allow(clippy::too_many_arguments)]
 fn finish(
     problem: &Problem,
