@@ -33,8 +33,9 @@ const PSI_TOL: f64 = 1e-9;
 /// ψf tries, in order: the plan's degree with α the shorter way round and one turn either
 /// way, then the shorter way with p_k2 two and four degrees higher (up to 10).
 const SPHERE_TRIES: [(usize, i32); 5] = [(0, 0), (0, 1), (0, -1), (2, 0), (4, 0)];
-/// Largest difference (rad) between ψ(tf) on the plan's quadrature panels and on twice as
-/// many that a plan may have (0.0057°; on Table I reversed it is 1e-13).
+/// Largest difference (rad, 0.0057°) between the plan's ψ(tf) and a second quadrature
+/// rule's that a plan may have (see [`psi_quadrature_check`]; below 1e-9 rad on Table I
+/// reversed).
 const PSI_QUADRATURE_TOL: f64 = 1e-4;
 /// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the error
 /// says so, and the geometric bound ([`psi_reach`]) is consulted.
