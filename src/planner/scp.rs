@@ -1203,6 +1203,14 @@ fn worst_violation(
         (0.0, 0.0)
     };
     let deg = f64::to_degrees;
+    // Past a limit, or (rows only) inside it but within its back-off.
+    let side = |crossed: bool, past: &str, inside: &str| {
+        if crossed {
+            past.to_string()
+        } else {
+            format!("within the {:.1} % back-off {inside}", 100.0 * back)
+        }
+    };
     // (normalised excess as the rows measure it, constraint, description)
     let mut worst: Option<(f64, Violated, String)> = None;
     let mut offer = |excess: f64, kind: Violated, text: &dyn Fn() -> String| {
@@ -1215,14 +1223,6 @@ fn worst_violation(
             continue;
         };
         let t = tau * traj.duration;
-        // Past a limit, or (rows only) inside it but within its back-off.
-        let side = |crossed: bool, past: &str, inside: &str| {
-            if crossed {
-                past.to_string()
-            } else {
-                format!("within the {:.1} % back-off {inside}", 100.0 * back)
-            }
-        };
         offer(
             (lo + back * range - a.theta3) / range,
             Violated::Theta3,
@@ -1511,19 +1511,24 @@ fn build_problem(
     let nf = opts.degree + 1;
     let bnd = |a: [f64; 3], b: [f64; 3]| Boundary { start: a, end: b };
     let frame = SphereFrame::of(dev);
+    // The Angles and Sphere families share the θ3 channel: value and rate fixed at both ends,
+    // two more free functions for the same total degree.
+    let t3 = bnd(
+        [m.start[3], m.start_rates[2], 0.0],
+        [m.end[3], m.end_rates[2], 0.0],
+    );
+    let with_t3 = |a: &Boundary, b: &Boundary| {
+        let bases = [
+            ChannelBasis::new(a, 3, nf, t),
+            ChannelBasis::new(b, 3, nf, t),
+            ChannelBasis::new(&t3, 2, nf + 2, t),
+        ];
+        (bases, [0, nf, 2 * nf], 3 * nf + 2)
+    };
     let (bases, offsets, nc) = match opts.family {
         Family::Sphere => {
             let (chi, alpha) = sphere_boundary(&frame, m, opts.windings)?;
-            let t3 = bnd(
-                [m.start[3], m.start_rates[2], 0.0],
-                [m.end[3], m.end_rates[2], 0.0],
-            );
-            let bases = [
-                ChannelBasis::new(&chi, 3, nf, t),
-                ChannelBasis::new(&alpha, 3, nf, t),
-                ChannelBasis::new(&t3, 2, nf + 2, t),
-            ];
-            (bases, [0, nf, 2 * nf], 3 * nf + 2)
+            with_t3(&chi, &alpha)
         }
         Family::Angles => {
             let th = bnd(
@@ -1534,16 +1539,7 @@ fn build_problem(
                 [m.start[2], m.start_rates[1], m.start_accels[1]],
                 [m.end[2], m.end_rates[1], m.end_accels[1]],
             );
-            let t3 = bnd(
-                [m.start[3], m.start_rates[2], 0.0],
-                [m.end[3], m.end_rates[2], 0.0],
-            );
-            let bases = [
-                ChannelBasis::new(&th, 3, nf, t),
-                ChannelBasis::new(&ph, 3, nf, t),
-                ChannelBasis::new(&t3, 2, nf + 2, t),
-            ];
-            (bases, [0, nf, 2 * nf], 3 * nf + 2)
+            with_t3(&th, &ph)
         }
         Family::FlatOutputs => {
             let (s, e) = (pre.flat.0, pre.flat.1);
