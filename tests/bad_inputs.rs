@@ -331,15 +331,14 @@ fn maneuvers_and_limits() {
     );
     assert_eq!(c, "limits");
     says(msg, &["euler_margin", "1.5707963267948966"]);
-    let (c, msg) = check(
-        &m,
-        &Limits {
-            flat_margin: -0.5,
-            ..lim
-        },
-    );
-    assert_eq!(c, "limits");
-    says(msg, &["flat_margin", "-0.5"]);
+    for (flat_margin, shown) in [(-0.5, "-0.5"), (0.0, "0.0"), (1e-4, "0.0001"), (1.0, "1.0")] {
+        let (c, msg) = check(&m, &Limits { flat_margin, ..lim });
+        assert_eq!(c, "limits");
+        says(
+            msg,
+            &["flat_margin must be in [0.001, 1)", &format!("got {shown}")],
+        );
+    }
 }
 
 #[test]

@@ -159,6 +159,36 @@ fn reversed_table_one_plans_and_lands() {
     assert!((jet.y - pt.flat.y).abs().max() < 1e-12);
 }
 
+/// The smallest margin the limits accept still plans the reversed Table I, keeps ḟ13 of one
+/// sign on the dense grid and lands; a margin of 0 (once accepted, and then the ḟ13 rows had
+/// no scale and the planner stopped with a trust region collapsed) is refused up front.
+#[test]
+fn the_smallest_flat_margin_plans_and_zero_is_refused() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let opts = PlanOptions::default();
+    let smallest = Limits {
+        flat_margin: planner::FLAT_MARGIN_MIN,
+        ..Limits::default()
+    };
+    let p = planner::plan(&dev, &m, &smallest, &opts).expect("the smallest margin plans");
+    assert!(p.report.margin_flat >= 0.0 && p.report.min_abs_f13_dot > 0.0);
+    assert_verified(&dev, &p);
+    let zero = Limits {
+        flat_margin: 0.0,
+        ..Limits::default()
+    };
+    match planner::plan(&dev, &m, &zero, &opts) {
+        Err(PlanError::InvalidInput {
+            what: "limits",
+            message,
+        }) => {
+            assert!(message.contains("cannot be 0"), "{message}")
+        }
+        other => panic!("expected the limits to be refused, got {other:?}"),
+    }
+}
+
 /// Every degree of p_k2 the options accept builds its basis in both families (degree 10
 /// once overran the θ3 channel's coefficient store and panicked), and the angles family
 /// plans the reversed Table I at the highest degree too.

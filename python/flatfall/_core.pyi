@@ -328,8 +328,8 @@ class Maneuver:
 class Limits:
     """Limits on a trajectory: θ3 range (rad, default (0, π/2)), |speed| limits (rad/s) for
     the rotors (one number or a pair) and the hinge, the distance of θ from ±π/2 (rad,
-    default 5°) and the required |ḟ13| as a fraction (default 0.25) of its smaller end value
-    at the ends and of the mean rate |Δf13|/T in the middle."""
+    default 5°) and the required |ḟ13| as a fraction (default 0.25, at least 0.001) of its
+    smaller end value at the ends and of the mean rate |Δf13|/T in the middle."""
 
     def __init__(
         self,
@@ -353,7 +353,7 @@ class Limits:
         """Required distance of θ from ±π/2 (rad)."""
     @property
     def flat_margin(self) -> float:
-        """Required |ḟ13| as a fraction of its reference values."""
+        """Required |ḟ13| as a fraction of its reference values, in [0.001, 1)."""
     def __eq__(self, other: object) -> bool: ...
     __hash__: ClassVar[None]  # type: ignore[assignment]
 

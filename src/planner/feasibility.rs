@@ -4,7 +4,7 @@
 use crate::device::Device;
 use crate::flatness::FlatJet;
 
-use super::{Limits, Maneuver, PlanError};
+use super::{Limits, Maneuver, PlanError, FLAT_MARGIN_MIN};
 
 /// Figures of the pre-check.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -99,7 +99,7 @@ impl Maneuver {
 
 impl Limits {
     /// Check the limits: a finite θ3 range with lo < hi inside ±[`MAX_ANGLE`] rad, positive
-    /// finite speed limits, euler_margin in [0, π/2) and flat_margin in [0, 1).
+    /// finite speed limits, euler_margin in [0, π/2) and flat_margin in [`FLAT_MARGIN_MIN`, 1).
     pub fn validate(&self) -> Result<(), PlanError> {
         let (lo, hi) = self.theta3;
         if !(lo.is_finite() && hi.is_finite() && lo < hi) {
@@ -138,10 +138,14 @@ impl Limits {
                 ),
             ));
         }
-        if !(self.flat_margin.is_finite() && (0.0..1.0).contains(&self.flat_margin)) {
+        if !(self.flat_margin.is_finite() && (FLAT_MARGIN_MIN..1.0).contains(&self.flat_margin)) {
             return Err(invalid(
                 "limits",
-                format!("flat_margin must be in [0, 1), got {:?}", self.flat_margin),
+                format!(
+                    "flat_margin must be in [{FLAT_MARGIN_MIN:?}, 1), got {:?}: it keeps f13_dot away from 0, \
+                     where the flat inverse (eq. 15) is singular, so it cannot be 0",
+                    self.flat_margin
+                ),
             ));
         }
         Ok(())

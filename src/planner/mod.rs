@@ -105,9 +105,16 @@ pub struct Limits {
     /// Required distance of θ from ±π/2 (rad), default 5°.
     pub euler_margin: f64,
     /// Required |ḟ13| along the path as a fraction of the smaller of its end values,
-    /// default 0.25 (keeps the flat inverse of eq. 15 regular).
+    /// default 0.25 (keeps the flat inverse of eq. 15 regular); at least
+    /// [`FLAT_MARGIN_MIN`].
     pub flat_margin: f64,
 }
+
+/// The smallest [`Limits::flat_margin`]. The margin is what keeps ḟ13 away from zero between
+/// the samples, where the flat inverse (eq. 15) is singular: at 0 the ḟ13 rows have no scale
+/// and the planner cannot converge, and at 1e-6 the dense verification finds ḟ13 of the
+/// wrong sign on the reversed Table I, which plans with every margin down to 1e-5.
+pub const FLAT_MARGIN_MIN: f64 = 1e-3;
 
 impl Default for Limits {
     fn default() -> Self {

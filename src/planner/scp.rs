@@ -2159,7 +2159,10 @@ fn plan_with(
             psi_error,
             constraint: Some(Violated::FlatMargin),
             message,
-        }) if relax_margin && limits.flat_margin > 0.0 && !matches!(warm, Warm::Tail(..)) => {
+        }) if relax_margin
+            && limits.flat_margin / FLAT_MARGIN_RELAX >= super::FLAT_MARGIN_MIN
+            && !matches!(warm, Warm::Tail(..)) =>
+        {
             let relaxed = Limits {
                 flat_margin: limits.flat_margin / FLAT_MARGIN_RELAX,
                 ..*limits

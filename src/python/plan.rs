@@ -323,7 +323,7 @@ impl PyManeuver {
 
 /// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
 /// (one number for both, or a pair) and the hinge, the distance of theta from +-pi/2 (rad)
-/// and the required |f13_dot| as a fraction of its smaller end value.
+/// and the required |f13_dot| as a fraction (in [0.001, 1)) of its smaller end value.
 #[pyclass(module = "flatfall", name = "Limits", frozen, eq)]
 #[derive(Clone, Copy, PartialEq)]
 pub(crate) struct PyLimits {
@@ -391,7 +391,7 @@ impl PyLimits {
     fn euler_margin(&self) -> f64 {
         self.inner.euler_margin
     }
-    /// Required |f13_dot| as a fraction of its reference values.
+    /// Required |f13_dot| as a fraction of its reference values, in [0.001, 1).
     #[getter]
     fn flat_margin(&self) -> f64 {
         self.inner.flat_margin

@@ -280,7 +280,8 @@ LIMITS = [
     ("euler margin negative", P, r"euler_margin must be in \[0, pi/2\), got -0\.1", lambda: Limits(euler_margin=-0.1)),
     ("euler margin pi/2", P, r"euler_margin must be in \[0, pi/2\), got 1\.5707963267948966", lambda: Limits(euler_margin=math.pi / 2)),
     ("euler margin nan", P, r"euler_margin .*got NaN", lambda: Limits(euler_margin=NAN)),
-    ("flat margin one", P, r"flat_margin must be in \[0, 1\), got 1\.0", lambda: Limits(flat_margin=1.0)),
+    ("flat margin one", P, r"flat_margin must be in \[0\.001, 1\), got 1\.0", lambda: Limits(flat_margin=1.0)),
+    ("flat margin zero", P, r"flat_margin .*got 0\.0: .*cannot be 0", lambda: Limits(flat_margin=0.0)),
     ("flat margin negative", P, r"flat_margin .*got -0\.5", lambda: Limits(flat_margin=-0.5)),
 ]  # fmt: skip
 
