@@ -284,6 +284,33 @@ fn sixty_rad_per_second_is_reported_with_min_peak_and_duration() {
     assert!((r.min_duration_scaled - m.duration * r.min_peak_ratio).abs() < 1e-12);
 }
 
+/// The analysis does not depend on the caller's objective: with the peak objective it once
+/// ran its warm-start plan as a peak plan over no actuator, failed, and the 60 rad/s plan
+/// came back as a convergence error about psi instead of the speed-limit report.
+#[test]
+fn a_speed_limit_is_reported_the_same_under_the_peak_objective() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let lim = Limits::default().with_rotor_speed(60.0);
+    let energy = planner::speed_limit_analysis(&dev, &m, &lim, &PlanOptions::default()).unwrap();
+    let peak_opts = PlanOptions {
+        objective: Objective::Peak,
+        ..PlanOptions::default()
+    };
+    let peak = planner::speed_limit_analysis(&dev, &m, &lim, &peak_opts).unwrap();
+    assert!(
+        (peak.min_peak_ratio / energy.min_peak_ratio - 1.0).abs() < 1e-3,
+        "{} vs {}",
+        peak.min_peak_ratio,
+        energy.min_peak_ratio
+    );
+    assert!((peak.min_duration / energy.min_duration - 1.0).abs() < 1e-3);
+    match planner::plan(&dev, &m, &lim, &peak_opts) {
+        Err(PlanError::SpeedLimit(r)) => assert!(r.min_peak_ratio > 60.0),
+        other => panic!("expected the speed-limit report, got {other:?}"),
+    }
+}
+
 #[test]
 fn peak_objective_lowers_the_peak() {
     let dev = Device::paper_laptop();

@@ -2048,6 +2048,20 @@ fn plan_with(
 ) -> Result<Plan, PlanError> {
     let scales = peak_scales(limits, None);
     let first = solve(dev, m, limits, opts, scales, warm);
+    // Speed limits that even the min-max plan exceeds explain a failed plan before any other
+    // family is tried (on the reversed Table I under 60 rad/s those tries took 10 s and
+    // could not succeed): report the smallest achievable peak and the duration at which the
+    // limits hold. Any other outcome of the analysis is kept for the end.
+    let limited = limits.speed.iter().any(Option::is_some);
+    let mut analysis = None;
+    if limited && matches!(first, Err(PlanError::NotConverged { .. })) {
+        match speed_limit_analysis(dev, m, limits, opts) {
+            Ok(report) if report.min_peak_ratio > 1.0 => {
+                return Err(PlanError::SpeedLimit(Box::new(report)));
+            }
+            other => analysis = Some(other),
+        }
+    }
     // A plan (not a replan in flight) that missed ψf: ask the geometric bound whether any
     // admissible path makes the turn before trying a richer family.
     let reach = match (&first, warm) {
@@ -2129,25 +2143,21 @@ fn plan_with(
         }),
         (other, _) => other,
     };
-    let result = match result {
-        Ok(p) => Ok(p),
-        Err(PlanError::NotConverged { .. }) if limits.speed.iter().any(Option::is_some) => {
-            let report = speed_limit_analysis(dev, m, limits, opts)?;
-            if report.min_peak_ratio > 1.0 {
-                Err(PlanError::SpeedLimit(Box::new(report)))
-            } else {
-                // The limits are achievable: plan from the min-peak solution.
-                solve(
-                    dev,
-                    m,
-                    limits,
-                    opts,
-                    scales,
-                    Warm::Coefficients(&report.min_peak_coefficients),
-                )
-            }
+    // The analysis ran when the first run failed under speed limits; if it found them
+    // achievable and every other try failed too, plan from its min-peak solution.
+    let result = match (result, analysis) {
+        (Err(PlanError::NotConverged { .. }), Some(done)) => {
+            let report = done?;
+            solve(
+                dev,
+                m,
+                limits,
+                opts,
+                scales,
+                Warm::Coefficients(&report.min_peak_coefficients),
+            )
         }
-        Err(e) => Err(e),
+        (other, _) => other,
     };
     // The ḟ13 margin keeps the flat inverse (eq. 15) regular; it is a choice, not physics.
     // When it is what stops a plan, say whether a fifth of it would do (the same planning,
@@ -2287,8 +2297,14 @@ pub fn speed_limit_analysis(
         objective: Objective::Peak,
         ..*opts
     };
+    // The energy plan is only the min-max run's warm start: whatever objective the caller
+    // chose (a peak objective with no scales would have nothing to minimise).
+    let energy_opts = PlanOptions {
+        objective: Objective::Energy,
+        ..*opts
+    };
     let scales = peak_scales(limits, None);
-    let energy = solve(dev, m, &free, opts, [None; 3], Warm::Cold)?;
+    let energy = solve(dev, m, &free, &energy_opts, [None; 3], Warm::Cold)?;
     let minmax = solve(
         dev,
         m,
