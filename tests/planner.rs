@@ -311,6 +311,27 @@ fn a_speed_limit_is_reported_the_same_under_the_peak_objective() {
     }
 }
 
+/// The minimum duration is one the planner can plan at under its own back-off from the
+/// limits: for a hinge limit the plan at the exact figure once failed (trust region
+/// collapsed), its samples on the peak held 0.1 % below the limit.
+#[test]
+fn min_duration_plans_under_a_hinge_limit() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let lim = Limits {
+        speed: [None, None, Some(0.01)],
+        ..Limits::default()
+    };
+    let r = planner::min_duration(&dev, &m, &lim, &PlanOptions::default()).unwrap();
+    assert!(r.analysis.min_peak_ratio > 1.0 && r.analysis.min_duration > m.duration);
+    assert!(
+        r.plan.report.peak_speeds[2] <= 0.01,
+        "{:?}",
+        r.plan.report.peak_speeds
+    );
+    assert_verified(&dev, &r.plan);
+}
+
 #[test]
 fn peak_objective_lowers_the_peak() {
     let dev = Device::paper_laptop();

@@ -2244,8 +2244,9 @@ pub struct SpeedLimitReport {
     pub min_peak_ratio: f64,
     /// Per limited actuator: the smallest peak it alone can reach (rad/s).
     pub min_peak_each: [Option<f64>; 3],
-    /// Shortest duration and drop height at which the limits hold with the maneuver's own
-    /// boundary rates (confirmed by planning there).
+    /// Shortest duration and drop height at which the planner meets the limits with the
+    /// maneuver's own boundary rates: the duration at which the min-max peak equals the limit,
+    /// lengthened by the planner's 0.1 % back-off from its limits ([`min_duration`] plans there).
     pub min_duration: f64,
     pub min_drop_height: f64,
     /// T · ratio: the exact figure with boundary rates scaled with time.
@@ -2352,8 +2353,11 @@ pub fn speed_limit_analysis(
         }
         t *= r;
     }
-    // Round up slightly so that the figure is on the feasible side.
-    let t_min = t * (1.0 + 1e-4);
+    // The planner keeps speeds BACKOFF below their limits at the samples, and speeds fall as
+    // 1/T: a fall 1/(1 − BACKOFF) longer (rounded up a little more) is one it can plan, so
+    // that the figure is on the feasible side. At exactly the limit the plan there ran into
+    // its own back-off whenever a sample sat on the peak (a hinge limit did).
+    let t_min = t * (1.0 + 1e-4) / (1.0 - BACKOFF);
     Ok(SpeedLimitReport {
         duration: m.duration,
         limits: limits.speed,
