@@ -311,6 +311,33 @@ fn a_speed_limit_is_reported_the_same_under_the_peak_objective() {
     }
 }
 
+/// When the speed-limit analysis cannot finish (in the paper's flat-output family the
+/// reversed Table I does not converge under 60 rad/s, and the analysis's min-max run does not
+/// either), the plan's error says so instead of passing on the analysis's inner failure as
+/// its own.
+#[test]
+fn a_failed_speed_limit_analysis_is_named() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::paper_reversed();
+    let lim = Limits::default().with_rotor_speed(60.0);
+    let opts = PlanOptions {
+        family: Family::FlatOutputs,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &m, &lim, &opts) {
+        Err(e @ PlanError::NotConverged { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("planner did not converge")
+                    && msg.contains("the speed-limit analysis")
+                    && msg.contains("whether the limits can be met is not known"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged, got {other:?}"),
+    }
+}
+
 /// The minimum duration is one the planner can plan at under its own back-off from the
 /// limits: for a hinge limit the plan at the exact figure once failed (trust region
 /// collapsed), its samples on the peak held 0.1 % below the limit.

@@ -2144,19 +2144,37 @@ fn plan_with(
         (other, _) => other,
     };
     // The analysis ran when the first run failed under speed limits; if it found them
-    // achievable and every other try failed too, plan from its min-peak solution.
+    // achievable and every other try failed too, plan from its min-peak solution. If the
+    // analysis failed itself, the error says so after the plan's own.
     let result = match (result, analysis) {
-        (Err(PlanError::NotConverged { .. }), Some(done)) => {
-            let report = done?;
-            solve(
-                dev,
-                m,
-                limits,
-                opts,
-                scales,
-                Warm::Coefficients(&report.min_peak_coefficients),
-            )
-        }
+        (Err(PlanError::NotConverged { .. }), Some(Ok(report))) => solve(
+            dev,
+            m,
+            limits,
+            opts,
+            scales,
+            Warm::Coefficients(&report.min_peak_coefficients),
+        ),
+        (
+            Err(PlanError::NotConverged {
+                iterations,
+                violation,
+                psi_error,
+                constraint,
+                message,
+            }),
+            Some(Err(e)),
+        ) => Err(PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            constraint,
+            message: format!(
+                "{message}; the speed-limit analysis (the same maneuver without the limits, then \
+                 its min-max peak) did not finish either, so whether the limits can be met is \
+                 not known: {e}"
+            ),
+        }),
         (other, _) => other,
     };
     // The ḟ13 margin keeps the flat inverse (eq. 15) regular; it is a choice, not physics.
