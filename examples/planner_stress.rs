@@ -1,9 +1,9 @@
 //! Planner stress sweep: random feasible maneuvers on the paper laptop and on other layouts
 //! (centres of mass moved, masses changed), planned with the default options. Prints the
 //! success rate, every failure's reason, the failures grouped by kind, what the geometric bound
-//! (`planner::psi_reach`) says each failure's turn takes (a tumble around a level circle of D,
-//! or a tilt of |θ| ≥ 60°), the success rate over the other maneuvers, and the solve-time
-//! percentiles.
+//! (`planner::psi_reach`) says of each failure's turn (no path within the limits makes it, it
+//! is at best marginal, it takes a tumble around a level circle of D, or a tilt of
+//! |θ| ≥ 60°), the success rate over the other maneuvers, and the solve-time percentiles.
 //!
 //! ```sh
 //! cargo run --release --example planner_stress -- 200        # N maneuvers (default 200)
@@ -243,6 +243,9 @@ fn main() {
     // failures whose paths must go round a level circle of D (a tumble) and for the others
     // that must tilt to STEEP or more.
     let (mut tumbles, mut steep) = (Vec::new(), Vec::new());
+    // Failures that the planner proves infeasible (InfeasibleError "psi_turn", raised after the
+    // pre-check) and those whose turn the bound calls at best marginal.
+    let (mut proven, mut marginal) = (0, 0);
     let mut case = 0;
     let sweep = Instant::now();
     while case < n {
@@ -306,11 +309,14 @@ fn main() {
                 let msg = e.to_string();
                 println!("  case {case:4}: FAILED [{}] {msg}", describe());
                 // What the geometric bound says of the turn (independent of the family).
-                if let Ok(r) = planner::psi_reach(&dev, &m, &limits) {
+                if e.condition() == "psi_turn" {
+                    proven += 1;
+                } else if let Ok(r) = planner::psi_reach(&dev, &m, &limits) {
                     let tilt = r.theta_needed.map(f64::to_degrees);
                     match tilt {
                         Some(t) if r.winds => tumbles.push(t),
                         Some(t) if t >= STEEP => steep.push(t),
+                        None if r.gap > 0.0 => marginal += 1,
                         _ => {}
                     }
                 }
@@ -335,15 +341,17 @@ fn main() {
         }
     };
     let (nt, ns) = (tumbles.len(), steep.len());
+    let rest = n - nt - ns - proven - marginal;
     println!(
-        "the geometric bound (planner::psi_reach) on the {} failures: {nt} have turns that only a tumble makes \
+        "the geometric bound (planner::psi_reach) on the {} failures: {proven} proved infeasible (no path within \
+         the limits makes the turn), {marginal} at best marginal (the turn lies outside the range of the paths \
+         within the limits, by less than the bound's allowance), {nt} have turns that only a tumble makes \
          (every admissible path that lands at psi_f goes round a level circle of D, |theta| reaching {}), \
-         {ns} more need |theta| >= {STEEP} deg ({}); success over the other maneuvers: {solved}/{} = {:.1} %",
+         {ns} more need |theta| >= {STEEP} deg ({}); success over the other maneuvers: {solved}/{rest} = {:.1} %",
         n - solved,
         span(&mut tumbles),
         span(&mut steep),
-        n - nt - ns,
-        100.0 * solved as f64 / (n - nt - ns).max(1) as f64
+        100.0 * solved as f64 / rest.max(1) as f64
     );
     let drawn: usize = rejected.values().sum();
     println!(

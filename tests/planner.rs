@@ -720,7 +720,7 @@ fn a_tumble_replans_in_flight() {
 }
 
 /// Sweep case 141 of the stress example (the laptop): D changes little between the ends,
-/// and the tumble the turn takes needs |θ| ≥ 83.3° against the 85° Euler bound.
+/// and the tumble the turn takes needs |θ| ≥ 85.8°, past the 85° Euler bound.
 fn case_141() -> Maneuver {
     Maneuver {
         duration: 0.8122662295872565,
@@ -769,17 +769,58 @@ fn a_turn_outside_the_range_is_infeasible() {
     assert!(w.turn.1 - w.turn.0 >= width, "{w:?} {r:?}");
 }
 
-/// Case 141 under the default limits: neither family finds the tumble in 60 iterations; the
-/// error says what landing takes.
+/// Case 141 under the default limits: its tumble needs |θ| ≥ 85.8°, past the 85° bound
+/// (the bound once admitted its level circles by the grid's allowance, and called it a
+/// tumble at 83.3°); the turn lies 3° outside the range of the paths within the bound,
+/// inside the bound's allowance, and the error calls it marginal with the numbers.
 #[test]
-fn a_tumble_the_families_miss_is_explained() {
+fn a_turn_just_outside_the_range_is_called_marginal() {
     let dev = Device::paper_laptop();
     let m = case_141();
+    let r = planner::psi_reach(&dev, &m, &Limits::default()).unwrap();
+    assert!(
+        r.turn.0.is_finite() && r.gap > 0.0 && r.reachable(),
+        "{r:?}"
+    );
+    assert!(r.theta_needed.is_none(), "{r:?}");
+    let wider = Limits {
+        euler_margin: 4f64.to_radians(),
+        ..Limits::default()
+    };
+    let w = planner::psi_reach(&dev, &m, &wider).unwrap();
+    let tilt = w.theta_needed.expect("reachable under 86 deg").to_degrees();
+    assert!(tilt > 85.0 && tilt < 86.0, "{w:?}");
+    let opts = PlanOptions {
+        max_iterations: 60,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(e @ PlanError::NotConverged { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("so it is at best marginal")
+                    && msg.contains(&format!(
+                        "lies {:.2} deg beyond that range",
+                        r.gap.to_degrees()
+                    )),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
+    }
+}
+
+/// Case 222 of seed 7 under the default limits: neither family finds the tumble in 60
+/// iterations; the error says what landing takes.
+#[test]
+fn a_tumble_the_families_miss_is_explained() {
+    let (dev, m) = case_222_seed_7();
     let opts = PlanOptions {
         max_iterations: 60,
         ..PlanOptions::default()
     };
     let r = planner::psi_reach(&dev, &m, &Limits::default()).unwrap();
+    assert!(r.winds, "{r:?}");
     let tilt = r.theta_needed.unwrap().to_degrees();
     match planner::plan(&dev, &m, &Limits::default(), &opts) {
         Err(e @ PlanError::NotConverged { .. }) => {

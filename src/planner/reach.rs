@@ -20,7 +20,7 @@
 //! an amount inside [`PsiReach::turn`]; a maneuver whose turn (ψf − ψ0 + 2πk for every k)
 //! lies outside it has no admissible trajectory at all.
 
-use core::f64::consts::{PI, TAU};
+use core::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use nalgebra::{Vector3, Vector4};
 
@@ -102,13 +102,14 @@ struct Grid<'a> {
     a: &'a Vector3<f64>,
     frame: SphereFrame,
     alpha0: f64,
-    z_max: f64,
+    /// The largest admissible |θ| (rad).
+    tilt_max: f64,
     /// (sin, cos) of α at the grid points and at the midpoints after them.
     alpha_sc: Vec<[(f64, f64); 2]>,
 }
 
 impl<'a> Grid<'a> {
-    fn new(a: &'a Vector3<f64>, frame: SphereFrame, alpha0: f64, z_max: f64) -> Self {
+    fn new(a: &'a Vector3<f64>, frame: SphereFrame, alpha0: f64, tilt_max: f64) -> Self {
         let h = TAU / AZIMUTHS as f64;
         let alpha_sc = (0..AZIMUTHS)
             .map(|j| {
@@ -120,7 +121,7 @@ impl<'a> Grid<'a> {
             a,
             frame,
             alpha0,
-            z_max,
+            tilt_max,
             alpha_sc,
         }
     }
@@ -156,11 +157,29 @@ impl<'a> Grid<'a> {
             g[j] = [g0, self.form_along(c, sc[1]).1];
         }
         let seg = |j: usize| h / 6.0 * (g[j][0] + 4.0 * g[j][1] + g[(j + 1) % AZIMUTHS][0]);
-        // A point is admissible when the cap's edge lies within one azimuth step of it (v_z
-        // changes by at most sin χ · h per step), so that the arcs cover the true ones and the
-        // range errs wide; never at the pole itself, where the Euler angles fail.
-        let z_edge = (self.z_max + c.0.abs() * h).min(POLE);
-        let ok: Vec<bool> = z.iter().map(|vz| vz.abs() <= z_edge).collect();
+        // A point is admissible when the cap's edge lies within one azimuth step of it: a step
+        // moves v by the arc sin χ · h, and |θ| (the latitude of v) by at most as much, so the
+        // arcs cover the true ones and the range errs wide; never at the pole itself, where
+        // the Euler angles fail. (A slack of sin χ · h in v_z instead of in |θ| once let the
+        // level circles that pass within 5° of the pole count as inside an 85° bound: near the
+        // pole v_z = sin θ hardly changes with θ, and 0.0044 in v_z is 3° in θ there.)
+        let z_edge = (self.tilt_max + c.0.abs() * h)
+            .min(FRAC_PI_2)
+            .sin()
+            .min(POLE);
+        let mut ok: Vec<bool> = z.iter().map(|vz| vz.abs() <= z_edge).collect();
+        // Whether the whole circle is admissible is decided exactly, not on the grid: its
+        // largest |v_z| is |cos χ â_z| + sin χ |(e1_z, e2_z)|. A circle that only the grid's
+        // allowance admits is cut at its steepest point, so that paths may run along all the
+        // rest of it but not wind around it.
+        let f = &self.frame;
+        let steepest = (c.1 * f.axis[2]).abs() + c.0.abs() * f.e1[2].hypot(f.e2[2]);
+        if steepest > self.tilt_max.sin() && ok.iter().all(|x| *x) {
+            let j = (0..AZIMUTHS)
+                .max_by(|&a, &b| z[a].abs().total_cmp(&z[b].abs()))
+                .expect("the grid has points");
+            ok[j] = false;
+        }
         let mut potential = vec![0.0; AZIMUTHS];
         let mut runs = Vec::new();
         match ok.iter().position(|x| !x) {
@@ -331,7 +350,7 @@ fn levels(grid: &Grid, chi0: f64, chif: f64) -> Option<Vec<Level>> {
 fn geometric_range(dev: &Device, ends: Ends, theta_max: f64) -> Turns {
     let (chi0, chif) = ends.chi;
     let (alpha0, alphaf) = ends.alpha;
-    let grid = Grid::new(dev.an(), ends.frame, alpha0, theta_max.sin());
+    let grid = Grid::new(dev.an(), ends.frame, alpha0, theta_max);
     let Some(levels) = levels(&grid, chi0, chif) else {
         return Turns::Any;
     };
@@ -480,6 +499,42 @@ mod tests {
     use crate::device::moved_laptop as moved;
     use crate::trajectory::wrap_pi;
 
+    /// A whole level circle is admitted by its exact steepest point, not by the grid's
+    /// allowance: with the bound 0.1° below the circle's steepest |θ| (well within the grid's
+    /// 0.25° allowance there) it cannot be wound around, with the bound 0.1° above it can.
+    /// The steepest point is checked against the grid's own values of v_z too.
+    #[test]
+    fn a_whole_circle_is_admitted_exactly() {
+        for dev in [Device::paper_laptop(), moved()] {
+            let frame = SphereFrame::of(&dev);
+            let chi = frame.axis[2].acos() - 0.1;
+            let (s, c) = chi.sin_cos();
+            let steepest = (c * frame.axis[2]).abs() + s * frame.e1[2].hypot(frame.e2[2]);
+            let on_grid = (0..AZIMUTHS)
+                .map(|j| {
+                    let a = TAU * j as f64 / AZIMUTHS as f64;
+                    frame.at((s, c), a.sin_cos())[0][2].abs()
+                })
+                .fold(0.0f64, f64::max);
+            assert!(
+                on_grid <= steepest && steepest - on_grid < 1e-5,
+                "{on_grid} {steepest}"
+            );
+            let tilt = steepest.asin();
+            let allowance = s * TAU / AZIMUTHS as f64;
+            assert!(allowance > 0.2f64.to_radians(), "{allowance}");
+            let a = *dev.an();
+            let below = Grid::new(&a, frame, 0.0, tilt - 0.1f64.to_radians());
+            let level = below
+                .level(chi, None)
+                .expect("a circle above the bound is cut");
+            assert_eq!(level.runs.len(), 1);
+            assert_eq!(level.runs[0].len(), AZIMUTHS - 1);
+            let above = Grid::new(&a, frame, 0.0, tilt + 0.1f64.to_radians());
+            assert!(above.level(chi, None).is_none(), "the circle winds");
+        }
+    }
+
     #[test]
     fn the_form_in_v_is_eq_7() {
         for dev in [Device::paper_laptop(), moved()] {
@@ -518,7 +573,7 @@ mod tests {
             let (alpha0, alphaf) = ends.alpha;
             // Under |θ| ≤ 60° every level circle of Table I reversed is cut by the caps.
             let cap = 60f64.to_radians();
-            let grid = Grid::new(dev.an(), ends.frame, alpha0, cap.sin());
+            let grid = Grid::new(dev.an(), ends.frame, alpha0, cap);
             let dchi = (chif - chi0) / LEVELS as f64;
             let levels = levels(&grid, chi0, chif).expect("no whole level circle under 60 deg");
             let step = TAU / AZIMUTHS as f64;

@@ -89,7 +89,7 @@ def test_reach_says_what_landing_takes():
 
 def test_reach_exits_2_on_a_turn_no_path_makes(tmp_path):
     # Sweep case 141 of the stress example under |theta| <= 70 deg, psi_f aimed opposite the
-    # middle of its range of turns (93.98 to 337.12 deg).
+    # middle of its range of turns (94.84 to 336.26 deg).
     f = tmp_path / "far.toml"
     f.write_text(
         LAPTOP
@@ -102,7 +102,7 @@ def test_reach_exits_2_on_a_turn_no_path_makes(tmp_path):
     )
     r = run("reach", str(f))
     assert r.returncode == 2, r.stderr
-    assert "outside the range" in r.stdout and "turn psi by 93.98" in r.stdout
+    assert "outside the range" in r.stdout and "turn psi by 94.84" in r.stdout
 
 
 def test_min_duration_under_sixty_rad_per_second():
