@@ -975,6 +975,116 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
     assert_verified(&dev, &p);
 }
 
+/// Case 142 of `examples/planner_stress.rs` with seed 42: a moved layout whose run meets ψf
+/// but stops at the iteration limit with θ3 far out of its range.
+fn case_142_seed_42() -> (Device, Maneuver) {
+    use flatfall::Body;
+    let dev = Device::new(
+        Body::cuboid(
+            0.6720357314080103,
+            [0.32, 0.22, 0.012],
+            [
+                0.13078699769838803,
+                -0.008836477751787357,
+                -6.457820872801667e-6,
+            ],
+        ),
+        Body::cylinder(
+            0.21802033344865768,
+            0.12,
+            0.006,
+            [
+                0.19460893478043412,
+                0.006975792368984032,
+                0.0007688801442716393,
+            ],
+        ),
+        Body::cylinder(
+            0.08888364313810573,
+            0.012,
+            0.06,
+            [
+                -0.028963981203416384,
+                0.02978848713185727,
+                -0.006730103489721164,
+            ],
+        ),
+        Body::cylinder(
+            0.2468964278370959,
+            0.22,
+            0.006,
+            [
+                0.009597467757687824,
+                -0.03888243664222771,
+                0.002295912223514971,
+            ],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver {
+        duration: 0.6807696035771353,
+        start: Vector4::new(
+            0.09020426916592374,
+            0.2000978473781737,
+            -0.028038608907163167,
+            0.211141109432582,
+        ),
+        end: Vector4::new(
+            0.019761731904661257,
+            0.01827240416712397,
+            -0.025419078765004273,
+            0.8485587297293036,
+        ),
+        start_rates: Vector3::new(
+            -0.0018219112789015154,
+            0.03902137358662446,
+            -0.04191636390248359,
+        ),
+        end_rates: Vector3::new(
+            0.006940503559406774,
+            0.020749362704308248,
+            -0.0124809827731409,
+        ),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    (dev, m)
+}
+
+/// The ḟ13 margin can hold a run up while another constraint is the worst at its last
+/// iterate: case 142 of seed 42 meets ψf but stops with θ3 out of range; the error says that
+/// a fifth of the margin plans, which it does, and lands.
+#[test]
+fn a_margin_behind_another_constraint_is_found() {
+    let (dev, m) = case_142_seed_42();
+    let opts = PlanOptions::default();
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(
+            e @ PlanError::NotConverged {
+                constraint: Some(Violated::Theta3),
+                psi_error,
+                ..
+            },
+        ) => {
+            assert!(psi_error.abs() < 1e-3, "{e}");
+            let msg = e.to_string();
+            assert!(
+                msg.contains(
+                    "with Limits.flat_margin = 0.05 (a fifth) the planner finds a verified plan"
+                ),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged on theta3, got {other:?}"),
+    }
+    let relaxed = Limits {
+        flat_margin: 0.05,
+        ..Limits::default()
+    };
+    let p = planner::plan(&dev, &m, &relaxed, &opts).expect("a fifth of the margin plans");
+    assert_verified(&dev, &p);
+}
+
 /// Case 222 of `examples/planner_stress.rs` with seed 7: a moved layout whose landing takes a
 /// tumble (|θ| ≥ 78.8° on every path).
 fn case_222_seed_7() -> (Device, Maneuver) {

@@ -2179,15 +2179,20 @@ fn plan_with(
     };
     // The ḟ13 margin keeps the flat inverse (eq. 15) regular; it is a choice, not physics.
     // When it is what stops a plan, say whether a fifth of it would do (the same planning,
-    // once), so that the caller knows what to relax.
+    // once), so that the caller knows what to relax. It may hold a plan up while another
+    // constraint is the worst at the last iterate: a run that met ψf but stopped with θ3 far
+    // out of its range planned at a fifth of the margin (sweep seed 42, case 142), so a
+    // stopped run that met ψf is asked the same.
     match result {
         Err(PlanError::NotConverged {
             iterations,
             violation,
             psi_error,
-            constraint: Some(Violated::FlatMargin),
+            constraint: Some(kind),
             message,
         }) if relax_margin
+            && (kind == Violated::FlatMargin
+                || (psi_error.abs() <= PSI_OFF && !matches!(kind, Violated::Speed(_))))
             && limits.flat_margin / FLAT_MARGIN_RELAX >= super::FLAT_MARGIN_MIN
             && !matches!(warm, Warm::Tail(..)) =>
         {
@@ -2210,7 +2215,7 @@ fn plan_with(
                 iterations,
                 violation,
                 psi_error,
-                constraint: Some(Violated::FlatMargin),
+                constraint: Some(kind),
                 message: message + &verdict,
             })
         }

@@ -102,7 +102,7 @@ def test_reach_exits_2_on_a_turn_no_path_makes(tmp_path):
     )
     r = run("reach", str(f))
     assert r.returncode == 2, r.stderr
-    assert "outside the range" in r.stdout and "turn psi by 94.84" in r.stdout
+    assert "outside the range" in r.stdout and "turn psi by 94.836 to 336.263" in r.stdout
 
 
 def test_min_duration_under_sixty_rad_per_second():
