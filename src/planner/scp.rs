@@ -2117,30 +2117,17 @@ fn plan_with(
         other => other,
     };
     let result = match (result, reach) {
-        (
-            Err(PlanError::NotConverged {
-                iterations,
-                violation,
-                psi_error,
-                constraint,
-                message,
-            }),
-            Some(r),
-        ) => Err(PlanError::NotConverged {
-            iterations,
-            violation,
-            psi_error,
-            constraint,
-            message: message
-                + &r.explain()
+        (Err(e @ PlanError::NotConverged { .. }), Some(r)) => Err(noted(
+            e,
+            &(r.explain()
                 + if sphere_tried {
                     "; paths in the polar angle and azimuth around A n (family 'sphere': windings 0, 1 and -1, \
                      and windings 0 with p_k2 two and four degrees higher) \
                      did not reach it either"
                 } else {
                     ""
-                },
-        }),
+                }),
+        )),
         (other, _) => other,
     };
     // The analysis ran when the first run failed under speed limits; if it found them
@@ -2155,26 +2142,14 @@ fn plan_with(
             scales,
             Warm::Coefficients(&report.min_peak_coefficients),
         ),
-        (
-            Err(PlanError::NotConverged {
-                iterations,
-                violation,
-                psi_error,
-                constraint,
-                message,
-            }),
-            Some(Err(e)),
-        ) => Err(PlanError::NotConverged {
-            iterations,
-            violation,
-            psi_error,
-            constraint,
-            message: format!(
-                "{message}; the speed-limit analysis (the same maneuver without the limits, then \
-                 its min-max peak) did not finish either, so whether the limits can be met is \
-                 not known: {e}"
+        (Err(e @ PlanError::NotConverged { .. }), Some(Err(a))) => Err(noted(
+            e,
+            &format!(
+                "; the speed-limit analysis (the same maneuver without the limits, then its \
+                 min-max peak) did not finish either, so whether the limits can be met is not \
+                 known: {a}"
             ),
-        }),
+        )),
         (other, _) => other,
     };
     // The ḟ13 margin keeps the flat inverse (eq. 15) regular; it is a choice, not physics.
@@ -2184,13 +2159,13 @@ fn plan_with(
     // out of its range planned at a fifth of the margin (sweep seed 42, case 142), so a
     // stopped run that met ψf is asked the same.
     match result {
-        Err(PlanError::NotConverged {
-            iterations,
-            violation,
-            psi_error,
-            constraint: Some(kind),
-            message,
-        }) if relax_margin
+        Err(
+            e @ PlanError::NotConverged {
+                psi_error,
+                constraint: Some(kind),
+                ..
+            },
+        ) if relax_margin
             && (kind == Violated::FlatMargin
                 || (psi_error.abs() <= PSI_OFF && !matches!(kind, Violated::Speed(_))))
             && limits.flat_margin / FLAT_MARGIN_RELAX >= super::FLAT_MARGIN_MIN
@@ -2211,14 +2186,28 @@ fn plan_with(
                     relaxed.flat_margin
                 ),
             };
-            Err(PlanError::NotConverged {
-                iterations,
-                violation,
-                psi_error,
-                constraint: Some(kind),
-                message: message + &verdict,
-            })
+            Err(noted(e, &verdict))
         }
+        other => other,
+    }
+}
+
+/// `e` with `note` appended to its message if it is a [`PlanError::NotConverged`].
+fn noted(e: PlanError, note: &str) -> PlanError {
+    match e {
+        PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            constraint,
+            message,
+        } => PlanError::NotConverged {
+            iterations,
+            violation,
+            psi_error,
+            constraint,
+            message: message + note,
+        },
         other => other,
     }
 }
