@@ -943,6 +943,18 @@ fn case_120() -> (Device, Maneuver) {
     (dev, m)
 }
 
+/// A maneuver that a fifth of the default ḟ13 margin plans, as its error said: it plans
+/// there and lands.
+fn assert_plans_at_a_fifth_of_the_margin(dev: &Device, m: &Maneuver) {
+    let relaxed = Limits {
+        flat_margin: 0.05,
+        ..Limits::default()
+    };
+    let p = planner::plan(dev, m, &relaxed, &PlanOptions::default())
+        .expect("a fifth of the margin plans");
+    assert_verified(dev, &p);
+}
+
 /// The ḟ13 margin stops case 120 (ḟ13 keeps its sign but reaches 15 % of the margin): the
 /// error names it and says that a fifth of the margin plans, which it does, and lands.
 #[test]
@@ -967,12 +979,7 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
         }
         other => panic!("expected NotConverged on the f13_dot margin, got {other:?}"),
     }
-    let relaxed = Limits {
-        flat_margin: 0.05,
-        ..Limits::default()
-    };
-    let p = planner::plan(&dev, &m, &relaxed, &opts).expect("a fifth of the margin plans");
-    assert_verified(&dev, &p);
+    assert_plans_at_a_fifth_of_the_margin(&dev, &m);
 }
 
 /// Case 142 of `examples/planner_stress.rs` with seed 42: a moved layout whose run meets ψf
@@ -1077,16 +1084,11 @@ fn a_margin_behind_another_constraint_is_found() {
         }
         other => panic!("expected NotConverged on theta3, got {other:?}"),
     }
-    let relaxed = Limits {
-        flat_margin: 0.05,
-        ..Limits::default()
-    };
-    let p = planner::plan(&dev, &m, &relaxed, &opts).expect("a fifth of the margin plans");
-    assert_verified(&dev, &p);
+    assert_plans_at_a_fifth_of_the_margin(&dev, &m);
 }
 
 /// Case 222 of `examples/planner_stress.rs` with seed 7: a moved layout whose landing takes a
-/// tumble (|θ| ≥ 78.8° on every path).
+/// tumble (|θ| ≥ 80.1° on every path).
 fn case_222_seed_7() -> (Device, Maneuver) {
     use flatfall::Body;
     let dev = Device::new(
