@@ -205,8 +205,11 @@ impl Family {
     }
 }
 
-/// Panels of the ψ quadrature.
-pub const PSI_PANELS: usize = 64;
+/// Panels of the ψ quadrature of a Sphere-family trajectory, and the most of any family: a
+/// tumble turns ψ by tens of radians, which 64 panels resolve only to 1e-3 rad.
+pub const PSI_PANELS: usize = 128;
+/// Panels of the ψ quadrature of an Angles-family trajectory.
+pub const ANGLES_PSI_PANELS: usize = 64;
 /// Steps per panel over which a sphere-family trajectory continues φ.
 const PHI_STEPS: usize = 16;
 
@@ -291,7 +294,8 @@ pub struct Trajectory {
     /// Polynomials in τ: (θ, φ, θ3) for [`Family::Angles`], (y1, y2, y3) for
     /// [`Family::FlatOutputs`], (χ, α, θ3) for [`Family::Sphere`].
     pub channels: [Poly; 3],
-    /// ψ at the panel knots τ = k / PSI_PANELS (Angles and Sphere; unused for FlatOutputs).
+    /// ψ at the panel knots τ = k / [`Trajectory::psi_panels`] (Angles and Sphere; unused for
+    /// FlatOutputs); the knots past the last panel repeat ψ(tf).
     pub psi_knots: [f64; PSI_PANELS + 1],
     /// φ at the panel knots, continued along the trajectory in 16 steps per panel (Sphere
     /// family: the map from (χ, α) gives φ modulo 2π; unused otherwise).
@@ -346,7 +350,7 @@ impl Trajectory {
                         return Err(Error::InvalidParameter {
                             what: "sphere trajectory",
                             value: step,
-                            reason: "phi turns by 90 deg or more within 1/1024 of the trajectory: the path passes next to cos(theta) = 0",
+                            reason: "phi turns by 90 deg or more within 1/2048 of the trajectory: the path passes next to cos(theta) = 0",
                         });
                     }
                     phi += step;
@@ -355,15 +359,27 @@ impl Trajectory {
             }
         }
         if family.psi_by_quadrature() {
-            for k in 0..PSI_PANELS {
-                let a = k as f64 / PSI_PANELS as f64;
-                let b = (k + 1) as f64 / PSI_PANELS as f64;
+            let n = traj.psi_panels();
+            for k in 0..n {
+                let a = k as f64 / n as f64;
+                let b = (k + 1) as f64 / n as f64;
                 traj.psi_knots[k + 1] = traj.psi_knots[k] + traj.psi_increment(a, b)?;
             }
+            let end = traj.psi_knots[n];
+            traj.psi_knots[n + 1..].fill(end);
             // A duration near the smallest floats makes the rates (value / T) overflow.
             Error::check_output("trajectory psi", traj.psi_knots.iter(), [&duration])?;
         }
         Ok(traj)
+    }
+
+    /// Panels of the ψ quadrature: [`PSI_PANELS`] for the Sphere family,
+    /// [`ANGLES_PSI_PANELS`] otherwise.
+    pub fn psi_panels(&self) -> usize {
+        match self.family {
+            Family::Sphere => PSI_PANELS,
+            _ => ANGLES_PSI_PANELS,
+        }
     }
 
     fn channel_jets(&self, tau: f64) -> [[f64; 3]; 3] {
@@ -403,9 +419,9 @@ impl Trajectory {
     /// ψ(tf) − ψ(0) by the same rule on `split` sub-panels of each panel (Angles and Sphere
     /// families): against `psi_knots`, a check that the panels resolve ψ̇.
     pub(crate) fn psi_turn_on_subpanels(&self, split: usize) -> Result<f64> {
-        let n = (PSI_PANELS * split) as f64;
+        let n = (self.psi_panels() * split) as f64;
         let mut turn = 0.0;
-        for k in 0..PSI_PANELS * split {
+        for k in 0..self.psi_panels() * split {
             turn += self.psi_increment(k as f64 / n, (k + 1) as f64 / n)?;
         }
         Ok(turn)
@@ -421,8 +437,9 @@ impl Trajectory {
 
     /// ψ at time t (Angles family: knot value plus Gauss–Legendre on the partial panel).
     fn psi_at(&self, tau: f64) -> Result<f64> {
-        let k = ((tau * PSI_PANELS as f64) as usize).min(PSI_PANELS - 1);
-        let a = k as f64 / PSI_PANELS as f64;
+        let n = self.psi_panels();
+        let k = ((tau * n as f64) as usize).min(n - 1);
+        let a = k as f64 / n as f64;
         Ok(self.psi_knots[k] + self.psi_increment(a, tau)?)
     }
 

@@ -529,7 +529,11 @@ impl PyPlan {
         let coeffs: Vec<f64> = tr.channels.iter().flat_map(|c| c.coeffs).collect();
         let width = tr.channels[0].coeffs.len();
         d.set_item("channels", rows_to_py(py, Some(3), width, coeffs)?)?;
-        d.set_item("psi_knots", PyArray1::from_slice(py, &tr.psi_knots))?;
+        let knots = tr.psi_panels() + 1;
+        d.set_item(
+            "psi_knots",
+            PyArray1::from_slice(py, &tr.psi_knots[..knots]),
+        )?;
         if tr.family == Family::Sphere {
             // θ, φ from the channels χ, α: v = sin χ (cos α e1 + sin α e2) + cos χ axis,
             // θ = asin v_z, φ = atan2(−v_y, v_x) continued from phi_knots.
