@@ -810,11 +810,14 @@ fn a_turn_just_outside_the_range_is_called_marginal() {
     }
 }
 
-/// Case 222 of seed 7 under the default limits: neither family finds the tumble in 60
-/// iterations; the error says what landing takes.
+/// Sweep case 169 of seed 7 (the laptop): landing takes a tumble (|θ| ≥ 83.5° on every
+/// path) and D changes by 0.05° between the ends while the start moves it 24 times faster
+/// than its mean rate. Neither family finds it in 60 iterations; the error says what landing
+/// takes and which sphere-family paths (degree, windings) were tried.
 #[test]
 fn a_tumble_the_families_miss_is_explained() {
-    let (dev, m) = case_222_seed_7();
+    let dev = Device::paper_laptop();
+    let m = case_169_seed_7();
     let opts = PlanOptions {
         max_iterations: 60,
         ..PlanOptions::default()
@@ -828,12 +831,167 @@ fn a_tumble_the_families_miss_is_explained() {
             assert!(
                 msg.contains("landing takes a tumble")
                     && msg.contains(&format!("{tilt:.1} deg"))
-                    && msg.contains("family 'sphere'"),
+                    && msg.contains("family 'sphere', as (degree, windings): (10, 0)"),
                 "{msg}"
             );
         }
         other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
     }
+}
+
+/// Sweep case 169 of `examples/planner_stress.rs` with seed 7 (the laptop).
+fn case_169_seed_7() -> Maneuver {
+    Maneuver {
+        duration: 0.6607042383729149,
+        start: Vector4::new(
+            0.24550507461234938,
+            0.19258264191593238,
+            -0.0022808853737727682,
+            0.19599401524277263,
+        ),
+        end: Vector4::new(
+            -0.041938619977614604,
+            0.009182123611680876,
+            -0.00538753982584296,
+            0.6196766077991993,
+        ),
+        start_rates: Vector3::new(
+            0.009978093894683227,
+            -0.03596738850053032,
+            -0.005735991621467804,
+        ),
+        end_rates: Vector3::new(
+            -0.0017025618444237195,
+            -0.003175125367317281,
+            -0.006868422533911921,
+        ),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    }
+}
+
+/// Case 222 of seed 7 lands only by a tumble that winds the azimuth round A n twice (ψ turns
+/// by 33 rad). The windings come from the holonomy of its level circles: the planner once
+/// tried one turn either way only, and failed. It plans in the sphere family, lands through
+/// eq. (6) and keeps within the bound's range of turns.
+#[test]
+fn a_tumble_that_winds_twice_plans() {
+    let (dev, m) = case_222_seed_7();
+    let limits = Limits::default();
+    let reach = planner::psi_reach(&dev, &m, &limits).unwrap();
+    let p = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
+    assert_eq!(
+        (p.options.family, p.options.windings),
+        (Family::Sphere, 2),
+        "{:?}",
+        p.options
+    );
+    assert_verified(&dev, &p);
+    assert_within_reach(&p, &reach);
+}
+
+/// Sweep case 328 of seed 7 (a moved layout): a tumble, and the boundary rates of χ (D =
+/// |A n| cos χ) are 19.5 and 10.3 times its mean rate. No χ polynomial of the sphere family
+/// up to degree 10 brakes from them without turning back, so the family is not tried, and the
+/// error says why with the numbers.
+#[test]
+fn a_tumble_whose_d_cannot_be_braked_is_not_tried_in_the_sphere_family() {
+    let (dev, m) = case_328_seed_7();
+    let opts = PlanOptions {
+        max_iterations: 60,
+        ..PlanOptions::default()
+    };
+    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+        Err(e @ PlanError::NotConverged { .. }) => {
+            let msg = e.to_string();
+            assert!(
+                msg.contains("landing takes a tumble")
+                    && msg.contains(
+                        "were not tried: the boundary rates of chi are 19.5 and 10.3 times"
+                    )
+                    && msg.contains(
+                        "brakes from them without turning back: at best chi_dot falls to -0."
+                    ),
+                "{msg}"
+            );
+        }
+        other => panic!("expected NotConverged with the braking note, got {other:?}"),
+    }
+}
+
+/// Sweep case 328 of `examples/planner_stress.rs` with seed 7.
+fn case_328_seed_7() -> (Device, Maneuver) {
+    use flatfall::Body;
+    let dev = Device::new(
+        Body::cuboid(
+            0.9620054170563996,
+            [0.32, 0.22, 0.012],
+            [
+                0.11359711416469205,
+                0.008368645889343433,
+                -0.002096841367679232,
+            ],
+        ),
+        Body::cylinder(
+            0.2122765456545707,
+            0.12,
+            0.006,
+            [
+                0.13746136282253546,
+                -0.0011091313138744223,
+                -0.00616721216727776,
+            ],
+        ),
+        Body::cylinder(
+            0.13076371906707437,
+            0.012,
+            0.06,
+            [
+                -0.00035654835578324134,
+                -0.029766325702496797,
+                0.003275564915978288,
+            ],
+        ),
+        Body::cylinder(
+            0.3573689776748723,
+            0.22,
+            0.006,
+            [
+                -0.006285663539163391,
+                -0.06973410595885791,
+                -0.006163774866638172,
+            ],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver {
+        duration: 0.9035756415874803,
+        start: Vector4::new(
+            0.2861541645668772,
+            -0.2974942644185554,
+            -0.01539526799999741,
+            0.4086153254079093,
+        ),
+        end: Vector4::new(
+            -0.046704999627686074,
+            0.02071529272722539,
+            -0.024177437607701736,
+            0.6692311193495348,
+        ),
+        start_rates: Vector3::new(
+            -0.0007590277590772607,
+            0.012858798295256617,
+            -0.032689045499268016,
+        ),
+        end_rates: Vector3::new(
+            9.716778366110008e-5,
+            0.006473781681090996,
+            0.02275554070288202,
+        ),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    (dev, m)
 }
 
 /// A run stopped with a constraint violated says which constraint, where and by how much.
@@ -943,11 +1101,11 @@ fn case_120() -> (Device, Maneuver) {
     (dev, m)
 }
 
-/// A maneuver that a fifth of the default ḟ13 margin plans, as its error said: it plans
+/// A maneuver that a fifth of the ḟ13 margin `margin` plans, as its error said: it plans
 /// there and lands.
-fn assert_plans_at_a_fifth_of_the_margin(dev: &Device, m: &Maneuver) {
+fn assert_plans_at_a_fifth_of_the_margin(dev: &Device, m: &Maneuver, margin: f64) {
     let relaxed = Limits {
-        flat_margin: 0.05,
+        flat_margin: margin / 5.0,
         ..Limits::default()
     };
     let p = planner::plan(dev, m, &relaxed, &PlanOptions::default())
@@ -979,7 +1137,7 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
         }
         other => panic!("expected NotConverged on the f13_dot margin, got {other:?}"),
     }
-    assert_plans_at_a_fifth_of_the_margin(&dev, &m);
+    assert_plans_at_a_fifth_of_the_margin(&dev, &m, 0.25);
 }
 
 /// Case 142 of `examples/planner_stress.rs` with seed 42: a moved layout whose run meets ψf
@@ -1059,32 +1217,41 @@ fn case_142_seed_42() -> (Device, Maneuver) {
 }
 
 /// The ḟ13 margin can hold a run up while another constraint is the worst at its last
-/// iterate: case 142 of seed 42 meets ψf but stops with θ3 out of range; the error says that
-/// a fifth of the margin plans, which it does, and lands.
+/// iterate: under flat_margin 0.6 case 142 of seed 42 meets ψf but stops with ḟ13 of the
+/// wrong sign somewhere; the error says that a fifth of the margin (0.12) plans, which it
+/// does, and lands. (Under the default margin it plans; it once stopped there with θ3 out of
+/// range, before the end term of the margin was capped at the middle's.)
 #[test]
 fn a_margin_behind_another_constraint_is_found() {
     let (dev, m) = case_142_seed_42();
     let opts = PlanOptions::default();
-    match planner::plan(&dev, &m, &Limits::default(), &opts) {
+    let p = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    assert_verified(&dev, &p);
+    let strict = Limits {
+        flat_margin: 0.6,
+        ..Limits::default()
+    };
+    match planner::plan(&dev, &m, &strict, &opts) {
         Err(
             e @ PlanError::NotConverged {
-                constraint: Some(Violated::Theta3),
+                constraint: Some(kind),
                 psi_error,
                 ..
             },
         ) => {
+            assert_ne!(kind, Violated::FlatMargin, "{e}");
             assert!(psi_error.abs() < 1e-3, "{e}");
             let msg = e.to_string();
             assert!(
                 msg.contains(
-                    "with Limits.flat_margin = 0.05 (a fifth) the planner finds a verified plan"
+                    "with Limits.flat_margin = 0.12 (a fifth) the planner finds a verified plan"
                 ),
                 "{msg}"
             );
         }
-        other => panic!("expected NotConverged on theta3, got {other:?}"),
+        other => panic!("expected NotConverged with psi met, got {other:?}"),
     }
-    assert_plans_at_a_fifth_of_the_margin(&dev, &m);
+    assert_plans_at_a_fifth_of_the_margin(&dev, &m, 0.6);
 }
 
 /// Case 222 of `examples/planner_stress.rs` with seed 7: a moved layout whose landing takes a
@@ -1164,10 +1331,12 @@ fn case_222_seed_7() -> (Device, Maneuver) {
 }
 
 /// In the sphere family at degree 8 the SCP converges on case 222 (seed 7) to a tumble whose
-/// ψ̇ the 64 quadrature panels do not resolve: such a plan would land 4° off (its rotor speeds
-/// integrated through eq. 6 miss ψf by 4.1°). The planner refuses it and says by how much.
+/// ψ̇ 64 quadrature panels did not resolve: the planner refused that plan (its rotor speeds
+/// integrated through eq. 6 would have missed ψf by 4.1°). On the sphere family's 128 panels
+/// the same tumble is resolved: it plans, and lands through eq. (6). (The refusal itself is
+/// tested on a path next to the pole in the planner's unit tests.)
 #[test]
-fn a_path_the_psi_quadrature_does_not_resolve_is_refused() {
+fn a_tumble_the_psi_quadrature_once_missed_plans_and_lands() {
     let (dev, m) = case_222_seed_7();
     let opts = PlanOptions {
         family: Family::Sphere,
@@ -1175,19 +1344,6 @@ fn a_path_the_psi_quadrature_does_not_resolve_is_refused() {
         retry_degree: false,
         ..PlanOptions::default()
     };
-    match planner::plan(&dev, &m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { psi_error, .. }) => {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("its psi quadrature does not resolve the path"),
-                "{msg}"
-            );
-            assert!(psi_error.abs().to_degrees() > 1.0, "{psi_error} {msg}");
-        }
-        Ok(p) => {
-            // Were it returned, it would have to land (it does not: 4.1° off).
-            assert_verified(&dev, &p);
-        }
-        Err(other) => panic!("expected the quadrature's refusal, got {other:?}"),
-    }
+    let p = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    assert_verified(&dev, &p);
 }

@@ -28,6 +28,7 @@ use super::feasibility::check;
 use super::{Limits, Maneuver, PlanError};
 use crate::device::Device;
 use crate::sphere::SphereFrame;
+use crate::trajectory::wrap_pi;
 
 /// Levels between the end values of D.
 const LEVELS: usize = 240;
@@ -443,6 +444,86 @@ pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach
     })
 }
 
+/// Levels between the end values of D at which [`tumble_windings`] takes the holonomy.
+const WINDING_LEVELS: usize = 8;
+/// Steps of the line integrals of [`tumble_windings`].
+const WINDING_STEPS: usize = 2880;
+/// Allowance (rad) of [`tumble_windings`]'s estimate of the turns of a winding.
+const WINDING_SLACK: f64 = 0.05;
+/// Largest number of windings [`tumble_windings`] considers either way.
+const MAX_WINDINGS: i32 = 6;
+
+/// ∫ dψ along the straight line from (χa, αa) to (χb, αb) in the sphere coordinates
+/// (midpoint rule on [`WINDING_STEPS`] steps).
+fn line_turn(a: &Vector3<f64>, frame: &SphereFrame, from: (f64, f64), to: (f64, f64)) -> f64 {
+    let n = WINDING_STEPS as f64;
+    let (dchi, dalpha) = ((to.0 - from.0) / n, (to.1 - from.1) / n);
+    (0..WINDING_STEPS)
+        .map(|k| {
+            let x = k as f64 + 0.5;
+            let [v, va, vc] = frame.at(
+                (from.0 + dchi * x).sin_cos(),
+                (from.1 + dalpha * x).sin_cos(),
+            );
+            psi_form(a, &v, &(vc * dchi + va * dalpha))
+        })
+        .sum()
+}
+
+/// The numbers of turns w of the azimuth α round â (α ending at αf + 2πw, counted from the
+/// shorter way round) with which a tumble can land at ψf, fewest first; empty when no level
+/// circle of D between the end values lies within the Euler bound (no path can wind).
+///
+/// A path that runs from the start's level to the end's going w times round turns ψ by about
+/// the turn of the direct path plus w holonomies (the turn of one whole level circle) of the
+/// levels it winds on: between w·H_min and w·H_max over the admissible levels between χ0 and
+/// χf, give or take θ3's share. A winding is kept when some ψf − ψ0 + 2πk lies in that range.
+/// This is an estimate that orders the planner's tries (the holonomy of these circles is tens
+/// of radians), not a bound: [`psi_reach`] is the bound.
+pub(crate) fn tumble_windings(dev: &Device, m: &Maneuver, limits: &Limits) -> Vec<i32> {
+    let ends = Ends::new(dev, m);
+    let (frame, a) = (ends.frame, dev.an());
+    let (chi0, chif) = ends.chi;
+    let (alpha0, alphaf) = ends.alpha;
+    let tilt_max = (PI / 2.0 - limits.euler_margin).sin();
+    let holonomies: Vec<f64> = (0..=WINDING_LEVELS)
+        .map(|i| chi0 + (chif - chi0) * i as f64 / WINDING_LEVELS as f64)
+        .filter(|chi| {
+            let (s, c) = chi.sin_cos();
+            (c * frame.axis[2]).abs() + s * frame.e1[2].hypot(frame.e2[2]) <= tilt_max
+        })
+        .map(|chi| line_turn(a, &frame, (chi, 0.0), (chi, TAU)))
+        .collect();
+    if holonomies.is_empty() {
+        return Vec::new();
+    }
+    let (h_min, h_max) = holonomies
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), h| {
+            (lo.min(*h), hi.max(*h))
+        });
+    let direct = line_turn(
+        a,
+        &frame,
+        (chi0, alpha0),
+        (chif, alpha0 + wrap_pi(alphaf - alpha0)),
+    );
+    let f13 = |q: &Vector4<f64>| -dev.c() / dev.d(q[1], q[2]);
+    let hinge = ((f13(&m.end) - f13(&m.start)) * (limits.theta3.1 - limits.theta3.0)).abs();
+    let needed = m.end[0] - m.start[0];
+    let mut windings: Vec<i32> = (-MAX_WINDINGS..=MAX_WINDINGS)
+        .filter(|&w| {
+            let (x, y) = (f64::from(w) * h_min, f64::from(w) * h_max);
+            let lo = direct + x.min(y) - hinge - WINDING_SLACK;
+            let hi = direct + x.max(y) + hinge + WINDING_SLACK;
+            let k = ((lo - needed) / TAU).ceil();
+            needed + k * TAU <= hi
+        })
+        .collect();
+    windings.sort_by_key(|w| w.abs());
+    windings
+}
+
 impl PsiReach {
     /// What the bound says of a maneuver the planner's family did not solve, for its error.
     pub(crate) fn explain(&self) -> String {
@@ -497,7 +578,6 @@ pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
 mod tests {
     use super::*;
     use crate::device::moved_laptop as moved;
-    use crate::trajectory::wrap_pi;
 
     /// A whole level circle is admitted by its exact steepest point, not by the grid's
     /// allowance: with the bound 0.1° below the circle's steepest |θ| (well within the grid's
@@ -533,6 +613,61 @@ mod tests {
             let above = Grid::new(&a, frame, 0.0, tilt + 0.1f64.to_radians());
             assert!(above.level(chi, None).is_none(), "the circle winds");
         }
+    }
+
+    /// The holonomy of a level circle by the form in v equals ψ's turn by eq. (7) in (θ, φ)
+    /// round the same circle (θ, φ from the sphere coordinates' own map). A maneuver whose
+    /// ends lie near one level and whose ψf is the direct turn plus two holonomies keeps
+    /// winding 2 (and 0 only if two holonomies are nearly whole turns); under an Euler bound
+    /// below the circles' steepest tilt none is kept.
+    #[test]
+    fn windings_follow_the_holonomy_of_the_level_circles() {
+        let dev = Device::paper_laptop();
+        let frame = SphereFrame::of(&dev);
+        let a = *dev.an();
+        let (chi0, chif) = (1.455, 1.4553);
+        let eq7 = |chi: f64, from: f64, to: f64| {
+            let n = 20_000;
+            let h = (to - from) / f64::from(n);
+            (0..n)
+                .map(|k| {
+                    let p = frame.point(chi, from + (f64::from(k) + 0.5) * h);
+                    let it = dev.input_transform(p.theta, p.phi).unwrap();
+                    (it.f[0] * p.d[0][1] + it.f[1] * p.d[1][1]) * h
+                })
+                .sum::<f64>()
+        };
+        let holonomy = eq7(chi0, 0.0, TAU);
+        let by_form = line_turn(&a, &frame, (chi0, 0.0), (chi0, TAU));
+        assert!(holonomy.abs() > 10.0, "{holonomy}");
+        assert!(
+            (holonomy - by_form).abs() < 1e-6 * holonomy.abs(),
+            "{holonomy} vs {by_form}"
+        );
+        let posture = |chi: f64, alpha: f64, psi: f64, t3: f64| {
+            let p = frame.point(chi, alpha);
+            Vector4::new(psi, p.theta, p.phi, t3)
+        };
+        let direct = line_turn(&a, &frame, (chi0, 0.3), (chif, 0.0));
+        let mut m = Maneuver::paper_reversed();
+        m.start = posture(chi0, 0.3, 0.0, 0.3);
+        let twice = 2.0 * line_turn(&a, &frame, (chi0, 0.0), (chi0, TAU));
+        m.end = posture(chif, 0.0, direct + twice, 0.6);
+        let limits = Limits::default();
+        let kept = tumble_windings(&dev, &m, &limits);
+        assert!(kept.contains(&2), "{kept:?}");
+        assert_eq!(
+            kept.contains(&0),
+            wrap_pi(twice).abs() < 0.1,
+            "{kept:?} {twice}"
+        );
+        let (sc, cc) = chi0.sin_cos();
+        let steepest = (cc * frame.axis[2]).abs() + sc * frame.e1[2].hypot(frame.e2[2]);
+        let steep = Limits {
+            euler_margin: PI / 2.0 - steepest.asin() + 0.01,
+            ..limits
+        };
+        assert!(tumble_windings(&dev, &m, &steep).is_empty());
     }
 
     #[test]

@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 use super::feasibility::{check, Precheck};
 use super::point::{point, Order, Point};
 use super::qp::Qp;
-use super::reach::{psi_reach, unreachable_error};
+use super::reach::{psi_reach, tumble_windings, unreachable_error};
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Report, Violated};
 use crate::device::Device;
 use crate::flatness::FlatJet;
@@ -29,10 +29,43 @@ use crate::trajectory::{
 const FEAS_TOL: f64 = 1e-8;
 /// Tolerance on ψ(tf) − ψf (rad).
 const PSI_TOL: f64 = 1e-9;
-/// (extra degree of p_k2, windings) of the Sphere family that a plan whose θ, φ paths missed
-/// ψf tries, in order: the plan's degree with α the shorter way round and one turn either
-/// way, then the shorter way with p_k2 two and four degrees higher (up to 10).
-const SPHERE_TRIES: [(usize, i32); 5] = [(0, 0), (0, 1), (0, -1), (2, 0), (4, 0)];
+/// Windings of the Sphere family's tries beyond the shorter way round (see [`sphere_tries`]).
+const SPHERE_WINDINGS: usize = 2;
+
+/// (degree of p_k2, windings) of the Sphere family that a plan whose θ, φ paths missed ψf
+/// tries, in order, from the lowest degree that brakes D (`degree`): the shorter way round;
+/// each of the first SPHERE_WINDINGS non-zero `windings` at that degree and four degrees
+/// higher (a tumble's polynomials must follow several turns of α); the shorter way with p_k2
+/// two and four degrees higher. Degrees are capped at the largest allowed; repeats dropped.
+fn sphere_tries(degree: usize, windings: &[i32]) -> Vec<(usize, i32)> {
+    let top = *super::DEGREE_RANGE.end();
+    let mut tries = vec![(degree, 0)];
+    for &w in windings.iter().filter(|w| **w != 0).take(SPHERE_WINDINGS) {
+        tries.push((degree, w));
+        tries.push(((degree + 4).min(top), w));
+    }
+    tries.push(((degree + 2).min(top), 0));
+    tries.push(((degree + 4).min(top), 0));
+    let mut seen = Vec::with_capacity(tries.len());
+    tries.retain(|t| {
+        let new = !seen.contains(t);
+        seen.push(*t);
+        new
+    });
+    tries
+}
+
+/// The boundary rates of χ over its mean rate Δχ/T, at the start and the end.
+fn chi_rate_ratios(frame: &SphereFrame, m: &Maneuver) -> (f64, f64) {
+    match sphere_boundary(frame, m, 0) {
+        Ok((chi, _)) => {
+            let mean = (chi.end[0] - chi.start[0]) / m.duration;
+            (chi.start[1] / mean, chi.end[1] / mean)
+        }
+        Err(_) => (f64::NAN, f64::NAN),
+    }
+}
+
 /// Largest difference (rad, 0.0057°) between the plan's ψ(tf) and a second quadrature
 /// rule's that a plan may have (see [`psi_quadrature_check`]; below 1e-9 rad on Table I
 /// reversed).
@@ -134,8 +167,8 @@ struct Problem {
     /// Actuators in the peak objective and their scales.
     peak_scale: [Option<f64>; 3],
     flat_sign: f64,
-    /// Required |ḟ13| at the ends (fraction of the smaller end value) and in the middle
-    /// (fraction of the mean rate |Δf13|/T), blended by (4τ(1 − τ))².
+    /// Required |ḟ13| at the ends (fraction of the smaller end value, at most `flat_mid`)
+    /// and in the middle (fraction of the mean rate |Δf13|/T), blended by (4τ(1 − τ))².
     flat_end: f64,
     flat_mid: f64,
     /// For a replan from the tail of an earlier trajectory at t0: the ḟ13 requirement is
@@ -1498,6 +1531,103 @@ fn sphere_boundary(
     ))
 }
 
+/// The smaller of the boundary rates of χ over its mean rate Δχ/T, at most 1: the end term
+/// of the ḟ13 margin in units of the middle's (see `Problem::flat_end`).
+fn rate_weight_at_ends(chi: &Boundary, duration: f64) -> f64 {
+    let mean = (chi.end[0] - chi.start[0]) / duration;
+    (chi.start[1] / mean)
+        .min(chi.end[1] / mean)
+        .clamp(1e-9, 1.0)
+}
+
+/// The shape of the ḟ13 margin along the fall (`Problem::flat_required`) in units of its
+/// middle value, with end weight `ends`.
+fn rate_weight(ends: f64, tau: f64) -> f64 {
+    let bump = 4.0 * tau * (1.0 - tau);
+    ends.max(bump * bump)
+}
+
+/// A Sphere-family χ channel must keep D monotone (χ̇ of one sign, DESIGN.md §4) while it
+/// brakes from the maneuver's boundary rates of χ, which can be many times its mean rate
+/// Δχ/T: polynomials brake only so fast. The largest s such that some χ channel with
+/// `n_free` free coefficients has sign(Δχ) χ̇ ≥ s w(τ) |Δχ|/T at the samples `taus`, w the
+/// shape of the ḟ13 margin ([`rate_weight`]; ḟ13 = c Ḋ/D² ∝ χ̇ to first order in the change
+/// of D), by an LP in Clarabel; s ≤ 1. s ≤ 0 says that no member keeps χ monotone at all.
+/// `None` when the LP fails or Δχ = 0.
+fn chi_rate_floor(chi: &Boundary, n_free: usize, duration: f64, taus: &[f64]) -> Option<f64> {
+    let basis = ChannelBasis::new(chi, 3, n_free, duration);
+    let change = chi.end[0] - chi.start[0];
+    if change == 0.0 || !change.is_finite() {
+        return None;
+    }
+    let (sign, scale) = (change.signum(), 1.0 / change.abs());
+    let ends = rate_weight_at_ends(chi, duration);
+    // Variables: the free coefficients over |Δχ|, then s. In τ the mean rate is Δχ.
+    let n = n_free + 1;
+    let mut qp = Qp::new(n);
+    for k in 0..n_free {
+        qp.p[k * n + k] = RATE_FLOOR_REG;
+    }
+    qp.q[n_free] = -1.0;
+    let mut row = vec![0.0; n];
+    for &tau in taus {
+        for (k, f) in basis.free[..n_free].iter().enumerate() {
+            row[k] = -sign * f.eval(tau)[1];
+        }
+        row[n_free] = rate_weight(ends, tau);
+        qp.push_row(&row, sign * basis.hermite.eval(tau)[1] * scale);
+    }
+    row.fill(0.0);
+    row[n_free] = 1.0;
+    qp.push_row(&row, 1.0);
+    let sol = qp.solve(1e-9);
+    matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    )
+    .then(|| sol.x[n_free])
+    .filter(|s| s.is_finite())
+}
+
+/// Regularisation of the coefficients in [`chi_rate_floor`]'s LP (it bounds the solution set).
+const RATE_FLOOR_REG: f64 = 1e-9;
+/// The rate floor ([`chi_rate_floor`]) that [`sphere_degree`] asks of a degree, as a
+/// multiple of `Limits.flat_margin`: the margin plus the samples' back-off.
+const RATE_FLOOR_FACTOR: f64 = 1.0 + FLAT_BACKOFF;
+
+/// The smallest degree of p_k2, from `opts.degree` up to the largest allowed, whose Sphere
+/// χ channel can keep the ḟ13 margin with its back-off by [`chi_rate_floor`], else the
+/// largest if it can keep χ monotone at all; `Err` with the floor at the largest degree
+/// (≤ 0) when no χ polynomial of the family keeps D monotone.
+fn sphere_degree(
+    frame: &SphereFrame,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<usize, f64> {
+    let Ok((chi, _)) = sphere_boundary(frame, m, 0) else {
+        return Err(f64::NAN);
+    };
+    let taus = chebyshev_samples(opts.samples);
+    let top = *super::DEGREE_RANGE.end();
+    let mut best = f64::NAN;
+    for degree in opts.degree..=top {
+        let floor = chi_rate_floor(&chi, degree + 1, m.duration, &taus).unwrap_or(f64::NAN);
+        if floor >= RATE_FLOOR_FACTOR * limits.flat_margin {
+            return Ok(degree);
+        }
+        best = floor;
+    }
+    // Only a floor the LP found ≤ 0 rules the family out.
+    if best <= 0.0 {
+        Err(best)
+    } else if best.is_nan() {
+        Ok(opts.degree)
+    } else {
+        Ok(top)
+    }
+}
+
 fn build_problem(
     dev: &Device,
     m: &Maneuver,
@@ -1553,8 +1683,12 @@ fn build_problem(
         }
     };
     let flat_sign = pre.f13_change.signum();
-    let flat_end = limits.flat_margin * pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
+    // The end term is capped at the middle's: where the ends move D faster than its mean
+    // rate, a margin of the end rates held all along would ask for more change of f13 than
+    // the maneuver has (∫|ḟ13| dt = |Δf13| along a monotone path).
     let flat_mid = limits.flat_margin * pre.f13_change.abs() / t;
+    let flat_end =
+        (limits.flat_margin * pre.f13_dot.0.abs().min(pre.f13_dot.1.abs())).min(flat_mid);
     let mut problem = Problem {
         dev: *dev,
         frame,
@@ -1579,7 +1713,7 @@ fn build_problem(
         p_ref: 1.0,
     };
     // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
-    // Sphere family integrates on the trajectory's own 64 panels.
+    // Sphere family integrates on the trajectory's own 128 panels.
     let panels = match opts.family {
         Family::Sphere => PSI_PANELS,
         _ => QUAD_PANELS,
@@ -1866,7 +2000,8 @@ fn psi_quadrature_check(
     lin: &Lin,
     iterations: usize,
 ) -> Result<f64, PlanError> {
-    let turn = traj.psi_knots[PSI_PANELS] - traj.psi_knots[0];
+    let n = traj.psi_panels();
+    let turn = traj.psi_knots[n] - traj.psi_knots[0];
     let (other, panels, shift) = match problem.family {
         Family::FlatOutputs => return Ok(0.0),
         Family::Angles => (
@@ -1876,7 +2011,7 @@ fn psi_quadrature_check(
         ),
         Family::Sphere => {
             let fine = traj.psi_turn_on_subpanels(2)?;
-            (fine, 2 * PSI_PANELS, fine - turn)
+            (fine, 2 * n, fine - turn)
         }
     };
     if (other - turn).abs() <= PSI_QUADRATURE_TOL {
@@ -1889,7 +2024,7 @@ fn psi_quadrature_check(
         constraint: None,
         message: format!(
             "planner converged, but its psi quadrature does not resolve the path: psi(tf) - psi(0) \
-             is {turn:.9} rad on the plan's {PSI_PANELS} panels and {other:.9} rad on {panels}, \
+             is {turn:.9} rad on the plan's {n} panels and {other:.9} rad on {panels}, \
              {:.3e} deg apart",
             (other - turn).to_degrees()
         ),
@@ -2078,24 +2213,50 @@ fn plan_with(
     };
     // The turn is reachable but these paths in θ, φ missed it: the paths that make it often
     // tumble (see the bound's tilt), which paths in (χ, α) follow with D monotone. Try the
-    // Sphere family, α the shorter way round, then one turn either way, then richer
-    // polynomials (see SPHERE_TRIES; the plan's options record the family, degree and
-    // windings used).
+    // Sphere family at the lowest degree whose χ polynomial can brake from the boundary rates
+    // of D (see [`sphere_degree`]): α the shorter way round, then the windings with which a
+    // tumble can land (see [`tumble_windings`]), then richer polynomials (see
+    // [`sphere_tries`]; the plan's options record the family, degree and windings used).
     let sphere_tried = reach.is_some() && opts.family == Family::Angles && opts.retry_degree;
+    let mut sphere_note = String::new();
     if sphere_tried {
-        for (extra, windings) in SPHERE_TRIES {
-            if opts.degree + extra > *super::DEGREE_RANGE.end() {
-                continue;
+        match sphere_degree(&SphereFrame::of(dev), m, limits, opts) {
+            Ok(degree) => {
+                let windings = tumble_windings(dev, m, limits);
+                let tries = sphere_tries(degree, &windings);
+                for &(degree, windings) in &tries {
+                    let sphere = PlanOptions {
+                        family: Family::Sphere,
+                        degree,
+                        windings,
+                        retry_degree: false,
+                        ..*opts
+                    };
+                    if let Ok(p) = solve(dev, m, limits, &sphere, scales, Warm::Cold) {
+                        return Ok(p);
+                    }
+                }
+                sphere_note = format!(
+                    "; paths in the polar angle and azimuth around A n (family 'sphere', as (degree, windings): {}) \
+                     did not reach it either",
+                    tries
+                        .iter()
+                        .map(|(d, w)| format!("({d}, {w})"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
             }
-            let sphere = PlanOptions {
-                family: Family::Sphere,
-                degree: opts.degree + extra,
-                windings,
-                retry_degree: false,
-                ..*opts
-            };
-            if let Ok(p) = solve(dev, m, limits, &sphere, scales, Warm::Cold) {
-                return Ok(p);
+            Err(floor) => {
+                let (r0, r1) = chi_rate_ratios(&SphereFrame::of(dev), m);
+                sphere_note = format!(
+                    "; paths in the polar angle chi and azimuth around A n (family 'sphere', D = |A n| cos chi) \
+                     were not tried: the boundary rates of chi are {r0:.1} and {r1:.1} times its mean rate over the \
+                     fall, and no chi polynomial of the family up to degree {} brakes from them without turning \
+                     back: at best chi_dot falls to {floor:.3} times the f13_dot margin's shape at the samples, \
+                     and below 0 D is not monotone. Boundary rates of theta and phi that change D more slowly, or end values of D \
+                     further apart, would help",
+                    super::DEGREE_RANGE.end(),
+                );
             }
         }
     }
@@ -2117,17 +2278,9 @@ fn plan_with(
         other => other,
     };
     let result = match (result, reach) {
-        (Err(e @ PlanError::NotConverged { .. }), Some(r)) => Err(noted(
-            e,
-            &(r.explain()
-                + if sphere_tried {
-                    "; paths in the polar angle and azimuth around A n (family 'sphere': windings 0, 1 and -1, \
-                     and windings 0 with p_k2 two and four degrees higher) \
-                     did not reach it either"
-                } else {
-                    ""
-                }),
-        )),
+        (Err(e @ PlanError::NotConverged { .. }), Some(r)) => {
+            Err(noted(e, &(r.explain() + &sphere_note)))
+        }
         (other, _) => other,
     };
     // The analysis ran when the first run failed under speed limits; if it found them
@@ -2423,6 +2576,158 @@ pub fn min_duration(
 mod tests {
     use super::*;
     use crate::trajectory::Motion;
+
+    /// χ boundary data over 1 s with Δχ = 0.01 and end rates `ratio` times the mean.
+    fn braking(ratio: (f64, f64)) -> Boundary {
+        Boundary {
+            start: [1.4, 0.01 * ratio.0, 0.0],
+            end: [1.41, 0.01 * ratio.1, 0.0],
+        }
+    }
+
+    /// The LP's floor against an independent route: the smallest rate at the samples over
+    /// the margin's shape (end weight the smaller end ratio, at most 1, then (4τ(1 − τ))²) is
+    /// a concave function of the free coefficients, and a subgradient ascent on it from the
+    /// Hermite part approaches the floor from below without passing it. With end
+    /// rates at the mean the straight line is a member and the floor is 1; more free
+    /// coefficients never lower it; end rates 12 times the mean cannot be braked without
+    /// turning back at degree 4, while 3 and 2 times can.
+    #[test]
+    fn the_chi_rate_floor_is_the_best_the_family_does() {
+        let taus = chebyshev_samples(100);
+        let at = |c: &Boundary, n: usize| chi_rate_floor(c, n, 1.0, &taus).unwrap();
+        assert!((at(&braking((1.0, 1.0)), 5) - 1.0).abs() < 1e-6);
+        for ratio in [(3.0, 2.0), (12.0, 12.0), (24.3, 2.2), (0.1, 0.4)] {
+            let c = braking(ratio);
+            let mut last = f64::NEG_INFINITY;
+            for n in [5, 8, 11] {
+                let floor = at(&c, n);
+                assert!(floor >= last - 1e-7, "{ratio:?} n {n}: {floor} < {last}");
+                last = floor;
+                let basis = ChannelBasis::new(&c, 3, n, 1.0);
+                let mut coeffs = vec![0.0; n];
+                let mut best = f64::NEG_INFINITY;
+                for k in 0..20_000 {
+                    let poly = basis.compose(&coeffs);
+                    let ends = ratio.0.min(ratio.1).min(1.0);
+                    let (worst, tau) = taus
+                        .iter()
+                        .map(|t| {
+                            let bump = 4.0 * t * (1.0 - t);
+                            (poly.eval(*t)[1] / 0.01 / ends.max(bump * bump), *t)
+                        })
+                        .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+                    best = best.max(worst);
+                    let step = 2e-3 / (1.0 + k as f64).sqrt();
+                    for (x, f) in coeffs.iter_mut().zip(&basis.free[..n]) {
+                        *x += step * f.eval(tau)[1] / rate_weight(ends, tau);
+                    }
+                }
+                // (The LP caps the floor at 1.)
+                let capped = floor >= 1.0 - 1e-9;
+                assert!(
+                    best <= floor + 1e-7 || capped,
+                    "{ratio:?} n {n}: {best} > {floor}"
+                );
+                // The ascent is slow on the richer bases; on the smallest it gets close.
+                if n == 5 {
+                    assert!(
+                        best >= floor - 0.05 * floor.abs().max(1.0),
+                        "{ratio:?} n {n}: {best} vs {floor}"
+                    );
+                }
+            }
+        }
+        assert!(at(&braking((12.0, 12.0)), 5) < 0.0);
+        assert!(at(&braking((3.0, 2.0)), 5) > 0.3);
+    }
+
+    /// The ḟ13 margin never asks for more change of f13 than the maneuver has: with Table I
+    /// reversed's boundary rates 10⁴ times larger, the ends move f13 far faster than its
+    /// mean rate, yet the required |ḟ13| integrates over the fall to at most flat_margin ×
+    /// |Δf13| (∫|ḟ13| dt = |Δf13| on a monotone path, so more would be infeasible).
+    #[test]
+    fn the_f13_dot_margin_fits_the_change_of_f13() {
+        let dev = Device::paper_laptop();
+        let mut m = Maneuver::paper_reversed();
+        m.start_rates *= 1e4;
+        m.end_rates *= 1e4;
+        let limits = Limits::default();
+        let pre = check(&dev, &m, &limits).expect("the signs are those of Table I reversed");
+        let ends = pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
+        assert!(ends * m.duration > 4.0 * pre.f13_change.abs(), "{ends}");
+        let opts = PlanOptions::default();
+        let problem = build_problem(&dev, &m, &limits, &opts, &pre, [None; 3]).unwrap();
+        let asked: f64 = gauss_legendre(0.0, 1.0)
+            .map(|(x, w)| w * problem.flat_required(x))
+            .sum::<f64>()
+            * m.duration;
+        assert!(
+            asked <= limits.flat_margin * pre.f13_change.abs() * (1.0 + 1e-12),
+            "{asked} vs {}",
+            pre.f13_change.abs()
+        );
+    }
+
+    /// A plan whose ψ̇ its quadrature panels do not resolve is refused with both figures: a
+    /// Sphere-family path 0.02 rad off the pole of the Euler angles that winds three times
+    /// (its two rules differ by more than PSI_QUADRATURE_TOL), while a gentle one passes.
+    #[test]
+    fn a_path_the_psi_panels_do_not_resolve_is_refused() {
+        let dev = Device::paper_laptop();
+        let m = Maneuver::paper_reversed();
+        let limits = Limits::default();
+        let opts = PlanOptions {
+            family: Family::Sphere,
+            ..PlanOptions::default()
+        };
+        let pre = check(&dev, &m, &limits).unwrap();
+        let problem = build_problem(&dev, &m, &limits, &opts, &pre, [None; 3]).unwrap();
+        let lin = problem
+            .linearize(&vec![0.0; problem.nc], false, &[])
+            .unwrap();
+        let pole = SphereFrame::of(&dev).axis[2].acos();
+        let path = |chi: [f64; 2], turns: f64| {
+            Trajectory::new(
+                dev,
+                Family::Sphere,
+                0.8,
+                [
+                    Poly::from_slice(&chi),
+                    Poly::from_slice(&[0.2, turns * core::f64::consts::TAU]),
+                    Poly::from_slice(&[0.3]),
+                ],
+                0.0,
+            )
+            .unwrap()
+        };
+        let gentle = path([1.40, 0.06], 1.0);
+        assert!(psi_quadrature_check(&problem, &gentle, &lin, 0).is_ok());
+        let violent = path([pole + 0.02, 0.001], 3.0);
+        match psi_quadrature_check(&problem, &violent, &lin, 7) {
+            Err(e @ PlanError::NotConverged { iterations: 7, .. }) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains("its psi quadrature does not resolve the path")
+                        && msg.contains("on the plan's 128 panels")
+                        && msg.contains("rad on 256"),
+                    "{msg}"
+                );
+            }
+            other => panic!("expected the refusal, got {other:?}"),
+        }
+    }
+
+    /// The tries start at the braking degree, wind the two fewest non-zero windings at it
+    /// and four degrees higher, then go richer the shorter way; capped at degree 10, no repeats.
+    #[test]
+    fn the_sphere_tries_follow_the_windings() {
+        assert_eq!(
+            sphere_tries(4, &[0, 1, -2, 3]),
+            vec![(4, 0), (4, 1), (8, 1), (4, -2), (8, -2), (6, 0), (8, 0)]
+        );
+        assert_eq!(sphere_tries(9, &[]), vec![(9, 0), (10, 0)]);
+    }
 
     /// The plan of Table I reversed, and the problem built for it under `limits`.
     fn problem_under(limits: &Limits) -> (Plan, Problem) {
