@@ -104,8 +104,9 @@ pub struct Limits {
     pub speed: [Option<f64>; 3],
     /// Required distance of θ from ±π/2 (rad), default 5°.
     pub euler_margin: f64,
-    /// Required |ḟ13| along the path as a fraction of the smaller of its end values,
-    /// default 0.25 (keeps the flat inverse of eq. 15 regular); at least
+    /// Required |ḟ13| along the path as a fraction, default 0.25, of the smaller of its end
+    /// values at the ends and of its mean rate |Δf13|/T in the middle, never more than that
+    /// fraction of the mean (keeps the flat inverse of eq. 15 regular); at least
     /// [`FLAT_MARGIN_MIN`].
     pub flat_margin: f64,
 }
