@@ -921,49 +921,36 @@ fn a_tumble_whose_d_cannot_be_braked_is_not_tried_in_the_sphere_family() {
 
 /// Sweep case 328 of `examples/planner_stress.rs` with seed 7.
 fn case_328_seed_7() -> (Device, Maneuver) {
-    use flatfall::Body;
-    let dev = Device::new(
-        Body::cuboid(
+    let dev = moved_layout(
+        [
             0.9620054170563996,
-            [0.32, 0.22, 0.012],
+            0.2122765456545707,
+            0.13076371906707437,
+            0.3573689776748723,
+        ],
+        [
             [
                 0.11359711416469205,
                 0.008368645889343433,
                 -0.002096841367679232,
             ],
-        ),
-        Body::cylinder(
-            0.2122765456545707,
-            0.12,
-            0.006,
             [
                 0.13746136282253546,
                 -0.0011091313138744223,
                 -0.00616721216727776,
             ],
-        ),
-        Body::cylinder(
-            0.13076371906707437,
-            0.012,
-            0.06,
             [
                 -0.00035654835578324134,
                 -0.029766325702496797,
                 0.003275564915978288,
             ],
-        ),
-        Body::cylinder(
-            0.3573689776748723,
-            0.22,
-            0.006,
             [
                 -0.006285663539163391,
                 -0.06973410595885791,
                 -0.006163774866638172,
             ],
-        ),
-    )
-    .unwrap();
+        ],
+    );
     let m = Maneuver {
         duration: 0.9035756415874803,
         start: Vector4::new(
@@ -1025,52 +1012,52 @@ fn a_stopped_run_names_the_constraint_it_violates() {
     }
 }
 
+/// A layout of the stress example (`examples/planner_stress.rs`): the paper laptop's bodies
+/// (base, rotor 1, rotor 2, hinge) with the masses and centres of mass given.
+fn moved_layout(mass: [f64; 4], com: [[f64; 3]; 4]) -> Device {
+    use flatfall::Body;
+    Device::new(
+        Body::cuboid(mass[0], [0.32, 0.22, 0.012], com[0]),
+        Body::cylinder(mass[1], 0.12, 0.006, com[1]),
+        Body::cylinder(mass[2], 0.012, 0.06, com[2]),
+        Body::cylinder(mass[3], 0.22, 0.006, com[3]),
+    )
+    .unwrap()
+}
+
 /// Sweep case 120 of `examples/planner_stress.rs` (seed 20261212): a moved layout whose end
 /// posture lies close to D = 0, so that f13 changes by 1.3 rad/rad.
 fn case_120() -> (Device, Maneuver) {
-    use flatfall::Body;
-    let dev = Device::new(
-        Body::cuboid(
+    let dev = moved_layout(
+        [
             0.6603418454521046,
-            [0.32, 0.22, 0.012],
+            0.17137721370179465,
+            0.07896212951535107,
+            0.2602413243502087,
+        ],
+        [
             [
                 0.14192038820598657,
                 -0.0024992741556993277,
                 -0.003103165937938068,
             ],
-        ),
-        Body::cylinder(
-            0.17137721370179465,
-            0.12,
-            0.006,
             [
                 0.17155868101617866,
                 -0.0014422881486983383,
                 0.008010937843694417,
             ],
-        ),
-        Body::cylinder(
-            0.07896212951535107,
-            0.012,
-            0.06,
             [
                 -0.025377774216140733,
                 0.026410064412027028,
                 -0.0020446732388895075,
             ],
-        ),
-        Body::cylinder(
-            0.2602413243502087,
-            0.22,
-            0.006,
             [
                 -0.014813183315072243,
                 -0.03265503540592886,
                 0.0017021922034103423,
             ],
-        ),
-    )
-    .unwrap();
+        ],
+    );
     let m = Maneuver {
         duration: 0.8703208927409923,
         start: Vector4::new(
@@ -1143,49 +1130,36 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
 /// Case 142 of `examples/planner_stress.rs` with seed 42: a moved layout whose run meets ψf
 /// but stops at the iteration limit with θ3 far out of its range.
 fn case_142_seed_42() -> (Device, Maneuver) {
-    use flatfall::Body;
-    let dev = Device::new(
-        Body::cuboid(
+    let dev = moved_layout(
+        [
             0.6720357314080103,
-            [0.32, 0.22, 0.012],
+            0.21802033344865768,
+            0.08888364313810573,
+            0.2468964278370959,
+        ],
+        [
             [
                 0.13078699769838803,
                 -0.008836477751787357,
                 -6.457820872801667e-6,
             ],
-        ),
-        Body::cylinder(
-            0.21802033344865768,
-            0.12,
-            0.006,
             [
                 0.19460893478043412,
                 0.006975792368984032,
                 0.0007688801442716393,
             ],
-        ),
-        Body::cylinder(
-            0.08888364313810573,
-            0.012,
-            0.06,
             [
                 -0.028963981203416384,
                 0.02978848713185727,
                 -0.006730103489721164,
             ],
-        ),
-        Body::cylinder(
-            0.2468964278370959,
-            0.22,
-            0.006,
             [
                 0.009597467757687824,
                 -0.03888243664222771,
                 0.002295912223514971,
             ],
-        ),
-    )
-    .unwrap();
+        ],
+    );
     let m = Maneuver {
         duration: 0.6807696035771353,
         start: Vector4::new(
@@ -1257,49 +1231,36 @@ fn a_margin_behind_another_constraint_is_found() {
 /// Case 222 of `examples/planner_stress.rs` with seed 7: a moved layout whose landing takes a
 /// tumble (|θ| ≥ 80.1° on every path).
 fn case_222_seed_7() -> (Device, Maneuver) {
-    use flatfall::Body;
-    let dev = Device::new(
-        Body::cuboid(
+    let dev = moved_layout(
+        [
             0.7625155984111172,
-            [0.32, 0.22, 0.012],
+            0.2486341180329933,
+            0.08710980812327261,
+            0.3517061446968753,
+        ],
+        [
             [
                 0.1531380620566495,
                 -0.007588347747710316,
                 0.003017946917376218,
             ],
-        ),
-        Body::cylinder(
-            0.2486341180329933,
-            0.12,
-            0.006,
             [
                 0.1432908518521585,
                 -0.01687849120595721,
                 0.007657111034339874,
             ],
-        ),
-        Body::cylinder(
-            0.08710980812327261,
-            0.012,
-            0.06,
             [
                 0.004160574353304275,
                 -0.026380545669380924,
                 -0.002906966874507066,
             ],
-        ),
-        Body::cylinder(
-            0.3517061446968753,
-            0.22,
-            0.006,
             [
                 0.01736712442217526,
                 -0.06418811624361141,
                 0.0038862143290707193,
             ],
-        ),
-    )
-    .unwrap();
+        ],
+    );
     let m = Maneuver {
         duration: 0.5547511578537268,
         start: Vector4::new(
