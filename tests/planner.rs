@@ -769,6 +769,19 @@ fn a_turn_outside_the_range_is_infeasible() {
     assert!(w.turn.1 - w.turn.0 >= width, "{w:?} {r:?}");
 }
 
+/// The message of the `NotConverged` error that planning `m` under the default limits in 60
+/// SCP iterations ends with (a failure to plan takes seconds with the default 200).
+fn message_of_a_stopped_plan(dev: &Device, m: &Maneuver) -> String {
+    let opts = PlanOptions {
+        max_iterations: 60,
+        ..PlanOptions::default()
+    };
+    match planner::plan(dev, m, &Limits::default(), &opts) {
+        Err(e @ PlanError::NotConverged { .. }) => e.to_string(),
+        other => panic!("expected NotConverged, got {other:?}"),
+    }
+}
+
 /// Case 141 under the default limits: its tumble needs |θ| ≥ 85.8°, past the 85° bound
 /// (the bound once admitted its level circles by the grid's allowance, and called it a
 /// tumble at 83.3°); the turn lies 3° outside the range of the paths within the bound,
@@ -790,24 +803,15 @@ fn a_turn_just_outside_the_range_is_called_marginal() {
     let w = planner::psi_reach(&dev, &m, &wider).unwrap();
     let tilt = w.theta_needed.expect("reachable under 86 deg").to_degrees();
     assert!(tilt > 85.0 && tilt < 86.0, "{w:?}");
-    let opts = PlanOptions {
-        max_iterations: 60,
-        ..PlanOptions::default()
-    };
-    match planner::plan(&dev, &m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { .. }) => {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("so it is at best marginal")
-                    && msg.contains(&format!(
-                        "lies {:.2} deg beyond that range",
-                        r.gap.to_degrees()
-                    )),
-                "{msg}"
-            );
-        }
-        other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
-    }
+    let msg = message_of_a_stopped_plan(&dev, &m);
+    assert!(
+        msg.contains("so it is at best marginal")
+            && msg.contains(&format!(
+                "lies {:.2} deg beyond that range",
+                r.gap.to_degrees()
+            )),
+        "{msg}"
+    );
 }
 
 /// Sweep case 169 of seed 7 (the laptop): landing takes a tumble (|θ| ≥ 83.5° on every
@@ -818,25 +822,16 @@ fn a_turn_just_outside_the_range_is_called_marginal() {
 fn a_tumble_the_families_miss_is_explained() {
     let dev = Device::paper_laptop();
     let m = case_169_seed_7();
-    let opts = PlanOptions {
-        max_iterations: 60,
-        ..PlanOptions::default()
-    };
     let r = planner::psi_reach(&dev, &m, &Limits::default()).unwrap();
     assert!(r.winds, "{r:?}");
     let tilt = r.theta_needed.unwrap().to_degrees();
-    match planner::plan(&dev, &m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { .. }) => {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("landing takes a tumble")
-                    && msg.contains(&format!("{tilt:.1} deg"))
-                    && msg.contains("family 'sphere', as (degree, windings): (10, 0)"),
-                "{msg}"
-            );
-        }
-        other => panic!("expected NotConverged with the bound's explanation, got {other:?}"),
-    }
+    let msg = message_of_a_stopped_plan(&dev, &m);
+    assert!(
+        msg.contains("landing takes a tumble")
+            && msg.contains(&format!("{tilt:.1} deg"))
+            && msg.contains("family 'sphere', as (degree, windings): (10, 0)"),
+        "{msg}"
+    );
 }
 
 /// Sweep case 169 of `examples/planner_stress.rs` with seed 7 (the laptop).
@@ -871,7 +866,7 @@ fn case_169_seed_7() -> Maneuver {
 }
 
 /// Case 222 of seed 7 lands only by a tumble that winds the azimuth round A n twice (ψ turns
-/// by 33 rad). The windings come from the holonomy of its level circles: the planner once
+/// by 63 rad). The windings come from the holonomy of its level circles: the planner once
 /// tried one turn either way only, and failed. It plans in the sphere family, lands through
 /// eq. (6) and keeps within the bound's range of turns.
 #[test]
@@ -897,26 +892,13 @@ fn a_tumble_that_winds_twice_plans() {
 #[test]
 fn a_tumble_whose_d_cannot_be_braked_is_not_tried_in_the_sphere_family() {
     let (dev, m) = case_328_seed_7();
-    let opts = PlanOptions {
-        max_iterations: 60,
-        ..PlanOptions::default()
-    };
-    match planner::plan(&dev, &m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { .. }) => {
-            let msg = e.to_string();
-            assert!(
-                msg.contains("landing takes a tumble")
-                    && msg.contains(
-                        "were not tried: the boundary rates of chi are 19.5 and 10.3 times"
-                    )
-                    && msg.contains(
-                        "brakes from them without turning back: at best chi_dot falls to -0."
-                    ),
-                "{msg}"
-            );
-        }
-        other => panic!("expected NotConverged with the braking note, got {other:?}"),
-    }
+    let msg = message_of_a_stopped_plan(&dev, &m);
+    assert!(
+        msg.contains("landing takes a tumble")
+            && msg.contains("were not tried: the boundary rates of chi are 19.5 and 10.3 times")
+            && msg.contains("brakes from them without turning back: at best chi_dot falls to -0."),
+        "{msg}"
+    );
 }
 
 /// Sweep case 328 of `examples/planner_stress.rs` with seed 7.
