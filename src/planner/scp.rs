@@ -56,14 +56,9 @@ fn sphere_tries(degree: usize, windings: &[i32]) -> Vec<(usize, i32)> {
 }
 
 /// The boundary rates of χ over its mean rate Δχ/T, at the start and the end.
-fn chi_rate_ratios(frame: &SphereFrame, m: &Maneuver) -> (f64, f64) {
-    match sphere_boundary(frame, m, 0) {
-        Ok((chi, _)) => {
-            let mean = (chi.end[0] - chi.start[0]) / m.duration;
-            (chi.start[1] / mean, chi.end[1] / mean)
-        }
-        Err(_) => (f64::NAN, f64::NAN),
-    }
+fn chi_rate_ratios(chi: &Boundary, duration: f64) -> (f64, f64) {
+    let mean = (chi.end[0] - chi.start[0]) / duration;
+    (chi.start[1] / mean, chi.end[1] / mean)
 }
 
 /// Largest difference (rad, 0.0057°) between the plan's ψ(tf) and a second quadrature
@@ -1534,10 +1529,8 @@ fn sphere_boundary(
 /// The smaller of the boundary rates of χ over its mean rate Δχ/T, at most 1: the end term
 /// of the ḟ13 margin in units of the middle's (see `Problem::flat_end`).
 fn rate_weight_at_ends(chi: &Boundary, duration: f64) -> f64 {
-    let mean = (chi.end[0] - chi.start[0]) / duration;
-    (chi.start[1] / mean)
-        .min(chi.end[1] / mean)
-        .clamp(1e-9, 1.0)
+    let (start, end) = chi_rate_ratios(chi, duration);
+    start.min(end).clamp(1e-9, 1.0)
 }
 
 /// The shape of the ḟ13 margin along the fall (`Problem::flat_required`) in units of its
@@ -1597,16 +1590,18 @@ const RATE_FLOOR_FACTOR: f64 = 1.0 + FLAT_BACKOFF;
 
 /// The smallest degree of p_k2, from `opts.degree` up to the largest allowed, whose Sphere
 /// χ channel can keep the ḟ13 margin with its back-off by [`chi_rate_floor`], else the
-/// largest if it can keep χ monotone at all; `Err` with the floor at the largest degree
-/// (≤ 0) when no χ polynomial of the family keeps D monotone.
+/// largest if it can keep χ monotone at all (and `opts.degree` when the floor is not
+/// known); `Err` with the floor at the largest degree (≤ 0) and the boundary rates of χ
+/// over its mean ([`chi_rate_ratios`]) when no χ polynomial of the family keeps D monotone.
 fn sphere_degree(
     frame: &SphereFrame,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
-) -> Result<usize, f64> {
+) -> Result<usize, (f64, (f64, f64))> {
+    // Ends the family cannot take fail its tries with their own error.
     let Ok((chi, _)) = sphere_boundary(frame, m, 0) else {
-        return Err(f64::NAN);
+        return Ok(opts.degree);
     };
     let taus = chebyshev_samples(opts.samples);
     let top = *super::DEGREE_RANGE.end();
@@ -1620,7 +1615,7 @@ fn sphere_degree(
     }
     // Only a floor the LP found ≤ 0 rules the family out.
     if best <= 0.0 {
-        Err(best)
+        Err((best, chi_rate_ratios(&chi, m.duration)))
     } else if best.is_nan() {
         Ok(opts.degree)
     } else {
@@ -2246,8 +2241,7 @@ fn plan_with(
                         .join(", ")
                 );
             }
-            Err(floor) => {
-                let (r0, r1) = chi_rate_ratios(&SphereFrame::of(dev), m);
+            Err((floor, (r0, r1))) => {
                 sphere_note = format!(
                     "; paths in the polar angle chi and azimuth around A n (family 'sphere', D = |A n| cos chi) \
                      were not tried: the boundary rates of chi are {r0:.1} and {r1:.1} times its mean rate over the \
