@@ -49,6 +49,13 @@ impl SphereFrame {
         SphereFrame { e1, e2, axis }
     }
 
+    /// The largest |v_z| = |sin θ| on the level circle χ: |cos χ â_z| + |sin χ| |(e1_z, e2_z)|
+    /// (the circle is cos χ â + sin χ (cos α e1 + sin α e2)).
+    pub fn steepest(&self, chi: f64) -> f64 {
+        let (s, c) = sincos(chi);
+        (c * self.axis[2]).abs() + s.abs() * self.e1[2].hypot(self.e2[2])
+    }
+
     /// v, v_α and v_χ from (sin, cos) of χ and of α.
     pub(crate) fn at(&self, (sc, cc): (f64, f64), (sa, ca): (f64, f64)) -> [Vector3<f64>; 3] {
         let radial = self.e1 * ca + self.e2 * sa;

@@ -173,9 +173,7 @@ impl<'a> Grid<'a> {
         // largest |v_z| is |cos χ â_z| + sin χ |(e1_z, e2_z)|. A circle that only the grid's
         // allowance admits is cut at its steepest point, so that paths may run along all the
         // rest of it but not wind around it.
-        let f = &self.frame;
-        let steepest = (c.1 * f.axis[2]).abs() + c.0.abs() * f.e1[2].hypot(f.e2[2]);
-        if steepest > self.tilt_max.sin() && ok.iter().all(|x| *x) {
+        if self.frame.steepest(chi) > self.tilt_max.sin() && ok.iter().all(|x| *x) {
             let j = (0..AZIMUTHS)
                 .max_by(|&a, &b| z[a].abs().total_cmp(&z[b].abs()))
                 .expect("the grid has points");
@@ -383,6 +381,17 @@ fn gap_to(turn: (f64, f64), needed: f64) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// θ3's share ∫ f13 dθ3 of the turn, as a range: f13 = −c/D is monotone along the path, so
+/// ∫ f13 dθ3 = [f13 θ3] − ∫ θ3 df13 lies between the values for θ3 at either end of its range.
+fn hinge_share(dev: &Device, m: &Maneuver, limits: &Limits) -> (f64, f64) {
+    let f13 = |q: &Vector4<f64>| -dev.c() / dev.d(q[1], q[2]);
+    let (f0, ff) = (f13(&m.start), f13(&m.end));
+    let ends = ff * m.end[3] - f0 * m.start[3];
+    let (lo, hi) = limits.theta3;
+    let (x, y) = (lo * (ff - f0), hi * (ff - f0));
+    (ends - x.max(y), ends - x.min(y))
+}
+
 /// Bisection steps of [`PsiReach::theta_needed`] (its precision: the interval of |θ| bounds
 /// over 2^12, under 0.03°).
 const BISECTIONS: usize = 12;
@@ -391,13 +400,7 @@ const BISECTIONS: usize = 12;
 /// and whether ψf − ψ0 (modulo 2π) lies in it. Runs the pre-check first.
 pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach, PlanError> {
     check(dev, m, limits)?;
-    // θ3's share: f13 = −c/D monotone along the path, θ3 within its range.
-    let f13 = |q: &Vector4<f64>| -dev.c() / dev.d(q[1], q[2]);
-    let (f0, ff) = (f13(&m.start), f13(&m.end));
-    let ends = ff * m.end[3] - f0 * m.start[3];
-    let (lo, hi) = limits.theta3;
-    let (x, y) = (lo * (ff - f0), hi * (ff - f0));
-    let hinge_share = (ends - x.max(y), ends - x.min(y));
+    let hinge_share = hinge_share(dev, m, limits);
     let needed = m.end[0] - m.start[0];
     let range = |theta_max: f64| match geometric_range(dev, Ends::new(dev, m), theta_max) {
         Turns::Any => Some((f64::NEG_INFINITY, f64::INFINITY)),
@@ -488,10 +491,7 @@ pub(crate) fn tumble_windings(dev: &Device, m: &Maneuver, limits: &Limits) -> Ve
     let tilt_max = (PI / 2.0 - limits.euler_margin).sin();
     let holonomies: Vec<f64> = (0..=WINDING_LEVELS)
         .map(|i| chi0 + (chif - chi0) * i as f64 / WINDING_LEVELS as f64)
-        .filter(|chi| {
-            let (s, c) = chi.sin_cos();
-            (c * frame.axis[2]).abs() + s * frame.e1[2].hypot(frame.e2[2]) <= tilt_max
-        })
+        .filter(|chi| frame.steepest(*chi) <= tilt_max)
         .map(|chi| line_turn(a, &frame, (chi, 0.0), (chi, TAU)))
         .collect();
     if holonomies.is_empty() {
@@ -508,14 +508,13 @@ pub(crate) fn tumble_windings(dev: &Device, m: &Maneuver, limits: &Limits) -> Ve
         (chi0, alpha0),
         (chif, alpha0 + wrap_pi(alphaf - alpha0)),
     );
-    let f13 = |q: &Vector4<f64>| -dev.c() / dev.d(q[1], q[2]);
-    let hinge = ((f13(&m.end) - f13(&m.start)) * (limits.theta3.1 - limits.theta3.0)).abs();
+    let hinge = hinge_share(dev, m, limits);
     let needed = m.end[0] - m.start[0];
     let mut windings: Vec<i32> = (-MAX_WINDINGS..=MAX_WINDINGS)
         .filter(|&w| {
             let (x, y) = (f64::from(w) * h_min, f64::from(w) * h_max);
-            let lo = direct + x.min(y) - hinge - WINDING_SLACK;
-            let hi = direct + x.max(y) + hinge + WINDING_SLACK;
+            let lo = direct + x.min(y) + hinge.0 - WINDING_SLACK;
+            let hi = direct + x.max(y) + hinge.1 + WINDING_SLACK;
             let k = ((lo - needed) / TAU).ceil();
             needed + k * TAU <= hi
         })
@@ -589,7 +588,7 @@ mod tests {
             let frame = SphereFrame::of(&dev);
             let chi = frame.axis[2].acos() - 0.1;
             let (s, c) = chi.sin_cos();
-            let steepest = (c * frame.axis[2]).abs() + s * frame.e1[2].hypot(frame.e2[2]);
+            let steepest = frame.steepest(chi);
             let on_grid = (0..AZIMUTHS)
                 .map(|j| {
                     let a = TAU * j as f64 / AZIMUTHS as f64;
@@ -661,8 +660,7 @@ mod tests {
             wrap_pi(twice).abs() < 0.1,
             "{kept:?} {twice}"
         );
-        let (sc, cc) = chi0.sin_cos();
-        let steepest = (cc * frame.axis[2]).abs() + sc * frame.e1[2].hypot(frame.e2[2]);
+        let steepest = frame.steepest(chi0);
         let steep = Limits {
             euler_margin: PI / 2.0 - steepest.asin() + 0.01,
             ..limits

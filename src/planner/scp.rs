@@ -2246,9 +2246,9 @@ fn plan_with(
                     "; paths in the polar angle chi and azimuth around A n (family 'sphere', D = |A n| cos chi) \
                      were not tried: the boundary rates of chi are {r0:.1} and {r1:.1} times its mean rate over the \
                      fall, and no chi polynomial of the family up to degree {} brakes from them without turning \
-                     back: at best chi_dot falls to {floor:.3} times the f13_dot margin's shape at the samples, \
-                     and below 0 D is not monotone. Boundary rates of theta and phi that change D more slowly, or end values of D \
-                     further apart, would help",
+                     back: at best chi_dot falls to {floor:.3} times the f13_dot margin's shape at the \
+                     samples, and below 0 D is not monotone. Boundary rates of theta and phi that change D \
+                     more slowly, or end values of D further apart, would help",
                     super::DEGREE_RANGE.end(),
                 );
             }
