@@ -53,7 +53,7 @@ impl SphereFrame {
     /// (the circle is cos χ â + sin χ (cos α e1 + sin α e2)).
     pub fn steepest(&self, chi: f64) -> f64 {
         let (s, c) = sincos(chi);
-        (c * self.axis[2]).abs() + s.abs() * self.e1[2].hypot(self.e2[2])
+        (c * self.axis[2]).abs() + s.abs() * libm::hypot(self.e1[2], self.e2[2])
     }
 
     /// v, v_α and v_χ from (sin, cos) of χ and of α.
