@@ -418,6 +418,7 @@ impl Trajectory {
 
     /// ψ(tf) − ψ(0) by the same rule on `split` sub-panels of each panel (Angles and Sphere
     /// families): against `psi_knots`, a check that the panels resolve ψ̇.
+    #[cfg(feature = "std")]
     pub(crate) fn psi_turn_on_subpanels(&self, split: usize) -> Result<f64> {
         let n = (self.psi_panels() * split) as f64;
         let mut turn = 0.0;
