@@ -287,6 +287,13 @@ impl<R: Reference> Controller<R> {
         &self.device
     }
 
+    /// Replace the model device (for example with one whose kinematics were identified in
+    /// flight, [`Device::with_kinematics`]); the integrator states and the held hinge rate
+    /// are kept.
+    pub fn set_device(&mut self, device: Device) {
+        self.device = device;
+    }
+
     /// The configuration.
     pub fn config(&self) -> &ControllerConfig {
         &self.config

@@ -361,6 +361,65 @@ impl Device {
         })
     }
 
+    /// This device with its kinematics replaced by K = A⁻¹B = `k` (for example an estimate
+    /// identified in flight, [`crate::estimator`]).
+    ///
+    /// Only K enters the kinematics: H = 0 (eq. 5) gives ω0 = −K θ̇r, and eq. (6), the input
+    /// transformation of eq. (7) and the rotor speeds all follow from it (docs/theory.md §6).
+    /// The model keeps this device's A and takes B = A K, so that A⁻¹B = K exactly; n, A n
+    /// and c (docs/theory.md §2) are derived from that B as [`Device::new`] derives them. The
+    /// bodies, the mass and the actuator limits stay (the axial inertias that turn torques
+    /// into accelerations are the bodies'). Fails with [`Error::InvalidParameter`] when `k`
+    /// is not finite, is singular (a rotor that does not move the base), or makes the
+    /// rotors' momentum plane degenerate.
+    pub fn with_kinematics(&self, k: &Matrix3<f64>) -> Result<Device> {
+        if !k.iter().all(|x| x.is_finite()) {
+            return Err(Error::InvalidParameter {
+                what: "K = A^-1 B",
+                value: k.iter().copied().find(|x| !x.is_finite()).unwrap_or(0.0),
+                reason: "every entry must be finite",
+            });
+        }
+        let b = self.a * k;
+        let scale = k.column(0).norm() * k.column(1).norm() * k.column(2).norm();
+        let det = k.determinant();
+        let k_inv = k.try_inverse();
+        let Some(k_inv) = k_inv.filter(|_| scale > 0.0 && abs(det) > 1e-9 * scale) else {
+            return Err(Error::InvalidParameter {
+                what: "K = A^-1 B",
+                value: det,
+                reason: "K must be invertible: each actuator must turn the base in its own \
+                         direction (det K is zero relative to its columns' sizes)",
+            });
+        };
+        let cross = b.column(0).cross(&b.column(1));
+        if !(cross.norm() > 0.0) {
+            return Err(Error::InvalidParameter {
+                what: "K = A^-1 B",
+                value: cross.norm(),
+                reason: "rotors 1 and 2 must drive independent momentum directions",
+            });
+        }
+        let n = cross.normalize();
+        let an = self.a * n;
+        let an_norm = an.norm();
+        Ok(Device {
+            b,
+            rotor_gain: -k_inv,
+            n,
+            an,
+            an_norm,
+            d_regular: regular_d_threshold(an_norm),
+            c: n.dot(&b.column(2)),
+            ..*self
+        })
+    }
+
+    /// K = A⁻¹B (eq. 5–6): body rates from actuator speeds, ω0 = −K θ̇r.
+    pub fn kinematics_matrix(&self) -> Matrix3<f64> {
+        self.a_inv * self.b
+    }
+
     /// The paper's laptop with the body positions of docs/theory.md §5 ("paper laptop" preset).
     pub fn paper_laptop() -> Self {
         Device::new(

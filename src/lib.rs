@@ -14,14 +14,17 @@ pub mod capi;
 pub mod controller;
 mod cpu;
 pub mod device;
+pub mod estimator;
 pub mod error;
 pub mod export;
 pub mod flatness;
 pub mod flight;
 pub mod kinematics;
+pub mod lag;
 mod math;
 pub mod noise;
 pub mod plant;
+pub mod sensors;
 #[cfg(feature = "python")]
 mod python;
 #[cfg(feature = "std")]
@@ -53,5 +56,7 @@ pub mod montecarlo;
 pub mod planner;
 #[cfg(feature = "std")]
 pub mod replan;
+#[cfg(feature = "std")]
+pub mod adaptive;
 
 pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};

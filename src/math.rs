@@ -387,6 +387,11 @@ pub(crate) fn ln(x: f64) -> f64 {
     libm::log(x)
 }
 
+#[inline]
+pub(crate) fn round(x: f64) -> f64 {
+    libm::round(x)
+}
+
 /// Taylor coefficients (−1)^k/(2k+1)! and (−1)^k/(2k)! of sin δ/δ − 1 and cos δ − 1 (from
 /// k = 1) for [`sincos_step`].
 const STEP_SIN: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];

@@ -37,6 +37,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use nalgebra::Vector4;
 use rayon::prelude::*;
 
+use crate::adaptive::{simulate_adaptive, AdaptiveConfig};
 use crate::controller::{Controller, ControllerConfig};
 use crate::device::{Body, Device, Shape};
 use crate::error::Error;
@@ -44,6 +45,7 @@ use crate::noise::{Sensor, SplitMix64};
 use crate::planner::Plan;
 use crate::plant::{Actuator, Plant, PlantState};
 use crate::replan::{simulate_replanning, PlanReference, ReplanConfig};
+use crate::sensors::{AttitudeSource, SensorModel};
 use crate::sim::{simulate, SimOptions, Simulation};
 
 /// Default landing tolerance: 0.5° per angle (rad).
@@ -64,22 +66,27 @@ pub enum ControllerKind {
     /// PD on θ, φ with the plan's hinge rate, replanning from the measured state
     /// ([`crate::replan`]).
     Replan,
+    /// Replanning with the kinematics identified in flight, lag compensation, θ3 feedback
+    /// and the sensors of [`Dispersions`] ([`crate::adaptive`]).
+    Adaptive,
 }
 
 impl ControllerKind {
-    /// `"pd"` or `"replan"`.
+    /// `"pd"`, `"replan"` or `"adaptive"`.
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::Pd => "pd",
             ControllerKind::Replan => "replan",
+            ControllerKind::Adaptive => "adaptive",
         }
     }
 
-    /// From `"pd"` or `"replan"`.
+    /// From `"pd"`, `"replan"` or `"adaptive"`.
     pub fn parse(name: &str) -> Option<Self> {
         match name {
             "pd" => Some(ControllerKind::Pd),
             "replan" => Some(ControllerKind::Replan),
+            "adaptive" => Some(ControllerKind::Adaptive),
             _ => None,
         }
     }
@@ -99,6 +106,18 @@ pub struct Dispersions {
     pub lag: (f64, f64),
     /// σ of the sensor noise on (ψ, θ, φ, θ3) (rad).
     pub sensor_noise: [f64; 4],
+    /// The adaptive loop's sensors ([`ControllerKind::Adaptive`]; the other loops see the
+    /// posture with `sensor_noise`): σ of the gyro's noise per sample (rad/s), σ of its
+    /// bias per axis, drawn per run (rad/s), the encoders' speed resolution (rad/s) and
+    /// the hinge encoder's resolution (rad).
+    pub gyro_noise: f64,
+    pub gyro_bias: f64,
+    pub speed_resolution: f64,
+    pub hinge_resolution: f64,
+    /// Where the adaptive loop's attitude comes from; with [`AttitudeSource::Gyro`] the
+    /// release estimate is off by N(0, `release_error`²) per angle (rad), drawn per run.
+    pub attitude: AttitudeSource,
+    pub release_error: f64,
 }
 
 /// Why a Monte Carlo study could not run.
@@ -181,6 +200,11 @@ impl Dispersions {
         for &s in &self.sensor_noise {
             sigma_ok("sensor_noise", s)?;
         }
+        sigma_ok("gyro_noise", self.gyro_noise)?;
+        sigma_ok("gyro_bias", self.gyro_bias)?;
+        sigma_ok("speed_resolution", self.speed_resolution)?;
+        sigma_ok("hinge_resolution", self.hinge_resolution)?;
+        sigma_ok("release_error", self.release_error)?;
         let (lo, hi) = self.lag;
         if !(lo.is_finite() && hi.is_finite() && lo >= 0.0) {
             return Err(invalid(
@@ -213,6 +237,10 @@ pub struct Draw {
     pub sensor_seed: u64,
     /// Device draws rejected before this one.
     pub rejected: usize,
+    /// The gyro's bias (rad/s) and the release estimate's error on (ψ, θ, φ) (rad), drawn
+    /// after the device (the adaptive loop's sensors).
+    pub gyro_bias: [f64; 3],
+    pub release_error: [f64; 3],
 }
 
 impl Draw {
@@ -299,9 +327,19 @@ pub fn draw(
             lag,
             sensor_seed,
             rejected,
+            gyro_bias: [0.0; 3],
+            release_error: [0.0; 3],
         };
         match candidate.plant_device(nominal) {
-            Ok(_) => return Ok(candidate),
+            Ok(_) => {
+                let gyro_bias = [(); 3].map(|_| d.gyro_bias * s.normal());
+                let release_error = [(); 3].map(|_| d.release_error * s.normal());
+                return Ok(Draw {
+                    gyro_bias,
+                    release_error,
+                    ..candidate
+                });
+            }
             Err(e) => last = Some(e),
         }
     }
@@ -329,9 +367,14 @@ pub struct RunRecord {
     pub t_end: f64,
     /// Where and why the run stopped early (the model's error), if it did.
     pub stop: Option<(f64, Error)>,
-    /// Successful and failed replans (0 for the PD).
+    /// Successful and failed replans (0 for the PD); replans planned but not flown.
     pub replans: usize,
     pub replan_failures: usize,
+    pub replan_rejections: usize,
+    /// The adaptive loop's identification: |K̂ − K| / |K| at the end and the identified
+    /// time constants (s); `None` for the other loops.
+    pub k_error: Option<f64>,
+    pub time_constants: Option<[f64; 3]>,
     /// All |final error| ≤ tolerance, θ3 within limits, no stop.
     pub success: bool,
 }
@@ -486,6 +529,8 @@ pub struct MonteCarlo {
     pub config: ControllerConfig,
     /// Replanning rule (used by [`ControllerKind::Replan`]).
     pub replan: ReplanConfig,
+    /// The adaptive loop's settings (used by [`ControllerKind::Adaptive`]).
+    pub adaptive: AdaptiveConfig,
     /// RK4 steps per controller sample.
     pub substeps: usize,
 }
@@ -503,13 +548,14 @@ impl MonteCarlo {
             theta3_slack: 0.0,
             config: ControllerConfig::default(),
             replan: ReplanConfig::default(),
+            adaptive: AdaptiveConfig::default(),
             substeps: 1,
         }
     }
 
     fn controller_config(&self) -> ControllerConfig {
         ControllerConfig {
-            hinge_feedforward: self.controller == ControllerKind::Replan,
+            hinge_feedforward: self.controller != ControllerKind::Pd,
             ..self.config
         }
     }
@@ -575,7 +621,8 @@ impl MonteCarlo {
         };
         let config = self.controller_config();
         let tf = self.plan.duration();
-        let outcome: Result<(Simulation, usize, usize), Error> = match self.controller {
+        type Ident = Option<(f64, [f64; 3])>;
+        let outcome: Result<(Simulation, [usize; 3], Ident), Error> = match self.controller {
             ControllerKind::Pd => {
                 let reference = PlanReference {
                     trajectory: self.plan.trajectory,
@@ -588,7 +635,7 @@ impl MonteCarlo {
                     substeps: self.substeps,
                     sensor,
                 };
-                simulate(&mut ctrl, &plant, initial, &options).map(|s| (s, 0, 0))
+                simulate(&mut ctrl, &plant, initial, &options).map(|s| (s, [0; 3], None))
             }
             ControllerKind::Replan => simulate_replanning(
                 &self.device,
@@ -601,18 +648,47 @@ impl MonteCarlo {
                 sensor,
             )
             .map(|r| {
-                (
-                    r.simulation,
-                    r.replans.times.len(),
-                    r.replans.failures.len(),
-                )
+                let n = [r.replans.times.len(), r.replans.failures.len(), 0];
+                (r.simulation, n, None)
             }),
+            ControllerKind::Adaptive => {
+                let d = &self.dispersions;
+                let sensors = SensorModel {
+                    gyro_noise: d.gyro_noise,
+                    gyro_bias: draw.gyro_bias,
+                    speed_resolution: d.speed_resolution,
+                    hinge_resolution: d.hinge_resolution,
+                    attitude: d.attitude,
+                    attitude_noise: [d.sensor_noise[0], d.sensor_noise[1], d.sensor_noise[2]],
+                    hinge_noise: d.sensor_noise[3],
+                    release_error: draw.release_error,
+                };
+                simulate_adaptive(
+                    &self.device,
+                    &self.plan,
+                    &plant,
+                    initial,
+                    config,
+                    &self.adaptive,
+                    &sensors,
+                    draw.sensor_seed,
+                    self.substeps,
+                )
+                .map(|r| {
+                    let n = [
+                        r.replans.times.len(),
+                        r.replans.failures.len(),
+                        r.replans.rejected.len(),
+                    ];
+                    (r.simulation, n, Some((r.k_error, r.time_constants)))
+                })
+            }
         };
         let end = self.plan.maneuver.end;
         let (lo, hi) = self.plan.limits.theta3;
         let (lo, hi) = (lo - self.theta3_slack, hi + self.theta3_slack);
         let record = match outcome {
-            Ok((sim, replans, replan_failures)) => {
+            Ok((sim, [replans, replan_failures, replan_rejections], ident)) => {
                 let last = Vector4::from(*sim.record.posture.last().expect("a run has samples"));
                 let s = &sim.summary;
                 RunRecord {
@@ -626,6 +702,9 @@ impl MonteCarlo {
                     stop: sim.stopped.map(|st| (st.t, st.error)),
                     replans,
                     replan_failures,
+                    replan_rejections,
+                    k_error: ident.map(|i| i.0),
+                    time_constants: ident.map(|i| i.1),
                     success: false,
                 }
             }
@@ -642,6 +721,9 @@ impl MonteCarlo {
                 stop: Some((0.0, error)),
                 replans: 0,
                 replan_failures: 0,
+                replan_rejections: 0,
+                k_error: None,
+                time_constants: None,
                 success: false,
             },
         };

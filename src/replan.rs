@@ -94,6 +94,9 @@ pub struct ReplanStats {
     pub solve_seconds: Vec<f64>,
     /// Failed replans: time and reason.
     pub failures: Vec<(f64, String)>,
+    /// Replans that were planned but not flown (the adaptive loop's growth test,
+    /// [`crate::adaptive`]): time and reason.
+    pub rejected: Vec<(f64, String)>,
 }
 
 /// A closed-loop run with replanning.
@@ -103,11 +106,61 @@ pub struct ReplanRun {
     pub replans: ReplanStats,
 }
 
-fn invalid(what: &'static str, value: f64) -> Error {
-    Error::InvalidParameter {
-        what,
-        value,
-        reason: "must be positive and finite",
+/// `value` positive and finite (or ≥ 0 with `zero_ok`).
+pub(crate) fn positive(what: &'static str, value: f64, zero_ok: bool) -> Result<()> {
+    if value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0)) {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            what,
+            value,
+            reason: if zero_ok {
+                "must be finite and >= 0"
+            } else {
+                "must be positive and finite"
+            },
+        })
+    }
+}
+
+impl ReplanConfig {
+    /// Every field in its domain, for a controller sampled every `sample_time` (s).
+    pub fn validate(&self, sample_time: f64) -> Result<()> {
+        positive("replan period", self.period, false)?;
+        positive("replan min_remaining", self.min_remaining, false)?;
+        if self.period < sample_time {
+            return Err(Error::InvalidParameter {
+                what: "replan period",
+                value: self.period,
+                reason: "must be at least the controller's sample time (one replan per sample at most)",
+            });
+        }
+        positive("replan theta3_margin", self.theta3_margin, true)?;
+        if !(self.stop_fraction.is_finite() && (0.0..1.0).contains(&self.stop_fraction)) {
+            return Err(Error::InvalidParameter {
+                what: "replan stop_fraction",
+                value: self.stop_fraction,
+                reason: "must be in [0, 1)",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The limits of a replan from `measured`: the plan's, with θ3 kept `theta3_margin` inside
+/// its range (less on a side where the measured or final θ3 is closer to the limit).
+pub(crate) fn replan_limits(
+    plan: &Plan,
+    measured: &Vector4<f64>,
+    replan: &ReplanConfig,
+) -> planner::Limits {
+    let (lo, hi) = plan.limits.theta3;
+    let end = plan.maneuver.end[3];
+    let (a, b) = (measured[3].min(end), measured[3].max(end));
+    let margin = replan.theta3_margin.min(0.25 * (hi - lo));
+    planner::Limits {
+        theta3: ((lo + margin).min(a), (hi - margin).max(b)),
+        ..plan.limits
     }
 }
 
@@ -124,35 +177,7 @@ pub fn simulate_replanning(
     substeps: usize,
     sensor: Option<Sensor>,
 ) -> Result<ReplanRun> {
-    for (what, v) in [
-        ("replan period", replan.period),
-        ("replan min_remaining", replan.min_remaining),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(invalid(what, v));
-        }
-    }
-    if replan.period < config.sample_time {
-        return Err(Error::InvalidParameter {
-            what: "replan period",
-            value: replan.period,
-            reason: "must be at least the controller's sample time (one replan per sample at most)",
-        });
-    }
-    if !(replan.theta3_margin.is_finite() && replan.theta3_margin >= 0.0) {
-        return Err(Error::InvalidParameter {
-            what: "replan theta3_margin",
-            value: replan.theta3_margin,
-            reason: "must be finite and >= 0",
-        });
-    }
-    if !(replan.stop_fraction.is_finite() && (0.0..1.0).contains(&replan.stop_fraction)) {
-        return Err(Error::InvalidParameter {
-            what: "replan stop_fraction",
-            value: replan.stop_fraction,
-            reason: "must be in [0, 1)",
-        });
-    }
+    replan.validate(config.sample_time)?;
     let tf = plan.duration();
     let stop = replan.min_remaining.max(replan.stop_fraction * tf);
     let reference = PlanReference {
@@ -186,13 +211,7 @@ pub fn simulate_replanning(
             start_accels: here.accels,
             end_accels: plan.maneuver.end_accels,
         };
-        let (lo, hi) = plan.limits.theta3;
-        let (a, b) = (measured[3].min(m.end[3]), measured[3].max(m.end[3]));
-        let margin = replan.theta3_margin.min(0.25 * (hi - lo));
-        let limits = planner::Limits {
-            theta3: ((lo + margin).min(a), (hi - margin).max(b)),
-            ..plan.limits
-        };
+        let limits = replan_limits(plan, measured, replan);
         let clock = Instant::now();
         let replanned = planner::replan(
             model,

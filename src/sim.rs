@@ -199,7 +199,7 @@ where
     })
 }
 
-fn summarise<R: Reference>(
+pub(crate) fn summarise<R: Reference>(
     controller: &Controller<R>,
     rec: &Record,
     [peak_momentum, peak_model_momentum]: [f64; 2],

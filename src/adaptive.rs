@@ -1,0 +1,341 @@
+//! The adaptive closed loop (std): replanning with kinematics identified in flight, actuator
+//! lag compensated, real sensors.
+//!
+//! Replanning with the nominal model cannot land a device whose model is off by a few
+//! percent, and a lagging servo does not follow the commands fed forward to it
+//! ([`crate::replan`]). This loop adds, every sample:
+//!
+//! 1. **Measurements only** ([`crate::sensors`]): the attitude (integrated from the gyro, or
+//!    measured), the hinge encoder's θ3, the gyro's ω0 and the encoders' actuator speeds.
+//! 2. **Identification** ([`crate::estimator`]): (ω0, θ̇r) update the estimate of
+//!    K = A⁻¹B (eq. 5–6) and of the gyro bias. Once the estimate is trusted, every replan
+//!    and the controller use the model [`Device::with_kinematics`] of it.
+//! 3. **Lag compensation** ([`crate::lag`]): the command is led by τ̂ ⊙ ṙ, ṙ the rate of the
+//!    plan's actuator speeds at the sample's midpoint, with τ̂ identified from the commanded
+//!    and measured speeds.
+//! 4. **θ3 feedback**: the hinge is actuated directly, so its command gets
+//!    `hinge_gain` · (θ3 of the plan − θ3 predicted at the midpoint): θ3 stays on the plan
+//!    between replans and after the last one.
+//! 5. **Verified-or-keep replans**: a replan is [`planner::replan`] (verified on the dense
+//!    grid like any plan) from the measured state; it is flown only if its peak actuator
+//!    speeds are at most `max_growth` times those left in the current plan (or within the
+//!    plan's limits, where the current plan's are smaller). A failed or rejected replan keeps
+//!    the current plan.
+//!
+//! # The end game
+//!
+//! A replan over a remaining time T_r needs speeds that grow like 1/T_r for a given error, so
+//! near the end the growth test rejects the replans that would blow up, and replans stop
+//! once less than `max(min_remaining, stop_fraction · t_f, settle)` is left, where
+//! `settle` = 10 τ̂_max + 10 T: what the lead and the PD need to settle on the last plan.
+
+use std::time::Instant;
+
+use nalgebra::{Vector3, Vector4};
+
+use crate::controller::{Controller, ControllerConfig};
+use crate::device::Device;
+use crate::error::Result;
+use crate::estimator::{EstimatorConfig, Identified, KinematicsEstimator};
+use crate::kinematics::euler_rate_matrix;
+use crate::lag::{LagCompensator, LagConfig};
+use crate::planner::{self, Maneuver, Plan};
+use crate::plant::{Plant, PlantState};
+use crate::replan::{PlanReference, ReplanConfig, ReplanStats};
+use crate::sensors::{Sensors, SensorModel};
+use crate::sim::{summarise, Record, Simulation, Stop, MAX_SAMPLES, MAX_SUBSTEPS};
+use crate::trajectory::Trajectory;
+
+/// Settings of the adaptive loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdaptiveConfig {
+    /// Identification of K and the gyro bias.
+    pub estimator: EstimatorConfig,
+    /// Lead and time-constant identification.
+    pub lag: LagConfig,
+    /// Gain of the θ3 feedback (1/s). Default 20 (the paper's PD has its double pole at
+    /// −20).
+    pub hinge_gain: f64,
+    /// When to replan. Default: every 25 ms while 5 % of t_f (at least 50 ms) is left.
+    pub replan: ReplanConfig,
+    /// A replan whose peak speed on an actuator exceeds this multiple of what the current
+    /// plan still needs there is not flown. Default 1.5.
+    pub max_growth: f64,
+}
+
+impl Default for AdaptiveConfig {
+    fn default() -> Self {
+        AdaptiveConfig {
+            estimator: EstimatorConfig::default(),
+            lag: LagConfig::default(),
+            hinge_gain: 20.0,
+            replan: ReplanConfig {
+                period: 0.025,
+                min_remaining: 0.05,
+                stop_fraction: 0.05,
+                ..ReplanConfig::default()
+            },
+            max_growth: 1.5,
+        }
+    }
+}
+
+/// A run of the adaptive loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdaptiveRun {
+    pub simulation: Simulation,
+    pub replans: ReplanStats,
+    /// The last estimate of K and of the gyro bias.
+    pub identified: Identified,
+    /// |K̂ − K_plant| / |K_plant| (Frobenius) at the end.
+    pub k_error: f64,
+    /// Time from which the estimate was trusted (s), if it was.
+    pub trusted_at: Option<f64>,
+    /// The identified time constants at the end (rotor 1, rotor 2, hinge) (s).
+    pub time_constants: [f64; 3],
+}
+
+/// Peak |speed| per actuator of `trajectory` over [from, its end], on a grid of 41 points.
+fn remaining_peaks(trajectory: &Trajectory, from: f64) -> [f64; 3] {
+    let mut peaks = [0.0f64; 3];
+    let t_end = trajectory.duration;
+    for k in 0..=40 {
+        let t = from + (t_end - from) * k as f64 / 40.0;
+        if let Ok(p) = trajectory.eval(t) {
+            for i in 0..3 {
+                peaks[i] = peaks[i].max(p.rotor_speeds[i].abs());
+            }
+        }
+    }
+    peaks
+}
+
+/// Simulate `plan` on `plant` from `initial` with the adaptive loop: the controller starts on
+/// the `model` device, the sensors per `sensors` (noise seeded by `seed`), `substeps` RK4
+/// steps per sample.
+#[allow(clippy::too_many_arguments)]
+pub fn simulate_adaptive(
+    model: &Device,
+    plan: &Plan,
+    plant: &Plant,
+    initial: PlantState,
+    config: ControllerConfig,
+    adaptive: &AdaptiveConfig,
+    sensors: &SensorModel,
+    seed: u64,
+    substeps: usize,
+) -> Result<AdaptiveRun> {
+    adaptive.replan.validate(config.sample_time)?;
+    crate::replan::positive("adaptive hinge_gain", adaptive.hinge_gain, true)?;
+    crate::replan::positive("adaptive max_growth", adaptive.max_growth, false)?;
+    let dt = config.sample_time;
+    let tf = plan.duration();
+    let samples = (tf / dt).round();
+    if samples > MAX_SAMPLES as f64 || substeps == 0 || substeps > MAX_SUBSTEPS {
+        return Err(crate::error::Error::InvalidParameter {
+            what: "duration / sample_time or substeps",
+            value: samples,
+            reason: "a run has at most 1e6 samples and 1..=1000 substeps",
+        });
+    }
+    let n = samples as usize;
+    let config = ControllerConfig {
+        hinge_feedforward: true,
+        ..config
+    };
+    let mut controller = Controller::new(
+        *model,
+        PlanReference {
+            trajectory: plan.trajectory,
+            t0: 0.0,
+        },
+        config,
+        0.0,
+    )?;
+    let mut estimator = KinematicsEstimator::new(&model.kinematics_matrix(), adaptive.estimator)?;
+    let mut lag = LagCompensator::new(adaptive.lag, dt)?;
+    let mut sensors = Sensors::new(*sensors, seed)?;
+    let mut identified = estimator.estimate();
+    let mut trusted_at = None;
+    let mut current_model = *model;
+    let mut stats = ReplanStats::default();
+    let mut options = plan.options;
+    let mut next_replan = 0.0;
+    let mut rec = Record::default();
+    let mut state = initial;
+    let mut stopped = None;
+    let mut peaks = [0.0f64; 2];
+    for k in 0..=n {
+        let t = k as f64 * dt;
+        let sample = (|| -> Result<()> {
+            let rates = plant.posture_rates(&state.posture, &state.speeds)?;
+            let omega = euler_rate_matrix(state.posture[1], state.posture[2]) * rates.xyz();
+            let measured = sensors.measure(
+                &state.posture,
+                &omega,
+                &state.speeds,
+                &identified.bias,
+                dt,
+            )?;
+            estimator.update(&measured.omega, &measured.speeds);
+            lag.observe(&measured.speeds);
+            identified = estimator.estimate();
+            if identified.trusted && trusted_at.is_none() {
+                trusted_at = Some(t);
+            }
+            let tau = lag.time_constants();
+            let settle = 10.0 * tau.iter().fold(0.0f64, |m, &x| m.max(x)) + 10.0 * dt;
+            let stop = adaptive
+                .replan
+                .min_remaining
+                .max(adaptive.replan.stop_fraction * tf)
+                .max(settle);
+            if t + 0.5 * dt >= next_replan && tf - t >= stop {
+                next_replan += adaptive.replan.period;
+                if identified.trusted {
+                    match model.with_kinematics(&identified.k) {
+                        Ok(m) => {
+                            current_model = m;
+                            controller.set_device(m);
+                        }
+                        Err(e) => stats.failures.push((t, format!("identified model: {e}"))),
+                    }
+                }
+                replan_now(
+                    &current_model,
+                    plan,
+                    adaptive,
+                    &mut controller,
+                    &measured.posture,
+                    t,
+                    &mut options,
+                    &mut stats,
+                );
+            }
+            let cmd = controller.step(t, &measured.posture)?;
+            // Lead on the plan's actuator speeds and θ3 feedback, at the sample's midpoint.
+            let reference = *controller.reference();
+            let at = |s: f64| reference.trajectory.eval(s - reference.t0);
+            let (before, mid, after) = (at(t), at(t + 0.5 * dt), at(t + dt));
+            let mut sent = cmd.rotor_speeds;
+            if let (Ok(before), Ok(mid), Ok(after)) = (before, mid, after) {
+                let rate = (after.rotor_speeds - before.rotor_speeds) / dt;
+                sent = lag.lead(&sent, &rate);
+                let theta3_mid = measured.posture[3] + 0.5 * dt * cmd.rates[2];
+                sent[2] += adaptive.hinge_gain * (mid.posture[3] - theta3_mid);
+            }
+            lag.sent(&sent);
+            let speeds = plant.applied_speeds(&state, &sent);
+            let h = plant.momentum(&state.posture, &speeds)?;
+            let hm = plant.momentum_of(controller.device(), &state.posture, &speeds)?;
+            rec.t.push(t);
+            rec.posture.push(state.posture.into());
+            rec.rotor_speeds.push(speeds.into());
+            rec.commands.push(sent.into());
+            rec.flat_error.push(cmd.flat_error.into());
+            rec.momentum.push(h.h.into());
+            rec.model_momentum.push(hm.h.into());
+            rec.command_detail.push(cmd);
+            peaks[0] = peaks[0].max(h.relative());
+            peaks[1] = peaks[1].max(hm.relative());
+            if k < n {
+                state = plant.advance(&state, &sent, dt, substeps)?;
+            }
+            Ok(())
+        })();
+        if let Err(error) = sample {
+            if rec.t.is_empty() {
+                return Err(error);
+            }
+            stopped = Some(Stop { t, error });
+            break;
+        }
+    }
+    let summary = summarise(&controller, &rec, peaks);
+    let truth = plant.device().kinematics_matrix();
+    Ok(AdaptiveRun {
+        simulation: Simulation {
+            record: rec,
+            summary,
+            stopped,
+        },
+        replans: stats,
+        k_error: (identified.k - truth).norm() / truth.norm(),
+        identified,
+        trusted_at,
+        time_constants: lag.time_constants(),
+    })
+}
+
+/// One replan from the measured state on `model`, flown if verified and not worse.
+#[allow(clippy::too_many_arguments)]
+fn replan_now(
+    model: &Device,
+    plan: &Plan,
+    adaptive: &AdaptiveConfig,
+    controller: &mut Controller<PlanReference>,
+    measured: &Vector4<f64>,
+    t: f64,
+    options: &mut planner::PlanOptions,
+    stats: &mut ReplanStats,
+) {
+    let tf = plan.duration();
+    let current = *controller.reference();
+    let Ok(here) = current.trajectory.eval(t - current.t0) else {
+        stats
+            .failures
+            .push((t, "the current plan cannot be evaluated".into()));
+        return;
+    };
+    let u = controller.rates();
+    let m = Maneuver {
+        duration: tf - t,
+        start: *measured,
+        end: plan.maneuver.end,
+        start_rates: Vector3::new(u[0], u[1], here.rates[2]),
+        end_rates: plan.maneuver.end_rates,
+        start_accels: here.accels,
+        end_accels: plan.maneuver.end_accels,
+    };
+    let limits = crate::replan::replan_limits(plan, measured, &adaptive.replan);
+    let clock = Instant::now();
+    match planner::replan(
+        model,
+        &m,
+        &limits,
+        options,
+        &current.trajectory,
+        t - current.t0,
+    ) {
+        Ok(p) => {
+            let left = remaining_peaks(&current.trajectory, t - current.t0);
+            let new = p.report.peak_speeds;
+            let worse = (0..3).find(|&i| {
+                let allowed = (adaptive.max_growth * left[i])
+                    .max(plan.limits.speed[i].unwrap_or(0.0))
+                    .max(1e-9);
+                new[i] > allowed
+            });
+            if let Some(i) = worse {
+                stats.rejected.push((
+                    t,
+                    format!(
+                        "actuator {} would need {:.1} rad/s, the current plan {:.1} rad/s",
+                        i + 1,
+                        new[i],
+                        left[i]
+                    ),
+                ));
+                return;
+            }
+            stats.times.push(t);
+            stats.solve_seconds.push(clock.elapsed().as_secs_f64());
+            controller.set_reference(PlanReference {
+                trajectory: p.trajectory,
+                t0: t,
+            });
+            *options = p.options;
+        }
+        Err(e) => stats.failures.push((t, e.to_string())),
+    }
+}

@@ -1,0 +1,281 @@
+//! The sensors of a real device, `no_std`: a gyro (noise, bias), encoders on the actuators
+//! (speed resolution) and on the hinge (angle resolution), and the attitude a device knows —
+//! integrated from the gyro from its estimate at release, or (an idealisation) measured
+//! directly with noise.
+//!
+//! The controller of a real device sees only these measurements. The attitude (ψ, θ, φ)
+//! follows from the gyro by eq. (1): (ψ̇, θ̇, φ̇) = M⁻¹(θ, φ) ω0, integrated by the
+//! trapezoidal rule on the rates between two samples, with the gyro bias the estimator has
+//! found so far removed ([`crate::estimator`]).
+
+use nalgebra::{Vector3, Vector4};
+
+use crate::error::{Error, Result};
+use crate::kinematics::euler_rate_inverse;
+use crate::math::round;
+use crate::noise::Gaussian;
+
+/// Where the controller's attitude comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AttitudeSource {
+    /// (ψ, θ, φ) measured directly, with `attitude_noise` per sample (an idealisation: no
+    /// device has an attitude sensor that good in free fall). The default.
+    #[default]
+    Direct,
+    /// Integrated from the gyro from the release estimate (the true release attitude plus
+    /// `release_error`): what a device in free fall has.
+    Gyro,
+}
+
+impl AttitudeSource {
+    /// `"direct"` or `"gyro"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            AttitudeSource::Direct => "direct",
+            AttitudeSource::Gyro => "gyro",
+        }
+    }
+
+    /// From `"direct"` or `"gyro"`.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "direct" => Some(AttitudeSource::Direct),
+            "gyro" => Some(AttitudeSource::Gyro),
+            _ => None,
+        }
+    }
+}
+
+/// The sensors' specification. Angles rad, rates rad/s. The default is ideal sensors and a
+/// directly measured attitude.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorModel {
+    /// Gyro white noise, 1σ per axis and sample (rad/s).
+    pub gyro_noise: f64,
+    /// The gyro's bias over this fall (rad/s), added to every sample.
+    pub gyro_bias: [f64; 3],
+    /// Speed resolution of the actuators' encoders (rad/s): a measured speed is rounded to a
+    /// multiple of it. 0 = exact.
+    pub speed_resolution: f64,
+    /// Angle resolution of the hinge encoder (rad): the measured θ3 is rounded to a multiple
+    /// of it. 0 = exact.
+    pub hinge_resolution: f64,
+    /// Where the attitude comes from.
+    pub attitude: AttitudeSource,
+    /// With [`AttitudeSource::Direct`]: 1σ noise per angle and sample on (ψ, θ, φ) (rad).
+    pub attitude_noise: [f64; 3],
+    /// 1σ noise per sample on the hinge encoder's θ3 (rad), before its resolution.
+    pub hinge_noise: f64,
+    /// With [`AttitudeSource::Gyro`]: the release estimate's error on (ψ, θ, φ) (rad),
+    /// fixed for the fall.
+    pub release_error: [f64; 3],
+}
+
+impl Default for SensorModel {
+    fn default() -> Self {
+        SensorModel {
+            gyro_noise: 0.0,
+            gyro_bias: [0.0; 3],
+            speed_resolution: 0.0,
+            hinge_resolution: 0.0,
+            attitude: AttitudeSource::Direct,
+            attitude_noise: [0.0; 3],
+            hinge_noise: 0.0,
+            release_error: [0.0; 3],
+        }
+    }
+}
+
+impl SensorModel {
+    /// Every value finite, the noises and resolutions ≥ 0.
+    pub fn validate(&self) -> Result<()> {
+        let nonneg = [
+            ("gyro_noise", self.gyro_noise),
+            ("speed_resolution", self.speed_resolution),
+            ("hinge_resolution", self.hinge_resolution),
+            ("attitude_noise", self.attitude_noise[0]),
+            ("attitude_noise", self.attitude_noise[1]),
+            ("attitude_noise", self.attitude_noise[2]),
+            ("hinge_noise", self.hinge_noise),
+        ];
+        for (what, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    what,
+                    value: v,
+                    reason: "a sensor noise or resolution must be finite and >= 0",
+                });
+            }
+        }
+        for (what, v) in [("gyro_bias", self.gyro_bias), ("release_error", self.release_error)] {
+            if let Some(&x) = v.iter().find(|x| !x.is_finite()) {
+                return Err(Error::InvalidParameter {
+                    what,
+                    value: x,
+                    reason: "must be finite",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the controller sees at a sample.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    /// The attitude estimate and the hinge encoder's θ3: (ψ, θ, φ, θ3) (rad).
+    pub posture: Vector4<f64>,
+    /// The gyro's body rates ω0 (rad/s), bias and noise included.
+    pub omega: Vector3<f64>,
+    /// The encoders' actuator speeds (θ̇1, θ̇2, θ̇3) (rad/s).
+    pub speeds: Vector3<f64>,
+}
+
+/// The sensors of one fall: their model, their noise stream and the integrated attitude.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensors {
+    model: SensorModel,
+    noise: Gaussian,
+    /// Integrated (ψ, θ, φ) and the bias-corrected gyro rate of the last sample.
+    attitude: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+fn quantize(x: f64, step: f64) -> f64 {
+    if step > 0.0 {
+        round(x / step) * step
+    } else {
+        x
+    }
+}
+
+impl Sensors {
+    /// The sensors of `model`, their noise seeded by `seed`.
+    pub fn new(model: SensorModel, seed: u64) -> Result<Self> {
+        model.validate()?;
+        Ok(Sensors {
+            model,
+            noise: Gaussian::new(seed),
+            attitude: None,
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &SensorModel {
+        &self.model
+    }
+
+    /// Measure the true posture, body rates ω0 and actuator speeds at a sample `dt` (s)
+    /// after the previous one (ignored at the first). `bias` is the gyro bias the estimator
+    /// has found so far: the integrated attitude removes it.
+    pub fn measure(
+        &mut self,
+        posture: &Vector4<f64>,
+        omega: &Vector3<f64>,
+        speeds: &Vector3<f64>,
+        bias: &Vector3<f64>,
+        dt: f64,
+    ) -> Result<Measurement> {
+        let m = self.model;
+        let omega_m = Vector3::from_fn(|i, _| {
+            omega[i] + m.gyro_bias[i] + m.gyro_noise * self.noise.sample()
+        });
+        let speeds_m = speeds.map(|s| quantize(s, m.speed_resolution));
+        let theta3 = quantize(
+            posture[3] + m.hinge_noise * self.noise.sample(),
+            m.hinge_resolution,
+        );
+        let angles = match m.attitude {
+            AttitudeSource::Direct => {
+                Vector3::from_fn(|i, _| posture[i] + m.attitude_noise[i] * self.noise.sample())
+            }
+            AttitudeSource::Gyro => {
+                let rate = omega_m - bias;
+                let next = match self.attitude {
+                    None => posture.xyz() + Vector3::from(m.release_error),
+                    Some((q, last)) => {
+                        // Trapezoid on ω, M⁻¹ at the midpoint predicted with the last rate.
+                        let guess = q + euler_rate_inverse(q[1], q[2]) * last * (0.5 * dt);
+                        q + euler_rate_inverse(guess[1], guess[2]) * ((last + rate) * (0.5 * dt))
+                    }
+                };
+                if !next.iter().all(|x| x.is_finite()) {
+                    return Err(Error::NonFinite {
+                        what: "integrated attitude",
+                        input: next.iter().copied().find(|x| !x.is_finite()).unwrap_or(0.0),
+                    });
+                }
+                self.attitude = Some((next, rate));
+                next
+            }
+        };
+        Ok(Measurement {
+            posture: Vector4::new(angles[0], angles[1], angles[2], theta3),
+            omega: omega_m,
+            speeds: speeds_m,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::euler_rate_matrix;
+
+    /// The gyro-integrated attitude of a smooth motion converges as h² to the truth.
+    #[test]
+    fn integrated_attitude_is_second_order() {
+        let q = |t: f64| Vector3::new(0.3 * t * t, 0.2 * (3.0 * t).sin(), -0.4 * t);
+        let qd = |t: f64| Vector3::new(0.6 * t, 0.6 * (3.0 * t).cos(), -0.4);
+        let model = SensorModel {
+            attitude: AttitudeSource::Gyro,
+            ..Default::default()
+        };
+        let error = |n: usize| {
+            let dt = 1.0 / n as f64;
+            let mut s = Sensors::new(model, 1).unwrap();
+            let mut last = Vector3::zeros();
+            for k in 0..=n {
+                let t = k as f64 * dt;
+                let p = q(t);
+                let omega = euler_rate_matrix(p[1], p[2]) * qd(t);
+                let posture = Vector4::new(p[0], p[1], p[2], 0.1);
+                let m = s
+                    .measure(&posture, &omega, &Vector3::zeros(), &Vector3::zeros(), dt)
+                    .unwrap();
+                last = m.posture.xyz() - p;
+            }
+            last.amax()
+        };
+        let (e1, e2) = (error(100), error(200));
+        let order = (e1 / e2).log2();
+        assert!(order > 1.8 && order < 2.3, "order {order}, errors {e1:e} {e2:e}");
+    }
+
+    #[test]
+    fn encoders_quantize_and_the_gyro_adds_its_bias() {
+        let model = SensorModel {
+            gyro_bias: [0.01, 0.0, -0.02],
+            speed_resolution: 0.5,
+            hinge_resolution: 0.001,
+            ..Default::default()
+        };
+        let mut s = Sensors::new(model, 1).unwrap();
+        let m = s
+            .measure(
+                &Vector4::new(0.1, 0.2, 0.3, 0.40049),
+                &Vector3::new(1.0, 2.0, 3.0),
+                &Vector3::new(10.2, -3.3, 0.1),
+                &Vector3::zeros(),
+                1e-3,
+            )
+            .unwrap();
+        assert_eq!(m.speeds, Vector3::new(10.0, -3.5, 0.0));
+        assert!((m.posture[3] - 0.4).abs() < 1e-12);
+        assert_eq!(m.omega, Vector3::new(1.01, 2.0, 2.98));
+        let bad = SensorModel {
+            gyro_noise: -1.0,
+            ..Default::default()
+        };
+        assert!(Sensors::new(bad, 0).is_err());
+    }
+}
