@@ -42,7 +42,7 @@ use crate::lag::{LagCompensator, LagConfig};
 use crate::planner::{self, Maneuver, Plan};
 use crate::plant::{Plant, PlantState};
 use crate::replan::{PlanReference, ReplanConfig, ReplanStats};
-use crate::sensors::{Sensors, SensorModel};
+use crate::sensors::{AttitudeSource, PostureFilter, SensorModel, Sensors};
 use crate::sim::{summarise, Record, Simulation, Stop, MAX_SAMPLES, MAX_SUBSTEPS};
 use crate::trajectory::Trajectory;
 
@@ -61,6 +61,9 @@ pub struct AdaptiveConfig {
     /// A replan whose peak speed on an actuator exceeds this multiple of what the current
     /// plan still needs there is not flown. Default 1.5.
     pub max_growth: f64,
+    /// Gain per sample of the posture filter ([`PostureFilter`]) on a directly measured
+    /// attitude. Default 0.05 (a time constant of 20 samples).
+    pub posture_gain: f64,
 }
 
 impl Default for AdaptiveConfig {
@@ -76,6 +79,7 @@ impl Default for AdaptiveConfig {
                 ..ReplanConfig::default()
             },
             max_growth: 1.5,
+            posture_gain: 0.05,
         }
     }
 }
@@ -154,6 +158,12 @@ pub fn simulate_adaptive(
     )?;
     let mut estimator = KinematicsEstimator::new(&model.kinematics_matrix(), adaptive.estimator)?;
     let mut lag = LagCompensator::new(adaptive.lag, dt)?;
+    // An attitude integrated from the gyro has no absolute reference to blend in.
+    let gain = match sensors.attitude {
+        AttitudeSource::Direct => adaptive.posture_gain,
+        AttitudeSource::Gyro => 1.0,
+    };
+    let mut filter = PostureFilter::new(gain)?;
     let mut sensors = Sensors::new(*sensors, seed)?;
     let mut identified = estimator.estimate();
     let mut trusted_at = None;
@@ -170,7 +180,7 @@ pub fn simulate_adaptive(
         let sample = (|| -> Result<()> {
             let rates = plant.posture_rates(&state.posture, &state.speeds)?;
             let omega = euler_rate_matrix(state.posture[1], state.posture[2]) * rates.xyz();
-            let measured = sensors.measure(
+            let mut measured = sensors.measure(
                 &state.posture,
                 &omega,
                 &state.speeds,
@@ -178,6 +188,7 @@ pub fn simulate_adaptive(
                 dt,
             )?;
             estimator.update(&measured.omega, &measured.speeds);
+            measured.posture = filter.update(&measured, &identified.bias, dt);
             lag.observe(&measured.speeds);
             identified = estimator.estimate();
             if identified.trusted && trusted_at.is_none() {

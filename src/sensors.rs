@@ -216,6 +216,57 @@ impl Sensors {
     }
 }
 
+/// A complementary filter of the posture: predicted from the gyro (its bias removed) by
+/// eq. (1) and from the hinge encoder's speed, corrected toward the measured posture with
+/// `gain` per sample. The gyro is precise over short times and the measured posture over
+/// long ones: with gain α the measurement's white noise is divided by about sqrt(2/α) while
+/// a constant error decays in 1/α samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PostureFilter {
+    gain: f64,
+    /// The estimate and the rates (ψ̇, θ̇, φ̇, θ̇3) it was last predicted with.
+    state: Option<(Vector4<f64>, Vector4<f64>)>,
+}
+
+impl PostureFilter {
+    /// A filter blending `gain` ∈ (0, 1] of the measurement in per sample (1 = no filter).
+    pub fn new(gain: f64) -> Result<Self> {
+        if !(gain.is_finite() && gain > 0.0 && gain <= 1.0) {
+            return Err(Error::InvalidParameter {
+                what: "posture filter gain",
+                value: gain,
+                reason: "must be in (0, 1]",
+            });
+        }
+        Ok(PostureFilter { gain, state: None })
+    }
+
+    /// The estimate after a sample `dt` (s) after the last: `m` as measured, `bias` the gyro
+    /// bias found so far.
+    pub fn update(&mut self, m: &Measurement, bias: &Vector3<f64>, dt: f64) -> Vector4<f64> {
+        let rates = |q: &Vector4<f64>| {
+            let e = euler_rate_inverse(q[1], q[2]) * (m.omega - bias);
+            Vector4::new(e[0], e[1], e[2], m.speeds[2])
+        };
+        let estimate = match self.state {
+            None => m.posture,
+            Some((q, last)) => {
+                let guess = q + last * (0.5 * dt);
+                let now = rates(&guess);
+                let predicted = q + (last + now) * (0.5 * dt);
+                predicted + (m.posture - predicted) * self.gain
+            }
+        };
+        if estimate.iter().all(|x| x.is_finite()) {
+            self.state = Some((estimate, rates(&estimate)));
+            estimate
+        } else {
+            self.state = None;
+            m.posture
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,6 +300,38 @@ mod tests {
         let (e1, e2) = (error(100), error(200));
         let order = (e1 / e2).log2();
         assert!(order > 1.8 && order < 2.3, "order {order}, errors {e1:e} {e2:e}");
+    }
+
+    /// The filter cuts white attitude noise by about sqrt(2/α) and follows the motion.
+    #[test]
+    fn filter_cuts_the_noise_and_follows() {
+        let q = |t: f64| Vector4::new(0.3 * t * t, 0.2 * (3.0 * t).sin(), -0.4 * t, 0.5 + t);
+        let qd = |t: f64| Vector4::new(0.6 * t, 0.6 * (3.0 * t).cos(), -0.4, 1.0);
+        let sigma = 1e-3;
+        let dt = 1e-3;
+        let mut noise = Gaussian::new(5);
+        let mut filter = PostureFilter::new(0.05).unwrap();
+        let (mut raw, mut filtered) = (0.0, 0.0);
+        let n = 2000;
+        for k in 0..n {
+            let t = k as f64 * dt;
+            let p = q(t);
+            let omega = euler_rate_matrix(p[1], p[2]) * qd(t).xyz();
+            let measured = p + Vector4::from_fn(|_, _| sigma * noise.sample());
+            let m = Measurement {
+                posture: measured,
+                omega,
+                speeds: Vector3::new(0.0, 0.0, 1.0),
+            };
+            let est = filter.update(&m, &Vector3::zeros(), dt);
+            if k > 200 {
+                raw += (measured - p).norm_squared();
+                filtered += (est - p).norm_squared();
+            }
+        }
+        let gain = (raw / filtered).sqrt();
+        assert!(gain > 4.0, "noise reduced only {gain}x");
+        assert!(PostureFilter::new(0.0).is_err());
     }
 
     #[test]
