@@ -1,5 +1,6 @@
 //! Speed of the embedded loop, against the goals of the closed-loop issue: one controller
-//! step ≤ 100 ns, one RK4 plant step ≤ 150 ns, a whole 0.8 s closed loop at 1 kHz ≤ 1 ms.
+//! step ≤ 100 ns, one RK4 plant step ≤ 150 ns, a whole 0.8 s closed loop at 1 kHz ≤ 1 ms;
+//! and of the adaptive loop's own per-sample work: the estimator's update ≤ 200 ns.
 //! Each bench prints "measured vs goal" after criterion's own report.
 
 #[path = "../tests/common/mod.rs"]
@@ -10,10 +11,13 @@ use std::time::{Duration, Instant};
 
 use common::PostureReference;
 use criterion::{criterion_group, criterion_main, Criterion};
+use flatfall::estimator::{EstimatorConfig, KinematicsEstimator};
+use flatfall::lag::{LagCompensator, LagConfig};
+use flatfall::sensors::{PostureFilter, SensorModel, Sensors};
 use flatfall::{
     Controller, ControllerConfig, Device, Error, FlatJet, Plant, PlantState, Reference,
 };
-use nalgebra::Vector4;
+use nalgebra::{Vector3, Vector4};
 
 /// The test manoeuvre's flat jet tabulated every T/2: the controller's two reference
 /// evaluations per sample become lookups, so the benches time the controller, not the
@@ -143,6 +147,60 @@ fn benches(c: &mut Criterion) {
                 .unwrap(),
         );
     });
+
+    // The adaptive loop's per-sample work besides the controller: the estimator's update
+    // (four Givens rotations), the sensors, the posture filter and the lead.
+    let k_nominal = dev.kinematics_matrix();
+    let mut estimator = KinematicsEstimator::new(&k_nominal, EstimatorConfig::default()).unwrap();
+    let speeds: Vec<Vector3<f64>> = (0..steps)
+        .map(|k| r.rotor_speeds(k as f64 * 1e-3))
+        .collect();
+    let omegas: Vec<Vector3<f64>> = speeds.iter().map(|s| -(k_nominal * s)).collect();
+    let mut k = 0;
+    timed(c, "estimator update", Duration::from_nanos(200), || {
+        if k == steps {
+            k = 0;
+        }
+        black_box(estimator.update(black_box(&omegas[k]), black_box(&speeds[k])));
+        k += 1;
+    });
+    timed(c, "estimator estimate", Duration::from_micros(1), || {
+        black_box(black_box(&estimator).estimate());
+    });
+    let model = SensorModel {
+        gyro_noise: 3e-3,
+        gyro_bias: [1e-3, -1e-3, 5e-4],
+        speed_resolution: 0.1,
+        hinge_resolution: 1e-4,
+        attitude_noise: [1e-3; 3],
+        hinge_noise: 1e-3,
+        ..SensorModel::default()
+    };
+    let mut sensors = Sensors::new(model, 3).unwrap();
+    let mut filter = PostureFilter::new(0.05).unwrap();
+    let mut lag = LagCompensator::new(LagConfig::default(), 1e-3).unwrap();
+    let bias = Vector3::zeros();
+    let mut k = 0;
+    timed(
+        c,
+        "sensors + posture filter + lag update and lead",
+        Duration::from_nanos(300),
+        || {
+            if k == steps {
+                k = 0;
+            }
+            let q = samples[k].1;
+            let m = sensors
+                .measure(&q, &omegas[k], &speeds[k], &speeds[k], &bias, 1e-3)
+                .unwrap();
+            let estimate = filter.update(&m, &bias, 1e-3);
+            lag.observe(&m.speeds);
+            let c = lag.lead(&speeds[k], &m.speeds);
+            lag.sent(&c);
+            black_box((estimate, c));
+            k += 1;
+        },
+    );
 
     let mut controller = Controller::new(dev, table, config, 0.0).unwrap();
     let start = PlantState::at_rest(r.posture(0.0));

@@ -23,30 +23,8 @@ use nalgebra::Vector4;
 
 fn preset(name: &str) -> Option<Dispersions> {
     let deg = 1f64.to_radians();
-    let default = Dispersions {
-        initial_error: [0.5 * deg; 4],
-        mass_rel: 0.01,
-        com: 0.0005,
-        lag: (0.0, 1e-4),
-        sensor_noise: [0.005 * deg; 4],
-        ..Dispersions::default()
-    };
-    let realistic = Dispersions {
-        initial_error: [deg; 4],
-        mass_rel: 0.05,
-        com: 0.002,
-        lag: (0.0, 0.005),
-        sensor_noise: [0.05 * deg; 4],
-        gyro_noise: 3e-3,
-        gyro_bias: 0.1 * deg,
-        speed_resolution: 0.1,
-        hinge_resolution: 0.01 * deg,
-        attitude: AttitudeSource::Direct,
-        release_error: 0.0,
-    };
+    let realistic = Dispersions::preset("realistic")?;
     Some(match name {
-        "default" => default,
-        "realistic" => realistic,
         "lag10" => Dispersions {
             lag: (0.0, 0.010),
             ..realistic
@@ -60,7 +38,7 @@ fn preset(name: &str) -> Option<Dispersions> {
             release_error: 0.2 * deg,
             ..realistic
         },
-        _ => return None,
+        other => return Dispersions::preset(other),
     })
 }
 

@@ -6,7 +6,8 @@
 //! ([`crate::replan`]). This loop adds, every sample:
 //!
 //! 1. **Measurements only** ([`crate::sensors`]): the attitude (integrated from the gyro, or
-//!    measured), the hinge encoder's θ3, the gyro's ω0 and the encoders' actuator speeds.
+//!    measured and filtered with the gyro), the hinge encoder's θ3, the gyro's mean ω0 over
+//!    the sample and the encoders' mean and instantaneous actuator speeds.
 //! 2. **Identification** ([`crate::estimator`]): (ω0, θ̇r) update the estimate of
 //!    K = A⁻¹B (eq. 5–6) and of the gyro bias. Once the estimate is trusted, every replan
 //!    and the controller use the model [`Device::with_kinematics`] of it.
@@ -37,7 +38,6 @@ use crate::controller::{Controller, ControllerConfig};
 use crate::device::Device;
 use crate::error::Result;
 use crate::estimator::{EstimatorConfig, Identified, KinematicsEstimator};
-use crate::kinematics::euler_rate_matrix;
 use crate::lag::{LagCompensator, LagConfig};
 use crate::planner::{self, Maneuver, Plan};
 use crate::plant::{Plant, PlantState};
@@ -97,6 +97,15 @@ pub struct AdaptiveRun {
     pub trusted_at: Option<f64>,
     /// The identified time constants at the end (rotor 1, rotor 2, hinge) (s).
     pub time_constants: [f64; 3],
+}
+
+/// The actuators' travel (θ1, θ2, θ3) from `a` to `b`.
+fn travel(a: &PlantState, b: &PlantState) -> Vector3<f64> {
+    Vector3::new(
+        b.rotor_angles[0] - a.rotor_angles[0],
+        b.rotor_angles[1] - a.rotor_angles[1],
+        b.posture[3] - a.posture[3],
+    )
 }
 
 /// Peak |speed| per actuator of `trajectory` over [from, its end], on a grid of 41 points.
@@ -175,19 +184,28 @@ pub fn simulate_adaptive(
     let mut state = initial;
     let mut stopped = None;
     let mut peaks = [0.0f64; 2];
+    let k_plant = plant.device().kinematics_matrix();
+    let mut previous: Option<PlantState> = None;
     for k in 0..=n {
         let t = k as f64 * dt;
         let sample = (|| -> Result<()> {
-            let rates = plant.posture_rates(&state.posture, &state.speeds)?;
-            let omega = euler_rate_matrix(state.posture[1], state.posture[2]) * rates.xyz();
+            // The mean speeds over the last sample from the actuators' travel, and the mean
+            // body rate they give (H = 0 is linear in the speeds: ω0 = −K θ̇r).
+            let mean_speeds = match previous {
+                Some(p) => travel(&p, &state) / dt,
+                None => state.speeds,
+            };
+            previous = Some(state);
+            let omega = -(k_plant * mean_speeds);
             let mut measured = sensors.measure(
                 &state.posture,
                 &omega,
                 &state.speeds,
+                &mean_speeds,
                 &identified.bias,
                 dt,
             )?;
-            estimator.update(&measured.omega, &measured.speeds);
+            estimator.update(&measured.omega, &measured.mean_speeds);
             measured.posture = filter.update(&measured, &identified.bias, dt);
             lag.observe(&measured.speeds);
             identified = estimator.estimate();

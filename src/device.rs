@@ -370,8 +370,8 @@ impl Device {
     /// and c (docs/theory.md §2) are derived from that B as [`Device::new`] derives them. The
     /// bodies, the mass and the actuator limits stay (the axial inertias that turn torques
     /// into accelerations are the bodies'). Fails with [`Error::InvalidParameter`] when `k`
-    /// is not finite, is singular (a rotor that does not move the base), or makes the
-    /// rotors' momentum plane degenerate.
+    /// is not finite or is singular (an actuator that does not turn the base in a direction
+    /// of its own).
     pub fn with_kinematics(&self, k: &Matrix3<f64>) -> Result<Device> {
         if !k.iter().all(|x| x.is_finite()) {
             return Err(Error::InvalidParameter {
@@ -392,15 +392,8 @@ impl Device {
                          direction (det K is zero relative to its columns' sizes)",
             });
         };
-        let cross = b.column(0).cross(&b.column(1));
-        if !(cross.norm() > 0.0) {
-            return Err(Error::InvalidParameter {
-                what: "K = A^-1 B",
-                value: cross.norm(),
-                reason: "rotors 1 and 2 must drive independent momentum directions",
-            });
-        }
-        let n = cross.normalize();
+        // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
+        let n = b.column(0).cross(&b.column(1)).normalize();
         let an = self.a * n;
         let an_norm = an.norm();
         Ok(Device {

@@ -260,13 +260,11 @@ impl KinematicsEstimator {
         let rms = self.speed_squares / (self.samples.max(1) as f64);
         let x = rms.map(sqrt);
         // var(K_ij) = s_j² var_j; the rows' mean of |K̂ x|² is |K̂ x|²/3.
-        let spread: f64 = (0..3).map(|j| self.scale[j] * self.scale[j] * var[j] * rms[j]).sum();
+        let spread: f64 = (0..3)
+            .map(|j| self.scale[j] * self.scale[j] * var[j] * rms[j])
+            .sum();
         let size = (k * x).norm_squared() / 3.0;
-        let rate_rel_std = if size > 0.0 {
-            sqrt(spread / size)
-        } else {
-            1.0
-        };
+        let rate_rel_std = if size > 0.0 { sqrt(spread / size) } else { 1.0 };
         let trusted =
             self.samples >= self.config.min_samples && rate_rel_std <= self.config.trust_rel_std;
         Identified {
@@ -370,7 +368,11 @@ mod tests {
             );
         }
         // The residual scatter finds the noise level.
-        assert!((id.noise_std / sigma - 1.0).abs() < 0.15, "{}", id.noise_std);
+        assert!(
+            (id.noise_std / sigma - 1.0).abs() < 0.15,
+            "{}",
+            id.noise_std
+        );
     }
 
     #[test]

@@ -97,9 +97,13 @@ impl LagCompensator {
             });
         }
         let w = config.prior_weight;
-        let decay = config
-            .time_constants
-            .map(|tau| if tau > 0.0 { exp(-sample_time / tau) } else { 0.0 });
+        let decay = config.time_constants.map(|tau| {
+            if tau > 0.0 {
+                exp(-sample_time / tau)
+            } else {
+                0.0
+            }
+        });
         Ok(LagCompensator {
             config,
             sgh: decay.map(|d| d * w),

@@ -14,8 +14,8 @@ pub mod capi;
 pub mod controller;
 mod cpu;
 pub mod device;
-pub mod estimator;
 pub mod error;
+pub mod estimator;
 pub mod export;
 pub mod flatness;
 pub mod flight;
@@ -24,9 +24,9 @@ pub mod lag;
 mod math;
 pub mod noise;
 pub mod plant;
-pub mod sensors;
 #[cfg(feature = "python")]
 mod python;
+pub mod sensors;
 #[cfg(feature = "std")]
 pub mod sim;
 
@@ -49,6 +49,8 @@ pub mod trajectory;
 pub mod units;
 
 #[cfg(feature = "std")]
+pub mod adaptive;
+#[cfg(feature = "std")]
 pub mod budget;
 #[cfg(feature = "std")]
 pub mod montecarlo;
@@ -56,7 +58,5 @@ pub mod montecarlo;
 pub mod planner;
 #[cfg(feature = "std")]
 pub mod replan;
-#[cfg(feature = "std")]
-pub mod adaptive;
 
 pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};

@@ -189,7 +189,45 @@ fn sigma_ok(what: &'static str, v: f64) -> Result<(), MonteCarloError> {
     }
 }
 
+/// Names of the presets of [`Dispersions::preset`].
+pub const PRESETS: [&str; 2] = ["default", "realistic"];
+
 impl Dispersions {
+    /// A named set of dispersions (see [`PRESETS`]):
+    /// - `"default"`: 0.5° initial error per angle, 1 % mass, 0.5 mm centre of mass, lag
+    ///   uniform 0–0.1 ms, 0.005° sensor noise;
+    /// - `"realistic"`: 1° initial error, 5 % mass, 2 mm centre of mass, lag 0–5 ms, 0.05°
+    ///   sensor noise; for the adaptive loop a gyro with 3e-3 rad/s (0.17°/s) noise per
+    ///   sample and a bias of σ 0.1°/s per axis, speed encoders of 0.1 rad/s and a hinge
+    ///   encoder of 0.01° resolution, the attitude measured (with the 0.05° noise).
+    pub fn preset(name: &str) -> Option<Dispersions> {
+        let deg = PI / 180.0;
+        match name {
+            "default" => Some(Dispersions {
+                initial_error: [0.5 * deg; 4],
+                mass_rel: 0.01,
+                com: 0.0005,
+                lag: (0.0, 1e-4),
+                sensor_noise: [0.005 * deg; 4],
+                ..Dispersions::default()
+            }),
+            "realistic" => Some(Dispersions {
+                initial_error: [deg; 4],
+                mass_rel: 0.05,
+                com: 0.002,
+                lag: (0.0, 0.005),
+                sensor_noise: [0.05 * deg; 4],
+                gyro_noise: 3e-3,
+                gyro_bias: 0.1 * deg,
+                speed_resolution: 0.1,
+                hinge_resolution: 0.01 * deg,
+                attitude: AttitudeSource::Direct,
+                release_error: 0.0,
+            }),
+            _ => None,
+        }
+    }
+
     /// Every σ finite and ≥ 0; the lag range finite with 0 ≤ lo ≤ hi.
     pub fn validate(&self) -> Result<(), MonteCarloError> {
         for &s in &self.initial_error {

@@ -132,7 +132,8 @@ impl ReplanConfig {
             return Err(Error::InvalidParameter {
                 what: "replan period",
                 value: self.period,
-                reason: "must be at least the controller's sample time (one replan per sample at most)",
+                reason:
+                    "must be at least the controller's sample time (one replan per sample at most)",
             });
         }
         positive("replan theta3_margin", self.theta3_margin, true)?;

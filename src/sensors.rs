@@ -3,10 +3,13 @@
 //! integrated from the gyro from its estimate at release, or (an idealisation) measured
 //! directly with noise.
 //!
-//! The controller of a real device sees only these measurements. The attitude (ψ, θ, φ)
-//! follows from the gyro by eq. (1): (ψ̇, θ̇, φ̇) = M⁻¹(θ, φ) ω0, integrated by the
-//! trapezoidal rule on the rates between two samples, with the gyro bias the estimator has
-//! found so far removed ([`crate::estimator`]).
+//! The controller of a real device sees only these measurements. As an inertial unit does,
+//! the gyro reports the mean body rate over the last sample (its delta angle over the sample
+//! time), and the encoders, which count angle, the mean speed over it; a speed encoder also
+//! reports the instantaneous speed (what a servo's lag is identified from). The attitude
+//! (ψ, θ, φ) follows from the gyro by eq. (1): (ψ̇, θ̇, φ̇) = M⁻¹(θ, φ) ω0, integrated over
+//! each sample with M⁻¹ at its midpoint, with the gyro bias the estimator has found so far
+//! removed ([`crate::estimator`]).
 
 use nalgebra::{Vector3, Vector4};
 
@@ -107,7 +110,10 @@ impl SensorModel {
                 });
             }
         }
-        for (what, v) in [("gyro_bias", self.gyro_bias), ("release_error", self.release_error)] {
+        for (what, v) in [
+            ("gyro_bias", self.gyro_bias),
+            ("release_error", self.release_error),
+        ] {
             if let Some(&x) = v.iter().find(|x| !x.is_finite()) {
                 return Err(Error::InvalidParameter {
                     what,
@@ -125,10 +131,12 @@ impl SensorModel {
 pub struct Measurement {
     /// The attitude estimate and the hinge encoder's θ3: (ψ, θ, φ, θ3) (rad).
     pub posture: Vector4<f64>,
-    /// The gyro's body rates ω0 (rad/s), bias and noise included.
+    /// The gyro's mean body rate ω0 over the last sample (rad/s), bias and noise included.
     pub omega: Vector3<f64>,
-    /// The encoders' actuator speeds (θ̇1, θ̇2, θ̇3) (rad/s).
+    /// The encoders' instantaneous actuator speeds (θ̇1, θ̇2, θ̇3) (rad/s).
     pub speeds: Vector3<f64>,
+    /// The encoders' mean actuator speeds over the last sample (angle counts / T) (rad/s).
+    pub mean_speeds: Vector3<f64>,
 }
 
 /// The sensors of one fall: their model, their noise stream and the integrated attitude.
@@ -164,22 +172,24 @@ impl Sensors {
         &self.model
     }
 
-    /// Measure the true posture, body rates ω0 and actuator speeds at a sample `dt` (s)
-    /// after the previous one (ignored at the first). `bias` is the gyro bias the estimator
-    /// has found so far: the integrated attitude removes it.
+    /// Measure at a sample `dt` (s) after the previous one (ignored at the first): the true
+    /// posture, the mean body rate ω0 and the mean actuator speeds over the last sample, and
+    /// the instantaneous actuator speeds. `bias` is the gyro bias the estimator has found so
+    /// far: the integrated attitude removes it.
     pub fn measure(
         &mut self,
         posture: &Vector4<f64>,
         omega: &Vector3<f64>,
         speeds: &Vector3<f64>,
+        mean_speeds: &Vector3<f64>,
         bias: &Vector3<f64>,
         dt: f64,
     ) -> Result<Measurement> {
         let m = self.model;
-        let omega_m = Vector3::from_fn(|i, _| {
-            omega[i] + m.gyro_bias[i] + m.gyro_noise * self.noise.sample()
-        });
+        let omega_m =
+            Vector3::from_fn(|i, _| omega[i] + m.gyro_bias[i] + m.gyro_noise * self.noise.sample());
         let speeds_m = speeds.map(|s| quantize(s, m.speed_resolution));
+        let mean_speeds_m = mean_speeds.map(|s| quantize(s, m.speed_resolution));
         let theta3 = quantize(
             posture[3] + m.hinge_noise * self.noise.sample(),
             m.hinge_resolution,
@@ -192,11 +202,7 @@ impl Sensors {
                 let rate = omega_m - bias;
                 let next = match self.attitude {
                     None => posture.xyz() + Vector3::from(m.release_error),
-                    Some((q, last)) => {
-                        // Trapezoid on ω, M⁻¹ at the midpoint predicted with the last rate.
-                        let guess = q + euler_rate_inverse(q[1], q[2]) * last * (0.5 * dt);
-                        q + euler_rate_inverse(guess[1], guess[2]) * ((last + rate) * (0.5 * dt))
-                    }
+                    Some((q, _)) => midpoint_step(&q, &rate, dt),
                 };
                 if !next.iter().all(|x| x.is_finite()) {
                     return Err(Error::NonFinite {
@@ -212,20 +218,27 @@ impl Sensors {
             posture: Vector4::new(angles[0], angles[1], angles[2], theta3),
             omega: omega_m,
             speeds: speeds_m,
+            mean_speeds: mean_speeds_m,
         })
     }
 }
 
-/// A complementary filter of the posture: predicted from the gyro (its bias removed) by
-/// eq. (1) and from the hinge encoder's speed, corrected toward the measured posture with
-/// `gain` per sample. The gyro is precise over short times and the measured posture over
+/// (ψ, θ, φ) after a sample of length `dt` with mean body rate `omega`: eq. (1) with M⁻¹ at
+/// the sample's midpoint (second order in `dt`).
+fn midpoint_step(q: &Vector3<f64>, omega: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    let guess = q + euler_rate_inverse(q[1], q[2]) * omega * (0.5 * dt);
+    q + euler_rate_inverse(guess[1], guess[2]) * omega * dt
+}
+
+/// A complementary filter of the posture: predicted from the gyro's mean rate (its bias
+/// removed) by eq. (1) and from the hinge encoder's mean speed, corrected toward the
+/// measured posture with `gain` per sample. The gyro is precise over short times and the measured posture over
 /// long ones: with gain α the measurement's white noise is divided by about sqrt(2/α) while
 /// a constant error decays in 1/α samples.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PostureFilter {
     gain: f64,
-    /// The estimate and the rates (ψ̇, θ̇, φ̇, θ̇3) it was last predicted with.
-    state: Option<(Vector4<f64>, Vector4<f64>)>,
+    estimate: Option<Vector4<f64>>,
 }
 
 impl PostureFilter {
@@ -238,30 +251,33 @@ impl PostureFilter {
                 reason: "must be in (0, 1]",
             });
         }
-        Ok(PostureFilter { gain, state: None })
+        Ok(PostureFilter {
+            gain,
+            estimate: None,
+        })
     }
 
     /// The estimate after a sample `dt` (s) after the last: `m` as measured, `bias` the gyro
     /// bias found so far.
     pub fn update(&mut self, m: &Measurement, bias: &Vector3<f64>, dt: f64) -> Vector4<f64> {
-        let rates = |q: &Vector4<f64>| {
-            let e = euler_rate_inverse(q[1], q[2]) * (m.omega - bias);
-            Vector4::new(e[0], e[1], e[2], m.speeds[2])
-        };
-        let estimate = match self.state {
+        let estimate = match self.estimate {
             None => m.posture,
-            Some((q, last)) => {
-                let guess = q + last * (0.5 * dt);
-                let now = rates(&guess);
-                let predicted = q + (last + now) * (0.5 * dt);
+            Some(q) => {
+                let angles = midpoint_step(&q.xyz(), &(m.omega - bias), dt);
+                let predicted = Vector4::new(
+                    angles[0],
+                    angles[1],
+                    angles[2],
+                    q[3] + m.mean_speeds[2] * dt,
+                );
                 predicted + (m.posture - predicted) * self.gain
             }
         };
         if estimate.iter().all(|x| x.is_finite()) {
-            self.state = Some((estimate, rates(&estimate)));
+            self.estimate = Some(estimate);
             estimate
         } else {
-            self.state = None;
+            self.estimate = None;
             m.posture
         }
     }
@@ -281,6 +297,10 @@ mod tests {
             attitude: AttitudeSource::Gyro,
             ..Default::default()
         };
+        let omega = |t: f64| {
+            let p = q(t);
+            euler_rate_matrix(p[1], p[2]) * qd(t)
+        };
         let error = |n: usize| {
             let dt = 1.0 / n as f64;
             let mut s = Sensors::new(model, 1).unwrap();
@@ -288,18 +308,21 @@ mod tests {
             for k in 0..=n {
                 let t = k as f64 * dt;
                 let p = q(t);
-                let omega = euler_rate_matrix(p[1], p[2]) * qd(t);
+                // The gyro's mean rate over the last sample (Simpson's rule).
+                let mean = (omega(t - dt) + omega(t - 0.5 * dt) * 4.0 + omega(t)) / 6.0;
                 let posture = Vector4::new(p[0], p[1], p[2], 0.1);
-                let m = s
-                    .measure(&posture, &omega, &Vector3::zeros(), &Vector3::zeros(), dt)
-                    .unwrap();
+                let z = Vector3::zeros();
+                let m = s.measure(&posture, &mean, &z, &z, &z, dt).unwrap();
                 last = m.posture.xyz() - p;
             }
             last.amax()
         };
         let (e1, e2) = (error(100), error(200));
         let order = (e1 / e2).log2();
-        assert!(order > 1.8 && order < 2.3, "order {order}, errors {e1:e} {e2:e}");
+        assert!(
+            order > 1.8 && order < 2.3,
+            "order {order}, errors {e1:e} {e2:e}"
+        );
     }
 
     /// The filter cuts white attitude noise by about sqrt(2/α) and follows the motion.
@@ -313,15 +336,20 @@ mod tests {
         let mut filter = PostureFilter::new(0.05).unwrap();
         let (mut raw, mut filtered) = (0.0, 0.0);
         let n = 2000;
+        let omega = |t: f64| {
+            let p = q(t);
+            euler_rate_matrix(p[1], p[2]) * qd(t).xyz()
+        };
         for k in 0..n {
             let t = k as f64 * dt;
             let p = q(t);
-            let omega = euler_rate_matrix(p[1], p[2]) * qd(t).xyz();
+            let mean = (omega(t - dt) + omega(t - 0.5 * dt) * 4.0 + omega(t)) / 6.0;
             let measured = p + Vector4::from_fn(|_, _| sigma * noise.sample());
             let m = Measurement {
                 posture: measured,
-                omega,
+                omega: mean,
                 speeds: Vector3::new(0.0, 0.0, 1.0),
+                mean_speeds: Vector3::new(0.0, 0.0, 1.0),
             };
             let est = filter.update(&m, &Vector3::zeros(), dt);
             if k > 200 {
@@ -347,6 +375,7 @@ mod tests {
             .measure(
                 &Vector4::new(0.1, 0.2, 0.3, 0.40049),
                 &Vector3::new(1.0, 2.0, 3.0),
+                &Vector3::new(10.2, -3.3, 0.1),
                 &Vector3::new(10.2, -3.3, 0.1),
                 &Vector3::zeros(),
                 1e-3,

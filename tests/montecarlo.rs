@@ -37,6 +37,7 @@ fn dispersions() -> Dispersions {
         com: 0.002,
         lag: (0.0, 0.004),
         sensor_noise: [deg(0.01); 4],
+        ..Dispersions::default()
     }
 }
 
@@ -281,6 +282,9 @@ fn draws_follow_their_distributions_and_perturb_the_plant() {
         com: 0.003,
         lag: (0.002, 0.01),
         sensor_noise: [0.0; 4],
+        gyro_bias: 0.01,
+        release_error: 0.02,
+        ..Dispersions::default()
     };
     let dev = Device::paper_laptop();
     let n = 4000;
@@ -308,6 +312,11 @@ fn draws_follow_their_distributions_and_perturb_the_plant() {
     assert!((s - 0.003).abs() < 0.00015, "{s}");
     let (m, _) = stats(&|x| x.lag[1]);
     assert!((m - 0.006).abs() < 0.0002, "{m}");
+    // The adaptive loop's sensor draws.
+    let (_, s) = stats(&|x| x.gyro_bias[2]);
+    assert!((s - 0.01).abs() < 0.0005, "{s}");
+    let (_, s) = stats(&|x| x.release_error[0]);
+    assert!((s - 0.02).abs() < 0.001, "{s}");
     assert!(draws
         .iter()
         .all(|x| x.lag.iter().all(|&t| (0.002..=0.01).contains(&t))));

@@ -12,11 +12,14 @@ use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{deg, PostureReference};
+use flatfall::estimator::{EstimatorConfig, KinematicsEstimator};
+use flatfall::lag::{LagCompensator, LagConfig};
+use flatfall::sensors::{AttitudeSource, PostureFilter, SensorModel, Sensors};
 use flatfall::{
     Actuator, Controller, ControllerConfig, Flight, PlanImage, PlanLimits, Plant, PlantState,
     Reference, Sensor,
 };
-use nalgebra::{Vector2, Vector4};
+use nalgebra::{Vector2, Vector3, Vector4};
 
 struct Counting;
 
@@ -137,6 +140,52 @@ fn controller_and_plant_steps_do_not_allocate() {
         "policies exercised: {saturated}, {limited}"
     );
     assert_eq!(allocations, 0, "allocations during {steps} steps");
+
+    // The adaptive loop's per-sample work on the same motion: sensors, estimator, posture
+    // filter, lag identification and lead.
+    let k_nominal = dev.kinematics_matrix();
+    let mut estimator = KinematicsEstimator::new(&k_nominal, EstimatorConfig::default()).unwrap();
+    let model = SensorModel {
+        gyro_noise: 3e-3,
+        gyro_bias: [1e-3, 0.0, -1e-3],
+        speed_resolution: 0.1,
+        attitude: AttitudeSource::Gyro,
+        ..SensorModel::default()
+    };
+    let mut sensors = Sensors::new(model, 5).unwrap();
+    let mut filter = PostureFilter::new(0.05).unwrap();
+    let mut lag = LagCompensator::new(LagConfig::default(), 1e-3).unwrap();
+    let (estimates, allocations) = watched(|| {
+        let mut trusted = 0usize;
+        for k in 0..10_000 {
+            let t = (k % per_run) as f64 * 1e-3;
+            let speeds = reference.rotor_speeds(t);
+            let omega = -(k_nominal * speeds);
+            let m = sensors
+                .measure(
+                    &reference.posture(t),
+                    &omega,
+                    &speeds,
+                    &speeds,
+                    &Vector3::zeros(),
+                    1e-3,
+                )
+                .unwrap();
+            estimator.update(&m.omega, &m.speeds);
+            let id = estimator.estimate();
+            trusted += usize::from(id.trusted);
+            std::hint::black_box(filter.update(&m, &id.bias, 1e-3));
+            lag.observe(&m.speeds);
+            let c = lag.lead(&speeds, &Vector3::zeros());
+            lag.sent(&c);
+        }
+        trusted
+    });
+    assert!(estimates > 0, "the estimate was trusted at some point");
+    assert_eq!(
+        allocations, 0,
+        "allocations in the adaptive loop's sample work"
+    );
 
     // The same loop tracking a planner trajectory (its evaluation included).
     let mut controller = Controller::new(dev, reference.trajectory(), config, 0.0).unwrap();

@@ -586,7 +586,7 @@ def simulate(
     device: Device,
     plan: Plan,
     *,
-    controller: Literal["pd", "replan"] = "pd",
+    controller: Literal["pd", "replan", "adaptive"] = "pd",
     dt: float = 1e-3,
     initial_error: Sequence[float] | None = None,
     plant: Device | None = None,
@@ -603,9 +603,24 @@ def simulate(
     replan_min_remaining: float = 0.1,
     replan_stop_fraction: float = 0.15,
     replan_theta3_margin: float | None = None,
+    gyro_noise: float = 0.0,
+    gyro_bias: float | Sequence[float] | None = None,
+    speed_resolution: float = 0.0,
+    hinge_resolution: float = 0.0,
+    attitude: Literal["direct", "gyro"] = "direct",
+    release_error: float | Sequence[float] | None = None,
     partial: bool = False,
 ) -> dict[str, Any]:
     """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).
+
+    ``"adaptive"``: replanning with the kinematics K = A⁻¹B identified in flight from the
+    gyro (``gyro_noise`` rad/s, ``gyro_bias`` rad/s) and the encoders (``speed_resolution``
+    rad/s, ``hinge_resolution`` rad), the actuator lag identified and led, θ3 fed back; the
+    attitude ``"direct"`` (measured with ``sensor_noise``, filtered with the gyro) or
+    ``"gyro"`` (integrated from the release attitude off by ``release_error`` rad). Its
+    summary adds ``identified_k``, ``true_k``, ``k_error``, ``k_rel_std``,
+    ``rate_rel_std``, ``trusted_at``, ``gyro_bias_estimate``, ``time_constants`` and
+    ``true_time_constants``.
 
     ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
     plan's hinge rate, and replanning from the measured state every ``replan_period`` s
@@ -645,7 +660,7 @@ def _monte_carlo_runs(
     plan: Plan,
     indices: Sequence[int] | npt.NDArray[np.int64],
     *,
-    controller: Literal["pd", "replan"] = "pd",
+    controller: Literal["pd", "replan", "adaptive"] = "pd",
     seed: int = 0,
     tolerance: float = ...,
     theta3_slack: float = 0.0,
@@ -654,6 +669,12 @@ def _monte_carlo_runs(
     com: float = 0.0,
     lag: tuple[float, float] = (0.0, 0.0),
     sensor_noise: Sequence[float] | None = None,
+    gyro_noise: float = 0.0,
+    gyro_bias: float = 0.0,
+    speed_resolution: float = 0.0,
+    hinge_resolution: float = 0.0,
+    attitude: Literal["direct", "gyro"] = "direct",
+    release_error: float = 0.0,
     dt: float = 1e-3,
     kp: float = 400.0,
     kv: float = 40.0,
@@ -667,6 +688,10 @@ def _monte_carlo_runs(
     Every 50 ms: Ctrl-C is checked (the runs stop, KeyboardInterrupt is raised) and
     ``progress(done, total)`` is called; once more at the end. A result beyond the memory
     budget raises :class:`TooLargeError` before any run."""
+
+def _dispersion_preset(name: str) -> dict[str, Any]:
+    """The core's dispersion preset ``name`` as the keyword arguments of
+    ``_monte_carlo_runs`` (radians, SI units)."""
 
 def _monte_carlo_check_size(n: int) -> None:
     """Raise :class:`TooLargeError` if the result of ``n`` Monte Carlo runs would not fit the

@@ -10,7 +10,8 @@
     flatfall export SCENARIO.toml --out F    plan and write the plan image (bytes) that the
                                              firmware example and the C interface read
     flatfall montecarlo SCENARIO.toml -n N   landing statistics over random dispersions,
-        [--controller pd|replan|both]        PD vs replanning; writes montecarlo.json (the
+        [--controller pd|replan|adaptive|both|all] [--dispersions realistic]
+                                             PD vs replanning; writes montecarlo.json (the
         [--seed S] [--out DIR]               statistics and worst cases) and a histogram
 
 Global options: --version, --quiet (no progress or notes), --verbose (stage timings, and
@@ -31,6 +32,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
@@ -38,7 +40,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import FlatfallWarning, ParameterError, TooLargeError
-from flatfall.montecarlo import DEFAULT_DISPERSIONS, MAX_RUNS, monte_carlo
+from flatfall.montecarlo import DEFAULT_DISPERSIONS, MAX_RUNS, PRESETS, monte_carlo
 from flatfall.outputs import (
     check_json,
     deg,
@@ -534,10 +536,20 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     if not 0 <= args.seed < 2**64:
         raise ScenarioError(f"--seed must be in [0, 2**64), got {args.seed}")
-    controllers = ["pd", "replan"] if args.controller == "both" else [args.controller]
+    controllers = {
+        "both": ["pd", "replan"],
+        "all": ["pd", "replan", "adaptive"],
+    }.get(args.controller, [args.controller])
     # Every controller's results are kept to the end: refuse what would not fit, up front.
     _core._monte_carlo_check_size(args.n * len(controllers))
     spec = sc.montecarlo or MonteCarloSpec(dict(DEFAULT_DISPERSIONS))
+    if args.dispersions is not None:
+        if args.dispersions not in PRESETS:
+            raise ScenarioError(
+                f"--dispersions must name a preset ({', '.join(PRESETS)}), "
+                f"got {args.dispersions!r}"
+            )
+        spec = replace(spec, dispersions=dict(PRESETS[args.dispersions]))
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
     out.mkdir(parents=True, exist_ok=True)
     plan = _plan(sc)
@@ -776,9 +788,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--controller",
-        choices=("pd", "replan", "both"),
+        choices=("pd", "replan", "adaptive", "both", "all"),
         default="both",
-        help="the paper's PD, PD with replanning, or both (default both)",
+        help="the paper's PD, PD with replanning, the adaptive loop (identification, lag "
+        "compensation, real sensors), both = pd and replan (default), all three",
+    )
+    p.add_argument(
+        "--dispersions",
+        metavar="PRESET",
+        help="use a named set of dispersions instead of the scenario's [montecarlo] table: "
+        + ", ".join(PRESETS),
     )
     p.add_argument(
         "--seed",

@@ -30,6 +30,29 @@ that kind, ``None`` means :data:`DEFAULT_DISPERSIONS`):
     standard deviation of the measurement noise on (psi, theta, phi, theta3), degrees, every
     sample: a number (all four) or four numbers.
 
+The adaptive loop (``controller="adaptive"``) sees the sensors of a real device, with these
+keys as well (the other loops ignore them):
+
+``gyro_noise_deg_s``
+    standard deviation of the gyro's white noise per axis and sample, deg/s.
+``gyro_bias_deg_s``
+    standard deviation of the gyro's bias per axis, deg/s, drawn per run.
+``speed_resolution_rad_s``
+    resolution of the actuators' speed encoders, rad/s.
+``hinge_resolution_deg``
+    resolution of the hinge encoder, degrees.
+``attitude``
+    ``"direct"`` (the attitude is measured with ``sensor_noise_deg`` and filtered with the
+    gyro) or ``"gyro"`` (integrated from the gyro from the release estimate).
+``release_error_deg``
+    with ``attitude="gyro"``: standard deviation of the release estimate's error per angle,
+    degrees, drawn per run.
+
+``dispersions`` may also name a preset of :data:`PRESETS`: ``"default"`` (the same as
+``None``) or ``"realistic"`` (1 deg initial error, 5 % mass, 2 mm centre of mass, lag 0-5 ms,
+0.05 deg sensor noise; a 0.17 deg/s gyro with a 0.1 deg/s bias, 0.1 rad/s speed encoders, a
+0.01 deg hinge encoder).
+
 A mass or centre-of-mass draw that makes an invalid device (a mass <= 0, say) is rejected and
 drawn again from the run's stream; the count is kept (``rejected``).
 """
@@ -59,12 +82,40 @@ The lag range is short on purpose: the replanning loop feeds the plan's hinge ra
 (up to ~90 rad/s on Table I), so a hinge servo lag tau shifts theta3 by about tau times that
 rate between replans; 0-0.5 ms already costs about a degree of theta3 at landing."""
 
+REALISTIC_DISPERSIONS: dict[str, Any] = {
+    "initial_error_deg": 1.0,
+    "mass_rel": 0.05,
+    "com_m": 0.002,
+    "lag_s": (0.0, 0.005),
+    "sensor_noise_deg": 0.05,
+    "gyro_noise_deg_s": math.degrees(3e-3),
+    "gyro_bias_deg_s": 0.1,
+    "speed_resolution_rad_s": 0.1,
+    "hinge_resolution_deg": 0.01,
+    "attitude": "direct",
+}
+"""A real drop: what the adaptive loop is built for (``dispersions="realistic"``)."""
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": DEFAULT_DISPERSIONS,
+    "realistic": REALISTIC_DISPERSIONS,
+}
+"""Named dispersions: ``monte_carlo(..., dispersions="realistic")`` and
+``flatfall montecarlo SCENARIO --dispersions realistic``. The core holds the same presets
+(``flatfall._core._dispersion_preset``); a test keeps the two equal."""
+
 DISPERSION_KEYS: dict[str, str] = {
     "initial_error_deg": "sigma of the initial posture error (psi, theta, phi, theta3), deg",
     "mass_rel": "sigma of each body's relative mass error",
     "com_m": "sigma of each body's centre-of-mass offset per axis, m",
     "lag_s": "actuator time constant range (lo, hi), s, uniform per actuator",
     "sensor_noise_deg": "sigma of the sensor noise on (psi, theta, phi, theta3), deg",
+    "gyro_noise_deg_s": "sigma of the gyro's noise per axis and sample, deg/s (adaptive)",
+    "gyro_bias_deg_s": "sigma of the gyro's bias per axis, deg/s, per run (adaptive)",
+    "speed_resolution_rad_s": "resolution of the speed encoders, rad/s (adaptive)",
+    "hinge_resolution_deg": "resolution of the hinge encoder, deg (adaptive)",
+    "attitude": "'direct' (measured, filtered) or 'gyro' (integrated) (adaptive)",
+    "release_error_deg": "sigma of the release attitude estimate per angle, deg (adaptive)",
 }
 """The keys of a dispersions dict and what they mean."""
 
@@ -92,13 +143,21 @@ RUN_KEYS = (
     "stop_reason",
     "replans",
     "replan_failures",
+    "replan_rejections",
+    "k_error",
+    "time_constants",
     "initial_error",
     "mass_factor",
     "com_offset",
     "lag",
     "sensor_seed",
     "rejected",
+    "gyro_bias",
+    "release_error",
 )
+
+CONTROLLERS = ("pd", "replan", "adaptive")
+"""The closed loops :func:`monte_carlo` and :func:`flatfall.simulate` run."""
 
 
 def _real(value: Any, what: str) -> float:
@@ -147,13 +206,29 @@ def _lag(value: Any, what: str) -> tuple[float, float]:
     return (lo, hi)
 
 
-def core_dispersions(dispersions: Mapping[str, Any] | None) -> dict[str, Any]:
-    """Validate a dispersions dict (see the module docstring) and convert it to the keyword
-    arguments of the core runner, in radians and SI units. Raises ParameterError naming the
-    key and the number."""
-    d = DEFAULT_DISPERSIONS if dispersions is None else dispersions
+def resolve_dispersions(dispersions: Mapping[str, Any] | str | None) -> Mapping[str, Any]:
+    """The dispersions dict ``dispersions`` stands for: itself, a preset's (by name), or the
+    default for ``None``."""
+    if dispersions is None:
+        return DEFAULT_DISPERSIONS
+    if isinstance(dispersions, str):
+        if dispersions not in PRESETS:
+            raise ParameterError(
+                f"unknown dispersion preset {dispersions!r}; known: {', '.join(PRESETS)}"
+            )
+        return PRESETS[dispersions]
+    return dispersions
+
+
+def core_dispersions(dispersions: Mapping[str, Any] | str | None) -> dict[str, Any]:
+    """Validate a dispersions dict or preset name (see the module docstring) and convert it to
+    the keyword arguments of the core runner, in radians and SI units. Raises ParameterError
+    naming the key and the number."""
+    d = resolve_dispersions(dispersions)
     if not isinstance(d, Mapping):
-        raise ParameterError(f"dispersions must be a dict or None, got {type(d).__name__}")
+        raise ParameterError(
+            f"dispersions must be a dict, a preset name or None, got {type(d).__name__}"
+        )
     for k in d:
         if k not in DISPERSION_KEYS:
             raise ParameterError(
@@ -175,8 +250,26 @@ def core_dispersions(dispersions: Mapping[str, Any] | None) -> dict[str, Any]:
             math.radians(s)
             for s in _sigmas4(d.get("sensor_noise_deg", 0.0), name("sensor_noise_deg"))
         ),
+        "gyro_noise": math.radians(_sigma(d.get("gyro_noise_deg_s", 0.0), name("gyro_noise_deg_s"))),
+        "gyro_bias": math.radians(_sigma(d.get("gyro_bias_deg_s", 0.0), name("gyro_bias_deg_s"))),
+        "speed_resolution": _sigma(
+            d.get("speed_resolution_rad_s", 0.0), name("speed_resolution_rad_s")
+        ),
+        "hinge_resolution": math.radians(
+            _sigma(d.get("hinge_resolution_deg", 0.0), name("hinge_resolution_deg"))
+        ),
+        "attitude": _attitude(d.get("attitude", "direct"), name("attitude")),
+        "release_error": math.radians(
+            _sigma(d.get("release_error_deg", 0.0), name("release_error_deg"))
+        ),
     }
     return out
+
+
+def _attitude(value: Any, what: str) -> str:
+    if value not in ("direct", "gyro"):
+        raise ParameterError(f"{what} must be 'direct' or 'gyro', got {value!r}")
+    return str(value)
 
 
 def run_batch(
@@ -229,7 +322,7 @@ def monte_carlo(
     plan: Plan,
     n: int,
     *,
-    dispersions: Mapping[str, Any] | None = None,
+    dispersions: Mapping[str, Any] | str | None = None,
     controller: str = "pd",
     seed: int = 0,
     tolerance: float = math.radians(0.5),
@@ -247,10 +340,12 @@ def monte_carlo(
     """Run ``plan`` in closed loop ``n`` times with random dispersions.
 
     ``device`` is the nominal device (the plan's and the controller's model); each run's plant
-    is perturbed from it. ``controller`` is ``"pd"`` (the paper's flat-output PD, eq. 17-18)
-    or ``"replan"`` (PD on theta and phi with replanning from the measured state, as in
-    :func:`flatfall.simulate`). ``dispersions``: see :mod:`flatfall.montecarlo` (keys
-    ``initial_error_deg``, ``mass_rel``, ``com_m``, ``lag_s``, ``sensor_noise_deg``).
+    is perturbed from it. ``controller`` is ``"pd"`` (the paper's flat-output PD,
+    eq. 17-18), ``"replan"`` (PD on theta and phi with replanning from the measured state, as in
+    :func:`flatfall.simulate`) or ``"adaptive"`` (replanning with the kinematics identified in
+    flight, actuator lag led, theta3 fed back, from the sensors' measurements only).
+    ``dispersions``: a dict or a preset name (``"default"``, ``"realistic"``), see
+    :mod:`flatfall.montecarlo`.
 
     A run succeeds when every |landing error| <= ``tolerance`` (rad, default 0.5 deg; the
     landing error is the last posture minus the maneuver's end posture, psi wrapped to
@@ -275,9 +370,12 @@ def monte_carlo(
     Returns a dict with one row per run (in index order): ``index`` (n,), ``success``,
     ``final_error`` (n, 4) rad, ``theta3_range`` (n, 2), ``theta3_within``, ``peak_speeds``
     (n, 3) rad/s, ``t_end``, ``stopped``, ``stop_time`` (NaN if none), ``stop_reason`` (list
-    of str or None), ``replans``, ``replan_failures``; the draws ``initial_error`` (n, 4) rad,
-    ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s, ``sensor_seed``,
-    ``rejected``; and ``summary``: counts (``runs``, ``successes``, ``success_rate``,
+    of str or None), ``replans``, ``replan_failures``, ``replan_rejections`` (replans not
+    flown), ``k_error`` (adaptive: |K_identified - K| / |K| at the end, NaN otherwise),
+    ``time_constants`` (n, 3) s (adaptive: the identified lags); the draws ``initial_error``
+    (n, 4) rad, ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s,
+    ``sensor_seed``, ``rejected``, ``gyro_bias`` (n, 3) rad/s, ``release_error`` (n, 3) rad;
+    and ``summary``: counts (``runs``, ``successes``, ``success_rate``,
     ``within_tolerance``, ``theta3_within``, ``stopped``, ``rejected_draws``), the signed
     landing error's ``mean`` and ``std`` (4,), ``abs_percentiles`` (5, 4) of |landing error|
     at ``percentile_levels`` (50, 90, 95, 99, 100), and ``worst``: the ``keep_worst`` worst
@@ -293,8 +391,10 @@ def monte_carlo(
     seed = _int(seed, "seed", 0, 2**64 - 1)
     keep_worst = min(_int(keep_worst, "keep_worst", 0), n)
     substeps = _int(substeps, "substeps", 1, 1000)
-    if controller not in ("pd", "replan"):
-        raise ParameterError(f"controller must be 'pd' or 'replan', got {controller!r}")
+    if controller not in CONTROLLERS:
+        raise ParameterError(
+            f"controller must be one of {', '.join(map(repr, CONTROLLERS))}, got {controller!r}"
+        )
     tolerance = _real(tolerance, "tolerance")
     if tolerance <= 0:
         raise ParameterError(f"tolerance must be positive, got {tolerance}")
@@ -345,7 +445,7 @@ def monte_carlo(
     summary["controller"] = controller
     summary["seed"] = seed
     summary["theta3_slack"] = theta3_slack
-    summary["dispersions"] = dict(DEFAULT_DISPERSIONS if dispersions is None else dispersions)
+    summary["dispersions"] = dict(resolve_dispersions(dispersions))
     row = {int(i): k for k, i in enumerate(runs["index"])}
     summary["worst"] = [_case(device, runs, row[i], options) for i in summary["worst"]]
     runs["summary"] = summary
@@ -362,7 +462,21 @@ def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any])
         "lag": tuple(float(x) for x in runs["lag"][k]),
         "sensor_seed": int(runs["sensor_seed"][k]),
         "rejected": int(runs["rejected"][k]),
+        "gyro_bias": tuple(float(x) for x in runs["gyro_bias"][k]),
+        "release_error": tuple(float(x) for x in runs["release_error"][k]),
     }
+    adaptive = (
+        {
+            "gyro_noise": options["gyro_noise"],
+            "gyro_bias": draw["gyro_bias"],
+            "speed_resolution": options["speed_resolution"],
+            "hinge_resolution": options["hinge_resolution"],
+            "attitude": options["attitude"],
+            "release_error": draw["release_error"],
+        }
+        if options["controller"] == "adaptive"
+        else {}
+    )
     return {
         "index": int(runs["index"][k]),
         "success": bool(runs["success"][k]),
@@ -385,5 +499,6 @@ def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any])
             "actuator_lag": draw["lag"],
             "sensor_noise": sigma if any(s > 0 for s in sigma) else None,
             "seed": draw["sensor_seed"],
+            **adaptive,
         },
     }

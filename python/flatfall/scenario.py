@@ -413,9 +413,11 @@ def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec
     if not t:
         return []
     controllers = t.get("controllers", ["pd", "replan"])
-    if not isinstance(controllers, list) or not all(c in ("pd", "replan") for c in controllers):
+    if not isinstance(controllers, list) or not all(
+        c in ("pd", "replan", "adaptive") for c in controllers
+    ):
         raise r.error(
-            "simulation.controllers", f"must be a list of 'pd'/'replan', got {controllers!r}"
+            "simulation.controllers", f"must be a list of 'pd'/'replan'/'adaptive', got {controllers!r}"
         )
     err_deg = r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4)
     if any(abs(e) > 180.0 for e in err_deg):

@@ -26,6 +26,7 @@ use crate::montecarlo::{
     RunWatch, PERCENTILES,
 };
 use crate::replan::ReplanConfig;
+use crate::sensors::AttitudeSource;
 use std::sync::Arc;
 
 fn mc_error(py: Python<'_>, e: MonteCarloError) -> PyErr {
@@ -45,7 +46,7 @@ fn flat<const N: usize>(rows: impl Iterator<Item = [f64; N]>) -> Vec<f64> {
 /// more at the end. A study too large for the memory budget is a `TooLargeError` first.
 #[pyfunction]
 #[pyo3(name = "_monte_carlo_runs")]
-#[pyo3(signature = (device, plan, indices, *, controller="pd", seed=0, tolerance=crate::montecarlo::DEFAULT_TOLERANCE, theta3_slack=0.0, initial_error=None, mass_rel=0.0, com=0.0, lag=(0.0, 0.0), sensor_noise=None, dt=1e-3, kp=400.0, kv=40.0, substeps=1, threads=None, progress=None))]
+#[pyo3(signature = (device, plan, indices, *, controller="pd", seed=0, tolerance=crate::montecarlo::DEFAULT_TOLERANCE, theta3_slack=0.0, initial_error=None, mass_rel=0.0, com=0.0, lag=(0.0, 0.0), sensor_noise=None, gyro_noise=0.0, gyro_bias=0.0, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=0.0, dt=1e-3, kp=400.0, kv=40.0, substeps=1, threads=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn runs<'py>(
     py: Python<'py>,
@@ -61,6 +62,12 @@ pub(crate) fn runs<'py>(
     com: f64,
     lag: (f64, f64),
     sensor_noise: Option<&Bound<'py, PyAny>>,
+    gyro_noise: f64,
+    gyro_bias: f64,
+    speed_resolution: f64,
+    hinge_resolution: f64,
+    attitude: &str,
+    release_error: f64,
     dt: f64,
     kp: f64,
     kv: f64,
@@ -71,7 +78,13 @@ pub(crate) fn runs<'py>(
     let kind = ControllerKind::parse(controller).ok_or_else(|| {
         parameter_error(
             py,
-            format!("controller must be 'pd' or 'replan', got {controller:?}"),
+            format!("controller must be 'pd', 'replan' or 'adaptive', got {controller:?}"),
+        )
+    })?;
+    let attitude = AttitudeSource::parse(attitude).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!("attitude must be 'direct' or 'gyro', got {attitude:?}"),
         )
     })?;
     if kind == ControllerKind::Pd {
@@ -133,6 +146,12 @@ pub(crate) fn runs<'py>(
             com,
             lag,
             sensor_noise: four(sensor_noise, "sensor_noise")?,
+            gyro_noise,
+            gyro_bias,
+            speed_resolution,
+            hinge_resolution,
+            attitude,
+            release_error,
         },
         seed,
         tolerance,
@@ -246,6 +265,32 @@ fn records_to_py<'py>(py: Python<'py>, recs: &[RunRecord]) -> PyResult<Bound<'py
     d.set_item(
         "replan_failures",
         PyArray1::from_vec(py, ints(&|r| r.replan_failures as i64)),
+    )?;
+    d.set_item(
+        "replan_rejections",
+        PyArray1::from_vec(py, ints(&|r| r.replan_rejections as i64)),
+    )?;
+    let k_error: Vec<f64> = recs.iter().map(|r| r.k_error.unwrap_or(f64::NAN)).collect();
+    d.set_item("k_error", PyArray1::from_vec(py, k_error))?;
+    d.set_item(
+        "time_constants",
+        rows_to_py(
+            py,
+            n,
+            3,
+            flat(
+                recs.iter()
+                    .map(|r| r.time_constants.unwrap_or([f64::NAN; 3])),
+            ),
+        )?,
+    )?;
+    d.set_item(
+        "gyro_bias",
+        rows_to_py(py, n, 3, flat(recs.iter().map(|r| r.draw.gyro_bias)))?,
+    )?;
+    d.set_item(
+        "release_error",
+        rows_to_py(py, n, 3, flat(recs.iter().map(|r| r.draw.release_error)))?,
     )?;
     d.set_item(
         "initial_error",
@@ -398,12 +443,44 @@ pub(crate) fn plant(
         lag: [0.0; 3],
         sensor_seed: 0,
         rejected: 0,
+        gyro_bias: [0.0; 3],
+        release_error: [0.0; 3],
     };
     let inner = draw.plant_device(&device.inner)?;
     Ok(PyDevice { inner })
 }
 
+/// The core's dispersion preset `name` as the keyword arguments of `_monte_carlo_runs`
+/// (radians, SI), for the test that keeps `flatfall.montecarlo.PRESETS` equal to it.
+#[pyfunction]
+#[pyo3(name = "_dispersion_preset")]
+pub(crate) fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyDict>> {
+    let d = Dispersions::preset(name).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!(
+                "unknown dispersion preset {name:?}; known: {}",
+                crate::montecarlo::PRESETS.join(", ")
+            ),
+        )
+    })?;
+    let out = PyDict::new(py);
+    out.set_item("initial_error", d.initial_error)?;
+    out.set_item("mass_rel", d.mass_rel)?;
+    out.set_item("com", d.com)?;
+    out.set_item("lag", d.lag)?;
+    out.set_item("sensor_noise", d.sensor_noise)?;
+    out.set_item("gyro_noise", d.gyro_noise)?;
+    out.set_item("gyro_bias", d.gyro_bias)?;
+    out.set_item("speed_resolution", d.speed_resolution)?;
+    out.set_item("hinge_resolution", d.hinge_resolution)?;
+    out.set_item("attitude", d.attitude.name())?;
+    out.set_item("release_error", d.release_error)?;
+    Ok(out)
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(preset, m)?)?;
     m.add_function(wrap_pyfunction!(runs, m)?)?;
     m.add_function(wrap_pyfunction!(summary, m)?)?;
     m.add_function(wrap_pyfunction!(plant, m)?)?;

@@ -1,4 +1,5 @@
-//! Binding of the closed loop: `simulate(device, plan, controller="pd" | "replan", ...)`.
+//! Binding of the closed loop: `simulate(device, plan, controller="pd" | "replan" |
+//! "adaptive", ...)`.
 
 use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;
@@ -9,11 +10,15 @@ use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallWarning, SimulationStoppedError};
 use super::interrupt;
 use super::plan::{plan_error, PyPlan};
+use crate::adaptive::{simulate_adaptive, AdaptiveConfig};
 use crate::controller::{Controller, ControllerConfig};
 use crate::error::Error;
+use crate::estimator::Identified;
+use crate::montecarlo::ControllerKind;
 use crate::noise::Sensor;
 use crate::plant::{Actuator, Plant, PlantState};
 use crate::replan::{simulate_replanning, PlanReference, ReplanConfig, ReplanStats};
+use crate::sensors::{AttitudeSource, SensorModel};
 use crate::sim::{simulate as run_simulation, SimOptions, Simulation};
 use crate::units;
 
@@ -42,6 +47,14 @@ fn optional3(
     }
 }
 
+/// What the adaptive loop found, for the summary.
+struct Identification {
+    identified: Identified,
+    k_error: f64,
+    trusted_at: Option<f64>,
+    time_constants: [f64; 3],
+}
+
 /// Simulate a plan in closed loop: the plant integrates eq. (6) by RK4 (`substeps` per
 /// sample) under zero-order hold of the controller's rotor-speed commands, sampled every
 /// `dt` seconds.
@@ -50,7 +63,16 @@ fn optional3(
 /// plan; `"replan"` tracks with PD on theta and phi, the plan's own hinge rate, and replans
 /// from the measured state every `replan_period` s while at least
 /// max(`replan_min_remaining`, `replan_stop_fraction` * t_f) is left, keeping theta3
-/// `replan_theta3_margin` (rad, default 0.5 deg) inside its range.
+/// `replan_theta3_margin` (rad, default 0.5 deg) inside its range. `"adaptive"` replans
+/// too (every 25 ms while 5 % of t_f, at least 50 ms, is left; a replan that needs more than
+/// 1.5 times the speeds the current plan still needs is not flown), with the kinematics
+/// K = A^-1 B identified in flight from the gyro and the encoders, the actuator lag
+/// identified and led, theta3 fed back, and only the sensors' measurements: a gyro with
+/// white noise `gyro_noise` (rad/s) and bias `gyro_bias` (rad/s, a number or three),
+/// encoders of speed resolution `speed_resolution` (rad/s) and a hinge encoder of
+/// resolution `hinge_resolution` (rad); the attitude `attitude="direct"` (measured with
+/// `sensor_noise`, filtered with the gyro) or `"gyro"` (integrated from the gyro from the
+/// release attitude off by `release_error`, rad, a number or three).
 /// `initial_error` (rad) is added to the plan's start posture (psi, theta, phi, theta3);
 /// `plant` is a Device for the plant (parameter mismatch; default the plan's device);
 /// `actuator_lag` (s) first-order servo time constants and `actuator_limit` (rad/s) their
@@ -68,9 +90,9 @@ fn optional3(
 /// (`result`); with `partial=True` it returns those records with a `FlatfallWarning`
 /// (`summary["stopped"]` holds the time and the cause). Ctrl-C is checked every 50 ms.
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, partial=false))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=None, partial=false))]
 #[pyo3(
-    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, partial=False)"
+    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude=\"direct\", release_error=None, partial=False)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<'py>(
@@ -94,18 +116,27 @@ pub(crate) fn simulate<'py>(
     replan_min_remaining: f64,
     replan_stop_fraction: f64,
     replan_theta3_margin: Option<f64>,
+    gyro_noise: f64,
+    gyro_bias: Option<&Bound<'py, PyAny>>,
+    speed_resolution: f64,
+    hinge_resolution: f64,
+    attitude: &str,
+    release_error: Option<&Bound<'py, PyAny>>,
     partial: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let replanning = match controller {
-        "pd" => false,
-        "replan" => true,
-        other => {
-            return Err(parameter_error(
-                py,
-                format!("controller must be 'pd' or 'replan', got {other:?}"),
-            ))
-        }
-    };
+    let kind = ControllerKind::parse(controller).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!("controller must be 'pd', 'replan' or 'adaptive', got {controller:?}"),
+        )
+    })?;
+    let replanning = kind != ControllerKind::Pd;
+    let attitude = AttitudeSource::parse(attitude).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!("attitude must be 'direct' or 'gyro', got {attitude:?}"),
+        )
+    })?;
     let p = &plan.inner;
     if !replanning {
         p.check_flat_pd().map_err(|e| plan_error(py, e))?;
@@ -189,40 +220,79 @@ pub(crate) fn simulate<'py>(
             None => ReplanConfig::default().theta3_margin,
         },
     };
-    let plan_copy = p.clone();
-    let work = move || -> crate::error::Result<(Simulation, ReplanStats)> {
-        {
-            if replanning {
-                simulate_replanning(
-                    &model,
-                    &plan_copy,
-                    &plant,
-                    initial,
-                    config,
-                    &replan_cfg,
-                    substeps,
-                    sensor,
-                )
-                .map(|r| (r.simulation, r.replans))
-            } else {
-                let reference = PlanReference {
-                    trajectory: plan_copy.trajectory,
-                    t0: 0.0,
-                };
-                let mut ctrl = Controller::new(model, reference, config, 0.0)?;
-                let options = SimOptions {
-                    t0: 0.0,
-                    duration,
-                    substeps,
-                    sensor,
-                };
-                run_simulation(&mut ctrl, &plant, initial, &options)
-                    .map(|s| (s, ReplanStats::default()))
-            }
-        }
+    let sensors = SensorModel {
+        gyro_noise: finite(py, "gyro_noise", gyro_noise)?,
+        gyro_bias: optional3(py, gyro_bias, "gyro_bias")?.unwrap_or([0.0; 3]),
+        speed_resolution: finite(py, "speed_resolution", speed_resolution)?,
+        hinge_resolution: finite(py, "hinge_resolution", hinge_resolution)?,
+        attitude,
+        attitude_noise: [noise[0], noise[1], noise[2]],
+        hinge_noise: noise[3],
+        release_error: optional3(py, release_error, "release_error")?.unwrap_or([0.0; 3]),
     };
+    sensors.validate()?;
+    let plan_copy = p.clone();
+    let work =
+        move || -> crate::error::Result<(Simulation, ReplanStats, Option<Identification>)> {
+            {
+                if kind == ControllerKind::Adaptive {
+                    simulate_adaptive(
+                        &model,
+                        &plan_copy,
+                        &plant,
+                        initial,
+                        config,
+                        &AdaptiveConfig {
+                            replan: ReplanConfig {
+                                theta3_margin: replan_cfg.theta3_margin,
+                                ..AdaptiveConfig::default().replan
+                            },
+                            ..AdaptiveConfig::default()
+                        },
+                        &sensors,
+                        seed,
+                        substeps,
+                    )
+                    .map(|r| {
+                        let found = Identification {
+                            identified: r.identified,
+                            k_error: r.k_error,
+                            trusted_at: r.trusted_at,
+                            time_constants: r.time_constants,
+                        };
+                        (r.simulation, r.replans, Some(found))
+                    })
+                } else if replanning {
+                    simulate_replanning(
+                        &model,
+                        &plan_copy,
+                        &plant,
+                        initial,
+                        config,
+                        &replan_cfg,
+                        substeps,
+                        sensor,
+                    )
+                    .map(|r| (r.simulation, r.replans, None))
+                } else {
+                    let reference = PlanReference {
+                        trajectory: plan_copy.trajectory,
+                        t0: 0.0,
+                    };
+                    let mut ctrl = Controller::new(model, reference, config, 0.0)?;
+                    let options = SimOptions {
+                        t0: 0.0,
+                        duration,
+                        substeps,
+                        sensor,
+                    };
+                    run_simulation(&mut ctrl, &plant, initial, &options)
+                        .map(|s| (s, ReplanStats::default(), None))
+                }
+            }
+        };
     let outcome = interrupt::run(py, "simulate", work, |_| Ok(()), None)?;
-    let (sim, stats) = outcome.map_err(|e| core_error(py, e, None))?;
+    let (sim, stats, adaptive) = outcome.map_err(|e| core_error(py, e, None))?;
     let rec = &sim.record;
     let n = rec.t.len();
     let d = PyDict::new(py);
@@ -281,6 +351,28 @@ pub(crate) fn simulate<'py>(
             .map(|(t, m)| (*t, m.clone()))
             .collect::<Vec<_>>(),
     )?;
+    summary.set_item(
+        "replan_rejections",
+        stats
+            .rejected
+            .iter()
+            .map(|(t, m)| (*t, m.clone()))
+            .collect::<Vec<_>>(),
+    )?;
+    if let Some(a) = &adaptive {
+        let id = &a.identified;
+        let k_rows =
+            |k: &nalgebra::Matrix3<f64>| [0, 1, 2].map(|i| [k[(i, 0)], k[(i, 1)], k[(i, 2)]]);
+        summary.set_item("identified_k", k_rows(&id.k))?;
+        summary.set_item("true_k", k_rows(&plant_device.kinematics_matrix()))?;
+        summary.set_item("k_error", a.k_error)?;
+        summary.set_item("k_rel_std", id.k_rel_std)?;
+        summary.set_item("rate_rel_std", id.rate_rel_std)?;
+        summary.set_item("trusted_at", a.trusted_at)?;
+        summary.set_item("gyro_bias_estimate", [id.bias[0], id.bias[1], id.bias[2]])?;
+        summary.set_item("time_constants", a.time_constants)?;
+        summary.set_item("true_time_constants", lag)?;
+    }
     summary.set_item(
         "stopped",
         sim.stopped.map(|st| (st.t, st.error.to_string())),

@@ -1,0 +1,179 @@
+//! The adaptive closed loop against a plant the model does not know: identification of K,
+//! lag compensation, the verified-or-keep rule and a Monte Carlo smoke test.
+
+mod common;
+
+use flatfall::adaptive::{simulate_adaptive, AdaptiveConfig};
+use flatfall::montecarlo::{landing_error, ControllerKind, Dispersions, MonteCarlo};
+use flatfall::plant::{Actuator, Plant, PlantState};
+use flatfall::replan::simulate_replanning;
+use flatfall::sensors::SensorModel;
+use flatfall::{Body, ControllerConfig, Device, Shape};
+
+/// The paper laptop with its lid 8 % heavier and its base's centre of mass 2 mm off.
+fn heavier_lid() -> Device {
+    let b = *Device::paper_laptop().bodies();
+    let lid = Body {
+        mass: b[3].mass * 1.08,
+        ..b[3]
+    };
+    let base = Body {
+        com: [b[0].com[0] + 0.002, b[0].com[1] - 0.002, b[0].com[2]],
+        ..b[0]
+    };
+    assert!(matches!(lid.shape, Shape::Cylinder { .. }));
+    Device::new(base, b[1], b[2], lid).unwrap()
+}
+
+fn max_abs_deg(e: &[f64; 4]) -> f64 {
+    e.iter().fold(0.0f64, |m, x| m.max(x.abs())).to_degrees()
+}
+
+#[test]
+fn adaptive_lands_a_device_the_model_gets_wrong() {
+    let (dev, plan) = common::paper_plan();
+    let truth = heavier_lid();
+    let lags = [2e-3, 3e-3, 4e-3];
+    let actuators = lags.map(|tau| Actuator {
+        time_constant: tau,
+        limit: None,
+    });
+    let plant = Plant::with_actuators(truth, actuators).unwrap();
+    let start = plan.maneuver.start + nalgebra::Vector4::new(0.01, -0.01, 0.01, 0.005);
+    let initial = PlantState::at_rest(start);
+    let sensors = SensorModel {
+        gyro_noise: 3e-3,
+        gyro_bias: [1e-3, -2e-3, 1e-3],
+        speed_resolution: 0.1,
+        ..SensorModel::default()
+    };
+    let run = simulate_adaptive(
+        &dev,
+        &plan,
+        &plant,
+        initial,
+        ControllerConfig::default(),
+        &AdaptiveConfig::default(),
+        &sensors,
+        1,
+        1,
+    )
+    .unwrap();
+    assert!(run.simulation.stopped.is_none());
+    let last = nalgebra::Vector4::from(*run.simulation.record.posture.last().unwrap());
+    let adaptive = max_abs_deg(&landing_error(&last, &plan.maneuver.end));
+    assert!(adaptive < 0.5, "adaptive landed {adaptive}° off");
+    // The identification found the plant's K (to well within the nominal's 8 % error) and
+    // the lags.
+    let k_nominal = dev.kinematics_matrix();
+    let k_true = truth.kinematics_matrix();
+    let nominal_error = (k_nominal - k_true).norm() / k_true.norm();
+    assert!(
+        run.k_error < 0.1 * nominal_error,
+        "K error {} vs the nominal's {nominal_error}",
+        run.k_error
+    );
+    assert!(
+        run.trusted_at.is_some_and(|t| t < 0.5 * plan.duration()),
+        "{:?}",
+        run.trusted_at
+    );
+    for (est, tau) in run.time_constants.iter().zip(lags) {
+        assert!((est / tau - 1.0).abs() < 0.05, "{est} vs {tau}");
+    }
+    assert!((run.identified.bias - nalgebra::Vector3::new(1e-3, -2e-3, 1e-3)).amax() < 3e-4);
+
+    // Replanning with the nominal model on the same plant lands far worse.
+    let nominal = simulate_replanning(
+        &dev,
+        &plan,
+        &plant,
+        initial,
+        ControllerConfig {
+            hinge_feedforward: true,
+            ..ControllerConfig::default()
+        },
+        &flatfall::replan::ReplanConfig::default(),
+        1,
+        None,
+    )
+    .unwrap();
+    let last = nalgebra::Vector4::from(*nominal.simulation.record.posture.last().unwrap());
+    let replan = max_abs_deg(&landing_error(&last, &plan.maneuver.end));
+    assert!(
+        replan > 5.0 * adaptive,
+        "replan {replan}° vs adaptive {adaptive}°"
+    );
+}
+
+/// A replan that needs more than `max_growth` times the speeds the current plan still needs
+/// is not flown: with a growth bound below 1 every replan of a perturbed start is refused,
+/// and the loop flies the first plan to the end.
+#[test]
+fn a_worse_replan_keeps_the_current_plan() {
+    let (dev, plan) = common::paper_plan();
+    let plant = Plant::new(dev);
+    let initial =
+        PlantState::at_rest(plan.maneuver.start + nalgebra::Vector4::new(0.02, 0.0, 0.0, 0.0));
+    let strict = AdaptiveConfig {
+        max_growth: 0.2,
+        ..AdaptiveConfig::default()
+    };
+    let run = simulate_adaptive(
+        &dev,
+        &plan,
+        &plant,
+        initial,
+        ControllerConfig::default(),
+        &strict,
+        &SensorModel::default(),
+        1,
+        1,
+    )
+    .unwrap();
+    assert!(run.replans.times.is_empty(), "{:?}", run.replans.times);
+    assert!(
+        run.replans.rejected.len() >= 20,
+        "{}",
+        run.replans.rejected.len()
+    );
+    assert!(run.replans.rejected[0].1.contains("rad/s"));
+    // The default bound flies them and lands.
+    let run = simulate_adaptive(
+        &dev,
+        &plan,
+        &plant,
+        initial,
+        ControllerConfig::default(),
+        &AdaptiveConfig::default(),
+        &SensorModel::default(),
+        1,
+        1,
+    )
+    .unwrap();
+    assert!(run.replans.times.len() >= 20);
+    let last = nalgebra::Vector4::from(*run.simulation.record.posture.last().unwrap());
+    let error = max_abs_deg(&landing_error(&last, &plan.maneuver.end));
+    assert!(
+        error < 0.05,
+        "{error}° {:?}",
+        landing_error(&last, &plan.maneuver.end)
+    );
+}
+
+/// 60 runs of the realistic preset on the reversed Table I: the adaptive loop lands nearly
+/// all (at 1000 runs it landed every one, README), replanning with the nominal model few.
+#[test]
+fn monte_carlo_smoke_realistic() {
+    let (dev, plan) = common::paper_plan();
+    let study = |kind| {
+        let mut mc = MonteCarlo::new(dev, plan.clone(), kind);
+        mc.dispersions = Dispersions::preset("realistic").unwrap();
+        mc.seed = 2026;
+        mc.run(60).unwrap().aggregate
+    };
+    let adaptive = study(ControllerKind::Adaptive);
+    assert!(adaptive.success_rate >= 0.95, "{adaptive:?}");
+    let replan = study(ControllerKind::Replan);
+    assert!(replan.success_rate <= 0.5, "{replan:?}");
+}
