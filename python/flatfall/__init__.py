@@ -27,6 +27,9 @@ Main names:
   closed-loop run that stopped early) and :class:`TooLargeError` (also a ``MemoryError``: a
   result that would not fit the memory budget); :class:`FlatfallWarning` (a ``UserWarning``)
   for results to be read with care.
+- :func:`animate` -- a GIF of the device falling along a plan or a closed-loop run, the
+  target ghosted; :func:`animate_strip` -- a few of its frames as one PNG (see
+  :mod:`flatfall.animate`; the ``plot`` extra).
 - Long calls (``plan``, ``simulate``, ``monte_carlo``, ``Plan.sample`` of many times) stop
   on Ctrl-C with ``KeyboardInterrupt`` within a tenth of a second; ``monte_carlo`` takes a
   ``progress(done, total)`` callback.
@@ -58,6 +61,7 @@ from flatfall._core import (
     simulate,
     speed_limit_analysis,
 )
+from flatfall.animate import animate, animate_strip
 from flatfall.montecarlo import monte_carlo
 
 __all__ = [
@@ -78,6 +82,8 @@ __all__ = [
     "SingularityError",
     "TooLargeError",
     "__version__",
+    "animate",
+    "animate_strip",
     "check",
     "min_duration",
     "monte_carlo",

@@ -1,7 +1,8 @@
 """The flatfall command: check, plan, simulate and plot a scenario file.
 
     flatfall run SCENARIO.toml --out DIR     plan, simulate, write report.json,
-                                             trajectory.csv and the figures
+        [--animate [--frames N]]             trajectory.csv and the figures (with
+                                             --animate, animation.gif and a strip)
     flatfall check SCENARIO.toml [--out DIR] the feasibility pre-check only (with --out,
                                              the singular-set map)
     flatfall min-duration SCENARIO.toml      the shortest fall meeting the speed limits
@@ -38,6 +39,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import FlatfallWarning, ParameterError, TooLargeError
+from flatfall.animate import DEFAULT_FPS, DEFAULT_FRAMES, MAX_FRAMES, animate, animate_strip
 from flatfall.montecarlo import DEFAULT_DISPERSIONS, MAX_RUNS, monte_carlo
 from flatfall.outputs import (
     check_json,
@@ -387,6 +389,20 @@ def _range_notes(sc: Scenario, runs: dict[str, Any]) -> list[str]:
     return notes
 
 
+def _animation(out: Path, plan: _core.Plan, frames: int) -> list[str]:
+    """--animate: the GIF of the plan and its 4-frame strip (flatfall.animate), or a note
+    when matplotlib or pillow is missing."""
+    try:
+        gif = _with_progress(
+            "animation", lambda: animate(plan, out / "animation.gif", frames=frames)
+        )
+        strip = animate_strip(plan, out / "animation_strip.png")
+    except ImportError as e:
+        _console.note(f"animation skipped: {e}")
+        return []
+    return [gif.name, strip.name]
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out)
@@ -424,6 +440,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         _console.note(f"figures skipped: {e} (pip install 'flatfall[plot]' for matplotlib)")
     else:
         figures = _with_progress("figures", lambda: fig.write_all(out, sc, plan, s, runs))
+    if args.animate:
+        figures += _animation(out, plan, args.frames)
     table = [("quantity", "value")]
     table.append(
         (
@@ -766,6 +784,21 @@ def build_parser() -> argparse.ArgumentParser:
         parsers[name] = p
     parsers["run"].add_argument(
         "--out", required=True, metavar="DIR", help="output directory (created if missing)"
+    )
+    parsers["run"].add_argument(
+        "--animate",
+        action="store_true",
+        help="also write animation.gif (the device falling along the plan, the target "
+        "ghosted, time and height shown) and animation_strip.png (4 frames); needs "
+        "matplotlib and pillow",
+    )
+    parsers["run"].add_argument(
+        "--frames",
+        type=int,
+        default=DEFAULT_FRAMES,
+        metavar="N",
+        help=f"frames of animation.gif, 1..{MAX_FRAMES} (default {DEFAULT_FRAMES}, shown at "
+        f"{DEFAULT_FPS:g} per second)",
     )
     parsers["check"].add_argument(
         "--out", metavar="DIR", help="also write the singular-set map (singular_sets.png) here"
