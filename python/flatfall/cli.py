@@ -797,8 +797,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=DEFAULT_FRAMES,
         metavar="N",
-        help=f"frames of animation.gif, 1..{MAX_FRAMES} (default {DEFAULT_FRAMES}, shown at "
-        f"{DEFAULT_FPS:g} per second)",
+        help=f"with --animate: frames of animation.gif, 1..{MAX_FRAMES} (default "
+        f"{DEFAULT_FRAMES}, shown at {DEFAULT_FPS:g} per second)",
     )
     parsers["check"].add_argument(
         "--out", metavar="DIR", help="also write the singular-set map (singular_sets.png) here"

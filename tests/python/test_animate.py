@@ -6,6 +6,7 @@ import importlib.util
 import itertools
 import math
 import pathlib
+import sys
 
 import numpy as np
 import pytest
@@ -218,6 +219,14 @@ def test_bad_inputs_are_parameter_errors(paper, tmp_path, kwargs, message):
     with pytest.raises(flatfall.ParameterError, match=message):
         flatfall.animate(plan, path, **kwargs)
     assert not path.exists()
+
+
+def test_without_matplotlib_the_error_names_the_extra(paper, tmp_path, monkeypatch):
+    _, plan = paper
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    for fn, name in ((flatfall.animate, "a.gif"), (flatfall.animate_strip, "s.png")):
+        with pytest.raises(ImportError, match=r"pip install 'flatfall\[plot\]'"):
+            fn(plan, tmp_path / name)
 
 
 def test_strip_needs_an_existing_directory(paper, tmp_path):
