@@ -12,8 +12,8 @@ the base frame F0, docs/theory.md §1), at the posture (ψ, θ, φ, θ3) of that
   integrated from the rotor speeds (θ1 = θ2 = 0 at the first frame), θ3 the posture's; a spin
   marker (a radius on the end face, at least an eighth of the device's size long) shows each
   angle. The marker is drawn at each frame's angle modulo a turn, so a rotor that turns more
-  than half a turn between frames (rotor 1 of the paper's example turns ~60 rad per frame)
-  aliases; the frame's text gives the speeds;
+  than half a turn between frames aliases (rotor 1 of the paper's example turns up to 79 rad
+  between the default 48 frames); the frame's text gives the speeds;
 - body 3 also as a massless panel hinged on its axis, reaching across the base (twice the
   distance from the hinge axis to the base's centre), lying toward the base at θ3 = 0 and
   turned by θ3 about +y0 (right-handed): the model's body 3 is a body of revolution about y0
@@ -25,6 +25,8 @@ the base frame F0, docs/theory.md §1), at the posture (ψ, θ, φ, θ3) of that
 :func:`frame_geometry` computes the geometry of every frame (a pure function, no matplotlib);
 :func:`animate` writes the GIF (matplotlib's PillowWriter) and :func:`animate_strip` the PNG.
 Both need the ``plot`` extra (matplotlib, pillow): ``pip install 'flatfall[plot]'``.
+``flatfall.animate`` is the function (the package exports it); import this module's other
+names with ``from flatfall.animate import frame_geometry``.
 """
 
 from __future__ import annotations
@@ -41,11 +43,12 @@ from flatfall._core import Box, Cylinder, Device, ParameterError, Plan
 
 DEFAULT_FRAMES = 48
 """Frames of a GIF by default."""
-DEFAULT_FPS = 12.0
-"""Frames per second of a GIF by default: 48 frames play 4 s, the paper's 0.8 s fall 5× slowed."""
+DEFAULT_FPS = 10.0
+"""Frames per second of a GIF by default (0.1 s, a whole number of the GIF's hundredths): 48
+frames play 4.8 s, the paper's 0.8 s fall 6× slowed."""
 MAX_FRAMES = 600
-"""The most frames a GIF may have (about 10 kB each at the default size: the paper's example
-takes 461 kB for 48)."""
+"""The most frames a GIF may have (about 12 kB each at the default size: the paper's example
+takes 569 kB for 48)."""
 MAX_FPS = 50.0
 """GIF delays are whole hundredths of a second, and viewers slow down shorter ones."""
 STRIP_PANELS = 4
@@ -498,7 +501,7 @@ def animate(
     """Write a GIF of the device falling along ``plan``, or along a closed-loop run of it
     (``result``, what :func:`flatfall.simulate` returns), to ``path`` (``.gif``; its directory
     must exist). ``frames`` evenly spaced in time (1..MAX_FRAMES, default 48), ``fps`` frames
-    per second (in (0, 50], default 12), ``dpi`` of the 5 × 4.6 in figure (default 72:
+    per second (in (0, 50], default 10), ``dpi`` of the 5 × 4.6 in figure (default 72:
     360 × 331 pixels). What each frame draws: see the module's docstring. Returns the path.
 
     Raises ParameterError on bad frames, fps, dpi, path or result; ImportError naming
