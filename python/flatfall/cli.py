@@ -564,8 +564,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     if args.dispersions is not None:
         if args.dispersions not in PRESETS:
             raise ScenarioError(
-                f"--dispersions must name a preset ({', '.join(PRESETS)}), "
-                f"got {args.dispersions!r}"
+                f"--dispersions must name a preset ({', '.join(PRESETS)}), got {args.dispersions!r}"
             )
         spec = replace(spec, dispersions=dict(PRESETS[args.dispersions]))
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"

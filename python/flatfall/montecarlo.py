@@ -250,7 +250,9 @@ def core_dispersions(dispersions: Mapping[str, Any] | str | None) -> dict[str, A
             math.radians(s)
             for s in _sigmas4(d.get("sensor_noise_deg", 0.0), name("sensor_noise_deg"))
         ),
-        "gyro_noise": math.radians(_sigma(d.get("gyro_noise_deg_s", 0.0), name("gyro_noise_deg_s"))),
+        "gyro_noise": math.radians(
+            _sigma(d.get("gyro_noise_deg_s", 0.0), name("gyro_noise_deg_s"))
+        ),
         "gyro_bias": math.radians(_sigma(d.get("gyro_bias_deg_s", 0.0), name("gyro_bias_deg_s"))),
         "speed_resolution": _sigma(
             d.get("speed_resolution_rad_s", 0.0), name("speed_resolution_rad_s")

@@ -417,7 +417,8 @@ def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec
         c in ("pd", "replan", "adaptive") for c in controllers
     ):
         raise r.error(
-            "simulation.controllers", f"must be a list of 'pd'/'replan'/'adaptive', got {controllers!r}"
+            "simulation.controllers",
+            f"must be a list of 'pd'/'replan'/'adaptive', got {controllers!r}",
         )
     err_deg = r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4)
     if any(abs(e) > 180.0 for e in err_deg):

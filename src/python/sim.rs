@@ -370,6 +370,7 @@ pub(crate) fn simulate<'py>(
         summary.set_item("rate_rel_std", id.rate_rel_std)?;
         summary.set_item("trusted_at", a.trusted_at)?;
         summary.set_item("gyro_bias_estimate", [id.bias[0], id.bias[1], id.bias[2]])?;
+        summary.set_item("gyro_bias_std", id.bias_std)?;
         summary.set_item("time_constants", a.time_constants)?;
         summary.set_item("true_time_constants", lag)?;
     }
