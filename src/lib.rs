@@ -46,6 +46,8 @@ pub mod trajectory;
 pub mod units;
 
 #[cfg(feature = "std")]
+pub mod atlas;
+#[cfg(feature = "std")]
 pub mod budget;
 #[cfg(feature = "std")]
 pub mod montecarlo;

@@ -21,6 +21,10 @@ Main names:
   and centre-of-mass mismatch, actuator lag, sensor noise), PD vs replanning, in parallel
   over the cores or through any ``concurrent.futures.Executor`` (see
   :mod:`flatfall.montecarlo`).
+- :func:`atlas` -- a drop atlas: one plan per release posture of a grid (theta, phi, psi,
+  theta3), with per cell a typed status, the peak speeds and accelerations, the energy and
+  the shortest fall meeting the actuator limits; an ``xarray.Dataset`` (see
+  :mod:`flatfall.atlas`).
 - :class:`FlatfallError` and its subclasses :class:`SingularityError`,
   :class:`ParameterError` (also a ``ValueError``; also for angles that look like degrees),
   :class:`InfeasibleError`, :class:`ConvergenceError`, :class:`SimulationStoppedError` (a
@@ -58,6 +62,7 @@ from flatfall._core import (
     simulate,
     speed_limit_analysis,
 )
+from flatfall.atlas import atlas
 from flatfall.montecarlo import monte_carlo
 
 __all__ = [
@@ -78,6 +83,7 @@ __all__ = [
     "SingularityError",
     "TooLargeError",
     "__version__",
+    "atlas",
     "check",
     "min_duration",
     "monte_carlo",

@@ -11,6 +11,7 @@
 use pyo3::prelude::*;
 
 pub(crate) mod arrays;
+pub(crate) mod atlas;
 pub(crate) mod device;
 pub(crate) mod errors;
 pub(crate) mod interrupt;
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     plan::register(m)?;
     sim::register(m)?;
     montecarlo::register(m)?;
+    atlas::register(m)?;
     Ok(())
 }
