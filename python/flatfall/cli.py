@@ -12,6 +12,9 @@
     flatfall montecarlo SCENARIO.toml -n N   landing statistics over random dispersions,
         [--controller pd|replan|both]        PD vs replanning; writes montecarlo.json (the
         [--seed S] [--out DIR]               statistics and worst cases) and a histogram
+    flatfall atlas SCENARIO.toml --out DIR   plan the drop from every release posture of a
+        [--grid SPEC] [--scheduler ADDRESS]  grid; writes atlas.nc, atlas.csv, heat maps
+                                             and summary.txt
 
 Global options: --version, --quiet (no progress or notes), --verbose (stage timings, and
 the traceback of an internal error). The exit status is one of EXIT_CODES (printed by
@@ -38,6 +41,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import FlatfallWarning, ParameterError, TooLargeError
+from flatfall.atlas import atlas_result, heat_maps
 from flatfall.montecarlo import DEFAULT_DISPERSIONS, MAX_RUNS, monte_carlo
 from flatfall.outputs import (
     check_json,
@@ -631,6 +635,58 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_atlas(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    client = None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError as e:
+            raise ParameterError(
+                f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
+            ) from e
+        client = Client(args.scheduler)
+    bar = ProgressBar("atlas")
+    start = time.perf_counter()
+    try:
+        result = atlas_result(
+            sc.device,
+            sc.maneuver,
+            sc.limits,
+            grid=args.grid,
+            executor=client,
+            progress=bar,
+            **sc.planner,
+        )
+    finally:
+        bar.close()
+        if client is not None:
+            client.close()
+    seconds = time.perf_counter() - start
+    _console.detail(f"atlas: {result.status.size} cells in {seconds:.1f} s")
+    text = result.summary(sc.name)
+    print(textwrap.fill(text, width=100))
+    (out / "summary.txt").write_text(text + "\n")
+    written = [str(out / "summary.txt")]
+    result.write_csv(out / "atlas.csv")
+    written.append(str(out / "atlas.csv"))
+    engine = result.write_netcdf(out / "atlas.nc")
+    if engine is None:
+        _console.note("atlas.nc skipped: it needs xarray and netCDF4 or scipy (pip install 'flatfall[atlas]')")
+    else:
+        written.append(str(out / "atlas.nc"))
+    try:
+        names = heat_maps(result, out, sc.name)
+    except ImportError as e:
+        _console.note(f"figures skipped: {e} (pip install 'flatfall[plot]' for matplotlib)")
+    else:
+        written.extend(str(out / n) for n in names)
+    print("wrote " + ", ".join(written))
+    return EXIT_OK
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     image = _plan(sc).export()
@@ -704,6 +760,17 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "cases) and montecarlo_hist.png. A progress bar shows on stderr after a second; "
         "Ctrl-C stops the runs at once.",
         "example: flatfall montecarlo scenarios/paper_reversed.toml -n 1000 --seed 7",
+    ),
+    "atlas": (
+        "plan the drop from every release posture of a grid",
+        "Plan the scenario's maneuver from every release posture (theta, phi, psi, theta3) of "
+        "--grid, keeping its end posture, rates, fall and limits, and write atlas.nc "
+        "(NetCDF, with xarray), atlas.csv (one row per cell), feasible.png, "
+        "peak_rotor_speed.png, shortest_fall.png and summary.txt (the grid's coverage and "
+        "why the other cells failed, also printed). Cells run in parallel over the cores, or "
+        "on a dask cluster with --scheduler.",
+        "example: flatfall atlas scenarios/drop_from_rest.toml --out out/atlas "
+        "--grid theta=-30:30:7,phi=-30:30:7,psi=25,theta3=30",
     ),
     "export": (
         "plan and write the plan image for a microcontroller",
@@ -788,6 +855,23 @@ def build_parser() -> argparse.ArgumentParser:
         help="seed of the dispersions, in [0, 2**64) (default 0); run i depends on (S, i) only",
     )
     p.add_argument("--out", metavar="DIR", help="output directory (default out/NAME-montecarlo)")
+    p = parsers["atlas"]
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="output directory (created if missing)"
+    )
+    p.add_argument(
+        "--grid",
+        default="theta=-30:30:7,phi=-30:30:7",
+        metavar="SPEC",
+        help="release postures in degrees, KEY=VALUE items with KEY in theta, phi, psi, "
+        "theta3 and VALUE a number or LO:HI:N (default theta=-30:30:7,phi=-30:30:7; keys "
+        "left out take the scenario's start posture)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
+    )
     parsers["export"].add_argument(
         "--out", required=True, metavar="FILE", help="output file (plan image, docs/plan_format.md)"
     )
@@ -797,6 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("min-duration", cmd_min_duration),
         ("reach", cmd_reach),
         ("montecarlo", cmd_montecarlo),
+        ("atlas", cmd_atlas),
         ("export", cmd_export),
     ):
         parsers[name].set_defaults(fn=fn)
