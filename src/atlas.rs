@@ -24,7 +24,8 @@
 //!   cell is not solved. With [`Regularity::Auto`] the plan call falls back on D of one sign,
 //!   for which the bound says nothing (paths that turn back in D reach other turns), and
 //!   from rest ([`Maneuver::from_rest`]) every plan keeps D of one sign only: such cells are
-//!   always solved.
+//!   always solved (a cell whose fallback fails too is refused as the plan call refuses it,
+//!   with its first failure, which may be the bound's `psi_turn`).
 //!
 //! Cells run in parallel (rayon, in the caller's pool). A cell's result is a function of its
 //! maneuver alone ([`WarmStart::Cold`]) or of its maneuver and its predecessor along θ
