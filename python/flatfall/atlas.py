@@ -150,7 +150,8 @@ def parse_grid(spec: str) -> dict[str, np.ndarray]:
                 ) from None
             if not 1 <= n <= MAX_AXIS:
                 raise GridSpecError(
-                    f"grid spec item {item!r}: the count of {key} must be in 1..{MAX_AXIS}, got {n}",
+                    f"grid spec item {item!r}: the count of {key} must be in 1..{MAX_AXIS}, "
+                    f"got {n}",
                     key,
                     value,
                 )
@@ -272,8 +273,7 @@ class AtlasResult:
             import xarray as xr
         except ImportError as e:
             raise ImportError(
-                "AtlasResult.to_dataset needs the 'xarray' package "
-                "(pip install 'flatfall[atlas]')"
+                "AtlasResult.to_dataset needs the 'xarray' package (pip install 'flatfall[atlas]')"
             ) from e
         dims = AXES
         coords = {k: (k, getattr(self, k), {"units": "rad"}) for k in AXES}
@@ -354,7 +354,9 @@ class AtlasResult:
             w = csv.writer(f)
             w.writerow(header)
             for idx in np.ndindex(*self.shape):
-                pos = [float(f"{math.degrees(getattr(self, k)[i]):.12g}") for k, i in zip(AXES, idx)]
+                pos = [
+                    float(f"{math.degrees(getattr(self, k)[i]):.12g}") for k, i in zip(AXES, idx)
+                ]
                 s = int(self.status[idx])
                 w.writerow(
                     [

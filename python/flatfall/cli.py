@@ -674,7 +674,9 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     written.append(str(out / "atlas.csv"))
     engine = result.write_netcdf(out / "atlas.nc")
     if engine is None:
-        _console.note("atlas.nc skipped: it needs xarray and netCDF4 or scipy (pip install 'flatfall[atlas]')")
+        _console.note(
+            "atlas.nc skipped: it needs xarray and netCDF4 or scipy (pip install 'flatfall[atlas]')"
+        )
     else:
         written.append(str(out / "atlas.nc"))
     try:
