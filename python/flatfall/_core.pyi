@@ -692,6 +692,41 @@ def _monte_carlo_plant(
     """The plant device of a draw: masses scaled by ``mass_factor`` (4), centres of mass
     moved by ``com_offset`` (4 × 3, m)."""
 
+# The drop atlas's cell runner behind flatfall.atlas (python/flatfall/atlas.py).
+
+ATLAS_STATUSES: list[str]
+"""The atlas's status names in code order (``ATLAS_STATUSES[code]``)."""
+
+def _atlas_cells(
+    device: Device,
+    template: Maneuver,
+    theta: Sequence[float],
+    phi: Sequence[float],
+    psi: Sequence[float],
+    theta3: Sequence[float],
+    indices: Sequence[int],
+    limits: Limits | None = None,
+    *,
+    family: Literal["angles", "flat_outputs", "sphere"] = "angles",
+    objective: Literal["energy", "peak"] = "energy",
+    samples: int = 100,
+    degree: int = 4,
+    max_iterations: int = 200,
+    regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
+    warm_start: Literal["cold", "along_theta"] = "cold",
+    threads: int | None = None,
+    progress: Callable[[int, int], object] | None = None,
+) -> dict[str, Any]:
+    """The atlas cells with these indices (row-major over the axes theta, phi, psi, theta3,
+    rad; ``template`` gives every boundary datum but the release posture), in parallel on a
+    thread pool of its own with the GIL released: a dict with ``index``, ``status`` (codes
+    of ``ATLAS_STATUSES``), ``condition`` (list of str), ``qp_solves`` (-1: solved and
+    failed, not counted), ``peak_speeds`` and ``peak_accels`` (n, 3), ``energy`` and
+    ``shortest_fall``, one row per index in the order given. Every 50 ms: Ctrl-C is checked
+    and ``progress(done, total)`` called; once more at the end. Under
+    ``warm_start="along_theta"`` the indices are runs of consecutive cells of lines of
+    theta, each run planned in order from its first cell, cold."""
+
 def _panic_guard_check() -> None:
     """Raise FlatfallError("internal error ...") from a deliberate Rust panic: the check (used
     by the tests) that a panic inside a binding never escapes as PanicException."""

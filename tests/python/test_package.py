@@ -51,7 +51,7 @@ def test_singularity_error_attributes_are_stubbed():
 
 
 # Public names implemented in Python (typed inline), by module.
-PYTHON_NAMES = {"monte_carlo": "flatfall.montecarlo"}
+PYTHON_NAMES = {"monte_carlo": "flatfall.montecarlo", "atlas": "flatfall.atlas"}
 
 
 def test_all_names_come_from_the_native_module():
