@@ -294,7 +294,8 @@ fn bad_grids_are_typed_errors_naming_the_axis() {
         f(&mut a.grid);
         a.validate().unwrap_err()
     };
-    let cases: [(&dyn Fn(&mut Grid), &str); 4] = [
+    type Edit<'a> = &'a dyn Fn(&mut Grid);
+    let cases: [(Edit, &str); 4] = [
         (&|g| g.phi.clear(), "the grid's phi axis has no values"),
         (
             &|g| g.theta3[0] = f64::NAN,
