@@ -6,7 +6,11 @@ import csv
 import importlib.util
 import math
 import pathlib
+import signal
+import subprocess
 import sys
+import textwrap
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -150,7 +154,7 @@ def test_warm_starts_along_theta_are_the_same_locally_and_in_chunks():
     )
 
 
-def test_a_dask_cluster_gives_the_local_result(table):
+def test_a_dask_cluster_gives_the_local_result(table, tmp_path):
     distributed = pytest.importorskip("distributed")
     with (
         distributed.LocalCluster(
@@ -159,7 +163,12 @@ def test_a_dask_cluster_gives_the_local_result(table):
         distributed.Client(cluster) as client,
     ):
         r = atlas_result(DEV, TABLE, grid=TABLE_GRID, executor=client, chunk_size=2, threads=1)
+        # The CLI on the same cluster, through its scheduler's address.
+        out = tmp_path / "dask"
+        argv = ["-q", "atlas", str(SCENARIO), "--out", str(out), "--grid", "theta=20,phi=-20"]
+        assert cli.main([*argv, "--scheduler", cluster.scheduler_address]) == cli.EXIT_OK
     assert_same(table, r)
+    assert "1 singular (input_transform 1)" in (out / "summary.txt").read_text()
 
 
 def test_the_dataset_and_its_files(table, tmp_path):
@@ -247,7 +256,15 @@ def test_bad_arguments():
 
 def test_from_rest_with_a_drop_height(tmp_path):
     end = (0.0, 0.0, 0.0, math.radians(15))
-    r = atlas_result(DEV, end, drop_height=1.5, grid="theta=-20,phi=-20:15:2,psi=25,theta3=30")
+    calls: list[tuple[int, int]] = []
+    r = atlas_result(
+        DEV,
+        end,
+        drop_height=1.5,
+        grid="theta=-20,phi=-20:15:2,psi=25,theta3=30",
+        progress=lambda d, n: calls.append((d, n)),
+    )
+    assert calls[-1] == (2, 2) and [d for d, _ in calls] == sorted(d for d, _ in calls)
     assert r.duration == pytest.approx(math.sqrt(2 * 1.5 / 9.81), rel=1e-15)
     assert [STATUSES[s] for s in r.status.ravel()] == ["singular", "planned"]
     m = flatfall.Maneuver(
@@ -288,3 +305,33 @@ def test_the_cli_writes_the_files(tmp_path, capsys):
     code = cli.main(["-q", "atlas", str(SCENARIO), "--out", str(out), "--grid", "theta=1:2:x"])
     assert code == cli.EXIT_BAD_INPUT
     assert "the count 'x' of theta is not an integer" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_the_atlas_within_a_cell():
+    code = """
+    import flatfall
+    dev = flatfall.Device.paper_laptop()
+    print("ready", flush=True)
+    flatfall.atlas(dev, (0, 0, 0, 0.26), drop_height=1.5, grid="theta=-30:30:40,phi=0:30:40")
+    """
+    child = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(1.0)
+        assert child.poll() is None, "the atlas ended before the interrupt"
+        sent = time.perf_counter()
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=30)
+        seconds = time.perf_counter() - sent
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.communicate()
+    assert "KeyboardInterrupt" in err, err
+    # The cells running go on for at most the grace of a second; the call raises then.
+    assert child.returncode != 0 and seconds < 1.5, (seconds, err)
