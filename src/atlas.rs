@@ -20,8 +20,10 @@
 //! - the ψ reach bound ([`crate::planner::psi_reach`]), when the cell's plan keeps
 //!   [`Regularity::FlatInverse`] without falling back on [`Regularity::DSign`] (options with
 //!   `regularity` FlatInverse, or the flat-output family): a turn that no D-monotone path
-//!   makes is [`Status::PsiUnreachable`], the plan call's `Infeasible("psi_turn")`, and the
-//!   cell is not solved. With [`Regularity::Auto`] the plan call falls back on D of one sign,
+//!   makes is [`Status::PsiUnreachable`] and the cell is not solved. The plan call solves
+//!   first and then reaches the same verdict, `Infeasible("psi_turn")`, when its failed run
+//!   misses ψf (as it must, unless it failed on another constraint first: then it says
+//!   that, and the atlas the truer thing). With [`Regularity::Auto`] the plan call falls back on D of one sign,
 //!   for which the bound says nothing (paths that turn back in D reach other turns), and
 //!   from rest ([`Maneuver::from_rest`]) every plan keeps D of one sign only: such cells are
 //!   always solved (a cell whose fallback fails too is refused as the plan call refuses it,

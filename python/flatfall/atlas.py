@@ -41,6 +41,7 @@ from __future__ import annotations
 import csv
 import math
 import numbers
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass
@@ -65,6 +66,10 @@ LEGEND = ", ".join(f"{k}: {name}" for k, name in enumerate(STATUSES))
 
 MAX_AXIS = 10_000
 """Most values of one grid axis."""
+
+MAX_CELLS = 10_000_000
+"""Most cells of one atlas (the memory budget may refuse fewer: see
+:class:`flatfall.TooLargeError`)."""
 
 DEFAULT_CHUNK = 8
 """Cells per executor chunk when ``chunk_size`` is not given (whole lines of theta under
@@ -559,7 +564,12 @@ def atlas_result(
     template = _template(end, duration, drop_height, release_rates)
     axes = grid_axes(grid, template.start)
     shape = tuple(axes[k].size for k in AXES)
-    n = int(np.prod(shape))
+    n = math.prod(shape)
+    if n > MAX_CELLS:
+        raise ParameterError(
+            f"the grid {' x '.join(map(str, shape))} (theta, phi, psi, theta3) has {n} cells; "
+            f"an atlas has at most {MAX_CELLS}"
+        )
     options: dict[str, Any] = {**planner, "warm_start": warm_start, "threads": threads}
     if warm_start == "cold":
         order = np.arange(n, dtype=np.int64)
@@ -660,8 +670,6 @@ def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     def reduce(a: np.ndarray, how: Callable[..., np.ndarray]) -> np.ndarray:
         # (x, y) after the reduction, transposed for imshow's rows = y.
         with np.errstate(all="ignore"):
-            import warnings
-
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 return how(a, axis=other).T

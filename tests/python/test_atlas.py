@@ -250,6 +250,8 @@ def test_bad_arguments():
         atlas_result(DEV, TABLE, grid="theta=20", warm_start="hot")
     with pytest.raises(TypeError, match="unexpected keyword argument 'seed'"):
         atlas_result(DEV, TABLE, grid="theta=20", seed=1)
+    with pytest.raises(flatfall.ParameterError, match="has 10000000000 cells; an atlas has at"):
+        atlas_result(DEV, TABLE, grid="theta=0:1:10000,phi=0:1:10000,psi=0:1:100")
     with pytest.raises(TypeError, match="executor must be"):
         atlas_result(DEV, TABLE, grid="theta=20", executor=object())
 
