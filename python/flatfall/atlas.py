@@ -411,7 +411,8 @@ class AtlasResult:
         grid = ", ".join(axis_text(k) for k in AXES)
         planned = self.status == 0
         text = (
-            f"{name}: {n} release postures ({grid}), fall {self.duration:.4g} s (drop height "
+            f"{name}: {n} release posture{'s' if n > 1 else ''} ({grid}), "
+            f"fall {self.duration:.4g} s (drop height "
             f"{0.5 * 9.81 * self.duration**2:.3g} m): {counts['planned']} planned "
             f"({100 * self.coverage():.1f} % of the grid)"
         )
@@ -432,8 +433,8 @@ class AtlasResult:
             rotor = np.max(self.peak_speeds[planned][:, :2], axis=1)
             text += (
                 f". Over the planned cells the larger rotor peak is {rotor.min():.4g} to "
-                f"{rotor.max():.4g} rad/s and the energy {np.nanmin(self.energy):.4g} to "
-                f"{np.nanmax(self.energy):.4g} rad^2/s"
+                f"{rotor.max():.4g} rad/s and the energy {self.energy[planned].min():.4g} to "
+                f"{self.energy[planned].max():.4g} rad^2/s"
             )
         falls = self.shortest_fall[np.isfinite(self.shortest_fall)]
         if falls.size:
