@@ -613,7 +613,17 @@ def atlas(
     device: Device,
     end: Maneuver | Sequence[float],
     limits: Limits | None = None,
-    **kwargs: Any,
+    *,
+    grid: str | Mapping[str, Any] = "theta=-30:30:7,phi=-30:30:7",
+    drop_height: float | None = None,
+    duration: float | None = None,
+    release_rates: Sequence[float] | None = None,
+    executor: Any = None,
+    chunk_size: int | None = None,
+    warm_start: str = "cold",
+    threads: int | None = None,
+    progress: Progress | None = None,
+    **planner: Any,
 ) -> Any:
     """Plan a drop from every release posture of a grid.
 
@@ -643,7 +653,21 @@ def atlas(
     actuator, ``energy``, ``shortest_fall``) when xarray is installed, else the
     :class:`AtlasResult` (whose ``to_dataset`` says that xarray is missing).
     """
-    result = atlas_result(device, end, limits, **kwargs)
+    result = atlas_result(
+        device,
+        end,
+        limits,
+        grid=grid,
+        drop_height=drop_height,
+        duration=duration,
+        release_rates=release_rates,
+        executor=executor,
+        chunk_size=chunk_size,
+        warm_start=warm_start,
+        threads=threads,
+        progress=progress,
+        **planner,
+    )
     try:
         import xarray  # noqa: F401
     except ImportError:
