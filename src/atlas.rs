@@ -605,3 +605,79 @@ impl AtlasResult {
         self.counts()[0] as f64 / self.cells.len().max(1) as f64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::SingularSet;
+    use crate::planner::{ActuatorReport, Violated};
+
+    fn actuator_report(confirmed: Option<Box<Plan>>) -> PlanError {
+        PlanError::ActuatorLimits(Box::new(ActuatorReport {
+            duration: 0.39,
+            speed_limits: [Some(2000.0), None, None],
+            accel_limits: [Some(12.0), Some(47.0), None],
+            axial_inertias: [1e-5, 1.8e-4, 1e-5],
+            required_speed: [3000.0, 2000.0, 20.0],
+            required_accel: [9e4, 3e4, 2e3],
+            factor: 50.0,
+            min_duration: 3.65,
+            min_drop_height: Maneuver::drop_for_duration(3.65),
+            failed_below: 3.56,
+            confirmed,
+        }))
+    }
+
+    /// The errors that need seconds of planning to meet (actuator limits) or are hard to
+    /// provoke (a singular state mid-solve), mapped as the module says.
+    #[test]
+    fn planner_errors_map_to_their_status() {
+        let plan = planner::plan(
+            &Device::paper_laptop(),
+            &Maneuver::paper_reversed(),
+            &Limits::default(),
+            &PlanOptions::default(),
+        )
+        .unwrap();
+        let c = Cell::of_error(&actuator_report(Some(Box::new(plan))), true);
+        assert_eq!(
+            (c.status, c.condition),
+            (Status::ActuatorLimits, "actuator_limits")
+        );
+        assert_eq!((c.shortest_fall, c.qp_solves), (3.65, None));
+        assert!(c.peak_speeds[0].is_nan() && c.energy.is_nan());
+        // No confirming plan: the analysis's last try is no shortest fall.
+        let c = Cell::of_error(&actuator_report(None), true);
+        assert!(c.shortest_fall.is_nan());
+        let e = PlanError::NotConverged {
+            iterations: 200,
+            violation: 0.1,
+            psi_error: 0.0,
+            constraint: Some(Violated::Speed(1)),
+            message: String::new(),
+        };
+        let c = Cell::of_error(&e, true);
+        assert_eq!(
+            (c.status, c.condition),
+            (Status::NotConverged, "rotor2_speed")
+        );
+        let singular = PlanError::Model(Error::Singular {
+            set: SingularSet::Euler,
+            value: 1e-12,
+            tolerance: 1e-9,
+        });
+        assert_eq!(Cell::of_error(&singular, true).status, Status::Singular);
+        let sign = PlanError::Infeasible {
+            condition: "sign_condition",
+            message: String::new(),
+        };
+        let c = Cell::of_error(&sign, false);
+        assert_eq!((c.status, c.qp_solves), (Status::RefusedPrecheck, Some(0)));
+        let bad = PlanError::InvalidInput {
+            what: "duration",
+            message: String::new(),
+        };
+        let c = Cell::of_error(&bad, false);
+        assert_eq!((c.status, c.condition), (Status::Invalid, "duration"));
+    }
+}
