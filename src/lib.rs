@@ -51,6 +51,8 @@ pub mod units;
 #[cfg(feature = "std")]
 pub mod adaptive;
 #[cfg(feature = "std")]
+pub mod atlas;
+#[cfg(feature = "std")]
 pub mod budget;
 #[cfg(feature = "std")]
 pub mod montecarlo;

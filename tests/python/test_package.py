@@ -55,6 +55,7 @@ PYTHON_NAMES = {
     "monte_carlo": "flatfall.montecarlo",
     "animate": "flatfall.animate",
     "animate_strip": "flatfall.animate",
+    "atlas": "flatfall.atlas",
 }
 
 
