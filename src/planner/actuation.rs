@@ -180,7 +180,7 @@ pub fn actuator_analysis(
     // Leave the planner its back-off (speeds ∝ 1/k, accelerations ∝ 1/k²).
     let mut t = m.duration * factor * (1.0 + 1e-4) / (1.0 - BACKOFF);
     let under_limits =
-        |t: f64| super::scp::plan_unanalysed(&bare, &m.with_duration(t), &limits, opts);
+        |t: f64| super::strategy::plan_unanalysed(&bare, &m.with_duration(t), &limits, opts);
     for _ in 0..CONFIRM_TRIES {
         t = t.min(super::MAX_DURATION);
         report.min_duration = t;

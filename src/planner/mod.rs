@@ -1,6 +1,13 @@
 //! Constrained point-to-point maneuvers (paper Sec. IV) by sequential convex programming:
 //! the constraints are linearised at sampled points of the trajectory and each convex
 //! subproblem is a QP solved by Clarabel.
+//!
+//! The parts: the maneuver, limits, options, plan and errors (this file); the pre-check
+//! (`feasibility`) and the geometric bound on the ψ turn (`reach`); the pointwise model
+//! quantities and their derivatives (`point`); the QP wrapper (`qp`); the SCP itself
+//! (`scp`: transcription, linearisation, subproblem, trust-region loop, verification, one
+//! solve); the entry points and fallback strategy (`strategy`); the speed-limit and
+//! actuator analyses (`speed`, `actuation`); and the tuning ([`PlannerSettings`]).
 
 mod actuation;
 mod feasibility;
@@ -8,6 +15,9 @@ mod point;
 mod qp;
 mod reach;
 mod scp;
+mod settings;
+mod speed;
+mod strategy;
 
 use std::fmt;
 
@@ -23,10 +33,10 @@ pub use feasibility::{
     MIN_DURATION,
 };
 pub use reach::{psi_reach, PsiReach};
-pub use scp::{
-    min_duration, plan, plan_warm, replan, restore, speed_limit_analysis, DurationReport,
-    SpeedLimitReport,
-};
+pub use scp::restore;
+pub use settings::PlannerSettings;
+pub use speed::{min_duration, speed_limit_analysis, DurationReport, SpeedLimitReport};
+pub use strategy::{plan, plan_warm, replan};
 
 /// Standard gravity (m/s²), for drop heights: t_f = √(2h/g).
 pub const GRAVITY: f64 = 9.81;
@@ -214,6 +224,8 @@ pub struct PlanOptions {
     /// Which singular sets the path must keep away from besides cos θ = 0 (see
     /// [`Regularity`]).
     pub regularity: Regularity,
+    /// The planner's tolerances and tuning ([`PlannerSettings::default`] unless changed).
+    pub settings: PlannerSettings,
 }
 
 /// Which regularity a plan keeps (docs/theory.md, "Singular sets").
@@ -267,7 +279,8 @@ pub const DEGREE_RANGE: core::ops::RangeInclusive<usize> = 1..=10;
 pub const MAX_ITERATIONS_RANGE: core::ops::RangeInclusive<usize> = 1..=10_000;
 
 impl PlanOptions {
-    /// Check the ranges of `samples`, `degree` and `max_iterations`.
+    /// Check the ranges of `samples`, `degree`, `max_iterations` and `windings`, and the
+    /// settings ([`PlannerSettings::validate`]).
     pub fn validate(&self) -> Result<(), PlanError> {
         for (what, value, range) in [
             ("samples", self.samples, SAMPLES_RANGE),
@@ -296,7 +309,7 @@ impl PlanOptions {
                 ),
             });
         }
-        Ok(())
+        self.settings.validate()
     }
 }
 
@@ -315,6 +328,7 @@ impl Default for PlanOptions {
             retry_degree: true,
             windings: 0,
             regularity: Regularity::Auto,
+            settings: PlannerSettings::default(),
         }
     }
 }

@@ -933,6 +933,7 @@ fn options(
         retry_degree: true,
         windings: 0,
         regularity: Regularity::Auto,
+        ..PlanOptions::default()
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     Ok(opts)

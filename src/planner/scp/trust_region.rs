@@ -1,0 +1,244 @@
+//! The trust-region loop of sequential convex programming: from an iterate, solve the
+//! step's QP, accept the step or shrink the trust region by the ratio of actual to predicted
+//! merit reduction (with a second-order correction), raise the penalty at infeasible
+//! stationary points, and stop at a converged, stalled or (for a replan) first feasible
+//! iterate. The θ3 rows around the extrema of θ3 grow with the iterates.
+
+use super::linearize::Lin;
+use super::subproblem::{RowHint, Stats, Step};
+use super::transcribe::{Node, Problem};
+
+/// Add rows for θ3 around each extremum in `taus`: a cluster of times spaced
+/// `settings.cluster_spacing` within ±`settings.cluster_half_width`, so that when a step
+/// moves the peak (by up to the half width) it still falls between rows close enough that
+/// the overshoot there stays
+/// below the back-off. Times closer than half a spacing to an existing row are skipped.
+pub(super) fn add_extrema(problem: &Problem, extra: &mut Vec<Node>, taus: Vec<f64>) {
+    let s = &problem.settings;
+    let k = (s.cluster_half_width / s.cluster_spacing).round() as i32;
+    for tau in taus {
+        for j in -k..=k {
+            let t = tau + f64::from(j) * s.cluster_spacing;
+            if t > 0.0
+                && t < 1.0
+                && extra
+                    .iter()
+                    .all(|e| (e.tau - t).abs() > 0.5 * s.cluster_spacing)
+            {
+                extra.push(problem.node(t, 0.0));
+            }
+        }
+    }
+}
+
+/// Outcome of an SCP run that did not converge.
+pub(super) struct Stalled {
+    pub(super) violation: f64,
+    pub(super) psi_error: f64,
+    pub(super) reason: String,
+}
+
+pub(super) fn run_scp(
+    problem: &Problem,
+    c: &mut Vec<f64>,
+    max_iter: usize,
+    polish: bool,
+    stats: &mut Stats,
+) -> Result<(), Stalled> {
+    let s = &problem.settings;
+    let stalled = |lin: Option<&Lin>, reason: String| Stalled {
+        violation: lin.map_or(f64::NAN, Lin::violation),
+        psi_error: lin.map_or(f64::NAN, |l| l.psi_err),
+        reason,
+    };
+    let mut extra = Vec::new();
+    add_extrema(problem, &mut extra, problem.theta3_extrema(c));
+    let Some(mut lin) = problem.linearize(c, true, &extra) else {
+        return Err(stalled(
+            None,
+            "the initial trajectory touches a singular set".into(),
+        ));
+    };
+    // Without polishing, an iterate within `settings.replan_feas_tol` of the backed-off
+    // bounds at the samples (inside the true bounds) that lands ψ within
+    // `settings.psi_accept` is final; the dense verification decides.
+    let meets =
+        |lin: &Lin| lin.violation() <= s.replan_feas_tol() && lin.psi_err.abs() <= s.psi_accept;
+    // The same, or a ψ projection from it that does (the projected iterate replaces `c`).
+    let finished = |c: &mut Vec<f64>, lin: &Lin, extra: &[Node], stats: &mut Stats| {
+        if meets(lin) {
+            stats.first_feasible = true;
+            return true;
+        }
+        if lin.violation() > s.replan_feas_tol() || lin.psi_err.abs() > s.project_psi {
+            return false;
+        }
+        match problem.psi_projection(c, lin, extra) {
+            Some((projected, at)) if meets(&at) => {
+                *c = projected;
+                stats.iterations += 1;
+                stats.first_feasible = true;
+                true
+            }
+            _ => false,
+        }
+    };
+    if !polish && finished(c, &lin, &extra, stats) {
+        return Ok(());
+    }
+    let mut rho = if polish { s.rho0 } else { s.replan_rho0 };
+    let mut hint = RowHint::default();
+    let mut mu = s.mu0;
+    let mut lambda_psi = 0.0;
+    let mut qp_tol = s.qp_tol_max;
+    let mut slow = 0;
+    let mut loose = 0;
+    let mut iters = 0;
+    while iters < max_iter {
+        iters += 1;
+        stats.iterations += 1;
+        let merit = problem.merit(&lin, mu);
+        let Some(Step { dc, model, lambda }) =
+            problem.step(&lin, mu, rho, lambda_psi, qp_tol, stats, &mut hint)
+        else {
+            rho *= 0.25;
+            if rho < s.rho_min {
+                return Err(stalled(
+                    Some(&lin),
+                    "the QP subproblem failed repeatedly".into(),
+                ));
+            }
+            continue;
+        };
+        let pred = merit - model;
+        let next_tol =
+            (s.qp_tol_fraction * pred / merit.abs().max(1.0)).clamp(s.qp_tol_min, s.qp_tol_max);
+        let step_norm = dc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if pred <= s.opt_tol * merit.abs().max(1.0) || step_norm < 1e-13 {
+            let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+            if feasible {
+                return Ok(());
+            }
+            if mu >= s.mu_max {
+                return Err(stalled(
+                    Some(&lin),
+                    "stationary point of the penalty function that violates the constraints".into(),
+                ));
+            }
+            mu *= 10.0;
+            continue;
+        }
+        let mut trial: Vec<f64> = c.iter().zip(&dc).map(|(a, b)| a + b).collect();
+        let trial_lin = problem.linearize(&trial, false, &extra);
+        let mut ratio = match &trial_lin {
+            Some(t) => (merit - problem.merit(t, mu)) / pred,
+            None => -1.0,
+        };
+        let mut lambda = lambda;
+        if ratio < 0.1 {
+            // Second-order correction: re-solve with the constraint values at the trial point
+            // minus their linear part, which steps back onto the curved constraints.
+            if let Some(t) = &trial_lin {
+                let (ineq0, psi0) = (lin.ineq.clone(), lin.psi_err);
+                let nc = problem.nc;
+                for (l, v) in lin.ineq.iter_mut().enumerate() {
+                    let g = &lin.ineq_jac[l * nc..(l + 1) * nc];
+                    *v = t.ineq[l] - g.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
+                }
+                lin.psi_err =
+                    t.psi_err - lin.psi_jac.iter().zip(&dc).map(|(a, b)| a * b).sum::<f64>();
+                let res = problem.step(&lin, mu, rho, lambda_psi, qp_tol, stats, &mut hint);
+                lin.ineq = ineq0;
+                lin.psi_err = psi0;
+                if let Some(Step {
+                    dc: dsoc,
+                    lambda: l2,
+                    ..
+                }) = res
+                {
+                    let trial2: Vec<f64> = c.iter().zip(&dsoc).map(|(a, b)| a + b).collect();
+                    if let Some(t2) = problem.linearize(&trial2, false, &extra) {
+                        let r2 = (merit - problem.merit(&t2, mu)) / pred;
+                        if r2 >= 0.1 {
+                            ratio = r2;
+                            trial = trial2;
+                            lambda = l2;
+                        }
+                    }
+                }
+            }
+        }
+        if s.trace {
+            eprintln!(
+                "it {iters} merit {merit:.6e} obj {:.6e} viol {:.3e} psi {:.3e} pred {pred:.3e} ratio {ratio:.3} rho {rho:.3e} step {step_norm:.3e} mu {mu:.0e}",
+                problem.objective_value(&lin),
+                lin.violation(),
+                lin.psi_err
+            );
+        }
+        if ratio >= 0.1 {
+            qp_tol = next_tol;
+            lambda_psi = lambda;
+            *c = trial;
+            let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+            let gain = ratio * pred;
+            slow = if feasible && gain <= s.stall_tol * merit.abs().max(1.0) {
+                slow + 1
+            } else {
+                0
+            };
+            // Keep every extremum seen (the set only grows), so that the rows of successive
+            // iterates agree and the trust-region test compares like with like.
+            add_extrema(problem, &mut extra, problem.theta3_extrema(c));
+            lin = problem
+                .linearize(c, true, &extra)
+                .expect("an accepted iterate was evaluated before");
+            if !polish && finished(c, &lin, &extra, stats) {
+                return Ok(());
+            }
+            if ratio > 0.75 && step_norm > 0.9 * rho {
+                rho = (2.0 * rho).min(s.rho_max);
+            }
+            if slow >= s.stall_iterations
+                && lin.violation() <= s.feas_tol
+                && lin.psi_err.abs() <= s.psi_tol
+            {
+                return Ok(());
+            }
+            // ψ creeping toward the target with no progress otherwise: stop once it is
+            // within `settings.psi_accept`, as at the iteration limit (flagged the same way).
+            loose = if lin.violation() <= s.feas_tol
+                && lin.psi_err.abs() <= s.psi_accept
+                && gain <= s.stall_tol * merit.abs().max(1.0)
+            {
+                loose + 1
+            } else {
+                0
+            };
+            if loose >= s.loose_stall_iterations {
+                stats.hit_iteration_limit = true;
+                return Ok(());
+            }
+        } else {
+            rho = 0.25 * rho.min(step_norm);
+            qp_tol = (0.1 * qp_tol).max(s.qp_tol_min);
+            if rho < s.rho_min {
+                let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+                if feasible {
+                    return Ok(());
+                }
+                return Err(stalled(Some(&lin), "the trust region collapsed".into()));
+            }
+        }
+    }
+    if lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_accept {
+        // Feasible (ψ within `settings.psi_accept`) but not proven stationary: the plan is still
+        // verified below, and the report says how it ended and its end error.
+        stats.hit_iteration_limit = true;
+        return Ok(());
+    }
+    Err(stalled(
+        Some(&lin),
+        format!("no convergence in {max_iter} iterations"),
+    ))
+}

@@ -1,0 +1,369 @@
+//! The planner's tuning: tolerances, trust-region and penalty parameters, back-offs, row
+//! selection, quadrature and refinement counts, and the fallback strategy's knobs, in one
+//! documented struct ([`PlannerSettings`], a field of [`super::PlanOptions`]).
+//!
+//! The defaults are the values the planner has been tuned and verified with (the stress sweep
+//! of `examples/planner_stress.rs`, the tests of `tests/planner.rs`); each field says what it
+//! does, its unit and why its default is what it is. Changing one changes the plans.
+
+use super::PlanError;
+
+/// Tuning of the sequential-convex-programming planner (see the module documentation).
+///
+/// "Normalised" constraint values are those of the QP's rows: θ3 over its range, speeds and
+/// accelerations over their limits, the ḟ13 (or D) margin over its requirement, θ in rad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlannerSettings {
+    /// Violation of the normalised constraints at the samples below which an iterate is
+    /// feasible. Default 1e-8: far below every back-off, so a converged plan meets its
+    /// backed-off rows to rounding.
+    pub feas_tol: f64,
+    /// |ψ(tf) − ψf| (rad) below which an iterate lands on target. Default 1e-9 rad, the
+    /// resolution of the Gauss–Legendre quadrature of ψ̇ on a smooth path.
+    pub psi_tol: f64,
+    /// |ψ(tf) − ψf| (rad) accepted from an iterate that stalls or reaches the iteration limit
+    /// while feasible, and the landing a replan in flight stops at. Default 1e-5 rad
+    /// (5.7e-4°), a twentieth of the 0.01° landing requirement.
+    pub psi_accept: f64,
+    /// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the
+    /// error says so and the geometric bound ([`super::psi_reach`]) is consulted before other
+    /// families are tried. Default 1e-2 rad (0.57°): a miss the trust region did not close
+    /// rather than a residual.
+    pub psi_off: f64,
+    /// Largest difference (rad) between the plan's ψ(tf) and a second quadrature rule's that a
+    /// plan may have. Default 1e-4 rad (0.0057°); Table I reversed differs by below 1e-9 rad.
+    pub psi_quadrature_tol: f64,
+    /// Back-off of the θ3, speed and acceleration bounds at the samples, as a fraction of the
+    /// range or limit, so that the trajectory between the samples stays inside the true
+    /// bounds checked by the dense verification. Default 1e-3 (0.1 %).
+    pub backoff: f64,
+    /// The same for the ḟ13 (or D) margin, as a fraction of the required value. Default 0.1:
+    /// the margin varies faster between samples than the bounds do.
+    pub flat_backoff: f64,
+    /// A replan's ḟ13 requirement is capped at this fraction of what its predecessor has at
+    /// the same time (net of the back-off), so that the exact tail stays feasible.
+    /// Default 0.9.
+    pub cap_fraction: f64,
+    /// The cap never goes below this fraction of the usual requirement. Default 1e-3: the
+    /// margin rows keep a scale.
+    pub cap_floor: f64,
+    /// Relative predicted merit reduction below which an iterate is stationary.
+    /// Default 1e-8.
+    pub opt_tol: f64,
+    /// A feasible iterate whose accepted steps gained less than this (relative merit) for
+    /// [`PlannerSettings::stall_iterations`] steps in a row is final. Default 1e-6.
+    pub stall_tol: f64,
+    /// See [`PlannerSettings::stall_tol`]. Default 5 steps.
+    pub stall_iterations: usize,
+    /// Steps in a row without progress, feasible with ψ within
+    /// [`PlannerSettings::psi_accept`], after which the iterate is final (reported as
+    /// reaching the iteration limit). Default 20 steps.
+    pub loose_stall_iterations: usize,
+    /// First trust region (max norm on the free coefficients) of a cold plan. Default 1.0:
+    /// from the Hermite start the first steps reach the edge of any smaller one; with 0.5
+    /// Table I reversed took 12 QPs (206 Clarabel iterations), with 1.0 it takes 9 (164); on
+    /// the stress sweep the two plan the same maneuvers with about the same work (91.9 and
+    /// 93.7 QPs per plan), 2.0 and 4.0 no better.
+    pub rho0: f64,
+    /// First trust region of a replan. Default 0.05: its warm start is close to the answer.
+    pub replan_rho0: f64,
+    /// Largest trust region. Default 8.0: steps beyond it leave the linearisation's validity.
+    pub rho_max: f64,
+    /// Trust region below which a run has collapsed. Default 1e-12, rounding on
+    /// coefficients of order one.
+    pub rho_min: f64,
+    /// Fewest constraint samples of a replan. Default 24: below that a short remaining fall
+    /// misses excursions between samples often enough to cost refinement rounds.
+    pub min_replan_samples: usize,
+    /// Violation of the backed-off constraints at the samples that a replan accepts, as a
+    /// fraction of [`PlannerSettings::backoff`]. Default 0.5 (half the back-off: the true
+    /// bounds hold there).
+    pub replan_feas_fraction: f64,
+    /// A replan's iterate that meets the constraints with |ψ(tf) − ψf| at most this (rad)
+    /// first tries a ψ projection (one Gauss–Newton step on ψ alone) before another QP.
+    /// Default 1e-2 rad: within that the projection's quadratic convergence usually lands it.
+    pub project_psi: f64,
+    /// Clarabel's tolerance for a step is this fraction of the relative merit reduction the
+    /// last step predicted, within [`PlannerSettings::qp_tol_min`],
+    /// [`PlannerSettings::qp_tol_max`], and tightened tenfold after a rejected step. The SCP
+    /// evaluates feasibility and ψ(tf) of every iterate exactly, so a loose QP far from the
+    /// solution costs at most a step; near it, the predicted reduction must be resolved for
+    /// the trust-region ratio and the stationarity test. Default 1e-2.
+    pub qp_tol_fraction: f64,
+    /// Loosest QP tolerance (the first step's). Default 1e-5.
+    pub qp_tol_max: f64,
+    /// Tightest QP tolerance. Default 1e-7.
+    pub qp_tol_min: f64,
+    /// First exact-penalty weight on the constraint slacks. Default 100: large against the
+    /// normalised objective (1 at the start), so feasible steps win from the first QP.
+    pub mu0: f64,
+    /// Penalty weight beyond which a stationary infeasible iterate is final (raised tenfold
+    /// each time). Default 1e10.
+    pub mu_max: f64,
+    /// Weight of the normalised energy beside the normalised peak in the peak objective: it
+    /// makes the minimiser unique away from the peak. Default 1e-3.
+    pub peak_energy_weight: f64,
+    /// Rows within this normalised distance of being active enter the first QP of a step.
+    /// Default 0.05.
+    pub active_band: f64,
+    /// Rows whose dual exceeds this in a QP enter the first QP of the next step too.
+    /// Default 1e-6.
+    pub active_dual: f64,
+    /// Rounds of refinement (points the dense verification finds violated added to the
+    /// samples, then the SCP resumed) before a plan is refused. Default 6.
+    pub refinements: usize,
+    /// Gauss–Legendre panels (8 nodes each) for ψ(tf) and the energy inside the SCP of the
+    /// Angles and flat-output families (the Sphere family uses the trajectory's own
+    /// panels); the plan's ψ uses the finer rule of its trajectory, and the two are
+    /// compared ([`PlannerSettings::psi_quadrature_tol`]). Default 16.
+    pub quad_panels: usize,
+    /// Half-width (in τ, a fraction of the fall) of the central differences that give the
+    /// actuators' accelerations from their exact speeds. Default 1e-4: on polynomial channels
+    /// the difference's error is ~1e-8 of the acceleration, far inside the back-off.
+    pub accel_step: f64,
+    /// Half-width (in τ) of the cluster of θ3 rows placed around each extremum of θ3.
+    /// Default 0.0075: a step moves a peak by up to about this much.
+    pub cluster_half_width: f64,
+    /// Spacing (in τ) of the rows of such a cluster. Default 0.0025: close enough that the
+    /// overshoot of a peak between two rows stays below the back-off.
+    pub cluster_spacing: f64,
+    /// When the ḟ13 margin stops a plan, the planner tries the margin divided by this (once).
+    /// Default 5 (a fifth).
+    pub flat_margin_relax: f64,
+    /// Windings of the Sphere family's tries beyond the shorter way round: the first this
+    /// many non-zero windings with which a tumble can land. Default 2.
+    pub sphere_windings: usize,
+    /// Regularisation of the coefficients in the LP that finds the Sphere family's χ rate
+    /// floor (it bounds the solution set). Default 1e-9.
+    pub rate_floor_reg: f64,
+    /// Print each QP (size, Clarabel iterations, time, status), each SCP iteration (merit,
+    /// objective, violation, ψ error, ratio, trust region, penalty) and each point the dense
+    /// verification rejects to standard error. Default off.
+    pub trace: bool,
+}
+
+impl Default for PlannerSettings {
+    fn default() -> Self {
+        PlannerSettings {
+            feas_tol: 1e-8,
+            psi_tol: 1e-9,
+            psi_accept: 1e-5,
+            psi_off: 1e-2,
+            psi_quadrature_tol: 1e-4,
+            backoff: 1e-3,
+            flat_backoff: 1e-1,
+            cap_fraction: 0.9,
+            cap_floor: 1e-3,
+            opt_tol: 1e-8,
+            stall_tol: 1e-6,
+            stall_iterations: 5,
+            loose_stall_iterations: 20,
+            rho0: 1.0,
+            replan_rho0: 0.05,
+            rho_max: 8.0,
+            rho_min: 1e-12,
+            min_replan_samples: 24,
+            replan_feas_fraction: 0.5,
+            project_psi: 1e-2,
+            qp_tol_fraction: 1e-2,
+            qp_tol_max: 1e-5,
+            qp_tol_min: 1e-7,
+            mu0: 100.0,
+            mu_max: 1e10,
+            peak_energy_weight: 1e-3,
+            active_band: 0.05,
+            active_dual: 1e-6,
+            refinements: 6,
+            quad_panels: 16,
+            accel_step: 1e-4,
+            cluster_half_width: 0.0075,
+            cluster_spacing: 0.0025,
+            flat_margin_relax: 5.0,
+            sphere_windings: 2,
+            rate_floor_reg: 1e-9,
+            trace: false,
+        }
+    }
+}
+
+impl PlannerSettings {
+    /// Violation of the backed-off constraints that a replan accepts:
+    /// [`PlannerSettings::replan_feas_fraction`] × [`PlannerSettings::backoff`].
+    pub fn replan_feas_tol(&self) -> f64 {
+        self.replan_feas_fraction * self.backoff
+    }
+
+    /// The rate floor that the Sphere family's degree selection asks of a degree, as a
+    /// multiple of `Limits::flat_margin`: the margin plus the samples' back-off.
+    pub fn rate_floor_factor(&self) -> f64 {
+        1.0 + self.flat_backoff
+    }
+
+    /// Check that every tolerance, weight and step is finite and positive, that fractions
+    /// are below 1 where they must be, that the ranges are ordered and that the counts that
+    /// bound a loop are at least 1.
+    pub fn validate(&self) -> Result<(), PlanError> {
+        let bad = |what: &'static str, rule: &str, value: String| {
+            Err(PlanError::InvalidInput {
+                what,
+                message: format!("settings.{what} must be {rule}, got {value}"),
+            })
+        };
+        let positive = [
+            ("feas_tol", self.feas_tol),
+            ("psi_tol", self.psi_tol),
+            ("psi_accept", self.psi_accept),
+            ("psi_off", self.psi_off),
+            ("psi_quadrature_tol", self.psi_quadrature_tol),
+            ("flat_backoff", self.flat_backoff),
+            ("opt_tol", self.opt_tol),
+            ("stall_tol", self.stall_tol),
+            ("rho0", self.rho0),
+            ("replan_rho0", self.replan_rho0),
+            ("rho_max", self.rho_max),
+            ("rho_min", self.rho_min),
+            ("project_psi", self.project_psi),
+            ("qp_tol_fraction", self.qp_tol_fraction),
+            ("qp_tol_max", self.qp_tol_max),
+            ("qp_tol_min", self.qp_tol_min),
+            ("mu0", self.mu0),
+            ("mu_max", self.mu_max),
+            ("peak_energy_weight", self.peak_energy_weight),
+            ("active_band", self.active_band),
+            ("active_dual", self.active_dual),
+            ("cluster_half_width", self.cluster_half_width),
+            ("cluster_spacing", self.cluster_spacing),
+            ("rate_floor_reg", self.rate_floor_reg),
+        ];
+        for (what, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(what, "finite and positive", format!("{v}"));
+            }
+        }
+        let fractions = [
+            ("backoff", self.backoff),
+            ("cap_fraction", self.cap_fraction),
+            ("cap_floor", self.cap_floor),
+            ("replan_feas_fraction", self.replan_feas_fraction),
+        ];
+        for (what, v) in fractions {
+            if !(v > 0.0 && v < 1.0) {
+                return bad(what, "in (0, 1)", format!("{v}"));
+            }
+        }
+        if !(self.accel_step > 0.0 && self.accel_step < 0.5) {
+            return bad("accel_step", "in (0, 0.5)", format!("{}", self.accel_step));
+        }
+        if !(self.flat_margin_relax.is_finite() && self.flat_margin_relax > 1.0) {
+            return bad(
+                "flat_margin_relax",
+                "finite and above 1",
+                format!("{}", self.flat_margin_relax),
+            );
+        }
+        for (what, lo, hi) in [
+            ("qp_tol_min", self.qp_tol_min, self.qp_tol_max),
+            ("rho_min", self.rho_min, self.rho0.min(self.replan_rho0)),
+            ("rho0", self.rho0.max(self.replan_rho0), self.rho_max),
+            ("mu0", self.mu0, self.mu_max),
+        ] {
+            if lo > hi {
+                return bad(what, &format!("at most {hi}"), format!("{lo}"));
+            }
+        }
+        for (what, v) in [
+            ("stall_iterations", self.stall_iterations),
+            ("loose_stall_iterations", self.loose_stall_iterations),
+            ("min_replan_samples", self.min_replan_samples),
+            ("quad_panels", self.quad_panels),
+        ] {
+            if v == 0 {
+                return bad(what, "at least 1", "0".into());
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The defaults pass; each kind of bad value is refused naming the field and the value.
+    #[test]
+    fn settings_are_checked_field_by_field() {
+        assert_eq!(PlannerSettings::default().validate(), Ok(()));
+        let cases = [
+            (
+                PlannerSettings {
+                    backoff: 0.0,
+                    ..PlannerSettings::default()
+                },
+                "backoff",
+                "in (0, 1), got 0",
+            ),
+            (
+                PlannerSettings {
+                    feas_tol: f64::NAN,
+                    ..PlannerSettings::default()
+                },
+                "feas_tol",
+                "finite and positive, got NaN",
+            ),
+            (
+                PlannerSettings {
+                    qp_tol_min: 1e-3,
+                    ..PlannerSettings::default()
+                },
+                "qp_tol_min",
+                "at most 0.00001, got 0.001",
+            ),
+            (
+                PlannerSettings {
+                    quad_panels: 0,
+                    ..PlannerSettings::default()
+                },
+                "quad_panels",
+                "at least 1, got 0",
+            ),
+            (
+                PlannerSettings {
+                    flat_margin_relax: 1.0,
+                    ..PlannerSettings::default()
+                },
+                "flat_margin_relax",
+                "finite and above 1, got 1",
+            ),
+        ];
+        for (settings, what, tail) in cases {
+            match settings.validate() {
+                Err(e @ PlanError::InvalidInput { .. }) => {
+                    assert_eq!(e.condition(), what);
+                    let msg = e.to_string();
+                    assert!(
+                        msg.starts_with(&format!("settings.{what} must be "))
+                            && msg.ends_with(tail),
+                        "{msg}"
+                    );
+                }
+                other => panic!("{what}: expected InvalidInput, got {other:?}"),
+            }
+        }
+    }
+
+    /// The derived figures follow their fields: half the back-off for a replan's
+    /// feasibility, the margin plus its back-off for the rate floor.
+    #[test]
+    fn derived_figures_follow_their_fields() {
+        let s = PlannerSettings::default();
+        assert_eq!(s.replan_feas_tol(), 5e-4);
+        assert_eq!(s.rate_floor_factor(), 1.1);
+        let t = PlannerSettings {
+            backoff: 1e-2,
+            flat_backoff: 0.5,
+            ..s
+        };
+        assert_eq!(t.replan_feas_tol(), 5e-3);
+        assert_eq!(t.rate_floor_factor(), 1.5);
+    }
+}

@@ -1,0 +1,184 @@
+//! The speed-limit analyses: the smallest achievable limit-normalised peak (a min-max plan
+//! without the limits), the smallest peak of each limited actuator alone, the shortest fall
+//! at which the limits hold, and the plan there.
+
+use std::fmt;
+
+use super::scp::{peak_scales, solve, Warm};
+use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
+use crate::device::Device;
+
+/// Why a speed limit cannot be met, in numbers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpeedLimitReport {
+    pub duration: f64,
+    pub limits: [Option<f64>; 3],
+    /// Peak speeds (rad/s) of the plan that minimises the largest limit-normalised peak.
+    pub min_peak_speeds: [f64; 3],
+    /// That largest normalised peak (peak / limit); > 1 means infeasible.
+    pub min_peak_ratio: f64,
+    /// Per limited actuator: the smallest peak it alone can reach (rad/s).
+    pub min_peak_each: [Option<f64>; 3],
+    /// Shortest duration and drop height at which the planner meets the limits with the
+    /// maneuver's own boundary rates: the duration at which the min-max peak equals the limit,
+    /// lengthened by the planner's 0.1 % back-off from its limits ([`min_duration`] plans there).
+    pub min_duration: f64,
+    pub min_drop_height: f64,
+    /// T · ratio: the exact figure with boundary rates scaled with time.
+    pub min_duration_scaled: f64,
+    pub(crate) min_peak_coefficients: Vec<f64>,
+}
+
+impl fmt::Display for SpeedLimitReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names = ["rotor 1", "rotor 2", "hinge"];
+        write!(
+            f,
+            "speed limits cannot be met in {:.4} s: the smallest achievable peak is {:.4}x the limit",
+            self.duration, self.min_peak_ratio
+        )?;
+        for i in 0..3 {
+            if let Some(l) = self.limits[i] {
+                write!(
+                    f,
+                    "; {} limit {:.3} rad/s, min-max plan peak {:.3} rad/s",
+                    names[i], l, self.min_peak_speeds[i]
+                )?;
+                if let Some(e) = self.min_peak_each[i] {
+                    write!(f, " (alone it can reach {e:.3} rad/s)")?;
+                }
+            }
+        }
+        write!(
+            f,
+            ". The limits hold for a fall of at least {:.4} s (drop height {:.3} m) with the same boundary rates",
+            self.min_duration, self.min_drop_height
+        )
+    }
+}
+
+/// Minimum-peak analysis: the smallest achievable limit-normalised peak, the smallest peak of
+/// each limited actuator, and the minimum duration at which the limits hold.
+pub fn speed_limit_analysis(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<SpeedLimitReport, PlanError> {
+    let free = Limits {
+        speed: [None; 3],
+        ..*limits
+    };
+    let peak_opts = PlanOptions {
+        objective: Objective::Peak,
+        ..*opts
+    };
+    // The energy plan is only the min-max run's warm start: whatever objective the caller
+    // chose (a peak objective with no scales would have nothing to minimise).
+    let energy_opts = PlanOptions {
+        objective: Objective::Energy,
+        ..*opts
+    };
+    let scales = peak_scales(limits, None);
+    let energy = solve(dev, m, &free, &energy_opts, [None; 3], Warm::Cold)?;
+    let minmax = solve(
+        dev,
+        m,
+        &free,
+        &peak_opts,
+        scales,
+        Warm::Coefficients(&energy.coefficients),
+    )?;
+    let ratio = (0..3)
+        .filter_map(|i| limits.speed[i].map(|l| minmax.report.peak_speeds[i] / l))
+        .fold(0.0f64, f64::max);
+    let mut each = [None; 3];
+    for (i, e) in each.iter_mut().enumerate() {
+        if limits.speed[i].is_some() {
+            let one = solve(
+                dev,
+                m,
+                &free,
+                &peak_opts,
+                peak_scales(limits, Some(i)),
+                Warm::Coefficients(&minmax.coefficients),
+            )?;
+            *e = Some(one.report.peak_speeds[i]);
+        }
+    }
+    let scaled = m.duration * ratio;
+    // Confirm with the maneuver's own boundary rates: iterate T ← T · ratio(T).
+    let mut t = scaled.max(1e-3);
+    let mut warm = minmax.coefficients.clone();
+    for _ in 0..6 {
+        let p = solve(
+            dev,
+            &m.with_duration(t),
+            &free,
+            &peak_opts,
+            scales,
+            Warm::Coefficients(&warm),
+        )?;
+        let r = (0..3)
+            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
+            .fold(0.0f64, f64::max);
+        warm = p.coefficients.clone();
+        if (r - 1.0).abs() < 1e-4 {
+            break;
+        }
+        t *= r;
+    }
+    // The planner keeps speeds `settings.backoff` below their limits at the samples, and
+    // speeds fall as 1/T: a fall 1/(1 − `settings.backoff`) longer (rounded up a little
+    // more) is one it can plan, so
+    // that the figure is on the feasible side. At exactly the limit the plan there ran into
+    // its own back-off whenever a sample sat on the peak (a hinge limit did).
+    let t_min = t * (1.0 + 1e-4) / (1.0 - opts.settings.backoff);
+    Ok(SpeedLimitReport {
+        duration: m.duration,
+        limits: limits.speed,
+        min_peak_speeds: minmax.report.peak_speeds,
+        min_peak_ratio: ratio,
+        min_peak_each: each,
+        min_duration: t_min,
+        min_drop_height: Maneuver::drop_for_duration(t_min),
+        min_duration_scaled: scaled,
+        min_peak_coefficients: minmax.coefficients,
+    })
+}
+
+/// The shortest fall meeting the limits (and the analysis behind it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DurationReport {
+    pub analysis: SpeedLimitReport,
+    /// The plan at the minimum duration with the maneuver's own boundary rates, verified
+    /// against every limit.
+    pub plan: Plan,
+}
+
+/// Minimum duration (and drop height) at which the speed limits hold, confirmed by planning
+/// there with the maneuver's own boundary rates.
+pub fn min_duration(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<DurationReport, PlanError> {
+    if limits.speed.iter().all(Option::is_none) {
+        return Err(PlanError::InvalidInput {
+            what: "limits",
+            message: "min_duration needs at least one speed limit (rotor_speed or hinge_speed)"
+                .into(),
+        });
+    }
+    let analysis = speed_limit_analysis(dev, m, limits, opts)?;
+    let plan = solve(
+        dev,
+        &m.with_duration(analysis.min_duration),
+        limits,
+        opts,
+        peak_scales(limits, None),
+        Warm::Coefficients(&analysis.min_peak_coefficients),
+    )?;
+    Ok(DurationReport { analysis, plan })
+}
