@@ -351,6 +351,53 @@ mod tests {
         }
     }
 
+    /// The settings reach the planner through [`crate::planner::PlanOptions`]: tracing
+    /// changes nothing of the plan (the same coefficients to the bit and the same solver
+    /// work), a first trust region of 0.5 instead of 1 costs Table I reversed more QPs (12
+    /// against 9, the figures `rho0` cites), and a bad setting is refused before planning.
+    #[test]
+    fn the_settings_reach_the_planner() {
+        use crate::device::Device;
+        use crate::planner::{plan, Limits, Maneuver, PlanOptions};
+        let (dev, m) = (Device::paper_laptop(), Maneuver::paper_reversed());
+        let with = |settings: PlannerSettings| {
+            let opts = PlanOptions {
+                settings,
+                ..PlanOptions::default()
+            };
+            plan(&dev, &m, &Limits::default(), &opts)
+        };
+        let base = with(PlannerSettings::default()).expect("Table I reversed plans");
+        let traced = with(PlannerSettings {
+            trace: true,
+            ..PlannerSettings::default()
+        })
+        .expect("Table I reversed plans when traced");
+        assert_eq!(traced.coefficients, base.coefficients);
+        assert_eq!(
+            (traced.report.qp_solves, traced.report.qp_iterations),
+            (base.report.qp_solves, base.report.qp_iterations)
+        );
+        let small = with(PlannerSettings {
+            rho0: 0.5,
+            ..PlannerSettings::default()
+        })
+        .expect("Table I reversed plans from a smaller trust region");
+        assert!(
+            small.report.qp_solves > base.report.qp_solves,
+            "{} vs {}",
+            small.report.qp_solves,
+            base.report.qp_solves
+        );
+        match with(PlannerSettings {
+            psi_tol: -1.0,
+            ..PlannerSettings::default()
+        }) {
+            Err(e @ PlanError::InvalidInput { .. }) => assert_eq!(e.condition(), "psi_tol"),
+            other => panic!("expected InvalidInput, got {other:?}"),
+        }
+    }
+
     /// The derived figures follow their fields: half the back-off for a replan's
     /// feasibility, the margin plus its back-off for the rate floor.
     #[test]
