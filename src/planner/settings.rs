@@ -18,8 +18,8 @@ pub struct PlannerSettings {
     /// feasible. Default 1e-8: far below every back-off, so a converged plan meets its
     /// backed-off rows to rounding.
     pub feas_tol: f64,
-    /// |ψ(tf) − ψf| (rad) below which an iterate lands on target. Default 1e-9 rad, the
-    /// resolution of the Gauss–Legendre quadrature of ψ̇ on a smooth path.
+    /// |ψ(tf) − ψf| (rad) below which an iterate lands on target. Default 1e-9 rad, five
+    /// orders of magnitude inside the 0.01° (1.7e-4 rad) landing requirement.
     pub psi_tol: f64,
     /// |ψ(tf) − ψf| (rad) accepted from an iterate that stalls or reaches the iteration limit
     /// while feasible, and the landing a replan in flight stops at. Default 1e-5 rad
@@ -27,8 +27,8 @@ pub struct PlannerSettings {
     pub psi_accept: f64,
     /// |ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the
     /// error says so and the geometric bound ([`super::psi_reach`]) is consulted before other
-    /// families are tried. Default 1e-2 rad (0.57°): a miss the trust region did not close
-    /// rather than a residual.
+    /// families are tried. Default 1e-2 rad (0.57°), a thousand times
+    /// [`PlannerSettings::psi_accept`].
     pub psi_off: f64,
     /// Largest difference (rad) between the plan's ψ(tf) and a second quadrature rule's that a
     /// plan may have. Default 1e-4 rad (0.0057°); Table I reversed differs by below 1e-9 rad.
@@ -37,15 +37,15 @@ pub struct PlannerSettings {
     /// range or limit, so that the trajectory between the samples stays inside the true
     /// bounds checked by the dense verification. Default 1e-3 (0.1 %).
     pub backoff: f64,
-    /// The same for the ḟ13 (or D) margin, as a fraction of the required value. Default 0.1:
-    /// the margin varies faster between samples than the bounds do.
+    /// The same for the ḟ13 (or D) margin, as a fraction of the required value.
+    /// Default 0.1 (10 %).
     pub flat_backoff: f64,
     /// A replan's ḟ13 requirement is capped at this fraction of what its predecessor has at
     /// the same time (net of the back-off), so that the exact tail stays feasible.
     /// Default 0.9.
     pub cap_fraction: f64,
     /// The cap never goes below this fraction of the usual requirement. Default 1e-3: the
-    /// margin rows keep a scale.
+    /// margin rows are divided by the requirement, which must stay positive.
     pub cap_floor: f64,
     /// Relative predicted merit reduction below which an iterate is stationary.
     /// Default 1e-8.
@@ -67,13 +67,15 @@ pub struct PlannerSettings {
     pub rho0: f64,
     /// First trust region of a replan. Default 0.05: its warm start is close to the answer.
     pub replan_rho0: f64,
-    /// Largest trust region. Default 8.0: steps beyond it leave the linearisation's validity.
+    /// Largest trust region (it doubles after a good step that reached its edge).
+    /// Default 8.0, eight times [`PlannerSettings::rho0`].
     pub rho_max: f64,
     /// Trust region below which a run has collapsed. Default 1e-12, rounding on
     /// coefficients of order one.
     pub rho_min: f64,
-    /// Fewest constraint samples of a replan. Default 24: below that a short remaining fall
-    /// misses excursions between samples often enough to cost refinement rounds.
+    /// Fewest constraint samples of a replan. A replan keeps its predecessor's density of
+    /// samples in time (`samples` × remaining / previous duration); default 24, so that a
+    /// short remaining fall is still sampled at more than a handful of points.
     pub min_replan_samples: usize,
     /// Violation of the backed-off constraints at the samples that a replan accepts, as a
     /// fraction of [`PlannerSettings::backoff`]. Default 0.5 (half the back-off: the true
@@ -95,13 +97,14 @@ pub struct PlannerSettings {
     /// Tightest QP tolerance. Default 1e-7.
     pub qp_tol_min: f64,
     /// First exact-penalty weight on the constraint slacks. Default 100: large against the
-    /// normalised objective (1 at the start), so feasible steps win from the first QP.
+    /// objective, which is normalised to 1 at a plan's start, so that from the first QP a
+    /// slack costs more than the objective can gain.
     pub mu0: f64,
     /// Penalty weight beyond which a stationary infeasible iterate is final (raised tenfold
     /// each time). Default 1e10.
     pub mu_max: f64,
-    /// Weight of the normalised energy beside the normalised peak in the peak objective: it
-    /// makes the minimiser unique away from the peak. Default 1e-3.
+    /// Weight of the normalised energy beside the normalised peak in the peak objective: a
+    /// small term that chooses among paths of the same peak. Default 1e-3.
     pub peak_energy_weight: f64,
     /// Rows within this normalised distance of being active enter the first QP of a step.
     /// Default 0.05.

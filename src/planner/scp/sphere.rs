@@ -14,7 +14,8 @@ use crate::trajectory::{Boundary, ChannelBasis};
 /// tries, in order, from the lowest degree that brakes D (`degree`): the shorter way round;
 /// each of the first `extra` (`settings.sphere_windings`) non-zero `windings` at that degree
 /// and four degrees higher (a tumble's polynomials must follow several turns of α); the
-/// shorter way with p_k2 two and four degrees higher. Degrees are capped at the largest allowed; repeats dropped.
+/// shorter way with p_k2 two and four degrees higher. Degrees are capped at the largest
+/// allowed; repeats dropped.
 pub(in crate::planner) fn sphere_tries(
     degree: usize,
     windings: &[i32],

@@ -368,10 +368,10 @@ pub(super) fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, P
 /// Whether the plan's ψ quadrature (Gauss–Legendre on PSI_PANELS panels) resolves ψ̇ along
 /// the path, by a second rule: in the Angles family the optimiser's own ψ(tf), on
 /// `settings.quad_panels` panels, which met ψf; in the Sphere family, whose optimiser uses
-/// the plan's panels, the same rule on twice as many (a violent tumble near the pole of the Euler angles
-/// can outrun the panels, and its plan would land elsewhere than it says). Returns the second
-/// rule's ψ(tf) less the plan's where that rule is the finer (Sphere), else 0; refuses the
-/// plan when they differ by more than `settings.psi_quadrature_tol`.
+/// the plan's panels, the same rule on twice as many (a violent tumble near the pole of the
+/// Euler angles can outrun the panels, and its plan would land elsewhere than it says).
+/// Returns the second rule's ψ(tf) less the plan's where that rule is the finer (Sphere),
+/// else 0; refuses the plan when they differ by more than `settings.psi_quadrature_tol`.
 pub(super) fn psi_quadrature_check(
     problem: &Problem,
     traj: &Trajectory,
