@@ -9,11 +9,14 @@ use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
 use crate::planner::{PlanError, Regularity, Violated};
 use crate::trajectory::{Family, Trajectory};
 
+/// The outcome of [`verify`]: the report's figures and the times to add to the samples (one
+/// per run of neighbouring failures; empty when every constraint holds).
 pub(super) struct Verified {
     pub(super) report_part: VerifiedFigures,
     pub(super) failing: Vec<f64>,
 }
 
+/// The verified figures of [`crate::planner::Report`] (see its fields).
 pub(super) struct VerifiedFigures {
     pub(super) peak: [f64; 3],
     pub(super) peak_accel: [f64; 3],
