@@ -4,8 +4,8 @@ within a tolerance and the worst cases, each with what is needed to re-run it ex
 
 The runs are done by the Rust core (``flatfall._core._monte_carlo_runs``), in parallel over the
 cores with the GIL released. With an ``executor`` (any :class:`concurrent.futures.Executor`:
-a ``ProcessPoolExecutor``, ``dask.distributed.Client(...).get_executor()``, a Ray-backed
-executor, ...) the run indices are sent to it in batches instead; each batch is a call of the
+a ``ProcessPoolExecutor`` or ``dask.distributed.Client(...).get_executor()``, both tested)
+the run indices are sent to it in batches instead; each batch is a call of the
 module-level function :func:`run_batch` with the pickled device, plan and options. Run ``i``
 draws its dispersions from a random stream seeded by (``seed``, ``i``) alone, so the merged
 result is identical to the local one, whatever the batches, workers or thread counts.
@@ -144,8 +144,6 @@ RUN_KEYS = (
     "replans",
     "replan_failures",
     "replan_rejections",
-    "k_error",
-    "time_constants",
     "initial_error",
     "mass_factor",
     "com_offset",
@@ -155,6 +153,9 @@ RUN_KEYS = (
     "gyro_bias",
     "release_error",
 )
+
+ADAPTIVE_RUN_KEYS = ("k_error", "time_constants")
+"""Per-run arrays of an adaptive study only: what the identification found."""
 
 CONTROLLERS = ("pd", "replan", "adaptive")
 """The closed loops :func:`monte_carlo` and :func:`flatfall.simulate` run."""
@@ -299,9 +300,13 @@ def _gather(futures: list[Future], n: int, progress: Progress | None) -> list[di
         raise
 
 
-def _merge(parts: list[dict[str, Any]]) -> dict[str, Any]:
+def _run_keys(controller: str) -> tuple[str, ...]:
+    return RUN_KEYS + (ADAPTIVE_RUN_KEYS if controller == "adaptive" else ())
+
+
+def _merge(parts: list[dict[str, Any]], keys: tuple[str, ...]) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for k in RUN_KEYS:
+    for k in keys:
         if k == "stop_reason":
             out[k] = [r for p in parts for r in p[k]]
         else:
@@ -373,8 +378,8 @@ def monte_carlo(
     ``final_error`` (n, 4) rad, ``theta3_range`` (n, 2), ``theta3_within``, ``peak_speeds``
     (n, 3) rad/s, ``t_end``, ``stopped``, ``stop_time`` (NaN if none), ``stop_reason`` (list
     of str or None), ``replans``, ``replan_failures``, ``replan_rejections`` (replans not
-    flown), ``k_error`` (adaptive: |K_identified - K| / |K| at the end, NaN otherwise),
-    ``time_constants`` (n, 3) s (adaptive: the identified lags); the draws ``initial_error``
+    flown); with ``controller="adaptive"`` also ``k_error`` (|K_identified - K| / |K| at the
+    end) and ``time_constants`` (n, 3) s (the identified lags); the draws ``initial_error``
     (n, 4) rad, ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s,
     ``sensor_seed``, ``rejected``, ``gyro_bias`` (n, 3) rad/s, ``release_error`` (n, 3) rad;
     and ``summary``: counts (``runs``, ``successes``, ``success_rate``,
@@ -422,7 +427,7 @@ def monte_carlo(
     indices = np.arange(n, dtype=np.int64)
     if executor is None:
         runs = _core._monte_carlo_runs(device, plan, indices, progress=progress, **options)
-        runs = {k: runs[k] for k in RUN_KEYS}
+        runs = {k: runs[k] for k in _run_keys(controller)}
     else:
         size = DEFAULT_BATCH_SIZE if batch_size is None else _int(batch_size, "batch_size", 1)
         if not callable(getattr(executor, "submit", None)):
@@ -433,7 +438,7 @@ def monte_carlo(
             executor.submit(run_batch, device, plan, indices[k : k + size], options)
             for k in range(0, n, size)
         ]
-        runs = _merge(_gather(futures, n, progress))
+        runs = _merge(_gather(futures, n, progress), _run_keys(controller))
     summary = _core._monte_carlo_summary(
         runs["index"],
         runs["final_error"],

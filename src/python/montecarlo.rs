@@ -270,20 +270,19 @@ fn records_to_py<'py>(py: Python<'py>, recs: &[RunRecord]) -> PyResult<Bound<'py
         "replan_rejections",
         PyArray1::from_vec(py, ints(&|r| r.replan_rejections as i64)),
     )?;
-    let k_error: Vec<f64> = recs.iter().map(|r| r.k_error.unwrap_or(f64::NAN)).collect();
-    d.set_item("k_error", PyArray1::from_vec(py, k_error))?;
-    d.set_item(
-        "time_constants",
-        rows_to_py(
-            py,
-            n,
-            3,
-            flat(
-                recs.iter()
-                    .map(|r| r.time_constants.unwrap_or([f64::NAN; 3])),
-            ),
-        )?,
-    )?;
+    // The adaptive loop's identification (absent for the other loops: no placeholder NaNs).
+    let identified: Option<Vec<(f64, [f64; 3])>> = recs
+        .iter()
+        .map(|r| r.k_error.zip(r.time_constants))
+        .collect();
+    if let Some(found) = identified {
+        let k_error: Vec<f64> = found.iter().map(|f| f.0).collect();
+        d.set_item("k_error", PyArray1::from_vec(py, k_error))?;
+        d.set_item(
+            "time_constants",
+            rows_to_py(py, n, 3, flat(found.iter().map(|f| f.1)))?,
+        )?;
+    }
     d.set_item(
         "gyro_bias",
         rows_to_py(py, n, 3, flat(recs.iter().map(|r| r.draw.gyro_bias)))?,
