@@ -19,9 +19,11 @@
 //!    between replans and after the last one.
 //! 5. **Verified-or-keep replans**: a replan is [`planner::replan`] (verified on the dense
 //!    grid like any plan) from the measured state; it is flown only if its peak actuator
-//!    speeds are at most `max_growth` times those left in the current plan (or within the
-//!    plan's limits, where the current plan's are smaller). A failed or rejected replan keeps
-//!    the current plan.
+//!    speeds are at most `max_growth` times the larger of what the current plan still needs
+//!    and the first plan's peak (or within the plan's speed limits, where those are larger),
+//!    unless it is planned on another model than the current plan (K changed by more than
+//!    `model_change`): speeds planned on different models do not compare. A failed or
+//!    rejected replan keeps the current plan.
 //!
 //! # The end game
 //!
@@ -58,9 +60,13 @@ pub struct AdaptiveConfig {
     pub hinge_gain: f64,
     /// When to replan. Default: every 25 ms while 5 % of t_f (at least 50 ms) is left.
     pub replan: ReplanConfig,
-    /// A replan whose peak speed on an actuator exceeds this multiple of what the current
-    /// plan still needs there is not flown. Default 1.5.
+    /// A replan whose peak speed on an actuator exceeds this multiple of the larger of what
+    /// the current plan still needs there and the first plan's peak is not flown. Default
+    /// 1.5.
     pub max_growth: f64,
+    /// Relative change of K (Frobenius) beyond which a replan is on another model than the
+    /// current plan, and the growth test does not apply to it. Default 0.01.
+    pub model_change: f64,
     /// Gain per sample of the posture filter ([`PostureFilter`]) on a directly measured
     /// attitude. Default 0.05 (a time constant of 20 samples).
     pub posture_gain: f64,
@@ -79,6 +85,7 @@ impl Default for AdaptiveConfig {
                 ..ReplanConfig::default()
             },
             max_growth: 1.5,
+            model_change: 0.01,
             posture_gain: 0.05,
         }
     }
@@ -141,6 +148,7 @@ pub fn simulate_adaptive(
     adaptive.replan.validate(config.sample_time)?;
     crate::replan::positive("adaptive hinge_gain", adaptive.hinge_gain, true)?;
     crate::replan::positive("adaptive max_growth", adaptive.max_growth, false)?;
+    crate::replan::positive("adaptive model_change", adaptive.model_change, true)?;
     let dt = config.sample_time;
     let tf = plan.duration();
     let samples = (tf / dt).round();
@@ -339,8 +347,14 @@ fn replan_now(
         Ok(p) => {
             let left = remaining_peaks(&current.trajectory, t - current.t0);
             let new = p.report.peak_speeds;
-            let worse = (0..3).find(|&i| {
-                let allowed = (adaptive.max_growth * left[i])
+            let first = plan.report.peak_speeds;
+            // Against a plan of another model the speeds say nothing: a device whose rotor
+            // is lighter than the model's needs more speed for the same turn.
+            let k_now = model.kinematics_matrix();
+            let k_plan = current.trajectory.device.kinematics_matrix();
+            let same_model = (k_now - k_plan).norm() <= adaptive.model_change * k_plan.norm();
+            let worse = (0..3).filter(|_| same_model).find(|&i| {
+                let allowed = (adaptive.max_growth * left[i].max(first[i]))
                     .max(plan.limits.speed[i].unwrap_or(0.0))
                     .max(1e-9);
                 new[i] > allowed
@@ -349,10 +363,12 @@ fn replan_now(
                 stats.rejected.push((
                     t,
                     format!(
-                        "actuator {} would need {:.1} rad/s, the current plan {:.1} rad/s",
+                        "actuator {} would need {:.1} rad/s; the current plan needs {:.1} rad/s \
+                         from here, the first plan {:.1} rad/s at its peak",
                         i + 1,
                         new[i],
-                        left[i]
+                        left[i],
+                        first[i]
                     ),
                 ));
                 return;

@@ -482,6 +482,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         table.append(
             (f"{name}: peak speeds (rad/s)", ", ".join(f"{v:.1f}" for v in sm["peak_speeds"]))
         )
+        if "k_error" in sm:
+            trusted = sm["trusted_at"]
+            table.append(
+                (
+                    f"{name}: identified K",
+                    f"|K - K_true|/|K_true| = {sm['k_error']:.2e}, trusted from "
+                    + ("never" if trusted is None else f"t = {trusted:.3f} s"),
+                )
+            )
+            table.append(
+                (
+                    f"{name}: servo lags (ms)",
+                    ", ".join(f"{1e3 * v:.3g}" for v in sm["time_constants"]),
+                )
+            )
     print(_table(table))
     for note in report["notes"]:
         _console.note(note)

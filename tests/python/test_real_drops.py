@@ -195,7 +195,9 @@ def test_cli_refuses_the_desk_drop_with_the_shortest_fall(tmp_path):
 def test_cli_skips_the_pd_on_a_rest_plan_and_says_why(tmp_path):
     text = (SCEN / "drop_from_rest.toml").read_text()
     path = tmp_path / "with_pd.toml"
-    path.write_text(text.replace('controllers = ["replan"]', 'controllers = ["pd", "replan"]'))
+    path.write_text(
+        text.replace('controllers = ["replan", "adaptive"]', 'controllers = ["pd", "replan"]')
+    )
     out = subprocess.run(
         [sys.executable, "-m", "flatfall.cli", "run", str(path), "--out", str(tmp_path / "o")],
         capture_output=True,
