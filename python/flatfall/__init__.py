@@ -25,6 +25,9 @@ Main names:
   theta3), with per cell a typed status, the peak speeds and accelerations, the energy and
   the shortest fall meeting the actuator limits; an ``xarray.Dataset`` (see
   :mod:`flatfall.atlas`).
+- :func:`size_rotors` -- the smallest rotor radii (mass and length kept) with which a chosen
+  fraction of an atlas's release postures plan within the motor limits, as a
+  :class:`flatfall.sizing.SizingResult` (see :mod:`flatfall.sizing`).
 - :class:`FlatfallError` and its subclasses :class:`SingularityError`,
   :class:`ParameterError` (also a ``ValueError``; also for angles that look like degrees),
   :class:`InfeasibleError`, :class:`ConvergenceError`, :class:`SimulationStoppedError` (a
@@ -68,6 +71,7 @@ from flatfall._core import (
 from flatfall.animate import animate, animate_strip
 from flatfall.atlas import atlas
 from flatfall.montecarlo import monte_carlo
+from flatfall.sizing import size_rotors
 
 __all__ = [
     "SINGULAR_TOLERANCE",
@@ -97,5 +101,6 @@ __all__ = [
     "psi_reach",
     "replan",
     "simulate",
+    "size_rotors",
     "speed_limit_analysis",
 ]

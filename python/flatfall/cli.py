@@ -17,6 +17,10 @@
     flatfall atlas SCENARIO.toml --out DIR   plan the drop from every release posture of a
         [--grid SPEC] [--scheduler ADDRESS]  grid; writes atlas.nc, atlas.csv, heat maps
                                              and summary.txt
+    flatfall size-rotors SCENARIO.toml       the smallest rotor radii with which a fraction
+        [--grid SPEC] [--coverage F]         of the grid's release postures plan within the
+        [--min-radius R] [--max-radius R]    motor limits; writes sizing.json, prints a
+        [--out DIR]                          table
 
 Global options: --version, --quiet (no progress or notes), --verbose (stage timings, and
 the traceback of an internal error). The exit status is one of EXIT_CODES (printed by
@@ -57,6 +61,7 @@ from flatfall.outputs import (
     write_csv,
 )
 from flatfall.scenario import MonteCarloSpec, Scenario, ScenarioError, load
+from flatfall.sizing import size_rotors
 from flatfall.speeds import speed_check
 
 T = TypeVar("T")
@@ -718,6 +723,42 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _radii(text: str | None, option: str) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ParameterError(f"{option} must be R or R1,R2 in m, got {text!r}") from None
+    if len(values) == 1:
+        values *= 2
+    if len(values) != 2:
+        raise ParameterError(f"{option} must be R or R1,R2 in m, got {text!r}")
+    return (values[0], values[1])
+
+
+def cmd_size_rotors(args: argparse.Namespace) -> int:
+    sc = load(args.scenario)
+    out = Path(args.out) if args.out else Path("out") / f"{sc.name}-sizing"
+    _console.note(f"sizing the rotors of {sc.name} on the grid {args.grid}")
+    result = size_rotors(
+        sc.device,
+        sc.maneuver,
+        sc.limits,
+        grid=args.grid,
+        coverage=args.coverage,
+        min_radius=_radii(args.min_radius, "--min-radius"),
+        max_radius=_radii(args.max_radius, "--max-radius"),
+        **sc.planner,
+    )
+    print(result.table())
+    out.mkdir(parents=True, exist_ok=True)
+    data = {"scenario": sc.name, "grid": args.grid, **result.to_dict()}
+    (out / "sizing.json").write_text(json.dumps(jsonable(data), indent=2) + "\n")
+    print(f"wrote {out / 'sizing.json'}")
+    return EXIT_OK
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     image = _plan(sc).export()
@@ -802,6 +843,18 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "on a dask cluster with --scheduler.",
         "example: flatfall atlas scenarios/drop_from_rest.toml --out out/atlas "
         "--grid theta=-30:30:7,phi=-30:30:7,psi=25,theta3=30",
+    ),
+    "size-rotors": (
+        "the smallest rotors that plan a fraction of the atlas's release postures",
+        "Scale each rotor's radius (mass and length kept, J = m r^2 / 2, the motors kept) "
+        "to the smallest with which at least --coverage of the release postures of --grid "
+        "plan within the scenario's motor and [limits] limits: both rotors together by "
+        "bisection, then each alone; every evaluation is a full atlas. Prints the sizes, "
+        "the coverage, the failing cells' statuses, the atlas evaluations and the time, and "
+        "writes sizing.json. Exits 2 when even --max-radius does not reach the coverage, "
+        "saying the coverage it reaches.",
+        "example: flatfall size-rotors scenarios/size_from_atlas.toml --coverage 0.9 "
+        "--grid theta=-20:20:3,phi=-20:20:3",
     ),
     "export": (
         "plan and write the plan image for a microcontroller",
@@ -925,6 +978,31 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
     )
+    p = parsers["size-rotors"]
+    p.add_argument(
+        "--grid",
+        default="theta=-30:30:7,phi=-30:30:7",
+        metavar="SPEC",
+        help="release postures in degrees, as for atlas (default theta=-30:30:7,phi=-30:30:7)",
+    )
+    p.add_argument(
+        "--coverage",
+        type=float,
+        default=0.9,
+        metavar="F",
+        help="fraction of the cells that must plan, in (0, 1] (default 0.9)",
+    )
+    p.add_argument(
+        "--min-radius",
+        metavar="R",
+        help="smallest radius (m) tried, R or R1,R2 (default 0.25 x the scenario's)",
+    )
+    p.add_argument(
+        "--max-radius",
+        metavar="R",
+        help="largest radius (m) allowed, R or R1,R2 (default 4 x the scenario's)",
+    )
+    p.add_argument("--out", metavar="DIR", help="output directory (default out/NAME-sizing)")
     parsers["export"].add_argument(
         "--out", required=True, metavar="FILE", help="output file (plan image, docs/plan_format.md)"
     )
@@ -935,6 +1013,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("reach", cmd_reach),
         ("montecarlo", cmd_montecarlo),
         ("atlas", cmd_atlas),
+        ("size-rotors", cmd_size_rotors),
         ("export", cmd_export),
     ):
         parsers[name].set_defaults(fn=fn)

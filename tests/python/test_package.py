@@ -56,6 +56,7 @@ PYTHON_NAMES = {
     "animate": "flatfall.animate",
     "animate_strip": "flatfall.animate",
     "atlas": "flatfall.atlas",
+    "size_rotors": "flatfall.sizing",
 }
 
 

@@ -1,0 +1,157 @@
+"""Rotor sizing from the atlas: the size found meets the coverage and a rotor with 10 % less
+axial inertia does not (checked with atlas calls of their own), the refusal when the largest
+rotors fall short, bad arguments, the result's plain data and the CLI subcommand."""
+
+import json
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+import flatfall
+from flatfall import cli
+from flatfall.atlas import GridSpecError, atlas_result
+from flatfall.sizing import SizingError, SizingResult, size_rotors, sized_device
+
+SCENARIO = pathlib.Path(__file__).resolve().parents[2] / "scenarios" / "size_from_atlas.toml"
+TABLE = flatfall.Maneuver.paper_reversed()
+# The paper laptop with 6000 rad/s on rotor 1 and 300 rad/s on rotor 2 (the scenario's
+# motors). On Table I reversed released at theta 10, 20, 30 deg (phi 20 deg) the paper's
+# rotors plan the first two; the third needs rotor 1 at about 10,100 rad/s and rotor 2 at
+# 340 rad/s without limits, so it sets both rotors' sizes.
+DEV = flatfall.Device.paper_laptop().with_actuators(max_speed=[6000.0, 300.0, None])
+GRID = "theta=10:30:3,phi=20"
+RANGE = dict(min_radius=(0.004, 0.04), max_radius=(0.009, 0.09), rtol=0.05)
+
+
+@pytest.fixture(scope="module")
+def sized() -> SizingResult:
+    return size_rotors(DEV, TABLE, grid=GRID, coverage=1.0, **RANGE)
+
+
+def coverage(device: flatfall.Device) -> float:
+    return atlas_result(device, TABLE, grid=GRID).coverage()
+
+
+def test_the_size_found_meets_the_coverage_and_ten_percent_less_does_not(sized):
+    radii = [r.radius for r in sized.rotors]
+    assert sized.device == sized_device(DEV, radii)
+    assert coverage(sized.device) == sized.coverage == 1.0
+    for k, rotor in enumerate(sized.rotors):
+        assert not rotor.at_min
+        # J = m r^2 / 2 at the scenario's mass and length.
+        assert rotor.axial_inertia == pytest.approx(rotor.mass * rotor.radius**2 / 2, rel=1e-15)
+        assert rotor.axial_inertia == pytest.approx(sized.device.J[k], rel=1e-12)
+        given = (DEV.rotor1, DEV.rotor2)[k]
+        assert (rotor.mass, rotor.length) == (given.mass, given.length)
+        assert rotor.scale == pytest.approx(rotor.radius / given.radius, rel=1e-15)
+        smaller = list(radii)
+        smaller[k] *= math.sqrt(0.9)  # J 10 % smaller
+        assert coverage(sized_device(DEV, smaller)) < 1.0, rotor.rotor
+        # The bisection's last miss lies within rtol of the size (in J).
+        assert (rotor.radius / rotor.rejected_radius) ** 2 <= 1.05 + 1e-12
+        assert rotor.binding and all(c.status == "speed_limit" for c in rotor.binding)
+    assert sized.failing == ()
+    assert sized.evaluations >= 4 and sized.cells_planned >= sized.evaluations
+    assert sized.seconds > 0
+
+
+def test_plain_data_and_table(sized):
+    d = sized.to_dict()
+    assert json.loads(json.dumps(d)) == d
+    assert [r["rotor"] for r in d["rotors"]] == ["rotor1", "rotor2"]
+    assert d["rotors"][0]["radius_m"] == sized.rotors[0].radius
+    assert d["coverage"] == 1.0 and d["target_coverage"] == 1.0 and d["cells"] == 3
+    cell = d["rotors"][1]["binding"][0]
+    assert cell["theta_deg"] == pytest.approx(30.0) and cell["status"] == "speed_limit"
+    text = sized.table()
+    assert "rotor1" in text and "coverage 100.0 % (3 of 3 cells" in text
+    with pytest.raises(AttributeError):
+        sized.coverage = 0.5
+
+
+def test_the_largest_rotors_short_of_the_coverage_are_refused_with_the_coverage_reached():
+    with pytest.raises(SizingError, match=r"66\.7 % of the 3 cells, short of the 100\.0 %") as e:
+        size_rotors(
+            DEV, TABLE, grid=GRID, coverage=1.0, min_radius=(0.003, 0.03), max_radius=(0.006, 0.06)
+        )
+    assert isinstance(e.value, flatfall.InfeasibleError)
+    assert e.value.coverage == pytest.approx(2 / 3) and e.value.target == 1.0
+    assert e.value.max_radius == (0.006, 0.06)
+    assert e.value.counts == {"planned": 2, "speed_limit": 1}
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1, 1.5, math.nan, "0.9", True])
+def test_a_coverage_outside_0_1_is_refused_naming_it(value):
+    with pytest.raises(flatfall.ParameterError, match=r"coverage must be a fraction in \(0, 1\]"):
+        size_rotors(DEV, TABLE, grid=GRID, coverage=value)
+
+
+def test_bad_arguments_are_typed_errors_naming_the_value():
+    with pytest.raises(GridSpecError, match="unknown key 'omega'") as e:
+        size_rotors(DEV, TABLE, grid="omega=1")
+    assert isinstance(e.value, flatfall.ParameterError) and e.value.key == "omega"
+    with pytest.raises(flatfall.ParameterError, match="unknown grid axis 'yaw'"):
+        size_rotors(DEV, TABLE, grid={"yaw": [0.1]})
+    with pytest.raises(flatfall.ParameterError, match=r"min_radius of rotor2 \(0.3 m\) must be below"):
+        size_rotors(DEV, TABLE, grid=GRID, min_radius=(0.001, 0.3))
+    with pytest.raises(flatfall.ParameterError, match="max_radius of rotor1 must be positive"):
+        size_rotors(DEV, TABLE, grid=GRID, max_radius=(-1.0, 0.1))
+    with pytest.raises(flatfall.ParameterError, match=r"rtol must be in \[1e-6, 1\]"):
+        size_rotors(DEV, TABLE, grid=GRID, rtol=0.0)
+    with pytest.raises(flatfall.ParameterError, match="needs a limit on a rotor"):
+        size_rotors(flatfall.Device.paper_laptop(), TABLE, grid=GRID)
+    boxed = flatfall.Device(
+        DEV.base, flatfall.Box(0.2, (0.12, 0.01, 0.01)), DEV.rotor2, DEV.hinge, max_speed=[1, 1, 1]
+    )
+    with pytest.raises(flatfall.ParameterError, match="rotor1 must be a Cylinder, got Box"):
+        size_rotors(boxed, TABLE, grid=GRID)
+
+
+def test_the_cli_writes_sizing_json(tmp_path, capsys):
+    out = tmp_path / "sizing"
+    # The scenario's own radii as the smallest: 2 of the 3 cells plan there.
+    code = cli.main(
+        [
+            "-q",
+            "size-rotors",
+            str(SCENARIO),
+            "--grid",
+            GRID,
+            "--coverage",
+            "0.6",
+            "--min-radius",
+            "0.006,0.06",
+            "--max-radius",
+            "0.012,0.12",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == cli.EXIT_OK
+    data = json.loads((out / "sizing.json").read_text())
+    assert data["scenario"] == "size_from_atlas" and data["grid"] == GRID
+    assert [r["radius_m"] for r in data["rotors"]] == [0.006, 0.06]
+    assert all(r["at_min"] for r in data["rotors"])
+    assert data["coverage"] == pytest.approx(2 / 3)
+    assert [c["status"] for c in data["failing"]] == ["speed_limit"]
+    text = capsys.readouterr().out
+    assert "no (at min radius)" in text and "failing: 1 speed_limit" in text
+    code = cli.main(["-q", "size-rotors", str(SCENARIO), "--coverage", "2", "--out", str(out)])
+    assert code == cli.EXIT_BAD_INPUT
+    assert "coverage must be a fraction in (0, 1], got 2.0" in capsys.readouterr().err
+    code = cli.main(["-q", "size-rotors", str(SCENARIO), "--max-radius", "a,b"])
+    assert code == cli.EXIT_BAD_INPUT
+
+
+def test_sized_device_keeps_mass_length_com_and_motors():
+    d = sized_device(DEV, (0.01, 0.05))
+    assert (d.rotor1.radius, d.rotor2.radius) == (0.01, 0.05)
+    assert (d.rotor1.mass, d.rotor1.length, d.rotor1.com) == (
+        DEV.rotor1.mass,
+        DEV.rotor1.length,
+        DEV.rotor1.com,
+    )
+    assert d.max_speed == DEV.max_speed and d.base == DEV.base and d.hinge == DEV.hinge
+    np.testing.assert_allclose(d.J[:2], [0.2 * 0.01**2 / 2, 0.1 * 0.05**2 / 2], rtol=1e-12)
