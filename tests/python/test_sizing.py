@@ -94,7 +94,9 @@ def test_bad_arguments_are_typed_errors_naming_the_value():
     assert isinstance(e.value, flatfall.ParameterError) and e.value.key == "omega"
     with pytest.raises(flatfall.ParameterError, match="unknown grid axis 'yaw'"):
         size_rotors(DEV, TABLE, grid={"yaw": [0.1]})
-    with pytest.raises(flatfall.ParameterError, match=r"min_radius of rotor2 \(0.3 m\) must be below"):
+    with pytest.raises(
+        flatfall.ParameterError, match=r"min_radius of rotor2 \(0.3 m\) must be below"
+    ):
         size_rotors(DEV, TABLE, grid=GRID, min_radius=(0.001, 0.3))
     with pytest.raises(flatfall.ParameterError, match="max_radius of rotor1 must be positive"):
         size_rotors(DEV, TABLE, grid=GRID, max_radius=(-1.0, 0.1))
