@@ -619,8 +619,8 @@ def simulate(
     attitude ``"direct"`` (measured with ``sensor_noise``, filtered with the gyro) or
     ``"gyro"`` (integrated from the release attitude off by ``release_error`` rad). Its
     summary adds ``identified_k``, ``true_k``, ``k_error``, ``k_rel_std``,
-    ``rate_rel_std``, ``trusted_at``, ``gyro_bias_estimate``, ``gyro_bias_std``, ``time_constants`` and
-    ``true_time_constants``.
+    ``rate_rel_std``, ``trusted_at``, ``gyro_bias_estimate``, ``gyro_bias_std``,
+    ``time_constants`` and ``true_time_constants``.
 
     ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
     plan's hinge rate, and replanning from the measured state every ``replan_period`` s

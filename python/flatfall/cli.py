@@ -749,6 +749,9 @@ def cmd_size_rotors(args: argparse.Namespace) -> int:
         coverage=args.coverage,
         min_radius=_radii(args.min_radius, "--min-radius"),
         max_radius=_radii(args.max_radius, "--max-radius"),
+        progress=lambda n, r, c: _console.note(
+            f"atlas {n}: radii {r[0]:.5g} m, {r[1]:.5g} m: coverage {100 * c:.1f} %"
+        ),
         **sc.planner,
     )
     print(result.table())

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import numbers
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +47,11 @@ ROTORS = ("rotor1", "rotor2")
 
 DEFAULT_SCALE = (0.25, 4.0)
 """Default search range of each rotor's radius, as factors of the device's radius."""
+
+Progress = Callable[[int, tuple[float, float], float], object]
+
+PLANNER_OPTIONS = ("family", "objective", "samples", "degree", "max_iterations", "regularity")
+"""The planner options :func:`size_rotors` passes to every atlas (see :func:`flatfall.plan`)."""
 
 DEFAULT_RTOL = 0.02
 """Default relative tolerance on each rotor's axial inertia J."""
@@ -265,15 +270,17 @@ def size_rotors(
     duration: float | None = None,
     release_rates: Sequence[float] | None = None,
     threads: int | None = None,
+    progress: Progress | None = None,
     **planner: Any,
 ) -> SizingResult:
     """The smallest rotor radii (mass and length fixed, J = m r^2 / 2) with which at least
     ``coverage`` of the atlas's cells plan within the device's motor limits and ``limits``.
 
     ``end``, ``grid``, ``drop_height``, ``duration``, ``release_rates``, ``threads`` and the
-    planner options are those of :func:`flatfall.atlas`. ``min_radius`` and ``max_radius``
-    (m, one for both rotors or a pair) bound the search; default 0.25 and 4 times the
-    device's radii. ``rtol``: the bisections stop when a bracket's J ratio is at most
+    planner options are those of :func:`flatfall.atlas`. ``progress(evaluations, radii,
+    coverage)`` is called after each atlas evaluation (radii in m). ``min_radius`` and
+    ``max_radius`` (m, one for both rotors or a pair) bound the search; default 0.25 and 4
+    times the device's radii. ``rtol``: the bisections stop when a bracket's J ratio is at most
     1 + rtol. See the module docstring for the method.
 
     Raises :class:`ParameterError` for a coverage outside (0, 1], a bad grid (naming the key
@@ -282,6 +289,11 @@ def size_rotors(
     """
     if not isinstance(device, Device):
         raise TypeError(f"device must be a flatfall.Device, got {type(device).__name__}")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable, got {progress!r}")
+    for k in planner:
+        if k not in PLANNER_OPTIONS:
+            raise TypeError(f"size_rotors() got an unexpected keyword argument {k!r}")
     if (
         isinstance(coverage, bool)
         or not isinstance(coverage, numbers.Real)
@@ -314,7 +326,7 @@ def size_rotors(
     axes = grid_axes(grid, template.start)
     options: dict[str, Any] = {**planner, "warm_start": "cold", "threads": threads}
     start = time.perf_counter()
-    search = _Search(device, template, axes, limits, options, target)
+    search = _Search(device, template, axes, limits, options, target, progress)
     try:
         return _size(search, cyl, given, lo, hi, float(rtol), start, prune=True)
     except _Unverified:
@@ -349,9 +361,11 @@ class _Search:
         limits: Limits | None,
         options: dict[str, Any],
         target: float,
+        progress: Progress | None,
     ):
         self.device, self.template, self.axes = device, template, axes
         self.limits, self.options, self.target = limits, options, target
+        self.progress = progress
         self.n = int(np.prod([axes[k].size for k in AXES]))
         self.points: dict[tuple[float, float], _Point] = {}
         self.evaluations = 0
@@ -393,6 +407,8 @@ class _Search:
             p.evaluated[rows["index"]] = True
             self.evaluations += 1
             self.planned_cells += int(todo.size)
+            if self.progress is not None:
+                self.progress(self.evaluations, r, float(np.mean(p.status == 0)))
         return p
 
     def coverage(self, r: tuple[float, float], prune: bool) -> float:

@@ -72,10 +72,19 @@ def test_plain_data_and_table(sized):
 
 
 def test_the_largest_rotors_short_of_the_coverage_are_refused_with_the_coverage_reached():
+    calls = []
     with pytest.raises(SizingError, match=r"66\.7 % of the 3 cells, short of the 100\.0 %") as e:
         size_rotors(
-            DEV, TABLE, grid=GRID, coverage=1.0, min_radius=(0.003, 0.03), max_radius=(0.006, 0.06)
+            DEV,
+            TABLE,
+            grid=GRID,
+            coverage=1.0,
+            min_radius=(0.003, 0.03),
+            max_radius=(0.006, 0.06),
+            progress=lambda *a: calls.append(a),
         )
+    # One atlas, at the largest rotors.
+    assert calls == [(1, (0.006, 0.06), pytest.approx(2 / 3))]
     assert isinstance(e.value, flatfall.InfeasibleError)
     assert e.value.coverage == pytest.approx(2 / 3) and e.value.target == 1.0
     assert e.value.max_radius == (0.006, 0.06)
@@ -102,6 +111,10 @@ def test_bad_arguments_are_typed_errors_naming_the_value():
         size_rotors(DEV, TABLE, grid=GRID, max_radius=(-1.0, 0.1))
     with pytest.raises(flatfall.ParameterError, match=r"rtol must be in \[1e-6, 1\]"):
         size_rotors(DEV, TABLE, grid=GRID, rtol=0.0)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'iterations'"):
+        size_rotors(DEV, TABLE, grid=GRID, iterations=3)
+    with pytest.raises(TypeError, match="progress must be callable"):
+        size_rotors(DEV, TABLE, grid=GRID, progress=3)
     with pytest.raises(flatfall.ParameterError, match="needs a limit on a rotor"):
         size_rotors(flatfall.Device.paper_laptop(), TABLE, grid=GRID)
     boxed = flatfall.Device(
