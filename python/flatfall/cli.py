@@ -852,7 +852,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Scale each rotor's radius (mass and length kept, J = m r^2 / 2, the motors kept) "
         "to the smallest with which at least --coverage of the release postures of --grid "
         "plan within the scenario's motor and [limits] limits: both rotors together by "
-        "bisection, then each alone; every evaluation is a full atlas. Prints the sizes, "
+        "bisection, then each alone; every evaluation is an atlas of the cells not known "
+        "from other sizes, and the size found is confirmed by a full atlas. Prints the sizes, "
         "the coverage, the failing cells' statuses, the atlas evaluations and the time, and "
         "writes sizing.json. Exits 2 when even --max-radius does not reach the coverage, "
         "saying the coverage it reaches.",

@@ -22,11 +22,15 @@ radius, and the search relies on that:
    (both rotors together) to the smallest scale that meets the coverage;
 3. rotor 1 alone, then rotor 2 alone, bisected down from there with the other fixed.
 
-Every size kept was met by an atlas evaluation (the coverage is never interpolated), and
-each bisection stops when its bracket's J ratio is at most ``1 + rtol``: a rotor whose J is
-``rtol`` smaller was evaluated and missed the coverage (unless the rotor is at its
-``min_radius``). Each evaluation is a full atlas (``flatfall.atlas``, cells in parallel in
-the Rust core) of the device with the rotors of that size.
+Each evaluation is an atlas (the cells in parallel in the Rust core, as
+:func:`flatfall.atlas` plans them) of the device with the rotors of that size, on the cells
+that the sizes evaluated so far do not settle: a cell that planned with both radii no
+larger is taken to plan, one that failed with both no smaller to fail (monotonicity cell by
+cell). The size found is then confirmed by a full atlas, every cell planned; should it miss
+the coverage (a cell against the monotonicity), the search runs again planning every cell
+at every size. Each bisection stops when its bracket's J ratio is at most ``1 + rtol``: a
+rotor whose J is ``rtol`` smaller missed the coverage (unless the rotor is at its
+``min_radius``).
 """
 
 from __future__ import annotations

@@ -170,3 +170,68 @@ def test_sized_device_keeps_mass_length_com_and_motors():
     )
     assert d.max_speed == DEV.max_speed and d.base == DEV.base and d.hinge == DEV.hinge
     np.testing.assert_allclose(d.J[:2], [0.2 * 0.01**2 / 2, 0.1 * 0.05**2 / 2], rtol=1e-12)
+
+
+def fake_atlas(planned):
+    """A stand-in for the atlas core: cell i plans iff ``planned(i, r1, r2)``."""
+
+    def run_chunk(device, template, axes, indices, limits, options):
+        r1, r2 = device.rotor1.radius, device.rotor2.radius
+        ok = [planned(int(i), r1, r2) for i in indices]
+        return {
+            "index": np.asarray(indices),
+            "status": np.array([0 if p else 4 for p in ok]),
+            "condition": ["" if p else "speed_limit" for p in ok],
+        }
+
+    return run_chunk
+
+
+# Cell i plans iff r1 >= A[i] and r2 >= B[i] (m); the device's radii are 6 mm and 60 mm.
+A = (0.005, 0.0062, 0.004, 0.02)
+B = (0.05, 0.04, 0.07, 0.2)
+FAKE_GRID = "theta=10:40:4"
+
+
+def test_the_search_finds_a_smallest_size_of_a_threshold_model(monkeypatch):
+    monkeypatch.setattr(
+        flatfall.sizing, "run_chunk", fake_atlas(lambda i, r1, r2: r1 >= A[i] and r2 >= B[i])
+    )
+    r = size_rotors(DEV, TABLE, grid=FAKE_GRID, coverage=0.75)
+    r1, r2 = (x.radius for x in r.rotors)
+    met = [i for i in range(4) if r1 >= A[i] and r2 >= B[i]]
+    assert len(met) >= 3 and r.coverage == len(met) / 4
+    # Smallest for the cells it plans: each radius within rtol (on J) of their threshold.
+    for radius, t in ((r1, A), (r2, B)):
+        need = max(t[i] for i in met)
+        assert need <= radius <= need * math.sqrt(1.02) * (1 + 1e-12)
+    # The cheapest three cells are 0, 1 and 2 (cell 3 needs 20 mm and 200 mm).
+    assert met == [0, 1, 2]
+    assert [c.status for c in r.failing] == ["speed_limit"]
+    # Rotor 1 is set by cell 1 (6.2 mm), rotor 2 by cell 2 (70 mm).
+    assert [c.theta for c in r.rotors[0].binding] == pytest.approx([math.radians(20)])
+    assert [c.theta for c in r.rotors[1].binding] == pytest.approx([math.radians(30)])
+    assert r.cells_planned < r.evaluations * 4  # pruning: not every cell at every size
+
+
+def test_a_cell_against_the_monotonicity_sends_the_search_back_to_every_cell(monkeypatch):
+    # Cell 3 fails for rotor 1 radii in [6, 6.6] mm only, where cell 1 puts rotor 1; it plans
+    # at the smallest rotors, so pruning takes it to plan there too.
+    def planned(i, r1, r2):
+        if i == 3:
+            return not 0.006 <= r1 <= 0.0066
+        return r1 >= A[i] and r2 >= B[i]
+
+    monkeypatch.setattr(flatfall.sizing, "run_chunk", fake_atlas(planned))
+    passes = []
+    size = flatfall.sizing._size
+
+    def spy(*args, prune):
+        passes.append(prune)
+        return size(*args, prune=prune)
+
+    monkeypatch.setattr(flatfall.sizing, "_size", spy)
+    r = size_rotors(DEV, TABLE, grid=FAKE_GRID, coverage=1.0)
+    r1, r2 = (x.radius for x in r.rotors)
+    assert passes == [True, False]
+    assert all(planned(i, r1, r2) for i in range(4)) and r.coverage == 1.0
