@@ -108,9 +108,10 @@ class RotorSize:
     """The size found for one rotor: ``radius`` (m; ``scale`` times the device's), its
     ``mass`` (kg) and ``length`` (m) as given, its axial inertia ``axial_inertia`` =
     m r^2 / 2 (kg m^2). ``at_min``: the rotor is at ``min_radius`` (it does not bind).
-    ``rejected_radius``: the largest radius tried below ``radius`` that missed the coverage
-    (None when at_min); ``binding``: the cells that plan at the sizes found but not with
-    this rotor at ``rejected_radius`` (the cells that set its size)."""
+    ``rejected_radius``: the largest radius of this rotor's own bisection that missed the
+    coverage (None when at_min), with the other rotor at its size at that step (for rotor 1:
+    the joint size, no smaller than rotor 2's final one); ``binding``: the cells that plan at
+    the sizes found but failed there (the cells that set this rotor's size)."""
 
     rotor: str
     radius: float

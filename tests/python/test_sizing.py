@@ -158,6 +158,12 @@ def test_the_cli_writes_sizing_json(tmp_path, capsys):
     assert "coverage must be a fraction in (0, 1], got 2.0" in capsys.readouterr().err
     code = cli.main(["-q", "size-rotors", str(SCENARIO), "--max-radius", "a,b"])
     assert code == cli.EXIT_BAD_INPUT
+    # The scenario's radii as the largest: short of all three cells, exit 2 with the coverage.
+    argv = ["-q", "size-rotors", str(SCENARIO), "--grid", GRID, "--coverage", "1"]
+    code = cli.main([*argv, "--min-radius", "0.003,0.03", "--max-radius", "0.006,0.06"])
+    assert code == cli.EXIT_INFEASIBLE
+    err = capsys.readouterr().err
+    assert "infeasible (coverage)" in err and "plan 66.7 % of the 3 cells" in err
 
 
 def test_sized_device_keeps_mass_length_com_and_motors():
