@@ -329,7 +329,8 @@ def _device(r: _Reader, data: dict) -> Device:
         raise r.error("device.actuators", str(e)) from e
 
 
-def _deg(v: list[float]) -> tuple[float, ...]:
+def _radians(v: list[float]) -> tuple[float, ...]:
+    """Degrees (a scenario's ``*_deg`` values) to radians."""
     return tuple(math.radians(x) for x in v)
 
 
@@ -342,19 +343,19 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     kw[arg] = r.number(t, key, f"maneuver.{key}")
     if kw[arg] <= 0:
         raise r.error(f"maneuver.{key}", f"must be positive, got {kw[arg]!r}")
-    kw["start"] = _deg(r.vector(t, "start_deg", "maneuver.start_deg", 4))
-    kw["end"] = _deg(r.vector(t, "end_deg", "maneuver.end_deg", 4))
+    kw["start"] = _radians(r.vector(t, "start_deg", "maneuver.start_deg", 4))
+    kw["end"] = _radians(r.vector(t, "end_deg", "maneuver.end_deg", 4))
     # Rates and accelerations default to rest: a drop released from rest that lands at rest.
-    kw["start_rates"] = _deg(
+    kw["start_rates"] = _radians(
         r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3, [0.0, 0.0, 0.0])
     )
-    kw["end_rates"] = _deg(
+    kw["end_rates"] = _radians(
         r.vector(t, "end_rates_deg_s", "maneuver.end_rates_deg_s", 3, [0.0, 0.0, 0.0])
     )
-    kw["start_accels"] = _deg(
+    kw["start_accels"] = _radians(
         r.vector(t, "start_accels_deg_s2", "maneuver.start_accels_deg_s2", 2, [0.0, 0.0])
     )
-    kw["end_accels"] = _deg(
+    kw["end_accels"] = _radians(
         r.vector(t, "end_accels_deg_s2", "maneuver.end_accels_deg_s2", 2, [0.0, 0.0])
     )
     try:
@@ -367,7 +368,7 @@ def _limits(r: _Reader, data: dict) -> Limits:
     t = r.table(data, "limits", _LIMITS)
     kw: dict[str, Any] = {}
     if "theta3_deg" in t:
-        kw["theta3"] = _deg(r.vector(t, "theta3_deg", "limits.theta3_deg", 2))
+        kw["theta3"] = _radians(r.vector(t, "theta3_deg", "limits.theta3_deg", 2))
     # One number for both rotors, or a pair (rotor 1, rotor 2).
     for key, arg in (("rotor_speed_rad_s", "rotor_speed"), ("rotor_accel_rad_s2", "rotor_accel")):
         if key in t:
@@ -432,7 +433,7 @@ def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec
             f"must be in [{duration / _MAX_SAMPLES:.3g}, {duration:.6g}] s (at most "
             f"{_MAX_SAMPLES} samples over the fall of {duration:.6g} s), got {dt!r}",
         )
-    return [SimulationSpec(c, _deg(err_deg), dt) for c in controllers]  # type: ignore[arg-type]
+    return [SimulationSpec(c, _radians(err_deg), dt) for c in controllers]  # type: ignore[arg-type]
 
 
 def _montecarlo(r: _Reader, data: dict) -> MonteCarloSpec | None:
