@@ -74,7 +74,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         0,
         1,
     )?;
-    let last = run.simulation.record.posture.last().expect("a run has samples");
+    let last = run
+        .simulation
+        .record
+        .posture
+        .last()
+        .expect("a run has samples");
     let e = (nalgebra::Vector4::from(*last) - plan.maneuver.end).map(f64::to_degrees);
     println!(
         "adaptive loop, lid 5 % heavier, lags 2-4 ms: landing error = ({:.2e}, {:.2e}, {:.2e}, \
