@@ -30,7 +30,8 @@
 //! A replan over a remaining time T_r needs speeds that grow like 1/T_r for a given error, so
 //! near the end the growth test rejects the replans that would blow up, and replans stop
 //! once less than `max(min_remaining, stop_fraction · t_f, settle)` is left, where
-//! `settle` = 10 τ̂_max + 10 T: what the lead and the PD need to settle on the last plan.
+//! `settle` = `settle_lags` · τ̂_max + 10 T: what the lead and the PD need to settle on the
+//! last plan.
 
 use std::time::Instant;
 
@@ -67,6 +68,11 @@ pub struct AdaptiveConfig {
     /// Relative change of K (Frobenius) beyond which a replan is on another model than the
     /// current plan, and the growth test does not apply to it. Default 0.01.
     pub model_change: f64,
+    /// Replans stop once less than this many identified lags (the largest), plus 10
+    /// samples, is left. Default 1: with the lead, a replan needs no more to settle. (At 10,
+    /// servo lags of 0–80 ms left too few replans on the identified model and 47 % of
+    /// realistic Table I drops landed; at 2, 1 and 0 all of them did.)
+    pub settle_lags: f64,
     /// Gain per sample of the posture filter ([`PostureFilter`]) on a directly measured
     /// attitude. Default 0.05 (a time constant of 20 samples).
     pub posture_gain: f64,
@@ -86,6 +92,7 @@ impl Default for AdaptiveConfig {
             },
             max_growth: 1.5,
             model_change: 0.01,
+            settle_lags: 1.0,
             posture_gain: 0.05,
         }
     }
@@ -149,6 +156,7 @@ pub fn simulate_adaptive(
     crate::replan::positive("adaptive hinge_gain", adaptive.hinge_gain, true)?;
     crate::replan::positive("adaptive max_growth", adaptive.max_growth, false)?;
     crate::replan::positive("adaptive model_change", adaptive.model_change, true)?;
+    crate::replan::positive("adaptive settle_lags", adaptive.settle_lags, true)?;
     let dt = config.sample_time;
     let tf = plan.duration();
     let samples = (tf / dt).round();
@@ -221,7 +229,8 @@ pub fn simulate_adaptive(
                 trusted_at = Some(t);
             }
             let tau = lag.time_constants();
-            let settle = 10.0 * tau.iter().fold(0.0f64, |m, &x| m.max(x)) + 10.0 * dt;
+            let settle =
+                adaptive.settle_lags * tau.iter().fold(0.0f64, |m, &x| m.max(x)) + 10.0 * dt;
             let stop = adaptive
                 .replan
                 .min_remaining
