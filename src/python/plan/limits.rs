@@ -1,0 +1,136 @@
+//! `flatfall.Limits`: the limits on a trajectory, their accessors and pickling.
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+use super::plan_error;
+use crate::planner::Limits;
+use crate::python::arrays::read_vector;
+
+/// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
+/// (one number for both, or a pair) and the hinge, the distance of theta from +-pi/2 (rad)
+/// and the required |f13_dot| as a fraction (in [0.001, 1)) of its smaller end value.
+#[pyclass(module = "flatfall", name = "Limits", frozen, eq)]
+#[derive(Clone, Copy, PartialEq)]
+pub(crate) struct PyLimits {
+    pub(crate) inner: Limits,
+}
+
+#[pymethods]
+impl PyLimits {
+    #[new]
+    #[pyo3(signature = (theta3=None, rotor_speed=None, hinge_speed=None, euler_margin=None, flat_margin=None, rotor_accel=None, hinge_accel=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        theta3: Option<&Bound<'_, PyAny>>,
+        rotor_speed: Option<&Bound<'_, PyAny>>,
+        hinge_speed: Option<f64>,
+        euler_margin: Option<f64>,
+        flat_margin: Option<f64>,
+        rotor_accel: Option<&Bound<'_, PyAny>>,
+        hinge_accel: Option<f64>,
+    ) -> PyResult<Self> {
+        let mut l = Limits::default();
+        if let Some(t) = theta3 {
+            let [lo, hi] = read_vector::<2>(t, "theta3")?;
+            l.theta3 = (lo, hi);
+        }
+        if let Some(r) = rotor_speed {
+            if let Ok(x) = r.extract::<f64>() {
+                l.speed[0] = Some(x);
+                l.speed[1] = Some(x);
+            } else {
+                let [a, b] = read_vector::<2>(r, "rotor_speed")?;
+                l.speed[0] = Some(a);
+                l.speed[1] = Some(b);
+            }
+        }
+        l.speed[2] = hinge_speed;
+        if let Some(r) = rotor_accel {
+            if let Ok(x) = r.extract::<f64>() {
+                l.accel[0] = Some(x);
+                l.accel[1] = Some(x);
+            } else {
+                let [a, b] = read_vector::<2>(r, "rotor_accel")?;
+                l.accel[0] = Some(a);
+                l.accel[1] = Some(b);
+            }
+        }
+        l.accel[2] = hinge_accel;
+        if let Some(e) = euler_margin {
+            l.euler_margin = e;
+        }
+        if let Some(f) = flat_margin {
+            l.flat_margin = f;
+        }
+        l.validate().map_err(|e| plan_error(py, e))?;
+        Ok(PyLimits { inner: l })
+    }
+
+    /// theta3 range (rad).
+    #[getter]
+    fn theta3(&self) -> (f64, f64) {
+        self.inner.theta3
+    }
+    /// |theta1_dot|, |theta2_dot| limits (rad/s), or None.
+    #[getter]
+    fn rotor_speed(&self) -> Option<(f64, f64)> {
+        match (self.inner.speed[0], self.inner.speed[1]) {
+            (Some(a), Some(b)) => Some((a, b)),
+            _ => None,
+        }
+    }
+    /// |theta3_dot| limit (rad/s), or None.
+    #[getter]
+    fn hinge_speed(&self) -> Option<f64> {
+        self.inner.speed[2]
+    }
+    /// |theta1_ddot|, |theta2_ddot| limits (rad/s²), or None.
+    #[getter]
+    fn rotor_accel(&self) -> Option<(f64, f64)> {
+        match (self.inner.accel[0], self.inner.accel[1]) {
+            (Some(a), Some(b)) => Some((a, b)),
+            _ => None,
+        }
+    }
+    /// |theta3_ddot| limit (rad/s²), or None.
+    #[getter]
+    fn hinge_accel(&self) -> Option<f64> {
+        self.inner.accel[2]
+    }
+    /// Required distance of theta from +-pi/2 (rad).
+    #[getter]
+    fn euler_margin(&self) -> f64 {
+        self.inner.euler_margin
+    }
+    /// Required |f13_dot| as a fraction of its reference values, in [0.001, 1).
+    #[getter]
+    fn flat_margin(&self) -> f64 {
+        self.inner.flat_margin
+    }
+
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let kw = PyDict::new(py);
+        kw.set_item("theta3", self.inner.theta3)?;
+        kw.set_item("rotor_speed", self.rotor_speed())?;
+        kw.set_item("hinge_speed", self.inner.speed[2])?;
+        kw.set_item("euler_margin", self.inner.euler_margin)?;
+        kw.set_item("flat_margin", self.inner.flat_margin)?;
+        kw.set_item("rotor_accel", self.rotor_accel())?;
+        kw.set_item("hinge_accel", self.inner.accel[2])?;
+        Ok((PyTuple::empty(py), kw))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Limits(theta3={:?}, rotor_speed={:?}, hinge_speed={:?})",
+            self.inner.theta3,
+            self.rotor_speed(),
+            self.inner.speed[2]
+        )
+    }
+}

@@ -1,0 +1,333 @@
+//! Bindings of the planner: `Maneuver`, `Limits`, `Plan`, `plan`, `check`, `min_duration`,
+//! `speed_limit_analysis`, `psi_reach` and the planner's exceptions. The solve runs with the GIL released.
+//!
+//! This file holds the functions and the parsing of their options; the classes, the
+//! conversion of errors and reports, and the pickling of a plan are in the submodules.
+
+mod errors;
+mod limits;
+mod maneuver;
+mod pickle;
+mod plan_class;
+mod report;
+
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::arrays::{count, IntArg};
+use super::device::PyDevice;
+use super::errors::{catch_panic, internal_error, parameter_error};
+use super::interrupt;
+use crate::device::Device;
+use crate::planner::{self, Limits, Maneuver, Objective, PlanError, PlanOptions, Regularity};
+use crate::trajectory::Family;
+pub(crate) use errors::plan_error;
+use errors::ConvergenceError;
+pub(crate) use limits::PyLimits;
+pub(crate) use maneuver::PyManeuver;
+use pickle::restore_plan;
+pub(crate) use plan_class::PyPlan;
+use report::speed_report_dict;
+
+/// The Sphere family's extra turns of α (its range is the core's to check).
+fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
+    match value {
+        IntArg::Small(v) => i32::try_from(*v)
+            .map_err(|_| parameter_error(py, format!("windings = {v} is out of range"))),
+        IntArg::Large(text) => Err(parameter_error(
+            py,
+            format!("windings = {text} is out of range"),
+        )),
+    }
+}
+
+/// A [`Family`] from its name.
+fn family_of(py: Python<'_>, name: &str) -> PyResult<Family> {
+    match name {
+        "angles" => Ok(Family::Angles),
+        "flat_outputs" => Ok(Family::FlatOutputs),
+        "sphere" => Ok(Family::Sphere),
+        other => Err(parameter_error(
+            py,
+            format!("family must be 'angles', 'flat_outputs' or 'sphere', got {other:?}"),
+        )),
+    }
+}
+
+/// A [`Regularity`] from its name.
+fn regularity_of(py: Python<'_>, name: &str) -> PyResult<Regularity> {
+    Regularity::from_name(name).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!("regularity must be 'auto', 'flat_inverse' or 'd_sign', got {name:?}"),
+        )
+    })
+}
+
+fn objective_name(o: Objective) -> &'static str {
+    match o {
+        Objective::Energy => "energy",
+        Objective::Peak => "peak",
+    }
+}
+
+fn family_name(f: Family) -> &'static str {
+    match f {
+        Family::Angles => "angles",
+        Family::FlatOutputs => "flat_outputs",
+        Family::Sphere => "sphere",
+    }
+}
+
+fn options(
+    py: Python<'_>,
+    family: &str,
+    objective: &str,
+    samples: &IntArg,
+    degree: &IntArg,
+    max_iterations: &IntArg,
+) -> PyResult<PlanOptions> {
+    let family = family_of(py, family)?;
+    let objective = match objective {
+        "energy" => Objective::Energy,
+        "peak" => Objective::Peak,
+        other => {
+            return Err(parameter_error(
+                py,
+                format!("objective must be 'energy' or 'peak', got {other:?}"),
+            ))
+        }
+    };
+    let opts = PlanOptions {
+        family,
+        objective,
+        samples: count(py, "samples", samples)?,
+        degree: count(py, "degree", degree)?,
+        max_iterations: count(py, "max_iterations", max_iterations)?,
+        wrap_psi: true,
+        retry_degree: true,
+        windings: 0,
+        regularity: Regularity::Auto,
+        ..PlanOptions::default()
+    };
+    opts.validate().map_err(|e| plan_error(py, e))?;
+    Ok(opts)
+}
+
+/// Run a planner call with the interpreter detached and Ctrl-C checked every 50 ms
+/// (`interrupt::run`), converting a panic into an internal `FlatfallError` and a planner
+/// error into its Python exception.
+fn run_planner<T: Send + 'static>(
+    py: Python<'_>,
+    what: &str,
+    work: impl FnOnce() -> Result<T, PlanError> + Send + 'static,
+) -> PyResult<T> {
+    interrupt::run(py, what, work, |_| Ok(()), None)?.map_err(|e| plan_error(py, e))
+}
+
+/// [`run_planner`] on a device, a maneuver and optional limits (the defaults when `None`).
+fn run_on<T: Send + 'static>(
+    py: Python<'_>,
+    what: &str,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+    work: impl FnOnce(&Device, &Maneuver, &Limits) -> Result<T, PlanError> + Send + 'static,
+) -> PyResult<T> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    run_planner(py, what, move || work(&dev, &m, &lim))
+}
+
+fn limits_of(l: Option<&PyLimits>) -> Limits {
+    l.map_or_else(Limits::default, |l| l.inner)
+}
+
+/// Plan a maneuver under limits by sequential convex programming (Clarabel QPs); raises
+/// InfeasibleError (with the numbers) when no trajectory exists or a speed limit cannot be met.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None, windings=IntArg::Small(0), regularity="auto"))]
+#[pyo3(
+    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None, windings=0, regularity=\"auto\")"
+)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn plan(
+    py: Python<'_>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+    family: &str,
+    objective: &str,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
+    warm_start: Option<&PyPlan>,
+    windings: IntArg,
+    regularity: &str,
+) -> PyResult<PyPlan> {
+    let opts = PlanOptions {
+        windings: winding_count(py, &windings)?,
+        regularity: regularity_of(py, regularity)?,
+        ..options(py, family, objective, &samples, &degree, &max_iterations)?
+    };
+    opts.validate().map_err(|e| plan_error(py, e))?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let warm = warm_start.map(|p| p.inner.coefficients.clone());
+    run_planner(py, "plan", move || {
+        planner::plan_warm(&dev, &m, &lim, &opts, warm.as_deref())
+    })
+    .map(|inner| PyPlan { inner, device: dev })
+}
+
+/// Replan in flight: `maneuver` starts at time `t0` of `previous` (typically from a state
+/// measured there); warm-started from the tail of `previous`, the smallest change of it that
+/// meets the constraints, verified like any plan (report status "feasible"). Options
+/// (family, degree) are those of `previous`.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, previous, t0, limits=None))]
+pub(crate) fn replan(
+    py: Python<'_>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    previous: &PyPlan,
+    t0: f64,
+    limits: Option<&PyLimits>,
+) -> PyResult<PyPlan> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let (opts, prev) = (previous.inner.options, previous.inner.trajectory);
+    run_planner(py, "replan", move || {
+        planner::replan(&dev, &m, &lim, &opts, &prev, t0)
+    })
+    .map(|inner| PyPlan { inner, device: dev })
+}
+
+/// The feasibility pre-check only: dict of its figures, or InfeasibleError. `regularity`
+/// and `family` as for `plan`; the dict's "regularity" is the one a plan would keep and
+/// "flat_inverse" is None where the paper's PD could fly such a plan, else why not.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None, *, regularity="auto", family="angles"))]
+pub(crate) fn check<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+    regularity: &str,
+    family: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let regularity = regularity_of(py, regularity)?;
+    let family = family_of(py, family)?;
+    // A few evaluations of the model: run inline, without the thread of `run_planner`.
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let pre = py
+        .detach(|| catch_panic(|| planner::check_with(&dev, &m, &lim, regularity, family)))
+        .map_err(|msg| internal_error("check", &msg))?
+        .map_err(|e| plan_error(py, e))?;
+    let flat = planner::flat_inverse_condition(&device.inner, &maneuver.inner)
+        .err()
+        .map(|e| e.to_string());
+    let d = PyDict::new(py);
+    d.set_item("regularity", pre.regularity.name())?;
+    d.set_item("flat_inverse", flat)?;
+    d.set_item("d", pre.d)?;
+    d.set_item("f13_dot", pre.f13_dot)?;
+    d.set_item("f13_change", pre.f13_change)?;
+    d.set_item("cos_theta", pre.cos_theta)?;
+    d.set_item("psi_dot", pre.psi_dot)?;
+    Ok(d)
+}
+
+/// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
+/// at which the speed limits hold.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
+#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
+pub(crate) fn speed_limit_analysis<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
+    let r = run_planner(py, "speed_limit_analysis", move || {
+        planner::speed_limit_analysis(&dev, &m, &lim, &opts)
+    })?;
+    speed_report_dict(py, &r)
+}
+
+/// The shortest fall (and drop height) meeting the speed limits, with the plan there.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
+#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
+pub(crate) fn min_duration<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    samples: IntArg,
+    degree: IntArg,
+    max_iterations: IntArg,
+) -> PyResult<Bound<'py, PyDict>> {
+    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
+    let r = run_planner(py, "min_duration", move || {
+        planner::min_duration(&dev, &m, &lim, &opts)
+    })?;
+    let d = speed_report_dict(py, &r.analysis)?;
+    d.set_item(
+        "plan",
+        PyPlan {
+            inner: r.plan,
+            device: dev,
+        },
+    )?;
+    Ok(d)
+}
+
+/// Which ψ turns any admissible path of the maneuver makes (planner::psi_reach): a bound
+/// independent of the trajectory family. Dict of its figures (radians), or InfeasibleError
+/// from the pre-check.
+#[pyfunction]
+#[pyo3(signature = (device, maneuver, limits=None))]
+pub(crate) fn psi_reach<'py>(
+    py: Python<'py>,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: Option<&PyLimits>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = run_on(
+        py,
+        "psi_reach",
+        device,
+        maneuver,
+        limits,
+        planner::psi_reach,
+    )?;
+    let d = PyDict::new(py);
+    d.set_item("turn", r.turn)?;
+    d.set_item("hinge_share", r.hinge_share)?;
+    d.set_item("needed", r.needed)?;
+    d.set_item("gap", r.gap)?;
+    d.set_item("slack", r.slack)?;
+    d.set_item("reachable", r.reachable())?;
+    d.set_item("theta_needed", r.theta_needed)?;
+    d.set_item("winds", r.winds)?;
+    Ok(d)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ConvergenceError", m.py().get_type::<ConvergenceError>())?;
+    m.add_class::<PyManeuver>()?;
+    m.add_class::<PyLimits>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(replan, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(speed_limit_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(min_duration, m)?)?;
+    m.add_function(wrap_pyfunction!(psi_reach, m)?)?;
+    m.add_function(wrap_pyfunction!(restore_plan, m)?)?;
+    Ok(())
+}
