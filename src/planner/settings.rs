@@ -77,6 +77,10 @@ pub struct PlannerSettings {
     /// samples in time (`samples` × remaining / previous duration); default 24, so that a
     /// short remaining fall is still sampled at more than a handful of points.
     pub min_replan_samples: usize,
+    /// Fraction of those samples that a replan solves on; its dense verification keeps the
+    /// grid of the full count (10× it), so a replan is checked as densely as before and a
+    /// point the fewer samples miss joins them as in any refinement. Default 0.5.
+    pub replan_sample_fraction: f64,
     /// Violation of the backed-off constraints at the samples that a replan accepts, as a
     /// fraction of [`PlannerSettings::backoff`]. Default 0.5 (half the back-off: the true
     /// bounds hold there).
@@ -96,6 +100,11 @@ pub struct PlannerSettings {
     pub qp_tol_max: f64,
     /// Tightest QP tolerance. Default 1e-7.
     pub qp_tol_min: f64,
+    /// Loosest QP tolerance of a replan (its first step's), in place of
+    /// [`PlannerSettings::qp_tol_max`]. A replan stops at the first iterate whose exact
+    /// evaluation meets the constraints, so a step need not be resolved further than what
+    /// the trust-region ratio needs. Default 1e-3.
+    pub replan_qp_tol: f64,
     /// First exact-penalty weight on the constraint slacks. Default 100: large against the
     /// objective, which is normalised to 1 at a plan's start, so that from the first QP a
     /// slack costs more than the objective can gain.
@@ -166,11 +175,13 @@ impl Default for PlannerSettings {
             rho_max: 8.0,
             rho_min: 1e-12,
             min_replan_samples: 24,
+            replan_sample_fraction: 0.5,
             replan_feas_fraction: 0.5,
             project_psi: 1e-2,
             qp_tol_fraction: 1e-2,
             qp_tol_max: 1e-5,
             qp_tol_min: 1e-7,
+            replan_qp_tol: 1e-3,
             mu0: 100.0,
             mu_max: 1e10,
             peak_energy_weight: 1e-3,
@@ -228,6 +239,7 @@ impl PlannerSettings {
             ("project_psi", self.project_psi),
             ("qp_tol_fraction", self.qp_tol_fraction),
             ("qp_tol_max", self.qp_tol_max),
+            ("replan_qp_tol", self.replan_qp_tol),
             ("qp_tol_min", self.qp_tol_min),
             ("mu0", self.mu0),
             ("mu_max", self.mu_max),
@@ -254,6 +266,13 @@ impl PlannerSettings {
                 return bad(what, "in (0, 1)", format!("{v}"));
             }
         }
+        if !(self.replan_sample_fraction > 0.0 && self.replan_sample_fraction <= 1.0) {
+            return bad(
+                "replan_sample_fraction",
+                "in (0, 1]",
+                format!("{}", self.replan_sample_fraction),
+            );
+        }
         if !(self.accel_step > 0.0 && self.accel_step < 0.5) {
             return bad("accel_step", "in (0, 0.5)", format!("{}", self.accel_step));
         }
@@ -265,7 +284,11 @@ impl PlannerSettings {
             );
         }
         for (what, lo, hi) in [
-            ("qp_tol_min", self.qp_tol_min, self.qp_tol_max),
+            (
+                "qp_tol_min",
+                self.qp_tol_min,
+                self.qp_tol_max.min(self.replan_qp_tol),
+            ),
             ("rho_min", self.rho_min, self.rho0.min(self.replan_rho0)),
             ("rho0", self.rho0.max(self.replan_rho0), self.rho_max),
             ("mu0", self.mu0, self.mu_max),

@@ -60,7 +60,10 @@ pub fn plan_warm(
 /// rest), which the dense verification then checks as for any plan (status `"feasible"`); its ḟ13 requirement is capped at 90 % of what `previous` has at the same
 /// time, so that it never asks for more flat-map margin than its predecessor had. It keeps
 /// the constraint samples' density in time: `opts.samples` × `m.duration` /
-/// `previous.duration`, at least 24.
+/// `previous.duration`, at least 24, for its dense verification grid (10× that count, as a
+/// plan's), and solves on half of them (`settings.replan_sample_fraction`, at least
+/// `settings.min_replan_samples`), its QPs to a looser tolerance
+/// (`settings.replan_qp_tol`): points the fewer samples miss join them as in any refinement.
 pub fn replan(
     dev: &Device,
     m: &Maneuver,

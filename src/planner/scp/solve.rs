@@ -8,7 +8,7 @@ use std::time::Instant;
 use super::linearize::Lin;
 use super::subproblem::Stats;
 use super::transcribe::{build_problem, chebyshev_samples, peak_scales, trajectory, Problem};
-use super::trust_region::run_scp;
+use super::trust_region::{add_extrema, run_scp};
 use super::verify::{psi_quadrature_check, verify, worst_violation, VerifiedFigures};
 use crate::device::Device;
 use crate::planner::feasibility::check_with;
@@ -48,14 +48,25 @@ pub(in crate::planner) fn solve(
     let polish = !matches!(warm, Warm::Tail(..));
     let start = Instant::now();
     let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
-    let mut problem = build_problem(dev, m, limits, opts, &pre, peak_scale)?;
+    // A replan keeps `opts.samples` (its predecessor's density in time) for the dense
+    // verification's grid and solves on a fraction of them
+    // (`settings.replan_sample_fraction`, at least `settings.min_replan_samples`).
+    let (samples, cap) = match warm {
+        Warm::Tail(traj, t0) => {
+            let s = &opts.settings;
+            let fewer = (opts.samples as f64 * s.replan_sample_fraction).round() as usize;
+            let floor = s.min_replan_samples.min(opts.samples);
+            (fewer.clamp(floor, opts.samples), Some((*traj, t0)))
+        }
+        _ => (opts.samples, None),
+    };
+    let mut problem = build_problem(dev, m, limits, opts, &pre, peak_scale, samples, cap)?;
     let mut c = match warm {
         Warm::Coefficients(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => {
             w.to_vec()
         }
         Warm::Tail(traj, t0) => {
-            problem.flat_cap = Some((*traj, t0));
-            problem.set_samples(&chebyshev_samples(opts.samples));
+            problem.grid_samples = opts.samples;
             let c0 = problem
                 .fit_tail(traj, t0)
                 .unwrap_or_else(|| vec![0.0; problem.nc]);
@@ -64,7 +75,22 @@ pub(in crate::planner) fn solve(
         }
         _ => vec![0.0; problem.nc],
     };
-    if let Some(l0) = problem.linearize(&c, false, &[]) {
+    // A replan's objective (the anchored change) uses neither reference below: its first
+    // linearisation (with gradients, as the SCP's first iterate needs) chooses the turn of ψf
+    // and starts the SCP.
+    let mut first = None;
+    if !polish {
+        let mut extra = Vec::new();
+        add_extrema(&problem, &mut extra, problem.theta3_extrema(&c));
+        if let Some(mut lin) = problem.linearize(&c, true, &extra) {
+            if opts.wrap_psi && opts.family.psi_by_quadrature() {
+                let turns = (lin.psi_err / core::f64::consts::TAU).round();
+                problem.psi_target += turns * core::f64::consts::TAU;
+                lin.psi_err -= turns * core::f64::consts::TAU;
+            }
+            first = Some((extra, lin));
+        }
+    } else if let Some(l0) = problem.linearize(&c, false, &[]) {
         if opts.wrap_psi && opts.family.psi_by_quadrature() {
             // ψf and ψf + 2πk are the same landing posture: aim at the one nearest to where
             // the initial trajectory lands.
@@ -78,25 +104,35 @@ pub(in crate::planner) fn solve(
         };
     }
     let mut stats = Stats::default();
-    let mut taus = chebyshev_samples(opts.samples);
+    let mut taus = chebyshev_samples(samples);
     let mut rounds = 0;
     loop {
-        if let Err(st) = run_scp(&problem, &mut c, opts.max_iterations, polish, &mut stats) {
-            // The constraint the last iterate violates most, at its samples and θ3 extrema.
-            let worst = if st.violation > 0.0 {
-                let mut at: Vec<f64> = problem.samples.iter().map(|n| n.tau).collect();
-                at.extend(problem.theta3_extrema(&c));
-                trajectory(&problem, &c)
-                    .ok()
-                    .and_then(|traj| worst_violation(&problem, &traj, &at, true))
-            } else {
-                None
-            };
-            let (constraint, worst) = match worst {
-                Some((kind, text)) => (Some(kind), format!(" (the worst: {text})")),
-                None => (None, String::new()),
-            };
-            return Err(PlanError::NotConverged {
+        let run = run_scp(
+            &problem,
+            &mut c,
+            opts.max_iterations,
+            polish,
+            first.take(),
+            &mut stats,
+        );
+        let last = match run {
+            Ok(lin) => lin,
+            Err(st) => {
+                // The constraint the last iterate violates most, at its samples and θ3 extrema.
+                let worst = if st.violation > 0.0 {
+                    let mut at: Vec<f64> = problem.samples.iter().map(|n| n.tau).collect();
+                    at.extend(problem.theta3_extrema(&c));
+                    trajectory(&problem, &c)
+                        .ok()
+                        .and_then(|traj| worst_violation(&problem, &traj, &at, true))
+                } else {
+                    None
+                };
+                let (constraint, worst) = match worst {
+                    Some((kind, text)) => (Some(kind), format!(" (the worst: {text})")),
+                    None => (None, String::new()),
+                };
+                return Err(PlanError::NotConverged {
                 iterations: stats.iterations,
                 violation: st.violation,
                 psi_error: st.psi_error,
@@ -134,7 +170,8 @@ pub(in crate::planner) fn solve(
                     }
                 ),
             });
-        }
+            }
+        };
         let traj = trajectory(&problem, &c)?;
         let v = verify(&problem, &traj)?;
         if v.failing.is_empty() || rounds >= problem.settings.refinements {
@@ -153,9 +190,15 @@ pub(in crate::planner) fn solve(
                     ),
                 });
             }
-            let lin = problem
-                .linearize(&c, false, &[])
-                .expect("converged iterate is regular");
+            // A replan reports the SCP's last evaluation of `c` (the same values; its rows
+            // include the θ3 extrema); a plan evaluates it again on the samples alone.
+            let lin = if polish {
+                problem
+                    .linearize(&c, false, &[])
+                    .expect("converged iterate is regular")
+            } else {
+                last
+            };
             let psi_shift = psi_quadrature_check(&problem, &traj, &lin, stats.iterations)?;
             return Ok(finish(
                 &problem,
@@ -277,7 +320,8 @@ pub fn restore(
     report: Report,
 ) -> Result<Plan, PlanError> {
     let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
-    let problem = build_problem(dev, m, limits, opts, &pre, peak_scales(limits, None))?;
+    let scales = peak_scales(limits, None);
+    let problem = build_problem(dev, m, limits, opts, &pre, scales, opts.samples, None)?;
     if coefficients.len() != problem.nc || coefficients.iter().any(|c| !c.is_finite()) {
         return Err(PlanError::InvalidInput {
             what: "coefficients",

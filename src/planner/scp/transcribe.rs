@@ -69,6 +69,11 @@ pub(super) struct Problem {
     /// change of the carried-over tail that meets the constraints), not the energy.
     pub(super) anchor: Option<Vec<f64>>,
     pub(super) samples: Vec<Node>,
+    /// The dense verification's grid is 10× the larger of this and the number of samples
+    /// (see [`super::verify::verify`]): 0 for a plan; a replan with fewer samples than its
+    /// predecessor's density keeps that density's grid
+    /// ([`PlannerSettings::replan_sample_fraction`]).
+    pub(super) grid_samples: usize,
     /// Per sample, the nodes at τ ∓ `settings.accel_step` (clamped to [0, 1]) and the time
     /// between them: the actuators' accelerations by central differences of their speeds (only
     /// with acceleration limits).
@@ -256,6 +261,10 @@ pub(super) fn sphere_boundary(
     ))
 }
 
+/// The problem of a maneuver with `samples` constraint samples (Chebyshev points; usually
+/// `opts.samples`) and, for a replan, the ḟ13 cap of its predecessor (see
+/// [`Problem::flat_cap`]).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn build_problem(
     dev: &Device,
     m: &Maneuver,
@@ -263,6 +272,8 @@ pub(super) fn build_problem(
     opts: &PlanOptions,
     pre: &Precheck,
     peak_scale: [Option<f64>; 3],
+    samples: usize,
+    flat_cap: Option<(Trajectory, f64)>,
 ) -> Result<Problem, PlanError> {
     opts.validate()?;
     let t = m.duration;
@@ -342,9 +353,10 @@ pub(super) fn build_problem(
         flat_sign,
         flat_end: flat_end.max(f64::MIN_POSITIVE),
         flat_mid,
-        flat_cap: None,
+        flat_cap,
         anchor: None,
         samples: Vec::new(),
+        grid_samples: 0,
         accel_nodes: Vec::new(),
         quad: Vec::new(),
         e_ref: 1.0,
@@ -366,7 +378,7 @@ pub(super) fn build_problem(
         }
     }
     problem.quad = quad;
-    problem.set_samples(&chebyshev_samples(opts.samples));
+    problem.set_samples(&chebyshev_samples(samples));
     Ok(problem)
 }
 
@@ -420,7 +432,17 @@ mod tests {
         let ends = pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
         assert!(ends * m.duration > 4.0 * pre.f13_change.abs(), "{ends}");
         let opts = PlanOptions::default();
-        let problem = build_problem(&dev, &m, &limits, &opts, &pre, [None; 3]).unwrap();
+        let problem = build_problem(
+            &dev,
+            &m,
+            &limits,
+            &opts,
+            &pre,
+            [None; 3],
+            opts.samples,
+            None,
+        )
+        .unwrap();
         let asked: f64 = gauss_legendre(0.0, 1.0)
             .map(|(x, w)| w * problem.flat_required(x))
             .sum::<f64>()

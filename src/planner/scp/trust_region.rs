@@ -38,22 +38,34 @@ pub(super) struct Stalled {
     pub(super) reason: String,
 }
 
+/// Run the trust-region loop from `c` (updated in place) until it converges, stalls or (with
+/// `polish` off, a replan) meets the constraints; returns the evaluation of the final `c`.
+/// `first`: the θ3 extremum rows and the linearisation (with gradients) at `c`, when the
+/// caller has them.
 pub(super) fn run_scp(
     problem: &Problem,
     c: &mut Vec<f64>,
     max_iter: usize,
     polish: bool,
+    first: Option<(Vec<Node>, Lin)>,
     stats: &mut Stats,
-) -> Result<(), Stalled> {
+) -> Result<Lin, Stalled> {
     let s = &problem.settings;
     let stalled = |lin: Option<&Lin>, reason: String| Stalled {
         violation: lin.map_or(f64::NAN, Lin::violation),
         psi_error: lin.map_or(f64::NAN, |l| l.psi_err),
         reason,
     };
-    let mut extra = Vec::new();
-    add_extrema(problem, &mut extra, problem.theta3_extrema(c));
-    let Some(mut lin) = problem.linearize(c, true, &extra) else {
+    let (mut extra, first) = first.map_or_else(
+        || {
+            let mut extra = Vec::new();
+            add_extrema(problem, &mut extra, problem.theta3_extrema(c));
+            let lin = problem.linearize(c, true, &extra);
+            (extra, lin)
+        },
+        |(extra, lin)| (extra, Some(lin)),
+    );
+    let Some(mut lin) = first else {
         return Err(stalled(
             None,
             "the initial trajectory touches a singular set".into(),
@@ -64,8 +76,9 @@ pub(super) fn run_scp(
     // `settings.psi_accept` is final; the dense verification decides.
     let meets =
         |lin: &Lin| lin.violation() <= s.replan_feas_tol() && lin.psi_err.abs() <= s.psi_accept;
-    // The same, or a ψ projection from it that does (the projected iterate replaces `c`).
-    let finished = |c: &mut Vec<f64>, lin: &Lin, extra: &[Node], stats: &mut Stats| {
+    // The same, or a ψ projection from it that does (the projected iterate and its values
+    // replace `c` and `lin`).
+    let finished = |c: &mut Vec<f64>, lin: &mut Lin, extra: &[Node], stats: &mut Stats| {
         if meets(lin) {
             stats.first_feasible = true;
             return true;
@@ -76,6 +89,7 @@ pub(super) fn run_scp(
         match problem.psi_projection(c, lin, extra) {
             Some((projected, at)) if meets(&at) => {
                 *c = projected;
+                *lin = at;
                 stats.iterations += 1;
                 stats.first_feasible = true;
                 true
@@ -83,14 +97,19 @@ pub(super) fn run_scp(
             _ => false,
         }
     };
-    if !polish && finished(c, &lin, &extra, stats) {
-        return Ok(());
+    if !polish && finished(c, &mut lin, &extra, stats) {
+        return Ok(lin);
     }
     let mut rho = if polish { s.rho0 } else { s.replan_rho0 };
     let mut hint = RowHint::default();
     let mut mu = s.mu0;
     let mut lambda_psi = 0.0;
-    let mut qp_tol = s.qp_tol_max;
+    let tol_max = if polish {
+        s.qp_tol_max
+    } else {
+        s.replan_qp_tol
+    };
+    let mut qp_tol = tol_max;
     let mut slow = 0;
     let mut loose = 0;
     let mut iters = 0;
@@ -112,12 +131,12 @@ pub(super) fn run_scp(
         };
         let pred = merit - model;
         let next_tol =
-            (s.qp_tol_fraction * pred / merit.abs().max(1.0)).clamp(s.qp_tol_min, s.qp_tol_max);
+            (s.qp_tol_fraction * pred / merit.abs().max(1.0)).clamp(s.qp_tol_min, tol_max);
         let step_norm = dc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if pred <= s.opt_tol * merit.abs().max(1.0) || step_norm < 1e-13 {
             let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
             if feasible {
-                return Ok(());
+                return Ok(lin);
             }
             if mu >= s.mu_max {
                 return Err(stalled(
@@ -193,8 +212,8 @@ pub(super) fn run_scp(
             lin = problem
                 .linearize(c, true, &extra)
                 .expect("an accepted iterate was evaluated before");
-            if !polish && finished(c, &lin, &extra, stats) {
-                return Ok(());
+            if !polish && finished(c, &mut lin, &extra, stats) {
+                return Ok(lin);
             }
             if ratio > 0.75 && step_norm > 0.9 * rho {
                 rho = (2.0 * rho).min(s.rho_max);
@@ -203,7 +222,7 @@ pub(super) fn run_scp(
                 && lin.violation() <= s.feas_tol
                 && lin.psi_err.abs() <= s.psi_tol
             {
-                return Ok(());
+                return Ok(lin);
             }
             // ψ creeping toward the target with no progress otherwise: stop once it is
             // within `settings.psi_accept`, as at the iteration limit (flagged the same way).
@@ -217,7 +236,7 @@ pub(super) fn run_scp(
             };
             if loose >= s.loose_stall_iterations {
                 stats.hit_iteration_limit = true;
-                return Ok(());
+                return Ok(lin);
             }
         } else {
             rho = 0.25 * rho.min(step_norm);
@@ -225,7 +244,7 @@ pub(super) fn run_scp(
             if rho < s.rho_min {
                 let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
                 if feasible {
-                    return Ok(());
+                    return Ok(lin);
                 }
                 return Err(stalled(Some(&lin), "the trust region collapsed".into()));
             }
@@ -235,7 +254,7 @@ pub(super) fn run_scp(
         // Feasible (ψ within `settings.psi_accept`) but not proven stationary: the plan is still
         // verified below, and the report says how it ended and its end error.
         stats.hit_iteration_limit = true;
-        return Ok(());
+        return Ok(lin);
     }
     Err(stalled(
         Some(&lin),

@@ -249,11 +249,12 @@ pub(super) fn worst_violation(
 }
 
 /// Check every constraint on a grid 10× denser than the samples everywhere (Chebyshev
-/// points of 10× their number, plus both ends), and at the parabolic vertex of every local
+/// points of 10× their number, or of [`Problem::grid_samples`] if larger, plus both ends),
+/// and at the parabolic vertex of every local
 /// extremum of θ3, the ḟ13 margin and the speeds, so that an excursion between grid points
 /// is caught too.
 pub(super) fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, PlanError> {
-    let n = 10 * problem.samples.len().max(10);
+    let n = 10 * problem.samples.len().max(problem.grid_samples).max(10);
     let (lo, hi) = problem.limits.theta3;
     let theta_bound = core::f64::consts::FRAC_PI_2 - problem.limits.euler_margin;
     let mut grid = Vec::with_capacity(n + 2);
@@ -434,7 +435,17 @@ mod tests {
             ..PlanOptions::default()
         };
         let pre = crate::planner::check(&dev, &m, &limits).unwrap();
-        let problem = build_problem(&dev, &m, &limits, &opts, &pre, [None; 3]).unwrap();
+        let problem = build_problem(
+            &dev,
+            &m,
+            &limits,
+            &opts,
+            &pre,
+            [None; 3],
+            opts.samples,
+            None,
+        )
+        .unwrap();
         let lin = problem
             .linearize(&vec![0.0; problem.nc], false, &[])
             .unwrap();
@@ -477,7 +488,8 @@ mod tests {
         let plan = plan(&dev, &m, &Limits::default(), &opts).expect("Table I reversed plans");
         let pre =
             crate::planner::check(&dev, &m, &Limits::default()).expect("the pre-check passes");
-        let problem = build_problem(&dev, &m, limits, &opts, &pre, peak_scales(limits, None))
+        let scales = peak_scales(limits, None);
+        let problem = build_problem(&dev, &m, limits, &opts, &pre, scales, opts.samples, None)
             .expect("valid problem");
         (plan, problem)
     }
