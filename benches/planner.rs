@@ -47,7 +47,7 @@ fn bench_planner(c: &mut Criterion) {
     });
     // A replan in flight at t = 0.2 s from a measured state off the plan by
     // (+0.5°, −0.5°, +0.5°, +0.25°) on (ψ, θ, φ, θ3), warm-started from the plan's tail (what
-    // the replanning controller does every 50 ms), and the same from the plan's own state.
+    // the replanning controller does every 25 ms), and the same from the plan's own state.
     let t = 0.2;
     let here = p.eval(t).unwrap();
     let off = Vector4::new(0.5, -0.5, 0.5, 0.25).map(f64::to_radians);
@@ -71,14 +71,18 @@ fn bench_planner(c: &mut Criterion) {
             })
             .collect();
         replans.sort_by(f64::total_cmp);
+        let r = &one.report;
         println!(
-            "replan at t = 0.2 s from {label}: median {:.2} ms (goal <= 2 ms), fastest {:.2} ms; \
-             {} SCP iterations, {} QPs, {} samples",
+            "replan at t = 0.2 s from {label}: median {:.3} ms (goal <= 0.3 ms), fastest {:.3} ms; \
+             {} SCP iterations, {} QPs ({} Clarabel iterations, {:.3} ms), {} samples, {} points verified",
             1e3 * replans[25],
             1e3 * replans[0],
-            one.report.iterations,
-            one.report.qp_solves,
-            one.report.samples
+            r.iterations,
+            r.qp_solves,
+            r.qp_iterations,
+            1e3 * r.qp_seconds,
+            r.samples,
+            r.verified_points
         );
         if start != here.posture {
             group.bench_function("replan_t0.2_measured_off_plan", |b| {
@@ -89,7 +93,7 @@ fn bench_planner(c: &mut Criterion) {
         }
     }
     // The replans of a whole closed-loop run: Table I reversed from the paper's kind of
-    // initial error (+2°, −2°, +2°, +1°), replanning every 50 ms.
+    // initial error (+2°, −2°, +2°, +1°), replanning every 25 ms (the default period).
     let plant = Plant::new(dev);
     let config = ControllerConfig {
         hinge_feedforward: true,
@@ -115,7 +119,7 @@ fn bench_planner(c: &mut Criterion) {
     in_loop.sort_by(f64::total_cmp);
     println!(
         "replans in the closed loop (Table I reversed, (+2, -2, +2, +1) deg initial error, 5 runs, {} replans): \
-         median {:.2} ms (goal <= 2 ms), slowest {:.2} ms",
+         median {:.3} ms (goal <= 0.3 ms), slowest {:.3} ms",
         in_loop.len(),
         1e3 * in_loop[in_loop.len() / 2],
         1e3 * in_loop[in_loop.len() - 1]

@@ -354,6 +354,22 @@ mod tests {
             ),
             (
                 PlannerSettings {
+                    replan_sample_fraction: 1.5,
+                    ..PlannerSettings::default()
+                },
+                "replan_sample_fraction",
+                "in (0, 1], got 1.5",
+            ),
+            (
+                PlannerSettings {
+                    replan_qp_tol: 1e-8,
+                    ..PlannerSettings::default()
+                },
+                "qp_tol_min",
+                "at most 0.00000001, got 0.0000001",
+            ),
+            (
+                PlannerSettings {
                     flat_margin_relax: 1.0,
                     ..PlannerSettings::default()
                 },
@@ -421,6 +437,57 @@ mod tests {
         }) {
             Err(e @ PlanError::InvalidInput { .. }) => assert_eq!(e.condition(), "psi_tol"),
             other => panic!("expected InvalidInput, got {other:?}"),
+        }
+    }
+
+    /// A replan solves on `replan_sample_fraction` of its predecessor's density of samples
+    /// and verifies on the grid of the full density (10× it, plus both ends and the extrema
+    /// between grid points), whatever the fraction: at t = 0.2 s of Table I reversed (0.8 s,
+    /// 100 samples) from a state 0.5° off the plan, 38 samples at the default half and 75 at
+    /// 1, both on 752 grid points or more (the options record the 75 for the next replan),
+    /// both verified feasible and within the limits.
+    #[test]
+    fn a_replan_keeps_its_grid_with_fewer_samples() {
+        use crate::device::Device;
+        use crate::planner::{plan, replan, Limits, Maneuver, PlanOptions};
+        let (dev, m, lim) = (
+            Device::paper_laptop(),
+            Maneuver::paper_reversed(),
+            Limits::default(),
+        );
+        let p = plan(&dev, &m, &lim, &PlanOptions::default()).expect("Table I reversed plans");
+        let t = 0.2;
+        let here = p.eval(t).unwrap();
+        let off = nalgebra::Vector4::new(0.5, -0.5, 0.5, 0.25).map(f64::to_radians);
+        let tail = Maneuver {
+            duration: m.duration - t,
+            start: here.posture + off,
+            start_rates: here.rates,
+            start_accels: here.accels,
+            ..m
+        };
+        for (fraction, samples) in [(0.5, 38), (1.0, 75)] {
+            let opts = PlanOptions {
+                settings: PlannerSettings {
+                    replan_sample_fraction: fraction,
+                    ..PlannerSettings::default()
+                },
+                ..PlanOptions::default()
+            };
+            let r = replan(&dev, &tail, &lim, &opts, &p.trajectory, t).expect("the replan plans");
+            let rep = &r.report;
+            assert_eq!(rep.samples, samples, "fraction {fraction}");
+            assert!(rep.verified_points >= 752, "{}", rep.verified_points);
+            assert_eq!(rep.status, "feasible");
+            assert_eq!(r.options.samples, 75, "the options keep the density count");
+            assert!(
+                rep.margin_theta3.0 >= 0.0 && rep.margin_theta3.1 >= 0.0 && rep.margin_flat >= 0.0,
+                "{rep:?}"
+            );
+            assert!(
+                rep.end_error[0].abs() <= opts.settings.psi_accept,
+                "{rep:?}"
+            );
         }
     }
 

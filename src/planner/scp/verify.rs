@@ -6,8 +6,9 @@
 
 use super::linearize::{parabola_vertex, Lin};
 use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
+use crate::planner::point::{point, Order};
 use crate::planner::{PlanError, Regularity, Violated};
-use crate::trajectory::{Family, Trajectory};
+use crate::trajectory::{Family, Motion, Trajectory};
 
 /// The outcome of [`verify`]: the report's figures and the times to add to the samples (one
 /// per run of neighbouring failures; empty when every constraint holds).
@@ -45,8 +46,18 @@ pub(super) struct Assessed {
     pub(super) accels: [f64; 3],
 }
 
+/// The point at τ. A replan's actuator accelerations are exact ([`exact_accels`], the
+/// Angles and Sphere families): two evaluations of the trajectory fewer per point than the
+/// central differences ([`actuator_accels`]) that a plan's figures keep, which differ from
+/// them by the differences' truncation error (near the ends of Table I reversed up to about
+/// 2e-6 of the peak acceleration, far inside the 0.1 % back-off).
 pub(super) fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<Assessed> {
     let p = traj.motion(tau * traj.duration).ok()?;
+    let accels = if problem.anchor.is_some() && problem.family != Family::FlatOutputs {
+        exact_accels(problem, traj, tau, &p)?
+    } else {
+        actuator_accels(traj, tau, problem.settings.accel_step)?
+    };
     let kept = match problem.regularity {
         Regularity::DSign => p.margins.d,
         _ => p.f13_dot,
@@ -64,8 +75,30 @@ pub(super) fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<A
             p.rotor_speeds[1].abs(),
             p.rotor_speeds[2].abs(),
         ],
-        accels: actuator_accels(traj, tau, problem.settings.accel_step)?,
+        accels,
     })
+}
+
+/// |accelerations| (rad/s²) of the three actuators at τ by the chain rule, from the motion
+/// `p` there (Angles and Sphere families): the rotor speeds' gradient in the state
+/// s = (θ, φ, θ3, θ̇, φ̇, θ̇3) ([`point`]) times ṡ = (θ̇, φ̇, θ̇3, θ̈, φ̈, θ̈3), with θ̈3 from
+/// the θ3 channel.
+pub(super) fn exact_accels(
+    problem: &Problem,
+    traj: &Trajectory,
+    tau: f64,
+    p: &Motion,
+) -> Option<[f64; 3]> {
+    let t = traj.duration;
+    let theta3_ddot = traj.channels[2].eval(tau)[2] / (t * t);
+    let (r, a) = (&p.rates, &p.accels);
+    let s = [p.theta, p.phi, p.theta3, r[0], r[1], r[2]];
+    let s_dot = [r[0], r[1], r[2], a[0], a[1], theta3_ddot];
+    let at = point(&problem.dev, &s, Order::Gradients)?;
+    Some(core::array::from_fn(|i| {
+        let rate: f64 = at.g_speeds[i].iter().zip(&s_dot).map(|(g, v)| g * v).sum();
+        rate.abs()
+    }))
 }
 
 /// |accelerations| (rad/s²) of the three actuators at τ: central differences of the exact
@@ -420,7 +453,7 @@ mod tests {
     use crate::device::Device;
     use crate::planner::{plan, Limits, Maneuver, Plan, PlanOptions};
     use crate::sphere::SphereFrame;
-    use crate::trajectory::{Motion, Poly};
+    use crate::trajectory::Poly;
 
     /// A plan whose ψ̇ its quadrature panels do not resolve is refused with both figures: a
     /// Sphere-family path 0.02 rad off the pole of the Euler angles that winds three times
@@ -575,5 +608,60 @@ mod tests {
         );
         assert!(text.starts_with(&want), "{text}\nwant {want}");
         assert!(text.contains("Limits.flat_margin = 0.99"), "{text}");
+    }
+
+    /// A replan's exact actuator accelerations (the chain rule through the rotor speeds'
+    /// gradient) agree with central differences of the exact speeds: to 1e-5 of the peak
+    /// acceleration with the default step that a plan's verification takes (whose truncation
+    /// error near the ends reaches about 2e-6 of the peak on Table I reversed), to 1e-6 with
+    /// a tenth of it (truncation error a hundredth, near rounding); along Table I
+    /// reversed (Angles) and along a Sphere-family path that winds once round the axis.
+    #[test]
+    fn exact_accelerations_match_central_differences() {
+        let (plan, problem) = problem_under(&Limits::default());
+        let sphere = Trajectory::new(
+            problem.dev,
+            Family::Sphere,
+            0.8,
+            [
+                Poly::from_slice(&[1.40, 0.06, -0.03]),
+                Poly::from_slice(&[0.2, core::f64::consts::TAU, 0.5]),
+                Poly::from_slice(&[0.3, 0.4, -0.6, 0.4]),
+            ],
+            0.0,
+        )
+        .unwrap();
+        for traj in [plan.trajectory, sphere] {
+            let grid: Vec<f64> = (1..200).map(|k| k as f64 / 200.0).collect();
+            for (step, tol) in [
+                (0.1 * problem.settings.accel_step, 1e-6),
+                (problem.settings.accel_step, 1e-5),
+            ] {
+                let pairs: Vec<([f64; 3], [f64; 3])> = grid
+                    .iter()
+                    .map(|&tau| {
+                        let p = traj.motion(tau * traj.duration).unwrap();
+                        (
+                            exact_accels(&problem, &traj, tau, &p).unwrap(),
+                            actuator_accels(&traj, tau, step).unwrap(),
+                        )
+                    })
+                    .collect();
+                for i in 0..3 {
+                    let peak = pairs.iter().fold(0.0f64, |m, (_, c)| m.max(c[i]));
+                    assert!(peak > 0.1, "{:?} actuator {i}: peak {peak}", traj.family);
+                    for (k, (exact, central)) in pairs.iter().enumerate() {
+                        assert!(
+                            (exact[i] - central[i]).abs() <= tol * peak,
+                            "{:?} actuator {i} at tau {} (step {step}): {} vs {} (peak {peak})",
+                            traj.family,
+                            grid[k],
+                            exact[i],
+                            central[i]
+                        );
+                    }
+                }
+            }
+        }
     }
 }
