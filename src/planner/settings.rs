@@ -79,7 +79,10 @@ pub struct PlannerSettings {
     pub min_replan_samples: usize,
     /// Fraction of those samples that a replan solves on; its dense verification keeps the
     /// grid of the full count (10× it), so a replan is checked as densely as before and a
-    /// point the fewer samples miss joins them as in any refinement. Default 0.5.
+    /// point the fewer samples miss joins them as in any refinement. Default 0.5: the replan
+    /// at t = 0.2 s of Table I reversed (bench `replan_t0.2_measured_off_plan`) solves on 38
+    /// samples instead of 75 with the same steps, and the landing studies (200 runs each of
+    /// the replanning and adaptive loops, Table I and from rest) land as often as with all.
     pub replan_sample_fraction: f64,
     /// Violation of the backed-off constraints at the samples that a replan accepts, as a
     /// fraction of [`PlannerSettings::backoff`]. Default 0.5 (half the back-off: the true
@@ -103,7 +106,9 @@ pub struct PlannerSettings {
     /// Loosest QP tolerance of a replan (its first step's), in place of
     /// [`PlannerSettings::qp_tol_max`]. A replan stops at the first iterate whose exact
     /// evaluation meets the constraints, so a step need not be resolved further than what
-    /// the trust-region ratio needs. Default 1e-3.
+    /// the trust-region ratio needs. Default 1e-3: that replan's QP takes 8 Clarabel
+    /// iterations instead of 11 at 1e-5, with the same steps (1e-2 saves two more, 4 % of
+    /// its time).
     pub replan_qp_tol: f64,
     /// First exact-penalty weight on the constraint slacks. Default 100: large against the
     /// objective, which is normalised to 1 at a plan's start, so that from the first QP a
