@@ -750,9 +750,13 @@ fn replan_from_the_plans_own_state_is_its_tail() {
                 other => panic!("t0 = {bad}: {other:?}"),
             }
         }
-        // Same density of samples in time as the plan.
-        let expected = (opts.samples as f64 * m.duration / p.duration()).round() as usize;
-        assert_eq!(r.report.samples, expected.max(24));
+        // Same density of samples in time as the plan for the verification grid (10× it); the
+        // SCP solves on `settings.replan_sample_fraction` of them.
+        let s = &opts.settings;
+        let dense = ((opts.samples as f64 * m.duration / p.duration()).round() as usize).max(24);
+        let fewer = (dense as f64 * s.replan_sample_fraction).round() as usize;
+        assert_eq!(r.report.samples, fewer.clamp(s.min_replan_samples, dense));
+        assert!(r.report.verified_points >= 10 * dense + 2, "{:?}", r.report);
     }
 }
 
