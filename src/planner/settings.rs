@@ -77,6 +77,13 @@ pub struct PlannerSettings {
     /// samples in time (`samples` × remaining / previous duration); default 24, so that a
     /// short remaining fall is still sampled at more than a handful of points.
     pub min_replan_samples: usize,
+    /// Fraction of those samples that a replan solves on; its dense verification keeps the
+    /// grid of the full count (10× it), so a replan is checked as densely as before and a
+    /// point the fewer samples miss joins them as in any refinement. Default 0.5: the replan
+    /// at t = 0.2 s of Table I reversed (bench `replan_t0.2_measured_off_plan`) solves on 38
+    /// samples instead of 75 with the same steps, and the landing studies (200 runs each of
+    /// the replanning and adaptive loops, Table I and from rest) land as often as with all.
+    pub replan_sample_fraction: f64,
     /// Violation of the backed-off constraints at the samples that a replan accepts, as a
     /// fraction of [`PlannerSettings::backoff`]. Default 0.5 (half the back-off: the true
     /// bounds hold there).
@@ -96,6 +103,13 @@ pub struct PlannerSettings {
     pub qp_tol_max: f64,
     /// Tightest QP tolerance. Default 1e-7.
     pub qp_tol_min: f64,
+    /// Loosest QP tolerance of a replan (its first step's), in place of
+    /// [`PlannerSettings::qp_tol_max`]. A replan stops at the first iterate whose exact
+    /// evaluation meets the constraints, so a step need not be resolved further than what
+    /// the trust-region ratio needs. Default 1e-3: that replan's QP takes 8 Clarabel
+    /// iterations instead of 11 at 1e-5, with the same steps (1e-2 saves two more, 4 % of
+    /// its time).
+    pub replan_qp_tol: f64,
     /// First exact-penalty weight on the constraint slacks. Default 100: large against the
     /// objective, which is normalised to 1 at a plan's start, so that from the first QP a
     /// slack costs more than the objective can gain.
@@ -166,11 +180,13 @@ impl Default for PlannerSettings {
             rho_max: 8.0,
             rho_min: 1e-12,
             min_replan_samples: 24,
+            replan_sample_fraction: 0.5,
             replan_feas_fraction: 0.5,
             project_psi: 1e-2,
             qp_tol_fraction: 1e-2,
             qp_tol_max: 1e-5,
             qp_tol_min: 1e-7,
+            replan_qp_tol: 1e-3,
             mu0: 100.0,
             mu_max: 1e10,
             peak_energy_weight: 1e-3,
@@ -228,6 +244,7 @@ impl PlannerSettings {
             ("project_psi", self.project_psi),
             ("qp_tol_fraction", self.qp_tol_fraction),
             ("qp_tol_max", self.qp_tol_max),
+            ("replan_qp_tol", self.replan_qp_tol),
             ("qp_tol_min", self.qp_tol_min),
             ("mu0", self.mu0),
             ("mu_max", self.mu_max),
@@ -254,6 +271,13 @@ impl PlannerSettings {
                 return bad(what, "in (0, 1)", format!("{v}"));
             }
         }
+        if !(self.replan_sample_fraction > 0.0 && self.replan_sample_fraction <= 1.0) {
+            return bad(
+                "replan_sample_fraction",
+                "in (0, 1]",
+                format!("{}", self.replan_sample_fraction),
+            );
+        }
         if !(self.accel_step > 0.0 && self.accel_step < 0.5) {
             return bad("accel_step", "in (0, 0.5)", format!("{}", self.accel_step));
         }
@@ -265,7 +289,11 @@ impl PlannerSettings {
             );
         }
         for (what, lo, hi) in [
-            ("qp_tol_min", self.qp_tol_min, self.qp_tol_max),
+            (
+                "qp_tol_min",
+                self.qp_tol_min,
+                self.qp_tol_max.min(self.replan_qp_tol),
+            ),
             ("rho_min", self.rho_min, self.rho0.min(self.replan_rho0)),
             ("rho0", self.rho0.max(self.replan_rho0), self.rho_max),
             ("mu0", self.mu0, self.mu_max),
@@ -328,6 +356,22 @@ mod tests {
                 },
                 "quad_panels",
                 "at least 1, got 0",
+            ),
+            (
+                PlannerSettings {
+                    replan_sample_fraction: 1.5,
+                    ..PlannerSettings::default()
+                },
+                "replan_sample_fraction",
+                "in (0, 1], got 1.5",
+            ),
+            (
+                PlannerSettings {
+                    replan_qp_tol: 1e-8,
+                    ..PlannerSettings::default()
+                },
+                "qp_tol_min",
+                "at most 0.00000001, got 0.0000001",
             ),
             (
                 PlannerSettings {
@@ -398,6 +442,57 @@ mod tests {
         }) {
             Err(e @ PlanError::InvalidInput { .. }) => assert_eq!(e.condition(), "psi_tol"),
             other => panic!("expected InvalidInput, got {other:?}"),
+        }
+    }
+
+    /// A replan solves on `replan_sample_fraction` of its predecessor's density of samples
+    /// and verifies on the grid of the full density (10× it, plus both ends and the extrema
+    /// between grid points), whatever the fraction: at t = 0.2 s of Table I reversed (0.8 s,
+    /// 100 samples) from a state 0.5° off the plan, 38 samples at the default half and 75 at
+    /// 1, both on 752 grid points or more (the options record the 75 for the next replan),
+    /// both verified feasible and within the limits.
+    #[test]
+    fn a_replan_keeps_its_grid_with_fewer_samples() {
+        use crate::device::Device;
+        use crate::planner::{plan, replan, Limits, Maneuver, PlanOptions};
+        let (dev, m, lim) = (
+            Device::paper_laptop(),
+            Maneuver::paper_reversed(),
+            Limits::default(),
+        );
+        let p = plan(&dev, &m, &lim, &PlanOptions::default()).expect("Table I reversed plans");
+        let t = 0.2;
+        let here = p.eval(t).unwrap();
+        let off = nalgebra::Vector4::new(0.5, -0.5, 0.5, 0.25).map(f64::to_radians);
+        let tail = Maneuver {
+            duration: m.duration - t,
+            start: here.posture + off,
+            start_rates: here.rates,
+            start_accels: here.accels,
+            ..m
+        };
+        for (fraction, samples) in [(0.5, 38), (1.0, 75)] {
+            let opts = PlanOptions {
+                settings: PlannerSettings {
+                    replan_sample_fraction: fraction,
+                    ..PlannerSettings::default()
+                },
+                ..PlanOptions::default()
+            };
+            let r = replan(&dev, &tail, &lim, &opts, &p.trajectory, t).expect("the replan plans");
+            let rep = &r.report;
+            assert_eq!(rep.samples, samples, "fraction {fraction}");
+            assert!(rep.verified_points >= 752, "{}", rep.verified_points);
+            assert_eq!(rep.status, "feasible");
+            assert_eq!(r.options.samples, 75, "the options keep the density count");
+            assert!(
+                rep.margin_theta3.0 >= 0.0 && rep.margin_theta3.1 >= 0.0 && rep.margin_flat >= 0.0,
+                "{rep:?}"
+            );
+            assert!(
+                rep.end_error[0].abs() <= opts.settings.psi_accept,
+                "{rep:?}"
+            );
         }
     }
 
