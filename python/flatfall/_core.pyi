@@ -263,6 +263,9 @@ class Device:
     def B(self) -> _F64Array:
         """B of eq. (5): columns J1 x0, J2 z0, J3 y0 (kg m², (3, 3))."""
     @property
+    def K(self) -> _F64Array:
+        """K = A⁻¹B ((3, 3)): ω0 = −K θ̇r (eq. 5-6); the adaptive loop identifies it."""
+    @property
     def J(self) -> _F64Array:
         """Axial inertias (J1, J2, J3) of rotor 1, rotor 2 and body 3 (kg m², (3,))."""
     @property

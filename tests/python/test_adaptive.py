@@ -60,7 +60,9 @@ def test_adaptive_identifies_and_lands_where_replanning_does_not(plan):
     # The summary's identification, checked against the plant it was run on.
     k_true = np.asarray(s["true_k"])
     k_nominal = np.linalg.solve(DEV.A, DEV.B)
+    np.testing.assert_allclose(DEV.K, k_nominal, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(k_true, np.linalg.solve(truth.A, truth.B), rtol=1e-12)
+    np.testing.assert_array_equal(k_true, truth.K)
     k_id = np.asarray(s["identified_k"])
     err = np.linalg.norm(k_id - k_true) / np.linalg.norm(k_true)
     assert err == pytest.approx(s["k_error"], rel=1e-9)

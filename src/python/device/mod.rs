@@ -35,14 +35,6 @@ pub(crate) struct PyDevice {
     pub(crate) inner: Device,
 }
 
-impl PyDevice {
-    /// The core device (for sibling binding modules).
-    #[allow(dead_code)]
-    pub(crate) fn device(&self) -> &Device {
-        &self.inner
-    }
-}
-
 #[pymethods]
 impl PyDevice {
     #[new]
@@ -157,6 +149,13 @@ impl PyDevice {
     #[getter(B)]
     fn b<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         matrix3_to_py(py, self.inner.b())
+    }
+
+    /// K = A⁻¹B (shape (3, 3)): the only model quantity the kinematics use, ω0 = −K θ̇r
+    /// (eq. 5–6); what the adaptive loop identifies in flight.
+    #[getter(K)]
+    fn k<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        matrix3_to_py(py, &self.inner.kinematics_matrix())
     }
 
     /// Axial inertias (J1, J2, J3) of rotor 1, rotor 2 and body 3 (kg m², shape (3,)).
