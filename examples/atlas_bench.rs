@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 use flatfall::atlas::{Atlas, AtlasSettings, Cell, Grid, Status, WarmStart};
-use flatfall::planner::{self, Maneuver};
+use flatfall::planner::{self, Maneuver, PlanStatus};
 use flatfall::Device;
 use nalgebra::Vector4;
 use rayon::prelude::*;
@@ -124,7 +124,7 @@ fn main() {
     if !sample.is_empty() {
         let hit = statuses
             .iter()
-            .filter(|s| **s == "feasible_iteration_limit")
+            .filter(|s| **s == PlanStatus::FeasibleIterationLimit)
             .count();
         println!(
             "  of {} planned cells re-planned alone: {:.1} % of the solve time in Clarabel's QPs, \

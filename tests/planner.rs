@@ -2,7 +2,8 @@
 //! a sweep of random feasible maneuvers, and the geometric bound on the turn (psi_reach).
 
 use flatfall::planner::{
-    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Regularity, Violated,
+    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, PlanStatus, Regularity,
+    Violated,
 };
 use flatfall::{Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
@@ -731,7 +732,7 @@ fn replan_from_the_plans_own_state_is_its_tail() {
         // Already feasible: no QP, and the new plan is the old one from t0 on (an
         // independent route: the old plan evaluated at shifted times).
         assert_eq!(r.report.qp_solves, 0, "t0 {t0}: {:?}", r.report);
-        assert_eq!(r.report.status, "feasible");
+        assert_eq!(r.report.status, PlanStatus::Feasible);
         let mut worst: f64 = 0.0;
         for k in 0..=50 {
             let t = m.duration * k as f64 / 50.0;
@@ -768,7 +769,7 @@ fn replan_from_a_measured_state_off_the_plan_lands() {
         let m = tail_of(&p, t0, offset);
         let r = planner::replan(&dev, &m, &lim, &opts, &p.trajectory, t0).unwrap();
         println!("t0 {t0}, {off} deg off: {:?}", r.report);
-        assert_eq!(r.report.status, "feasible");
+        assert_eq!(r.report.status, PlanStatus::Feasible);
         assert!(
             r.report.qp_solves <= 6,
             "a replan near the plan takes few QPs: {}",
@@ -807,7 +808,7 @@ fn a_peak_plan_replans() {
     let p = planner::plan(&dev, &Maneuver::paper_reversed(), &lim, &opts).unwrap();
     let m = tail_of(&p, 0.2, Vector4::new(0.5, -0.5, 0.5, 0.25).map(deg));
     let r = planner::replan(&dev, &m, &lim, &opts, &p.trajectory, 0.2).unwrap();
-    assert_eq!(r.report.status, "feasible");
+    assert_eq!(r.report.status, PlanStatus::Feasible);
     assert_verified(&dev, &r);
 }
 

@@ -333,10 +333,51 @@ impl Default for PlanOptions {
     }
 }
 
+/// How a plan's solve ended (every plan returned is verified on the dense grid).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlanStatus {
+    /// The SCP converged: the step and the objective's change fell below their tolerances.
+    Solved,
+    /// The first iterate that met every constraint was taken (replans, and plans that stop
+    /// at feasibility).
+    Feasible,
+    /// The iteration limit was reached with a feasible, verified iterate.
+    FeasibleIterationLimit,
+}
+
+impl PlanStatus {
+    /// Every status, in the order of the variants.
+    pub const ALL: [PlanStatus; 3] = [
+        PlanStatus::Solved,
+        PlanStatus::Feasible,
+        PlanStatus::FeasibleIterationLimit,
+    ];
+
+    /// `"solved"`, `"feasible"` or `"feasible_iteration_limit"` (the Python report's).
+    pub fn name(self) -> &'static str {
+        match self {
+            PlanStatus::Solved => "solved",
+            PlanStatus::Feasible => "feasible",
+            PlanStatus::FeasibleIterationLimit => "feasible_iteration_limit",
+        }
+    }
+
+    /// The status of [`PlanStatus::name`].
+    pub fn parse(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+impl core::fmt::Display for PlanStatus {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Facts about a plan: solver statistics and the verified figures of the trajectory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Report {
-    pub status: &'static str,
+    pub status: PlanStatus,
     pub iterations: usize,
     pub qp_solves: usize,
     pub qp_iterations: usize,

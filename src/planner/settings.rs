@@ -483,7 +483,7 @@ mod tests {
             let rep = &r.report;
             assert_eq!(rep.samples, samples, "fraction {fraction}");
             assert!(rep.verified_points >= 752, "{}", rep.verified_points);
-            assert_eq!(rep.status, "feasible");
+            assert_eq!(rep.status, crate::planner::PlanStatus::Feasible);
             assert_eq!(r.options.samples, 75, "the options keep the density count");
             assert!(
                 rep.margin_theta3.0 >= 0.0 && rep.margin_theta3.1 >= 0.0 && rep.margin_flat >= 0.0,

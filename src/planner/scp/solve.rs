@@ -13,7 +13,7 @@ use super::verify::{psi_quadrature_check, verify, worst_violation, VerifiedFigur
 use crate::device::Device;
 use crate::planner::feasibility::check_with;
 use crate::planner::{
-    Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, Regularity, Report,
+    Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, PlanStatus, Regularity, Report,
 };
 use crate::trajectory::{Family, Trajectory};
 
@@ -267,11 +267,11 @@ pub(super) fn finish(
     }
     let report = Report {
         status: if stats.hit_iteration_limit {
-            "feasible_iteration_limit"
+            PlanStatus::FeasibleIterationLimit
         } else if stats.first_feasible {
-            "feasible"
+            PlanStatus::Feasible
         } else {
-            "solved"
+            PlanStatus::Solved
         },
         iterations: stats.iterations,
         qp_solves: stats.qp_solves,

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::{options, plan_error, regularity_of, winding_count, PyLimits, PyManeuver, PyPlan};
-use crate::planner::{self, PlanOptions, Report};
+use crate::planner::{self, PlanOptions, PlanStatus, Report};
 use crate::python::arrays::IntArg;
 use crate::python::device::PyDevice;
 use crate::python::errors::parameter_error;
@@ -14,7 +14,7 @@ use crate::python::errors::parameter_error;
 /// The report's fields by their Rust names, for pickling.
 pub(super) fn report_state<'py>(py: Python<'py>, r: &Report) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("status", r.status)?;
+    d.set_item("status", r.status.name())?;
     d.set_item("regularity", r.regularity.name())?;
     d.set_item("iterations", r.iterations)?;
     d.set_item("qp_solves", r.qp_solves)?;
@@ -59,16 +59,11 @@ fn state_item<'py, T: FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str)
 fn report_from_state(d: &Bound<'_, PyDict>) -> PyResult<Report> {
     let py = d.py();
     let status: String = state_item(d, "status")?;
-    let status = match status.as_str() {
-        "solved" => "solved",
-        "feasible" => "feasible",
-        "feasible_iteration_limit" => "feasible_iteration_limit",
-        other => {
-            return Err(parameter_error(
-                py,
-                format!("plan state: unknown status {other:?}"),
-            ))
-        }
+    let Some(status) = PlanStatus::parse(&status) else {
+        return Err(parameter_error(
+            py,
+            format!("plan state: unknown status {status:?}"),
+        ));
     };
     Ok(Report {
         status,

@@ -146,7 +146,7 @@ impl PyPlan {
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let r = &self.inner.report;
         let d = PyDict::new(py);
-        d.set_item("status", r.status)?;
+        d.set_item("status", r.status.name())?;
         d.set_item("family", family_name(self.inner.options.family))?;
         d.set_item("degree", self.inner.options.degree)?;
         d.set_item("windings", self.inner.options.windings)?;
