@@ -42,9 +42,9 @@ use crate::device::Device;
 use crate::error::Result;
 use crate::estimator::{EstimatorConfig, Identified, KinematicsEstimator};
 use crate::lag::{LagCompensator, LagConfig};
-use crate::planner::{self, Maneuver, Plan};
+use crate::planner::{self, Plan};
 use crate::plant::{Plant, PlantState};
-use crate::replan::{PlanReference, ReplanConfig, ReplanStats};
+use crate::replan::{replan_maneuver, PlanReference, ReplanConfig, ReplanStats};
 use crate::sensors::{AttitudeSource, PostureFilter, SensorModel, Sensors};
 use crate::sim::{summarise, Record, Simulation, Stop, MAX_SAMPLES, MAX_SUBSTEPS};
 use crate::trajectory::Trajectory;
@@ -325,23 +325,12 @@ fn replan_now(
     options: &mut planner::PlanOptions,
     stats: &mut ReplanStats,
 ) {
-    let tf = plan.duration();
     let current = *controller.reference();
-    let Ok(here) = current.trajectory.eval(t - current.t0) else {
+    let Some(m) = replan_maneuver(plan, &current, measured, t, controller.rates()) else {
         stats
             .failures
             .push((t, "the current plan cannot be evaluated".into()));
         return;
-    };
-    let u = controller.rates();
-    let m = Maneuver {
-        duration: tf - t,
-        start: *measured,
-        end: plan.maneuver.end,
-        start_rates: Vector3::new(u[0], u[1], here.rates[2]),
-        end_rates: plan.maneuver.end_rates,
-        start_accels: here.accels,
-        end_accels: plan.maneuver.end_accels,
     };
     let limits = crate::replan::replan_limits(plan, measured, &adaptive.replan);
     let clock = Instant::now();

@@ -18,7 +18,7 @@
 
 use std::time::Instant;
 
-use nalgebra::{Vector3, Vector4};
+use nalgebra::{Vector2, Vector3, Vector4};
 
 use crate::controller::{Controller, ControllerConfig, Reference};
 use crate::device::Device;
@@ -148,6 +148,28 @@ impl ReplanConfig {
     }
 }
 
+/// The maneuver of a replan at `t` from `measured`: over the time left of `plan`, from the
+/// measured posture, the controller's integrator rates `u` (θ̇, φ̇), and the current plan's θ̇3
+/// and (θ̈, φ̈) at `t`, to `plan`'s end data. `None` if the current plan cannot be evaluated.
+pub(crate) fn replan_maneuver(
+    plan: &Plan,
+    current: &PlanReference,
+    measured: &Vector4<f64>,
+    t: f64,
+    u: Vector2<f64>,
+) -> Option<Maneuver> {
+    let here = current.trajectory.eval(t - current.t0).ok()?;
+    Some(Maneuver {
+        duration: plan.duration() - t,
+        start: *measured,
+        end: plan.maneuver.end,
+        start_rates: Vector3::new(u[0], u[1], here.rates[2]),
+        end_rates: plan.maneuver.end_rates,
+        start_accels: here.accels,
+        end_accels: plan.maneuver.end_accels,
+    })
+}
+
 /// The limits of a replan from `measured`: the plan's, with θ3 kept `theta3_margin` inside
 /// its range (less on a side where the measured or final θ3 is closer to the limit).
 pub(crate) fn replan_limits(
@@ -196,21 +218,11 @@ pub fn simulate_replanning(
         }
         next += replan.period;
         let current = *ctrl.reference();
-        let Ok(here) = current.trajectory.eval(t - current.t0) else {
+        let Some(m) = replan_maneuver(plan, &current, measured, t, ctrl.rates()) else {
             stats
                 .failures
                 .push((t, "the current plan cannot be evaluated".into()));
             return;
-        };
-        let u = ctrl.rates();
-        let m = Maneuver {
-            duration: tf - t,
-            start: *measured,
-            end: plan.maneuver.end,
-            start_rates: Vector3::new(u[0], u[1], here.rates[2]),
-            end_rates: plan.maneuver.end_rates,
-            start_accels: here.accels,
-            end_accels: plan.maneuver.end_accels,
         };
         let limits = replan_limits(plan, measured, replan);
         let clock = Instant::now();
