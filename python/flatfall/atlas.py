@@ -43,7 +43,7 @@ import math
 import numbers
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,6 +52,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import Device, Limits, Maneuver, ParameterError
+from flatfall.montecarlo import gather
 
 AXES = ("theta", "phi", "psi", "theta3")
 """The grid's dimensions, in the order of the result's arrays."""
@@ -477,22 +478,6 @@ def _merge(parts: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _gather(futures: list[Future], n: int, progress: Progress | None) -> list[dict[str, Any]]:
-    """The chunks' results in submission order, reporting progress as they complete; on any
-    exception the pending chunks are cancelled."""
-    try:
-        done = 0
-        for f in as_completed(futures):
-            done += len(f.result()["index"])
-            if progress is not None:
-                progress(done, n)
-        return [f.result() for f in futures]
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
-
-
 def _template(
     end: Maneuver | Sequence[float],
     duration: float | None,
@@ -605,7 +590,7 @@ def atlas_result(
             executor.submit(run_chunk, device, template, axes, order[k : k + step], limits, options)
             for k in range(0, n, step)
         ]
-        rows = _merge(_gather(futures, n, progress))
+        rows = _merge(gather(futures, n, progress))
     return _from_rows(rows, axes, template.duration)
 
 

@@ -283,10 +283,10 @@ def run_batch(
     return _core._monte_carlo_runs(device, plan, np.asarray(indices, dtype=np.int64), **options)
 
 
-def _gather(futures: list[Future], n: int, progress: Progress | None) -> list[dict[str, Any]]:
-    """The batches' results in submission order, reporting progress as they complete; on any
-    exception (Ctrl-C, an error of a batch or of ``progress``) the pending batches are
-    cancelled."""
+def gather(futures: list[Future], n: int, progress: Progress | None) -> list[dict[str, Any]]:
+    """The batches' results in submission order (each a dict with an ``index`` array),
+    reporting progress as they complete; on any exception (Ctrl-C, an error of a batch or of
+    ``progress``) the pending batches are cancelled. Also used by :mod:`flatfall.atlas`."""
     try:
         done = 0
         for f in as_completed(futures):
@@ -438,7 +438,7 @@ def monte_carlo(
             executor.submit(run_batch, device, plan, indices[k : k + size], options)
             for k in range(0, n, size)
         ]
-        runs = _merge(_gather(futures, n, progress), _run_keys(controller))
+        runs = _merge(gather(futures, n, progress), _run_keys(controller))
     summary = _core._monte_carlo_summary(
         runs["index"],
         runs["final_error"],
