@@ -45,7 +45,8 @@ use crate::budget::MemoryBudget;
 use crate::device::Device;
 use crate::error::Error;
 use crate::planner::{
-    self, check_with, psi_reach, Limits, Maneuver, Plan, PlanError, PlanOptions, Regularity,
+    self, check_with, psi_reach, Condition, Limits, Maneuver, Plan, PlanError, PlanOptions,
+    Regularity,
 };
 use crate::trajectory::Family;
 
@@ -290,12 +291,12 @@ impl Cell {
         let qp = if solved { None } else { Some(0) };
         match e {
             PlanError::Infeasible { condition, .. } => {
-                let status = match *condition {
-                    "psi_turn" => Status::PsiUnreachable,
-                    "input_transform" => Status::Singular,
+                let status = match condition {
+                    Condition::PsiTurn => Status::PsiUnreachable,
+                    Condition::InputTransform => Status::Singular,
                     _ => Status::RefusedPrecheck,
                 };
-                Cell::refused(status, condition, qp)
+                Cell::refused(status, condition.name(), qp)
             }
             PlanError::Model(err) => {
                 let status = match err {
@@ -655,6 +656,7 @@ mod tests {
             psi_error: 0.0,
             constraint: Some(Violated::Speed(1)),
             message: String::new(),
+            attempts: Vec::new(),
         };
         let c = Cell::of_error(&e, true);
         assert_eq!(
@@ -668,7 +670,7 @@ mod tests {
         });
         assert_eq!(Cell::of_error(&singular, true).status, Status::Singular);
         let sign = PlanError::Infeasible {
-            condition: "sign_condition",
+            condition: Condition::SignCondition,
             message: String::new(),
         };
         let c = Cell::of_error(&sign, false);

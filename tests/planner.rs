@@ -2,8 +2,8 @@
 //! a sweep of random feasible maneuvers, and the geometric bound on the turn (psi_reach).
 
 use flatfall::planner::{
-    self, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, PlanStatus, Regularity,
-    Violated,
+    self, Attempt, Condition, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions,
+    PlanStatus, Regularity, Violated,
 };
 use flatfall::{Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
@@ -73,6 +73,16 @@ fn table_one_as_printed_breaks_only_the_flat_inverse() {
         ..PlanOptions::default()
     };
     let err = planner::plan(&dev, &m, &Limits::default(), &flat).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PlanError::Infeasible {
+                condition: Condition::SignCondition,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
     assert_eq!(err.condition(), "sign_condition");
     let msg = err.to_string();
     assert!(
@@ -87,7 +97,16 @@ fn table_one_as_printed_breaks_only_the_flat_inverse() {
     assert_eq!(p.report.regularity, Regularity::DSign);
     assert_verified(&dev, &p);
     let e = p.check_flat_pd().unwrap_err();
-    assert_eq!(e.condition(), "lambda3");
+    assert!(
+        matches!(
+            e,
+            PlanError::Infeasible {
+                condition: Condition::Lambda3,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("controller='replan'"), "{e}");
 }
 
@@ -568,7 +587,16 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
     );
     assert!(p.report.margin_flat >= 0.0);
     let e = p.check_flat_pd().unwrap_err();
-    assert_eq!(e.condition(), "lambda3");
+    assert!(
+        matches!(
+            e,
+            PlanError::Infeasible {
+                condition: Condition::Lambda3,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     assert!(
         e.to_string().contains("at the start and end it is at rest"),
         "{e}"
@@ -961,12 +989,23 @@ fn monotone() -> PlanOptions {
 /// default limits in 60 SCP iterations ends with (a failure to plan takes seconds with the
 /// default 200).
 fn message_of_a_stopped_plan(dev: &Device, m: &Maneuver) -> String {
+    attempts_of_a_stopped_plan(dev, m).0
+}
+
+/// The message of [`message_of_a_stopped_plan`] and the fallbacks it tried, as data.
+fn attempts_of_a_stopped_plan(dev: &Device, m: &Maneuver) -> (String, Vec<Attempt>) {
     let opts = PlanOptions {
         max_iterations: 60,
         ..monotone()
     };
     match planner::plan(dev, m, &Limits::default(), &opts) {
-        Err(e @ PlanError::NotConverged { .. }) => e.to_string(),
+        Err(e @ PlanError::NotConverged { .. }) => {
+            let msg = e.to_string();
+            let PlanError::NotConverged { attempts, .. } = e else {
+                unreachable!()
+            };
+            (msg, attempts)
+        }
         other => panic!("expected NotConverged, got {other:?}"),
     }
 }
@@ -1081,7 +1120,33 @@ fn a_tumble_that_winds_twice_plans() {
 #[test]
 fn a_tumble_whose_d_cannot_be_braked_is_not_tried_in_the_sphere_family() {
     let (dev, m) = case_328_seed_7();
-    let msg = message_of_a_stopped_plan(&dev, &m);
+    let (msg, attempts) = attempts_of_a_stopped_plan(&dev, &m);
+    // The fallbacks as data: the richer degree, the bound's verdict (a tumble), and the
+    // Sphere family not tried, with χ's boundary rates; the message renders them in order.
+    assert!(
+        matches!(attempts[0], Attempt::RicherDegree { degree: 6 }),
+        "{attempts:?}"
+    );
+    assert!(
+        matches!(&attempts[1], Attempt::PsiBound(r) if r.winds && r.theta_needed.is_some()),
+        "{attempts:?}"
+    );
+    match attempts[2] {
+        Attempt::SphereNotTried {
+            floor,
+            rates: (r0, r1),
+        } => assert!(
+            floor < 0.0 && (r0 - 19.5).abs() < 0.05 && (r1 - 10.3).abs() < 0.05,
+            "{attempts:?}"
+        ),
+        ref other => panic!("expected the Sphere family not tried, got {other:?}"),
+    }
+    assert_eq!(attempts.len(), 3, "{attempts:?}");
+    let rendered: Vec<String> = attempts.iter().map(ToString::to_string).collect();
+    assert!(
+        msg.ends_with(&format!("; {}", rendered.join("; "))),
+        "{msg}"
+    );
     assert!(
         msg.contains("landing takes a tumble")
             && msg.contains("were not tried: the boundary rates of chi are 19.5 and 10.3 times")
@@ -1283,6 +1348,17 @@ fn a_margin_that_stops_a_plan_is_named_with_one_that_plans() {
                 ..
             },
         ) => {
+            let PlanError::NotConverged { attempts, .. } = &e else {
+                unreachable!()
+            };
+            assert!(
+                attempts.iter().any(|a| matches!(
+                    a,
+                    Attempt::RelaxedMargin { flat_margin, relax, min_abs_f13_dot: Some(v) }
+                        if *flat_margin == 0.05 && *relax == 5.0 && *v > 0.0
+                )),
+                "{attempts:?}"
+            );
             let msg = e.to_string();
             assert!(
                 msg.contains("the f13_dot margin requires")

@@ -8,7 +8,7 @@ use crate::flatness::FlatJet;
 use crate::kinematics::InputTransform;
 use crate::units;
 
-use super::{Family, Limits, Maneuver, PlanError, Regularity, FLAT_MARGIN_MIN};
+use super::{Condition, Family, Limits, Maneuver, PlanError, Regularity, FLAT_MARGIN_MIN};
 
 /// Figures of the pre-check.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,7 +42,7 @@ fn invalid(what: &'static str, message: String) -> PlanError {
     PlanError::InvalidInput { what, message }
 }
 
-fn infeasible(condition: &'static str, message: String) -> PlanError {
+fn infeasible(condition: Condition, message: String) -> PlanError {
     PlanError::Infeasible { condition, message }
 }
 
@@ -276,7 +276,7 @@ fn flat_condition(
                 )
             };
             return Err(PlanError::Infeasible {
-                condition: "flat_map",
+                condition: Condition::FlatMap,
                 message: format!(
                     "f13_dot = 0 at the {end}: {how}, and {why}. Either give the {end} a rate \
                      {} (so that D changes toward its value at the other end), or: {cure}",
@@ -298,7 +298,7 @@ fn flat_condition(
             it0
         };
         return Err(PlanError::Infeasible {
-            condition: "sign_condition",
+            condition: Condition::SignCondition,
             message: format!(
                 "sign condition violated: f13_dot = {fd0:.4e} 1/s at t0 and {fd1:.4e} 1/s at tf, but f13 \
                  must change by {df13:.4e} (from {:.4e} to {:.4e}); {why}, so along a path they can fly \
@@ -353,7 +353,7 @@ pub fn check_with(
                 ("lower it", q[3] - hi)
             };
             return Err(infeasible(
-                "theta3_range",
+                Condition::Theta3Range,
                 format!(
                     "theta3 (the lid's hinge angle) at the {end} is {:.4} deg, outside the allowed range \
                      [{:.4}, {:.4}] deg (Limits.theta3): {dir} by at least {:.4} deg or widen the range",
@@ -367,7 +367,7 @@ pub fn check_with(
         let bound = core::f64::consts::FRAC_PI_2 - limits.euler_margin;
         if q[1].abs() > bound {
             return Err(infeasible(
-                "euler",
+                Condition::Euler,
                 format!(
                     "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \
                      need |theta| <= {:.4} deg (90 deg minus Limits.euler_margin); tilt the {end} \
@@ -384,7 +384,7 @@ pub fn check_with(
     for (end, d, q) in [("start", d0, &m.start), ("end", d1, &m.end)] {
         if d.abs() < 1e-6 {
             return Err(infeasible(
-                "input_transform",
+                Condition::InputTransform,
                 format!(
                     "the {end} posture (theta = {:.2} deg, phi = {:.2} deg) lies on the singular set D = 0 of \
                      eq. (7) (D/|A n| = {d:.3e}), where rotors 1 and 2 cannot set theta_dot and phi_dot \
@@ -399,7 +399,7 @@ pub fn check_with(
     }
     if d0.signum() != d1.signum() {
         return Err(infeasible(
-            "input_transform",
+            Condition::InputTransform,
             format!(
                 "D(theta, phi)/|A n| is {d0:.4} at the start and {d1:.4} at the end: the ends lie on \
                  opposite sides of the singular set D = 0 of eq. (7), where the rotor speeds diverge, so \

@@ -2,7 +2,8 @@
 //! the constraints are linearised at sampled points of the trajectory and each convex
 //! subproblem is a QP solved by Clarabel.
 //!
-//! The parts: the maneuver, limits, options, plan and errors (this file); the pre-check
+//! The parts: the maneuver, limits, options and plan (this file); what a call returns
+//! instead of a plan (`outcome`: the error, its condition and the fallbacks tried); the pre-check
 //! (`feasibility`) and the geometric bound on the ψ turn (`reach`); the pointwise model
 //! quantities and their derivatives (`point`); the QP wrapper (`qp`); the SCP itself
 //! (`scp`: transcription, linearisation, subproblem, trust-region loop, verification, one
@@ -11,6 +12,7 @@
 
 mod actuation;
 mod feasibility;
+mod outcome;
 mod point;
 mod qp;
 mod reach;
@@ -18,8 +20,6 @@ mod scp;
 mod settings;
 mod speed;
 mod strategy;
-
-use std::fmt;
 
 use nalgebra::{Vector2, Vector3, Vector4};
 
@@ -32,6 +32,7 @@ pub use feasibility::{
     check, check_with, d_zero_phis, flat_inverse_condition, Precheck, MAX_ANGLE, MAX_DURATION,
     MIN_DURATION,
 };
+pub use outcome::{Attempt, Condition, PlanError, Violated};
 pub use reach::{psi_reach, PsiReach};
 pub use scp::restore;
 pub use settings::PlannerSettings;
@@ -203,6 +204,24 @@ pub enum Objective {
     Peak,
 }
 
+impl Objective {
+    /// Every objective.
+    pub const ALL: [Objective; 2] = [Objective::Energy, Objective::Peak];
+
+    /// "energy" or "peak".
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Energy => "energy",
+            Objective::Peak => "peak",
+        }
+    }
+
+    /// The objective of a name (the inverse of [`Objective::name`]).
+    pub fn from_name(name: &str) -> Option<Objective> {
+        Objective::ALL.into_iter().find(|o| o.name() == name)
+    }
+}
+
 /// Options of the planner.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlanOptions {
@@ -251,6 +270,9 @@ pub enum Regularity {
 }
 
 impl Regularity {
+    /// Every regularity.
+    pub const ALL: [Regularity; 3] = [Regularity::Auto, Regularity::FlatInverse, Regularity::DSign];
+
     /// "auto", "flat_inverse" or "d_sign".
     pub fn name(self) -> &'static str {
         match self {
@@ -262,12 +284,7 @@ impl Regularity {
 
     /// From [`Regularity::name`].
     pub fn from_name(name: &str) -> Option<Regularity> {
-        match name {
-            "auto" => Some(Regularity::Auto),
-            "flat_inverse" => Some(Regularity::FlatInverse),
-            "d_sign" => Some(Regularity::DSign),
-            _ => None,
-        }
+        Regularity::ALL.into_iter().find(|r| r.name() == name)
     }
 }
 
@@ -460,7 +477,7 @@ impl Plan {
         .map(|(e, _)| *e)
         .collect();
         Err(PlanError::Infeasible {
-            condition: "lambda3",
+            condition: Condition::Lambda3,
             message: format!(
                 "the paper's PD cannot fly this plan: it divides by lambda3 = -f13_dot (eq. 14, 17-18), \
                  and this plan keeps only D away from 0 (regularity 'd_sign'{}), so f13_dot reaches \
@@ -480,109 +497,3 @@ impl Plan {
         })
     }
 }
-
-/// Why no plan was returned.
-#[derive(Clone, Debug, PartialEq)]
-pub enum PlanError {
-    /// Invalid input or a singular state (from the model).
-    Model(Error),
-    /// Bad maneuver or limits (non-positive duration, lo ≥ hi, NaN, …).
-    InvalidInput { what: &'static str, message: String },
-    /// A condition that no trajectory can satisfy, checked before any optimisation.
-    Infeasible {
-        condition: &'static str,
-        message: String,
-    },
-    /// The speed limits cannot be met in this duration; the report quantifies it.
-    SpeedLimit(Box<SpeedLimitReport>),
-    /// The actuators' speed and acceleration limits are not met in this duration: required
-    /// vs available per actuator and the shortest fall that meets them.
-    ActuatorLimits(Box<ActuatorReport>),
-    /// The optimiser stopped without a verified plan.
-    NotConverged {
-        iterations: usize,
-        violation: f64,
-        psi_error: f64,
-        /// The constraint that the last iterate (or the dense verification) violates most,
-        /// when one does; the message gives its time, value and bound.
-        constraint: Option<Violated>,
-        message: String,
-    },
-}
-
-/// A constraint of the planner, as the one a stopped run violates most
-/// ([`PlanError::NotConverged`]).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Violated {
-    /// θ3 outside `Limits::theta3`.
-    Theta3,
-    /// |θ| beyond 90° less `Limits::euler_margin` (the Euler singularity, eq. 15).
-    Euler,
-    /// ḟ13 keeps its sign but falls short of the margin `Limits::flat_margin` asks.
-    FlatMargin,
-    /// ḟ13 changes sign: D(θ, φ) is not monotone (the sign condition of
-    /// [`Regularity::FlatInverse`]).
-    FlatSign,
-    /// |D|/|A n| below its margin, or D of the wrong sign ([`Regularity::DSign`]): the path
-    /// nears the singular set D = 0 of eq. (7), where the rotor speeds diverge.
-    DMargin,
-    /// The speed of actuator `i` (0 rotor 1, 1 rotor 2, 2 the hinge) above its limit.
-    Speed(usize),
-    /// The acceleration of actuator `i` above its limit.
-    Accel(usize),
-}
-
-impl Violated {
-    /// Short name: "theta3", "euler", "flat_margin", "flat_sign", "d_margin", "rotor1_speed",
-    /// "rotor2_speed" or "hinge_speed".
-    pub fn name(&self) -> &'static str {
-        match self {
-            Violated::Theta3 => "theta3",
-            Violated::Euler => "euler",
-            Violated::FlatMargin => "flat_margin",
-            Violated::FlatSign => "flat_sign",
-            Violated::DMargin => "d_margin",
-            Violated::Speed(0) => "rotor1_speed",
-            Violated::Speed(1) => "rotor2_speed",
-            Violated::Speed(_) => "hinge_speed",
-            Violated::Accel(0) => "rotor1_accel",
-            Violated::Accel(1) => "rotor2_accel",
-            Violated::Accel(_) => "hinge_accel",
-        }
-    }
-}
-
-impl PlanError {
-    /// Short name of the failed condition.
-    pub fn condition(&self) -> &str {
-        match self {
-            PlanError::Model(_) => "model",
-            PlanError::InvalidInput { what, .. } => what,
-            PlanError::Infeasible { condition, .. } => condition,
-            PlanError::SpeedLimit(_) => "speed_limit",
-            PlanError::ActuatorLimits(_) => "actuator_limits",
-            PlanError::NotConverged { .. } => "not_converged",
-        }
-    }
-}
-
-impl From<Error> for PlanError {
-    fn from(e: Error) -> Self {
-        PlanError::Model(e)
-    }
-}
-
-impl fmt::Display for PlanError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PlanError::Model(e) => write!(f, "{e}"),
-            PlanError::InvalidInput { message, .. } => write!(f, "{message}"),
-            PlanError::Infeasible { message, .. } => write!(f, "{message}"),
-            PlanError::SpeedLimit(r) => write!(f, "{r}"),
-            PlanError::ActuatorLimits(r) => write!(f, "{r}"),
-            PlanError::NotConverged { message, .. } => write!(f, "{message}"),
-        }
-    }
-}
-
-impl std::error::Error for PlanError {}

@@ -25,7 +25,7 @@ use core::f64::consts::{FRAC_PI_2, PI, TAU};
 use nalgebra::{Vector3, Vector4};
 
 use super::feasibility::check;
-use super::{Limits, Maneuver, PlanError};
+use super::{Condition, Limits, Maneuver, PlanError};
 use crate::device::Device;
 use crate::sphere::SphereFrame;
 use crate::trajectory::wrap_pi;
@@ -527,7 +527,7 @@ impl PsiReach {
     /// What the bound says of a maneuver the planner's family did not solve, for its error.
     pub(crate) fn explain(&self) -> String {
         let deg = f64::to_degrees;
-        let bound = "; by the geometric bound (planner::psi_reach)";
+        let bound = "by the geometric bound (planner::psi_reach)";
         match self.theta_needed {
             Some(t) if self.winds => format!(
                 "{bound} landing takes a tumble: every admissible path that lands at psi_f reaches |theta| >= \
@@ -554,7 +554,7 @@ impl PsiReach {
 pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
     let deg = f64::to_degrees;
     PlanError::Infeasible {
-        condition: "psi_turn",
+        condition: Condition::PsiTurn,
         message: format!(
             "no path the paper's PD can fly turns psi by {:.3} deg (modulo 360 deg): with D(theta, phi) monotone \
              between its end values (f13_dot of one sign, what the flat inverse of eq. 15 and the PD need; \

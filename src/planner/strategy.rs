@@ -7,7 +7,9 @@
 use super::reach::{psi_reach, tumble_windings, unreachable_error};
 use super::scp::{peak_scales, solve, sphere_degree, sphere_tries, Warm};
 use super::speed::speed_limit_analysis;
-use super::{Limits, Maneuver, Plan, PlanError, PlanOptions, Regularity, Violated};
+use super::{
+    Attempt, Condition, Limits, Maneuver, Plan, PlanError, PlanOptions, Regularity, Violated,
+};
 use crate::device::Device;
 use crate::sphere::SphereFrame;
 use crate::trajectory::{wrap_pi, Family, Trajectory};
@@ -153,7 +155,7 @@ pub(super) fn plan_with(
         && !matches!(warm, Warm::Tail(..))
         && match &result {
             Err(PlanError::NotConverged { .. }) => true,
-            Err(PlanError::Infeasible { condition, .. }) => *condition == "psi_turn",
+            Err(PlanError::Infeasible { condition, .. }) => *condition == Condition::PsiTurn,
             _ => false,
         };
     if !fallback {
@@ -166,13 +168,7 @@ pub(super) fn plan_with(
     };
     match plan_tries(dev, m, limits, &d_sign, Warm::Cold, relax_margin, analyse) {
         Ok(p) => Ok(p),
-        Err(PlanError::NotConverged { .. }) => result.map_err(|e| {
-            noted(
-                e,
-                "; keeping D of one sign only (regularity 'd_sign', paths that may turn back in D) \
-                 it does not plan either",
-            )
-        }),
+        Err(PlanError::NotConverged { .. }) => result.map_err(|e| noted(e, [Attempt::DSign])),
         Err(other) => Err(other),
     }
 }
@@ -240,7 +236,7 @@ pub(super) fn plan_tries(
     // tumble can land (see [`tumble_windings`]), then richer polynomials (see
     // [`sphere_tries`]; the plan's options record the family, degree and windings used).
     let sphere_tried = reach.is_some() && opts.family == Family::Angles && opts.retry_degree;
-    let mut sphere_note = String::new();
+    let mut sphere_attempt = None;
     if sphere_tried {
         match sphere_degree(&SphereFrame::of(dev), m, limits, opts) {
             Ok(degree) => {
@@ -258,27 +254,9 @@ pub(super) fn plan_tries(
                         return Ok(p);
                     }
                 }
-                sphere_note = format!(
-                    "; paths in the polar angle and azimuth around A n (family 'sphere', as (degree, windings): {}) \
-                     did not reach it either",
-                    tries
-                        .iter()
-                        .map(|(d, w)| format!("({d}, {w})"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                );
+                sphere_attempt = Some(Attempt::Sphere { tries });
             }
-            Err((floor, (r0, r1))) => {
-                sphere_note = format!(
-                    "; paths in the polar angle chi and azimuth around A n (family 'sphere', D = |A n| cos chi) \
-                     were not tried: the boundary rates of chi are {r0:.1} and {r1:.1} times its mean rate over the \
-                     fall, and no chi polynomial of the family up to degree {} brakes from them without turning \
-                     back: at best chi_dot falls to {floor:.3} times the f13_dot margin's shape at the \
-                     samples, and below 0 D is not monotone. Boundary rates of theta and phi that change D \
-                     more slowly, or end values of D further apart, would help",
-                    crate::planner::DEGREE_RANGE.end(),
-                );
-            }
+            Err((floor, rates)) => sphere_attempt = Some(Attempt::SphereNotTried { floor, rates }),
         }
     }
     // A richer family often finds the path that the paper's degree misses: retry once with
@@ -294,14 +272,24 @@ pub(super) fn plan_tries(
                 Warm::Tail(..) => warm,
                 _ => Warm::Cold,
             };
-            solve(dev, m, limits, &richer, scales, again).or(first)
+            solve(dev, m, limits, &richer, scales, again).or_else(|_| {
+                first.map_err(|e| {
+                    noted(
+                        e,
+                        [Attempt::RicherDegree {
+                            degree: richer.degree,
+                        }],
+                    )
+                })
+            })
         }
         other => other,
     };
     let result = match (result, reach) {
-        (Err(e @ PlanError::NotConverged { .. }), Some(r)) => {
-            Err(noted(e, &(r.explain() + &sphere_note)))
-        }
+        (Err(e @ PlanError::NotConverged { .. }), Some(r)) => Err(noted(
+            e,
+            core::iter::once(Attempt::PsiBound(r)).chain(sphere_attempt),
+        )),
         (other, _) => other,
     };
     // The analysis ran when the first run failed under speed limits; if it found them
@@ -316,14 +304,9 @@ pub(super) fn plan_tries(
             scales,
             Warm::Coefficients(&report.min_peak_coefficients),
         ),
-        (Err(e @ PlanError::NotConverged { .. }), Some(Err(a))) => Err(noted(
-            e,
-            &format!(
-                "; the speed-limit analysis (the same maneuver without the limits, then its \
-                 min-max peak) did not finish either, so whether the limits can be met is not \
-                 known: {a}"
-            ),
-        )),
+        (Err(e @ PlanError::NotConverged { .. }), Some(Err(a))) => {
+            Err(noted(e, [Attempt::SpeedAnalysis(Box::new(a))]))
+        }
         (other, _) => other,
     };
     // Acceleration limits (the motors' torques) under which no try planned: what each
@@ -366,31 +349,21 @@ pub(super) fn plan_tries(
                 flat_margin: limits.flat_margin / opts.settings.flat_margin_relax,
                 ..*limits
             };
-            let k = opts.settings.flat_margin_relax;
-            let share = if k == 5.0 {
-                "a fifth".to_string()
-            } else {
-                format!("1/{k} of it")
+            let verdict = Attempt::RelaxedMargin {
+                flat_margin: relaxed.flat_margin,
+                relax: opts.settings.flat_margin_relax,
+                min_abs_f13_dot: plan_tries(dev, m, &relaxed, opts, Warm::Cold, false, analyse)
+                    .ok()
+                    .map(|p| p.report.min_abs_f13_dot),
             };
-            let verdict = match plan_tries(dev, m, &relaxed, opts, Warm::Cold, false, analyse) {
-                Ok(p) => format!(
-                    "; with Limits.flat_margin = {} ({share}) the planner finds a verified plan, \
-                     whose smallest |f13_dot| is {:.3e} 1/s",
-                    relaxed.flat_margin, p.report.min_abs_f13_dot
-                ),
-                Err(_) => format!(
-                    "; with Limits.flat_margin = {} ({share}) it does not find one either",
-                    relaxed.flat_margin
-                ),
-            };
-            Err(noted(e, &verdict))
+            Err(noted(e, [verdict]))
         }
         other => other,
     }
 }
 
-/// `e` with `note` appended to its message if it is a [`PlanError::NotConverged`].
-pub(super) fn noted(e: PlanError, note: &str) -> PlanError {
+/// `e` with `tried` appended to its attempts if it is a [`PlanError::NotConverged`].
+pub(super) fn noted(e: PlanError, tried: impl IntoIterator<Item = Attempt>) -> PlanError {
     match e {
         PlanError::NotConverged {
             iterations,
@@ -398,13 +371,18 @@ pub(super) fn noted(e: PlanError, note: &str) -> PlanError {
             psi_error,
             constraint,
             message,
-        } => PlanError::NotConverged {
-            iterations,
-            violation,
-            psi_error,
-            constraint,
-            message: message + note,
-        },
+            mut attempts,
+        } => {
+            attempts.extend(tried);
+            PlanError::NotConverged {
+                iterations,
+                violation,
+                psi_error,
+                constraint,
+                message,
+                attempts,
+            }
+        }
         other => other,
     }
 }

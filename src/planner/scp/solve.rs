@@ -169,6 +169,7 @@ pub(in crate::planner) fn solve(
                         ""
                     }
                 ),
+                attempts: Vec::new(),
             });
             }
         };
@@ -188,6 +189,7 @@ pub(in crate::planner) fn solve(
                         v.failing.len(),
                         worst.map_or(String::new(), |w| format!(" (the worst: {})", w.1))
                     ),
+                    attempts: Vec::new(),
                 });
             }
             // A replan reports the SCP's last evaluation of `c` (the same values; its rows

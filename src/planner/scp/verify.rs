@@ -443,6 +443,7 @@ pub(super) fn psi_quadrature_check(
              {:.3e} deg apart",
             (other - turn).to_degrees()
         ),
+        attempts: Vec::new(),
     })
 }
 
