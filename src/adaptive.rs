@@ -153,10 +153,10 @@ pub fn simulate_adaptive(
     substeps: usize,
 ) -> Result<AdaptiveRun> {
     adaptive.replan.validate(config.sample_time)?;
-    crate::replan::positive("adaptive hinge_gain", adaptive.hinge_gain, true)?;
-    crate::replan::positive("adaptive max_growth", adaptive.max_growth, false)?;
-    crate::replan::positive("adaptive model_change", adaptive.model_change, true)?;
-    crate::replan::positive("adaptive settle_lags", adaptive.settle_lags, true)?;
+    crate::validate::non_negative("adaptive hinge_gain", adaptive.hinge_gain)?;
+    crate::validate::positive("adaptive max_growth", adaptive.max_growth)?;
+    crate::validate::non_negative("adaptive model_change", adaptive.model_change)?;
+    crate::validate::non_negative("adaptive settle_lags", adaptive.settle_lags)?;
     let dt = config.sample_time;
     let tf = plan.duration();
     let samples = (tf / dt).round();

@@ -74,8 +74,8 @@ use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
 use crate::kinematics::{DTerms, SINGULAR_TOLERANCE};
 use crate::math::{fma, sincos2, sincos_step2, Pair};
-use crate::plant::{all_finite, check_all_finite, check_finite};
 use crate::trajectory::Trajectory;
+use crate::validate::{all_finite, check_all_finite, check_finite, positive};
 
 /// A desired trajectory of the flat outputs: y_d, ẏ_d, ÿ_d at time t (eq. 11).
 ///
@@ -202,18 +202,6 @@ impl ControllerConfig {
             positive("speed_limit", *l)?;
         }
         Ok(())
-    }
-}
-
-fn positive(what: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() && value > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter {
-            what,
-            value,
-            reason: "must be positive and finite",
-        })
     }
 }
 

@@ -7,6 +7,7 @@ use crate::actuators::ActuatorLimits;
 use crate::error::{Error, Result};
 use crate::kinematics::SINGULAR_TOLERANCE;
 use crate::math::abs;
+use crate::validate::{finite, positive};
 
 /// Geometry (or raw inertia) of one body.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -97,36 +98,6 @@ impl Slot {
 
 const AXIS_NAMES: [&str; 3] = ["x0", "y0", "z0"];
 
-fn check_positive(what: &'static str, value: f64) -> Result<()> {
-    if !value.is_finite() {
-        return Err(Error::InvalidParameter {
-            what,
-            value,
-            reason: "must be a finite number",
-        });
-    }
-    if value <= 0.0 {
-        return Err(Error::InvalidParameter {
-            what,
-            value,
-            reason: "must be positive",
-        });
-    }
-    Ok(())
-}
-
-fn check_finite(what: &'static str, value: f64) -> Result<()> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter {
-            what,
-            value,
-            reason: "must be a finite number",
-        })
-    }
-}
-
 /// Inertia of a body about its own centre of mass, in F0, validated.
 fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
     let names: [&'static str; 4] = match slot {
@@ -136,14 +107,14 @@ fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
         Slot::Hinge => ["hinge.mass", "hinge.size", "hinge.com", "hinge.inertia"],
     };
     let m = body.mass;
-    check_positive(names[0], m)?;
+    positive(names[0], m)?;
     for &x in &body.com {
-        check_finite(names[2], x)?;
+        finite(names[2], x)?;
     }
     let inertia = match body.shape {
         Shape::Cuboid { size } => {
             for &s in &size {
-                check_positive(names[1], s)?;
+                positive(names[1], s)?;
             }
             let [lx, ly, lz] = size;
             Matrix3::from_diagonal(&Vector3::new(
@@ -153,8 +124,8 @@ fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
             ))
         }
         Shape::Cylinder { length, radius } => {
-            check_positive(names[1], length)?;
-            check_positive(names[1], radius)?;
+            positive(names[1], length)?;
+            positive(names[1], radius)?;
             let axial = m * radius * radius / 2.0;
             let transverse = m * (3.0 * radius * radius + length * length) / 12.0;
             let mut d = Vector3::repeat(transverse);
@@ -175,7 +146,7 @@ fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
 
 fn validate_tensor(what: &'static str, body: &'static str, i: &Matrix3<f64>) -> Result<()> {
     for &x in i.iter() {
-        check_finite(what, x)?;
+        finite(what, x)?;
     }
     let scale = i.trace();
     if scale <= 0.0 {

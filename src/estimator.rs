@@ -44,6 +44,7 @@ use nalgebra::{Matrix3, Matrix4, Matrix4x3, Vector3, Vector4};
 
 use crate::error::{Error, Result};
 use crate::math::sqrt;
+use crate::validate::positive;
 
 /// How the estimator weighs its prior and the data, and when it trusts its estimate.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -85,13 +86,7 @@ impl EstimatorConfig {
             ("estimator gyro_noise", self.gyro_noise),
             ("estimator trust_rel_std", self.trust_rel_std),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::InvalidParameter {
-                    what,
-                    value: v,
-                    reason: "must be positive and finite",
-                });
-            }
+            positive(what, v)?;
         }
         Ok(())
     }

@@ -6,6 +6,7 @@ use nalgebra::{Vector2, Vector3, Vector4};
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{InputTransform, Margins};
+use crate::validate::check_finite;
 
 /// Flat outputs y = (θ, φ, ψ − f13 θ3) and their first two time derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,7 +95,10 @@ impl Device {
         rates: &Vector3<f64>,
         accels: &Vector2<f64>,
     ) -> Result<FlatJet> {
-        check_finite_all(posture.iter().chain(rates.iter()).chain(accels.iter()))?;
+        check_finite(
+            "state",
+            posture.iter().chain(rates.iter()).chain(accels.iter()),
+        )?;
         let (it, _) = self.checked_transform(posture[1], posture[2], rates[0], rates[1])?;
         self.forward(&it, posture, rates, accels)
     }
@@ -109,7 +113,10 @@ impl Device {
         rates: &Vector3<f64>,
         accels: &Vector2<f64>,
     ) -> Result<FlatJet> {
-        check_finite_all(posture.iter().chain(rates.iter()).chain(accels.iter()))?;
+        check_finite(
+            "state",
+            posture.iter().chain(rates.iter()).chain(accels.iter()),
+        )?;
         let it = self.input_transform(posture[1], posture[2])?;
         self.forward(&it, posture, rates, accels)
     }
@@ -142,7 +149,10 @@ impl Device {
     /// Inverse map (eq. 15–16, and θ̇3 from the third row of eq. 14): flat outputs and two
     /// derivatives → posture, rates, accelerations and rotor speeds.
     pub fn from_flat(&self, jet: &FlatJet) -> Result<FlatState> {
-        check_finite_all(jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()))?;
+        check_finite(
+            "state",
+            jet.y.iter().chain(jet.yd.iter()).chain(jet.ydd.iter()),
+        )?;
         let (theta, phi) = (jet.y[0], jet.y[1]);
         let (u1, u2) = (jet.yd[0], jet.yd[1]);
         let (it, margins) = self.checked_transform(theta, phi, u1, u2)?;
@@ -178,7 +188,7 @@ impl Device {
         theta_dot: f64,
         phi_dot: f64,
     ) -> Result<Decoupling> {
-        check_finite_all([theta, phi, theta3, theta_dot, phi_dot].iter())?;
+        check_finite("state", [theta, phi, theta3, theta_dot, phi_dot].iter())?;
         let it = self.input_transform(theta, phi)?;
         let dec = Decoupling::new(&it, theta3, theta_dot, phi_dot);
         Error::check_output(
@@ -188,17 +198,4 @@ impl Device {
         )?;
         Ok(dec)
     }
-}
-
-fn check_finite_all<'a>(values: impl Iterator<Item = &'a f64>) -> Result<()> {
-    for &v in values {
-        if !v.is_finite() {
-            return Err(Error::InvalidParameter {
-                what: "state",
-                value: v,
-                reason: "must be a finite number",
-            });
-        }
-    }
-    Ok(())
 }

@@ -201,7 +201,7 @@ impl Reciprocal {
     /// 2e28, never an overflow or a NaN.
     #[inline]
     fn finite(&self) -> bool {
-        crate::plant::all_finite(&self.r)
+        crate::validate::all_finite(&self.r)
     }
 }
 
@@ -421,7 +421,7 @@ impl Device {
     /// Rotor speeds (θ̇1, θ̇2, θ̇3) that produce u = (θ̇, φ̇, θ̇3) at (θ, φ) with H = 0:
     /// ψ̇ from eq. (7), ω0 from eq. (1), θ̇1, θ̇2 from the x0 and z0 rows of A ω0 + B θ̇r = 0.
     pub fn rotor_speeds(&self, theta: f64, phi: f64, u: &Vector3<f64>) -> Result<Vector3<f64>> {
-        crate::plant::check_finite("rates", u.iter())?;
+        crate::validate::check_finite("rates", u.iter())?;
         let it = self.input_transform(theta, phi)?;
         let w = self.rotor_speeds_with(&it, theta, phi, u);
         Error::check_output("rotor speeds", w.iter(), u.iter())?;
@@ -497,7 +497,7 @@ impl Device {
         phi: f64,
         rotor_speeds: &Vector3<f64>,
     ) -> Result<nalgebra::Vector4<f64>> {
-        crate::plant::check_finite("rotor speeds", rotor_speeds.iter())?;
+        crate::validate::check_finite("rotor speeds", rotor_speeds.iter())?;
         let q = self.fbar(theta, phi)? * rotor_speeds;
         Error::check_output("posture rates", q.iter(), rotor_speeds.iter())?;
         Ok(nalgebra::Vector4::new(q[0], q[1], q[2], rotor_speeds[2]))

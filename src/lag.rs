@@ -16,8 +16,9 @@
 
 use nalgebra::Vector3;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::math::{exp, ln};
+use crate::validate::{non_negative, positive};
 
 /// The lead and its time-constant estimates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,25 +50,13 @@ impl LagConfig {
     /// The time constants finite and ≥ 0, the weight and gap finite and ≥ 0.
     pub fn validate(&self) -> Result<()> {
         for &tau in &self.time_constants {
-            if !(tau.is_finite() && tau >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    what: "lag time constant",
-                    value: tau,
-                    reason: "must be finite and >= 0 (s)",
-                });
-            }
+            non_negative("lag time constant", tau)?;
         }
         for (what, v) in [
             ("lag prior_weight", self.prior_weight),
             ("lag min_gap", self.min_gap),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    what,
-                    value: v,
-                    reason: "must be finite and >= 0",
-                });
-            }
+            non_negative(what, v)?;
         }
         Ok(())
     }
@@ -89,13 +78,7 @@ impl LagCompensator {
     /// A compensator for a loop sampled every `sample_time` (s).
     pub fn new(config: LagConfig, sample_time: f64) -> Result<Self> {
         config.validate()?;
-        if !(sample_time.is_finite() && sample_time > 0.0) {
-            return Err(Error::InvalidParameter {
-                what: "sample_time",
-                value: sample_time,
-                reason: "must be positive and finite",
-            });
-        }
+        positive("sample_time", sample_time)?;
         let w = config.prior_weight;
         let decay = config.time_constants.map(|tau| {
             if tau > 0.0 {

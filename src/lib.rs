@@ -47,6 +47,7 @@ pub use sim::{simulate, simulate_with, Record, SimOptions, Simulation, Stop, Sum
 pub mod sphere;
 pub mod trajectory;
 pub mod units;
+mod validate;
 
 #[cfg(feature = "std")]
 pub mod adaptive;

@@ -5,8 +5,9 @@ use core::f64::consts::TAU;
 
 use nalgebra::Vector4;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::math::{ln, sincos, sqrt};
+use crate::validate::non_negative;
 
 /// SplitMix64 (Steele, Lea, Flood 2014): 64-bit state, full period 2⁶⁴.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,13 +76,7 @@ pub struct Sensor {
 impl Sensor {
     pub fn new(sigma: Vector4<f64>, seed: u64) -> Result<Self> {
         for &s in sigma.iter() {
-            if !s.is_finite() || s < 0.0 {
-                return Err(Error::InvalidParameter {
-                    what: "sensor sigma",
-                    value: s,
-                    reason: "must be finite and >= 0",
-                });
-            }
+            non_negative("sensor sigma", s)?;
         }
         Ok(Sensor {
             sigma,

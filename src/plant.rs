@@ -24,6 +24,7 @@ use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
 use crate::math::{exp, fma, sincos, sincos2, sincos_step};
+use crate::validate::{all_finite, check_all_finite};
 
 /// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
 /// meaningless and the step fails with [`Error::Diverged`].
@@ -477,78 +478,4 @@ fn stage_trig<const F: bool>(trig: &[f64; 4], q: &Vector4<f64>, dq: &Vector4<f64
     let (st, ct) = sincos_step::<F>(trig[0], trig[1], q[1] + dq[1], dq[1]);
     let (sp, cp) = sincos_step::<F>(trig[2], trig[3], q[2] + dq[2], dq[2]);
     [st, ct, sp, cp]
-}
-
-/// [`check_finite`] on a few values at once: one test of all of them on the common path,
-/// the search for the first non-finite one only when there is one.
-#[inline]
-pub(crate) fn check_all_finite(what: &'static str, values: &[f64]) -> Result<()> {
-    if all_finite(values) {
-        Ok(())
-    } else {
-        Err(first_non_finite(what, values))
-    }
-}
-
-/// True if every value is finite, with one multiplication per value and no branch: 0·x is
-/// ±0 for a finite x and NaN for ±∞ and NaN, so 0 times all the values is 0 exactly when all
-/// are finite.
-#[inline]
-pub(crate) fn all_finite(values: &[f64]) -> bool {
-    values.iter().fold(0.0, |product, v| product * v) == 0.0
-}
-
-#[cold]
-#[inline(never)]
-fn first_non_finite(what: &'static str, values: &[f64]) -> Error {
-    let value = values.iter().copied().find(|v| !v.is_finite());
-    Error::InvalidParameter {
-        what,
-        value: value.unwrap_or(f64::NAN),
-        reason: "must be a finite number",
-    }
-}
-
-pub(crate) fn check_finite<'a>(
-    what: &'static str,
-    values: impl Iterator<Item = &'a f64>,
-) -> Result<()> {
-    for &v in values {
-        if !v.is_finite() {
-            return Err(Error::InvalidParameter {
-                what,
-                value: v,
-                reason: "must be a finite number",
-            });
-        }
-    }
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::all_finite;
-
-    /// Finite values of every kind pass, in any order; one ±∞ or NaN anywhere fails.
-    #[test]
-    fn all_finite_tells_finite_from_infinite_and_nan() {
-        let finite = [
-            0.0,
-            -0.0,
-            f64::MIN_POSITIVE / 4.0,
-            -1.5,
-            f64::MAX,
-            f64::MIN,
-            1e-300,
-        ];
-        assert!(all_finite(&[]));
-        assert!(all_finite(&finite));
-        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
-            for i in 0..=finite.len() {
-                let mut values = finite.to_vec();
-                values.insert(i, bad);
-                assert!(!all_finite(&values), "{bad} at {i}");
-            }
-        }
-    }
 }

@@ -29,6 +29,7 @@ use crate::planner::{self, Maneuver, Plan};
 use crate::plant::{Plant, PlantState};
 use crate::sim::{simulate_with, SimOptions, Simulation};
 use crate::trajectory::Trajectory;
+use crate::validate::{non_negative, positive};
 
 /// A trajectory that starts at time `t0` (s): the reference of the closed loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -106,28 +107,11 @@ pub struct ReplanRun {
     pub replans: ReplanStats,
 }
 
-/// `value` positive and finite (or ≥ 0 with `zero_ok`).
-pub(crate) fn positive(what: &'static str, value: f64, zero_ok: bool) -> Result<()> {
-    if value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0)) {
-        Ok(())
-    } else {
-        Err(Error::InvalidParameter {
-            what,
-            value,
-            reason: if zero_ok {
-                "must be finite and >= 0"
-            } else {
-                "must be positive and finite"
-            },
-        })
-    }
-}
-
 impl ReplanConfig {
     /// Every field in its domain, for a controller sampled every `sample_time` (s).
     pub fn validate(&self, sample_time: f64) -> Result<()> {
-        positive("replan period", self.period, false)?;
-        positive("replan min_remaining", self.min_remaining, false)?;
+        positive("replan period", self.period)?;
+        positive("replan min_remaining", self.min_remaining)?;
         if self.period < sample_time {
             return Err(Error::InvalidParameter {
                 what: "replan period",
@@ -136,7 +120,7 @@ impl ReplanConfig {
                     "must be at least the controller's sample time (one replan per sample at most)",
             });
         }
-        positive("replan theta3_margin", self.theta3_margin, true)?;
+        non_negative("replan theta3_margin", self.theta3_margin)?;
         if !(self.stop_fraction.is_finite() && (0.0..1.0).contains(&self.stop_fraction)) {
             return Err(Error::InvalidParameter {
                 what: "replan stop_fraction",

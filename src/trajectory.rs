@@ -199,6 +199,23 @@ pub enum Family {
 }
 
 impl Family {
+    /// Every family, in the order of their names' documentation.
+    pub const ALL: [Family; 3] = [Family::Angles, Family::FlatOutputs, Family::Sphere];
+
+    /// "angles", "flat_outputs" or "sphere" (Python's and the scenario files' names).
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Angles => "angles",
+            Family::FlatOutputs => "flat_outputs",
+            Family::Sphere => "sphere",
+        }
+    }
+
+    /// The family of a name (the inverse of [`Family::name`]).
+    pub fn from_name(name: &str) -> Option<Family> {
+        Family::ALL.into_iter().find(|f| f.name() == name)
+    }
+
     /// ψ is integrated along the trajectory (not a channel of the family).
     pub fn psi_by_quadrature(self) -> bool {
         self != Family::FlatOutputs
@@ -321,8 +338,8 @@ impl Trajectory {
                 reason: "must be positive and finite",
             });
         }
-        crate::plant::check_finite("trajectory psi0", [psi0].iter())?;
-        crate::plant::check_finite(
+        crate::validate::check_finite("trajectory psi0", [psi0].iter())?;
+        crate::validate::check_finite(
             "trajectory channel coefficient",
             channels.iter().flat_map(|c| c.coeffs.iter()),
         )?;
@@ -447,17 +464,17 @@ impl Trajectory {
     /// Everything but ψ and the flat outputs at time t (cheaper: no quadrature), for checking
     /// constraints along the trajectory.
     pub fn motion(&self, t: f64) -> Result<Motion> {
-        crate::plant::check_finite("t", [t].iter())?;
+        crate::validate::check_finite("t", [t].iter())?;
         let tau = (t / self.duration).clamp(0.0, 1.0);
         let [c0, c1, c2] = self.channel_jets(tau);
-        crate::plant::check_finite(
+        crate::validate::check_finite(
             "trajectory value",
             c0.iter().chain(c1.iter()).chain(c2.iter()),
         )?;
         let (theta, phi, theta3, rates, accels, psi) = match self.family {
             Family::Sphere => {
                 let [th, ph, t3] = self.angle_jets(tau);
-                crate::plant::check_finite("trajectory value", th.iter().chain(ph.iter()))?;
+                crate::validate::check_finite("trajectory value", th.iter().chain(ph.iter()))?;
                 // φ continued from the knot at the start of τ's panel, in steps no longer
                 // than those of the knots.
                 let k = ((tau * PSI_PANELS as f64) as usize).min(PSI_PANELS - 1);
@@ -522,12 +539,12 @@ impl Trajectory {
         if self.family != Family::Angles {
             return Ok(self.motion(t)?.f13_dot);
         }
-        crate::plant::check_finite("t", [t].iter())?;
+        crate::validate::check_finite("t", [t].iter())?;
         let tau = (t / self.duration).clamp(0.0, 1.0);
         let [th, th_d, _] = self.channels[0].eval(tau);
         let [ph, ph_d, _] = self.channels[1].eval(tau);
         let (th_d, ph_d) = (th_d / self.duration, ph_d / self.duration);
-        crate::plant::check_finite("trajectory value", [th, ph, th_d, ph_d].iter())?;
+        crate::validate::check_finite("trajectory value", [th, ph, th_d, ph_d].iter())?;
         let (st, ct) = crate::math::sincos(th);
         let (sp, cp) = crate::math::sincos(ph);
         let terms = self.device.d_terms::<false, _>([st, ct, sp, cp]);
