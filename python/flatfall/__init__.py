@@ -14,7 +14,8 @@ Main names:
   point-to-point maneuvers planned by sequential convex programming (Clarabel);
   :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`, :func:`psi_reach` (which
   ψ turns any admissible path makes); :func:`replan` from a state measured in flight,
-  warm-started from the current plan's tail.
+  warm-started from the current plan's tail; :class:`PlannerSettings` -- the planner's
+  tolerances and tuning (``plan(..., settings=PlannerSettings(...))``).
 - :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
   parameter mismatch, servo lag and saturation, sensor noise.
 - :func:`monte_carlo` -- landing statistics over random dispersions (initial errors, mass
@@ -56,6 +57,7 @@ from flatfall._core import (
     Maneuver,
     ParameterError,
     Plan,
+    PlannerSettings,
     SimulationStoppedError,
     SingularityError,
     TooLargeError,
@@ -87,6 +89,7 @@ __all__ = [
     "Maneuver",
     "ParameterError",
     "Plan",
+    "PlannerSettings",
     "SimulationStoppedError",
     "SingularityError",
     "TooLargeError",

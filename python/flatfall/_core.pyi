@@ -439,6 +439,207 @@ class Limits:
     def __eq__(self, other: object) -> bool: ...
     __hash__: ClassVar[None]  # type: ignore[assignment]
 
+class PlannerSettings:
+    """The planner's tuning: tolerances, trust region, penalties, back-offs, row selection,
+    quadrature and the fallback strategy's knobs. Every keyword defaults to the value the
+    planner is tuned and verified with; ``plan(..., settings=PlannerSettings(...))`` uses
+    them, replans keep them, and a pickled plan carries them. Changing one changes the plans.
+    ParameterError names a field out of its range (``settings.<field> must be ...``)."""
+
+    fields: ClassVar[tuple[str, ...]]
+    def __init__(
+        self,
+        *,
+        feas_tol: float = 1e-08,
+        psi_tol: float = 1e-09,
+        psi_accept: float = 1e-05,
+        psi_off: float = 0.01,
+        psi_quadrature_tol: float = 0.0001,
+        backoff: float = 0.001,
+        flat_backoff: float = 0.1,
+        cap_fraction: float = 0.9,
+        cap_floor: float = 0.001,
+        opt_tol: float = 1e-08,
+        stall_tol: float = 1e-06,
+        stall_iterations: int = 5,
+        loose_stall_iterations: int = 20,
+        rho0: float = 1.0,
+        replan_rho0: float = 0.05,
+        rho_max: float = 8.0,
+        rho_min: float = 1e-12,
+        min_replan_samples: int = 24,
+        replan_sample_fraction: float = 0.5,
+        replan_feas_fraction: float = 0.5,
+        project_psi: float = 0.01,
+        qp_tol_fraction: float = 0.01,
+        qp_tol_max: float = 1e-05,
+        qp_tol_min: float = 1e-07,
+        replan_qp_tol: float = 0.001,
+        mu0: float = 100.0,
+        mu_max: float = 10000000000.0,
+        peak_energy_weight: float = 0.001,
+        active_band: float = 0.05,
+        active_dual: float = 1e-06,
+        refinements: int = 6,
+        quad_panels: int = 16,
+        accel_step: float = 0.0001,
+        cluster_half_width: float = 0.0075,
+        cluster_spacing: float = 0.0025,
+        flat_margin_relax: float = 5.0,
+        sphere_windings: int = 2,
+        rate_floor_reg: float = 1e-09,
+        trace: bool = False,
+    ) -> None: ...
+    @property
+    def feas_tol(self) -> float:
+        """Violation of the normalised constraints at the samples below which an iterate is
+        feasible."""
+    @property
+    def psi_tol(self) -> float:
+        """|ψ(tf) − ψf| (rad) below which an iterate lands on target."""
+    @property
+    def psi_accept(self) -> float:
+        """|ψ(tf) − ψf| (rad) accepted from an iterate that stalls or reaches the iteration limit
+        while feasible, and the landing a replan in flight stops at."""
+    @property
+    def psi_off(self) -> float:
+        """|ψ(tf) − ψf| (rad) of a failed plan beyond which the turn itself is in question: the
+        error says so and the geometric bound (``psi_reach``) is consulted before other families are
+        tried."""
+    @property
+    def psi_quadrature_tol(self) -> float:
+        """Largest difference (rad) between the plan's ψ(tf) and a second quadrature rule's that a
+        plan may have."""
+    @property
+    def backoff(self) -> float:
+        """Back-off of the θ3, speed and acceleration bounds at the samples, as a fraction of the
+        range or limit, so that the trajectory between the samples stays inside the true bounds
+        checked by the dense verification."""
+    @property
+    def flat_backoff(self) -> float:
+        """The same for the ḟ13 (or D) margin, as a fraction of the required value."""
+    @property
+    def cap_fraction(self) -> float:
+        """A replan's ḟ13 requirement is capped at this fraction of what its predecessor has at the
+        same time (net of the back-off), so that the exact tail stays feasible."""
+    @property
+    def cap_floor(self) -> float:
+        """The cap never goes below this fraction of the usual requirement."""
+    @property
+    def opt_tol(self) -> float:
+        """Relative predicted merit reduction below which an iterate is stationary."""
+    @property
+    def stall_tol(self) -> float:
+        """A feasible iterate whose accepted steps gained less than this (relative merit) for
+        ``stall_iterations`` steps in a row is final."""
+    @property
+    def stall_iterations(self) -> int:
+        """See ``stall_tol``."""
+    @property
+    def loose_stall_iterations(self) -> int:
+        """Steps in a row without progress, feasible with ψ within ``psi_accept``, after which the
+        iterate is final (reported as reaching the iteration limit)."""
+    @property
+    def rho0(self) -> float:
+        """First trust region (max norm on the free coefficients) of a cold plan."""
+    @property
+    def replan_rho0(self) -> float:
+        """First trust region of a replan."""
+    @property
+    def rho_max(self) -> float:
+        """Largest trust region (it doubles after a good step that reached its edge)."""
+    @property
+    def rho_min(self) -> float:
+        """Trust region below which a run has collapsed."""
+    @property
+    def min_replan_samples(self) -> int:
+        """Fewest constraint samples of a replan."""
+    @property
+    def replan_sample_fraction(self) -> float:
+        """Fraction of those samples that a replan solves on; its dense verification keeps the grid
+        of the full count (10× it), so a replan is checked as densely as before and a point the
+        fewer samples miss joins them as in any refinement."""
+    @property
+    def replan_feas_fraction(self) -> float:
+        """Violation of the backed-off constraints at the samples that a replan accepts, as a
+        fraction of ``backoff``."""
+    @property
+    def project_psi(self) -> float:
+        """A replan's iterate that meets the constraints with |ψ(tf) − ψf| at most this (rad) first
+        tries a ψ projection (one Gauss–Newton step on ψ alone) before another QP."""
+    @property
+    def qp_tol_fraction(self) -> float:
+        """Clarabel's tolerance for a step is this fraction of the relative merit reduction the last
+        step predicted, within ``qp_tol_min``, ``qp_tol_max``, and tightened tenfold after a
+        rejected step."""
+    @property
+    def qp_tol_max(self) -> float:
+        """Loosest QP tolerance (the first step's)."""
+    @property
+    def qp_tol_min(self) -> float:
+        """Tightest QP tolerance."""
+    @property
+    def replan_qp_tol(self) -> float:
+        """Loosest QP tolerance of a replan (its first step's), in place of ``qp_tol_max``."""
+    @property
+    def mu0(self) -> float:
+        """First exact-penalty weight on the constraint slacks."""
+    @property
+    def mu_max(self) -> float:
+        """Penalty weight beyond which a stationary infeasible iterate is final (raised tenfold each
+        time)."""
+    @property
+    def peak_energy_weight(self) -> float:
+        """Weight of the normalised energy beside the normalised peak in the peak objective: a small
+        term that chooses among paths of the same peak."""
+    @property
+    def active_band(self) -> float:
+        """Rows within this normalised distance of being active enter the first QP of a step."""
+    @property
+    def active_dual(self) -> float:
+        """Rows whose dual exceeds this in a QP enter the first QP of the next step too."""
+    @property
+    def refinements(self) -> int:
+        """Rounds of refinement (points the dense verification finds violated added to the samples,
+        then the SCP resumed) before a plan is refused."""
+    @property
+    def quad_panels(self) -> int:
+        """Gauss–Legendre panels (8 nodes each) for ψ(tf) and the energy inside the SCP of the
+        Angles and flat-output families (the Sphere family uses the trajectory's own panels); the
+        plan's ψ uses the finer rule of its trajectory, and the two are compared
+        (``psi_quadrature_tol``)."""
+    @property
+    def accel_step(self) -> float:
+        """Half-width (in τ, a fraction of the fall) of the central differences that give the
+        actuators' accelerations from their exact speeds."""
+    @property
+    def cluster_half_width(self) -> float:
+        """Half-width (in τ) of the cluster of θ3 rows placed around each extremum of θ3."""
+    @property
+    def cluster_spacing(self) -> float:
+        """Spacing (in τ) of the rows of such a cluster."""
+    @property
+    def flat_margin_relax(self) -> float:
+        """When the ḟ13 margin stops a plan, the planner tries the margin divided by this (once)."""
+    @property
+    def sphere_windings(self) -> int:
+        """Windings of the Sphere family's tries beyond the shorter way round: the first this many
+        non-zero windings with which a tumble can land."""
+    @property
+    def rate_floor_reg(self) -> float:
+        """Regularisation of the coefficients in the LP that finds the Sphere family's χ rate floor
+        (it bounds the solution set)."""
+    @property
+    def trace(self) -> bool:
+        """Print each QP (size, Clarabel iterations, time, status), each SCP iteration (merit,
+        objective, violation, ψ error, ratio, trust region, penalty) and each point the dense
+        verification rejects to standard error."""
+    def to_dict(self) -> dict[str, float | int | bool]:
+        """Every field by name."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
 class _Sample(TypedDict):
     t: _F64Array
     psi: _F64Array
@@ -477,6 +678,9 @@ class Plan:
     def limits(self) -> Limits:
         """The limits planned for."""
     @property
+    def settings(self) -> PlannerSettings:
+        """The planner's settings the plan was made with (its replans keep them)."""
+    @property
     def coefficients(self) -> _F64Array:
         """The free coefficients (decision variables), for warm starts."""
     @property
@@ -503,6 +707,7 @@ def plan(
     warm_start: Plan | None = None,
     windings: int = 0,
     regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
+    settings: PlannerSettings | None = None,
 ) -> Plan:
     """Plan a maneuver under limits by sequential convex programming (Clarabel QPs).
     ``family``: polynomials on θ, φ, θ3 (``"angles"``), on the flat outputs (the paper's),
@@ -523,7 +728,8 @@ def plan(
     turn that no admissible path makes ``"psi_turn"``) when no trajectory exists,
     ConvergenceError when the optimiser stops without a verified plan, ParameterError for
     ``samples`` outside 8..=5000, ``degree`` outside 1..=10, ``max_iterations`` outside
-    1..=10000, ``windings`` outside -3..=3 or an unknown ``family`` / ``objective``."""
+    1..=10000, ``windings`` outside -3..=3 or an unknown ``family`` / ``objective``.
+    ``settings``: the planner's tuning (:class:`PlannerSettings`; its defaults when None)."""
 
 def replan(
     device: Device,
@@ -536,7 +742,7 @@ def replan(
     from a state measured there. Warm-started from the tail of ``previous``; returns the
     smallest change of that tail which meets the constraints and lands ψ within 1e-5 rad,
     verified on the dense grid like any plan (``report["status"] == "feasible"``), not the
-    energy optimum. Family and degree are those of ``previous``. ParameterError for ``t0``
+    energy optimum. Family, degree and settings are those of ``previous``. ParameterError for ``t0``
     outside [0, previous duration); otherwise the errors of :func:`plan`."""
 
 def check(
@@ -560,6 +766,7 @@ def speed_limit_analysis(
     samples: int = 100,
     degree: int = 4,
     max_iterations: int = 200,
+    settings: PlannerSettings | None = None,
 ) -> dict[str, Any]:
     """Smallest achievable peaks (together and per actuator) and the minimum duration and
     drop height at which the speed limits hold."""
@@ -572,6 +779,7 @@ def min_duration(
     samples: int = 100,
     degree: int = 4,
     max_iterations: int = 200,
+    settings: PlannerSettings | None = None,
 ) -> dict[str, Any]:
     """``speed_limit_analysis`` plus ``plan``: the verified plan at the minimum duration
     with the maneuver's own boundary rates."""
@@ -651,12 +859,26 @@ def _restore_plan(
     maneuver: Maneuver,
     limits: Limits,
     options: tuple[str, str, int, int, int, bool, bool, int, str],
+    settings: PlannerSettings,
     coefficients: Sequence[float],
     report: dict[str, Any],
 ) -> Plan:
     """Rebuild a pickled Plan without solving. ``options``: (family, objective, samples,
     degree, max_iterations, wrap_psi, retry_degree, windings, regularity); ``report``: the
     report's fields."""
+
+class _PlannerVocabulary(TypedDict):
+    family: list[str]
+    objective: list[str]
+    regularity: list[str]
+    samples: tuple[int, int]
+    degree: tuple[int, int]
+    max_iterations: tuple[int, int]
+    windings: tuple[int, int]
+
+def _planner_vocabulary() -> _PlannerVocabulary:
+    """The names and (lo, hi) ranges of the planner's options, from the core (the scenario
+    loader checks scenario files against them)."""
 
 def _monte_carlo_runs(
     device: Device,
@@ -741,6 +963,7 @@ def _atlas_cells(
     degree: int = 4,
     max_iterations: int = 200,
     regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
+    settings: PlannerSettings | None = None,
     warm_start: Literal["cold", "along_theta"] = "cold",
     threads: int | None = None,
     progress: Callable[[int, int], object] | None = None,

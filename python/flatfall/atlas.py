@@ -541,7 +541,7 @@ def atlas_result(
         raise TypeError(f"limits must be a flatfall.Limits or None, got {type(limits).__name__}")
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
-    known = {"family", "objective", "samples", "degree", "max_iterations", "regularity"}
+    known = {"family", "objective", "samples", "degree", "max_iterations", "regularity", "settings"}
     for k in planner:
         if k not in known:
             raise TypeError(f"atlas() got an unexpected keyword argument {k!r}")

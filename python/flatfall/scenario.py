@@ -20,6 +20,10 @@ number), ``tolerance_deg`` (landing tolerance per angle, default 0.5) and
 ``theta3_slack_deg`` (how far theta3 may pass its limits in a successful run, default 0).
 Without the table, :data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
 
+The ``[planner]`` table takes the options of :func:`flatfall.plan` (``family``,
+``objective``, ``samples``, ``degree``, ``max_iterations``, ``regularity``, ``windings``),
+and ``[planner.settings]`` any field of :class:`flatfall.PlannerSettings` by its name.
+
 A malformed file raises :class:`ScenarioError`, which names the key and its line.
 """
 
@@ -40,6 +44,8 @@ from flatfall._core import (
     Inertia,
     Limits,
     Maneuver,
+    PlannerSettings,
+    _planner_vocabulary,
 )
 
 
@@ -110,15 +116,22 @@ _LIMITS = {
     "euler_margin_deg",
     "flat_margin",
 }
-_PLANNER = {"family", "objective", "samples", "degree", "max_iterations", "regularity"}
-# The choices and ranges flatfall.plan accepts (PlanOptions::validate in the Rust core), checked
-# here too so that a bad value is reported with its key and line before any planning.
-_PLANNER_CHOICES = {
-    "family": ("angles", "flat_outputs", "sphere"),
-    "objective": ("energy", "peak"),
-    "regularity": ("auto", "flat_inverse", "d_sign"),
+_PLANNER = {
+    "family",
+    "objective",
+    "samples",
+    "degree",
+    "max_iterations",
+    "regularity",
+    "windings",
+    "settings",
 }
-_PLANNER_RANGES = {"samples": (8, 5000), "degree": (1, 10), "max_iterations": (1, 10_000)}
+# The choices and ranges flatfall.plan accepts, from the Rust core (PlanOptions::validate
+# checks them there too), so that a bad value is reported with its key and line before any
+# planning.
+_VOCABULARY = _planner_vocabulary()
+_PLANNER_CHOICES = {k: tuple(_VOCABULARY[k]) for k in ("family", "objective", "regularity")}
+_PLANNER_RANGES = {k: _VOCABULARY[k] for k in ("samples", "degree", "max_iterations", "windings")}
 # flatfall.simulate: at most this many samples per run (sim::MAX_SAMPLES).
 _MAX_SAMPLES = 1_000_000
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
@@ -406,7 +419,32 @@ def _planner(r: _Reader, data: dict) -> dict[str, Any]:
     for k, (lo, hi) in _PLANNER_RANGES.items():
         if k in t:
             out[k] = r.integer(t, k, f"planner.{k}", lo, hi)
+    if "settings" in t:
+        out["settings"] = _settings(r, t)
     return out
+
+
+def _settings(r: _Reader, planner: dict) -> PlannerSettings:
+    """``[planner.settings]``: any field of :class:`flatfall.PlannerSettings` by its name
+    (units as the field's documentation says); the core checks the values."""
+    t = r.table(planner, "planner.settings", set(PlannerSettings.fields))
+    defaults = PlannerSettings().to_dict()
+    for k, v in t.items():
+        kind = type(defaults[k])
+        if kind is bool and not isinstance(v, bool):
+            raise r.error(f"planner.settings.{k}", f"must be true or false, got {v!r}")
+        if kind is int and (isinstance(v, bool) or not isinstance(v, int)):
+            raise r.error(f"planner.settings.{k}", f"must be an integer, got {v!r}")
+        if kind is float and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            raise r.error(f"planner.settings.{k}", f"must be a number, got {v!r}")
+    try:
+        return PlannerSettings(
+            **{k: float(v) if type(defaults[k]) is float else v for k, v in t.items()}
+        )
+    except FlatfallError as e:
+        field = str(e).removeprefix("settings.").split(" ", 1)[0]
+        key = f"planner.settings.{field}" if field in t else "planner.settings"
+        raise r.error(key, str(e)) from e
 
 
 def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec]:

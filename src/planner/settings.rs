@@ -8,6 +8,13 @@
 
 use super::PlanError;
 
+/// Most Gauss–Legendre panels of [`PlannerSettings::quad_panels`].
+pub const MAX_QUAD_PANELS: usize = 4096;
+/// Most rounds of [`PlannerSettings::refinements`].
+pub const MAX_REFINEMENTS: usize = 100;
+/// Most tries of [`PlannerSettings::sphere_windings`] (each one or two plans).
+pub const MAX_SPHERE_WINDINGS: usize = 16;
+
 /// Tuning of the sequential-convex-programming planner (see the module documentation).
 ///
 /// "Normalised" constraint values are those of the QP's rows: θ3 over its range, speeds and
@@ -220,7 +227,8 @@ impl PlannerSettings {
 
     /// Check that every tolerance, weight and step is finite and positive, that fractions
     /// are below 1 where they must be, that the ranges are ordered and that the counts that
-    /// bound a loop are at least 1.
+    /// bound a loop lie in their ranges (at least 1 where a loop needs a pass, and at most
+    /// what a plan can use).
     pub fn validate(&self) -> Result<(), PlanError> {
         let bad = |what: &'static str, rule: &str, value: String| {
             Err(PlanError::InvalidInput {
@@ -302,14 +310,30 @@ impl PlannerSettings {
                 return bad(what, &format!("at most {hi}"), format!("{lo}"));
             }
         }
-        for (what, v) in [
-            ("stall_iterations", self.stall_iterations),
-            ("loose_stall_iterations", self.loose_stall_iterations),
-            ("min_replan_samples", self.min_replan_samples),
-            ("quad_panels", self.quad_panels),
+        // The counts bound loops and allocations: at least 1 where a loop needs a pass,
+        // and at most what a plan can use (a huge count would only hang or exhaust memory).
+        let iterations = *super::MAX_ITERATIONS_RANGE.end();
+        let samples = *super::SAMPLES_RANGE.end();
+        for (what, v, lo, hi) in [
+            ("stall_iterations", self.stall_iterations, 1, iterations),
+            (
+                "loose_stall_iterations",
+                self.loose_stall_iterations,
+                1,
+                iterations,
+            ),
+            ("min_replan_samples", self.min_replan_samples, 1, samples),
+            ("quad_panels", self.quad_panels, 1, MAX_QUAD_PANELS),
+            ("refinements", self.refinements, 0, MAX_REFINEMENTS),
+            (
+                "sphere_windings",
+                self.sphere_windings,
+                0,
+                MAX_SPHERE_WINDINGS,
+            ),
         ] {
-            if v == 0 {
-                return bad(what, "at least 1", "0".into());
+            if !(lo..=hi).contains(&v) {
+                return bad(what, &format!("in {lo}..={hi}"), format!("{v}"));
             }
         }
         Ok(())
@@ -355,7 +379,15 @@ mod tests {
                     ..PlannerSettings::default()
                 },
                 "quad_panels",
-                "at least 1, got 0",
+                "in 1..=4096, got 0",
+            ),
+            (
+                PlannerSettings {
+                    refinements: 1 << 40,
+                    ..PlannerSettings::default()
+                },
+                "refinements",
+                "in 0..=100, got 1099511627776",
             ),
             (
                 PlannerSettings {

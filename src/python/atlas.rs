@@ -12,14 +12,13 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
 
-use super::arrays::{count, rows_to_py, IntArg};
+use super::arrays::{rows_to_py, IntArg};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error};
 use super::interrupt;
-use super::plan::{PyLimits, PyManeuver};
+use super::plan::{plan_options, regularity_of, PyLimits, PyManeuver, PySettings};
 use crate::atlas::{Atlas, AtlasError, AtlasSettings, Cell, CellWatch, Grid, Status, WarmStart};
-use crate::planner::{Objective, PlanOptions, Regularity};
-use crate::trajectory::Family;
+use crate::planner::PlanOptions;
 
 fn atlas_error(py: Python<'_>, e: AtlasError) -> PyErr {
     match e {
@@ -52,7 +51,7 @@ fn choice<T: Copy>(py: Python<'_>, what: &str, name: &str, table: &[(&str, T)]) 
 /// more at the end.
 #[pyfunction]
 #[pyo3(name = "_atlas_cells")]
-#[pyo3(signature = (device, template, theta, phi, psi, theta3, indices, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), regularity="auto", warm_start="cold", threads=None, progress=None))]
+#[pyo3(signature = (device, template, theta, phi, psi, theta3, indices, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), regularity="auto", settings=None, warm_start="cold", threads=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn cells<'py>(
     py: Python<'py>,
@@ -70,41 +69,22 @@ pub(crate) fn cells<'py>(
     degree: IntArg,
     max_iterations: IntArg,
     regularity: &str,
+    settings: Option<&PySettings>,
     warm_start: &str,
     threads: Option<usize>,
     progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let options = PlanOptions {
-        family: choice(
+        regularity: regularity_of(py, regularity)?,
+        ..plan_options(
             py,
-            "family",
             family,
-            &[
-                ("angles", Family::Angles),
-                ("flat_outputs", Family::FlatOutputs),
-                ("sphere", Family::Sphere),
-            ],
-        )?,
-        objective: choice(
-            py,
-            "objective",
             objective,
-            &[("energy", Objective::Energy), ("peak", Objective::Peak)],
-        )?,
-        samples: count(py, "samples", &samples)?,
-        degree: count(py, "degree", &degree)?,
-        max_iterations: count(py, "max_iterations", &max_iterations)?,
-        regularity: choice(
-            py,
-            "regularity",
-            regularity,
-            &[
-                ("auto", Regularity::Auto),
-                ("flat_inverse", Regularity::FlatInverse),
-                ("d_sign", Regularity::DSign),
-            ],
-        )?,
-        ..PlanOptions::default()
+            &samples,
+            &degree,
+            &max_iterations,
+            settings,
+        )?
     };
     let warm_start = choice(
         py,

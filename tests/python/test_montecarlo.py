@@ -89,15 +89,26 @@ def test_plans_of_other_options_pickle_too():
 def test_a_corrupted_plan_state_is_a_parameter_error(plan):
     fn, args = plan.__reduce__()
     assert fn is flatfall._core._restore_plan
-    device, maneuver, limits, options, coefficients, report = args
+    device, maneuver, limits, options, settings, coefficients, report = args
+    assert settings == plan.settings
     with pytest.raises(flatfall.ParameterError, match="coefficients"):
-        fn(device, maneuver, limits, options, coefficients[:-1], report)
+        fn(device, maneuver, limits, options, settings, coefficients[:-1], report)
     with pytest.raises(flatfall.ParameterError, match="status"):
-        fn(device, maneuver, limits, options, coefficients, {**report, "status": "guessed"})
+        fn(
+            device,
+            maneuver,
+            limits,
+            options,
+            settings,
+            coefficients,
+            {**report, "status": "guessed"},
+        )
     with pytest.raises(flatfall.ParameterError, match="energy"):
-        fn(device, maneuver, limits, options, coefficients, {**report, "energy": "x"})
+        fn(device, maneuver, limits, options, settings, coefficients, {**report, "energy": "x"})
     with pytest.raises(flatfall.ParameterError, match="family"):
-        fn(device, maneuver, limits, ("splines", *options[1:]), coefficients, report)
+        fn(device, maneuver, limits, ("splines", *options[1:]), settings, coefficients, report)
+    with pytest.raises(TypeError, match="PlannerSettings"):
+        fn(device, maneuver, limits, options, {"backoff": 1e-3}, coefficients, report)
 
 
 # --- the result ----------------------------------------------------------------------------

@@ -10,6 +10,7 @@ mod maneuver;
 mod pickle;
 mod plan_class;
 mod report;
+mod settings;
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -19,7 +20,9 @@ use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
 use crate::device::Device;
-use crate::planner::{self, Limits, Maneuver, Objective, PlanError, PlanOptions, Regularity};
+use crate::planner::{
+    self, Limits, Maneuver, Objective, PlanError, PlanOptions, PlannerSettings, Regularity,
+};
 use crate::trajectory::Family;
 pub(crate) use errors::plan_error;
 use errors::ConvergenceError;
@@ -28,6 +31,7 @@ pub(crate) use maneuver::PyManeuver;
 use pickle::restore_plan;
 pub(crate) use plan_class::PyPlan;
 use report::speed_report_dict;
+pub(crate) use settings::PySettings;
 
 /// The Sphere family's extra turns of α (its range is the core's to check).
 fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
@@ -41,66 +45,69 @@ fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
     }
 }
 
-/// A [`Family`] from its name.
-fn family_of(py: Python<'_>, name: &str) -> PyResult<Family> {
-    match name {
-        "angles" => Ok(Family::Angles),
-        "flat_outputs" => Ok(Family::FlatOutputs),
-        "sphere" => Ok(Family::Sphere),
-        other => Err(parameter_error(
-            py,
-            format!("family must be 'angles', 'flat_outputs' or 'sphere', got {other:?}"),
-        )),
+/// "'a', 'b' or 'c'" from a list of names.
+fn one_of(names: &[&str]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("'{n}'")).collect();
+    match quoted.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
     }
 }
 
-/// A [`Regularity`] from its name.
-fn regularity_of(py: Python<'_>, name: &str) -> PyResult<Regularity> {
-    Regularity::from_name(name).ok_or_else(|| {
+/// A [`Family`] from its name.
+fn family_of(py: Python<'_>, name: &str) -> PyResult<Family> {
+    Family::from_name(name).ok_or_else(|| {
         parameter_error(
             py,
-            format!("regularity must be 'auto', 'flat_inverse' or 'd_sign', got {name:?}"),
+            format!(
+                "family must be {}, got {name:?}",
+                one_of(&Family::ALL.map(Family::name))
+            ),
         )
     })
 }
 
-fn objective_name(o: Objective) -> &'static str {
-    match o {
-        Objective::Energy => "energy",
-        Objective::Peak => "peak",
-    }
+/// A [`Regularity`] from its name.
+pub(crate) fn regularity_of(py: Python<'_>, name: &str) -> PyResult<Regularity> {
+    Regularity::from_name(name).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!(
+                "regularity must be {}, got {name:?}",
+                one_of(&Regularity::ALL.map(Regularity::name))
+            ),
+        )
+    })
 }
 
-fn family_name(f: Family) -> &'static str {
-    match f {
-        Family::Angles => "angles",
-        Family::FlatOutputs => "flat_outputs",
-        Family::Sphere => "sphere",
-    }
+/// An [`Objective`] from its name.
+fn objective_of(py: Python<'_>, name: &str) -> PyResult<Objective> {
+    Objective::from_name(name).ok_or_else(|| {
+        parameter_error(
+            py,
+            format!(
+                "objective must be {}, got {name:?}",
+                one_of(&Objective::ALL.map(Objective::name))
+            ),
+        )
+    })
 }
 
-fn options(
+/// The options of a plan call from its keywords: the names and counts checked by the core
+/// (`PlanOptions::validate`), the settings' defaults when `settings` is None.
+pub(crate) fn plan_options(
     py: Python<'_>,
     family: &str,
     objective: &str,
     samples: &IntArg,
     degree: &IntArg,
     max_iterations: &IntArg,
+    settings: Option<&PySettings>,
 ) -> PyResult<PlanOptions> {
-    let family = family_of(py, family)?;
-    let objective = match objective {
-        "energy" => Objective::Energy,
-        "peak" => Objective::Peak,
-        other => {
-            return Err(parameter_error(
-                py,
-                format!("objective must be 'energy' or 'peak', got {other:?}"),
-            ))
-        }
-    };
     let opts = PlanOptions {
-        family,
-        objective,
+        family: family_of(py, family)?,
+        objective: objective_of(py, objective)?,
         samples: count(py, "samples", samples)?,
         degree: count(py, "degree", degree)?,
         max_iterations: count(py, "max_iterations", max_iterations)?,
@@ -108,7 +115,7 @@ fn options(
         retry_degree: true,
         windings: 0,
         regularity: Regularity::Auto,
-        ..PlanOptions::default()
+        settings: settings.map_or_else(PlannerSettings::default, |s| s.inner),
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     Ok(opts)
@@ -145,9 +152,9 @@ fn limits_of(l: Option<&PyLimits>) -> Limits {
 /// Plan a maneuver under limits by sequential convex programming (Clarabel QPs); raises
 /// InfeasibleError (with the numbers) when no trajectory exists or a speed limit cannot be met.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None, windings=IntArg::Small(0), regularity="auto"))]
+#[pyo3(signature = (device, maneuver, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), warm_start=None, windings=IntArg::Small(0), regularity="auto", settings=None))]
 #[pyo3(
-    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None, windings=0, regularity=\"auto\")"
+    text_signature = "(device, maneuver, limits=None, *, family=\"angles\", objective=\"energy\", samples=100, degree=4, max_iterations=200, warm_start=None, windings=0, regularity=\"auto\", settings=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn plan(
@@ -163,11 +170,20 @@ pub(crate) fn plan(
     warm_start: Option<&PyPlan>,
     windings: IntArg,
     regularity: &str,
+    settings: Option<&PySettings>,
 ) -> PyResult<PyPlan> {
     let opts = PlanOptions {
         windings: winding_count(py, &windings)?,
         regularity: regularity_of(py, regularity)?,
-        ..options(py, family, objective, &samples, &degree, &max_iterations)?
+        ..plan_options(
+            py,
+            family,
+            objective,
+            &samples,
+            &degree,
+            &max_iterations,
+            settings,
+        )?
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
@@ -181,7 +197,7 @@ pub(crate) fn plan(
 /// Replan in flight: `maneuver` starts at time `t0` of `previous` (typically from a state
 /// measured there); warm-started from the tail of `previous`, the smallest change of it that
 /// meets the constraints, verified like any plan (report status "feasible"). Options
-/// (family, degree) are those of `previous`.
+/// (family, degree, settings) are those of `previous`.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, previous, t0, limits=None))]
 pub(crate) fn replan(
@@ -238,8 +254,11 @@ pub(crate) fn check<'py>(
 /// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
 /// at which the speed limits hold.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
-#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
+#[pyo3(
+    text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200, settings=None)"
+)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn speed_limit_analysis<'py>(
     py: Python<'py>,
     device: &PyDevice,
@@ -248,8 +267,17 @@ pub(crate) fn speed_limit_analysis<'py>(
     samples: IntArg,
     degree: IntArg,
     max_iterations: IntArg,
+    settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
+    let opts = plan_options(
+        py,
+        "angles",
+        "energy",
+        &samples,
+        &degree,
+        &max_iterations,
+        settings,
+    )?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "speed_limit_analysis", move || {
         planner::speed_limit_analysis(&dev, &m, &lim, &opts)
@@ -259,8 +287,11 @@ pub(crate) fn speed_limit_analysis<'py>(
 
 /// The shortest fall (and drop height) meeting the speed limits, with the plan there.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200)))]
-#[pyo3(text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200)")]
+#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
+#[pyo3(
+    text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200, settings=None)"
+)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn min_duration<'py>(
     py: Python<'py>,
     device: &PyDevice,
@@ -269,8 +300,17 @@ pub(crate) fn min_duration<'py>(
     samples: IntArg,
     degree: IntArg,
     max_iterations: IntArg,
+    settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = options(py, "angles", "energy", &samples, &degree, &max_iterations)?;
+    let opts = plan_options(
+        py,
+        "angles",
+        "energy",
+        &samples,
+        &degree,
+        &max_iterations,
+        settings,
+    )?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "min_duration", move || {
         planner::min_duration(&dev, &m, &lim, &opts)
@@ -322,6 +362,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyManeuver>()?;
     m.add_class::<PyLimits>()?;
     m.add_class::<PyPlan>()?;
+    m.add_class::<PySettings>()?;
     m.add_function(wrap_pyfunction!(plan, m)?)?;
     m.add_function(wrap_pyfunction!(replan, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
@@ -329,5 +370,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(min_duration, m)?)?;
     m.add_function(wrap_pyfunction!(psi_reach, m)?)?;
     m.add_function(wrap_pyfunction!(restore_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(settings::planner_vocabulary, m)?)?;
     Ok(())
 }

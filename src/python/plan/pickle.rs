@@ -5,7 +5,10 @@
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{options, plan_error, regularity_of, winding_count, PyLimits, PyManeuver, PyPlan};
+use super::{
+    plan_error, plan_options, regularity_of, winding_count, PyLimits, PyManeuver, PyPlan,
+    PySettings,
+};
 use crate::planner::{self, PlanOptions, PlanStatus, Report};
 use crate::python::arrays::IntArg;
 use crate::python::device::PyDevice;
@@ -97,6 +100,7 @@ fn report_from_state(d: &Bound<'_, PyDict>) -> PyResult<Report> {
 /// Rebuild a pickled Plan from its parts without solving (the target of `Plan.__reduce__`).
 #[pyfunction]
 #[pyo3(name = "_restore_plan")]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn restore_plan(
     py: Python<'_>,
     device: &PyDevice,
@@ -113,6 +117,7 @@ pub(crate) fn restore_plan(
         IntArg,
         String,
     ),
+    settings: &PySettings,
     coefficients: Vec<f64>,
     report: &Bound<'_, PyDict>,
 ) -> PyResult<PyPlan> {
@@ -132,7 +137,15 @@ pub(crate) fn restore_plan(
         retry_degree,
         windings: winding_count(py, &windings)?,
         regularity: regularity_of(py, &regularity)?,
-        ..self::options(py, &family, &objective, &samples, &degree, &max_iterations)?
+        ..plan_options(
+            py,
+            &family,
+            &objective,
+            &samples,
+            &degree,
+            &max_iterations,
+            Some(settings),
+        )?
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     let report = report_from_state(report)?;

@@ -6,7 +6,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict, PyTuple};
 
 use super::pickle::report_state;
-use super::{family_name, objective_name, PyLimits, PyManeuver};
+use super::{PyLimits, PyManeuver, PySettings};
 use crate::device::Device;
 use crate::export::PlanImage;
 use crate::planner::Plan;
@@ -120,6 +120,14 @@ impl PyPlan {
         }
     }
 
+    /// The planner's settings the plan was made with (its replans keep them).
+    #[getter]
+    fn settings(&self) -> PySettings {
+        PySettings {
+            inner: self.inner.options.settings,
+        }
+    }
+
     /// The limits planned for.
     #[getter]
     fn limits(&self) -> PyLimits {
@@ -147,7 +155,7 @@ impl PyPlan {
         let r = &self.inner.report;
         let d = PyDict::new(py);
         d.set_item("status", r.status.name())?;
-        d.set_item("family", family_name(self.inner.options.family))?;
+        d.set_item("family", self.inner.options.family.name())?;
         d.set_item("degree", self.inner.options.degree)?;
         d.set_item("windings", self.inner.options.windings)?;
         d.set_item("regularity", r.regularity.name())?;
@@ -182,8 +190,8 @@ impl PyPlan {
         let p = slf.get();
         let o = &p.inner.options;
         let options = (
-            family_name(o.family),
-            objective_name(o.objective),
+            o.family.name(),
+            o.objective.name(),
             o.samples,
             o.degree,
             o.max_iterations,
@@ -202,6 +210,7 @@ impl PyPlan {
                 inner: p.inner.limits,
             },
             options,
+            PySettings { inner: o.settings },
             p.inner.coefficients.clone(),
             report_state(py, &p.inner.report)?,
         );
