@@ -331,13 +331,16 @@ class ConvergenceError(FlatfallError):
     """The planner stopped without a verified trajectory. ``constraint`` names the constraint
     that its last iterate violates most ("theta3", "euler", "flat_margin", "flat_sign",
     "rotor1_speed", "rotor2_speed" or "hinge_speed"; None when none is violated), and the
-    message gives its time, value and bound."""
+    message gives its time, value and bound. ``attempts``: what the planner tried after the
+    stop, in order, as (name, what it found): "richer_degree", "psi_bound", "sphere",
+    "sphere_not_tried", "speed_analysis", "relaxed_margin" or "d_sign"."""
 
     condition: str
     iterations: int
     violation: float
     psi_error: float
     constraint: str | None
+    attempts: tuple[tuple[str, str], ...]
 
 class Maneuver:
     """A point-to-point maneuver (paper Sec. II-C, Table I): postures (ψ, θ, φ, θ3) (rad),

@@ -95,6 +95,22 @@ pub enum Attempt {
     DSign,
 }
 
+impl Attempt {
+    /// Short name, as Python's `ConvergenceError.attempts`: "richer_degree", "psi_bound",
+    /// "sphere", "sphere_not_tried", "speed_analysis", "relaxed_margin" or "d_sign".
+    pub fn name(&self) -> &'static str {
+        match self {
+            Attempt::RicherDegree { .. } => "richer_degree",
+            Attempt::PsiBound(_) => "psi_bound",
+            Attempt::Sphere { .. } => "sphere",
+            Attempt::SphereNotTried { .. } => "sphere_not_tried",
+            Attempt::SpeedAnalysis(_) => "speed_analysis",
+            Attempt::RelaxedMargin { .. } => "relaxed_margin",
+            Attempt::DSign => "d_sign",
+        }
+    }
+}
+
 impl fmt::Display for Attempt {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -311,6 +327,11 @@ mod tests {
             ],
         };
         assert_eq!(e.condition(), "not_converged");
+        let PlanError::NotConverged { attempts, .. } = &e else {
+            unreachable!()
+        };
+        let names: Vec<&str> = attempts.iter().map(Attempt::name).collect();
+        assert_eq!(names, ["richer_degree", "relaxed_margin", "d_sign"]);
         assert_eq!(
             e.to_string(),
             "planner did not converge; degree 6 (two higher) did not plan either; with \

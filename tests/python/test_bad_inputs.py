@@ -596,6 +596,10 @@ def test_planner_failures_are_typed():
                  flatfall.plan, DEV, flatfall.Maneuver.paper_reversed(), max_iterations=3)  # fmt: skip
     assert err.violation > 0 and err.constraint == "flat_margin"
     assert "with Limits.flat_margin = 0.05 (a fifth)" in str(err)
+    # What the planner tried after the stop, as data, each also in the message.
+    names = [name for name, _ in err.attempts]
+    assert names == ["richer_degree", "relaxed_margin", "d_sign"], err.attempts
+    assert all(text in str(err) for _, text in err.attempts)
 
 
 # --- scenario files and the CLI --------------------------------------------------------------

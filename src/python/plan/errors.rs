@@ -3,6 +3,7 @@
 
 use pyo3::create_exception;
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 use super::report::{actuator_report_items, speed_report_items};
 use crate::planner::PlanError;
@@ -12,7 +13,7 @@ create_exception!(
     flatfall,
     ConvergenceError,
     FlatfallError,
-    "The planner stopped without a verified trajectory (attributes: iterations, violation, psi_error)."
+    "The planner stopped without a verified trajectory (attributes: iterations, violation, psi_error, constraint, attempts)."
 );
 
 /// Convert a planner error into the matching Python exception.
@@ -48,6 +49,7 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
             violation,
             psi_error,
             constraint,
+            attempts,
             ..
         } => {
             let items = (|| -> PyResult<Vec<(&str, Py<PyAny>)>> {
@@ -69,6 +71,12 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
                         constraint
                             .map(|c| c.name())
                             .into_pyobject(py)?
+                            .into_any()
+                            .unbind(),
+                    ),
+                    (
+                        "attempts",
+                        PyTuple::new(py, attempts.iter().map(|a| (a.name(), a.to_string())))?
                             .into_any()
                             .unbind(),
                     ),
