@@ -98,6 +98,32 @@ impl Slot {
 
 const AXIS_NAMES: [&str; 3] = ["x0", "y0", "z0"];
 
+/// K = A⁻¹B finite and invertible relative to its columns' sizes.
+fn check_kinematics(k: &Matrix3<f64>) -> Result<()> {
+    if let Some(&x) = k.iter().find(|x| !x.is_finite()) {
+        return Err(Error::InvalidParameter {
+            what: "K = A^-1 B",
+            value: x,
+            reason: "every entry must be finite",
+        });
+    }
+    let scale = k.column(0).norm() * k.column(1).norm() * k.column(2).norm();
+    let det = k.determinant();
+    if !(scale > 0.0 && abs(det) > 1e-9 * scale) {
+        return Err(singular_kinematics(det));
+    }
+    Ok(())
+}
+
+fn singular_kinematics(det: f64) -> Error {
+    Error::InvalidParameter {
+        what: "K = A^-1 B",
+        value: det,
+        reason: "K must be invertible: each actuator must turn the base in its own \
+                 direction (det K is zero relative to its columns' sizes)",
+    }
+}
+
 /// Inertia of a body about its own centre of mass, in F0, validated.
 fn body_inertia(slot: Slot, body: &Body) -> Result<Matrix3<f64>> {
     let names: [&'static str; 4] = match slot {
@@ -344,31 +370,26 @@ impl Device {
     /// is not finite or is singular (an actuator that does not turn the base in a direction
     /// of its own).
     pub fn with_kinematics(&self, k: &Matrix3<f64>) -> Result<Device> {
-        if !k.iter().all(|x| x.is_finite()) {
-            return Err(Error::InvalidParameter {
-                what: "K = A^-1 B",
-                value: k.iter().copied().find(|x| !x.is_finite()).unwrap_or(0.0),
-                reason: "every entry must be finite",
-            });
-        }
-        let b = self.a * k;
-        let scale = k.column(0).norm() * k.column(1).norm() * k.column(2).norm();
-        let det = k.determinant();
-        let k_inv = k.try_inverse();
-        let Some(k_inv) = k_inv.filter(|_| scale > 0.0 && abs(det) > 1e-9 * scale) else {
-            return Err(Error::InvalidParameter {
-                what: "K = A^-1 B",
-                value: det,
-                reason: "K must be invertible: each actuator must turn the base in its own \
-                         direction (det K is zero relative to its columns' sizes)",
-            });
+        check_kinematics(k)?;
+        self.with_input_matrix(&(self.a * k))
+    }
+
+    /// This device with B of eq. (5) replaced by `b` (A and the bodies kept): the device of
+    /// [`Device::with_kinematics`] for K = A⁻¹ `b`, which it derives everything from, so
+    /// that a device rebuilt from its own [`Device::b`] is the same to the bit (how a
+    /// pickled device keeps an identified K). The same errors as [`Device::with_kinematics`].
+    pub fn with_input_matrix(&self, b: &Matrix3<f64>) -> Result<Device> {
+        let k = self.a_inv * b;
+        check_kinematics(&k)?;
+        let Some(k_inv) = k.try_inverse() else {
+            return Err(singular_kinematics(k.determinant()));
         };
         // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
         let n = b.column(0).cross(&b.column(1)).normalize();
         let an = self.a * n;
         let an_norm = an.norm();
         Ok(Device {
-            b,
+            b: *b,
             rotor_gain: -k_inv,
             n,
             an,
@@ -580,5 +601,48 @@ mod tests {
             assert!(x / n >= SINGULAR_TOLERANCE, "|A n| = {n:e}");
             assert!(x.next_down() / n < SINGULAR_TOLERANCE, "|A n| = {n:e}");
         }
+    }
+
+    /// A model given as K: its kinematics are K (H = A ω0 + B θ̇r = 0 with ω0 = −K θ̇r), it
+    /// keeps A, the bodies and the limits, and it rebuilds from its own B to the bit.
+    #[test]
+    fn a_model_given_as_k_has_that_k_and_rebuilds_from_its_b() {
+        let dev = moved_laptop();
+        let k0 = dev.kinematics_matrix();
+        let k = k0 + Matrix3::from_fn(|r, c| 0.03 * k0.norm() * ((r * 3 + c) as f64).sin());
+        let model = dev.with_kinematics(&k).unwrap();
+        assert!((model.kinematics_matrix() - k).norm() <= 1e-13 * k.norm());
+        assert_eq!(model.a(), dev.a());
+        assert_eq!(model.bodies(), dev.bodies());
+        let rates = Vector3::new(120.0, -40.0, 3.0);
+        let omega0 = -(model.kinematics_matrix() * rates);
+        let h = model.a() * omega0 + model.b() * rates;
+        assert!(h.norm() <= 1e-12 * (model.b() * rates).norm(), "H = {h}");
+        assert_eq!(model.with_input_matrix(model.b()).unwrap(), model);
+        // The device's own K gives the device back, to rounding.
+        let same = dev.with_kinematics(&k0).unwrap();
+        assert!((same.b() - dev.b()).norm() <= 1e-14 * dev.b().norm());
+        assert!((same.an_norm() - dev.an_norm()).abs() <= 1e-14 * dev.an_norm());
+    }
+
+    #[test]
+    fn a_singular_or_non_finite_k_is_refused() {
+        let dev = Device::paper_laptop();
+        let mut k = dev.kinematics_matrix();
+        k.set_column(2, &(k.column(0) * 2.0));
+        match dev.with_kinematics(&k) {
+            Err(Error::InvalidParameter { what, reason, .. }) => {
+                assert_eq!(what, "K = A^-1 B");
+                assert!(reason.contains("invertible"), "{reason}");
+            }
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+        k = dev.kinematics_matrix();
+        k[(1, 2)] = f64::NAN;
+        assert!(matches!(
+            dev.with_kinematics(&k),
+            Err(Error::InvalidParameter { value, .. }) if value.is_nan()
+        ));
+        assert!(dev.with_input_matrix(&Matrix3::zeros()).is_err());
     }
 }

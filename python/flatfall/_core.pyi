@@ -219,6 +219,11 @@ class Device:
         """Assemble a device (eq. 3-5), optionally with actuator limits (see
         :meth:`with_actuators`). Raises ParameterError on invalid parameters (the message
         names the slot), TypeError when a body is not a Box, Cylinder or Inertia."""
+    def with_kinematics(self, K: _Mat3) -> Device:
+        """The same device with its kinematics replaced by K = A⁻¹B (3×3; for example the
+        ``identified_k`` of an adaptive run's summary): only K enters the kinematics (H = 0 in
+        eq. 5 gives ω0 = −K θ̇r). A stays and B = A K; bodies, mass and actuator limits stay.
+        Pickles with its K. ParameterError when K is not finite or singular."""
     def with_actuators(
         self,
         *,
@@ -856,6 +861,19 @@ def simulate(
 
 # Private helpers: the target of Plan.__reduce__ and the Monte Carlo runner behind
 # flatfall.monte_carlo (python/flatfall/montecarlo.py).
+
+def _restore_device(
+    base: _Body,
+    rotor1: _Body,
+    rotor2: _Body,
+    hinge: _Body,
+    max_speed: Sequence[float | None],
+    max_torque: Sequence[float | None],
+    max_accel: Sequence[float | None],
+    b: _Mat3 | None,
+) -> Device:
+    """Rebuild a pickled Device: its bodies and limits, then ``b`` (B of eq. 5) when its K
+    was replaced."""
 
 def _restore_plan(
     device: Device,

@@ -264,3 +264,41 @@ def test_every_public_name_has_a_docstring():
                 if not (getattr(member, "__doc__", None) or "").strip():
                     missing.append(f"{name}.{attr}")
     assert missing == []
+
+
+def test_a_device_given_as_k_plans_pickles_and_reprs(laptop):
+    k0 = laptop.K
+    k = k0 * (1.0 + 0.05 * np.sin(np.arange(9.0)).reshape(3, 3))
+    model = laptop.with_kinematics(k)
+    np.testing.assert_allclose(model.K, k, rtol=1e-13, atol=1e-13 * np.abs(k).max())
+    np.testing.assert_array_equal(model.A, laptop.A)
+    assert model != laptop and model.mass == laptop.mass
+    # H = A w0 + B rates = 0 with w0 = -K rates (eq. 5).
+    rates = np.array([150.0, -60.0, 2.0])
+    h = model.A @ (-model.K @ rates) + model.B @ rates
+    assert np.abs(h).max() <= 1e-12 * np.abs(model.B @ rates).max()
+    for protocol in (2, pickle.HIGHEST_PROTOCOL):
+        clone = pickle.loads(pickle.dumps(model, protocol=protocol))
+        assert clone == model
+        np.testing.assert_array_equal(clone.B, model.B)
+    assert pickle.loads(pickle.dumps(laptop)) == laptop
+    namespace = {"Device": Device, "Box": Box, "Cylinder": Cylinder, "Inertia": Inertia}
+    again = eval(repr(model), namespace)
+    np.testing.assert_allclose(again.K, model.K, rtol=1e-14, atol=1e-14 * np.abs(k).max())
+    assert ".with_kinematics(" not in repr(laptop)
+    # The planner takes it like any device.
+    p = flatfall.plan(model, flatfall.Maneuver.paper_reversed())
+    assert p.device == model and pickle.loads(pickle.dumps(p)).device == model
+
+
+def test_a_singular_or_malformed_k_is_refused(laptop):
+    k = laptop.K.copy()
+    k[:, 2] = 2.0 * k[:, 0]
+    with pytest.raises(flatfall.ParameterError, match="invertible"):
+        laptop.with_kinematics(k)
+    k = laptop.K.copy()
+    k[1, 2] = np.nan
+    with pytest.raises(flatfall.ParameterError, match=r"K\[1, 2\]"):
+        laptop.with_kinematics(k)
+    with pytest.raises(flatfall.ParameterError, match=r"shape \(3, 3\)"):
+        laptop.with_kinematics(np.eye(2))

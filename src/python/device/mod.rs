@@ -5,14 +5,14 @@
 mod batch;
 mod bodies;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::arrays::{
-    column_to_py, common_batch, finite, matrix3_to_py, read_rows, read_vector, rows_to_py,
-    vector3_to_py,
+    column_to_py, common_batch, finite, matrix3_to_py, read_matrix3, read_rows, read_vector,
+    rows_to_py, vector3_to_py,
 };
 use super::errors::core_error;
 use crate::actuators::ActuatorLimits;
@@ -79,6 +79,21 @@ impl PyDevice {
             max_accel: max_accel.unwrap_or_default(),
         })?;
         Ok(PyDevice { inner })
+    }
+
+    /// The same device with its kinematics replaced by K = A⁻¹B = ``K`` (3×3; for example
+    /// ``Simulation.summary["identified_k"]``, what the adaptive loop identified in flight):
+    /// only K enters the kinematics (H = 0 in eq. 5 gives ω0 = −K θ̇r), so the planner and the
+    /// controllers use it like any device. A stays and B = A K; the bodies, mass and actuator
+    /// limits stay. Pickles with its K. ParameterError when K is not finite or singular.
+    #[pyo3(name = "with_kinematics", signature = (K))]
+    #[allow(non_snake_case)]
+    fn with_kinematics(&self, K: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let m = read_matrix3(K, "K")?;
+        let k = Matrix3::from_fn(|r, c| m[r][c]);
+        Ok(PyDevice {
+            inner: self.inner.with_kinematics(&k)?,
+        })
     }
 
     /// Maximum |speed| per actuator (rad/s; rotor 1, rotor 2, hinge), None where unlimited.
@@ -418,21 +433,37 @@ impl PyDevice {
         Ok(d)
     }
 
-    fn __repr__(&self) -> String {
+    /// The constructor call, and `.with_kinematics(K)` where K was replaced (to rounding).
+    fn __repr__(&self) -> PyResult<String> {
         let b = self.inner.bodies();
-        format!(
+        let mut text = format!(
             "Device(base={}, rotor1={}, rotor2={}, hinge={})",
             body_repr(&b[0]),
             body_repr(&b[1]),
             body_repr(&b[2]),
             body_repr(&b[3])
-        )
+        );
+        if self.kinematics_replaced()? {
+            let k = self.inner.kinematics_matrix();
+            let rows: Vec<String> = (0..3)
+                .map(|r| format!("[{:?}, {:?}, {:?}]", k[(r, 0)], k[(r, 1)], k[(r, 2)]))
+                .collect();
+            text += &format!(".with_kinematics([{}])", rows.join(", "));
+        }
+        Ok(text)
     }
 
+    /// Pickles by its bodies and actuator limits, and its B where its K was replaced
+    /// ([`PyDevice::with_kinematics`]): `_restore_device` rebuilds it to the bit.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
-        let b = slf.get().inner.bodies();
-        let a = slf.get().inner.actuators();
+        let dev = &slf.get().inner;
+        let b = dev.bodies();
+        let a = dev.actuators();
+        let b_matrix = slf.get().kinematics_replaced()?.then(|| {
+            let m = dev.b();
+            core::array::from_fn::<[f64; 3], 3, _>(|r| core::array::from_fn(|c| m[(r, c)]))
+        });
         let args = (
             body_to_py(py, &b[0])?,
             body_to_py(py, &b[1])?,
@@ -441,8 +472,55 @@ impl PyDevice {
             a.max_speed,
             a.max_torque,
             a.max_accel,
+            b_matrix,
         );
-        (slf.get_type(), args).into_pyobject(py)
+        let restore = py.import("flatfall._core")?.getattr("_restore_device")?;
+        (restore, args).into_pyobject(py)
+    }
+}
+
+impl PyDevice {
+    /// Whether K was replaced ([`PyDevice::with_kinematics`]): the device differs from the one
+    /// its bodies and limits make.
+    fn kinematics_replaced(&self) -> PyResult<bool> {
+        let b = self.inner.bodies();
+        let rebuilt =
+            Device::new(b[0], b[1], b[2], b[3])?.with_actuators(*self.inner.actuators())?;
+        Ok(rebuilt != self.inner)
+    }
+}
+
+/// Rebuild a pickled Device: the bodies and limits, then B when the pickled device's K was
+/// replaced (the target of `Device.__reduce__`).
+#[pyfunction]
+#[pyo3(name = "_restore_device")]
+#[allow(clippy::too_many_arguments)]
+fn restore_device(
+    base: &Bound<'_, PyAny>,
+    rotor1: &Bound<'_, PyAny>,
+    rotor2: &Bound<'_, PyAny>,
+    hinge: &Bound<'_, PyAny>,
+    max_speed: [Option<f64>; 3],
+    max_torque: [Option<f64>; 3],
+    max_accel: [Option<f64>; 3],
+    b: Option<[[f64; 3]; 3]>,
+) -> PyResult<PyDevice> {
+    let dev = PyDevice::new(
+        base,
+        rotor1,
+        rotor2,
+        hinge,
+        Some(max_speed),
+        Some(max_torque),
+        Some(max_accel),
+    )?;
+    match b {
+        None => Ok(dev),
+        Some(b) => Ok(PyDevice {
+            inner: dev
+                .inner
+                .with_input_matrix(&Matrix3::from_fn(|r, c| b[r][c]))?,
+        }),
     }
 }
 
@@ -452,6 +530,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyCylinder>()?;
     m.add_class::<PyInertia>()?;
     m.add_class::<PyDevice>()?;
+    m.add_function(wrap_pyfunction!(restore_device, m)?)?;
     m.add("SINGULAR_TOLERANCE", SINGULAR_TOLERANCE)?;
     Ok(())
 }
