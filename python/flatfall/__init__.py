@@ -15,6 +15,12 @@ Main names:
   :func:`check`, :func:`speed_limit_analysis`, :func:`min_duration`, :func:`psi_reach` (which
   ψ turns any admissible path makes); :func:`replan` from a state measured in flight,
   warm-started from the current plan's tail.
+- Typed results (frozen, with named attributes, ``to_dict()``, equality and pickling):
+  :class:`PlanReport` (``Plan.report``), :class:`Sample` (``Plan.sample``),
+  :class:`CheckResult` (:func:`check`), :class:`PsiReach` (:func:`psi_reach`),
+  :class:`Simulation` with its :class:`SimulationSummary` and :class:`Identification`
+  (:func:`simulate`), :class:`MonteCarloResult` with its :class:`MonteCarloSummary` and
+  :class:`MonteCarloCase` (:func:`monte_carlo`).
 - :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
   parameter mismatch, servo lag and saturation, sensor noise.
 - :func:`monte_carlo` -- landing statistics over random dispersions (initial errors, mass
@@ -45,18 +51,25 @@ Main names:
 from flatfall._core import (
     SINGULAR_TOLERANCE,
     Box,
+    CheckResult,
     ConvergenceError,
     Cylinder,
     Device,
     FlatfallError,
     FlatfallWarning,
+    Identification,
     Inertia,
     InfeasibleError,
     Limits,
     Maneuver,
     ParameterError,
     Plan,
+    PlanReport,
+    PsiReach,
+    Sample,
+    Simulation,
     SimulationStoppedError,
+    SimulationSummary,
     SingularityError,
     TooLargeError,
     __version__,
@@ -70,24 +83,34 @@ from flatfall._core import (
 )
 from flatfall.animate import animate, animate_strip
 from flatfall.atlas import atlas
-from flatfall.montecarlo import monte_carlo
+from flatfall.montecarlo import MonteCarloCase, MonteCarloResult, MonteCarloSummary, monte_carlo
 from flatfall.sizing import size_rotors
 
 __all__ = [
     "SINGULAR_TOLERANCE",
     "Box",
+    "CheckResult",
     "ConvergenceError",
     "Cylinder",
     "Device",
     "FlatfallError",
     "FlatfallWarning",
+    "Identification",
     "Inertia",
     "InfeasibleError",
     "Limits",
     "Maneuver",
+    "MonteCarloCase",
+    "MonteCarloResult",
+    "MonteCarloSummary",
     "ParameterError",
     "Plan",
+    "PlanReport",
+    "PsiReach",
+    "Sample",
+    "Simulation",
     "SimulationStoppedError",
+    "SimulationSummary",
     "SingularityError",
     "TooLargeError",
     "__version__",

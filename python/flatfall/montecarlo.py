@@ -63,6 +63,7 @@ import math
 import numbers
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -159,6 +160,190 @@ ADAPTIVE_RUN_KEYS = ("k_error", "time_constants")
 
 CONTROLLERS = ("pd", "replan", "adaptive")
 """The closed loops :func:`monte_carlo` and :func:`flatfall.simulate` run."""
+
+
+def _equal(a: Any, b: Any) -> bool:
+    """Whether two attribute values are equal: numpy arrays by shape and elements (NaN equal
+    to NaN: a run that did not stop has stop_time NaN), anything else by ``==``."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        nan = a.dtype.kind in "fc" and b.dtype.kind in "fc"
+        return bool(np.array_equal(a, b, equal_nan=nan))
+    return bool(a == b)
+
+
+class _Fields:
+    """Equality attribute by attribute (numpy arrays by :func:`numpy.array_equal`) for the
+    frozen dataclasses of a result; such results are not hashable."""
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __eq__(self, other: object) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(
+            _equal(getattr(self, f.name), getattr(other, f.name))
+            for f in fields(self)  # type: ignore[arg-type]
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloCase(_Fields):
+    """One run of a study (one of :attr:`MonteCarloSummary.worst`): its figures, its draws
+    and the arguments that re-run it (radians, SI units)."""
+
+    index: int
+    """The run's index (its random stream is seeded by the study's seed and it)."""
+    success: bool
+    """Whether it landed within the tolerance, θ3 within its limits, without a stop."""
+    final_error: tuple[float, float, float, float]
+    """Last posture minus the maneuver's end posture (ψ, θ, φ, θ3)."""
+    theta3_range: tuple[float, float]
+    """(min, max) of θ3."""
+    theta3_within: bool
+    """Whether θ3 stayed within the plan's limits (widened by the study's slack)."""
+    peak_speeds: tuple[float, float, float]
+    """max |speed| per actuator (rad/s)."""
+    stop_reason: str | None
+    """Why the run stopped early, or None."""
+    draw: dict[str, Any]
+    """The draws: ``initial_error``, ``mass_factor``, ``com_offset``, ``lag``,
+    ``sensor_seed``, ``rejected``, ``gyro_bias``, ``release_error``."""
+    simulate_kwargs: dict[str, Any]
+    """``flatfall.simulate(device, plan, **simulate_kwargs)`` re-runs it exactly."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The case as a dict of its attributes."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def __repr__(self) -> str:
+        return (
+            f"MonteCarloCase(index={self.index}, success={self.success}, "
+            f"final_error={self.final_error}, stop_reason={self.stop_reason!r})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloSummary(_Fields):
+    """The statistics of a study (:attr:`MonteCarloResult.summary`; radians)."""
+
+    runs: int
+    """Runs made."""
+    successes: int
+    """Runs that succeeded."""
+    success_rate: float
+    """``successes / runs``."""
+    within_tolerance: int
+    """Runs whose every |landing error| <= ``tolerance``."""
+    theta3_within: int
+    """Runs whose θ3 stayed within the limits (widened by ``theta3_slack``)."""
+    stopped: int
+    """Runs that stopped on an error."""
+    rejected_draws: int
+    """Draws of invalid devices rejected and drawn again."""
+    tolerance: float
+    """The landing tolerance (rad)."""
+    mean: np.ndarray
+    """Mean of the signed landing error per angle, shape (4,)."""
+    std: np.ndarray
+    """Standard deviation of the landing error per angle, shape (4,)."""
+    percentile_levels: np.ndarray
+    """The percentiles of ``abs_percentiles`` (50, 90, 95, 99, 100), shape (5,)."""
+    abs_percentiles: np.ndarray
+    """Percentiles of |landing error| per angle, shape (5, 4)."""
+    worst: tuple[MonteCarloCase, ...]
+    """The ``keep_worst`` worst runs (failures first, then by the largest |landing error|)."""
+    controller: str
+    """The closed loop flown: ``"pd"``, ``"replan"`` or ``"adaptive"``."""
+    seed: int
+    """The study's seed."""
+    theta3_slack: float
+    """The widening of the θ3 limits for success (rad)."""
+    dispersions: dict[str, Any]
+    """The dispersions drawn from (units in the key names)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The summary as a dict of its attributes (the worst cases as dicts)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        out["worst"] = [w.to_dict() for w in self.worst]
+        return out
+
+    def __repr__(self) -> str:
+        return (
+            f"MonteCarloSummary(controller={self.controller!r}, runs={self.runs}, "
+            f"successes={self.successes}, success_rate={self.success_rate:.4g}, "
+            f"stopped={self.stopped}, worst={[w.index for w in self.worst]})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult(_Fields):
+    """A Monte Carlo study (:func:`monte_carlo`): numpy arrays with one row per run, in index
+    order (radians, SI units), and the :class:`MonteCarloSummary`."""
+
+    index: np.ndarray
+    """Run indices, shape (n,)."""
+    success: np.ndarray
+    """Whether each run succeeded, shape (n,)."""
+    final_error: np.ndarray
+    """Landing error (ψ, θ, φ, θ3), shape (n, 4)."""
+    theta3_range: np.ndarray
+    """(min, max) of θ3, shape (n, 2)."""
+    theta3_within: np.ndarray
+    """Whether θ3 stayed within the limits, shape (n,)."""
+    peak_speeds: np.ndarray
+    """max |speed| per actuator (rad/s), shape (n, 3)."""
+    t_end: np.ndarray
+    """Final time reached (s), shape (n,)."""
+    stopped: np.ndarray
+    """Whether the run stopped on an error, shape (n,)."""
+    stop_time: np.ndarray
+    """When it stopped (s; NaN if it did not), shape (n,)."""
+    stop_reason: list[str | None]
+    """Why it stopped, or None, per run."""
+    replans: np.ndarray
+    """Successful replans, shape (n,)."""
+    replan_failures: np.ndarray
+    """Failed replans, shape (n,)."""
+    replan_rejections: np.ndarray
+    """Replans planned but not flown, shape (n,)."""
+    initial_error: np.ndarray
+    """Drawn initial posture error, shape (n, 4)."""
+    mass_factor: np.ndarray
+    """Drawn mass factor per body, shape (n, 4)."""
+    com_offset: np.ndarray
+    """Drawn centre-of-mass offset per body (m), shape (n, 4, 3)."""
+    lag: np.ndarray
+    """Drawn actuator time constants (s), shape (n, 3)."""
+    sensor_seed: np.ndarray
+    """Seed of each run's sensor noise, shape (n,)."""
+    rejected: np.ndarray
+    """Rejected draws per run, shape (n,)."""
+    gyro_bias: np.ndarray
+    """Drawn gyro bias (rad/s), shape (n, 3)."""
+    release_error: np.ndarray
+    """Drawn release attitude error, shape (n, 3)."""
+    k_error: np.ndarray | None
+    """Adaptive loop: |K_identified − K| / |K| at the end, shape (n,); else None."""
+    time_constants: np.ndarray | None
+    """Adaptive loop: the identified actuator lags (s), shape (n, 3); else None."""
+    summary: MonteCarloSummary
+    """The study's statistics."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The study as a dict: the per-run arrays (``k_error`` and ``time_constants`` only
+        for the adaptive loop) and ``summary`` as a dict."""
+        keys = _run_keys(self.summary.controller)
+        out: dict[str, Any] = {k: getattr(self, k) for k in keys}
+        out["summary"] = self.summary.to_dict()
+        return out
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (
+            f"MonteCarloResult(runs={s.runs}, controller={s.controller!r}, seed={s.seed}, "
+            f"success_rate={s.success_rate:.4g}, stopped={s.stopped})"
+        )
 
 
 def _real(value: Any, what: str) -> float:
@@ -343,7 +528,7 @@ def monte_carlo(
     keep_worst: int = 5,
     threads: int | None = None,
     progress: Progress | None = None,
-) -> dict[str, Any]:
+) -> MonteCarloResult:
     """Run ``plan`` in closed loop ``n`` times with random dispersions.
 
     ``device`` is the nominal device (the plan's and the controller's model); each run's plant
@@ -374,20 +559,22 @@ def monte_carlo(
     A study whose result would not fit the memory budget raises :class:`TooLargeError`
     (with the size) before any run.
 
-    Returns a dict with one row per run (in index order): ``index`` (n,), ``success``,
-    ``final_error`` (n, 4) rad, ``theta3_range`` (n, 2), ``theta3_within``, ``peak_speeds``
-    (n, 3) rad/s, ``t_end``, ``stopped``, ``stop_time`` (NaN if none), ``stop_reason`` (list
-    of str or None), ``replans``, ``replan_failures``, ``replan_rejections`` (replans not
-    flown); with ``controller="adaptive"`` also ``k_error`` (|K_identified - K| / |K| at the
-    end) and ``time_constants`` (n, 3) s (the identified lags); the draws ``initial_error``
-    (n, 4) rad, ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s,
-    ``sensor_seed``, ``rejected``, ``gyro_bias`` (n, 3) rad/s, ``release_error`` (n, 3) rad;
-    and ``summary``: counts (``runs``, ``successes``, ``success_rate``,
+    Returns a :class:`MonteCarloResult` with one row per run (in index order): ``index``
+    (n,), ``success``, ``final_error`` (n, 4) rad, ``theta3_range`` (n, 2),
+    ``theta3_within``, ``peak_speeds`` (n, 3) rad/s, ``t_end``, ``stopped``, ``stop_time``
+    (NaN if none), ``stop_reason`` (list of str or None), ``replans``, ``replan_failures``,
+    ``replan_rejections`` (replans not flown); with ``controller="adaptive"`` also
+    ``k_error`` (|K_identified - K| / |K| at the end) and ``time_constants`` (n, 3) s (the
+    identified lags; None for the other loops); the draws ``initial_error`` (n, 4) rad,
+    ``mass_factor`` (n, 4), ``com_offset`` (n, 4, 3) m, ``lag`` (n, 3) s, ``sensor_seed``,
+    ``rejected``, ``gyro_bias`` (n, 3) rad/s, ``release_error`` (n, 3) rad; and ``summary``
+    (a :class:`MonteCarloSummary`): counts (``runs``, ``successes``, ``success_rate``,
     ``within_tolerance``, ``theta3_within``, ``stopped``, ``rejected_draws``), the signed
     landing error's ``mean`` and ``std`` (4,), ``abs_percentiles`` (5, 4) of |landing error|
     at ``percentile_levels`` (50, 90, 95, 99, 100), and ``worst``: the ``keep_worst`` worst
-    runs (failures first, then by the largest |landing error|), each a dict with its index,
-    figures, draws and ``simulate_kwargs`` such that ``flatfall.simulate(device, plan,
+    runs (failures first, then by the largest |landing error|), each a
+    :class:`MonteCarloCase` with its index, figures, draws and ``simulate_kwargs`` such
+    that ``flatfall.simulate(device, plan,
     **simulate_kwargs)`` re-runs it exactly.
     """
     if not isinstance(device, Device):
@@ -449,17 +636,21 @@ def monte_carlo(
         tolerance=tolerance,
         keep_worst=keep_worst,
     )
-    summary["controller"] = controller
-    summary["seed"] = seed
-    summary["theta3_slack"] = theta3_slack
-    summary["dispersions"] = dict(resolve_dispersions(dispersions))
     row = {int(i): k for k, i in enumerate(runs["index"])}
-    summary["worst"] = [_case(device, runs, row[i], options) for i in summary["worst"]]
-    runs["summary"] = summary
-    return runs
+    summary["worst"] = tuple(_case(device, runs, row[i], options) for i in summary["worst"])
+    return MonteCarloResult(
+        **{k: runs.get(k) for k in RUN_KEYS + ADAPTIVE_RUN_KEYS},
+        summary=MonteCarloSummary(
+            **summary,
+            controller=controller,
+            seed=seed,
+            theta3_slack=theta3_slack,
+            dispersions=dict(resolve_dispersions(dispersions)),
+        ),
+    )
 
 
-def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any]) -> dict[str, Any]:
+def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any]) -> MonteCarloCase:
     """One run of a result: its figures, its draws and the arguments that re-run it."""
     sigma = tuple(options["sensor_noise"])
     draw = {
@@ -484,16 +675,16 @@ def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any])
         if options["controller"] == "adaptive"
         else {}
     )
-    return {
-        "index": int(runs["index"][k]),
-        "success": bool(runs["success"][k]),
-        "final_error": tuple(float(x) for x in runs["final_error"][k]),
-        "theta3_range": tuple(float(x) for x in runs["theta3_range"][k]),
-        "theta3_within": bool(runs["theta3_within"][k]),
-        "peak_speeds": tuple(float(x) for x in runs["peak_speeds"][k]),
-        "stop_reason": runs["stop_reason"][k],
-        "draw": draw,
-        "simulate_kwargs": {
+    return MonteCarloCase(
+        index=int(runs["index"][k]),
+        success=bool(runs["success"][k]),
+        final_error=tuple(float(x) for x in runs["final_error"][k]),  # type: ignore[arg-type]
+        theta3_range=tuple(float(x) for x in runs["theta3_range"][k]),  # type: ignore[arg-type]
+        theta3_within=bool(runs["theta3_within"][k]),
+        peak_speeds=tuple(float(x) for x in runs["peak_speeds"][k]),  # type: ignore[arg-type]
+        stop_reason=runs["stop_reason"][k],
+        draw=draw,
+        simulate_kwargs={
             "controller": options["controller"],
             "dt": options["dt"],
             "kp": options["kp"],
@@ -508,4 +699,4 @@ def _case(device: Device, runs: dict[str, Any], k: int, options: dict[str, Any])
             "seed": draw["sensor_seed"],
             **adaptive,
         },
-    }
+    )

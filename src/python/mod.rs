@@ -4,7 +4,7 @@
 //! Layout: one file per area, each with a `register` function called from the module
 //! initialiser below. `errors` holds the exception hierarchy (and `From<flatfall::Error> for
 //! PyErr`), `arrays` the argument readers and numpy output helpers shared by all areas,
-//! `interrupt` the runner of long calls (Ctrl-C and progress while the work runs on a thread of
+//! `results` the typed result classes, `interrupt` the runner of long calls (Ctrl-C and progress while the work runs on a thread of
 //! its own).
 //! The bindings stay thin: validation of shapes and types here, everything else in the core.
 
@@ -17,6 +17,7 @@ pub(crate) mod errors;
 pub(crate) mod interrupt;
 pub(crate) mod montecarlo;
 pub(crate) mod plan;
+pub(crate) mod results;
 pub(crate) mod sim;
 
 #[pymodule]
@@ -24,6 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     errors::register(m)?;
     device::register(m)?;
+    results::register(m)?;
     plan::register(m)?;
     sim::register(m)?;
     montecarlo::register(m)?;

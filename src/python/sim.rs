@@ -3,19 +3,21 @@
 
 use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 use super::arrays::{count, finite, read_vector, rows_to_py, seed as read_seed, IntArg};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallWarning, SimulationStoppedError};
 use super::interrupt;
 use super::plan::{plan_error, PyPlan};
+use super::results::{Identification, SimulationResult, SimulationSummary};
 use crate::adaptive::{simulate_adaptive, AdaptiveConfig};
 use crate::controller::{Controller, ControllerConfig};
+use crate::device::Device;
 use crate::error::Error;
 use crate::estimator::Identified;
 use crate::montecarlo::ControllerKind;
 use crate::noise::Sensor;
+use crate::planner::Plan;
 use crate::plant::{Actuator, Plant, PlantState};
 use crate::replan::{simulate_replanning, PlanReference, ReplanConfig, ReplanStats};
 use crate::sensors::{AttitudeSource, SensorModel};
@@ -48,11 +50,338 @@ fn optional3(
 }
 
 /// What the adaptive loop found, for the summary.
-struct Identification {
+struct Found {
     identified: Identified,
     k_error: f64,
     trusted_at: Option<f64>,
     time_constants: [f64; 3],
+}
+
+/// The keyword arguments of `simulate` as Python passed them (see [`simulate`]).
+struct SimArgs<'a, 'py> {
+    controller: &'a str,
+    dt: f64,
+    initial_error: Option<&'a Bound<'py, PyAny>>,
+    plant: Option<&'a PyDevice>,
+    kp: f64,
+    kv: f64,
+    substeps: IntArg,
+    actuator_lag: Option<&'a Bound<'py, PyAny>>,
+    actuator_limit: Option<&'a Bound<'py, PyAny>>,
+    sensor_noise: Option<&'a Bound<'py, PyAny>>,
+    seed: IntArg,
+    speed_limits: Option<&'a Bound<'py, PyAny>>,
+    hinge_rate_limit: f64,
+    replan_period: f64,
+    replan_min_remaining: f64,
+    replan_stop_fraction: f64,
+    replan_theta3_margin: Option<f64>,
+    gyro_noise: f64,
+    gyro_bias: Option<&'a Bound<'py, PyAny>>,
+    speed_resolution: f64,
+    hinge_resolution: f64,
+    attitude: &'a str,
+    release_error: Option<&'a Bound<'py, PyAny>>,
+}
+
+/// The options of one closed-loop run, parsed and checked in one place
+/// ([`SimSetup::parse`]): the controller, the plant with its actuators, the sensors, the
+/// replanning, and where the run starts.
+struct SimSetup {
+    /// Which loop flies the plan.
+    kind: ControllerKind,
+    /// Gains, sample time, command limits (eq. 17-18).
+    config: ControllerConfig,
+    /// The plant: its device (the plan's, or a mismatched one) and actuators.
+    plant: Plant,
+    /// The plant's device.
+    plant_device: Device,
+    /// The actuators' servo time constants (s).
+    lag: [f64; 3],
+    /// The adaptive loop's sensors (gyro, encoders, attitude source).
+    sensors: SensorModel,
+    /// The posture sensor of the PD and replanning loops (None: exact measurements).
+    sensor: Option<Sensor>,
+    /// Standard deviations of the measured angles (rad).
+    noise: [f64; 4],
+    /// Seed of the sensors' noise.
+    seed: u64,
+    /// When and how the replanning loops replan.
+    replan: ReplanConfig,
+    /// The error added to the plan's start posture (rad).
+    initial_error: [f64; 4],
+    /// RK4 steps per sample.
+    substeps: usize,
+}
+
+impl SimSetup {
+    /// Check and convert the keyword arguments for a run of `plan` with the controller's
+    /// device `model` (also the plant's unless `plant` is given).
+    fn parse(py: Python<'_>, model: Device, plan: &Plan, a: &SimArgs<'_, '_>) -> PyResult<Self> {
+        let kind = ControllerKind::parse(a.controller).ok_or_else(|| {
+            parameter_error(
+                py,
+                format!(
+                    "controller must be 'pd', 'replan' or 'adaptive', got {:?}",
+                    a.controller
+                ),
+            )
+        })?;
+        let replanning = kind != ControllerKind::Pd;
+        let attitude = AttitudeSource::parse(a.attitude).ok_or_else(|| {
+            parameter_error(
+                py,
+                format!("attitude must be 'direct' or 'gyro', got {:?}", a.attitude),
+            )
+        })?;
+        if !replanning {
+            plan.check_flat_pd().map_err(|e| plan_error(py, e))?;
+        }
+        let duration = plan.duration();
+        let dt = finite(py, "dt", a.dt)?;
+        if dt <= 0.0 || dt > duration {
+            return Err(parameter_error(
+                py,
+                format!("dt must be in (0, duration = {duration:?}] s, got {dt:?}"),
+            ));
+        }
+        let substeps = count(py, "substeps", &a.substeps)?;
+        let seed = read_seed(py, "seed", &a.seed)?;
+        for (name, v) in [
+            ("kp", a.kp),
+            ("kv", a.kv),
+            ("hinge_rate_limit", a.hinge_rate_limit),
+        ] {
+            finite(py, name, v)?;
+        }
+        let initial_error = initial_error(py, a.initial_error)?;
+        let lag = optional3(py, a.actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
+        let sat = optional3(py, a.actuator_limit, "actuator_limit")?;
+        let limits = optional3(py, a.speed_limits, "speed_limits")?;
+        let mut noise = [0.0; 4];
+        let sensor = match a.sensor_noise {
+            None => None,
+            Some(o) => {
+                noise = if let Ok(x) = o.extract::<f64>() {
+                    [finite(py, "sensor_noise", x)?; 4]
+                } else {
+                    read_vector::<4>(o, "sensor_noise")?
+                };
+                Some(Sensor::new(Vector4::from(noise), seed)?)
+            }
+        };
+        let plant_device = a.plant.map_or(model, |d| d.inner);
+        let actuators = [0, 1, 2].map(|i| Actuator {
+            time_constant: lag[i],
+            limit: sat.map(|s| s[i]),
+        });
+        let plant = Plant::with_actuators(plant_device, actuators)?;
+        let config = ControllerConfig {
+            kp: Vector3::repeat(a.kp),
+            kv: Vector3::repeat(a.kv),
+            sample_time: dt,
+            hinge_rate_limit: a.hinge_rate_limit,
+            speed_limits: limits.map_or([None; 3], |l| l.map(Some)),
+            hinge_feedforward: replanning,
+        };
+        let replan = ReplanConfig {
+            period: a.replan_period,
+            min_remaining: a.replan_min_remaining,
+            stop_fraction: a.replan_stop_fraction,
+            theta3_margin: match a.replan_theta3_margin {
+                Some(m) => finite(py, "replan_theta3_margin", m)?,
+                None => ReplanConfig::default().theta3_margin,
+            },
+        };
+        let sensors = SensorModel {
+            gyro_noise: finite(py, "gyro_noise", a.gyro_noise)?,
+            gyro_bias: optional3(py, a.gyro_bias, "gyro_bias")?.unwrap_or([0.0; 3]),
+            speed_resolution: finite(py, "speed_resolution", a.speed_resolution)?,
+            hinge_resolution: finite(py, "hinge_resolution", a.hinge_resolution)?,
+            attitude,
+            attitude_noise: [noise[0], noise[1], noise[2]],
+            hinge_noise: noise[3],
+            release_error: optional3(py, a.release_error, "release_error")?.unwrap_or([0.0; 3]),
+        };
+        sensors.validate()?;
+        Ok(SimSetup {
+            kind,
+            config,
+            plant,
+            plant_device,
+            lag,
+            sensors,
+            sensor,
+            noise,
+            seed,
+            replan,
+            initial_error,
+            substeps,
+        })
+    }
+
+    /// Fly `plan` with the controller's model `model` (on a thread of its own).
+    fn run(
+        &self,
+        model: &Device,
+        plan: &Plan,
+    ) -> crate::error::Result<(Simulation, ReplanStats, Option<Found>)> {
+        let initial = PlantState::at_rest(plan.maneuver.start + Vector4::from(self.initial_error));
+        match self.kind {
+            ControllerKind::Adaptive => {
+                let adaptive = AdaptiveConfig {
+                    replan: ReplanConfig {
+                        theta3_margin: self.replan.theta3_margin,
+                        ..AdaptiveConfig::default().replan
+                    },
+                    ..AdaptiveConfig::default()
+                };
+                simulate_adaptive(
+                    model,
+                    plan,
+                    &self.plant,
+                    initial,
+                    self.config,
+                    &adaptive,
+                    &self.sensors,
+                    self.seed,
+                    self.substeps,
+                )
+                .map(|r| {
+                    let found = Found {
+                        identified: r.identified,
+                        k_error: r.k_error,
+                        trusted_at: r.trusted_at,
+                        time_constants: r.time_constants,
+                    };
+                    (r.simulation, r.replans, Some(found))
+                })
+            }
+            ControllerKind::Replan => simulate_replanning(
+                model,
+                plan,
+                &self.plant,
+                initial,
+                self.config,
+                &self.replan,
+                self.substeps,
+                self.sensor,
+            )
+            .map(|r| (r.simulation, r.replans, None)),
+            ControllerKind::Pd => {
+                let reference = PlanReference {
+                    trajectory: plan.trajectory,
+                    t0: 0.0,
+                };
+                let mut ctrl = Controller::new(*model, reference, self.config, 0.0)?;
+                let options = SimOptions {
+                    t0: 0.0,
+                    duration: plan.duration(),
+                    substeps: self.substeps,
+                    sensor: self.sensor,
+                };
+                run_simulation(&mut ctrl, &self.plant, initial, &options)
+                    .map(|s| (s, ReplanStats::default(), None))
+            }
+        }
+    }
+}
+
+/// `initial_error` (four angles, rad; zero when None), refused when one looks like degrees.
+fn initial_error(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 4]> {
+    let err = match obj {
+        Some(o) => read_vector::<4>(o, "initial_error")?,
+        None => [0.0; 4],
+    };
+    if let Err(Error::LooksLikeDegrees {
+        index: Some(index),
+        value,
+        ..
+    }) = units::check_radians("initial_error", &err, units::ERROR_BOUND)
+    {
+        return Err(parameter_error(
+            py,
+            format!(
+                "initial_error[{index}] = {value:?} rad is more than half a turn (an error is \
+                 within [-pi, pi]) and looks like degrees: for {value:?} deg pass \
+                 math.radians({value:?}) = {:.6} rad",
+                value.to_radians()
+            ),
+        ));
+    }
+    Ok(err)
+}
+
+/// The `Simulation` of a run of `plan` under `setup` flown by `controller`.
+fn simulation_result(
+    py: Python<'_>,
+    controller: &str,
+    plan: &Plan,
+    setup: &SimSetup,
+    (sim, stats, found): &(Simulation, ReplanStats, Option<Found>),
+) -> PyResult<SimulationResult> {
+    let rec = &sim.record;
+    let n = rec.t.len();
+    let table = |width: usize, data: Vec<f64>| -> PyResult<Py<PyAny>> {
+        Ok(rows_to_py(py, Some(n), width, data)?.unbind())
+    };
+    let s = &sim.summary;
+    let last = Vector4::from(rec.posture[n - 1]);
+    let mut e = last - plan.maneuver.end;
+    e[0] -= (e[0] / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+    let (lo, hi) = plan.limits.theta3;
+    let k_rows = |k: &nalgebra::Matrix3<f64>| [0, 1, 2].map(|i| [k[(i, 0)], k[(i, 1)], k[(i, 2)]]);
+    let identification = match found {
+        None => None,
+        Some(a) => {
+            let id = &a.identified;
+            Some(Py::new(
+                py,
+                Identification {
+                    identified_k: k_rows(&id.k),
+                    true_k: k_rows(&setup.plant_device.kinematics_matrix()),
+                    k_error: a.k_error,
+                    k_rel_std: id.k_rel_std,
+                    rate_rel_std: id.rate_rel_std,
+                    trusted_at: a.trusted_at,
+                    gyro_bias_estimate: [id.bias[0], id.bias[1], id.bias[2]],
+                    gyro_bias_std: id.bias_std,
+                    time_constants: a.time_constants,
+                    true_time_constants: setup.lag,
+                },
+            )?)
+        }
+    };
+    let summary = SimulationSummary {
+        controller: controller.to_owned(),
+        t_end: s.t_end,
+        final_error: (e[0], e[1], e[2], e[3]),
+        final_flat_error: s.final_flat_error,
+        peak_speeds: s.peak_speeds,
+        theta3_range: (s.theta3_range[0], s.theta3_range[1]),
+        theta3_within_limits: s.theta3_range[0] >= lo && s.theta3_range[1] <= hi,
+        time_saturated: s.time_saturated,
+        lambda3_events: s.lambda3_events,
+        peak_momentum: s.peak_momentum,
+        peak_model_momentum: s.peak_model_momentum,
+        replans: stats.times.len(),
+        replan_times: stats.times.clone(),
+        replan_solve_seconds: stats.solve_seconds.clone(),
+        replan_failures: stats.failures.clone(),
+        replan_rejections: stats.rejected.clone(),
+        identification,
+        stopped: sim.stopped.map(|st| (st.t, st.error.to_string())),
+    };
+    Ok(SimulationResult {
+        t: numpy::PyArray1::from_slice(py, &rec.t).into_any().unbind(),
+        posture: table(4, rows(&rec.posture))?,
+        rotor_speeds: table(3, rows(&rec.rotor_speeds))?,
+        commands: table(3, rows(&rec.commands))?,
+        flat_error: table(3, rows(&rec.flat_error))?,
+        momentum: table(3, rows(&rec.momentum))?,
+        model_momentum: table(3, rows(&rec.model_momentum))?,
+        summary: Py::new(py, summary)?,
+    })
 }
 
 /// Simulate a plan in closed loop: the plant integrates eq. (6) by RK4 (`substeps` per
@@ -80,15 +409,15 @@ struct Identification {
 /// measured angles (a number or four) with `seed`; `speed_limits` (rad/s) limits the
 /// controller's commands.
 ///
-/// Returns a dict of numpy arrays `t` (N,), `posture` (N, 4), `rotor_speeds` (N, 3),
+/// Returns a `Simulation` of numpy arrays `t` (N,), `posture` (N, 4), `rotor_speeds` (N, 3),
 /// `commands` (N, 3), `flat_error` (N, 3), `momentum` (N, 3) (H of the plant device),
 /// `model_momentum` (N, 3) (H of the controller's device on the plant's motion) and
-/// `summary` (dict).
+/// `summary` (a `SimulationSummary`).
 ///
 /// A run that stops early (it diverged, or reached or crossed a singular set) raises
 /// `SimulationStoppedError` with the time, the cause and the records up to the stop
 /// (`result`); with `partial=True` it returns those records with a `FlatfallWarning`
-/// (`summary["stopped"]` holds the time and the cause). Ctrl-C is checked every 50 ms.
+/// (`summary.stopped` holds the time and the cause). Ctrl-C is checked every 50 ms.
 #[pyfunction]
 #[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=None, partial=false))]
 #[pyo3(
@@ -123,283 +452,66 @@ pub(crate) fn simulate<'py>(
     attitude: &str,
     release_error: Option<&Bound<'py, PyAny>>,
     partial: bool,
-) -> PyResult<Bound<'py, PyDict>> {
-    let kind = ControllerKind::parse(controller).ok_or_else(|| {
-        parameter_error(
-            py,
-            format!("controller must be 'pd', 'replan' or 'adaptive', got {controller:?}"),
-        )
-    })?;
-    let replanning = kind != ControllerKind::Pd;
-    let attitude = AttitudeSource::parse(attitude).ok_or_else(|| {
-        parameter_error(
-            py,
-            format!("attitude must be 'direct' or 'gyro', got {attitude:?}"),
-        )
-    })?;
-    let p = &plan.inner;
-    if !replanning {
-        p.check_flat_pd().map_err(|e| plan_error(py, e))?;
-    }
-    let duration = p.duration();
-    let dt = finite(py, "dt", dt)?;
-    if dt <= 0.0 || dt > duration {
-        return Err(parameter_error(
-            py,
-            format!("dt must be in (0, duration = {duration:?}] s, got {dt:?}"),
-        ));
-    }
-    let substeps = count(py, "substeps", &substeps)?;
-    let seed = read_seed(py, "seed", &seed)?;
-    for (name, v) in [
-        ("kp", kp),
-        ("kv", kv),
-        ("hinge_rate_limit", hinge_rate_limit),
-    ] {
-        finite(py, name, v)?;
-    }
-    let err = match initial_error {
-        Some(o) => read_vector::<4>(o, "initial_error")?,
-        None => [0.0; 4],
-    };
-    if let Err(Error::LooksLikeDegrees {
-        index: Some(index),
-        value,
-        ..
-    }) = units::check_radians("initial_error", &err, units::ERROR_BOUND)
-    {
-        return Err(parameter_error(
-            py,
-            format!(
-                "initial_error[{index}] = {value:?} rad is more than half a turn (an error is \
-                 within [-pi, pi]) and looks like degrees: for {value:?} deg pass \
-                 math.radians({value:?}) = {:.6} rad",
-                value.to_radians()
-            ),
-        ));
-    }
-    let lag = optional3(py, actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
-    let sat = optional3(py, actuator_limit, "actuator_limit")?;
-    let limits = optional3(py, speed_limits, "speed_limits")?;
-    let mut noise = [0.0; 4];
-    let sensor = match sensor_noise {
-        None => None,
-        Some(o) => {
-            let sigma = if let Ok(x) = o.extract::<f64>() {
-                [finite(py, "sensor_noise", x)?; 4]
-            } else {
-                read_vector::<4>(o, "sensor_noise")?
-            };
-            noise = sigma;
-            Some(Sensor::new(Vector4::from(sigma), seed)?)
-        }
-    };
-    let model = device.inner;
-    let plant_device = plant.map_or(model, |d| d.inner);
-    let actuators = [0, 1, 2].map(|i| Actuator {
-        time_constant: lag[i],
-        limit: sat.map(|s| s[i]),
-    });
-    let plant = Plant::with_actuators(plant_device, actuators)?;
-    let config = ControllerConfig {
-        kp: Vector3::repeat(kp),
-        kv: Vector3::repeat(kv),
-        sample_time: dt,
+) -> PyResult<SimulationResult> {
+    let args = SimArgs {
+        controller,
+        dt,
+        initial_error,
+        plant,
+        kp,
+        kv,
+        substeps,
+        actuator_lag,
+        actuator_limit,
+        sensor_noise,
+        seed,
+        speed_limits,
         hinge_rate_limit,
-        speed_limits: limits.map_or([None; 3], |l| l.map(Some)),
-        hinge_feedforward: replanning,
-    };
-    let start = p.maneuver.start + Vector4::from(err);
-    let initial = PlantState::at_rest(start);
-    let replan_cfg = ReplanConfig {
-        period: replan_period,
-        min_remaining: replan_min_remaining,
-        stop_fraction: replan_stop_fraction,
-        theta3_margin: match replan_theta3_margin {
-            Some(m) => finite(py, "replan_theta3_margin", m)?,
-            None => ReplanConfig::default().theta3_margin,
-        },
-    };
-    let sensors = SensorModel {
-        gyro_noise: finite(py, "gyro_noise", gyro_noise)?,
-        gyro_bias: optional3(py, gyro_bias, "gyro_bias")?.unwrap_or([0.0; 3]),
-        speed_resolution: finite(py, "speed_resolution", speed_resolution)?,
-        hinge_resolution: finite(py, "hinge_resolution", hinge_resolution)?,
+        replan_period,
+        replan_min_remaining,
+        replan_stop_fraction,
+        replan_theta3_margin,
+        gyro_noise,
+        gyro_bias,
+        speed_resolution,
+        hinge_resolution,
         attitude,
-        attitude_noise: [noise[0], noise[1], noise[2]],
-        hinge_noise: noise[3],
-        release_error: optional3(py, release_error, "release_error")?.unwrap_or([0.0; 3]),
+        release_error,
     };
-    sensors.validate()?;
-    let plan_copy = p.clone();
-    let work =
-        move || -> crate::error::Result<(Simulation, ReplanStats, Option<Identification>)> {
-            {
-                if kind == ControllerKind::Adaptive {
-                    simulate_adaptive(
-                        &model,
-                        &plan_copy,
-                        &plant,
-                        initial,
-                        config,
-                        &AdaptiveConfig {
-                            replan: ReplanConfig {
-                                theta3_margin: replan_cfg.theta3_margin,
-                                ..AdaptiveConfig::default().replan
-                            },
-                            ..AdaptiveConfig::default()
-                        },
-                        &sensors,
-                        seed,
-                        substeps,
-                    )
-                    .map(|r| {
-                        let found = Identification {
-                            identified: r.identified,
-                            k_error: r.k_error,
-                            trusted_at: r.trusted_at,
-                            time_constants: r.time_constants,
-                        };
-                        (r.simulation, r.replans, Some(found))
-                    })
-                } else if replanning {
-                    simulate_replanning(
-                        &model,
-                        &plan_copy,
-                        &plant,
-                        initial,
-                        config,
-                        &replan_cfg,
-                        substeps,
-                        sensor,
-                    )
-                    .map(|r| (r.simulation, r.replans, None))
-                } else {
-                    let reference = PlanReference {
-                        trajectory: plan_copy.trajectory,
-                        t0: 0.0,
-                    };
-                    let mut ctrl = Controller::new(model, reference, config, 0.0)?;
-                    let options = SimOptions {
-                        t0: 0.0,
-                        duration,
-                        substeps,
-                        sensor,
-                    };
-                    run_simulation(&mut ctrl, &plant, initial, &options)
-                        .map(|s| (s, ReplanStats::default(), None))
-                }
-            }
-        };
-    let outcome = interrupt::run(py, "simulate", work, |_| Ok(()), None)?;
-    let (sim, stats, adaptive) = outcome.map_err(|e| core_error(py, e, None))?;
-    let rec = &sim.record;
-    let n = rec.t.len();
-    let d = PyDict::new(py);
-    d.set_item("t", numpy::PyArray1::from_slice(py, &rec.t))?;
-    d.set_item("posture", rows_to_py(py, Some(n), 4, rows(&rec.posture))?)?;
-    d.set_item(
-        "rotor_speeds",
-        rows_to_py(py, Some(n), 3, rows(&rec.rotor_speeds))?,
-    )?;
-    d.set_item("commands", rows_to_py(py, Some(n), 3, rows(&rec.commands))?)?;
-    d.set_item(
-        "flat_error",
-        rows_to_py(py, Some(n), 3, rows(&rec.flat_error))?,
-    )?;
-    d.set_item("momentum", rows_to_py(py, Some(n), 3, rows(&rec.momentum))?)?;
-    d.set_item(
-        "model_momentum",
-        rows_to_py(py, Some(n), 3, rows(&rec.model_momentum))?,
-    )?;
-    let s = &sim.summary;
-    let last = Vector4::from(rec.posture[n - 1]);
-    let mut final_error = last - p.maneuver.end;
-    final_error[0] -= (final_error[0] / core::f64::consts::TAU).round() * core::f64::consts::TAU;
-    let summary = PyDict::new(py);
-    summary.set_item("controller", controller)?;
-    summary.set_item("t_end", s.t_end)?;
-    summary.set_item(
-        "final_error",
-        (
-            final_error[0],
-            final_error[1],
-            final_error[2],
-            final_error[3],
-        ),
-    )?;
-    summary.set_item("final_flat_error", s.final_flat_error)?;
-    summary.set_item("peak_speeds", s.peak_speeds)?;
-    summary.set_item("theta3_range", (s.theta3_range[0], s.theta3_range[1]))?;
-    let (lo, hi) = p.limits.theta3;
-    summary.set_item(
-        "theta3_within_limits",
-        s.theta3_range[0] >= lo && s.theta3_range[1] <= hi,
-    )?;
-    summary.set_item("time_saturated", s.time_saturated)?;
-    summary.set_item("lambda3_events", s.lambda3_events)?;
-    summary.set_item("peak_momentum", s.peak_momentum)?;
-    summary.set_item("peak_model_momentum", s.peak_model_momentum)?;
-    summary.set_item("replans", stats.times.len())?;
-    summary.set_item("replan_times", stats.times.clone())?;
-    summary.set_item("replan_solve_seconds", stats.solve_seconds.clone())?;
-    summary.set_item(
-        "replan_failures",
-        stats
-            .failures
-            .iter()
-            .map(|(t, m)| (*t, m.clone()))
-            .collect::<Vec<_>>(),
-    )?;
-    summary.set_item(
-        "replan_rejections",
-        stats
-            .rejected
-            .iter()
-            .map(|(t, m)| (*t, m.clone()))
-            .collect::<Vec<_>>(),
-    )?;
-    if let Some(a) = &adaptive {
-        let id = &a.identified;
-        let k_rows =
-            |k: &nalgebra::Matrix3<f64>| [0, 1, 2].map(|i| [k[(i, 0)], k[(i, 1)], k[(i, 2)]]);
-        summary.set_item("identified_k", k_rows(&id.k))?;
-        summary.set_item("true_k", k_rows(&plant_device.kinematics_matrix()))?;
-        summary.set_item("k_error", a.k_error)?;
-        summary.set_item("k_rel_std", id.k_rel_std)?;
-        summary.set_item("rate_rel_std", id.rate_rel_std)?;
-        summary.set_item("trusted_at", a.trusted_at)?;
-        summary.set_item("gyro_bias_estimate", [id.bias[0], id.bias[1], id.bias[2]])?;
-        summary.set_item("gyro_bias_std", id.bias_std)?;
-        summary.set_item("time_constants", a.time_constants)?;
-        summary.set_item("true_time_constants", lag)?;
-    }
-    summary.set_item(
-        "stopped",
-        sim.stopped.map(|st| (st.t, st.error.to_string())),
-    )?;
-    d.set_item("summary", summary)?;
-    match sim.stopped {
-        None => Ok(d),
+    let setup = SimSetup::parse(py, device.inner, &plan.inner, &args)?;
+    let (model, plan_copy) = (device.inner, plan.inner.clone());
+    let work = move || {
+        setup
+            .run(&model, &plan_copy)
+            .map(|outcome| (setup, outcome))
+    };
+    let (setup, outcome) = interrupt::run(py, "simulate", work, |_| Ok(()), None)?
+        .map_err(|e| core_error(py, e, None))?;
+    let result = simulation_result(py, controller, &plan.inner, &setup, &outcome)?;
+    match outcome.0.stopped {
+        None => Ok(result),
         Some(stop) => {
-            let angles = [("initial_error", &err), ("sensor_noise", &noise)];
-            stopped(py, d, stop.t, stop.error, &angles, partial)
+            let angles = [
+                ("initial_error", &setup.initial_error),
+                ("sensor_noise", &setup.noise),
+            ];
+            stopped(py, result, stop.t, stop.error, &angles, partial)
         }
     }
 }
 
-/// A run that stopped at `t` on `error`: `SimulationStoppedError` carrying the records `d`,
+/// A run that stopped at `t` on `error`: `SimulationStoppedError` carrying the run `d`,
 /// or (`partial`) `d` itself with a `FlatfallWarning`. Both say when and why, and name the
 /// angle arguments (`angles`: name and values, rad) that were large enough to have been
 /// meant in degrees.
-fn stopped<'py>(
-    py: Python<'py>,
-    d: Bound<'py, PyDict>,
+fn stopped(
+    py: Python<'_>,
+    d: SimulationResult,
     t: f64,
     error: Error,
     angles: &[(&str, &[f64; 4])],
     partial: bool,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<SimulationResult> {
     let (condition, set) = match error {
         Error::Diverged { .. } => ("diverged", None),
         Error::Singular { set, .. } => ("singular", Some(set.name())),
@@ -433,7 +545,7 @@ fn stopped<'py>(
     exc.setattr("condition", condition)?;
     exc.setattr("set", set)?;
     exc.setattr("cause", error.to_string())?;
-    exc.setattr("result", d)?;
+    exc.setattr("result", Py::new(py, d)?)?;
     Err(err)
 }
 

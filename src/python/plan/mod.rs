@@ -18,6 +18,7 @@ use super::arrays::{count, IntArg};
 use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
+use super::results::{CheckResult, PsiReachResult};
 use crate::device::Device;
 use crate::planner::{self, Limits, Maneuver, Objective, PlanError, PlanOptions, Regularity};
 use crate::trajectory::Family;
@@ -200,19 +201,19 @@ pub(crate) fn replan(
     .map(|inner| PyPlan { inner, device: dev })
 }
 
-/// The feasibility pre-check only: dict of its figures, or InfeasibleError. `regularity`
-/// and `family` as for `plan`; the dict's "regularity" is the one a plan would keep and
+/// The feasibility pre-check only: a `CheckResult` of its figures, or InfeasibleError.
+/// `regularity` and `family` as for `plan`; its `regularity` is the one a plan would keep and
 /// "flat_inverse" is None where the paper's PD could fly such a plan, else why not.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits=None, *, regularity="auto", family="angles"))]
-pub(crate) fn check<'py>(
-    py: Python<'py>,
+pub(crate) fn check(
+    py: Python<'_>,
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
     regularity: &str,
     family: &str,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<CheckResult> {
     let regularity = regularity_of(py, regularity)?;
     let family = family_of(py, family)?;
     // A few evaluations of the model: run inline, without the thread of `run_planner`.
@@ -224,15 +225,7 @@ pub(crate) fn check<'py>(
     let flat = planner::flat_inverse_condition(&device.inner, &maneuver.inner)
         .err()
         .map(|e| e.to_string());
-    let d = PyDict::new(py);
-    d.set_item("regularity", pre.regularity.name())?;
-    d.set_item("flat_inverse", flat)?;
-    d.set_item("d", pre.d)?;
-    d.set_item("f13_dot", pre.f13_dot)?;
-    d.set_item("f13_change", pre.f13_change)?;
-    d.set_item("cos_theta", pre.cos_theta)?;
-    d.set_item("psi_dot", pre.psi_dot)?;
-    Ok(d)
+    Ok(CheckResult::of(&pre, flat))
 }
 
 /// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
@@ -287,16 +280,16 @@ pub(crate) fn min_duration<'py>(
 }
 
 /// Which ψ turns any admissible path of the maneuver makes (planner::psi_reach): a bound
-/// independent of the trajectory family. Dict of its figures (radians), or InfeasibleError
+/// independent of the trajectory family. A `PsiReach` of its figures (radians), or InfeasibleError
 /// from the pre-check.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits=None))]
-pub(crate) fn psi_reach<'py>(
-    py: Python<'py>,
+pub(crate) fn psi_reach(
+    py: Python<'_>,
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
-) -> PyResult<Bound<'py, PyDict>> {
+) -> PyResult<PsiReachResult> {
     let r = run_on(
         py,
         "psi_reach",
@@ -305,16 +298,7 @@ pub(crate) fn psi_reach<'py>(
         limits,
         planner::psi_reach,
     )?;
-    let d = PyDict::new(py);
-    d.set_item("turn", r.turn)?;
-    d.set_item("hinge_share", r.hinge_share)?;
-    d.set_item("needed", r.needed)?;
-    d.set_item("gap", r.gap)?;
-    d.set_item("slack", r.slack)?;
-    d.set_item("reachable", r.reachable())?;
-    d.set_item("theta_needed", r.theta_needed)?;
-    d.set_item("winds", r.winds)?;
-    Ok(d)
+    Ok(PsiReachResult::of(&r))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -1,9 +1,9 @@
-//! `flatfall.Plan`: a planned maneuver, its sampling, accessors, report dict, image export
+//! `flatfall.Plan`: a planned maneuver, its sampling, accessors, typed report, image export
 //! and pickling by its parts.
 
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyTuple};
+use pyo3::types::{PyBytes, PyTuple};
 
 use super::pickle::report_state;
 use super::{family_name, objective_name, PyLimits, PyManeuver};
@@ -13,6 +13,7 @@ use crate::planner::Plan;
 use crate::python::arrays::{read_times, rows_to_py};
 use crate::python::device::PyDevice;
 use crate::python::errors::{core_error, parameter_error};
+use crate::python::results::{PlanReport, Sample};
 
 /// A planned maneuver: exact to evaluate at any time (polynomials and quadrature).
 /// Pickles by its parts (device, maneuver, limits, options, free coefficients and report);
@@ -33,13 +34,13 @@ const SAMPLE_CHUNK: usize = 1 << 14;
 
 #[pymethods]
 impl PyPlan {
-    /// Evaluate at time(s) `t` (s): dict with `t`, `psi`, `theta`, `phi`, `theta3`, `psi_dot`
-    /// (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot), `rotor_speeds` (N, 3) as
-    /// (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
+    /// Evaluate at time(s) `t` (s): a `Sample` of numpy arrays `t`, `psi`, `theta`, `phi`,
+    /// `theta3`, `psi_dot` (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot),
+    /// `rotor_speeds` (N, 3) as (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
     ///
     /// Ctrl-C is checked every [`SAMPLE_CHUNK`] times; a request whose result would not fit
     /// the memory budget raises `TooLargeError` (with the size) before any evaluation.
-    fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Sample> {
         let times = read_times(t, "t", "Plan.sample", SAMPLE_BYTES)?;
         let n = times.len();
         let mut cols: [Vec<f64>; 5] = Default::default();
@@ -86,18 +87,23 @@ impl PyPlan {
                 m.extend_from_slice(v.as_slice());
             }
         }
-        let d = PyDict::new(py);
-        d.set_item("t", PyArray1::from_vec(py, times))?;
-        for (name, c) in ["psi", "theta", "phi", "theta3", "psi_dot"]
-            .iter()
-            .zip(cols)
-        {
-            d.set_item(*name, PyArray1::from_vec(py, c))?;
-        }
-        for (name, m) in ["rates", "rotor_speeds", "y", "yd", "ydd"].iter().zip(mats) {
-            d.set_item(*name, rows_to_py(py, Some(n), 3, m)?)?;
-        }
-        Ok(d)
+        let [psi, theta, phi, theta3, psi_dot] =
+            cols.map(|c| PyArray1::from_vec(py, c).into_any().unbind());
+        let [rates, rotor_speeds, y, yd, ydd] =
+            mats.map(|m| rows_to_py(py, Some(n), 3, m).map(Bound::unbind));
+        Ok(Sample {
+            t: PyArray1::from_vec(py, times).into_any().unbind(),
+            psi,
+            theta,
+            phi,
+            theta3,
+            psi_dot,
+            rates: rates?,
+            rotor_speeds: rotor_speeds?,
+            y: y?,
+            yd: yd?,
+            ydd: ydd?,
+        })
     }
 
     /// Fall time (s).
@@ -143,38 +149,8 @@ impl PyPlan {
 
     /// Solver statistics and the verified figures of the trajectory.
     #[getter]
-    fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let r = &self.inner.report;
-        let d = PyDict::new(py);
-        d.set_item("status", r.status.name())?;
-        d.set_item("family", family_name(self.inner.options.family))?;
-        d.set_item("degree", self.inner.options.degree)?;
-        d.set_item("windings", self.inner.options.windings)?;
-        d.set_item("regularity", r.regularity.name())?;
-        d.set_item("iterations", r.iterations)?;
-        d.set_item("qp_solves", r.qp_solves)?;
-        d.set_item("qp_iterations", r.qp_iterations)?;
-        d.set_item("solve_time", r.solve_seconds)?;
-        d.set_item("qp_time", r.qp_seconds)?;
-        d.set_item("objective", r.objective)?;
-        d.set_item("energy", r.energy)?;
-        d.set_item("peak_speeds", PyTuple::new(py, r.peak_speeds)?)?;
-        d.set_item("peak_accels", PyTuple::new(py, r.peak_accels)?)?;
-        d.set_item("theta3_range", r.theta3_range)?;
-        d.set_item("min_abs_d", r.min_abs_d)?;
-        d.set_item("min_abs_f13_dot", r.min_abs_f13_dot)?;
-        d.set_item("min_abs_cos_theta", r.min_abs_cos_theta)?;
-        d.set_item("psi_dot_ends", r.psi_dot_ends)?;
-        d.set_item("psi_ddot_ends", r.psi_ddot_ends)?;
-        d.set_item("end_error", PyTuple::new(py, r.end_error)?)?;
-        d.set_item("psi_turns", r.psi_turns)?;
-        d.set_item("margin_theta3", r.margin_theta3)?;
-        d.set_item("margin_speed", PyTuple::new(py, r.margin_speed)?)?;
-        d.set_item("margin_accel", PyTuple::new(py, r.margin_accel)?)?;
-        d.set_item("margin_flat", r.margin_flat)?;
-        d.set_item("samples", r.samples)?;
-        d.set_item("verified_points", r.verified_points)?;
-        Ok(d)
+    fn report(&self) -> PlanReport {
+        PlanReport::of(&self.inner, family_name(self.inner.options.family))
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
