@@ -91,9 +91,9 @@ class SlsqpProblem:
             channel_matrices(self.samples, r, k, T) for r, k in ((3, nf), (3, nf), (2, nf + 2))
         ]
         pre = flatfall.check(device, m)
-        self.sign = np.sign(pre["f13_change"])
-        f_end = flat_margin * min(abs(pre["f13_dot"][0]), abs(pre["f13_dot"][1]))
-        f_mid = flat_margin * abs(pre["f13_change"]) / T
+        self.sign = np.sign(pre.f13_change)
+        f_end = flat_margin * min(abs(pre.f13_dot[0]), abs(pre.f13_dot[1]))
+        f_mid = flat_margin * abs(pre.f13_change) / T
         bump = 4 * self.samples * (1 - self.samples)
         self.required = np.maximum(f_end, f_mid * bump * bump)
         self.lo, self.hi = 0.0, np.pi / 2
@@ -174,9 +174,9 @@ def main():
     r = plan.report
     print(
         f"flatfall.plan: median {t_ff * 1e3:.2f} ms over 20 solves; "
-        f"{r['iterations']} SCP iterations, "
-        f"{r['qp_solves']} QPs, {r['qp_iterations']} Clarabel iterations, "
-        f"{r['qp_time'] / r['qp_solves'] * 1e3:.3f} ms per QP; energy {r['energy']:.6e}"
+        f"{r.iterations} SCP iterations, "
+        f"{r.qp_solves} QPs, {r.qp_iterations} Clarabel iterations, "
+        f"{r.qp_time / r.qp_solves * 1e3:.3f} ms per QP; energy {r.energy:.6e}"
     )
     prob = SlsqpProblem(device, m)
     t_sq, res = median_time(prob.solve, 3)

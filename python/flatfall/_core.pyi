@@ -62,8 +62,8 @@ class SimulationStoppedError(FlatfallError):
     ``"flat_map"``), else None."""
     cause: ClassVar[str | None]
     """The core's message: the quantity and the bound it broke."""
-    result: ClassVar[dict[str, Any] | None]
-    """The records up to the stop: the dict :func:`simulate` returns."""
+    result: ClassVar[Simulation | None]
+    """The records up to the stop: the :class:`Simulation` :func:`simulate` returns."""
 
 class TooLargeError(FlatfallError, MemoryError):
     """A request whose result would not fit the memory budget (the smaller of 16 GB and half
@@ -88,7 +88,7 @@ class Box:
     """A solid box: mass (kg), edge lengths ``size`` along x0, y0, z0 (m) and centre of mass
     ``com`` in F0 (m). Inertia about its centre diag(m(ly²+lz²), m(lx²+lz²), m(lx²+ly²))/12."""
 
-    def __init__(self, mass: float, size: _Vec3, com: _Vec3 = (0.0, 0.0, 0.0)) -> None:
+    def __init__(self, mass: float, size: _Vec3, com: _Vec3 | None = None) -> None:
         """Raises ParameterError on a non-positive or non-finite mass or size."""
     @property
     def mass(self) -> float:
@@ -110,7 +110,7 @@ class Cylinder:
     m(3r² + L²)/12."""
 
     def __init__(
-        self, mass: float, length: float, radius: float, com: _Vec3 = (0.0, 0.0, 0.0)
+        self, mass: float, length: float, radius: float, com: _Vec3 | None = None
     ) -> None:
         """Raises ParameterError on a non-positive or non-finite mass, length or radius."""
     @property
@@ -135,7 +135,7 @@ class Inertia:
     positive definite, triangle inequality; axisymmetric about the spin axis for the spinning
     slots) when the body is assembled into a Device."""
 
-    def __init__(self, mass: float, tensor: _Mat3, com: _Vec3 = (0.0, 0.0, 0.0)) -> None:
+    def __init__(self, mass: float, tensor: _Mat3, com: _Vec3 | None = None) -> None:
         """Raises ParameterError on a non-positive mass or a non-finite number."""
     @property
     def mass(self) -> float:
@@ -439,18 +439,274 @@ class Limits:
     def __eq__(self, other: object) -> bool: ...
     __hash__: ClassVar[None]  # type: ignore[assignment]
 
-class _Sample(TypedDict):
-    t: _F64Array
-    psi: _F64Array
-    theta: _F64Array
-    phi: _F64Array
-    theta3: _F64Array
-    psi_dot: _F64Array
-    rates: _F64Array
-    rotor_speeds: _F64Array
-    y: _F64Array
-    yd: _F64Array
-    ydd: _F64Array
+class PlanReport:
+    """A plan's report (``Plan.report``): how the solve went and the figures of the trajectory
+    verified on the dense grid (radians, SI units)."""
+
+    def __init__(
+        self,
+        *,
+        status: str,
+        family: str,
+        degree: int,
+        windings: int,
+        regularity: str,
+        iterations: int,
+        qp_solves: int,
+        qp_iterations: int,
+        solve_time: float,
+        qp_time: float,
+        objective: float,
+        energy: float,
+        peak_speeds: tuple[float, float, float],
+        peak_accels: tuple[float, float, float],
+        theta3_range: tuple[float, float],
+        min_abs_d: float,
+        min_abs_f13_dot: float,
+        min_abs_cos_theta: float,
+        psi_dot_ends: tuple[float, float],
+        psi_ddot_ends: tuple[float, float],
+        end_error: tuple[float, float, float, float],
+        psi_turns: int,
+        margin_theta3: tuple[float, float],
+        margin_speed: tuple[float, float, float],
+        margin_accel: tuple[float, float, float],
+        margin_flat: float,
+        samples: int,
+        verified_points: int,
+    ) -> None: ...
+    @property
+    def status(self) -> str:
+        """How the solve ended: "solved", "feasible" (replans, plans stopped at feasibility) or
+        "feasible_iteration_limit" (the name of the planner's PlanStatus)."""
+    @property
+    def family(self) -> str:
+        """The trajectory family that planned it: "angles", "flat_outputs" or "sphere"."""
+    @property
+    def degree(self) -> int:
+        """Polynomial degree of the free part per channel."""
+    @property
+    def windings(self) -> int:
+        """Extra turns of the sphere family's azimuth (0 in the other families)."""
+    @property
+    def regularity(self) -> str:
+        """The regularity the plan keeps: "flat_inverse" or "d_sign"."""
+    @property
+    def iterations(self) -> int:
+        """SCP iterations."""
+    @property
+    def qp_solves(self) -> int:
+        """QPs solved."""
+    @property
+    def qp_iterations(self) -> int:
+        """Interior-point iterations over all QPs."""
+    @property
+    def solve_time(self) -> float:
+        """Wall-clock time of the solve (s)."""
+    @property
+    def qp_time(self) -> float:
+        """Wall-clock time in the QP solver (s)."""
+    @property
+    def objective(self) -> float:
+        """The objective's value."""
+    @property
+    def energy(self) -> float:
+        """∫ Σ θ̇ᵢ² dt (rad²/s)."""
+    @property
+    def peak_speeds(self) -> tuple[float, float, float]:
+        """max |θ̇1|, |θ̇2|, |θ̇3| (rad/s)."""
+    @property
+    def peak_accels(self) -> tuple[float, float, float]:
+        """max |θ̈1|, |θ̈2|, |θ̈3| (rad/s²)."""
+    @property
+    def theta3_range(self) -> tuple[float, float]:
+        """(min, max) of θ3 (rad)."""
+    @property
+    def min_abs_d(self) -> float:
+        """Smallest |D|/|A n|."""
+    @property
+    def min_abs_f13_dot(self) -> float:
+        """Smallest |ḟ13| (1/s)."""
+    @property
+    def min_abs_cos_theta(self) -> float:
+        """Smallest |cos θ|."""
+    @property
+    def psi_dot_ends(self) -> tuple[float, float]:
+        """ψ̇ at t0 and tf (rad/s)."""
+    @property
+    def psi_ddot_ends(self) -> tuple[float, float]:
+        """ψ̈ at t0 and tf (rad/s²)."""
+    @property
+    def end_error(self) -> tuple[float, float, float, float]:
+        """Posture at tf minus the maneuver's end posture (ψ, θ, φ, θ3; rad, ψ modulo 2π)."""
+    @property
+    def psi_turns(self) -> int:
+        """Whole turns of ψ between the plan's ψ(tf) and the maneuver's ψf."""
+    @property
+    def margin_theta3(self) -> tuple[float, float]:
+        """Worst margins of θ3 to its range: θ3 − lo, hi − θ3 (rad; positive = within)."""
+    @property
+    def margin_speed(self) -> tuple[float, float, float]:
+        """Worst limit − |speed| per actuator (rad/s; inf where unlimited)."""
+    @property
+    def margin_accel(self) -> tuple[float, float, float]:
+        """Worst limit − |acceleration| per actuator (rad/s²; inf where unlimited)."""
+    @property
+    def margin_flat(self) -> float:
+        """Worst |ḟ13| − required (1/s)."""
+    @property
+    def samples(self) -> int:
+        """Collocation samples of the solve."""
+    @property
+    def verified_points(self) -> int:
+        """Points of the verification grid."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class Sample:
+    """A plan evaluated at N times (``Plan.sample``): numpy arrays, one row per time (rad, s)."""
+
+    def __init__(
+        self,
+        *,
+        t: _F64Array,
+        psi: _F64Array,
+        theta: _F64Array,
+        phi: _F64Array,
+        theta3: _F64Array,
+        psi_dot: _F64Array,
+        rates: _F64Array,
+        rotor_speeds: _F64Array,
+        y: _F64Array,
+        yd: _F64Array,
+        ydd: _F64Array,
+    ) -> None: ...
+    @property
+    def t(self) -> _F64Array:
+        """The times (s), shape (N,)."""
+    @property
+    def psi(self) -> _F64Array:
+        """ψ, shape (N,)."""
+    @property
+    def theta(self) -> _F64Array:
+        """θ, shape (N,)."""
+    @property
+    def phi(self) -> _F64Array:
+        """φ, shape (N,)."""
+    @property
+    def theta3(self) -> _F64Array:
+        """θ3, shape (N,)."""
+    @property
+    def psi_dot(self) -> _F64Array:
+        """ψ̇ (rad/s), shape (N,)."""
+    @property
+    def rates(self) -> _F64Array:
+        """(θ̇, φ̇, θ̇3) (rad/s), shape (N, 3)."""
+    @property
+    def rotor_speeds(self) -> _F64Array:
+        """(θ̇1, θ̇2, θ̇3) (rad/s), shape (N, 3)."""
+    @property
+    def y(self) -> _F64Array:
+        """The flat outputs y of eq. (11), shape (N, 3)."""
+    @property
+    def yd(self) -> _F64Array:
+        """ẏ, shape (N, 3)."""
+    @property
+    def ydd(self) -> _F64Array:
+        """ÿ, shape (N, 3)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class CheckResult:
+    """The feasibility pre-check of a maneuver (``flatfall.check``): the figures at the ends."""
+
+    def __init__(
+        self,
+        *,
+        regularity: str,
+        flat_inverse: str | None,
+        d: tuple[float, float],
+        f13_dot: tuple[float, float],
+        f13_change: float,
+        cos_theta: tuple[float, float],
+        psi_dot: tuple[float, float],
+    ) -> None: ...
+    @property
+    def regularity(self) -> str:
+        """The regularity a plan would keep: "flat_inverse" or "d_sign"."""
+    @property
+    def flat_inverse(self) -> str | None:
+        """None where the paper's PD could fly such a plan, else why not."""
+    @property
+    def d(self) -> tuple[float, float]:
+        """D/|A n| at the start and end postures."""
+    @property
+    def f13_dot(self) -> tuple[float, float]:
+        """ḟ13 at t0 and tf (1/s)."""
+    @property
+    def f13_change(self) -> float:
+        """f13(q_f) − f13(q_0)."""
+    @property
+    def cos_theta(self) -> tuple[float, float]:
+        """cos θ at the start and end postures."""
+    @property
+    def psi_dot(self) -> tuple[float, float]:
+        """ψ̇ at t0 and tf from eq. (7) (rad/s)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class PsiReach:
+    """Which ψ turns any admissible path of a maneuver makes (``flatfall.psi_reach``), a bound
+    independent of the trajectory family (rad)."""
+
+    def __init__(
+        self,
+        *,
+        turn: tuple[float, float],
+        hinge_share: tuple[float, float],
+        needed: float,
+        gap: float,
+        slack: float,
+        reachable: bool,
+        theta_needed: float | None,
+        winds: bool,
+    ) -> None: ...
+    @property
+    def turn(self) -> tuple[float, float]:
+        """Smallest and largest ψ(tf) − ψ(t0) over paths with D monotone, |θ| ≤ 90° − euler margin
+        and θ3 in range; (-inf, inf) when a level circle of D can be wound around."""
+    @property
+    def hinge_share(self) -> tuple[float, float]:
+        """θ3's part of ``turn``: the range of ∫ f13 dθ3."""
+    @property
+    def needed(self) -> float:
+        """ψf − ψ0 as given (any multiple of 2π may be added to it)."""
+    @property
+    def gap(self) -> float:
+        """Distance from the nearest ψf − ψ0 + 2πk to ``turn`` (0 if one lies inside)."""
+    @property
+    def slack(self) -> float:
+        """The bound's allowance: the turn is unreachable when ``gap`` exceeds it."""
+    @property
+    def reachable(self) -> bool:
+        """Whether some ψf − ψ0 + 2πk may be reachable (``gap`` <= ``slack``)."""
+    @property
+    def theta_needed(self) -> float | None:
+        """The |θ| every landing path reaches somewhere, or None when the turn lies outside the
+        computed range."""
+    @property
+    def winds(self) -> bool:
+        """Whether landing takes a tumble around a level circle of D."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
 
 class Plan:
     """A planned maneuver, exact to evaluate at any time (polynomials and quadrature).
@@ -459,9 +715,9 @@ class Plan:
     unpickling rebuilds the same trajectory without solving, so a restored plan samples
     bit for bit like the original."""
 
-    def sample(self, t: float | npt.ArrayLike) -> _Sample:
-        """Evaluate at time(s) ``t`` (s, within [0, duration]): (N,) angles and ψ̇, (N, 3)
-        rates, rotor speeds (θ̇1, θ̇2, θ̇3) and flat outputs y, ẏ, ÿ. Ctrl-C is checked
+    def sample(self, t: float | npt.ArrayLike) -> Sample:
+        """Evaluate at time(s) ``t`` (s, within [0, duration]): a :class:`Sample` of (N,) angles
+        and ψ̇, (N, 3) rates, rotor speeds (θ̇1, θ̇2, θ̇3) and flat outputs y, ẏ, ÿ. Ctrl-C is checked
         every 16384 times; a result beyond the memory budget (176 bytes per time) raises
         :class:`TooLargeError` before any evaluation."""
     @property
@@ -480,7 +736,7 @@ class Plan:
     def coefficients(self) -> _F64Array:
         """The free coefficients (decision variables), for warm starts."""
     @property
-    def report(self) -> dict[str, Any]:
+    def report(self) -> PlanReport:
         """Solver statistics (status, iterations, QPs, times) and the verified figures
         (peak speeds, θ3 range, min |D|, min |ḟ13|, ψ̇ and ψ̈ at the ends, end error,
         worst margins)."""
@@ -546,7 +802,7 @@ def check(
     *,
     regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
     family: Literal["angles", "flat_outputs", "sphere"] = "angles",
-) -> dict[str, Any]:
+) -> CheckResult:
     """The feasibility pre-check only: D at the ends, ḟ13 at the ends and the change of
     f13, cos θ, ψ̇ at the ends, the ``regularity`` a plan would keep and ``flat_inverse``
     (None, or why the paper's PD could not fly such a plan); raises InfeasibleError naming
@@ -576,7 +832,7 @@ def min_duration(
     """``speed_limit_analysis`` plus ``plan``: the verified plan at the minimum duration
     with the maneuver's own boundary rates."""
 
-def psi_reach(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> dict[str, Any]:
+def psi_reach(device: Device, maneuver: Maneuver, limits: Limits | None = None) -> PsiReach:
     """Which ψ turns any admissible path makes, independent of the trajectory family (rad):
     ``turn`` (lo, hi) over paths with D monotone, |θ| ≤ 90° − euler margin and θ3 in range
     ((-inf, inf) when a level circle of D can be wound around), ``hinge_share`` (θ3's part),
@@ -584,6 +840,187 @@ def psi_reach(device: Device, maneuver: Maneuver, limits: Limits | None = None) 
     (the bound's allowance), ``reachable``, ``theta_needed`` (the |θ| every landing path
     reaches, or None) and ``winds`` (landing takes a tumble around a level circle of D).
     InfeasibleError from the pre-check."""
+
+class Simulation:
+    """A closed-loop run (``flatfall.simulate``): numpy arrays, one row per sample of the controller
+    (rad, rad/s, s), and the run's summary."""
+
+    def __init__(
+        self,
+        *,
+        t: _F64Array,
+        posture: _F64Array,
+        rotor_speeds: _F64Array,
+        commands: _F64Array,
+        flat_error: _F64Array,
+        momentum: _F64Array,
+        model_momentum: _F64Array,
+        summary: SimulationSummary,
+    ) -> None: ...
+    @property
+    def t(self) -> _F64Array:
+        """Sample times (s), shape (N,)."""
+    @property
+    def posture(self) -> _F64Array:
+        """Plant posture (ψ, θ, φ, θ3), shape (N, 4)."""
+    @property
+    def rotor_speeds(self) -> _F64Array:
+        """Delivered rotor speeds (θ̇1, θ̇2, θ̇3), shape (N, 3)."""
+    @property
+    def commands(self) -> _F64Array:
+        """Commanded rotor speeds, shape (N, 3)."""
+    @property
+    def flat_error(self) -> _F64Array:
+        """Flat-output error y − y_ref, shape (N, 3)."""
+    @property
+    def momentum(self) -> _F64Array:
+        """Angular momentum H of the plant's device, shape (N, 3)."""
+    @property
+    def model_momentum(self) -> _F64Array:
+        """H of the controller's device on the plant's motion (mismatch), shape (N, 3)."""
+    @property
+    def summary(self) -> SimulationSummary:
+        """The run's figures."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class SimulationSummary:
+    """The figures of a closed-loop run (``Simulation.summary``; rad, rad/s, s)."""
+
+    def __init__(
+        self,
+        *,
+        controller: str,
+        t_end: float,
+        final_error: tuple[float, float, float, float],
+        final_flat_error: list[float],
+        peak_speeds: list[float],
+        theta3_range: tuple[float, float],
+        theta3_within_limits: bool,
+        time_saturated: float,
+        lambda3_events: int,
+        peak_momentum: float,
+        peak_model_momentum: float,
+        replans: int,
+        replan_times: list[float],
+        replan_solve_seconds: list[float],
+        replan_failures: list[tuple[float, str]],
+        replan_rejections: list[tuple[float, str]],
+        identification: Identification | None,
+        stopped: tuple[float, str] | None,
+    ) -> None: ...
+    @property
+    def controller(self) -> str:
+        """The controller flown: "pd", "replan" or "adaptive"."""
+    @property
+    def t_end(self) -> float:
+        """Final time reached (s)."""
+    @property
+    def final_error(self) -> tuple[float, float, float, float]:
+        """Last posture minus the maneuver's end posture (ψ wrapped to (−π, π])."""
+    @property
+    def final_flat_error(self) -> list[float]:
+        """Flat-output error at ``t_end``."""
+    @property
+    def peak_speeds(self) -> list[float]:
+        """max |delivered speed| per actuator (rad/s)."""
+    @property
+    def theta3_range(self) -> tuple[float, float]:
+        """(min, max) of θ3."""
+    @property
+    def theta3_within_limits(self) -> bool:
+        """Whether θ3 stayed within the plan's θ3 limits."""
+    @property
+    def time_saturated(self) -> float:
+        """Time with the commands scaled by the saturation policy (s)."""
+    @property
+    def lambda3_events(self) -> int:
+        """Samples at which the λ3 policy acted."""
+    @property
+    def peak_momentum(self) -> float:
+        """max ‖H‖/‖A ω0‖ with the plant's device."""
+    @property
+    def peak_model_momentum(self) -> float:
+        """max ‖H‖/‖A ω0‖ with the controller's device on the plant's motion."""
+    @property
+    def replans(self) -> int:
+        """Successful replans."""
+    @property
+    def replan_times(self) -> list[float]:
+        """Times of the successful replans (s)."""
+    @property
+    def replan_solve_seconds(self) -> list[float]:
+        """Wall-clock seconds of each successful replan."""
+    @property
+    def replan_failures(self) -> list[tuple[float, str]]:
+        """Failed replans: (time, reason)."""
+    @property
+    def replan_rejections(self) -> list[tuple[float, str]]:
+        """Replans planned but not flown (the adaptive loop's growth test): (time, reason)."""
+    @property
+    def identification(self) -> Identification | None:
+        """What the adaptive loop identified (None for the other loops)."""
+    @property
+    def stopped(self) -> tuple[float, str] | None:
+        """(time, reason) of a run that stopped early (with ``partial=True``), else None."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+class Identification:
+    """What the adaptive loop identified in flight (``SimulationSummary.identification``)."""
+
+    def __init__(
+        self,
+        *,
+        identified_k: list[list[float]],
+        true_k: list[list[float]],
+        k_error: float,
+        k_rel_std: list[float],
+        rate_rel_std: float,
+        trusted_at: float | None,
+        gyro_bias_estimate: list[float],
+        gyro_bias_std: float,
+        time_constants: list[float],
+        true_time_constants: list[float],
+    ) -> None: ...
+    @property
+    def identified_k(self) -> list[list[float]]:
+        """The identified K = A⁻¹B (rows)."""
+    @property
+    def true_k(self) -> list[list[float]]:
+        """The plant's K (rows)."""
+    @property
+    def k_error(self) -> float:
+        """|K_identified − K| / |K| at the end."""
+    @property
+    def k_rel_std(self) -> list[float]:
+        """1σ of each column of K's entries, relative to the nominal column's size."""
+    @property
+    def rate_rel_std(self) -> float:
+        """1σ of the body rates K predicts, relative to their size."""
+    @property
+    def trusted_at(self) -> float | None:
+        """When the identification was first trusted (s), or None."""
+    @property
+    def gyro_bias_estimate(self) -> list[float]:
+        """The gyro bias estimate (rad/s)."""
+    @property
+    def gyro_bias_std(self) -> float:
+        """1σ of each bias component (rad/s)."""
+    @property
+    def time_constants(self) -> list[float]:
+        """The identified actuator time constants (s)."""
+    @property
+    def true_time_constants(self) -> list[float]:
+        """The plant's actuator time constants (s)."""
+    def to_dict(self) -> dict[str, Any]:
+        """The result as a dict of its attributes (nested results as dicts too)."""
+    def __eq__(self, other: object) -> bool: ...
+    __hash__: ClassVar[None]  # type: ignore[assignment]
 
 def simulate(
     device: Device,
@@ -613,7 +1050,7 @@ def simulate(
     attitude: Literal["direct", "gyro"] = "direct",
     release_error: float | Sequence[float] | None = None,
     partial: bool = False,
-) -> dict[str, Any]:
+) -> Simulation:
     """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).
 
     ``"adaptive"``: replanning with the kinematics K = A⁻¹B identified in flight from the
@@ -621,24 +1058,26 @@ def simulate(
     rad/s, ``hinge_resolution`` rad), the actuator lag identified and led, θ3 fed back; the
     attitude ``"direct"`` (measured with ``sensor_noise``, filtered with the gyro) or
     ``"gyro"`` (integrated from the release attitude off by ``release_error`` rad). Its
-    summary adds ``identified_k``, ``true_k``, ``k_error``, ``k_rel_std``,
-    ``rate_rel_std``, ``trusted_at``, ``gyro_bias_estimate``, ``gyro_bias_std``,
-    ``time_constants`` and ``true_time_constants``.
+    summary's ``identification`` (an :class:`Identification`; None for the other loops)
+    holds ``identified_k``, ``true_k``, ``k_error``, ``k_rel_std``, ``rate_rel_std``,
+    ``trusted_at``, ``gyro_bias_estimate``, ``gyro_bias_std``, ``time_constants`` and
+    ``true_time_constants``.
 
     ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
     plan's hinge rate, and replanning from the measured state every ``replan_period`` s
     while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left,
     keeping θ3 ``replan_theta3_margin`` (rad, default 0.5°) inside its range.
-    Returns numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``, ``commands``,
-    ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a ``summary`` dict (final
-    error per angle, peak speeds, θ3 range, time in saturation, λ3 events, replans).
+    Returns a :class:`Simulation`: numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``,
+    ``commands``, ``flat_error``, ``momentum``, ``model_momentum`` (N, 3) and a
+    :class:`SimulationSummary` ``summary`` (final error per angle, peak speeds, θ3 range,
+    time in saturation, λ3 events, replans).
 
     Every array is finite. A run that fails after its first sample (a singular set reached
     or crossed, a diverging loop: more than 1 rad of base rotation in one plant step, or a
     command that overflows) ends at the last good sample and raises
     :class:`SimulationStoppedError` (time, cause, and the records up to the stop as
     ``result``); with ``partial=True`` those records are returned with a
-    :class:`FlatfallWarning` and ``summary["stopped"]`` is ``(t, reason)``. A failure at the
+    :class:`FlatfallWarning` and ``summary.stopped`` is ``(t, reason)``. A failure at the
     first sample raises its own error. At most 1e6 samples per run; ``kp``, ``kv`` in
     (0, 1e9]; ``initial_error`` within ±π per angle (beyond, it looks like degrees and is a
     :class:`ParameterError`); ``replan_period`` >= ``dt``. Ctrl-C is checked every 50 ms."""

@@ -32,14 +32,14 @@ names with ``from flatfall.animate import frame_geometry``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from flatfall._core import Box, Cylinder, Device, ParameterError, Plan
+from flatfall._core import Box, Cylinder, Device, ParameterError, Plan, Simulation
 
 DEFAULT_FRAMES = 48
 """Frames of a GIF by default."""
@@ -286,25 +286,26 @@ def _check_count(name: str, n: Any, lo: int, hi: int) -> int:
     return int(n)
 
 
-def _run_arrays(result: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _run_arrays(result: Simulation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """t, posture (N, 4) and rotor speeds (N, 3) of a :func:`flatfall.simulate` result."""
-    missing = [k for k in ("t", "posture", "rotor_speeds") if k not in result]
+    missing = [k for k in ("t", "posture", "rotor_speeds") if not hasattr(result, k)]
     if missing:
         raise ParameterError(
-            f"result must be what flatfall.simulate returns; it has no {', '.join(missing)}"
+            "result must be a flatfall.Simulation (what flatfall.simulate returns); it has no "
+            + ", ".join(missing)
         )
-    t = np.asarray(result["t"], dtype=float)
-    q = np.asarray(result["posture"], dtype=float)
-    w = np.asarray(result["rotor_speeds"], dtype=float)
+    t = np.asarray(result.t, dtype=float)
+    q = np.asarray(result.posture, dtype=float)
+    w = np.asarray(result.rotor_speeds, dtype=float)
     if t.ndim != 1 or t.size < 2 or q.shape != (t.size, 4) or w.shape != (t.size, 3):
         raise ParameterError(
             f"result has t {t.shape}, posture {q.shape}, rotor_speeds {w.shape}; "
             "expected (N,), (N, 4), (N, 3) with N >= 2"
         )
     if not (np.all(np.isfinite(t)) and np.all(np.diff(t) > 0)):
-        raise ParameterError("result['t'] must be finite and increasing")
+        raise ParameterError("result.t must be finite and increasing")
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(w))):
-        raise ParameterError("result['posture'] and result['rotor_speeds'] must be finite")
+        raise ParameterError("result.posture and result.rotor_speeds must be finite")
     return t, q, w
 
 
@@ -315,10 +316,11 @@ def _integrated(t: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def frame_geometry(
-    plan: Plan, count: int = DEFAULT_FRAMES, *, result: Mapping[str, Any] | None = None
+    plan: Plan, count: int = DEFAULT_FRAMES, *, result: Simulation | None = None
 ) -> tuple[Frame, ...]:
     """The geometry of ``count`` frames evenly spaced in time over the plan (``result=None``)
-    or over a closed-loop run of it (the dict :func:`flatfall.simulate` returns; a run that
+    or over a closed-loop run of it (the :class:`flatfall.Simulation` that
+    :func:`flatfall.simulate` returns; a run that
     stopped early is drawn up to its stop). The plan gives the device, the drop height and
     the target. Plan frames take the posture from ``plan.sample`` at the frame times; run
     frames interpolate the run's records linearly. θ1, θ2: the trapezoidal integral of the
@@ -335,10 +337,10 @@ def frame_geometry(
     if result is None:
         times = np.linspace(0.0, tf, count)
         s = plan.sample(times)
-        posture = np.column_stack([s["psi"], s["theta"], s["phi"], s["theta3"]])
-        speeds = np.asarray(s["rotor_speeds"], dtype=float)
+        posture = np.column_stack([s.psi, s.theta, s.phi, s.theta3])
+        speeds = np.asarray(s.rotor_speeds, dtype=float)
         grid = np.linspace(0.0, tf, min(max(2, math.ceil(tf / 2e-4)), SPIN_STEPS) + 1)
-        dense = plan.sample(grid)["rotor_speeds"][:, :2]
+        dense = plan.sample(grid).rotor_speeds[:, :2]
         spun = _integrated(grid, dense)
     else:
         t, q, w = _run_arrays(result)
@@ -485,7 +487,7 @@ def _caption(f: Frame, tf: float) -> str:
     )
 
 
-def _source(result: Mapping[str, Any] | None) -> str:
+def _source(result: Simulation | None) -> str:
     return "plan (nominal)" if result is None else "closed loop"
 
 
@@ -493,7 +495,7 @@ def animate(
     plan: Plan,
     path: str | Path,
     *,
-    result: Mapping[str, Any] | None = None,
+    result: Simulation | None = None,
     frames: int = DEFAULT_FRAMES,
     fps: float = DEFAULT_FPS,
     dpi: int = 72,
@@ -548,7 +550,7 @@ def animate_strip(
     plan: Plan,
     path: str | Path,
     *,
-    result: Mapping[str, Any] | None = None,
+    result: Simulation | None = None,
     panels: int = STRIP_PANELS,
     dpi: int = 90,
 ) -> Path:

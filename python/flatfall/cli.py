@@ -50,7 +50,13 @@ from flatfall import _core
 from flatfall._core import FlatfallWarning, ParameterError, TooLargeError
 from flatfall.animate import DEFAULT_FPS, DEFAULT_FRAMES, MAX_FRAMES, animate, animate_strip
 from flatfall.atlas import atlas_result, heat_maps
-from flatfall.montecarlo import DEFAULT_DISPERSIONS, MAX_RUNS, PRESETS, monte_carlo
+from flatfall.montecarlo import (
+    DEFAULT_DISPERSIONS,
+    MAX_RUNS,
+    PRESETS,
+    MonteCarloResult,
+    monte_carlo,
+)
 from flatfall.outputs import (
     check_json,
     deg,
@@ -191,21 +197,21 @@ def _plan(sc: Scenario) -> _core.Plan:
 def _check_text(sc: Scenario) -> str:
     opts = {k: v for k, v in sc.planner.items() if k in ("regularity", "family")}
     pre = _core.check(sc.device, sc.maneuver, sc.limits, **opts)
-    if pre["regularity"] == "flat_inverse":
+    if pre.regularity == "flat_inverse":
         flat = (
-            f"f13_dot = {pre['f13_dot'][0]:.4e} and {pre['f13_dot'][1]:.4e} 1/s share the sign "
-            f"of the change of f13 ({pre['f13_change']:.4e}), so the paper's PD can fly the plan"
+            f"f13_dot = {pre.f13_dot[0]:.4e} and {pre.f13_dot[1]:.4e} 1/s share the sign "
+            f"of the change of f13 ({pre.f13_change:.4e}), so the paper's PD can fly the plan"
         )
     else:
         flat = (
             "the plan keeps D of one sign (regularity d_sign) and is flown by the replanning "
-            f"controller; the paper's PD cannot fly it: {pre['flat_inverse']}"
+            f"controller; the paper's PD cannot fly it: {pre.flat_inverse}"
         )
     return (
-        f"{sc.name}: the pre-check passes. D/|A n| = {pre['d'][0]:.4f} at the start and "
-        f"{pre['d'][1]:.4f} at the end (one sign); {flat}; cos(theta) = "
-        f"{pre['cos_theta'][0]:.4f}, {pre['cos_theta'][1]:.4f}; psi_dot at the ends (eq. 7) = "
-        f"{pre['psi_dot'][0]:.4e}, {pre['psi_dot'][1]:.4e} rad/s."
+        f"{sc.name}: the pre-check passes. D/|A n| = {pre.d[0]:.4f} at the start and "
+        f"{pre.d[1]:.4f} at the end (one sign); {flat}; cos(theta) = "
+        f"{pre.cos_theta[0]:.4f}, {pre.cos_theta[1]:.4f}; psi_dot at the ends (eq. 7) = "
+        f"{pre.psi_dot[0]:.4e}, {pre.psi_dot[1]:.4e} rad/s."
     )
 
 
@@ -273,36 +279,36 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
     p = r["plan"].report
     print(
         f"confirmed by a plan at {r['min_duration']:.4f} s: peaks "
-        f"{p['peak_speeds'][0]:.3f}, {p['peak_speeds'][1]:.3f}, {p['peak_speeds'][2]:.3f} rad/s"
+        f"{p.peak_speeds[0]:.3f}, {p.peak_speeds[1]:.3f}, {p.peak_speeds[2]:.3f} rad/s"
     )
     return EXIT_OK
 
 
 def _reach_text(sc: Scenario) -> tuple[bool, str]:
     r = _core.psi_reach(sc.device, sc.maneuver, sc.limits)
-    lo, hi = r["turn"]
+    lo, hi = r.turn
     span = (
         "any turn (a level circle of D lies wholly within the Euler bound and can be wound around)"
         if math.isinf(lo)
         else f"{_deg(lo):.3f} to {_deg(hi):.3f} deg"
     )
     text = (
-        f"{sc.name}: psi_f - psi_0 = {_deg(r['needed']):.3f} deg (modulo 360); admissible paths "
+        f"{sc.name}: psi_f - psi_0 = {_deg(r.needed):.3f} deg (modulo 360); admissible paths "
         f"(D monotone, |theta| within the Euler bound, theta3 in range) turn psi by {span}; "
-        f"theta3's share {_deg(r['hinge_share'][0]):.4f} to {_deg(r['hinge_share'][1]):.4f} deg."
+        f"theta3's share {_deg(r.hinge_share[0]):.4f} to {_deg(r.hinge_share[1]):.4f} deg."
     )
-    if r["theta_needed"] is not None:
-        how = " and go round a level circle of D (a tumble)" if r["winds"] else ""
+    if r.theta_needed is not None:
+        how = " and go round a level circle of D (a tumble)" if r.winds else ""
         text += (
             f" Every path that lands at psi_f reaches |theta| >= "
-            f"{_deg(r['theta_needed']):.1f} deg{how}."
+            f"{_deg(r.theta_needed):.1f} deg{how}."
         )
     else:
         text += (
-            f" The nearest turn that lands at psi_f lies {_deg(r['gap']):.3f} deg outside the "
-            f"range (the bound's allowance is {_deg(r['slack']):.3f} deg)."
+            f" The nearest turn that lands at psi_f lies {_deg(r.gap):.3f} deg outside the "
+            f"range (the bound's allowance is {_deg(r.slack):.3f} deg)."
         )
-    return r["reachable"], text
+    return r.reachable, text
 
 
 def cmd_reach(args: argparse.Namespace) -> int:
@@ -328,7 +334,7 @@ def _pd_refusal(sc: Scenario, plan: _core.Plan) -> str:
     return "the plan keeps D of one sign only"
 
 
-def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> dict[str, Any]:
+def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> _core.Simulation:
     """One closed-loop run of the scenario; a run that stops early is kept (partial records)
     and its stop is printed as a note."""
     with warnings.catch_warnings(record=True) as caught:
@@ -346,11 +352,13 @@ def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> dict[str, Any]:
         )
     for w in caught:
         _console.note(f"note: {spec.controller}: {w.message}")
-    _console.detail(f"simulated {spec.controller}: {len(r['t'])} samples")
+    _console.detail(f"simulated {spec.controller}: {len(r.t)} samples")
     return r
 
 
-def _run_report(sc: Scenario, plan: _core.Plan, runs: dict[str, Any]) -> dict[str, Any]:
+def _run_report(
+    sc: Scenario, plan: _core.Plan, runs: dict[str, _core.Simulation]
+) -> dict[str, Any]:
     """report.json: every key with its unit (see flatfall.outputs)."""
     m = sc.maneuver
     return {
@@ -373,25 +381,27 @@ def _run_report(sc: Scenario, plan: _core.Plan, runs: dict[str, Any]) -> dict[st
         },
         "check": check_json(_core.check(sc.device, sc.maneuver, sc.limits)),
         "plan": plan_json(plan.report),
-        "simulations": {name: summary_json(r["summary"]) for name, r in runs.items()},
+        "simulations": {name: summary_json(r.summary) for name, r in runs.items()},
     }
 
 
-def _speed_notes(sc: Scenario, rep: dict[str, Any], runs: dict[str, Any]) -> list[str]:
+def _speed_notes(
+    sc: Scenario, rep: _core.PlanReport, runs: dict[str, _core.Simulation]
+) -> list[str]:
     """Notes on the plan's and the runs' peak speeds (flatfall.speeds.speed_check)."""
-    notes = speed_check(sc.limits, rep["peak_speeds"], sc.device).notes("the plan")
+    notes = speed_check(sc.limits, rep.peak_speeds, sc.device).notes("the plan")
     for name, r in runs.items():
-        check = speed_check(sc.limits, r["summary"]["peak_speeds"], sc.device)
+        check = speed_check(sc.limits, r.summary.peak_speeds, sc.device)
         notes += [n for n in check.notes(f"the {name} run") if "no actuator" not in n]
     return notes
 
 
-def _range_notes(sc: Scenario, runs: dict[str, Any]) -> list[str]:
+def _range_notes(sc: Scenario, runs: dict[str, _core.Simulation]) -> list[str]:
     """Notes on the runs whose theta3 left its limits (the figures clip them)."""
     lo, hi = (math.degrees(x) for x in sc.limits.theta3)
     notes = []
     for name, r in runs.items():
-        a, b = (math.degrees(x) for x in r["summary"]["theta3_range"])
+        a, b = (math.degrees(x) for x in r.summary.theta3_range)
         if a < lo or b > hi:
             notes.append(
                 f"note: the {name} run takes theta3 over {a:,.1f} .. {b:,.1f} deg, beyond its "
@@ -426,7 +436,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = plan.sample(t)
     runs = {}
     for spec in sc.simulations:
-        if spec.controller == "pd" and rep["regularity"] != "flat_inverse":
+        if spec.controller == "pd" and rep.regularity != "flat_inverse":
             # The paper's PD divides by lambda3 = -f13_dot, which this plan lets reach 0.
             _console.note(f"note: pd not run: {_pd_refusal(sc, plan)}")
             continue
@@ -435,11 +445,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     rows = [
         (
             "plan",
-            np.column_stack([t, s["psi"], s["theta"], s["phi"], s["theta3"], s["rotor_speeds"]]),
+            np.column_stack([t, s.psi, s.theta, s.phi, s.theta3, s.rotor_speeds]),
         )
     ]
     for name, r in runs.items():
-        rows.append((name, np.column_stack([r["t"], r["posture"], r["rotor_speeds"]])))
+        rows.append((name, np.column_stack([r.t, r.posture, r.rotor_speeds])))
     write_csv(out / "trajectory.csv", rows)
     report = _run_report(sc, plan, runs)
     report["notes"] = _speed_notes(sc, rep, runs) + _range_notes(sc, runs)
@@ -457,49 +467,48 @@ def cmd_run(args: argparse.Namespace) -> int:
     table.append(
         (
             "plan status",
-            f"{rep['status']} ({rep['iterations']} SCP iterations, "
-            f"{rep['qp_solves']} QPs, {rep['solve_time'] * 1e3:.1f} ms)",
+            f"{rep.status} ({rep.iterations} SCP iterations, "
+            f"{rep.qp_solves} QPs, {rep.solve_time * 1e3:.1f} ms)",
         )
     )
-    table.append(("peak speeds (rad/s)", ", ".join(f"{v:.3f}" for v in rep["peak_speeds"])))
-    table.append(
-        ("peak accelerations (rad/s^2)", ", ".join(f"{v:.4g}" for v in rep["peak_accels"]))
-    )
-    table.append(("regularity", rep["regularity"]))
+    table.append(("peak speeds (rad/s)", ", ".join(f"{v:.3f}" for v in rep.peak_speeds)))
+    table.append(("peak accelerations (rad/s^2)", ", ".join(f"{v:.4g}" for v in rep.peak_accels)))
+    table.append(("regularity", rep.regularity))
     table.append(
         (
             "theta3 range (deg)",
-            f"{_deg(rep['theta3_range'][0]):.3f} .. {_deg(rep['theta3_range'][1]):.3f}",
+            f"{_deg(rep.theta3_range[0]):.3f} .. {_deg(rep.theta3_range[1]):.3f}",
         )
     )
-    table.append(("plan end error (deg)", ", ".join(f"{_deg(v):.2e}" for v in rep["end_error"])))
+    table.append(("plan end error (deg)", ", ".join(f"{_deg(v):.2e}" for v in rep.end_error)))
     for name, r in runs.items():
-        sm = r["summary"]
+        sm = r.summary
         table.append(
-            (f"{name}: final error (deg)", ", ".join(f"{_deg(v):.3g}" for v in sm["final_error"]))
+            (f"{name}: final error (deg)", ", ".join(f"{_deg(v):.3g}" for v in sm.final_error))
         )
         table.append(
             (
                 f"{name}: theta3 range (deg)",
-                f"{_deg(sm['theta3_range'][0]):.2f} .. {_deg(sm['theta3_range'][1]):.2f}",
+                f"{_deg(sm.theta3_range[0]):.2f} .. {_deg(sm.theta3_range[1]):.2f}",
             )
         )
         table.append(
-            (f"{name}: peak speeds (rad/s)", ", ".join(f"{v:.1f}" for v in sm["peak_speeds"]))
+            (f"{name}: peak speeds (rad/s)", ", ".join(f"{v:.1f}" for v in sm.peak_speeds))
         )
-        if "k_error" in sm:
-            trusted = sm["trusted_at"]
+        found = sm.identification
+        if found is not None:
+            trusted = found.trusted_at
             table.append(
                 (
                     f"{name}: identified K",
-                    f"|K - K_true|/|K_true| = {sm['k_error']:.2e}, trusted from "
+                    f"|K - K_true|/|K_true| = {found.k_error:.2e}, trusted from "
                     + ("never" if trusted is None else f"t = {trusted:.3f} s"),
                 )
             )
             table.append(
                 (
                     f"{name}: servo lags (ms)",
-                    ", ".join(f"{1e3 * v:.3g}" for v in sm["time_constants"]),
+                    ", ".join(f"{1e3 * v:.3g}" for v in found.time_constants),
                 )
             )
     print(_table(table))
@@ -516,28 +525,28 @@ def _deg_list(v: Any) -> list[float]:
     return [_deg(float(x)) for x in v]
 
 
-def _theta3_excess_deg(r: dict[str, Any], limits: tuple[float, float]) -> np.ndarray:
+def _theta3_excess_deg(r: MonteCarloResult, limits: tuple[float, float]) -> np.ndarray:
     """How far theta3 went past its limits in each run (deg; 0 when within)."""
     lo, hi = limits
-    e = np.maximum(lo - r["theta3_range"][:, 0], r["theta3_range"][:, 1] - hi)
+    e = np.maximum(lo - r.theta3_range[:, 0], r.theta3_range[:, 1] - hi)
     return np.degrees(np.maximum(e, 0.0))
 
 
-def _mc_json(r: dict[str, Any], seconds: float, limits: tuple[float, float]) -> dict[str, Any]:
-    s = r["summary"]
+def _mc_json(r: MonteCarloResult, seconds: float, limits: tuple[float, float]) -> dict[str, Any]:
+    s = r.summary
     excess = _theta3_excess_deg(r, limits)
     worst = []
-    for w in s["worst"]:
-        d = w["draw"]
+    for w in s.worst:
+        d = w.draw
         worst.append(
             {
-                "index": w["index"],
-                "success": w["success"],
-                "final_error_deg": _deg_list(w["final_error"]),
-                "theta3_range_deg": _deg_list(w["theta3_range"]),
-                "theta3_within": w["theta3_within"],
-                "peak_speeds_rad_s": list(w["peak_speeds"]),
-                "stop_reason": w["stop_reason"],
+                "index": w.index,
+                "success": w.success,
+                "final_error_deg": _deg_list(w.final_error),
+                "theta3_range_deg": _deg_list(w.theta3_range),
+                "theta3_within": w.theta3_within,
+                "peak_speeds_rad_s": list(w.peak_speeds),
+                "stop_reason": w.stop_reason,
                 "draw": {
                     "initial_error_deg": _deg_list(d["initial_error"]),
                     "mass_factor": list(d["mass_factor"]),
@@ -548,20 +557,20 @@ def _mc_json(r: dict[str, Any], seconds: float, limits: tuple[float, float]) -> 
                 },
             }
         )
-    levels = [int(x) for x in s["percentile_levels"]]
+    levels = [int(x) for x in s.percentile_levels]
     return {
-        "runs": s["runs"],
-        "successes": s["successes"],
-        "success_rate": s["success_rate"],
-        "within_tolerance": s["within_tolerance"],
-        "theta3_within": s["theta3_within"],
-        "stopped": s["stopped"],
-        "rejected_draws": s["rejected_draws"],
+        "runs": s.runs,
+        "successes": s.successes,
+        "success_rate": s.success_rate,
+        "within_tolerance": s.within_tolerance,
+        "theta3_within": s.theta3_within,
+        "stopped": s.stopped,
+        "rejected_draws": s.rejected_draws,
         "runtime_s": seconds,
         "landing_error_deg": {
-            "mean": _deg_list(s["mean"]),
-            "std": _deg_list(s["std"]),
-            **{f"abs_p{lv}": _deg_list(row) for lv, row in zip(levels, s["abs_percentiles"])},
+            "mean": _deg_list(s.mean),
+            "std": _deg_list(s.std),
+            **{f"abs_p{lv}": _deg_list(row) for lv, row in zip(levels, s.abs_percentiles)},
         },
         "theta3_past_limits_deg": {
             f"p{q}": float(np.percentile(excess, q)) for q in (50, 90, 95, 99, 100)
@@ -594,7 +603,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
     out.mkdir(parents=True, exist_ok=True)
     plan = _plan(sc)
-    results: dict[str, dict[str, Any]] = {}
+    results: dict[str, MonteCarloResult] = {}
     seconds: dict[str, float] = {}
     for c in controllers:
         start = time.perf_counter()
@@ -623,31 +632,26 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     )
     table = [("", *controllers)]
 
-    def row(label: str, f: Callable[[dict[str, Any]], str]) -> None:
+    def row(label: str, f: Callable[[MonteCarloResult], str]) -> None:
         table.append((label, *(f(results[c]) for c in controllers)))
 
     row(
         "success",
-        lambda r: (
-            f"{r['summary']['successes']}/{r['summary']['runs']} "
-            f"({100 * r['summary']['success_rate']:.1f} %)"
-        ),
+        lambda r: f"{r.summary.successes}/{r.summary.runs} ({100 * r.summary.success_rate:.1f} %)",
     )
-    row("|error| <= tolerance", lambda r: str(r["summary"]["within_tolerance"]))
-    row("theta3 within limits", lambda r: str(r["summary"]["theta3_within"]))
-    row("stopped", lambda r: str(r["summary"]["stopped"]))
+    row("|error| <= tolerance", lambda r: str(r.summary.within_tolerance))
+    row("theta3 within limits", lambda r: str(r.summary.theta3_within))
+    row("stopped", lambda r: str(r.summary.stopped))
     names = ("psi", "theta", "phi", "theta3")
     for k, name in enumerate(names):
         row(
             f"{name} error mean +- std (deg)",
-            lambda r, k=k: (
-                f"{_deg(r['summary']['mean'][k]):+.3g} +- {_deg(r['summary']['std'][k]):.3g}"
-            ),
+            lambda r, k=k: f"{_deg(r.summary.mean[k]):+.3g} +- {_deg(r.summary.std[k]):.3g}",
         )
         row(
             f"{name} |error| p50/p95/max (deg)",
             lambda r, k=k: "/".join(
-                f"{_deg(r['summary']['abs_percentiles'][i][k]):.3g}" for i in (0, 2, 4)
+                f"{_deg(r.summary.abs_percentiles[i][k]):.3g}" for i in (0, 2, 4)
             ),
         )
     row(

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import matplotlib
 
@@ -31,6 +30,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from flatfall._core import Sample, Simulation
+from flatfall.montecarlo import MonteCarloResult
 from flatfall.speeds import rpm, speed_check
 
 ANGLES = ("psi", "theta", "phi", "theta3")
@@ -58,16 +59,16 @@ def _theta3_band(ax, limits, label: bool = True) -> None:
     ax.axhline(hi, **LIMIT_STYLE)
 
 
-def plan_angles_figure(s: dict[str, np.ndarray], limits, title: str) -> Figure:
+def plan_angles_figure(s: Sample, limits, title: str) -> Figure:
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     _theta3_band(ax, limits)
     bound = 90.0 - math.degrees(limits.euler_margin)
-    if np.max(np.abs(np.degrees(s["theta"]))) > bound - 20.0:
+    if np.max(np.abs(np.degrees(s.theta))) > bound - 20.0:
         ax.axhline(bound, color="0.4", ls=":", lw=1.0, label=rf"$|\theta|$ bound {bound:g} deg")
         ax.axhline(-bound, color="0.4", ls=":", lw=1.0)
     for name, label in zip(ANGLES, LABELS):
-        ax.plot(s["t"], np.degrees(s[name]), label=label)
-    span = np.degrees(np.concatenate([s[a] for a in ANGLES]))
+        ax.plot(s.t, np.degrees(getattr(s, name)), label=label)
+    span = np.degrees(np.concatenate([getattr(s, a) for a in ANGLES]))
     lo, hi = np.degrees(limits.theta3)
     ax.set_ylim(min(span.min(), lo) - 10, max(span.max(), hi) + 10)
     ax.set_xlabel("t (s)")
@@ -78,19 +79,17 @@ def plan_angles_figure(s: dict[str, np.ndarray], limits, title: str) -> Figure:
     return fig
 
 
-def plan_angles(out: Path, s: dict[str, np.ndarray], limits, title: str) -> str:
+def plan_angles(out: Path, s: Sample, limits, title: str) -> str:
     return _save(plan_angles_figure(s, limits, title), out / "fig2_plan_angles.png")
 
 
-def plan_speeds_figure(s: dict[str, np.ndarray], limits, title: str, device=None) -> Figure:
+def plan_speeds_figure(s: Sample, limits, title: str, device=None) -> Figure:
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 7), sharex=True)
     names = (r"$\dot\theta_1$ (rotor 1)", r"$\dot\theta_2$ (rotor 2)", r"$\dot\theta_3$ (hinge)")
-    speeds = s["rotor_speeds"]
+    speeds = s.rotor_speeds
     check = speed_check(limits, np.max(np.abs(speeds), axis=0), device)
     for k, (ax, a) in enumerate(zip(axes, check.actuators)):
-        ax.plot(
-            s["t"], speeds[:, k], label=f"plan (peak {a.peak:.1f} rad/s, {a.peak_rpm:,.0f} rpm)"
-        )
+        ax.plot(s.t, speeds[:, k], label=f"plan (peak {a.peak:.1f} rad/s, {a.peak_rpm:,.0f} rpm)")
         if a.limit is not None:
             ax.axhline(a.limit, **LIMIT_STYLE, label=f"limit +-{a.limit:g} rad/s")
             ax.axhline(-a.limit, **LIMIT_STYLE)
@@ -121,7 +120,7 @@ def plan_speeds_figure(s: dict[str, np.ndarray], limits, title: str, device=None
     return fig
 
 
-def plan_speeds(out: Path, s: dict[str, np.ndarray], limits, title: str, device=None) -> str:
+def plan_speeds(out: Path, s: Sample, limits, title: str, device=None) -> str:
     return _save(plan_speeds_figure(s, limits, title, device), out / "fig3_speeds.png")
 
 
@@ -150,24 +149,24 @@ def view_range(
 
 
 def responses_figure(
-    k: int, s: dict[str, np.ndarray], runs: dict[str, Any], limits, initial_error=None
+    k: int, s: Sample, runs: dict[str, Simulation], limits, initial_error=None
 ) -> Figure:
     """Fig. 4 + k: angle k of the plan and of each run (deg). A run that leaves the view
     (see :func:`view_range`) is clipped there, marked with an X where it leaves, and named
     in a note with its extreme value."""
     name, label = ANGLES[k], LABELS[k]
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
-    plan = np.degrees(s[name])
-    series = {c: np.degrees(r["posture"][:, k]) for c, r in runs.items()}
+    plan = np.degrees(getattr(s, name))
+    series = {c: np.degrees(r.posture[:, k]) for c, r in runs.items()}
     lo, hi = view_range(plan, list(series.values()), physical_range(k, limits))
     if k == 3:
         _theta3_band(ax, limits)
         lo = min(lo, float(np.degrees(limits.theta3[0])) - 5.0)
         hi = max(hi, float(np.degrees(limits.theta3[1])) + 5.0)
-    ax.plot(s["t"], plan, "k--", lw=1.2, label="plan (the reference)")
+    ax.plot(s.t, plan, "k--", lw=1.2, label="plan (the reference)")
     notes = []
     for c, y in series.items():
-        t = runs[c]["t"]
+        t = runs[c].t
         (line,) = ax.plot(t, y, label=CONTROLLERS.get(c, c))
         outside = np.flatnonzero((y < lo) | (y > hi))
         if outside.size:
@@ -179,7 +178,7 @@ def responses_figure(
                 f"{c} leaves the range shown at t = {t[i]:.3f} s (X) and reaches "
                 f"{far:,.0f} deg: clipped"
             )
-        stop = runs[c]["summary"].get("stopped")
+        stop = runs[c].summary.stopped
         if stop is not None:
             ax.plot(t[-1], np.clip(y[-1], lo, hi), color=line.get_color(), marker="o", ms=8,
                     clip_on=False, zorder=5)  # fmt: skip
@@ -207,7 +206,7 @@ def responses_figure(
 
 
 def responses(
-    out: Path, s: dict[str, np.ndarray], runs: dict[str, Any], limits, initial_error=None
+    out: Path, s: Sample, runs: dict[str, Simulation], limits, initial_error=None
 ) -> list[str]:
     return [
         _save(
@@ -218,7 +217,7 @@ def responses(
     ]
 
 
-def singular_map_figure(device, maneuver, s: dict[str, np.ndarray] | None = None) -> Figure:
+def singular_map_figure(device, maneuver, s: Sample | None = None) -> Figure:
     """Where the rotors can steer theta and phi: the sign of D(theta, phi) (eq. 7 fails on
     D = 0), the direction in which f13 grows (the flat map of eq. 14-15 fails where the
     path's velocity is orthogonal to it), the planned path if any, and both ends."""
@@ -249,7 +248,7 @@ def singular_map_figure(device, maneuver, s: dict[str, np.ndarray] | None = None
     ax.quiver(np.degrees(tt), np.degrees(pp), gt / norm, gp / norm, color="0.45", width=0.0025)
     ends = [(maneuver.start, "start", "tab:green", "o"), (maneuver.end, "end", "tab:red", "s")]
     if s is not None:
-        ax.plot(np.degrees(s["theta"]), np.degrees(s["phi"]), color="tab:blue", lw=2.2)
+        ax.plot(np.degrees(s.theta), np.degrees(s.phi), color="tab:blue", lw=2.2)
     rates = {"start": maneuver.start_rates, "end": maneuver.end_rates}
     for q, what, color, marker in ends:
         x, y = math.degrees(q[1]), math.degrees(q[2])
@@ -317,17 +316,17 @@ def singular_map_figure(device, maneuver, s: dict[str, np.ndarray] | None = None
     return fig
 
 
-def singular_map(out: Path, device, maneuver, s: dict[str, np.ndarray] | None = None) -> str:
+def singular_map(out: Path, device, maneuver, s: Sample | None = None) -> str:
     return _save(singular_map_figure(device, maneuver, s), out / "singular_sets.png")
 
 
 def montecarlo_histogram(
-    out: Path, results: dict[str, dict[str, Any]], tolerance: float, title: str
+    out: Path, results: dict[str, MonteCarloResult], tolerance: float, title: str
 ) -> str:
     """Histograms of |landing error| per angle (log-spaced bins, degrees), one panel per
-    angle, the controllers' results (``flatfall.monte_carlo`` dicts) overlaid, the tolerance
+    angle, the controllers' results (``flatfall.monte_carlo``) overlaid, the tolerance
     marked. Returns the file name (``montecarlo_hist.png``)."""
-    errors = {c: np.abs(np.degrees(r["final_error"])) for c, r in results.items()}
+    errors = {c: np.abs(np.degrees(r.final_error)) for c, r in results.items()}
     every = np.concatenate([e.ravel() for e in errors.values()])
     floor = 1e-9
     finite = every[np.isfinite(every) & (every > floor)]
@@ -339,7 +338,7 @@ def montecarlo_histogram(
     for k, (ax, label) in enumerate(zip(axes.ravel(), LABELS)):
         for c, e in errors.items():
             n = len(e)
-            ok = results[c]["summary"]["successes"]
+            ok = results[c].summary.successes
             ax.hist(
                 np.clip(e[:, k], lo, hi),
                 bins=bins,
@@ -356,9 +355,7 @@ def montecarlo_histogram(
     return _save(fig, out / "montecarlo_hist.png")
 
 
-def write_all(
-    out: Path, scenario, plan, s: dict[str, np.ndarray], runs: dict[str, Any]
-) -> list[str]:
+def write_all(out: Path, scenario, plan, s: Sample, runs: dict[str, Simulation]) -> list[str]:
     """Write every figure for a scenario; returns the file names."""
     files = [
         plan_angles(out, s, scenario.limits, scenario.name),

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from flatfall._core import CheckResult, PlanReport, SimulationSummary
 from flatfall.speeds import rpm
 
 CSV_COLUMNS = (
@@ -100,23 +101,24 @@ def _convert(d: Mapping[str, Any], rules: dict[str, _Rule]) -> dict[str, Any]:
     return out
 
 
-def plan_json(report: Mapping[str, Any]) -> dict[str, Any]:
+def plan_json(report: PlanReport) -> dict[str, Any]:
     """A plan's report (``Plan.report``) with unit-suffixed keys; rotor speeds also in rpm."""
-    out = _convert(report, _PLAN)
-    out["peak_speeds_rpm"] = _rpm(report["peak_speeds"])
+    out = _convert(report.to_dict(), _PLAN)
+    out["peak_speeds_rpm"] = _rpm(report.peak_speeds)
     return out
 
 
-def summary_json(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """A run's summary (``simulate(...)["summary"]``) with unit-suffixed keys."""
-    out = _convert(summary, _SUMMARY)
-    out["peak_speeds_rpm"] = _rpm(summary["peak_speeds"])
+def summary_json(summary: SimulationSummary) -> dict[str, Any]:
+    """A run's summary (``simulate(...).summary``) with unit-suffixed keys (an adaptive run's
+    identification among them)."""
+    out = _convert(summary.to_dict(), _SUMMARY)
+    out["peak_speeds_rpm"] = _rpm(summary.peak_speeds)
     return out
 
 
-def check_json(pre: Mapping[str, Any]) -> dict[str, Any]:
+def check_json(pre: CheckResult) -> dict[str, Any]:
     """The pre-check's figures (``flatfall.check``) with unit-suffixed keys."""
-    return _convert(pre, _CHECK)
+    return _convert(pre.to_dict(), _CHECK)
 
 
 def jsonable(x: Any) -> Any:

@@ -30,7 +30,7 @@ def heavier_lid() -> flatfall.Device:
 
 
 def landing_deg(run, plan) -> float:
-    e = np.asarray(run["summary"]["final_error"])
+    e = np.asarray(run.summary.final_error)
     return float(np.degrees(np.abs(e)).max())
 
 
@@ -54,27 +54,32 @@ def test_adaptive_identifies_and_lands_where_replanning_does_not(plan):
         **kwargs,
     )
     replan = flatfall.simulate(DEV, plan, controller="replan", **kwargs)
-    s = adaptive["summary"]
+    s = adaptive.summary.identification
+    assert replan.summary.identification is None
     assert landing_deg(adaptive, plan) < 0.5
     assert landing_deg(replan, plan) > 3 * landing_deg(adaptive, plan)
     # The summary's identification, checked against the plant it was run on.
-    k_true = np.asarray(s["true_k"])
+    k_true = np.asarray(s.true_k)
     k_nominal = np.linalg.solve(DEV.A, DEV.B)
     np.testing.assert_allclose(DEV.K, k_nominal, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(k_true, np.linalg.solve(truth.A, truth.B), rtol=1e-12)
     np.testing.assert_array_equal(k_true, truth.K)
-    k_id = np.asarray(s["identified_k"])
+    k_id = np.asarray(s.identified_k)
     err = np.linalg.norm(k_id - k_true) / np.linalg.norm(k_true)
-    assert err == pytest.approx(s["k_error"], rel=1e-9)
+    assert err == pytest.approx(s.k_error, rel=1e-9)
     assert err < 0.1 * np.linalg.norm(k_nominal - k_true) / np.linalg.norm(k_true)
-    assert s["trusted_at"] is not None and 0.0 <= s["trusted_at"] < plan.duration
-    np.testing.assert_allclose(s["time_constants"], (0.002, 0.003, 0.004), rtol=0.05)
-    assert s["true_time_constants"] == pytest.approx((0.002, 0.003, 0.004))
-    bias_error = np.abs(np.asarray(s["gyro_bias_estimate"]) - (1e-3, -1e-3, 5e-4))
-    assert np.all(bias_error <= 4 * s["gyro_bias_std"]), (bias_error, s["gyro_bias_std"])
-    assert s["replans"] > 10 and isinstance(s["replan_rejections"], list)
+    assert s.trusted_at is not None and 0.0 <= s.trusted_at < plan.duration
+    np.testing.assert_allclose(s.time_constants, (0.002, 0.003, 0.004), rtol=0.05)
+    assert s.true_time_constants == pytest.approx((0.002, 0.003, 0.004))
+    bias_error = np.abs(np.asarray(s.gyro_bias_estimate) - (1e-3, -1e-3, 5e-4))
+    assert np.all(bias_error <= 4 * s.gyro_bias_std), (bias_error, s.gyro_bias_std)
+    summary = adaptive.summary
+    assert summary.replans > 10 and isinstance(summary.replan_rejections, list)
     # H = 0 on the plant along the run; the nominal model's H is not (mismatch).
-    assert s["peak_momentum"] < 1e-9 < s["peak_model_momentum"]
+    assert summary.peak_momentum < 1e-9 < summary.peak_model_momentum
+    # The dict keeps the identification's keys beside the summary's, as before the classes.
+    flat = summary.to_dict()
+    assert flat["k_error"] == s.k_error and "identification" not in flat
 
 
 def test_gyro_attitude_lands_within_the_release_estimate(plan):
@@ -94,7 +99,7 @@ def test_gyro_attitude_lands_within_the_release_estimate(plan):
         attitude="gyro",
         release_error=release,
     )
-    final = np.asarray(run["posture"][-1][:3])
+    final = np.asarray(run.posture[-1][:3])
     end = np.asarray(plan.maneuver.end[:3])
     miss = rotation.from_euler("XYZ", final) * rotation.from_euler("XYZ", end).inv()
     assert miss.magnitude() == pytest.approx(offset.magnitude(), rel=0.05, abs=5e-5)
@@ -120,16 +125,16 @@ def test_presets_equal_the_cores():
 
 def test_monte_carlo_smoke_and_exact_replay(plan):
     r = flatfall.monte_carlo(DEV, plan, 50, dispersions="realistic", controller="adaptive", seed=11)
-    s = r["summary"]
-    assert s["success_rate"] >= 0.94, s
-    assert np.all(np.isfinite(r["k_error"])) and np.median(r["k_error"]) < 0.01
-    assert r["time_constants"].shape == (50, 3)
-    np.testing.assert_allclose(r["time_constants"], r["lag"], atol=5e-4)
-    assert s["dispersions"] == montecarlo.REALISTIC_DISPERSIONS
-    worst = s["worst"][0]
-    again = flatfall.simulate(DEV, plan, **worst["simulate_kwargs"])
+    s = r.summary
+    assert s.success_rate >= 0.94, s
+    assert np.all(np.isfinite(r.k_error)) and np.median(r.k_error) < 0.01
+    assert r.time_constants.shape == (50, 3)
+    np.testing.assert_allclose(r.time_constants, r.lag, atol=5e-4)
+    assert s.dispersions == montecarlo.REALISTIC_DISPERSIONS
+    worst = s.worst[0]
+    again = flatfall.simulate(DEV, plan, **worst.simulate_kwargs)
     np.testing.assert_array_equal(
-        np.asarray(again["summary"]["final_error"]), np.asarray(worst["final_error"])
+        np.asarray(again.summary.final_error), np.asarray(worst.final_error)
     )
 
 

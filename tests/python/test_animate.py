@@ -7,6 +7,7 @@ import itertools
 import math
 import pathlib
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -42,14 +43,14 @@ def test_drawn_attitude_has_the_body_rates_of_eq_1(paper):
     h = 1e-5  # psi is a quadrature (errors ~1e-12 rad): a smaller step amplifies them
     for t in np.linspace(0.05, plan.duration - 0.05, 7):
         s = plan.sample(np.array([t - h, t, t + h]))
-        r = [rotation(s["psi"][i], s["theta"][i], s["phi"][i]) for i in range(3)]
+        r = [rotation(s.psi[i], s.theta[i], s.phi[i]) for i in range(3)]
         w = r[1].T @ (r[2] - r[0]) / (2 * h)
         np.testing.assert_allclose(w, -w.T, atol=1e-6 * np.abs(w).max())
         omega = np.array([w[2, 1], w[0, 2], w[1, 0]])
-        rates = np.array([s["psi_dot"][1], s["rates"][1, 0], s["rates"][1, 1]])
-        expected = euler_rate_matrix(s["theta"][1], s["phi"][1]) @ rates
+        rates = np.array([s.psi_dot[1], s.rates[1, 0], s.rates[1, 1]])
+        expected = euler_rate_matrix(s.theta[1], s.phi[1]) @ rates
         np.testing.assert_allclose(omega, expected, atol=1e-6 * np.abs(expected).max())
-        speeds = s["rotor_speeds"][1]
+        speeds = s.rotor_speeds[1]
         momentum = sc.device.momentum(omega, speeds)
         assert np.linalg.norm(momentum) < 1e-6 * np.linalg.norm(sc.device.B @ speeds)
 
@@ -79,13 +80,13 @@ def test_base_corners_follow_the_plan(paper):
     assert len(frames) == 7
     for i, f in enumerate(frames):
         assert f.t == pytest.approx(times[i], abs=1e-15)
-        rot = Rotation.from_euler("XYZ", [s["psi"][i], s["theta"][i], s["phi"][i]])
+        rot = Rotation.from_euler("XYZ", [s.psi[i], s.theta[i], s.phi[i]])
         np.testing.assert_allclose(f.solid("base").vertices, rot.apply(corners - com), atol=1e-12)
         # The lid panel turns by theta3 about y0 from the base's side (+x0 for this preset).
         v = f.solid("lid_panel").vertices
         far = rot.inv().apply(v[2] - v[1])
         assert abs(far[1]) < 1e-12
-        assert math.atan2(-far[2], far[0]) == pytest.approx(s["theta3"][i], abs=1e-12)
+        assert math.atan2(-far[2], far[0]) == pytest.approx(s.theta3[i], abs=1e-12)
     # The ends: the maneuver's postures.
     np.testing.assert_allclose(frames[0].posture, plan.maneuver.start, atol=1e-9)
     np.testing.assert_allclose(frames[-1].posture, plan.maneuver.end, atol=1e-7)
@@ -98,9 +99,7 @@ def test_rotor_markers_turn_by_the_integrated_speeds(paper):
     f = frame_geometry(plan, 5)
     for k in (0, 1):
         for fr in f[1:]:
-            exact, _ = quad(
-                lambda t, k=k: plan.sample(t)["rotor_speeds"][0, k], 0.0, fr.t, limit=400
-            )
+            exact, _ = quad(lambda t, k=k: plan.sample(t).rotor_speeds[0, k], 0.0, fr.t, limit=400)
             assert fr.spin[k] == pytest.approx(exact, abs=1e-3 + 1e-7 * abs(exact))
     for fr in f:
         rot = Rotation.from_euler("XYZ", fr.posture[:3])
@@ -168,13 +167,13 @@ def test_frames_of_a_closed_loop_run(paper):
     sc, plan = paper
     r = flatfall.simulate(sc.device, plan, controller="pd", initial_error=[0.01, 0, 0, 0])
     f = frame_geometry(plan, 6, result=r)
-    assert len(f) == 6 and f[0].t == r["t"][0] and f[-1].t == pytest.approx(r["t"][-1])
-    np.testing.assert_allclose(f[-1].posture, r["posture"][-1], atol=1e-12)
+    assert len(f) == 6 and f[0].t == r.t[0] and f[-1].t == pytest.approx(r.t[-1])
+    np.testing.assert_allclose(f[-1].posture, r.posture[-1], atol=1e-12)
     mid = 0.5 * plan.duration
     g = [x for x in frame_geometry(plan, 3, result=r)][1]
     assert g.t == pytest.approx(mid)
     np.testing.assert_allclose(
-        g.posture, [np.interp(mid, r["t"], r["posture"][:, k]) for k in range(4)], atol=1e-12
+        g.posture, [np.interp(mid, r.t, r.posture[:, k]) for k in range(4)], atol=1e-12
     )
     solids, _ = pose(sc.device, g.posture, g.spin)
     np.testing.assert_allclose(g.solid("base").vertices, solids[0].vertices, atol=0)
@@ -205,9 +204,13 @@ def test_gif_has_the_frames_asked(paper, tmp_path):
         ({"fps": math.nan}, "fps must be a number"),
         ({"path": "missing/a.gif"}, "the directory .*missing does not exist"),
         ({"path": "a.png"}, "must end in .gif"),
-        ({"result": {"t": [0.0, 0.1]}}, "it has no posture, rotor_speeds"),
+        ({"result": SimpleNamespace(t=[0.0, 0.1])}, "it has no posture, rotor_speeds"),
         (
-            {"result": {"t": [0.0, 0.1], "posture": np.zeros((2, 4)), "rotor_speeds": [[0.0] * 3]}},
+            {
+                "result": SimpleNamespace(
+                    t=[0.0, 0.1], posture=np.zeros((2, 4)), rotor_speeds=[[0.0] * 3]
+                )
+            },
             r"rotor_speeds \(1, 3\); expected",
         ),
         ({"dpi": 0}, "dpi must be in 20..600, got 0"),

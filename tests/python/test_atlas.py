@@ -91,10 +91,10 @@ def test_cells_agree_with_single_plan_calls(table):
             continue
         r = p.report
         assert STATUSES[table.status[idx]] == "planned", idx
-        np.testing.assert_allclose(table.peak_speeds[idx], r["peak_speeds"], rtol=1e-9)
-        np.testing.assert_allclose(table.peak_accels[idx], r["peak_accels"], rtol=1e-9)
-        np.testing.assert_allclose(table.energy[idx], r["energy"], rtol=1e-9)
-        assert table.qp_solves[idx] == r["qp_solves"]
+        np.testing.assert_allclose(table.peak_speeds[idx], r.peak_speeds, rtol=1e-9)
+        np.testing.assert_allclose(table.peak_accels[idx], r.peak_accels, rtol=1e-9)
+        np.testing.assert_allclose(table.energy[idx], r.energy, rtol=1e-9)
+        assert table.qp_solves[idx] == r.qp_solves
         assert np.isnan(table.shortest_fall[idx])
     assert table.counts() == {**dict.fromkeys(STATUSES, 0), "planned": 3, "singular": 3}
     assert table.coverage() == 0.5
@@ -113,7 +113,7 @@ def test_cells_outside_the_psi_reach_bound_are_not_solved():
     far = cell_maneuver(
         CASE_141, CASE_141.start[1], CASE_141.start[2], math.radians(-20), CASE_141.start[3]
     )
-    assert not flatfall.psi_reach(DEV, far, EULER_70)["reachable"]
+    assert not flatfall.psi_reach(DEV, far, EULER_70).reachable
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.plan(DEV, far, EULER_70, **REACH)
     assert e.value.condition == "psi_turn"
@@ -149,9 +149,7 @@ def test_warm_starts_along_theta_are_the_same_locally_and_in_chunks():
     second = flatfall.plan(
         DEV, cell_maneuver(TABLE, th[1], local.phi[1], *TABLE.start[::3]), warm_start=first
     )
-    np.testing.assert_allclose(
-        local.peak_speeds[1, 1, 0, 0], second.report["peak_speeds"], rtol=1e-9
-    )
+    np.testing.assert_allclose(local.peak_speeds[1, 1, 0, 0], second.report.peak_speeds, rtol=1e-9)
 
 
 def test_a_dask_cluster_gives_the_local_result(table, tmp_path):
@@ -275,7 +273,7 @@ def test_from_rest_with_a_drop_height(tmp_path):
         drop_height=1.5,
     )
     p = flatfall.plan(DEV, m)
-    np.testing.assert_allclose(r.peak_speeds[0, 1, 0, 0], p.report["peak_speeds"], rtol=1e-9)
+    np.testing.assert_allclose(r.peak_speeds[0, 1, 0, 0], p.report.peak_speeds, rtol=1e-9)
     text = r.summary("drop")
     assert "2 release postures" in text and "1 planned (50.0 % of the grid)" in text
     assert "1 singular (input_transform 1)" in text

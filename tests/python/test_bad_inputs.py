@@ -461,9 +461,9 @@ def test_the_sign_condition_binds_only_the_flat_inverse():
     # regularity a plan keeps and why the paper's PD could not fly it.
     for m in (Maneuver.paper_as_printed(), maneuver(start_rates=(0.0, 0.0, 0.0))):
         pre = flatfall.check(DEV, m)
-        assert pre["regularity"] == "d_sign"
-        assert "f13_dot" in pre["flat_inverse"]
-    assert flatfall.check(DEV, M)["flat_inverse"] is None
+        assert pre.regularity == "d_sign"
+        assert "f13_dot" in pre.flat_inverse
+    assert flatfall.check(DEV, M).flat_inverse is None
 
 
 def test_ints_are_numbers():
@@ -476,8 +476,8 @@ def test_ints_are_numbers():
     assert DEV.f(np.int32(0), 0) == DEV.f(0.0, 0.0)
     assert maneuver(duration=1, start=(0, 0, 0, 0), end=np.array([0, 0, 0, 1])).end[3] == 1.0
     assert Limits(theta3=np.array([0, 1]), rotor_speed=np.array([60, 80])).rotor_speed == (60, 80)
-    np.testing.assert_array_equal(sample(np.array([0, 0]))["t"], [0.0, 0.0])
-    assert flatfall.plan(DEV, M, samples=np.int64(40), degree=np.int8(4)).report["degree"] >= 4
+    np.testing.assert_array_equal(sample(np.array([0, 0])).t, [0.0, 0.0])
+    assert flatfall.plan(DEV, M, samples=np.int64(40), degree=np.int8(4)).report.degree >= 4
 
 
 def test_huge_rates_keep_the_flat_margin():
@@ -505,11 +505,11 @@ def test_panic_guard_turns_a_panic_into_flatfall_error():
 
 
 def all_finite(run):
-    arrays = {k: v for k, v in run.items() if isinstance(v, np.ndarray)}
+    arrays = {k: v for k, v in run.to_dict().items() if isinstance(v, np.ndarray)}
     assert arrays, "simulate returns arrays"
     bad = [k for k, v in arrays.items() if not np.isfinite(v).all()]
     assert not bad, f"non-finite arrays: {bad}"
-    s = run["summary"]
+    s = run.summary
     for key in ("final_error", "final_flat_error", "peak_speeds", "theta3_range"):
         assert np.isfinite(s[key]).all(), (key, s[key])
 
@@ -532,15 +532,15 @@ def test_a_diverging_run_stops_with_a_reason_and_finite_arrays(kwargs, reason):
     assert err.condition in ("diverged", "crossed") and re.search(reason, err.cause)
     run = err.result
     all_finite(run)
-    t_stop, why = run["summary"]["stopped"]
+    t_stop, why = run.summary.stopped
     assert t_stop == err.t and why == err.cause
     assert re.search(reason, why), why
     assert re.search(r"-?\d\.\d{3}e-?\d+", why), why  # the offending number
-    assert run["t"][-1] <= t_stop < short_plan().duration
+    assert run.t[-1] <= t_stop < short_plan().duration
     # Asked for the partial records: the same, with a warning that says when and why.
     with pytest.warns(FlatfallWarning, match=r"stopped at t = "):
         partial = sim(partial=True, **kwargs)
-    np.testing.assert_array_equal(partial["posture"], run["posture"])
+    np.testing.assert_array_equal(partial.posture, run.posture)
 
 
 def test_absurd_sensor_noise_fails_at_the_first_sample():
@@ -567,7 +567,7 @@ def test_plant_mismatch_never_returns_nan(bodies, controller):
         warnings.simplefilter("ignore", FlatfallWarning)
         run = sim(plant=device(**bodies), controller=controller, partial=True)
     all_finite(run)
-    stopped = run["summary"]["stopped"]
+    stopped = run.summary.stopped
     if stopped is not None:
         assert re.search(r"diverged|crossed|singular", stopped[1]), stopped
 
@@ -582,8 +582,8 @@ def test_a_diverging_mismatch_is_reported():
     assert info.value.condition == "diverged"
     run = info.value.result
     all_finite(run)
-    assert run["summary"]["stopped"] is not None
-    assert "diverged" in run["summary"]["stopped"][1]
+    assert run.summary.stopped is not None
+    assert "diverged" in run.summary.stopped[1]
 
 
 def test_planner_failures_are_typed():

@@ -80,9 +80,9 @@ def test_csv_agrees_with_plan_sample(demo):
     s = plan.sample(t)
     for key, col in (("psi", "psi_rad"), ("theta3", "theta3_rad")):
         got = np.array([float(r[col]) for r in rows[::97]])
-        np.testing.assert_allclose(got, s[key], atol=1e-9)
+        np.testing.assert_allclose(got, getattr(s, key), atol=1e-9)
     got = np.array([float(r["theta1_dot_rad_s"]) for r in rows[::97]])
-    np.testing.assert_allclose(got, s["rotor_speeds"][:, 0], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got, s.rotor_speeds[:, 0], rtol=1e-9, atol=1e-9)
 
 
 def test_table_one_as_printed_explains_and_exits_2(tmp_path):

@@ -29,10 +29,10 @@ def test_the_image_follows_the_documented_layout(reversed_plan):
         s = reversed_plan.sample(tau * image.duration)
         theta = np.polynomial.polynomial.polyval(tau, image.channels[0])
         theta3 = np.polynomial.polynomial.polyval(tau, image.channels[2])
-        assert theta == pytest.approx(s["theta"][0], abs=1e-12)
-        assert theta3 == pytest.approx(s["theta3"][0], abs=1e-12)
+        assert theta == pytest.approx(s.theta[0], abs=1e-12)
+        assert theta3 == pytest.approx(s.theta3[0], abs=1e-12)
     assert image.psi_knots[0] == pytest.approx(math.radians(30))
-    assert image.psi_knots[-1] == pytest.approx(reversed_plan.sample(image.duration)["psi"][0])
+    assert image.psi_knots[-1] == pytest.approx(reversed_plan.sample(image.duration).psi[0])
 
 
 def test_speed_limits_are_stored_and_none_is_infinity():

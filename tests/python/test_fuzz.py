@@ -38,6 +38,17 @@ def examples(share: float):
     return settings(max_examples=n, suppress_health_check=[HealthCheck.too_slow])
 
 
+RESULTS = (
+    flatfall.PlanReport,
+    flatfall.Sample,
+    flatfall.CheckResult,
+    flatfall.PsiReach,
+    flatfall.Simulation,
+    flatfall.MonteCarloResult,
+)
+"""The typed results, checked through their dicts."""
+
+
 def assert_finite(value, key=None):
     if isinstance(value, (bool, int, str, type(None))):
         return
@@ -52,6 +63,8 @@ def assert_finite(value, key=None):
     elif isinstance(value, (tuple, list)):
         for v in value:
             assert_finite(v, key)
+    elif isinstance(value, RESULTS):
+        assert_finite(value.to_dict(), key)
     elif isinstance(value, flatfall.Plan):
         assert_finite(value.report)
         assert_finite(value.sample(np.linspace(0.0, value.duration, 9)))
@@ -363,7 +376,7 @@ def test_plan(data, dev, lkw, kw):
     p = outcome(flatfall.plan, dev, m, lim, **kw)
     if p is not None:
         assert p.maneuver == m and p.limits == lim
-        assert max(abs(x) for x in p.report["end_error"]) < 1e-6
+        assert max(abs(x) for x in p.report.end_error) < 1e-6
         outcome(flatfall.plan, dev, m, lim, max_iterations=2, warm_start=p)
 
 
@@ -410,8 +423,8 @@ times = st.one_of(
 def test_plan_sample(t):
     out = outcome(short_plan().sample, t)
     if out is not None:
-        n = len(out["t"])
-        assert out["rates"].shape == (n, 3) and out["psi"].shape == (n,)
+        n = len(out.t)
+        assert out.rates.shape == (n, 3) and out.psi.shape == (n,)
 
 
 def maybe(strategy):
@@ -469,11 +482,11 @@ simulate_kwargs = st.one_of(valid_simulate_kwargs, valid_simulate_kwargs, wild_s
 def test_simulate(kw):
     run = outcome(flatfall.simulate, LAPTOP, short_plan(), **kw)
     if run is not None:
-        n = len(run["t"])
-        assert n >= 1 and run["posture"].shape == (n, 4)
-        stopped = run["summary"]["stopped"]
+        n = len(run.t)
+        assert n >= 1 and run.posture.shape == (n, 4)
+        stopped = run.summary.stopped
         if stopped is not None:
-            assert stopped[1] and run["t"][-1] <= stopped[0]
+            assert stopped[1] and run.t[-1] <= stopped[0]
 
 
 dispersions = st.one_of(
@@ -538,11 +551,11 @@ def test_monte_carlo(n, kw):
             raise
         assert str(err).strip()
         return
-    stopped = np.asarray(res["stopped"])
-    assert np.isfinite(res["stop_time"][stopped]).all()
-    assert np.isnan(res["stop_time"][~stopped]).all()
-    assert_finite({k: v for k, v in res.items() if k not in ("stop_time", "summary")})
-    assert 0.0 <= res["summary"]["success_rate"] <= 1.0
+    stopped = np.asarray(res.stopped)
+    assert np.isfinite(res.stop_time[stopped]).all()
+    assert np.isnan(res.stop_time[~stopped]).all()
+    assert_finite({k: v for k, v in res.to_dict().items() if k not in ("stop_time", "summary")})
+    assert 0.0 <= res.summary.success_rate <= 1.0
 
 
 # --- scenario files and the CLI -----------------------------------------------------------------

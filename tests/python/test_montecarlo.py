@@ -2,6 +2,7 @@
 executors (process pool, dask) giving the local result, exact replay of worst cases, bad
 arguments, the scenario table and the CLI subcommand."""
 
+import dataclasses
 import json
 import math
 import multiprocessing
@@ -36,24 +37,25 @@ def pd_result(plan):
 
 
 def assert_same_result(a, b):
-    assert a.keys() == b.keys()
     for k in montecarlo.RUN_KEYS:
+        x, y = getattr(a, k), getattr(b, k)
         if k == "stop_reason":
-            assert a[k] == b[k]
+            assert x == y
         else:
-            assert a[k].dtype == b[k].dtype, k
-            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
-    sa, sb = a["summary"], b["summary"]
-    assert sa.keys() == sb.keys()
-    for k in sa:
-        if k == "worst":
-            assert [w["index"] for w in sa[k]] == [w["index"] for w in sb[k]]
-            assert [w["final_error"] for w in sa[k]] == [w["final_error"] for w in sb[k]]
-            assert [w["draw"] for w in sa[k]] == [w["draw"] for w in sb[k]]
-        elif isinstance(sa[k], np.ndarray):
-            np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+            assert x.dtype == y.dtype, k
+            np.testing.assert_array_equal(x, y, err_msg=k)
+    sa, sb = a.summary, b.summary
+    for f in dataclasses.fields(sa):
+        x, y = getattr(sa, f.name), getattr(sb, f.name)
+        if f.name == "worst":
+            assert [w.index for w in x] == [w.index for w in y]
+            assert [w.final_error for w in x] == [w.final_error for w in y]
+            assert [w.draw for w in x] == [w.draw for w in y]
+        elif isinstance(x, np.ndarray):
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
         else:
-            assert sa[k] == sb[k], k
+            assert x == y, f.name
+    assert a == b
 
 
 # --- pickling ------------------------------------------------------------------------------
@@ -66,9 +68,10 @@ def test_plan_pickles_and_samples_bit_for_bit(plan, protocol):
     assert type(clone) is flatfall.Plan and clone is not plan
     t = np.linspace(0.0, plan.duration, 1601)
     a, b = plan.sample(t), clone.sample(t)
-    assert a.keys() == b.keys()
-    for k in a:
-        assert a[k].tobytes() == b[k].tobytes(), k
+    assert a.to_dict().keys() == b.to_dict().keys()
+    for k, v in a.to_dict().items():
+        assert v.tobytes() == getattr(b, k).tobytes(), k
+    assert a == b
     assert clone.report == plan.report
     assert clone.device == plan.device == DEV
     assert clone.maneuver == plan.maneuver and clone.limits == plan.limits
@@ -81,9 +84,9 @@ def test_plans_of_other_options_pickle_too():
     lim = flatfall.Limits(theta3=(0.0, 1.6), hinge_speed=500.0)
     p = flatfall.plan(DEV, m, lim, objective="peak", samples=60, degree=5)
     q = pickle.loads(pickle.dumps(p))
-    assert q.report == p.report and q.report["degree"] == 5
+    assert q.report == p.report and q.report.degree == 5
     t = np.linspace(0.0, p.duration, 301)
-    assert p.sample(t)["rotor_speeds"].tobytes() == q.sample(t)["rotor_speeds"].tobytes()
+    assert p.sample(t).rotor_speeds.tobytes() == q.sample(t).rotor_speeds.tobytes()
 
 
 def test_a_corrupted_plan_state_is_a_parameter_error(plan):
@@ -104,84 +107,84 @@ def test_a_corrupted_plan_state_is_a_parameter_error(plan):
 
 
 def test_result_rows_and_summary_agree_with_numpy(pd_result):
-    r, s = pd_result, pd_result["summary"]
+    r, s = pd_result, pd_result.summary
     n = 12
-    np.testing.assert_array_equal(r["index"], np.arange(n))
-    assert r["final_error"].shape == (n, 4) and r["com_offset"].shape == (n, 4, 3)
-    assert r["success"].dtype == np.bool_ and r["sensor_seed"].dtype == np.uint64
-    assert len(r["stop_reason"]) == n
+    np.testing.assert_array_equal(r.index, np.arange(n))
+    assert r.final_error.shape == (n, 4) and r.com_offset.shape == (n, 4, 3)
+    assert r.success.dtype == np.bool_ and r.sensor_seed.dtype == np.uint64
+    assert len(r.stop_reason) == n
     tol = math.radians(0.5)
     lo, hi = (0.0, math.pi / 2)
-    within = (r["theta3_range"][:, 0] >= lo) & (r["theta3_range"][:, 1] <= hi)
-    np.testing.assert_array_equal(r["theta3_within"], within)
-    expect = np.all(np.abs(r["final_error"]) <= tol, axis=1) & within & ~r["stopped"]
-    np.testing.assert_array_equal(r["success"], expect)
-    assert s["runs"] == n and s["successes"] == int(expect.sum())
-    assert s["success_rate"] == expect.mean()
-    assert s["within_tolerance"] == int(np.all(np.abs(r["final_error"]) <= tol, axis=1).sum())
-    np.testing.assert_allclose(s["mean"], r["final_error"].mean(axis=0), rtol=1e-12, atol=0)
-    np.testing.assert_allclose(s["std"], r["final_error"].std(axis=0, ddof=1), rtol=1e-12)
+    within = (r.theta3_range[:, 0] >= lo) & (r.theta3_range[:, 1] <= hi)
+    np.testing.assert_array_equal(r.theta3_within, within)
+    expect = np.all(np.abs(r.final_error) <= tol, axis=1) & within & ~r.stopped
+    np.testing.assert_array_equal(r.success, expect)
+    assert s.runs == n and s.successes == int(expect.sum())
+    assert s.success_rate == expect.mean()
+    assert s.within_tolerance == int(np.all(np.abs(r.final_error) <= tol, axis=1).sum())
+    np.testing.assert_allclose(s.mean, r.final_error.mean(axis=0), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(s.std, r.final_error.std(axis=0, ddof=1), rtol=1e-12)
     np.testing.assert_allclose(
-        s["abs_percentiles"],
-        np.percentile(np.abs(r["final_error"]), s["percentile_levels"], axis=0),
+        s.abs_percentiles,
+        np.percentile(np.abs(r.final_error), s.percentile_levels, axis=0),
         rtol=1e-12,
     )
     # psi wrapped to (-pi, pi]; the mass factors and lags follow the dispersions.
-    assert np.all(np.abs(r["final_error"][:, 0]) <= math.pi)
-    assert np.all((r["lag"] >= 0.0) & (r["lag"] <= 0.002))
-    assert np.all(r["mass_factor"] != 1.0)
-    assert np.all(np.abs(np.degrees(r["initial_error"])) < 6 * np.array([0.3, 0.2, 0.2, 0.1]))
+    assert np.all(np.abs(r.final_error[:, 0]) <= math.pi)
+    assert np.all((r.lag >= 0.0) & (r.lag <= 0.002))
+    assert np.all(r.mass_factor != 1.0)
+    assert np.all(np.abs(np.degrees(r.initial_error)) < 6 * np.array([0.3, 0.2, 0.2, 0.1]))
     # The worst cases: failures first, then by the largest |landing error|.
-    key = [(bool(r["success"][i]), -np.abs(r["final_error"][i]).max(), i) for i in range(n)]
-    assert [w["index"] for w in s["worst"]] == [k[2] for k in sorted(key)[:5]]
-    assert s["controller"] == "pd" and s["seed"] == 3 and s["dispersions"] == DISP
+    key = [(bool(r.success[i]), -np.abs(r.final_error[i]).max(), i) for i in range(n)]
+    assert [w.index for w in s.worst] == [k[2] for k in sorted(key)[:5]]
+    assert s.controller == "pd" and s.seed == 3 and s.dispersions == DISP
 
 
 def test_the_paper_pd_leaves_the_theta3_limits(pd_result):
     # docs/theory.md §5: the PD corrects psi only through the tiny lambda3, so theta3 swings far.
     r = pd_result
-    assert r["summary"]["successes"] == 0
-    assert np.abs(r["theta3_range"]).max() > math.pi
+    assert r.summary.successes == 0
+    assert np.abs(r.theta3_range).max() > math.pi
 
 
 def test_same_seed_same_result_other_seed_other_draws(plan, pd_result):
     again = flatfall.monte_carlo(DEV, plan, 12, dispersions=DISP, seed=3, threads=1)
     assert_same_result(pd_result, again)
     other = flatfall.monte_carlo(DEV, plan, 12, dispersions=DISP, seed=4)
-    assert not np.array_equal(other["initial_error"], pd_result["initial_error"])
+    assert not np.array_equal(other.initial_error, pd_result.initial_error)
     # A longer study starts with the same runs.
     longer = flatfall.monte_carlo(DEV, plan, 14, dispersions=DISP, seed=3)
-    np.testing.assert_array_equal(longer["final_error"][:12], pd_result["final_error"])
+    np.testing.assert_array_equal(longer.final_error[:12], pd_result.final_error)
 
 
 def test_no_dispersions_is_the_nominal_loop_every_time(plan):
     r = flatfall.monte_carlo(DEV, plan, 3, dispersions={})
-    assert np.all(r["final_error"] == r["final_error"][0])
-    nominal = flatfall.simulate(DEV, plan)["summary"]["final_error"]
-    assert tuple(r["final_error"][0]) == nominal
-    assert np.all(r["mass_factor"] == 1.0) and np.all(r["lag"] == 0.0)
+    assert np.all(r.final_error == r.final_error[0])
+    nominal = flatfall.simulate(DEV, plan).summary.final_error
+    assert tuple(r.final_error[0]) == nominal
+    assert np.all(r.mass_factor == 1.0) and np.all(r.lag == 0.0)
 
 
 def test_a_worst_case_replays_exactly_with_simulate(plan, pd_result):
-    for w in pd_result["summary"]["worst"][:2]:
-        kw = w["simulate_kwargs"]
+    for w in pd_result.summary.worst[:2]:
+        kw = w.simulate_kwargs
         assert kw["plant"] != DEV
         run = flatfall.simulate(DEV, plan, **kw)
-        assert run["summary"]["final_error"] == w["final_error"]
-        assert run["summary"]["theta3_range"] == w["theta3_range"]
-        assert tuple(run["summary"]["peak_speeds"]) == w["peak_speeds"]
+        assert run.summary.final_error == w.final_error
+        assert run.summary.theta3_range == w.theta3_range
+        assert tuple(run.summary.peak_speeds) == w.peak_speeds
 
 
 def test_replanning_runs_and_replays(plan):
     disp = {"initial_error_deg": 0.3, "sensor_noise_deg": 0.002}
     r = flatfall.monte_carlo(DEV, plan, 2, dispersions=disp, controller="replan", seed=1)
-    assert np.all(r["replans"] > 0)
+    assert np.all(r.replans > 0)
     # Replanning corrects the initial error within the tolerance (theta3 may graze 90 deg).
-    assert np.all(np.abs(np.degrees(r["final_error"])) < 0.5)
-    w = r["summary"]["worst"][0]
-    run = flatfall.simulate(DEV, plan, **w["simulate_kwargs"])
-    assert run["summary"]["final_error"] == w["final_error"]
-    assert run["summary"]["replans"] == r["replans"][w["index"]]
+    assert np.all(np.abs(np.degrees(r.final_error)) < 0.5)
+    w = r.summary.worst[0]
+    run = flatfall.simulate(DEV, plan, **w.simulate_kwargs)
+    assert run.summary.final_error == w.final_error
+    assert run.summary.replans == r.replans[w.index]
 
 
 # --- executors -----------------------------------------------------------------------------
@@ -275,8 +278,8 @@ def test_too_wide_mass_dispersion_is_reported_not_looped_on(plan):
     # A 1000 % mass sigma: about half of the draws per body are negative, and 1000 draws
     # of four bodies always find a valid device; the rejections are counted.
     r = flatfall.monte_carlo(DEV, plan, 2, dispersions={"mass_rel": 10.0})
-    assert r["rejected"].sum() > 0 and np.all(r["mass_factor"] > 0)
-    assert r["summary"]["rejected_draws"] == r["rejected"].sum()
+    assert r.rejected.sum() > 0 and np.all(r.mass_factor > 0)
+    assert r.summary.rejected_draws == r.rejected.sum()
 
 
 def test_core_runner_rejects_bad_indices(plan):

@@ -157,16 +157,19 @@ def test_speed_check_is_the_one_place_for_limits_and_peaks():
     assert [a.over_limit for a in both.actuators] == [False, False, True]
 
 
-def test_degrees_in_files_are_rounded_for_reading_only():
+def test_degrees_in_files_are_rounded_for_reading_only(laptop):
     assert outputs.deg(math.radians(30)) == 30.0
     assert outputs.deg([math.radians(20), None]) == [20.0, None]
     assert outputs.sig12(0.1 + 0.2) == 0.3
-    plan = outputs.plan_json({"theta3_range": (0.0, math.pi / 2), "peak_speeds": (10.0,)})
-    assert plan == {
-        "theta3_range_deg": [0.0, 90.0],
-        "peak_speeds_rad_s": (10.0,),
-        "peak_speeds_rpm": [rpm(10.0)],
-    }
+    real = flatfall.plan(laptop, flatfall.Maneuver.paper_reversed()).report
+    report = flatfall.PlanReport(
+        **{**real.to_dict(), "theta3_range": (0.0, math.pi / 2), "peak_speeds": (10.0, 0, 0)}
+    )
+    plan = outputs.plan_json(report)
+    assert plan["theta3_range_deg"] == [0.0, 90.0]
+    assert plan["peak_speeds_rad_s"] == (10.0, 0, 0)
+    assert plan["peak_speeds_rpm"] == [rpm(10.0), 0.0, 0.0]
+    assert "theta3_range" not in plan and plan["status"] == real.status
 
 
 # --- the command line --------------------------------------------------------------------------

@@ -1,9 +1,12 @@
 """The package surface: stubs match the runtime, the example runs."""
 
 import ast
+import inspect
 import pathlib
 import subprocess
 import sys
+
+import pytest
 
 import flatfall
 import flatfall._core
@@ -36,7 +39,7 @@ def test_stub_declares_every_public_runtime_name():
     classes = stub_classes()
     for name in flatfall.__all__:
         obj = getattr(flatfall, name)
-        if not isinstance(obj, type):
+        if not isinstance(obj, type) or name in PYTHON_NAMES:
             continue
         assert name in classes, f"{name} missing from _core.pyi"
         if issubclass(obj, BaseException):
@@ -57,6 +60,9 @@ PYTHON_NAMES = {
     "animate_strip": "flatfall.animate",
     "atlas": "flatfall.atlas",
     "size_rotors": "flatfall.sizing",
+    "MonteCarloResult": "flatfall.montecarlo",
+    "MonteCarloSummary": "flatfall.montecarlo",
+    "MonteCarloCase": "flatfall.montecarlo",
 }
 
 
@@ -68,6 +74,91 @@ def test_all_names_come_from_the_native_module():
             assert not hasattr(flatfall._core, name)
         else:
             assert obj is getattr(flatfall._core, name)
+
+
+def _stub_parameters(fn: ast.FunctionDef, drop_first: bool) -> list[tuple[str, str, object]]:
+    """(name, kind, default) of a stub's parameters, ``inspect.Parameter`` kinds; the default
+    is ``inspect.Parameter.empty`` when there is none and ``...`` when the stub leaves it
+    unsaid."""
+    a = fn.args
+    out: list[tuple[str, str, object]] = []
+    positional = a.posonlyargs + a.args
+    defaults = [inspect.Parameter.empty] * (len(positional) - len(a.defaults)) + [
+        ast.literal_eval(d) for d in a.defaults
+    ]
+    for k, (arg, default) in enumerate(zip(positional, defaults)):
+        kind = "POSITIONAL_ONLY" if k < len(a.posonlyargs) else "POSITIONAL_OR_KEYWORD"
+        out.append((arg.arg, kind, default))
+    if a.vararg is not None:
+        out.append((a.vararg.arg, "VAR_POSITIONAL", inspect.Parameter.empty))
+    for arg, d in zip(a.kwonlyargs, a.kw_defaults):
+        default = inspect.Parameter.empty if d is None else ast.literal_eval(d)
+        out.append((arg.arg, "KEYWORD_ONLY", default))
+    if a.kwarg is not None:
+        out.append((a.kwarg.arg, "VAR_KEYWORD", inspect.Parameter.empty))
+    return out[1:] if drop_first else out
+
+
+def _runtime_parameters(obj: object) -> list[tuple[str, str, object]]:
+    sig = inspect.signature(obj)  # for pyo3 objects, from __text_signature__
+    return [(p.name, p.kind.name, p.default) for p in sig.parameters.values()]
+
+
+def _decorators(fn: ast.FunctionDef) -> set[str]:
+    return {d.id for d in fn.decorator_list if isinstance(d, ast.Name)}
+
+
+def stub_signatures():
+    """(qualified name, runtime object, stub parameters) of every public function and method
+    of the stub (a class's ``__init__`` against the class itself; properties have none)."""
+    tree = ast.parse(STUB.read_text(encoding="utf-8"))
+    out = []
+    for node in tree.body:
+        if isinstance(node, ast.FunctionDef) and not node.name.startswith("_"):
+            out.append(
+                (node.name, getattr(flatfall._core, node.name), _stub_parameters(node, False))
+            )
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            cls = getattr(flatfall._core, node.name)
+            if issubclass(cls, BaseException):
+                continue
+            for item in node.body:
+                if not isinstance(item, ast.FunctionDef) or "property" in _decorators(item):
+                    continue
+                if item.name == "__init__":
+                    out.append((f"{node.name}()", cls, _stub_parameters(item, True)))
+                elif not item.name.startswith("__"):
+                    static = "staticmethod" in _decorators(item)
+                    runtime = getattr(cls, item.name)
+                    out.append(
+                        (f"{node.name}.{item.name}", runtime, _stub_parameters(item, not static))
+                    )
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "runtime", "stub"), [pytest.param(*s, id=s[0]) for s in stub_signatures()]
+)
+def test_stub_signature_matches_the_runtime(name, runtime, stub):
+    """Parameter names, kinds and defaults of every public stub signature equal the runtime
+    object's (``inspect.signature``); a stub default of ``...`` only says there is one."""
+    got = _runtime_parameters(runtime)
+    if inspect.ismethoddescriptor(runtime) or inspect.isfunction(runtime):
+        # An unbound method: the runtime signature names self (or cls) first.
+        got = got[1:] if got and got[0][0] in ("self", "cls", "$self") else got
+    assert [(n, k) for n, k, _ in got] == [(n, k) for n, k, _ in stub], name
+    for (n, _, default), (_, _, want) in zip(got, stub):
+        if want is Ellipsis:
+            assert default is not inspect.Parameter.empty, f"{name}: {n} has no default"
+        else:
+            assert default == want and type(default) is type(want), (name, n, default, want)
+
+
+def test_the_signature_test_sees_a_wrong_default():
+    def f(a, *, b=2): ...
+
+    fn = ast.parse("def f(a, *, b=3): ...").body[0]
+    assert _runtime_parameters(f) != _stub_parameters(fn, False)
 
 
 def test_private_native_helpers_are_stubbed():

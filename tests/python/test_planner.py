@@ -29,7 +29,7 @@ def test_table_one_as_printed_is_infeasible_for_the_flat_inverse_only():
         flatfall.check(DEV, m, regularity="flat_inverse")
     # Kept only on one side of D = 0, it plans; the paper's PD is refused on it, typed.
     p = flatfall.plan(DEV, m)
-    assert p.report["regularity"] == "d_sign"
+    assert p.report.regularity == "d_sign"
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.simulate(DEV, p, controller="pd")
     assert e.value.condition == "lambda3" and "controller='replan'" in str(e.value)
@@ -38,20 +38,18 @@ def test_table_one_as_printed_is_infeasible_for_the_flat_inverse_only():
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report
-    assert r["status"] in ("solved", "feasible_iteration_limit")
-    assert max(abs(e) for e in r["end_error"]) < 1e-8
+    assert r.status in ("solved", "feasible_iteration_limit")
+    assert max(abs(e) for e in r.end_error) < 1e-8
     t = np.linspace(0, p.duration, 3001)
     s = p.sample(t)
-    assert s["theta3"].min() >= 0.0 and s["theta3"].max() <= math.pi / 2
-    assert s["rotor_speeds"].shape == (3001, 3) and s["y"].shape == (3001, 3)
+    assert s.theta3.min() >= 0.0 and s.theta3.max() <= math.pi / 2
+    assert s.rotor_speeds.shape == (3001, 3) and s.y.shape == (3001, 3)
     m = p.maneuver
-    np.testing.assert_allclose(
-        [s["psi"][0], s["theta"][0], s["phi"][0], s["theta3"][0]], m.start, atol=1e-12
-    )
+    np.testing.assert_allclose([s.psi[0], s.theta[0], s.phi[0], s.theta3[0]], m.start, atol=1e-12)
 
     # Integrate the plan's rotor speeds through eq. (6) independently (scipy, Device.fbar).
     def rhs(tt, q):
-        w = p.sample(tt)["rotor_speeds"][0]
+        w = p.sample(tt).rotor_speeds[0]
         return DEV.posture_rates(q[1], q[2], w)
 
     sol = solve_ivp(rhs, (0, p.duration), list(m.start), rtol=1e-10, atol=1e-12, max_step=2e-3)
@@ -65,7 +63,7 @@ def test_export_reproduces_the_channels(reversed_plan):
     tau = 0.37
     theta = np.polynomial.polynomial.polyval(tau, ex.channels[0])
     s = reversed_plan.sample(tau * ex.duration)
-    assert theta == pytest.approx(s["theta"][0], abs=1e-12)
+    assert theta == pytest.approx(s.theta[0], abs=1e-12)
     assert ex.psi_knots[0] == pytest.approx(math.radians(30))
 
 
@@ -82,8 +80,8 @@ def test_sixty_rad_per_second_reports_the_minimum_duration():
 
 def test_time_scaling_law():
     m = flatfall.Maneuver.paper_reversed()
-    a = flatfall.plan(DEV, m).report["peak_speeds"]
-    b = flatfall.plan(DEV, m.time_scaled(2.4)).report["peak_speeds"]
+    a = flatfall.plan(DEV, m).report.peak_speeds
+    b = flatfall.plan(DEV, m.time_scaled(2.4)).report.peak_speeds
     np.testing.assert_allclose(np.array(a) / np.array(b), 3.0, rtol=1e-3)
 
 
@@ -118,7 +116,7 @@ def test_planning_releases_the_gil():
     results = []
 
     def work():
-        results.append(flatfall.plan(DEV, flatfall.Maneuver.paper_reversed()).report["status"])
+        results.append(flatfall.plan(DEV, flatfall.Maneuver.paper_reversed()).report.status)
 
     threads = [threading.Thread(target=work) for _ in range(2)]
     for t in threads:
@@ -132,27 +130,25 @@ def test_replan_from_a_measured_state_lands(reversed_plan):
     p, t0 = reversed_plan, 0.2
     s = p.sample(t0)
     off = np.radians([0.5, -0.5, 0.5, 0.25])
-    start = np.array([s["psi"][0], s["theta"][0], s["phi"][0], s["theta3"][0]]) + off
+    start = np.array([s.psi[0], s.theta[0], s.phi[0], s.theta3[0]]) + off
     m = p.maneuver
     tail = flatfall.Maneuver(
         duration=p.duration - t0,
         start=start,
         end=m.end,
-        start_rates=(s["yd"][0, 0], s["yd"][0, 1], s["rotor_speeds"][0, 2]),
+        start_rates=(s.yd[0, 0], s.yd[0, 1], s.rotor_speeds[0, 2]),
         end_rates=m.end_rates,
-        start_accels=s["ydd"][0, :2],
+        start_accels=s.ydd[0, :2],
         end_accels=m.end_accels,
     )
     r = flatfall.replan(DEV, tail, p, t0)
-    assert r.report["status"] == "feasible"
-    assert r.report["qp_solves"] <= 6
+    assert r.report.status == "feasible"
+    assert r.report.qp_solves <= 6
     assert r.duration == pytest.approx(p.duration - t0)
-    assert abs(r.report["end_error"][0]) <= 1e-5
+    assert abs(r.report.end_error[0]) <= 1e-5
     q = r.sample(np.linspace(0, r.duration, 2001))
-    assert q["theta3"].min() >= 0.0 and q["theta3"].max() <= math.pi / 2
-    np.testing.assert_allclose(
-        [q["psi"][0], q["theta"][0], q["phi"][0], q["theta3"][0]], start, atol=1e-12
-    )
+    assert q.theta3.min() >= 0.0 and q.theta3.max() <= math.pi / 2
+    np.testing.assert_allclose([q.psi[0], q.theta[0], q.phi[0], q.theta3[0]], start, atol=1e-12)
     with pytest.raises(flatfall.ParameterError, match="t0"):
         flatfall.replan(DEV, tail, p, p.duration + 1.0)
 
@@ -160,14 +156,14 @@ def test_replan_from_a_measured_state_lands(reversed_plan):
 def test_psi_reach_bounds_the_plan_and_certifies_an_unreachable_turn(reversed_plan):
     m = flatfall.Maneuver.paper_reversed()
     r = flatfall.psi_reach(DEV, m)
-    assert r["reachable"] and r["gap"] == 0.0
+    assert r.reachable and r.gap == 0.0
     # The plan is one of the paths the bound ranges over: its turn lies inside, and it tilts
     # the base at least as far as the bound says landing takes.
     s = reversed_plan.sample(np.linspace(0, reversed_plan.duration, 2001))
-    turn = s["psi"][-1] - s["psi"][0]
-    lo, hi = r["turn"]
-    assert lo - r["slack"] <= turn <= hi + r["slack"]
-    assert np.abs(s["theta"]).max() >= r["theta_needed"] - 1e-3
+    turn = s.psi[-1] - s.psi[0]
+    lo, hi = r.turn
+    assert lo - r.slack <= turn <= hi + r.slack
+    assert np.abs(s.theta).max() >= r.theta_needed - 1e-3
     # Sweep case 141 of the stress example under |theta| <= 70 deg: the level circles of D
     # are cut by the caps and the turn range is bounded; aim psi_f opposite its middle.
     start = (-0.150793088, -0.266432509, -0.052997672, 0.465485515)
@@ -180,20 +176,20 @@ def test_psi_reach_bounds_the_plan_and_certifies_an_unreachable_turn(reversed_pl
     base = flatfall.psi_reach(
         DEV, flatfall.Maneuver(duration=0.812, start=start, end=end, **rates), lim
     )
-    lo, hi = base["turn"]
-    assert math.isfinite(lo) and hi - lo < 2 * math.pi and not base["winds"]
+    lo, hi = base.turn
+    assert math.isfinite(lo) and hi - lo < 2 * math.pi and not base.winds
     end[0] = start[0] + 0.5 * (lo + hi) + math.pi
     far = flatfall.Maneuver(duration=0.812, start=start, end=end, **rates)
     r = flatfall.psi_reach(DEV, far, lim)
-    assert not r["reachable"] and r["theta_needed"] is None and r["gap"] > r["slack"]
+    assert not r.reachable and r.theta_needed is None and r.gap > r.slack
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.plan(DEV, far, lim, regularity="flat_inverse")
     assert e.value.condition == "psi_turn"
     assert "no path the paper's PD can fly turns psi" in str(e.value)
     # The bound is about paths with D monotone: keeping D of one sign only, the turn is made.
     p = flatfall.plan(DEV, far, lim)
-    assert p.report["regularity"] == "d_sign"
-    assert max(abs(x) for x in p.report["end_error"]) < 1e-7
+    assert p.report.regularity == "d_sign"
+    assert max(abs(x) for x in p.report.end_error) < 1e-7
 
 
 # Sweep case 123 of the stress example: every path that lands at psi_f tumbles the base.
@@ -209,21 +205,21 @@ TUMBLE = dict(
 def test_a_tumble_plans_in_the_sphere_family_and_round_trips():
     m = flatfall.Maneuver(**TUMBLE)
     reach = flatfall.psi_reach(DEV, m)
-    assert reach["winds"]
+    assert reach.winds
     p = flatfall.plan(DEV, m)  # paths in theta, phi miss the turn; the fallback finds it
     r = p.report
-    assert r["family"] == "sphere" and r["windings"] in (0, 1, -1)
-    assert max(abs(e) for e in r["end_error"]) < 1e-8
+    assert r.family == "sphere" and r.windings in (0, 1, -1)
+    assert max(abs(e) for e in r.end_error) < 1e-8
     s = p.sample(np.linspace(0, p.duration, 1001))
-    assert np.abs(s["theta"]).max() >= reach["theta_needed"] - 1e-3
-    assert np.all(np.abs(np.diff(s["phi"])) < 0.2)  # phi continuous through the tumble
+    assert np.abs(s.theta).max() >= reach.theta_needed - 1e-3
+    assert np.all(np.abs(np.diff(s.phi)) < 0.2)  # phi continuous through the tumble
     ex = read_image(p.export())
     assert ex.family == "sphere" and ex.psi_knots.size == ex.phi_knots.size == 129
     q = pickle.loads(pickle.dumps(p))
-    np.testing.assert_array_equal(q.sample([0.3])["psi"], p.sample([0.3])["psi"])
-    assert q.report["windings"] == r["windings"]
+    np.testing.assert_array_equal(q.sample([0.3]).psi, p.sample([0.3]).psi)
+    assert q.report.windings == r.windings
     # Each winding asked for directly.
     w = flatfall.plan(DEV, m, family="sphere", windings=1)
-    assert w.report["windings"] == 1 and w.report["family"] == "sphere"
+    assert w.report.windings == 1 and w.report.family == "sphere"
     with pytest.raises(flatfall.ParameterError, match=r"windings must be in -3\.\.=3, got 4"):
         flatfall.plan(DEV, m, family="sphere", windings=4)

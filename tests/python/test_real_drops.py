@@ -45,18 +45,18 @@ def test_maneuver_rates_default_to_rest():
 
 def test_a_drop_from_rest_plans_and_lands(laptop, rest_plan):
     r = rest_plan.report
-    assert r["regularity"] == "d_sign"
-    assert max(abs(e) for e in r["end_error"]) < 1e-7
+    assert r.regularity == "d_sign"
+    assert max(abs(e) for e in r.end_error) < 1e-7
     s = rest_plan.sample(np.linspace(0, rest_plan.duration, 2001))
     lo, hi = flatfall.Limits().theta3
-    assert s["theta3"].min() >= lo and s["theta3"].max() <= hi
+    assert s.theta3.min() >= lo and s.theta3.max() <= hi
     # At rest at both ends: every rotor speed is zero there.
-    assert np.abs(s["rotor_speeds"][[0, -1]]).max() < 1e-6
+    assert np.abs(s.rotor_speeds[[0, -1]]).max() < 1e-6
     run = flatfall.simulate(
         laptop, rest_plan, controller="replan", initial_error=(d(1), d(-1), d(1), d(0.5))
     )
-    assert run["summary"]["stopped"] is None
-    assert max(abs(math.degrees(e)) for e in run["summary"]["final_error"]) < 0.1
+    assert run.summary.stopped is None
+    assert max(abs(math.degrees(e)) for e in run.summary.final_error) < 0.1
 
 
 def test_the_paper_pd_is_refused_on_a_rest_plan(laptop, rest_plan):
@@ -91,11 +91,11 @@ def test_a_plan_meets_the_motor_torques(laptop):
     assert p.limits.rotor_accel == (lim[0], lim[1]) and p.limits.hinge_accel == lim[2]
     # Independently: central differences of the sampled speeds on a dense grid.
     t = np.linspace(0, p.duration, 8001)
-    w = p.sample(t)["rotor_speeds"]
+    w = p.sample(t).rotor_speeds
     accel = np.abs(np.diff(w, axis=0) / np.diff(t)[:, None]).max(axis=0)
     for i in range(3):
         assert accel[i] <= lim[i] * (1 + 1e-3), (i, accel[i], lim[i])
-        assert p.report["peak_accels"][i] <= lim[i]
+        assert p.report.peak_accels[i] <= lim[i]
 
 
 def test_motors_too_weak_are_refused_with_the_shortest_fall(laptop):
@@ -111,25 +111,25 @@ def test_motors_too_weak_are_refused_with_the_shortest_fall(laptop):
         assert part in str(err), part
     # Confirmed: it plans there, within every limit.
     p = flatfall.plan(dev, laptop_drop(drop_height=None, duration=err.min_duration))
-    assert all(a <= b for a, b in zip(p.report["peak_accels"], dev.accel_limits))
+    assert all(a <= b for a, b in zip(p.report.peak_accels, dev.accel_limits))
 
 
 def test_every_plan_status_pickles(laptop, rest_plan):
     at = rest_plan.sample(np.array([0.2]))
     tail = flatfall.Maneuver(
-        start=tuple(float(at[k][0]) for k in ("psi", "theta", "phi", "theta3")),
+        start=tuple(float(getattr(at, k)[0]) for k in ("psi", "theta", "phi", "theta3")),
         end=(0, 0, 0, d(15)),
-        start_rates=tuple(at["rates"][0]),
+        start_rates=tuple(at.rates[0]),
         duration=rest_plan.duration - 0.2,
     )
     again = flatfall.replan(laptop, tail, rest_plan, 0.2)
-    assert again.report["status"] == "feasible"
+    assert again.report.status == "feasible"
     for p in (rest_plan, again):
         q = pickle.loads(pickle.dumps(p))
-        assert q.report["status"] == p.report["status"]
-        assert q.report["regularity"] == p.report["regularity"]
+        assert q.report.status == p.report.status
+        assert q.report.regularity == p.report.regularity
         t = np.linspace(0, p.duration, 7)
-        np.testing.assert_array_equal(q.sample(t)["psi"], p.sample(t)["psi"])
+        np.testing.assert_array_equal(q.sample(t).psi, p.sample(t).psi)
 
 
 def test_scenarios_of_real_drops():
@@ -166,10 +166,10 @@ def test_mixed_ends_plan(laptop):
             duration=table.duration,
         )
         p = flatfall.plan(laptop, m)
-        assert p.report["regularity"] == "d_sign"
-        assert max(abs(e) for e in p.report["end_error"]) < 1e-7
+        assert p.report.regularity == "d_sign"
+        assert max(abs(e) for e in p.report.end_error) < 1e-7
         run = flatfall.simulate(laptop, p, controller="replan", initial_error=(d(1), 0, 0, 0))
-        assert max(abs(math.degrees(e)) for e in run["summary"]["final_error"]) < 0.1
+        assert max(abs(math.degrees(e)) for e in run.summary.final_error) < 0.1
 
 
 def test_cli_refuses_the_desk_drop_with_the_shortest_fall(tmp_path):

@@ -86,7 +86,7 @@ def test_monte_carlo_reports_progress(plan):
     r = flatfall.monte_carlo(
         DEV, plan, 40, progress=lambda done, total: calls.append((done, total))
     )
-    assert r["summary"]["runs"] == 40
+    assert r.summary.runs == 40
     assert calls[-1] == (40, 40)
     assert all(total == 40 for _, total in calls)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
@@ -100,7 +100,7 @@ def test_monte_carlo_progress_through_an_executor(plan):
         r = flatfall.monte_carlo(
             DEV, plan, 20, executor=ex, batch_size=8, progress=lambda d, n: calls.append((d, n))
         )
-    assert r["summary"]["runs"] == 20 and calls[-1] == (20, 20) and len(calls) == 3
+    assert r.summary.runs == 20 and calls[-1] == (20, 20) and len(calls) == 3
 
 
 def test_an_error_in_the_progress_callback_stops_the_study(plan):
@@ -127,7 +127,7 @@ def test_an_oversized_sample_is_refused_with_its_size(plan):
     assert e.bytes > e.limit > 0
     assert "200000000 items would take 35.2 GB" in str(e)
     # One that fits is evaluated.
-    assert plan.sample(np.broadcast_to(0.1, (3,)))["psi"].shape == (3,)
+    assert plan.sample(np.broadcast_to(0.1, (3,))).psi.shape == (3,)
 
 
 def test_an_oversized_batch_is_refused_before_any_copy():
@@ -153,16 +153,16 @@ def test_a_run_that_stops_early_raises_with_time_cause_and_records(plan):
     assert e.condition == "diverged" and e.set is None and 0 < e.t < plan.duration
     assert "diverged" in e.cause and f"t = {e.t:.4f} s" in str(e)
     assert "initial_error reaches 2.000 rad (114.6 deg): it is in radians" in str(e)
-    assert e.result["t"][-1] <= e.t and e.result["summary"]["stopped"][0] == e.t
+    assert e.result.t[-1] <= e.t and e.result.summary.stopped[0] == e.t
     with pytest.warns(flatfall.FlatfallWarning, match="stopped at t = "):
         r = flatfall.simulate(DEV, plan, initial_error=(2, -2, 2, 1), partial=True)
-    np.testing.assert_array_equal(r["t"], e.result["t"])
+    np.testing.assert_array_equal(r.t, e.result.t)
 
 
 def test_a_stopped_monte_carlo_run_is_a_failure_not_an_error(plan):
     r = flatfall.monte_carlo(DEV, plan, 4, dispersions={"initial_error_deg": 115.0}, seed=1)
-    assert r["summary"]["stopped"] >= 1
-    assert not r["success"][r["stopped"]].any()
+    assert r.summary.stopped >= 1
+    assert not r.success[r.stopped].any()
 
 
 @pytest.mark.parametrize(

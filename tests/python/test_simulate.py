@@ -18,39 +18,39 @@ def plan():
 
 def test_shapes_and_momentum_of_the_nominal_plant(plan):
     r = flatfall.simulate(DEV, plan)
-    n = len(r["t"])
+    n = len(r.t)
     assert n == 801
-    assert r["posture"].shape == (n, 4) and r["rotor_speeds"].shape == (n, 3)
+    assert r.posture.shape == (n, 4) and r.rotor_speeds.shape == (n, 3)
     for k in ("commands", "flat_error", "momentum", "model_momentum"):
-        assert r[k].shape == (n, 3)
-    assert r["summary"]["peak_momentum"] < 1e-12
-    assert r["summary"]["stopped"] is None
+        assert getattr(r, k).shape == (n, 3)
+    assert r.summary.peak_momentum < 1e-12
+    assert r.summary.stopped is None
 
 
 def test_zero_error_pd_follows_theta_and_phi(plan):
-    s = flatfall.simulate(DEV, plan)["summary"]
-    err = np.degrees(np.abs(s["final_error"]))
+    s = flatfall.simulate(DEV, plan).summary
+    err = np.degrees(np.abs(s.final_error))
     assert err[1] < 1e-3 and err[2] < 1e-3, err
     # theta3 is not asserted: on Table I's slow ends lambda3 = -f13_dot ~ 1e-6 amplifies the
     # 1 kHz sampling error of y3 (docs/theory.md section 5); README reports the figure.
-    assert all(math.isfinite(x) for x in s["final_error"])
+    assert all(math.isfinite(x) for x in s.final_error)
 
 
 def test_zero_error_replanning_lands_every_angle(plan):
-    s = flatfall.simulate(DEV, plan, controller="replan")["summary"]
-    assert max(abs(x) for x in s["final_error"]) < math.radians(0.1), s["final_error"]
-    assert s["theta3_within_limits"]
+    s = flatfall.simulate(DEV, plan, controller="replan").summary
+    assert max(abs(x) for x in s.final_error) < math.radians(0.1), s.final_error
+    assert s.theta3_within_limits
 
 
 def test_replanning_lands_where_the_paper_pd_cannot(plan):
-    pd = flatfall.simulate(DEV, plan, initial_error=ERR)["summary"]
-    rp = flatfall.simulate(DEV, plan, controller="replan", initial_error=ERR)["summary"]
+    pd = flatfall.simulate(DEV, plan, initial_error=ERR).summary
+    rp = flatfall.simulate(DEV, plan, controller="replan", initial_error=ERR).summary
     # The paper's PD corrects psi through lambda3 = -f13_dot: theta3 leaves its range.
-    assert not pd["theta3_within_limits"]
-    assert max(abs(x) for x in pd["theta3_range"]) > math.radians(90)
-    assert rp["theta3_within_limits"]
-    assert max(abs(x) for x in rp["final_error"]) < math.radians(0.1), rp["final_error"]
-    assert rp["replans"] >= 5
+    assert not pd.theta3_within_limits
+    assert max(abs(x) for x in pd.theta3_range) > math.radians(90)
+    assert rp.theta3_within_limits
+    assert max(abs(x) for x in rp.final_error) < math.radians(0.1), rp.final_error
+    assert rp.replans >= 5
 
 
 def test_parameter_mismatch_is_reported(plan):
@@ -60,9 +60,9 @@ def test_parameter_mismatch_is_reported(plan):
         rotor2=DEV.rotor2,
         hinge=flatfall.Cylinder(0.3, 0.22, 0.006, (0.0, -0.055, 0.0)),
     )
-    s = flatfall.simulate(DEV, plan, plant=heavier)["summary"]
-    assert s["peak_momentum"] < 1e-12  # the plant conserves its own momentum
-    assert s["peak_model_momentum"] > 1e-3  # the model's momentum on the plant's motion does not
+    s = flatfall.simulate(DEV, plan, plant=heavier).summary
+    assert s.peak_momentum < 1e-12  # the plant conserves its own momentum
+    assert s.peak_model_momentum > 1e-3  # the model's momentum on the plant's motion does not
 
 
 def test_lag_noise_and_limits_run_and_flag(plan):
@@ -73,9 +73,9 @@ def test_lag_noise_and_limits_run_and_flag(plan):
         sensor_noise=1e-5,
         seed=3,
         speed_limits=(4000.0, 200.0, 60.0),
-    )["summary"]
-    assert s["time_saturated"] > 0
-    assert all(math.isfinite(x) for x in s["final_error"])
+    ).summary
+    assert s.time_saturated > 0
+    assert all(math.isfinite(x) for x in s.final_error)
 
 
 @pytest.mark.parametrize(
