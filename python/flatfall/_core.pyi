@@ -109,9 +109,7 @@ class Cylinder:
     z0 for rotor 2, y0 for the hinged body 3. Axial inertia m r²/2, transverse
     m(3r² + L²)/12."""
 
-    def __init__(
-        self, mass: float, length: float, radius: float, com: _Vec3 | None = None
-    ) -> None:
+    def __init__(self, mass: float, length: float, radius: float, com: _Vec3 | None = None) -> None:
         """Raises ParameterError on a non-positive or non-finite mass, length or radius."""
     @property
     def mass(self) -> float:

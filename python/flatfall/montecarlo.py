@@ -636,6 +636,9 @@ def monte_carlo(
         tolerance=tolerance,
         keep_worst=keep_worst,
     )
+    for value in (*runs.values(), *summary.values()):
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)  # the arrays of a frozen result
     row = {int(i): k for k, i in enumerate(runs["index"])}
     summary["worst"] = tuple(_case(device, runs, row[i], options) for i in summary["worst"])
     return MonteCarloResult(

@@ -9,7 +9,7 @@ use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallWarning, SimulationStoppedError};
 use super::interrupt;
 use super::plan::{plan_error, PyPlan};
-use super::results::{Identification, SimulationResult, SimulationSummary};
+use super::results::{frozen, Array, Identification, SimulationResult, SimulationSummary};
 use crate::adaptive::{simulate_adaptive, AdaptiveConfig};
 use crate::controller::{Controller, ControllerConfig};
 use crate::device::Device;
@@ -322,8 +322,8 @@ fn simulation_result(
 ) -> PyResult<SimulationResult> {
     let rec = &sim.record;
     let n = rec.t.len();
-    let table = |width: usize, data: Vec<f64>| -> PyResult<Py<PyAny>> {
-        Ok(rows_to_py(py, Some(n), width, data)?.unbind())
+    let table = |width: usize, data: Vec<f64>| -> PyResult<Array> {
+        frozen(rows_to_py(py, Some(n), width, data)?)
     };
     let s = &sim.summary;
     let last = Vector4::from(rec.posture[n - 1]);
@@ -373,7 +373,7 @@ fn simulation_result(
         stopped: sim.stopped.map(|st| (st.t, st.error.to_string())),
     };
     Ok(SimulationResult {
-        t: numpy::PyArray1::from_slice(py, &rec.t).into_any().unbind(),
+        t: frozen(numpy::PyArray1::from_slice(py, &rec.t).into_any())?,
         posture: table(4, rows(&rec.posture))?,
         rotor_speeds: table(3, rows(&rec.rotor_speeds))?,
         commands: table(3, rows(&rec.commands))?,

@@ -511,7 +511,7 @@ def all_finite(run):
     assert not bad, f"non-finite arrays: {bad}"
     s = run.summary
     for key in ("final_error", "final_flat_error", "peak_speeds", "theta3_range"):
-        assert np.isfinite(s[key]).all(), (key, s[key])
+        assert np.isfinite(getattr(s, key)).all(), (key, getattr(s, key))
 
 
 @pytest.mark.parametrize(

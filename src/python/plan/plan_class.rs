@@ -13,7 +13,7 @@ use crate::planner::Plan;
 use crate::python::arrays::{read_times, rows_to_py};
 use crate::python::device::PyDevice;
 use crate::python::errors::{core_error, parameter_error};
-use crate::python::results::{PlanReport, Sample};
+use crate::python::results::{frozen, PlanReport, Sample};
 
 /// A planned maneuver: exact to evaluate at any time (polynomials and quadrature).
 /// Pickles by its parts (device, maneuver, limits, options, free coefficients and report);
@@ -88,16 +88,16 @@ impl PyPlan {
             }
         }
         let [psi, theta, phi, theta3, psi_dot] =
-            cols.map(|c| PyArray1::from_vec(py, c).into_any().unbind());
+            cols.map(|c| frozen(PyArray1::from_vec(py, c).into_any()));
         let [rates, rotor_speeds, y, yd, ydd] =
-            mats.map(|m| rows_to_py(py, Some(n), 3, m).map(Bound::unbind));
+            mats.map(|m| rows_to_py(py, Some(n), 3, m).and_then(frozen));
         Ok(Sample {
-            t: PyArray1::from_vec(py, times).into_any().unbind(),
-            psi,
-            theta,
-            phi,
-            theta3,
-            psi_dot,
+            t: frozen(PyArray1::from_vec(py, times).into_any())?,
+            psi: psi?,
+            theta: theta?,
+            phi: phi?,
+            theta3: theta3?,
+            psi_dot: psi_dot?,
             rates: rates?,
             rotor_speeds: rotor_speeds?,
             y: y?,

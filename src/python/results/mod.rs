@@ -5,7 +5,9 @@
 //! read-only attributes, `to_dict()` (the dict the bindings returned before these classes,
 //! JSON-ready where that one was), equality attribute by attribute (numpy arrays by
 //! `numpy.array_equal`), pickling by its attributes, and a `__repr__` of its main figures.
+//! The arrays of the results the bindings build are read-only ([`frozen`]).
 
+use numpy::PyArrayDyn;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use pyo3::BoundObject;
@@ -112,6 +114,17 @@ macro_rules! result_class {
             }
         }
     };
+}
+
+/// A float64 numpy array attribute (any number of dimensions).
+pub(crate) type Array = Py<PyArrayDyn<f64>>;
+
+/// A float64 numpy array made read-only, for an attribute of a frozen result.
+pub(crate) fn frozen(array: Bound<'_, PyAny>) -> PyResult<Array> {
+    let kwargs = PyDict::new(array.py());
+    kwargs.set_item("write", false)?;
+    array.call_method("setflags", (), Some(&kwargs))?;
+    Ok(array.cast_into::<PyArrayDyn<f64>>()?.unbind())
 }
 
 pub(crate) type Pair = (f64, f64);

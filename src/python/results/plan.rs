@@ -4,7 +4,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{item, triple, Pair, ResultClass, Triple};
+use super::{item, triple, Array, Pair, ResultClass, Triple};
 use crate::planner::{Plan, Precheck, PsiReach, Report};
 
 result_class! {
@@ -138,27 +138,27 @@ result_class! {
     /// A plan evaluated at N times (`Plan.sample`): numpy arrays, one row per time (rad, s).
     struct Sample as "Sample" {
         /// The times (s), shape (N,).
-        t: Py<PyAny>,
+        t: Array,
         /// ψ, shape (N,).
-        psi: Py<PyAny>,
+        psi: Array,
         /// θ, shape (N,).
-        theta: Py<PyAny>,
+        theta: Array,
         /// φ, shape (N,).
-        phi: Py<PyAny>,
+        phi: Array,
         /// θ3, shape (N,).
-        theta3: Py<PyAny>,
+        theta3: Array,
         /// ψ̇ (rad/s), shape (N,).
-        psi_dot: Py<PyAny>,
+        psi_dot: Array,
         /// (θ̇, φ̇, θ̇3) (rad/s), shape (N, 3).
-        rates: Py<PyAny>,
+        rates: Array,
         /// (θ̇1, θ̇2, θ̇3) (rad/s), shape (N, 3).
-        rotor_speeds: Py<PyAny>,
+        rotor_speeds: Array,
         /// The flat outputs y of eq. (11), shape (N, 3).
-        y: Py<PyAny>,
+        y: Array,
         /// ẏ, shape (N, 3).
-        yd: Py<PyAny>,
+        yd: Array,
         /// ÿ, shape (N, 3).
-        ydd: Py<PyAny>,
+        ydd: Array,
     }
 }
 
@@ -167,13 +167,13 @@ result_class! {
 fn rows_repr(
     py: Python<'_>,
     class: &str,
-    t: &Py<PyAny>,
-    columns: &[(&str, &Py<PyAny>)],
+    t: &Array,
+    columns: &[(&str, &Array)],
 ) -> PyResult<String> {
-    let n = t.bind(py).len()?;
+    let n = t.bind(py).as_any().len()?;
     let mut parts = vec![format!("n={n}")];
-    let ends = |a: &Py<PyAny>| -> PyResult<String> {
-        let a = a.bind(py);
+    let ends = |a: &Array| -> PyResult<String> {
+        let a = a.bind(py).as_any();
         if n == 0 {
             return Ok("()".into());
         }

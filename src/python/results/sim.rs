@@ -4,7 +4,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{item, Pair, ResultClass};
+use super::{item, Array, Pair, ResultClass};
 
 type Row3 = [f64; 3];
 
@@ -13,19 +13,19 @@ result_class! {
     /// controller (rad, rad/s, s), and the run's summary.
     struct SimulationResult as "Simulation" {
         /// Sample times (s), shape (N,).
-        t: Py<PyAny>,
+        t: Array,
         /// Plant posture (ψ, θ, φ, θ3), shape (N, 4).
-        posture: Py<PyAny>,
+        posture: Array,
         /// Delivered rotor speeds (θ̇1, θ̇2, θ̇3), shape (N, 3).
-        rotor_speeds: Py<PyAny>,
+        rotor_speeds: Array,
         /// Commanded rotor speeds, shape (N, 3).
-        commands: Py<PyAny>,
+        commands: Array,
         /// Flat-output error y − y_ref, shape (N, 3).
-        flat_error: Py<PyAny>,
+        flat_error: Array,
         /// Angular momentum H of the plant's device, shape (N, 3).
-        momentum: Py<PyAny>,
+        momentum: Array,
         /// H of the controller's device on the plant's motion (mismatch), shape (N, 3).
-        model_momentum: Py<PyAny>,
+        model_momentum: Array,
         /// The run's figures.
         summary: Py<SimulationSummary>,
     }
@@ -42,7 +42,7 @@ impl ResultClass for SimulationResult {
         let s = self.summary.get();
         Ok(format!(
             "Simulation(n={}, {}, {}, {}, {})",
-            self.t.bind(py).len()?,
+            self.t.bind(py).as_any().len()?,
             item(py, "controller", &s.controller)?,
             item(py, "t_end", s.t_end)?,
             item(py, "final_error", s.final_error)?,
