@@ -1,5 +1,10 @@
 //! Binding of the closed loop: `simulate(device, plan, controller="pd" | "replan" |
 //! "adaptive", ...)`.
+//!
+//! The keyword arguments are gathered as given ([`SimArgs`]) and parsed and checked in one
+//! place into a [`SimSetup`] (the controller, the plant and its actuators, the sensors, the
+//! replanning), which flies the plan on a thread of its own ([`SimSetup::run`]); the run
+//! becomes a `Simulation` ([`simulation_result`], classes in `results::sim`).
 
 use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;

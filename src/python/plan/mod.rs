@@ -18,7 +18,6 @@ use super::arrays::{count, IntArg};
 use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
-use super::results::{CheckResult, PsiReachResult};
 use crate::device::Device;
 use crate::planner::{self, Limits, Maneuver, Objective, PlanError, PlanOptions, Regularity};
 use crate::trajectory::Family;
@@ -203,7 +202,7 @@ pub(crate) fn replan(
 
 /// The feasibility pre-check only: a `CheckResult` of its figures, or InfeasibleError.
 /// `regularity` and `family` as for `plan`; its `regularity` is the one a plan would keep and
-/// "flat_inverse" is None where the paper's PD could fly such a plan, else why not.
+/// its `flat_inverse` is None where the paper's PD could fly such a plan, else why not.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits=None, *, regularity="auto", family="angles"))]
 pub(crate) fn check(
@@ -213,7 +212,7 @@ pub(crate) fn check(
     limits: Option<&PyLimits>,
     regularity: &str,
     family: &str,
-) -> PyResult<CheckResult> {
+) -> PyResult<super::results::CheckResult> {
     let regularity = regularity_of(py, regularity)?;
     let family = family_of(py, family)?;
     // A few evaluations of the model: run inline, without the thread of `run_planner`.
@@ -225,7 +224,7 @@ pub(crate) fn check(
     let flat = planner::flat_inverse_condition(&device.inner, &maneuver.inner)
         .err()
         .map(|e| e.to_string());
-    Ok(CheckResult::of(&pre, flat))
+    Ok(super::results::CheckResult::of(&pre, flat))
 }
 
 /// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
@@ -280,8 +279,8 @@ pub(crate) fn min_duration<'py>(
 }
 
 /// Which ψ turns any admissible path of the maneuver makes (planner::psi_reach): a bound
-/// independent of the trajectory family. A `PsiReach` of its figures (radians), or InfeasibleError
-/// from the pre-check.
+/// independent of the trajectory family. A `PsiReach` of its figures (radians), or
+/// InfeasibleError from the pre-check.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits=None))]
 pub(crate) fn psi_reach(
@@ -289,7 +288,7 @@ pub(crate) fn psi_reach(
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: Option<&PyLimits>,
-) -> PyResult<PsiReachResult> {
+) -> PyResult<super::results::PsiReachResult> {
     let r = run_on(
         py,
         "psi_reach",
@@ -298,7 +297,7 @@ pub(crate) fn psi_reach(
         limits,
         planner::psi_reach,
     )?;
-    Ok(PsiReachResult::of(&r))
+    Ok(super::results::PsiReachResult::of(&r))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
