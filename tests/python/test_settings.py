@@ -89,7 +89,7 @@ def test_settings_reach_the_planner_and_travel_with_the_plan(table_one):
     assert again.settings == wider
     np.testing.assert_array_equal(again.coefficients, p.coefficients)
     t = np.linspace(0.0, p.duration, 257)
-    np.testing.assert_array_equal(again.sample(t)["theta3"], p.sample(t)["theta3"])
+    np.testing.assert_array_equal(again.sample(t).theta3, p.sample(t).theta3)
 
 
 def test_a_replan_keeps_the_settings_of_its_plan():
@@ -100,11 +100,11 @@ def test_a_replan_keeps_the_settings_of_its_plan():
     m = p.maneuver
     tail = flatfall.Maneuver(
         duration=p.duration - t0,
-        start=[s["psi"][0], s["theta"][0], s["phi"][0], s["theta3"][0]],
+        start=[s.psi[0], s.theta[0], s.phi[0], s.theta3[0]],
         end=m.end,
-        start_rates=(s["yd"][0, 0], s["yd"][0, 1], s["rotor_speeds"][0, 2]),
+        start_rates=(s.yd[0, 0], s.yd[0, 1], s.rotor_speeds[0, 2]),
         end_rates=m.end_rates,
-        start_accels=s["ydd"][0, :2],
+        start_accels=s.ydd[0, :2],
         end_accels=m.end_accels,
     )
     r = flatfall.replan(DEV, tail, p, t0)
