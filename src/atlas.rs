@@ -458,7 +458,7 @@ impl Atlas {
             match psi_reach(&self.device, &m, &self.limits) {
                 Ok(r) if !r.reachable() => {
                     return (
-                        Cell::refused(Status::PsiUnreachable, "psi_turn", Some(0)),
+                        Cell::refused(Status::PsiUnreachable, Condition::PsiTurn.name(), Some(0)),
                         None,
                     )
                 }

@@ -400,6 +400,12 @@ const BISECTIONS: usize = 12;
 /// and whether ψf − ψ0 (modulo 2π) lies in it. Runs the pre-check first.
 pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach, PlanError> {
     check(dev, m, limits)?;
+    Ok(psi_reach_checked(dev, m, limits))
+}
+
+/// [`psi_reach`] of a maneuver that passed the pre-check (the planner's fallback, which ran
+/// it once for the plan call).
+pub(crate) fn psi_reach_checked(dev: &Device, m: &Maneuver, limits: &Limits) -> PsiReach {
     let hinge_share = hinge_share(dev, m, limits);
     let needed = m.end[0] - m.start[0];
     let range = |theta_max: f64| match geometric_range(dev, Ends::new(dev, m), theta_max) {
@@ -436,7 +442,7 @@ pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach
         hi
     });
     let winds = theta_needed.is_some_and(|t| range(t).is_some_and(|r| r.0.is_infinite()));
-    Ok(PsiReach {
+    PsiReach {
         turn,
         hinge_share,
         needed,
@@ -444,7 +450,7 @@ pub fn psi_reach(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<PsiReach
         slack,
         theta_needed,
         winds,
-    })
+    }
 }
 
 /// Levels between the end values of D at which [`tumble_windings`] takes the holonomy.

@@ -4,6 +4,7 @@
 
 use std::fmt;
 
+use super::feasibility::check_with;
 use super::scp::{peak_scales, solve, Warm};
 use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
 use crate::device::Device;
@@ -80,12 +81,14 @@ pub fn speed_limit_analysis(
         ..*opts
     };
     let scales = peak_scales(limits, None);
-    let energy = solve(dev, m, &free, &energy_opts, [None; 3], Warm::Cold)?;
+    let pre = check_with(dev, m, &free, opts.regularity, opts.family)?;
+    let energy = solve(dev, m, &free, &energy_opts, &pre, [None; 3], Warm::Cold)?;
     let minmax = solve(
         dev,
         m,
         &free,
         &peak_opts,
+        &pre,
         scales,
         Warm::Coefficients(&energy.coefficients),
     )?;
@@ -100,6 +103,7 @@ pub fn speed_limit_analysis(
                 m,
                 &free,
                 &peak_opts,
+                &pre,
                 peak_scales(limits, Some(i)),
                 Warm::Coefficients(&minmax.coefficients),
             )?;
@@ -111,11 +115,13 @@ pub fn speed_limit_analysis(
     let mut t = scaled.max(1e-3);
     let mut warm = minmax.coefficients.clone();
     for _ in 0..6 {
+        let at = m.with_duration(t);
         let p = solve(
             dev,
-            &m.with_duration(t),
+            &at,
             &free,
             &peak_opts,
+            &check_with(dev, &at, &free, opts.regularity, opts.family)?,
             scales,
             Warm::Coefficients(&warm),
         )?;
@@ -172,11 +178,13 @@ pub fn min_duration(
         });
     }
     let analysis = speed_limit_analysis(dev, m, limits, opts)?;
+    let at = m.with_duration(analysis.min_duration);
     let plan = solve(
         dev,
-        &m.with_duration(analysis.min_duration),
+        &at,
         limits,
         opts,
+        &check_with(dev, &at, limits, opts.regularity, opts.family)?,
         peak_scales(limits, None),
         Warm::Coefficients(&analysis.min_peak_coefficients),
     )?;

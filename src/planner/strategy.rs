@@ -4,7 +4,8 @@
 //! richer degree, the actuator analysis, a relaxed ḟ13 margin, and under
 //! [`Regularity::Auto`] the same maneuver keeping only D of one sign.
 
-use super::reach::{psi_reach, tumble_windings, unreachable_error};
+use super::feasibility::{check_with, Precheck};
+use super::reach::{psi_reach_checked, tumble_windings, unreachable_error};
 use super::scp::{peak_scales, solve, sphere_degree, sphere_tries, Warm};
 use super::speed::speed_limit_analysis;
 use super::{
@@ -149,7 +150,9 @@ pub(super) fn plan_with(
     relax_margin: bool,
     analyse: bool,
 ) -> Result<Plan, PlanError> {
-    let result = plan_tries(dev, m, limits, opts, warm, relax_margin, analyse);
+    // The pre-check, once per plan call: every try below plans the same maneuver.
+    let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
+    let result = plan_tries(dev, m, limits, opts, &pre, warm, relax_margin, analyse);
     let fallback = opts.regularity == Regularity::Auto
         && opts.family != Family::FlatOutputs
         && !matches!(warm, Warm::Tail(..))
@@ -166,7 +169,21 @@ pub(super) fn plan_with(
         family: Family::Angles,
         ..*opts
     };
-    match plan_tries(dev, m, limits, &d_sign, Warm::Cold, relax_margin, analyse) {
+    // What D of one sign needs, the pre-check of the regularity asked for has checked.
+    let d_sign_pre = Precheck {
+        regularity: Regularity::DSign,
+        ..pre
+    };
+    match plan_tries(
+        dev,
+        m,
+        limits,
+        &d_sign,
+        &d_sign_pre,
+        Warm::Cold,
+        relax_margin,
+        analyse,
+    ) {
         Ok(p) => Ok(p),
         Err(PlanError::NotConverged { .. }) => result.map_err(|e| noted(e, [Attempt::DSign])),
         Err(other) => Err(other),
@@ -178,20 +195,22 @@ pub(super) fn plan_with(
 /// [`crate::planner::PlannerSettings::flat_margin_relax`] (a fifth; see the end).
 /// `analyse`: when the actuator limits stop the plan, say what they would need (see
 /// [`crate::planner::actuator_analysis`]; its own confirming plans do not analyse again).
-/// The device's actuator limits apply on top of `limits` ([`Limits::applied`]).
+/// The device's actuator limits apply on top of `limits` ([`Limits::applied`]). `pre`: the
+/// pre-check of `m` under `opts.regularity` ([`check_with`]).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn plan_tries(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
+    pre: &Precheck,
     warm: Warm,
     relax_margin: bool,
     analyse: bool,
 ) -> Result<Plan, PlanError> {
     let limits = &limits.applied(dev);
     let scales = peak_scales(limits, None);
-    let first = solve(dev, m, limits, opts, scales, warm);
+    let first = solve(dev, m, limits, opts, pre, scales, warm);
     let accel_limited = limits.accel.iter().any(Option::is_some);
     // Speed limits that even the min-max plan exceeds explain a failed plan before any other
     // family is tried (on the reversed Table I under 60 rad/s those tries took 10 s and
@@ -211,17 +230,12 @@ pub(super) fn plan_tries(
     // admissible path makes the turn before trying a richer family.
     // The bound and the Sphere family are for paths along which D is monotone (asked only
     // of a run that missed ψ: the pre-check is not run again for every plan).
-    let monotone = || {
-        matches!(
-            crate::planner::feasibility::check_with(dev, m, limits, opts.regularity, opts.family),
-            Ok(pre) if pre.regularity == Regularity::FlatInverse
-        )
-    };
+    let monotone = || pre.regularity == Regularity::FlatInverse;
     let reach = match (&first, warm) {
         (Err(PlanError::NotConverged { psi_error, .. }), Warm::Cold | Warm::Coefficients(_))
             if psi_error.abs() > opts.settings.psi_off && monotone() =>
         {
-            let r = psi_reach(dev, m, limits)?;
+            let r = psi_reach_checked(dev, m, limits);
             if !r.reachable() {
                 return Err(unreachable_error(&r, limits));
             }
@@ -250,7 +264,7 @@ pub(super) fn plan_tries(
                         retry_degree: false,
                         ..*opts
                     };
-                    if let Ok(p) = solve(dev, m, limits, &sphere, scales, Warm::Cold) {
+                    if let Ok(p) = solve(dev, m, limits, &sphere, pre, scales, Warm::Cold) {
                         return Ok(p);
                     }
                 }
@@ -272,7 +286,7 @@ pub(super) fn plan_tries(
                 Warm::Tail(..) => warm,
                 _ => Warm::Cold,
             };
-            solve(dev, m, limits, &richer, scales, again).or_else(|_| {
+            solve(dev, m, limits, &richer, pre, scales, again).or_else(|_| {
                 first.map_err(|e| {
                     noted(
                         e,
@@ -301,6 +315,7 @@ pub(super) fn plan_tries(
             m,
             limits,
             opts,
+            pre,
             scales,
             Warm::Coefficients(&report.min_peak_coefficients),
         ),
@@ -352,9 +367,18 @@ pub(super) fn plan_tries(
             let verdict = Attempt::RelaxedMargin {
                 flat_margin: relaxed.flat_margin,
                 relax: opts.settings.flat_margin_relax,
-                min_abs_f13_dot: plan_tries(dev, m, &relaxed, opts, Warm::Cold, false, analyse)
-                    .ok()
-                    .map(|p| p.report.min_abs_f13_dot),
+                min_abs_f13_dot: plan_tries(
+                    dev,
+                    m,
+                    &relaxed,
+                    opts,
+                    pre,
+                    Warm::Cold,
+                    false,
+                    analyse,
+                )
+                .ok()
+                .map(|p| p.report.min_abs_f13_dot),
             };
             Err(noted(e, [verdict]))
         }

@@ -11,7 +11,7 @@ use super::transcribe::{build_problem, chebyshev_samples, peak_scales, trajector
 use super::trust_region::{add_extrema, run_scp};
 use super::verify::{psi_quadrature_check, verify, worst_violation, VerifiedFigures};
 use crate::device::Device;
-use crate::planner::feasibility::check_with;
+use crate::planner::feasibility::{check_with, Precheck};
 use crate::planner::{
     Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, PlanStatus, Regularity, Report,
 };
@@ -35,19 +35,21 @@ impl<'a> From<Option<&'a [f64]>> for Warm<'a> {
 }
 
 /// One SCP solve with refinement and verification; shared by [`crate::planner::plan`] and
-/// the analyses.
+/// the analyses. `pre` is the pre-check of `m` under `opts.regularity` (its caller's, run
+/// once per plan call: [`check_with`]).
+#[allow(clippy::too_many_arguments)]
 pub(in crate::planner) fn solve(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
+    pre: &Precheck,
     peak_scale: [Option<f64>; 3],
     warm: Warm,
 ) -> Result<Plan, PlanError> {
     // A replan in flight takes the first verified feasible iterate (see [`replan`]).
     let polish = !matches!(warm, Warm::Tail(..));
     let start = Instant::now();
-    let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
     // A replan keeps `opts.samples` (its predecessor's density in time) for the dense
     // verification's grid and solves on a fraction of them
     // (`settings.replan_sample_fraction`, at least `settings.min_replan_samples`).
@@ -60,7 +62,7 @@ pub(in crate::planner) fn solve(
         }
         _ => (opts.samples, None),
     };
-    let mut problem = build_problem(dev, m, limits, opts, &pre, peak_scale, samples, cap)?;
+    let mut problem = build_problem(dev, m, limits, opts, pre, peak_scale, samples, cap)?;
     let mut c = match warm {
         Warm::Coefficients(w) if w.len() == problem.nc && w.iter().all(|x| x.is_finite()) => {
             w.to_vec()
