@@ -17,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::kinematics::euler_rate_inverse;
 use crate::math::round;
 use crate::noise::Gaussian;
+use crate::validate::{check_finite, non_negative};
 
 /// Where the controller's attitude comes from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -102,26 +103,10 @@ impl SensorModel {
             ("hinge_noise", self.hinge_noise),
         ];
         for (what, v) in nonneg {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    what,
-                    value: v,
-                    reason: "a sensor noise or resolution must be finite and >= 0",
-                });
-            }
+            non_negative(what, v)?;
         }
-        for (what, v) in [
-            ("gyro_bias", self.gyro_bias),
-            ("release_error", self.release_error),
-        ] {
-            if let Some(&x) = v.iter().find(|x| !x.is_finite()) {
-                return Err(Error::InvalidParameter {
-                    what,
-                    value: x,
-                    reason: "must be finite",
-                });
-            }
-        }
+        check_finite("gyro_bias", self.gyro_bias.iter())?;
+        check_finite("release_error", self.release_error.iter())?;
         Ok(())
     }
 }
