@@ -220,9 +220,9 @@ pub enum Violated {
     /// ḟ13 keeps its sign but falls short of the margin `Limits::flat_margin` asks.
     FlatMargin,
     /// ḟ13 changes sign: D(θ, φ) is not monotone (the sign condition of
-    /// [`Regularity::FlatInverse`]).
+    /// [`super::Regularity::FlatInverse`]).
     FlatSign,
-    /// |D|/|A n| below its margin, or D of the wrong sign ([`Regularity::DSign`]): the path
+    /// |D|/|A n| below its margin, or D of the wrong sign ([`super::Regularity::DSign`]): the path
     /// nears the singular set D = 0 of eq. (7), where the rotor speeds diverge.
     DMargin,
     /// The speed of actuator `i` (0 rotor 1, 1 rotor 2, 2 the hinge) above its limit.
