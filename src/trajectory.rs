@@ -464,15 +464,6 @@ impl Trajectory {
     /// Everything but ψ and the flat outputs at time t (cheaper: no quadrature), for checking
     /// constraints along the trajectory.
     pub fn motion(&self, t: f64) -> Result<Motion> {
-        Ok(self.motion_and_transform(t)?.0)
-    }
-
-    /// [`Trajectory::motion`] and the input transformation (eq. 7) at its (θ, φ), for callers
-    /// that need more of it (the planner's verification of a replan).
-    pub(crate) fn motion_and_transform(
-        &self,
-        t: f64,
-    ) -> Result<(Motion, crate::kinematics::InputTransform)> {
         crate::validate::check_finite("t", [t].iter())?;
         let tau = (t / self.duration).clamp(0.0, 1.0);
         let [c0, c1, c2] = self.channel_jets(tau);
@@ -522,7 +513,7 @@ impl Trajectory {
             }
         };
         let it = self.device.input_transform(theta, phi)?;
-        let motion = Motion {
+        Ok(Motion {
             theta,
             phi,
             theta3,
@@ -537,8 +528,7 @@ impl Trajectory {
                 f13_dot: it.f13_dot_margin(rates[0], rates[1]),
             },
             psi,
-        };
-        Ok((motion, it))
+        })
     }
 
     /// ḟ13 = (∂f13/∂θ) θ̇ + (∂f13/∂φ) φ̇ at time t (eq. 7; the flat map of eq. 15 needs it of

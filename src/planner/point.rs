@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use crate::device::Device;
-use crate::kinematics::{euler_rate_matrix_trig, InputTransform};
+use crate::kinematics::euler_rate_matrix_trig;
 
 /// Index of each component of the sample state.
 pub(crate) const THETA: usize = 0;
@@ -49,22 +49,16 @@ fn euler_rate_partials([st, ct, sp, cp]: [f64; 4]) -> (Matrix3<f64>, Matrix3<f64
 
 /// Pointwise quantities at `s` up to `order`; `None` exactly on D = 0.
 pub(crate) fn point(dev: &Device, s: &[f64; 6], order: Order) -> Option<Point> {
-    let it = dev.input_transform_unchecked(s[THETA], s[PHI])?;
-    Some(point_with(dev, &it, s, order))
-}
-
-/// [`point`] with the input transformation `it` at (θ, φ) of `s` given (the same values as
-/// [`point`]'s own).
-#[inline(always)]
-pub(crate) fn point_with(dev: &Device, it: &InputTransform, s: &[f64; 6], order: Order) -> Point {
+    let (th, ph) = (s[THETA], s[PHI]);
     let (u1, u2, u3) = (s[THETA_DOT], s[PHI_DOT], s[THETA3_DOT]);
+    let it = dev.input_transform_unchecked(th, ph)?;
     let f = it.f;
     let psi_dot = f[0] * u1 + f[1] * u2 + f[2] * u3;
     let f13_dot = it.f_theta[2] * u1 + it.f_phi[2] * u2;
     let d = it.d / dev.an_norm();
     if order == Order::Values {
         let w = dev.rotor_speeds_trig::<false>(psi_dot, &it.sin_cos, &Vector3::new(u1, u2, u3));
-        return Point {
+        return Some(Point {
             psi_dot,
             g_psi_dot: [0.0; 6],
             h_psi_dot: [0.0; 36],
@@ -74,7 +68,7 @@ pub(crate) fn point_with(dev: &Device, it: &InputTransform, s: &[f64; 6], order:
             g_f13_dot: [0.0; 6],
             d,
             g_d: [0.0; 6],
-        };
+        });
     }
     let mut g_psi_dot = [0.0; 6];
     g_psi_dot[THETA] = it.f_theta[0] * u1 + it.f_theta[1] * u2 + it.f_theta[2] * u3;
@@ -131,7 +125,7 @@ pub(crate) fn point_with(dev: &Device, it: &InputTransform, s: &[f64; 6], order:
     let mut g_d = [0.0; 6];
     g_d[THETA] = it.d_theta / dev.an_norm();
     g_d[PHI] = it.d_phi / dev.an_norm();
-    Point {
+    Some(Point {
         psi_dot,
         g_psi_dot,
         h_psi_dot,
@@ -141,7 +135,7 @@ pub(crate) fn point_with(dev: &Device, it: &InputTransform, s: &[f64; 6], order:
         g_f13_dot,
         d,
         g_d,
-    }
+    })
 }
 
 #[cfg(test)]

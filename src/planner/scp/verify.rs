@@ -6,8 +6,7 @@
 
 use super::linearize::{parabola_vertex, Lin};
 use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
-use crate::kinematics::InputTransform;
-use crate::planner::point::{point_with, Order};
+use crate::planner::point::{point, Order};
 use crate::planner::{PlanError, Regularity, Violated};
 use crate::trajectory::{Family, Motion, Trajectory};
 
@@ -53,9 +52,9 @@ pub(super) struct Assessed {
 /// them by the differences' truncation error (near the ends of Table I reversed up to about
 /// 2e-6 of the peak acceleration, far inside the 0.1 % back-off).
 pub(super) fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<Assessed> {
-    let (p, it) = traj.motion_and_transform(tau * traj.duration).ok()?;
+    let p = traj.motion(tau * traj.duration).ok()?;
     let accels = if problem.anchor.is_some() && problem.family != Family::FlatOutputs {
-        exact_accels(problem, traj, tau, &p, &it)
+        exact_accels(problem, traj, tau, &p)?
     } else {
         actuator_accels(traj, tau, problem.settings.accel_step)?
     };
@@ -83,24 +82,23 @@ pub(super) fn assess(problem: &Problem, traj: &Trajectory, tau: f64) -> Option<A
 /// |accelerations| (rad/s²) of the three actuators at τ by the chain rule, from the motion
 /// `p` there (Angles and Sphere families): the rotor speeds' gradient in the state
 /// s = (θ, φ, θ3, θ̇, φ̇, θ̇3) ([`point`]) times ṡ = (θ̇, φ̇, θ̇3, θ̈, φ̈, θ̈3), with θ̈3 from
-/// the θ3 channel; `it` is the input transformation at (θ, φ) of `p`.
+/// the θ3 channel.
 pub(super) fn exact_accels(
     problem: &Problem,
     traj: &Trajectory,
     tau: f64,
     p: &Motion,
-    it: &InputTransform,
-) -> [f64; 3] {
+) -> Option<[f64; 3]> {
     let t = traj.duration;
     let theta3_ddot = traj.channels[2].eval(tau)[2] / (t * t);
     let (r, a) = (&p.rates, &p.accels);
     let s = [p.theta, p.phi, p.theta3, r[0], r[1], r[2]];
     let s_dot = [r[0], r[1], r[2], a[0], a[1], theta3_ddot];
-    let at = point_with(&problem.dev, it, &s, Order::Gradients);
-    core::array::from_fn(|i| {
+    let at = point(&problem.dev, &s, Order::Gradients)?;
+    Some(core::array::from_fn(|i| {
         let rate: f64 = at.g_speeds[i].iter().zip(&s_dot).map(|(g, v)| g * v).sum();
         rate.abs()
-    })
+    }))
 }
 
 /// |accelerations| (rad/s²) of the three actuators at τ: central differences of the exact
@@ -643,9 +641,9 @@ mod tests {
                 let pairs: Vec<([f64; 3], [f64; 3])> = grid
                     .iter()
                     .map(|&tau| {
-                        let (p, it) = traj.motion_and_transform(tau * traj.duration).unwrap();
+                        let p = traj.motion(tau * traj.duration).unwrap();
                         (
-                            exact_accels(&problem, &traj, tau, &p, &it),
+                            exact_accels(&problem, &traj, tau, &p).unwrap(),
                             actuator_accels(&traj, tau, step).unwrap(),
                         )
                     })
