@@ -100,6 +100,28 @@ def test_cells_agree_with_single_plan_calls(table):
     assert table.coverage() == 0.5
 
 
+def test_the_atlas_plans_its_cells_with_the_settings_given():
+    # A coarser stall test (fewer SCP iterations from rest): each cell is still what a
+    # single plan call with the same settings says, and the settings change the plans.
+    settings = flatfall.PlannerSettings(stall_tol=1e-3, loose_stall_iterations=5)
+    end = [0.0, 0.0, 0.0, math.radians(15)]
+    grid = "theta=-20:20:2,phi=10:10:1,psi=25:25:1,theta3=30:30:1"
+    quick = atlas_result(DEV, end, grid=grid, drop_height=1.5, settings=settings)
+    full = atlas_result(DEV, end, grid=grid, drop_height=1.5)
+    assert (quick.status == full.status).all() and (quick.status == 0).all()
+    assert (quick.qp_solves < full.qp_solves).all(), (quick.qp_solves, full.qp_solves)
+    for idx in np.ndindex(*quick.shape):
+        m = flatfall.Maneuver(
+            duration=math.sqrt(2 * 1.5 / 9.81),
+            start=[quick.psi[idx[2]], quick.theta[idx[0]], quick.phi[idx[1]], quick.theta3[idx[3]]],
+            end=end,
+        )
+        r = flatfall.plan(DEV, m, settings=settings).report
+        np.testing.assert_allclose(quick.peak_speeds[idx], r.peak_speeds, rtol=1e-9)
+        np.testing.assert_allclose(quick.energy[idx], r.energy, rtol=1e-9)
+        assert quick.qp_solves[idx] == r.qp_solves
+
+
 def test_cells_outside_the_psi_reach_bound_are_not_solved():
     r = atlas_result(
         DEV, CASE_141, EULER_70, grid={"psi": np.radians([-70.0, -20.0, 80.0])}, **REACH
