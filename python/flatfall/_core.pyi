@@ -16,6 +16,12 @@ __version__: str
 SINGULAR_TOLERANCE: float
 """Normalised margins (see ``Device.margins``) below this count as on a singular set."""
 
+CONTROLLERS: list[str]
+"""The closed loops of ``simulate`` and ``monte_carlo``: "pd", "replan", "adaptive"."""
+
+MAX_SIM_SAMPLES: int
+"""At most this many controller samples per closed-loop run."""
+
 _Vec3 = Sequence[float] | npt.ArrayLike
 _Mat3 = Sequence[Sequence[float]] | npt.ArrayLike
 _F64Array = npt.NDArray[np.float64]

@@ -158,7 +158,7 @@ RUN_KEYS = (
 ADAPTIVE_RUN_KEYS = ("k_error", "time_constants")
 """Per-run arrays of an adaptive study only: what the identification found."""
 
-CONTROLLERS = ("pd", "replan", "adaptive")
+CONTROLLERS = tuple(_core.CONTROLLERS)
 """The closed loops :func:`monte_carlo` and :func:`flatfall.simulate` run."""
 
 

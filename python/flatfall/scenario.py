@@ -37,6 +37,8 @@ from pathlib import Path
 from typing import Any
 
 from flatfall._core import (
+    CONTROLLERS,
+    MAX_SIM_SAMPLES,
     Box,
     Cylinder,
     Device,
@@ -132,8 +134,8 @@ _PLANNER = {
 _VOCABULARY = _planner_vocabulary()
 _PLANNER_CHOICES = {k: tuple(_VOCABULARY[k]) for k in ("family", "objective", "regularity")}
 _PLANNER_RANGES = {k: _VOCABULARY[k] for k in ("samples", "degree", "max_iterations", "windings")}
-# flatfall.simulate: at most this many samples per run (sim::MAX_SAMPLES).
-_MAX_SAMPLES = 1_000_000
+# flatfall.simulate: at most this many samples per run (from the core).
+_MAX_SAMPLES = MAX_SIM_SAMPLES
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
 _MONTECARLO = {
     "initial_error_deg",
@@ -452,12 +454,10 @@ def _simulations(r: _Reader, data: dict, duration: float) -> list[SimulationSpec
     if not t:
         return []
     controllers = t.get("controllers", ["pd", "replan"])
-    if not isinstance(controllers, list) or not all(
-        c in ("pd", "replan", "adaptive") for c in controllers
-    ):
+    if not isinstance(controllers, list) or not all(c in CONTROLLERS for c in controllers):
         raise r.error(
             "simulation.controllers",
-            f"must be a list of 'pd'/'replan'/'adaptive', got {controllers!r}",
+            f"must be a list of {'/'.join(repr(c) for c in CONTROLLERS)}, got {controllers!r}",
         )
     err_deg = r.vector(t, "initial_error_deg", "simulation.initial_error_deg", 4, [0.0] * 4)
     if any(abs(e) > 180.0 for e in err_deg):

@@ -80,6 +80,13 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
+    /// Every closed loop.
+    pub const ALL: [ControllerKind; 3] = [
+        ControllerKind::Pd,
+        ControllerKind::Replan,
+        ControllerKind::Adaptive,
+    ];
+
     /// `"pd"`, `"replan"` or `"adaptive"`.
     pub fn name(self) -> &'static str {
         match self {
@@ -91,12 +98,7 @@ impl ControllerKind {
 
     /// From `"pd"`, `"replan"` or `"adaptive"`.
     pub fn parse(name: &str) -> Option<Self> {
-        match name {
-            "pd" => Some(ControllerKind::Pd),
-            "replan" => Some(ControllerKind::Replan),
-            "adaptive" => Some(ControllerKind::Adaptive),
-            _ => None,
-        }
+        ControllerKind::ALL.into_iter().find(|c| c.name() == name)
     }
 }
 

@@ -480,6 +480,11 @@ pub(crate) fn preset<'py>(py: Python<'py>, name: &str) -> PyResult<Bound<'py, Py
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(preset, m)?)?;
+    m.add(
+        "CONTROLLERS",
+        crate::montecarlo::ControllerKind::ALL.map(crate::montecarlo::ControllerKind::name),
+    )?;
+    m.add("MAX_SIM_SAMPLES", crate::sim::MAX_SAMPLES)?;
     m.add_function(wrap_pyfunction!(runs, m)?)?;
     m.add_function(wrap_pyfunction!(summary, m)?)?;
     m.add_function(wrap_pyfunction!(plant, m)?)?;
