@@ -290,7 +290,8 @@ impl Cell {
     fn of_error(e: &PlanError, solved: bool) -> Cell {
         let qp = if solved { None } else { Some(0) };
         match e {
-            PlanError::Infeasible { condition, .. } => {
+            PlanError::Infeasible(r) => {
+                let condition = r.condition();
                 let status = match condition {
                     Condition::PsiTurn => Status::PsiUnreachable,
                     Condition::InputTransform => Status::Singular,
@@ -669,10 +670,13 @@ mod tests {
             tolerance: 1e-9,
         });
         assert_eq!(Cell::of_error(&singular, true).status, Status::Singular);
-        let sign = PlanError::Infeasible {
-            condition: Condition::SignCondition,
-            message: String::new(),
-        };
+        let sign = PlanError::Infeasible(Box::new(crate::planner::Refusal::SignCondition {
+            f13_dot: (1e-3, -1e-3),
+            f13: (0.1, 0.2),
+            d: (0.5, 0.4),
+            wrong: vec![crate::planner::End::End],
+            toward: (1.0, 0.0),
+        }));
         let c = Cell::of_error(&sign, false);
         assert_eq!((c.status, c.qp_solves), (Status::RefusedPrecheck, Some(0)));
         let bad = PlanError::InvalidInput {

@@ -2,8 +2,8 @@
 //! a sweep of random feasible maneuvers, and the geometric bound on the turn (psi_reach).
 
 use flatfall::planner::{
-    self, Attempt, Condition, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions,
-    PlanStatus, Regularity, Violated,
+    self, Attempt, Condition, End, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions,
+    PlanStatus, Refusal, Regularity, Violated,
 };
 use flatfall::{Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
@@ -73,16 +73,31 @@ fn table_one_as_printed_breaks_only_the_flat_inverse() {
         ..PlanOptions::default()
     };
     let err = planner::plan(&dev, &m, &Limits::default(), &flat).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            PlanError::Infeasible {
-                condition: Condition::SignCondition,
+    // The refusal as data: the ends whose f13_dot has the wrong sign for the change of f13.
+    match &err {
+        PlanError::Infeasible(r) => match r.as_ref() {
+            Refusal::SignCondition {
+                f13_dot,
+                f13,
+                wrong,
                 ..
+            } => {
+                let change = f13.1 - f13.0;
+                assert!(!wrong.is_empty());
+                for end in wrong {
+                    let fd = if *end == End::Start {
+                        f13_dot.0
+                    } else {
+                        f13_dot.1
+                    };
+                    assert!(fd * change <= 0.0, "{r:?}");
+                }
+                assert_eq!(r.condition(), Condition::SignCondition);
             }
-        ),
-        "{err:?}"
-    );
+            other => panic!("expected the sign condition, got {other:?}"),
+        },
+        other => panic!("expected a refusal, got {other:?}"),
+    }
     assert_eq!(err.condition(), "sign_condition");
     let msg = err.to_string();
     assert!(
@@ -99,11 +114,11 @@ fn table_one_as_printed_breaks_only_the_flat_inverse() {
     let e = p.check_flat_pd().unwrap_err();
     assert!(
         matches!(
-            e,
-            PlanError::Infeasible {
-                condition: Condition::Lambda3,
-                ..
-            }
+            &e,
+            PlanError::Infeasible(r) if matches!(
+                r.as_ref(),
+                Refusal::Lambda3 { min_abs_f13_dot, .. } if *min_abs_f13_dot == p.report.min_abs_f13_dot
+            )
         ),
         "{e:?}"
     );
@@ -589,11 +604,11 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
     let e = p.check_flat_pd().unwrap_err();
     assert!(
         matches!(
-            e,
-            PlanError::Infeasible {
-                condition: Condition::Lambda3,
-                ..
-            }
+            &e,
+            PlanError::Infeasible(r) if matches!(
+                r.as_ref(),
+                Refusal::Lambda3 { min_abs_f13_dot, .. } if *min_abs_f13_dot == p.report.min_abs_f13_dot
+            )
         ),
         "{e:?}"
     );

@@ -8,7 +8,8 @@ use crate::flatness::FlatJet;
 use crate::kinematics::InputTransform;
 use crate::units;
 
-use super::{Condition, Family, Limits, Maneuver, PlanError, Regularity, FLAT_MARGIN_MIN};
+use super::refusal::{End, Refusal, SingularLevel};
+use super::{Family, Limits, Maneuver, PlanError, Regularity, FLAT_MARGIN_MIN};
 
 /// Figures of the pre-check.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -42,8 +43,8 @@ fn invalid(what: &'static str, message: String) -> PlanError {
     PlanError::InvalidInput { what, message }
 }
 
-fn infeasible(condition: Condition, message: String) -> PlanError {
-    PlanError::Infeasible { condition, message }
+fn infeasible(refusal: Refusal) -> PlanError {
+    PlanError::Infeasible(Box::new(refusal))
 }
 
 impl Maneuver {
@@ -168,10 +169,6 @@ fn validate(m: &Maneuver, limits: &Limits) -> Result<(), PlanError> {
     limits.validate()
 }
 
-fn deg(x: f64) -> f64 {
-    x.to_degrees()
-}
-
 /// The φ (rad, in (−π, π]) where D(θ, φ) = 0 at this θ: D = cθ (a1 cφ − a2 sφ) + a3 sθ
 /// vanishes where R cos(φ + β) = −a3 tan θ, R = |(a1, a2)|, β = atan2(a2, a1). `None` when
 /// the level θ does not meet the singular set.
@@ -188,33 +185,15 @@ pub fn d_zero_phis(dev: &Device, theta: f64) -> Option<[f64; 2]> {
     Some([p.min(q), p.max(q)])
 }
 
-/// Where the singular set D = 0 lies at the level θ of `q` and on which side `q` is, in
-/// degrees: "at theta = 20.0 deg, D = 0 at phi = -110.2 and 95.3 deg, and D > 0 for phi in
-/// (-110.2, 95.3) deg".
-fn d_zero_words(dev: &Device, q: &nalgebra::Vector4<f64>) -> String {
+/// Where the singular set D = 0 lies at the level θ of `q` (see [`SingularLevel`]).
+fn singular_level(dev: &Device, q: &nalgebra::Vector4<f64>) -> SingularLevel {
     let theta = q[1];
-    let d_mid = |a: f64, b: f64| dev.d(theta, 0.5 * (a + b));
-    match d_zero_phis(dev, theta) {
-        Some([p, r]) => {
-            let inside = if d_mid(p, r) > 0.0 { "D > 0" } else { "D < 0" };
-            format!(
-                "at theta = {:.1} deg, D = 0 at phi = {:.1} and {:.1} deg, and {inside} for phi in ({:.1}, {:.1}) deg",
-                deg(theta),
-                deg(p),
-                deg(r),
-                deg(p),
-                deg(r)
-            )
-        }
-        None => format!(
-            "at theta = {:.1} deg, D keeps one sign ({}) for every phi",
-            deg(theta),
-            if dev.d(theta, 0.0) > 0.0 {
-                "D > 0"
-            } else {
-                "D < 0"
-            }
-        ),
+    let phis = d_zero_phis(dev, theta);
+    let at = phis.map_or(0.0, |[p, r]| 0.5 * (p + r));
+    SingularLevel {
+        theta,
+        phis,
+        positive: dev.d(theta, at) > 0.0,
     }
 }
 
@@ -247,73 +226,47 @@ fn flat_condition(
     let fd1 = it1.f_dot(2, m.end_rates[0], m.end_rates[1]);
     let df13 = it1.f[2] - it0.f[2];
     let d_change = dev.d(m.end[1], m.end[2]) - dev.d(m.start[1], m.start[2]);
-    // The direction in (θ̇, φ̇) that moves D toward its value at the other end, in degrees.
+    // The unit direction in (θ̇, φ̇) that moves D toward its value at the other end.
     let toward = |it: &InputTransform| {
         let s = d_change.signum();
         let n = it.d_theta.hypot(it.d_phi);
-        format!(
-            "(theta_dot, phi_dot) along ({:+.3}, {:+.3})",
-            s * it.d_theta / n,
-            s * it.d_phi / n
-        )
+        (s * it.d_theta / n, s * it.d_phi / n)
     };
-    let why = "the flat inverse of eq. (15) and the paper's PD (lambda3 = -f13_dot in eq. 14) \
-               divide by f13_dot (the rate of f13, the hinge's gain on psi in eq. 7; \
-               f13_dot = (c / D^2) D_dot, so it vanishes where D stands still)";
-    let cure = "plans in theta, phi, theta3 (family 'angles', regularity 'auto' or 'd_sign') \
-                need no f13_dot and may start and end at rest: fly them with the replanning \
-                controller";
-    for (end, it, r) in [("start", it0, &m.start_rates), ("end", it1, &m.end_rates)] {
+    for (end, it, r) in [
+        (End::Start, it0, &m.start_rates),
+        (End::End, it1, &m.end_rates),
+    ] {
         let mg = it.f13_dot_margin(r[0], r[1]);
         if mg.abs() < crate::kinematics::SINGULAR_TOLERANCE {
-            let how = if r[0] == 0.0 && r[1] == 0.0 {
-                format!("the {end} is at rest (theta_dot = phi_dot = 0)")
-            } else {
-                format!(
-                    "the rates at the {end} ({:.4}, {:.4}) deg/s move along a level curve of D",
-                    deg(r[0]),
-                    deg(r[1])
-                )
-            };
-            return Err(PlanError::Infeasible {
-                condition: Condition::FlatMap,
-                message: format!(
-                    "f13_dot = 0 at the {end}: {how}, and {why}. Either give the {end} a rate \
-                     {} (so that D changes toward its value at the other end), or: {cure}",
-                    toward(it)
-                ),
-            });
+            return Err(infeasible(Refusal::FlatMap {
+                end,
+                rates: (r[0], r[1]),
+                toward: toward(it),
+            }));
         }
     }
     let want = df13.signum();
     if df13 == 0.0 || fd0.signum() != want || fd1.signum() != want {
-        let wrong: Vec<&str> = [("start", fd0), ("end", fd1)]
+        let wrong: Vec<End> = [(End::Start, fd0), (End::End, fd1)]
             .iter()
             .filter(|(_, f)| f.signum() != want)
             .map(|(e, _)| *e)
             .collect();
-        let fix_it = if wrong.first() == Some(&"end") {
+        let fix_it = if wrong.first() == Some(&End::End) {
             it1
         } else {
             it0
         };
-        return Err(PlanError::Infeasible {
-            condition: Condition::SignCondition,
-            message: format!(
-                "sign condition violated: f13_dot = {fd0:.4e} 1/s at t0 and {fd1:.4e} 1/s at tf, but f13 \
-                 must change by {df13:.4e} (from {:.4e} to {:.4e}); {why}, so along a path they can fly \
-                 f13_dot keeps one sign and D(theta, phi) is monotone between its end values \
-                 (D/|A n| = {:.4} at the start, {:.4} at the end). The rates at the {} move D away \
-                 from the other end. Fix: rates {} at the {}, or: {cure}",
-                it0.f[2],
-                it1.f[2],
+        return Err(infeasible(Refusal::SignCondition {
+            f13_dot: (fd0, fd1),
+            f13: (it0.f[2], it1.f[2]),
+            d: (
                 dev.d(m.start[1], m.start[2]) / dev.an_norm(),
                 dev.d(m.end[1], m.end[2]) / dev.an_norm(),
-                wrong.join(" and "),
-                toward(fix_it),
-                wrong.join(" and "),
             ),
-        });
+            wrong,
+            toward: toward(fix_it),
+        }));
     }
     Ok(())
 }
@@ -345,71 +298,42 @@ pub fn check_with(
         ));
     }
     let (lo, hi) = limits.theta3;
-    for (end, q) in [("start", &m.start), ("end", &m.end)] {
+    for (end, q) in [(End::Start, &m.start), (End::End, &m.end)] {
         if q[3] < lo || q[3] > hi {
-            let (dir, by) = if q[3] < lo {
-                ("raise it", lo - q[3])
-            } else {
-                ("lower it", q[3] - hi)
-            };
-            return Err(infeasible(
-                Condition::Theta3Range,
-                format!(
-                    "theta3 (the lid's hinge angle) at the {end} is {:.4} deg, outside the allowed range \
-                     [{:.4}, {:.4}] deg (Limits.theta3): {dir} by at least {:.4} deg or widen the range",
-                    deg(q[3]),
-                    deg(lo),
-                    deg(hi),
-                    deg(by)
-                ),
-            ));
+            return Err(infeasible(Refusal::Theta3Range {
+                end,
+                theta3: q[3],
+                range: (lo, hi),
+            }));
         }
         let bound = core::f64::consts::FRAC_PI_2 - limits.euler_margin;
         if q[1].abs() > bound {
-            return Err(infeasible(
-                Condition::Euler,
-                format!(
-                    "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \
-                     need |theta| <= {:.4} deg (90 deg minus Limits.euler_margin); tilt the {end} \
-                     posture back by at least {:.4} deg (toward theta = 0)",
-                    deg(q[1]),
-                    deg(bound),
-                    deg(q[1].abs() - bound)
-                ),
-            ));
+            return Err(infeasible(Refusal::Euler {
+                end,
+                theta: q[1],
+                bound,
+            }));
         }
     }
     let d0 = dev.d(m.start[1], m.start[2]) / dev.an_norm();
     let d1 = dev.d(m.end[1], m.end[2]) / dev.an_norm();
-    for (end, d, q) in [("start", d0, &m.start), ("end", d1, &m.end)] {
+    for (end, d, q) in [(End::Start, d0, &m.start), (End::End, d1, &m.end)] {
         if d.abs() < 1e-6 {
-            return Err(infeasible(
-                Condition::InputTransform,
-                format!(
-                    "the {end} posture (theta = {:.2} deg, phi = {:.2} deg) lies on the singular set D = 0 of \
-                     eq. (7) (D/|A n| = {d:.3e}), where rotors 1 and 2 cannot set theta_dot and phi_dot \
-                     independently and their speeds diverge; {}. Move that posture off it (or the bodies' \
-                     centres of mass, which set A)",
-                    deg(q[1]),
-                    deg(q[2]),
-                    d_zero_words(dev, q)
-                ),
-            ));
+            return Err(infeasible(Refusal::OnSingularSet {
+                end,
+                theta: q[1],
+                phi: q[2],
+                d,
+                level: singular_level(dev, q),
+            }));
         }
     }
     if d0.signum() != d1.signum() {
-        return Err(infeasible(
-            Condition::InputTransform,
-            format!(
-                "D(theta, phi)/|A n| is {d0:.4} at the start and {d1:.4} at the end: the ends lie on \
-                 opposite sides of the singular set D = 0 of eq. (7), where the rotor speeds diverge, so \
-                 every path between them crosses it. At the start, {}; at the end, {}. Choose end \
-                 postures on one side (the start's side is D {} 0)",
-                d_zero_words(dev, &m.start),
-                d_zero_words(dev, &m.end),
-                if d0 > 0.0 { ">" } else { "<" },
-            ),
-        ));
+        return Err(infeasible(Refusal::AcrossSingularSet {
+            d: (d0, d1),
+            start: singular_level(dev, &m.start),
+            end: singular_level(dev, &m.end),
+        }));
     }
     let it0 = dev.input_transform(m.start[1], m.start[2])?;
     let it1 = dev.input_transform(m.end[1], m.end[2])?;

@@ -16,6 +16,7 @@ mod outcome;
 mod point;
 mod qp;
 mod reach;
+mod refusal;
 mod scp;
 mod settings;
 mod speed;
@@ -34,6 +35,7 @@ pub use feasibility::{
 };
 pub use outcome::{Attempt, Condition, PlanError, Violated};
 pub use reach::{psi_reach, PsiReach};
+pub use refusal::{End, Refusal, SingularLevel};
 pub use scp::restore;
 pub use settings::PlannerSettings;
 pub use speed::{min_duration, speed_limit_analysis, DurationReport, SpeedLimitReport};
@@ -468,32 +470,17 @@ impl Plan {
         if self.report.regularity == Regularity::FlatInverse {
             return Ok(());
         }
-        let at_rest: Vec<&str> = [
-            ("start", &self.maneuver.start_rates),
-            ("end", &self.maneuver.end_rates),
+        let at_rest: Vec<End> = [
+            (End::Start, &self.maneuver.start_rates),
+            (End::End, &self.maneuver.end_rates),
         ]
         .iter()
         .filter(|(_, r)| r[0] == 0.0 && r[1] == 0.0)
         .map(|(e, _)| *e)
         .collect();
-        Err(PlanError::Infeasible {
-            condition: Condition::Lambda3,
-            message: format!(
-                "the paper's PD cannot fly this plan: it divides by lambda3 = -f13_dot (eq. 14, 17-18), \
-                 and this plan keeps only D away from 0 (regularity 'd_sign'{}), so f13_dot reaches \
-                 {:.3e} 1/s on it. Fly it with controller='replan' (its tracker does not use lambda3), \
-                 or plan with regularity 'flat_inverse' and boundary rates that move D toward its \
-                 other end value",
-                if at_rest.is_empty() {
-                    String::new()
-                } else {
-                    format!(
-                        "; at the {} it is at rest, where lambda3 = 0",
-                        at_rest.join(" and ")
-                    )
-                },
-                self.report.min_abs_f13_dot
-            ),
-        })
+        Err(PlanError::Infeasible(Box::new(Refusal::Lambda3 {
+            min_abs_f13_dot: self.report.min_abs_f13_dot,
+            at_rest,
+        })))
     }
 }

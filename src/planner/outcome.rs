@@ -6,6 +6,7 @@
 use std::fmt;
 
 use super::reach::PsiReach;
+use super::refusal::Refusal;
 use crate::error::Error;
 use crate::planner::{ActuatorReport, SpeedLimitReport, DEGREE_RANGE};
 
@@ -184,11 +185,9 @@ pub enum PlanError {
     Model(Error),
     /// Bad maneuver or limits (non-positive duration, lo ≥ hi, NaN, …).
     InvalidInput { what: &'static str, message: String },
-    /// A condition that no trajectory can satisfy, checked before any optimisation.
-    Infeasible {
-        condition: Condition,
-        message: String,
-    },
+    /// A condition that no trajectory can satisfy, checked before any optimisation: what
+    /// failed, with its numbers ([`Refusal::condition`] names the condition).
+    Infeasible(Box<Refusal>),
     /// The speed limits cannot be met in this duration; the report quantifies it.
     SpeedLimit(Box<SpeedLimitReport>),
     /// The actuators' speed and acceleration limits are not met in this duration: required
@@ -257,7 +256,7 @@ impl PlanError {
         match self {
             PlanError::Model(_) => "model",
             PlanError::InvalidInput { what, .. } => what,
-            PlanError::Infeasible { condition, .. } => condition.name(),
+            PlanError::Infeasible(r) => r.condition().name(),
             PlanError::SpeedLimit(_) => "speed_limit",
             PlanError::ActuatorLimits(_) => "actuator_limits",
             PlanError::NotConverged { .. } => "not_converged",
@@ -276,7 +275,7 @@ impl fmt::Display for PlanError {
         match self {
             PlanError::Model(e) => write!(f, "{e}"),
             PlanError::InvalidInput { message, .. } => write!(f, "{message}"),
-            PlanError::Infeasible { message, .. } => write!(f, "{message}"),
+            PlanError::Infeasible(r) => write!(f, "{r}"),
             PlanError::SpeedLimit(r) => write!(f, "{r}"),
             PlanError::ActuatorLimits(r) => write!(f, "{r}"),
             PlanError::NotConverged {

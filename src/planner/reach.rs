@@ -25,7 +25,8 @@ use core::f64::consts::{FRAC_PI_2, PI, TAU};
 use nalgebra::{Vector3, Vector4};
 
 use super::feasibility::check;
-use super::{Condition, Limits, Maneuver, PlanError};
+use super::refusal::Refusal;
+use super::{Limits, Maneuver, PlanError};
 use crate::device::Device;
 use crate::sphere::SphereFrame;
 use crate::trajectory::wrap_pi;
@@ -558,27 +559,10 @@ impl PsiReach {
 
 /// The error of a maneuver whose ψ turn no admissible path makes.
 pub(crate) fn unreachable_error(r: &PsiReach, limits: &Limits) -> PlanError {
-    let deg = f64::to_degrees;
-    PlanError::Infeasible {
-        condition: Condition::PsiTurn,
-        message: format!(
-            "no path the paper's PD can fly turns psi by {:.3} deg (modulo 360 deg): with D(theta, phi) monotone \
-             between its end values (f13_dot of one sign, what the flat inverse of eq. 15 and the PD need; \
-             docs/theory.md, \"Singular sets\"), |theta| <= {:.1} deg (the euler margin) and theta3 within its \
-             range, every path turns psi by between {:.3} and {:.3} deg (theta3's share {:.4} to {:.4} deg), \
-             which misses the nearest turn that lands at psi_f by {:.3} deg. What would fix it: paths that keep \
-             D of one sign only (regularity 'd_sign' or 'auto', flown by the replanning controller), end \
-             postures whose values of D lie further apart (the range grows with the change of D), a smaller \
-             euler margin, or a different psi_f",
-            deg(r.needed),
-            deg(PI / 2.0 - limits.euler_margin),
-            deg(r.turn.0),
-            deg(r.turn.1),
-            deg(r.hinge_share.0),
-            deg(r.hinge_share.1),
-            deg(r.gap)
-        ),
-    }
+    PlanError::Infeasible(Box::new(Refusal::PsiTurn {
+        reach: r.clone(),
+        theta_bound: PI / 2.0 - limits.euler_margin,
+    }))
 }
 
 #[cfg(test)]

@@ -158,7 +158,7 @@ pub(super) fn plan_with(
         && !matches!(warm, Warm::Tail(..))
         && match &result {
             Err(PlanError::NotConverged { .. }) => true,
-            Err(PlanError::Infeasible { condition, .. }) => *condition == Condition::PsiTurn,
+            Err(PlanError::Infeasible(r)) => r.condition() == Condition::PsiTurn,
             _ => false,
         };
     if !fallback {

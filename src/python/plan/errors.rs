@@ -35,7 +35,7 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
     match e {
         PlanError::Model(err) => core_error(py, err, None),
         PlanError::InvalidInput { .. } => parameter_error(py, message),
-        PlanError::Infeasible { .. } => attach(InfeasibleError::new_err(message), vec![]),
+        PlanError::Infeasible(_) => attach(InfeasibleError::new_err(message), vec![]),
         PlanError::SpeedLimit(r) => match speed_report_items(py, &r) {
             Ok(items) => attach(InfeasibleError::new_err(message), items),
             Err(e) => e,
