@@ -46,7 +46,17 @@ class SingularityError(FlatfallError):
     """Row of a batch input where it happened; None for a single state."""
 
 class InfeasibleError(FlatfallError):
-    """No trajectory satisfies the boundary conditions and constraints."""
+    """No trajectory satisfies the boundary conditions and constraints. ``condition`` names
+    what failed. A refusal by the pre-check carries its numbers in ``figures`` (radians, SI
+    units; ``end`` is "start" or "end"): theta3_range ``end, theta3, range``; euler ``end,
+    theta, bound``; input_transform ``end, theta, phi, d, d_zero_phis`` (an end on D = 0) or
+    ``d, d_zero_phis`` (the ends on opposite sides); flat_map ``end, rates, toward``;
+    sign_condition ``f13_dot, f13, d, wrong, toward``; psi_turn ``turn, hinge_share, needed,
+    gap, slack, theta_bound``; lambda3 ``min_abs_f13_dot, at_rest``. The speed-limit and
+    actuator refusals carry theirs as attributes (see :func:`plan`), ``figures`` None."""
+
+    condition: str
+    figures: dict[str, Any] | None
 
 class ParameterError(FlatfallError, ValueError):
     """An invalid device parameter or input: non-positive mass or size, non-finite number,

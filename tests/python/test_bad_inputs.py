@@ -454,6 +454,14 @@ def test_precheck_names_the_condition_and_numbers(name, exc, pattern, m, kw):
         err = expect(exc, pattern, lambda fn=fn: fn(DEV, m, **kw))
         if exc is InfeasibleError:
             assert err.condition == CONDITIONS[name]
+            # The figures are the maneuver's own numbers at the end they name (radians).
+            fig = err.figures
+            assert isinstance(fig, dict) and fig, name
+            if "end" in fig:
+                q = m.start if fig["end"] == "start" else m.end
+                for k, i in (("theta", 1), ("phi", 2), ("theta3", 3)):
+                    if k in fig:
+                        assert fig[k] == q[i], (name, k)
 
 
 def test_the_sign_condition_binds_only_the_flat_inverse():

@@ -25,6 +25,17 @@ def test_table_one_as_printed_is_infeasible_for_the_flat_inverse_only():
         flatfall.plan(DEV, m, regularity="flat_inverse")
     assert e.value.condition == "sign_condition"
     assert "f13_dot" in str(e.value) and "Fix: rates" in str(e.value)
+    # Its numbers, typed: f13_dot at the wrong ends against the change of f13, as the
+    # check's own figures give them.
+    fig = e.value.figures
+    change = fig["f13"][1] - fig["f13"][0]
+    assert fig["wrong"] and set(fig["wrong"]) <= {"start", "end"}
+    for end in fig["wrong"]:
+        assert fig["f13_dot"][0 if end == "start" else 1] * change <= 0
+    c = flatfall.check(DEV, m)
+    assert fig["f13_dot"] == pytest.approx(c.f13_dot, rel=1e-12)
+    assert fig["d"] == pytest.approx(c.d, rel=1e-12)
+    assert math.hypot(*fig["toward"]) == pytest.approx(1.0)
     with pytest.raises(flatfall.InfeasibleError):
         flatfall.check(DEV, m, regularity="flat_inverse")
     # Kept only on one side of D = 0, it plans; the paper's PD is refused on it, typed.
@@ -33,6 +44,7 @@ def test_table_one_as_printed_is_infeasible_for_the_flat_inverse_only():
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.simulate(DEV, p, controller="pd")
     assert e.value.condition == "lambda3" and "controller='replan'" in str(e.value)
+    assert e.value.figures == {"min_abs_f13_dot": p.report.min_abs_f13_dot, "at_rest": []}
 
 
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):

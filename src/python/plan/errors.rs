@@ -5,7 +5,7 @@ use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
-use super::report::{actuator_report_items, speed_report_items};
+use super::report::{actuator_report_items, refusal_figures, speed_report_items};
 use crate::planner::PlanError;
 use crate::python::errors::{core_error, parameter_error, FlatfallError, InfeasibleError};
 
@@ -23,6 +23,7 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
     let set = |err: &PyErr, items: &[(&str, Py<PyAny>)]| -> PyResult<()> {
         let v = err.value(py);
         v.setattr("condition", condition.as_str())?;
+        v.setattr("figures", py.None())?;
         for (k, x) in items {
             v.setattr(*k, x)?;
         }
@@ -35,7 +36,13 @@ pub(crate) fn plan_error(py: Python<'_>, e: PlanError) -> PyErr {
     match e {
         PlanError::Model(err) => core_error(py, err, None),
         PlanError::InvalidInput { .. } => parameter_error(py, message),
-        PlanError::Infeasible(_) => attach(InfeasibleError::new_err(message), vec![]),
+        PlanError::Infeasible(r) => match refusal_figures(py, &r) {
+            Ok(figures) => attach(
+                InfeasibleError::new_err(message),
+                vec![("figures", figures.into_any().unbind())],
+            ),
+            Err(e) => e,
+        },
         PlanError::SpeedLimit(r) => match speed_report_items(py, &r) {
             Ok(items) => attach(InfeasibleError::new_err(message), items),
             Err(e) => e,

@@ -1,10 +1,10 @@
-//! The planner's speed and actuator reports as Python values: the attributes of an
-//! `InfeasibleError` and the dict of `speed_limit_analysis`.
+//! The planner's speed and actuator reports and its refusals as Python values: the
+//! attributes of an `InfeasibleError` and the dict of `speed_limit_analysis`.
 
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-use crate::planner::{ActuatorReport, SpeedLimitReport};
+use crate::planner::{ActuatorReport, End, Refusal, SpeedLimitReport};
 
 fn opt3<'py>(py: Python<'py>, v: &[Option<f64>; 3]) -> PyResult<Bound<'py, PyTuple>> {
     PyTuple::new(py, v.iter().copied())
@@ -94,6 +94,83 @@ pub(super) fn speed_report_dict<'py>(
     let d = PyDict::new(py);
     for (k, v) in speed_report_items(py, r)? {
         d.set_item(k, v)?;
+    }
+    Ok(d)
+}
+
+fn ends(list: &[End]) -> Vec<&'static str> {
+    list.iter().map(|e| e.name()).collect()
+}
+
+/// The `figures` of an InfeasibleError from the pre-check: the refusal's numbers by name
+/// (radians, SI units; `end` is "start" or "end"), as pydantic-core's `ctx`.
+pub(super) fn refusal_figures<'py>(py: Python<'py>, r: &Refusal) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    match r {
+        Refusal::Theta3Range { end, theta3, range } => {
+            d.set_item("end", end.name())?;
+            d.set_item("theta3", theta3)?;
+            d.set_item("range", range)?;
+        }
+        Refusal::Euler { end, theta, bound } => {
+            d.set_item("end", end.name())?;
+            d.set_item("theta", theta)?;
+            d.set_item("bound", bound)?;
+        }
+        Refusal::OnSingularSet {
+            end,
+            theta,
+            phi,
+            d: value,
+            level,
+        } => {
+            d.set_item("end", end.name())?;
+            d.set_item("theta", theta)?;
+            d.set_item("phi", phi)?;
+            d.set_item("d", value)?;
+            d.set_item("d_zero_phis", level.phis)?;
+        }
+        Refusal::AcrossSingularSet {
+            d: value,
+            start,
+            end,
+        } => {
+            d.set_item("d", value)?;
+            d.set_item("d_zero_phis", (start.phis, end.phis))?;
+        }
+        Refusal::FlatMap { end, rates, toward } => {
+            d.set_item("end", end.name())?;
+            d.set_item("rates", rates)?;
+            d.set_item("toward", toward)?;
+        }
+        Refusal::SignCondition {
+            f13_dot,
+            f13,
+            d: value,
+            wrong,
+            toward,
+        } => {
+            d.set_item("f13_dot", f13_dot)?;
+            d.set_item("f13", f13)?;
+            d.set_item("d", value)?;
+            d.set_item("wrong", ends(wrong))?;
+            d.set_item("toward", toward)?;
+        }
+        Refusal::PsiTurn { reach, theta_bound } => {
+            d.set_item("turn", reach.turn)?;
+            d.set_item("hinge_share", reach.hinge_share)?;
+            d.set_item("needed", reach.needed)?;
+            d.set_item("gap", reach.gap)?;
+            d.set_item("slack", reach.slack)?;
+            d.set_item("theta_bound", theta_bound)?;
+        }
+        Refusal::Lambda3 {
+            min_abs_f13_dot,
+            at_rest,
+        } => {
+            d.set_item("min_abs_f13_dot", min_abs_f13_dot)?;
+            d.set_item("at_rest", ends(at_rest))?;
+        }
     }
     Ok(d)
 }
