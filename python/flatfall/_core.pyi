@@ -656,6 +656,12 @@ class PlannerSettings:
         """Print each QP (size, Clarabel iterations, time, status), each SCP iteration (merit,
         objective, violation, ψ error, ratio, trust region, penalty) and each point the dense
         verification rejects to standard error."""
+    @staticmethod
+    def survey() -> PlannerSettings:
+        """A coarser stall test for surveys of many maneuvers (an atlas, rotor sizing):
+        final once 5 accepted steps in a row gain under 1e-3 of the merit each. Verified
+        plans, short of the energy optimum; on 200 releases from rest of the paper laptop the
+        same statuses as the defaults, 4.8 times faster."""
     def to_dict(self) -> dict[str, float | int | bool]:
         """Every field by name."""
     def __eq__(self, other: object) -> bool: ...

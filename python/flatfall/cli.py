@@ -47,7 +47,7 @@ from typing import Any, NoReturn, TypeVar
 import numpy as np
 
 from flatfall import _core
-from flatfall._core import FlatfallWarning, ParameterError, TooLargeError
+from flatfall._core import FlatfallWarning, ParameterError, PlannerSettings, TooLargeError
 from flatfall.animate import DEFAULT_FPS, DEFAULT_FRAMES, MAX_FRAMES, animate, animate_strip
 from flatfall.atlas import atlas_result, heat_maps
 from flatfall.montecarlo import (
@@ -688,6 +688,19 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _survey(planner: dict[str, Any], survey: bool) -> dict[str, Any]:
+    """The scenario's planner options, with PlannerSettings.survey() under --survey (which a
+    [planner.settings] table would contradict)."""
+    if not survey:
+        return planner
+    if "settings" in planner:
+        raise ParameterError(
+            "--survey sets the planner's settings, and the scenario has a [planner.settings] "
+            "table: drop one of them"
+        )
+    return {**planner, "settings": PlannerSettings.survey()}
+
+
 def cmd_atlas(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out)
@@ -711,7 +724,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
             grid=args.grid,
             executor=client,
             progress=bar,
-            **sc.planner,
+            **_survey(sc.planner, args.survey),
         )
     finally:
         bar.close()
@@ -771,7 +784,7 @@ def cmd_size_rotors(args: argparse.Namespace) -> int:
         progress=lambda n, r, c: _console.note(
             f"atlas {n}: radii {r[0]:.5g} m, {r[1]:.5g} m: coverage {100 * c:.1f} %"
         ),
-        **sc.planner,
+        **_survey(sc.planner, args.survey),
     )
     print(result.table())
     out.mkdir(parents=True, exist_ok=True)
@@ -1001,7 +1014,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
     )
+    p.add_argument(
+        "--survey",
+        action="store_true",
+        help="plan each cell with PlannerSettings.survey(): a coarser stall test, the same "
+        "verdicts on the releases measured, several times faster, plans short of the energy "
+        "optimum",
+    )
     p = parsers["size-rotors"]
+    p.add_argument(
+        "--survey",
+        action="store_true",
+        help="plan each cell with PlannerSettings.survey(): a coarser stall test, the same "
+        "verdicts on the releases measured, several times faster, plans short of the energy "
+        "optimum",
+    )
     p.add_argument(
         "--grid",
         default="theta=-30:30:7,phi=-30:30:7",

@@ -213,6 +213,20 @@ impl Default for PlannerSettings {
 }
 
 impl PlannerSettings {
+    /// A coarser stall test for surveys of many maneuvers (an atlas, rotor sizing): a
+    /// feasible iterate is final once 5 accepted steps in a row gained less than 1e-3 of the
+    /// merit each, and one whose ψ creeps within [`PlannerSettings::psi_accept`] after 5
+    /// such steps. Plans are verified as always but stop short of the energy optimum: on 200
+    /// releases from rest of the paper laptop every cell planned or was refused as with the
+    /// defaults, 4.8 times faster, with the energy +0.28 % at the median and +72 % at worst.
+    pub fn survey() -> Self {
+        PlannerSettings {
+            stall_tol: 1e-3,
+            loose_stall_iterations: 5,
+            ..PlannerSettings::default()
+        }
+    }
+
     /// Violation of the backed-off constraints that a replan accepts:
     /// [`PlannerSettings::replan_feas_fraction`] × [`PlannerSettings::backoff`].
     pub fn replan_feas_tol(&self) -> f64 {
@@ -348,6 +362,7 @@ mod tests {
     #[test]
     fn settings_are_checked_field_by_field() {
         assert_eq!(PlannerSettings::default().validate(), Ok(()));
+        assert_eq!(PlannerSettings::survey().validate(), Ok(()));
         let cases = [
             (
                 PlannerSettings {

@@ -329,6 +329,34 @@ def test_the_cli_writes_the_files(tmp_path, capsys):
     assert "the count 'x' of theta is not an integer" in capsys.readouterr().err
 
 
+def test_the_cli_survey_keeps_the_verdicts_with_fewer_qps(tmp_path, capsys):
+    import csv
+
+    rows = {}
+    for flag in ([], ["--survey"]):
+        out = tmp_path / ("survey" if flag else "full")
+        args = ["-q", "atlas", str(SCENARIO), "--out", str(out), "--grid", "theta=-20:20:3"]
+        assert cli.main(args + flag) == cli.EXIT_OK
+        with open(out / "atlas.csv", newline="") as f:
+            rows[bool(flag)] = list(csv.DictReader(f))
+    full, survey = rows[False], rows[True]
+    assert [r["status"] for r in survey] == [r["status"] for r in full]
+    planned = [i for i, r in enumerate(full) if r["status_name"] == "planned"]
+    assert planned
+    assert sum(int(survey[i]["qp_solves"]) for i in planned) < sum(
+        int(full[i]["qp_solves"]) for i in planned
+    )
+    # A scenario that sets the settings itself contradicts --survey: a clear refusal.
+    sc = tmp_path / "with_settings.toml"
+    sc.write_text(SCENARIO.read_text() + "\n[planner.settings]\nstall_tol = 1e-4\n")
+    code = cli.main(["-q", "atlas", str(sc), "--out", str(tmp_path / "x"), "--survey"])
+    assert code == cli.EXIT_BAD_INPUT
+    assert "[planner.settings]" in capsys.readouterr().err
+    assert flatfall.PlannerSettings.survey() == flatfall.PlannerSettings(
+        stall_tol=1e-3, loose_stall_iterations=5
+    )
+
+
 def test_ctrl_c_stops_the_atlas_within_a_cell():
     code = """
     import flatfall
