@@ -35,8 +35,8 @@
 //! take cells, so an atlas split into chunks anywhere (cold) or along whole lines of θ (warm)
 //! gives the same result.
 
+use crate::watch::Watch;
 use core::fmt;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use nalgebra::Vector4;
 use rayon::prelude::*;
@@ -206,7 +206,7 @@ pub enum AtlasError {
     InvalidInput { what: &'static str, message: String },
     /// The result would not fit the memory budget ([`Error::TooLarge`]).
     Model(Error),
-    /// [`CellWatch::cancel`] was called: the atlas stopped after `done` cells.
+    /// [`Watch::cancel`] was called: the atlas stopped after `done` cells.
     Cancelled { done: usize },
 }
 
@@ -325,31 +325,6 @@ impl Cell {
                 qp,
             ),
         }
-    }
-}
-
-/// Progress and cancellation of [`Atlas::run_indices_watched`], shared between the threads
-/// that plan and one that watches.
-#[derive(Debug, Default)]
-pub struct CellWatch {
-    done: AtomicUsize,
-    cancel: AtomicBool,
-}
-
-impl CellWatch {
-    /// Cells finished so far.
-    pub fn done(&self) -> usize {
-        self.done.load(Ordering::Relaxed)
-    }
-
-    /// Start no further cell.
-    pub fn cancel(&self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-
-    /// Whether [`CellWatch::cancel`] was called.
-    pub fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
     }
 }
 
@@ -479,7 +454,7 @@ impl Atlas {
     }
 
     /// The cells with the given indices, in that order, in parallel. `watch` counts the
-    /// finished cells; once [`CellWatch::cancel`] is called no further cell starts and the
+    /// finished cells; once [`Watch::cancel`] is called no further cell starts and the
     /// call returns [`AtlasError::Cancelled`].
     ///
     /// Under [`WarmStart::AlongTheta`] the indices are taken as runs of consecutive cells
@@ -488,7 +463,7 @@ impl Atlas {
     pub fn run_indices_watched(
         &self,
         indices: &[usize],
-        watch: &CellWatch,
+        watch: &Watch,
     ) -> Result<Vec<Cell>, AtlasError> {
         self.validate()?;
         let n = self.grid.cells();
@@ -510,7 +485,7 @@ impl Atlas {
                             return Err(stop());
                         }
                         let c = self.cell(i);
-                        watch.done.fetch_add(1, Ordering::Relaxed);
+                        watch.finished_one();
                         Ok(c)
                     })
                     .collect();
@@ -532,7 +507,7 @@ impl Atlas {
                                 warm = Some(p.coefficients);
                             }
                             out.push(c);
-                            watch.done.fetch_add(1, Ordering::Relaxed);
+                            watch.finished_one();
                         }
                         Ok(out)
                     })
@@ -575,7 +550,7 @@ impl Atlas {
     /// Every cell, in index order (see [`Grid`]).
     pub fn run(&self) -> Result<AtlasResult, AtlasError> {
         let order = self.lines();
-        let cells = self.run_indices_watched(&order, &CellWatch::default())?;
+        let cells = self.run_indices_watched(&order, &Watch::default())?;
         let mut by_index = vec![None; cells.len()];
         for (&i, c) in order.iter().zip(cells) {
             by_index[i] = Some(c);

@@ -61,5 +61,7 @@ pub mod montecarlo;
 pub mod planner;
 #[cfg(feature = "std")]
 pub mod replan;
+#[cfg(feature = "std")]
+pub mod watch;
 
 pub use trajectory::{Family, Motion, Poly, Trajectory, TrajectoryPoint};

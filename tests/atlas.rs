@@ -5,8 +5,9 @@
 
 use std::sync::OnceLock;
 
-use flatfall::atlas::{Atlas, AtlasError, AtlasSettings, Cell, CellWatch, Grid, Status, WarmStart};
+use flatfall::atlas::{Atlas, AtlasError, AtlasSettings, Cell, Grid, Status, WarmStart};
 use flatfall::planner::{self, Limits, Maneuver, PlanError, PlanOptions, Regularity};
+use flatfall::watch::Watch;
 use flatfall::Device;
 use nalgebra::{Vector3, Vector4};
 
@@ -144,7 +145,7 @@ fn the_result_does_not_depend_on_threads_or_order() {
     assert!(whole.iter().zip(&serial).all(|(a, b)| same(a, b)));
     // Any indices in any order: each cell as in the whole.
     let order = [5, 0, 3, 3, 2];
-    let watch = CellWatch::default();
+    let watch = Watch::default();
     let some = atlas.run_indices_watched(&order, &watch).unwrap();
     assert_eq!(watch.done(), order.len());
     for (&i, c) in order.iter().zip(&some) {
@@ -232,7 +233,7 @@ fn the_warm_start_follows_the_line_of_theta() {
         .unwrap();
     let lines = [1, 3, 5, 0, 2, 4];
     let again = one
-        .install(|| atlas.run_indices_watched(&lines, &CellWatch::default()))
+        .install(|| atlas.run_indices_watched(&lines, &Watch::default()))
         .unwrap();
     for (&i, c) in lines.iter().zip(&again) {
         assert!(same(c, &warm[i]), "cell {i}");
@@ -320,7 +321,7 @@ fn bad_grids_are_typed_errors_naming_the_axis() {
         );
     }
     let e = table_atlas()
-        .run_indices_watched(&[6], &CellWatch::default())
+        .run_indices_watched(&[6], &Watch::default())
         .unwrap_err();
     assert!(
         e.to_string()
@@ -328,7 +329,7 @@ fn bad_grids_are_typed_errors_naming_the_axis() {
         "{e}"
     );
     // Cancelled before it starts: no cell runs.
-    let watch = CellWatch::default();
+    let watch = Watch::default();
     watch.cancel();
     let e = table_atlas()
         .run_indices_watched(&[0, 1], &watch)

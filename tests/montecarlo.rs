@@ -5,10 +5,11 @@ use std::sync::OnceLock;
 
 use flatfall::montecarlo::{
     draw, Aggregate, ControllerKind, Dispersions, MonteCarlo, MonteCarloError, Outcome, RunRecord,
-    RunWatch, PERCENTILES,
+    PERCENTILES,
 };
 use flatfall::planner::{self, Limits, Maneuver, Plan, PlanOptions};
 use flatfall::replan::PlanReference;
+use flatfall::watch::Watch;
 use flatfall::{simulate, Controller, ControllerConfig, Device, Plant, PlantState, Sensor};
 use flatfall::{SimOptions, Stop};
 use nalgebra::Vector4;
@@ -431,12 +432,12 @@ fn bad_arguments_are_typed_errors_with_their_numbers() {
 fn a_watched_study_counts_its_runs_and_stops_when_cancelled() {
     let mc = study(ControllerKind::Pd);
     let indices: Vec<u64> = (0..8).collect();
-    let watch = RunWatch::default();
+    let watch = Watch::default();
     let records = in_pool(2, || mc.run_indices_watched(&indices, &watch)).unwrap();
     assert_eq!(watch.done(), 8);
     assert_eq!(records, mc.run_indices(&indices).unwrap());
     // Cancelled before the first run: none runs, and the call says so.
-    let watch = RunWatch::default();
+    let watch = Watch::default();
     watch.cancel();
     let e = in_pool(2, || mc.run_indices_watched(&indices, &watch)).unwrap_err();
     assert!(matches!(e, MonteCarloError::Cancelled { done: 0 }), "{e}");

@@ -18,9 +18,9 @@ pub enum MonteCarloError {
         draws: usize,
         last: Error,
     },
-    /// [`RunWatch::cancel`] was called: the study stopped after `done` runs.
+    /// [`Watch::cancel`] was called: the study stopped after `done` runs.
     ///
-    /// [`RunWatch::cancel`]: super::RunWatch::cancel
+    /// [`Watch::cancel`]: crate::watch::Watch::cancel
     Cancelled { done: usize },
 }
 

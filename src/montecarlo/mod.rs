@@ -45,8 +45,8 @@ pub use error::MonteCarloError;
 pub use record::RunRecord;
 pub use stats::{Aggregate, Outcome, PERCENTILES};
 
+use crate::watch::Watch;
 use core::f64::consts::{PI, TAU};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use nalgebra::Vector4;
 use rayon::prelude::*;
@@ -331,14 +331,14 @@ impl MonteCarlo {
     }
 
     /// [`MonteCarlo::run_indices`] that another thread can watch and stop: `watch` counts
-    /// the finished runs, and once [`RunWatch::cancel`] is called no further run starts and
+    /// the finished runs, and once [`Watch::cancel`] is called no further run starts and
     /// the call returns [`MonteCarloError::Cancelled`] (within one run's time). The records
     /// are reserved up front, so a study too large for the memory is
     /// [`Error::TooLarge`] before any run.
     pub fn run_indices_watched(
         &self,
         indices: &[u64],
-        watch: &RunWatch,
+        watch: &Watch,
     ) -> Result<Vec<RunRecord>, MonteCarloError> {
         self.validate()?;
         let mut records = Vec::new();
@@ -353,7 +353,7 @@ impl MonteCarlo {
                         return Err(MonteCarloError::Cancelled { done: watch.done() });
                     }
                     let r = self.run_one(i);
-                    watch.done.fetch_add(1, Ordering::Relaxed);
+                    watch.finished_one();
                     r
                 })
                 .collect();
@@ -381,31 +381,6 @@ impl MonteCarlo {
 /// Runs [`MonteCarlo::run_indices_watched`] runs in parallel before it moves their records
 /// to the result.
 const WATCHED_CHUNK: usize = 1024;
-
-/// Progress and cancellation of [`MonteCarlo::run_indices_watched`], shared between the
-/// threads that run and one that watches.
-#[derive(Debug, Default)]
-pub struct RunWatch {
-    done: AtomicUsize,
-    cancel: AtomicBool,
-}
-
-impl RunWatch {
-    /// Runs finished so far.
-    pub fn done(&self) -> usize {
-        self.done.load(Ordering::Relaxed)
-    }
-
-    /// Start no further run.
-    pub fn cancel(&self) {
-        self.cancel.store(true, Ordering::Relaxed);
-    }
-
-    /// Whether [`RunWatch::cancel`] was called.
-    pub fn cancelled(&self) -> bool {
-        self.cancel.load(Ordering::Relaxed)
-    }
-}
 
 /// Last posture − end posture, ψ wrapped to (−π, π].
 pub fn landing_error(last: &Vector4<f64>, end: &Vector4<f64>) -> [f64; 4] {

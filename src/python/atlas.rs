@@ -17,8 +17,9 @@ use super::device::PyDevice;
 use super::errors::{core_error, parameter_error};
 use super::interrupt;
 use super::plan::{plan_options, regularity_of, PyLimits, PyManeuver, PySettings};
-use crate::atlas::{Atlas, AtlasError, AtlasSettings, Cell, CellWatch, Grid, Status, WarmStart};
+use crate::atlas::{Atlas, AtlasError, AtlasSettings, Cell, Grid, Status, WarmStart};
 use crate::planner::PlanOptions;
+use crate::watch::Watch;
 
 fn atlas_error(py: Python<'_>, e: AtlasError) -> PyErr {
     match e {
@@ -131,7 +132,7 @@ pub(crate) fn cells<'py>(
         .build()
         .map_err(|e| parameter_error(py, format!("cannot start {threads} threads: {e}")))?;
     let total = indices.len();
-    let watch = Arc::new(CellWatch::default());
+    let watch = Arc::new(Watch::default());
     let worker = Arc::clone(&watch);
     let report = |done: usize| -> PyResult<()> {
         progress.map_or(Ok(()), |f| f.call1((done, total)).map(drop))

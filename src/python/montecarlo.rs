@@ -23,10 +23,11 @@ use crate::budget::MemoryBudget;
 use crate::controller::ControllerConfig;
 use crate::montecarlo::{
     Aggregate, ControllerKind, Dispersions, Draw, MonteCarlo, MonteCarloError, Outcome, RunRecord,
-    RunWatch, PERCENTILES,
+    PERCENTILES,
 };
 use crate::replan::ReplanConfig;
 use crate::sensors::AttitudeSource;
+use crate::watch::Watch;
 use std::sync::Arc;
 
 fn mc_error(py: Python<'_>, e: MonteCarloError) -> PyErr {
@@ -181,7 +182,7 @@ pub(crate) fn runs<'py>(
         .map_err(|e| parameter_error(py, format!("cannot start {threads} threads: {e}")))?;
     let total = indices.len();
     check_size(py, total)?;
-    let watch = Arc::new(RunWatch::default());
+    let watch = Arc::new(Watch::default());
     let worker = Arc::clone(&watch);
     let report = |done: usize| -> PyResult<()> {
         progress.map_or(Ok(()), |f| f.call1((done, total)).map(drop))
