@@ -16,9 +16,8 @@ use super::arrays::{rows_to_py, IntArg};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error};
 use super::interrupt;
-use super::plan::{plan_options, regularity_of, PyLimits, PyManeuver, PySettings};
+use super::plan::{plan_options, PyLimits, PyManeuver, PySettings};
 use crate::atlas::{Atlas, AtlasError, AtlasSettings, Cell, Grid, Status, WarmStart};
-use crate::planner::PlanOptions;
 use crate::watch::Watch;
 
 fn atlas_error(py: Python<'_>, e: AtlasError) -> PyErr {
@@ -75,18 +74,17 @@ pub(crate) fn cells<'py>(
     threads: Option<usize>,
     progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let options = PlanOptions {
-        regularity: regularity_of(py, regularity)?,
-        ..plan_options(
-            py,
-            family,
-            objective,
-            &samples,
-            &degree,
-            &max_iterations,
-            settings,
-        )?
-    };
+    let options = plan_options(
+        py,
+        family,
+        objective,
+        &samples,
+        &degree,
+        &max_iterations,
+        &IntArg::Small(0),
+        regularity,
+        settings,
+    )?;
     let warm_start = choice(
         py,
         "warm_start",

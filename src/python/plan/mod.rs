@@ -96,6 +96,7 @@ fn objective_of(py: Python<'_>, name: &str) -> PyResult<Objective> {
 
 /// The options of a plan call from its keywords: the names and counts checked by the core
 /// (`PlanOptions::validate`), the settings' defaults when `settings` is None.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn plan_options(
     py: Python<'_>,
     family: &str,
@@ -103,6 +104,8 @@ pub(crate) fn plan_options(
     samples: &IntArg,
     degree: &IntArg,
     max_iterations: &IntArg,
+    windings: &IntArg,
+    regularity: &str,
     settings: Option<&PySettings>,
 ) -> PyResult<PlanOptions> {
     let opts = PlanOptions {
@@ -113,12 +116,33 @@ pub(crate) fn plan_options(
         max_iterations: count(py, "max_iterations", max_iterations)?,
         wrap_psi: true,
         retry_degree: true,
-        windings: 0,
-        regularity: Regularity::Auto,
+        windings: winding_count(py, windings)?,
+        regularity: regularity_of(py, regularity)?,
         settings: settings.map_or_else(PlannerSettings::default, |s| s.inner),
     };
     opts.validate().map_err(|e| plan_error(py, e))?;
     Ok(opts)
+}
+
+/// The options of the speed-limit analyses: the default family, objective and regularity.
+fn analysis_options(
+    py: Python<'_>,
+    samples: &IntArg,
+    degree: &IntArg,
+    max_iterations: &IntArg,
+    settings: Option<&PySettings>,
+) -> PyResult<PlanOptions> {
+    plan_options(
+        py,
+        "angles",
+        "energy",
+        samples,
+        degree,
+        max_iterations,
+        &IntArg::Small(0),
+        "auto",
+        settings,
+    )
 }
 
 /// Run a planner call with the interpreter detached and Ctrl-C checked every 50 ms
@@ -172,20 +196,17 @@ pub(crate) fn plan(
     regularity: &str,
     settings: Option<&PySettings>,
 ) -> PyResult<PyPlan> {
-    let opts = PlanOptions {
-        windings: winding_count(py, &windings)?,
-        regularity: regularity_of(py, regularity)?,
-        ..plan_options(
-            py,
-            family,
-            objective,
-            &samples,
-            &degree,
-            &max_iterations,
-            settings,
-        )?
-    };
-    opts.validate().map_err(|e| plan_error(py, e))?;
+    let opts = plan_options(
+        py,
+        family,
+        objective,
+        &samples,
+        &degree,
+        &max_iterations,
+        &windings,
+        regularity,
+        settings,
+    )?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
     let warm = warm_start.map(|p| p.inner.coefficients.clone());
     run_planner(py, "plan", move || {
@@ -261,15 +282,7 @@ pub(crate) fn speed_limit_analysis<'py>(
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = plan_options(
-        py,
-        "angles",
-        "energy",
-        &samples,
-        &degree,
-        &max_iterations,
-        settings,
-    )?;
+    let opts = analysis_options(py, &samples, &degree, &max_iterations, settings)?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "speed_limit_analysis", move || {
         planner::speed_limit_analysis(&dev, &m, &lim, &opts)
@@ -294,15 +307,7 @@ pub(crate) fn min_duration<'py>(
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = plan_options(
-        py,
-        "angles",
-        "energy",
-        &samples,
-        &degree,
-        &max_iterations,
-        settings,
-    )?;
+    let opts = analysis_options(py, &samples, &degree, &max_iterations, settings)?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "min_duration", move || {
         planner::min_duration(&dev, &m, &lim, &opts)

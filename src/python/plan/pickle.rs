@@ -5,10 +5,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::{
-    plan_error, plan_options, regularity_of, winding_count, PyLimits, PyManeuver, PyPlan,
-    PySettings,
-};
+use super::{plan_error, plan_options, regularity_of, PyLimits, PyManeuver, PyPlan, PySettings};
 use crate::planner::{self, PlanOptions, PlanStatus, Report};
 use crate::python::arrays::IntArg;
 use crate::python::device::PyDevice;
@@ -135,8 +132,6 @@ pub(crate) fn restore_plan(
     let opts = PlanOptions {
         wrap_psi,
         retry_degree,
-        windings: winding_count(py, &windings)?,
-        regularity: regularity_of(py, &regularity)?,
         ..plan_options(
             py,
             &family,
@@ -144,10 +139,11 @@ pub(crate) fn restore_plan(
             &samples,
             &degree,
             &max_iterations,
+            &windings,
+            &regularity,
             Some(settings),
         )?
     };
-    opts.validate().map_err(|e| plan_error(py, e))?;
     let report = report_from_state(report)?;
     let dev = device.inner;
     planner::restore(
