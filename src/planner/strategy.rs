@@ -387,26 +387,9 @@ pub(super) fn plan_tries(
 }
 
 /// `e` with `tried` appended to its attempts if it is a [`PlanError::NotConverged`].
-pub(super) fn noted(e: PlanError, tried: impl IntoIterator<Item = Attempt>) -> PlanError {
-    match e {
-        PlanError::NotConverged {
-            iterations,
-            violation,
-            psi_error,
-            constraint,
-            message,
-            mut attempts,
-        } => {
-            attempts.extend(tried);
-            PlanError::NotConverged {
-                iterations,
-                violation,
-                psi_error,
-                constraint,
-                message,
-                attempts,
-            }
-        }
-        other => other,
+pub(super) fn noted(mut e: PlanError, tried: impl IntoIterator<Item = Attempt>) -> PlanError {
+    if let PlanError::NotConverged { attempts, .. } = &mut e {
+        attempts.extend(tried);
     }
+    e
 }
