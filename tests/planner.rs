@@ -63,6 +63,23 @@ fn assert_verified(dev: &Device, plan: &Plan) {
     );
 }
 
+/// The paper's PD refuses a d_sign plan as `Refusal::Lambda3` with the plan's own smallest
+/// |ḟ13|; the error, for its message.
+fn refused_for_the_pd(p: &Plan) -> PlanError {
+    let e = p.check_flat_pd().unwrap_err();
+    assert!(
+        matches!(
+            &e,
+            PlanError::Infeasible(r) if matches!(
+                r.as_ref(),
+                Refusal::Lambda3 { min_abs_f13_dot, .. } if *min_abs_f13_dot == p.report.min_abs_f13_dot
+            )
+        ),
+        "{e:?}"
+    );
+    e
+}
+
 #[test]
 fn table_one_as_printed_breaks_only_the_flat_inverse() {
     let dev = Device::paper_laptop();
@@ -111,17 +128,7 @@ fn table_one_as_printed_breaks_only_the_flat_inverse() {
     let p = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
     assert_eq!(p.report.regularity, Regularity::DSign);
     assert_verified(&dev, &p);
-    let e = p.check_flat_pd().unwrap_err();
-    assert!(
-        matches!(
-            &e,
-            PlanError::Infeasible(r) if matches!(
-                r.as_ref(),
-                Refusal::Lambda3 { min_abs_f13_dot, .. } if *min_abs_f13_dot == p.report.min_abs_f13_dot
-            )
-        ),
-        "{e:?}"
-    );
+    let e = refused_for_the_pd(&p);
     assert!(e.to_string().contains("controller='replan'"), "{e}");
 }
 
@@ -601,17 +608,7 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
         p.report.min_abs_d
     );
     assert!(p.report.margin_flat >= 0.0);
-    let e = p.check_flat_pd().unwrap_err();
-    assert!(
-        matches!(
-            &e,
-            PlanError::Infeasible(r) if matches!(
-                r.as_ref(),
-                Refusal::Lambda3 { min_abs_f13_dot, .. } if *min_abs_f13_dot == p.report.min_abs_f13_dot
-            )
-        ),
-        "{e:?}"
-    );
+    let e = refused_for_the_pd(&p);
     assert!(
         e.to_string().contains("at the start and end it is at rest"),
         "{e}"

@@ -1014,21 +1014,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
     )
-    p.add_argument(
-        "--survey",
-        action="store_true",
-        help="plan each cell with PlannerSettings.survey(): a coarser stall test, the same "
-        "verdicts on the releases measured, several times faster, plans short of the energy "
-        "optimum",
-    )
     p = parsers["size-rotors"]
-    p.add_argument(
-        "--survey",
-        action="store_true",
-        help="plan each cell with PlannerSettings.survey(): a coarser stall test, the same "
-        "verdicts on the releases measured, several times faster, plans short of the energy "
-        "optimum",
-    )
+    for name in ("atlas", "size-rotors"):
+        parsers[name].add_argument(
+            "--survey",
+            action="store_true",
+            help="plan each cell with PlannerSettings.survey(): a coarser stall test, the same "
+            "verdicts on the releases measured, several times faster, plans short of the energy "
+            "optimum",
+        )
     p.add_argument(
         "--grid",
         default="theta=-30:30:7,phi=-30:30:7",

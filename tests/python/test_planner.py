@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from plan_image import read as read_image
 from scipy.integrate import solve_ivp
+from tails import tail_maneuver
 
 import flatfall
 
@@ -140,19 +141,8 @@ def test_planning_releases_the_gil():
 
 def test_replan_from_a_measured_state_lands(reversed_plan):
     p, t0 = reversed_plan, 0.2
-    s = p.sample(t0)
-    off = np.radians([0.5, -0.5, 0.5, 0.25])
-    start = np.array([s.psi[0], s.theta[0], s.phi[0], s.theta3[0]]) + off
-    m = p.maneuver
-    tail = flatfall.Maneuver(
-        duration=p.duration - t0,
-        start=start,
-        end=m.end,
-        start_rates=(s.yd[0, 0], s.yd[0, 1], s.rotor_speeds[0, 2]),
-        end_rates=m.end_rates,
-        start_accels=s.ydd[0, :2],
-        end_accels=m.end_accels,
-    )
+    tail = tail_maneuver(p, t0, np.radians([0.5, -0.5, 0.5, 0.25]))
+    start = np.array(tail.start)
     r = flatfall.replan(DEV, tail, p, t0)
     assert r.report.status == "feasible"
     assert r.report.qp_solves <= 6

@@ -7,6 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
+from tails import tail_maneuver
 
 import flatfall
 from flatfall import _core
@@ -96,18 +97,7 @@ def test_a_replan_keeps_the_settings_of_its_plan():
     settings = flatfall.PlannerSettings(min_replan_samples=30, replan_qp_tol=5e-4)
     p = flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), settings=settings)
     t0 = 0.2
-    s = p.sample(t0)
-    m = p.maneuver
-    tail = flatfall.Maneuver(
-        duration=p.duration - t0,
-        start=[s.psi[0], s.theta[0], s.phi[0], s.theta3[0]],
-        end=m.end,
-        start_rates=(s.yd[0, 0], s.yd[0, 1], s.rotor_speeds[0, 2]),
-        end_rates=m.end_rates,
-        start_accels=s.ydd[0, :2],
-        end_accels=m.end_accels,
-    )
-    r = flatfall.replan(DEV, tail, p, t0)
+    r = flatfall.replan(DEV, tail_maneuver(p, t0), p, t0)
     assert r.settings == settings
     assert pickle.loads(pickle.dumps(r)).settings == settings
 
