@@ -625,6 +625,32 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
     assert!(e.to_string().contains("the start is at rest"), "{e}");
 }
 
+/// The laptop released level from rest with ψ turned 25° (the lid at 30°), landing level with
+/// the lid at 15° after 1.5 m: the SCP reaches a point where no step improves its merit with ψ
+/// landing about 2e-5° off, which is within `psi_accept` (and far inside the 0.01° landing
+/// requirement). That is a plan, flagged as stopped short of convergence, not a failure
+/// (it used to be refused as "did not converge" after trying every fallback).
+#[test]
+fn a_level_release_turning_psi_plans_within_psi_accept() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(1.5),
+        Vector4::new(deg(25.0), 0.0, 0.0, deg(30.0)),
+        Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
+    );
+    let opts = PlanOptions::default();
+    let p = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    assert_eq!(p.report.status, PlanStatus::FeasibleIterationLimit);
+    assert!(
+        p.report.end_error[0].abs() <= opts.settings.psi_accept,
+        "{:?}",
+        p.report.end_error
+    );
+    assert_verified(&dev, &p);
+    let (miss, in_range) = fly_replanning(&dev, &p, [1.0, -1.0, 1.0, 0.5]);
+    assert!(miss < 0.1 && in_range, "closed loop lands {miss} deg off");
+}
+
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of
 /// D = 0 plans, verifies independently (RK4 through eq. 6, θ3 on a dense grid) and lands
 /// from (1, −1, 1, 0.5)° of initial error within 0.1° under the replanning controller.

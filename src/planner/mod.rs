@@ -360,7 +360,11 @@ pub enum PlanStatus {
     /// The first iterate that met every constraint was taken (replans, and plans that stop
     /// at feasibility).
     Feasible,
-    /// The iteration limit was reached with a feasible, verified iterate.
+    /// The SCP stopped short of convergence with an iterate that meets every constraint and
+    /// lands ψ within [`PlannerSettings::psi_accept`] (verified like any plan): at the
+    /// iteration limit, after steps without progress, or at a point where no step improves
+    /// the merit (a stationary point of the penalty at [`PlannerSettings::mu_max`], or a
+    /// trust region collapsed below [`PlannerSettings::rho_min`]).
     FeasibleIterationLimit,
 }
 

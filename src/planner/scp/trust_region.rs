@@ -65,6 +65,11 @@ pub(super) fn run_scp(
         },
         |(extra, lin)| (extra, Some(lin)),
     );
+    // Feasible with ψ within `settings.psi_accept` (not `settings.psi_tol`): what a run that
+    // stops short of convergence (the iteration limit, a stall, a stationary point of the
+    // penalty at `settings.mu_max`, or a collapsed trust region) is accepted with.
+    let near_enough =
+        |lin: &Lin| lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_accept;
     let Some(mut lin) = first else {
         return Err(stalled(
             None,
@@ -139,6 +144,10 @@ pub(super) fn run_scp(
                 return Ok(lin);
             }
             if mu >= s.mu_max {
+                if near_enough(&lin) {
+                    stats.hit_iteration_limit = true;
+                    return Ok(lin);
+                }
                 return Err(stalled(
                     Some(&lin),
                     "stationary point of the penalty function that violates the constraints".into(),
@@ -226,10 +235,7 @@ pub(super) fn run_scp(
             }
             // ψ creeping toward the target with no progress otherwise: stop once it is
             // within `settings.psi_accept`, as at the iteration limit (flagged the same way).
-            loose = if lin.violation() <= s.feas_tol
-                && lin.psi_err.abs() <= s.psi_accept
-                && gain <= s.stall_tol * merit.abs().max(1.0)
-            {
+            loose = if near_enough(&lin) && gain <= s.stall_tol * merit.abs().max(1.0) {
                 loose + 1
             } else {
                 0
@@ -246,11 +252,15 @@ pub(super) fn run_scp(
                 if feasible {
                     return Ok(lin);
                 }
+                if near_enough(&lin) {
+                    stats.hit_iteration_limit = true;
+                    return Ok(lin);
+                }
                 return Err(stalled(Some(&lin), "the trust region collapsed".into()));
             }
         }
     }
-    if lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_accept {
+    if near_enough(&lin) {
         // Feasible (ψ within `settings.psi_accept`) but not proven stationary: the plan is still
         // verified below, and the report says how it ended and its end error.
         stats.hit_iteration_limit = true;
