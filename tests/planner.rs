@@ -5,7 +5,7 @@ use flatfall::planner::{
     self, Attempt, Condition, End, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions,
     PlanStatus, Refusal, Regularity, Violated,
 };
-use flatfall::{Device, Family};
+use flatfall::{Body, Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
 
 fn deg(x: f64) -> f64 {
@@ -649,6 +649,45 @@ fn a_level_release_turning_psi_plans_within_psi_accept() {
     assert_verified(&dev, &p);
     let (miss, in_range) = fly_replanning(&dev, &p, [1.0, -1.0, 1.0, 0.5]);
     assert!(miss < 0.1 && in_range, "closed loop lands {miss} deg off");
+}
+
+/// A drop from rest whose path rides the Euler bound |θ| ≤ 85° for a while: the bound holds on
+/// a grid far denser than the planner's (the rows keep |θ| inside it by the back-off, and the
+/// verification checks the extrema of θ between its grid points), and the report's smallest
+/// |cos θ| agrees with it.
+#[test]
+fn a_path_along_the_euler_bound_stays_inside_it() {
+    let dev = Device::new(
+        Body::cuboid(0.931, [0.3, 0.2, 0.015], [0.0958, 0.0254, 0.1638]),
+        Body::cylinder(0.0438, 0.1313, 0.0132, [0.1431, -0.0361, -0.0767]),
+        Body::cylinder(0.0735, 0.01, 0.0575, [-0.0834, 0.1844, 0.1071]),
+        Body::cylinder(0.0282, 0.22, 0.006, [-0.0153, 0.0340, -0.0736]),
+    )
+    .unwrap();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(0.3363),
+        Vector4::new(-3.1408, 1.1391, -1.1893, 0.6276),
+        Vector4::new(0.4395, 0.2966, -0.1151, 1.5196),
+    );
+    let p = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    let bound = std::f64::consts::FRAC_PI_2 - p.limits.euler_margin;
+    let n = 20_000;
+    let worst = (0..=n)
+        .map(|k| p.eval(p.duration() * k as f64 / n as f64).unwrap().posture[1].abs())
+        .fold(0.0f64, f64::max);
+    assert!(
+        worst > bound - 0.2f64.to_radians(),
+        "the path should ride the bound (inside its back-off): max |theta| {} deg",
+        worst.to_degrees()
+    );
+    assert!(
+        worst <= bound,
+        "max |theta| {} deg beyond {} deg",
+        worst.to_degrees(),
+        bound.to_degrees()
+    );
+    assert!(p.report.min_abs_cos_theta >= bound.cos());
+    assert!((p.report.min_abs_cos_theta - worst.cos()).abs() < 1e-6);
 }
 
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of

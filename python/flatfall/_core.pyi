@@ -534,8 +534,8 @@ class PlannerSettings:
         plan may have."""
     @property
     def backoff(self) -> float:
-        """Back-off of the θ3, speed and acceleration bounds at the samples, as a fraction of the
-        range or limit, so that the trajectory between the samples stays inside the true bounds
+        """Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
+        samples, as a fraction of the range or limit, so that the trajectory between the samples stays inside the true bounds
         checked by the dense verification."""
     @property
     def flat_backoff(self) -> float:

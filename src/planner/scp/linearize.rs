@@ -308,6 +308,7 @@ impl Problem {
         let (lo, hi) = self.limits.theta3;
         let range = hi - lo;
         let theta_bound = core::f64::consts::FRAC_PI_2 - self.limits.euler_margin;
+        let theta_backed_off = theta_bound * (1.0 - self.settings.backoff);
         let push = |lin: &mut Lin, value: f64, grad: &[f64], scale: f64| {
             lin.ineq.push(value);
             if want_jac {
@@ -336,8 +337,8 @@ impl Problem {
             if want_jac {
                 self.chain(&jac, &unit(0), &mut row);
             }
-            push(&mut lin, s[0] - theta_bound, &row, 1.0);
-            push(&mut lin, -s[0] - theta_bound, &row, -1.0);
+            push(&mut lin, s[0] - theta_backed_off, &row, 1.0);
+            push(&mut lin, -s[0] - theta_backed_off, &row, -1.0);
             // ḟ13 (or D) keeps its sign with a margin.
             let (kept, g_kept) = match self.regularity {
                 Regularity::DSign => (p.d, &p.g_d),

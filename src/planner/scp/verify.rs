@@ -1,5 +1,6 @@
 //! Dense verification of a trajectory: every constraint on a grid 10× denser than the
-//! samples and at the parabolic vertices of the local extrema between grid points, the
+//! samples and at the parabolic vertices of the local extrema (of θ, θ3, the ḟ13 or D
+//! margin, the speeds and the accelerations) between grid points, the
 //! verified figures of the report, the points to add to the samples, the constraint a
 //! trajectory violates most (in words and units), and the check that the ψ quadrature
 //! resolves the path.
@@ -177,14 +178,19 @@ pub(super) fn worst_violation(
             )
             },
         );
-        offer(a.theta.abs() - theta_bound, Violated::Euler, &|| {
-            format!(
-                "|theta| = {:.3} deg at t = {t:.3} s, beyond the Euler bound {:.3} deg (90 deg less \
-                 Limits.euler_margin)",
-                deg(a.theta.abs()),
-                deg(theta_bound)
-            )
-        });
+        offer(
+            (a.theta.abs() - theta_bound * (1.0 - back)) / theta_bound,
+            Violated::Euler,
+            &|| {
+                format!(
+                    "|theta| = {:.3} deg at t = {t:.3} s, {} the Euler bound {:.3} deg (90 deg less \
+                     Limits.euler_margin)",
+                    deg(a.theta.abs()),
+                    side(a.theta.abs() > theta_bound, "beyond", "inside"),
+                    deg(theta_bound)
+                )
+            },
+        );
         let need = problem.flat_required(tau);
         if problem.regularity == Regularity::DSign {
             let along = problem.flat_sign * a.d;
@@ -309,6 +315,7 @@ pub(super) fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, P
         let three =
             |f: &dyn Fn(&Assessed) -> f64| [f(&points[k - 1]), f(&points[k]), f(&points[k + 1])];
         let series = [
+            three(&|a| a.theta),
             three(&|a| a.theta3),
             three(&|a| a.flat_margin),
             three(&|a| a.speeds[0]),

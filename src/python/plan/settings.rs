@@ -181,8 +181,8 @@ settings_class!(
     /// Largest difference (rad) between the plan's ψ(tf) and a second quadrature rule's that a plan
     /// may have.
     psi_quadrature_tol: f64,
-    /// Back-off of the θ3, speed and acceleration bounds at the samples, as a fraction of the range
-    /// or limit, so that the trajectory between the samples stays inside the true bounds checked by
+    /// Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
+    /// samples, as a fraction of the range or limit, so that the trajectory between the samples stays inside the true bounds checked by
     /// the dense verification.
     backoff: f64,
     /// The same for the ḟ13 (or D) margin, as a fraction of the required value.
