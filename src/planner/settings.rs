@@ -10,6 +10,9 @@ use super::PlanError;
 
 /// Most Gauss–Legendre panels of [`PlannerSettings::quad_panels`].
 pub const MAX_QUAD_PANELS: usize = 4096;
+/// Most rows on each side of a θ3 extremum: [`PlannerSettings::cluster_half_width`] /
+/// [`PlannerSettings::cluster_spacing`] (default 3).
+pub const MAX_CLUSTER_ROWS_PER_SIDE: usize = 100;
 /// Most rounds of [`PlannerSettings::refinements`].
 pub const MAX_REFINEMENTS: usize = 100;
 /// Most tries of [`PlannerSettings::sphere_windings`] (each one or two plans).
@@ -310,19 +313,45 @@ impl PlannerSettings {
                 format!("{}", self.flat_margin_relax),
             );
         }
-        for (what, lo, hi) in [
+        for (what, lo, bound, hi) in [
             (
                 "qp_tol_min",
                 self.qp_tol_min,
+                "the smaller of settings.qp_tol_max and settings.replan_qp_tol",
                 self.qp_tol_max.min(self.replan_qp_tol),
             ),
-            ("rho_min", self.rho_min, self.rho0.min(self.replan_rho0)),
-            ("rho0", self.rho0.max(self.replan_rho0), self.rho_max),
-            ("mu0", self.mu0, self.mu_max),
+            (
+                "rho_min",
+                self.rho_min,
+                "the smaller of settings.rho0 and settings.replan_rho0",
+                self.rho0.min(self.replan_rho0),
+            ),
+            ("rho0", self.rho0, "settings.rho_max", self.rho_max),
+            (
+                "replan_rho0",
+                self.replan_rho0,
+                "settings.rho_max",
+                self.rho_max,
+            ),
+            ("mu0", self.mu0, "settings.mu_max", self.mu_max),
         ] {
             if lo > hi {
-                return bad(what, &format!("at most {hi}"), format!("{lo}"));
+                return bad(what, &format!("at most {bound} ({hi})"), format!("{lo}"));
             }
+        }
+        // A θ3 extremum gets 2 k + 1 rows, k = cluster_half_width / cluster_spacing.
+        let per_side = self.cluster_half_width / self.cluster_spacing;
+        if per_side > MAX_CLUSTER_ROWS_PER_SIDE as f64 {
+            return bad(
+                "cluster_spacing",
+                &format!(
+                    "at least settings.cluster_half_width / {MAX_CLUSTER_ROWS_PER_SIDE} ({}), so \
+                     that a theta3 extremum gets at most {} rows",
+                    self.cluster_half_width / MAX_CLUSTER_ROWS_PER_SIDE as f64,
+                    2 * MAX_CLUSTER_ROWS_PER_SIDE + 1
+                ),
+                format!("{}", self.cluster_spacing),
+            );
         }
         // The counts bound loops and allocations: at least 1 where a loop needs a pass,
         // and at most what a plan can use (a huge count would only hang or exhaust memory).

@@ -65,7 +65,17 @@ def test_settings_are_frozen_equal_by_value_and_pickle():
         ({"refinements": -1}, "settings.refinements = -1 must be a non-negative integer"),
         ({"quad_panels": 10**30}, "settings.quad_panels = 10000000000"),
         ({"quad_panels": 5000}, "settings.quad_panels must be in 1..=4096, got 5000"),
-        ({"qp_tol_min": 1.0}, "settings.qp_tol_min must be at most 0.00001, got 1"),
+        (
+            {"qp_tol_min": 1.0},
+            "settings.qp_tol_min must be at most the smaller of settings.qp_tol_max and "
+            "settings.replan_qp_tol (0.00001), got 1",
+        ),
+        ({"rho_max": 1e-6}, "settings.rho0 must be at most settings.rho_max (0.000001), got 1"),
+        ({"mu_max": 10.0}, "settings.mu0 must be at most settings.mu_max (10), got 100"),
+        # A spacing this fine would give every theta3 extremum millions of rows (a plan that
+        # never returns).
+        ({"cluster_spacing": 1e-9}, "settings.cluster_spacing must be at least"),
+        ({"cluster_spacing": 5e-324}, "a theta3 extremum gets at most 201 rows"),
     ],
 )
 def test_bad_settings_name_the_field_and_the_value(kwargs, text):
