@@ -690,6 +690,30 @@ fn a_path_along_the_euler_bound_stays_inside_it() {
     assert!((p.report.min_abs_cos_theta - worst.cos()).abs() < 1e-6);
 }
 
+/// A release so near D = 0 (D/|A n| = 0.0021) that the geometric bound's grid cannot follow
+/// dψ there (its 1-form has 1/D): the bound says it is not resolved and refutes no turn, with
+/// no NaN in its figures, and the maneuver plans.
+#[test]
+fn the_reach_bound_near_d_zero_is_unresolved_not_nan() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(2.5824),
+        Vector4::new(1.990114, 0.137411, 3.021670, 0.365862),
+        Vector4::new(0.337598, -0.009825, -0.088035, 0.869074),
+    );
+    let lim = Limits::default();
+    let r = planner::psi_reach(&dev, &m, &lim).unwrap();
+    assert!(!r.resolved, "{r:?}");
+    assert!(r.reachable(), "{r:?}");
+    assert_eq!(r.turn, (f64::NEG_INFINITY, f64::INFINITY));
+    assert!(
+        r.gap == 0.0 && r.theta_needed.is_none() && !r.winds,
+        "{r:?}"
+    );
+    let p = planner::plan(&dev, &m, &lim, &PlanOptions::default()).unwrap();
+    assert_verified(&dev, &p);
+}
+
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of
 /// D = 0 plans, verifies independently (RK4 through eq. 6, θ3 on a dense grid) and lands
 /// from (1, −1, 1, 0.5)° of initial error within 0.1° under the replanning controller.

@@ -535,8 +535,8 @@ class PlannerSettings:
     @property
     def backoff(self) -> float:
         """Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
-        samples, as a fraction of the range or limit, so that the trajectory between the samples stays inside the true bounds
-        checked by the dense verification."""
+        samples, as a fraction of the range or limit, so that the trajectory between the samples
+        stays inside the true bounds checked by the dense verification."""
     @property
     def flat_backoff(self) -> float:
         """The same for the ḟ13 (or D) margin, as a fraction of the required value."""
@@ -905,11 +905,13 @@ class PsiReach:
         reachable: bool,
         theta_needed: float | None,
         winds: bool,
+        resolved: bool,
     ) -> None: ...
     @property
     def turn(self) -> tuple[float, float]:
         """Smallest and largest ψ(tf) − ψ(t0) over paths with D monotone, |θ| ≤ 90° − euler margin
-        and θ3 in range; (-inf, inf) when a level circle of D can be wound around."""
+        and θ3 in range; (-inf, inf) when a level circle of D can be wound around, or when the
+        bound is not ``resolved``."""
     @property
     def hinge_share(self) -> tuple[float, float]:
         """θ3's part of ``turn``: the range of ∫ f13 dθ3."""
@@ -932,6 +934,10 @@ class PsiReach:
     @property
     def winds(self) -> bool:
         """Whether landing takes a tumble around a level circle of D."""
+    @property
+    def resolved(self) -> bool:
+        """Whether the bound's grid follows the paths from end to end (not where an end lies so
+        near D = 0 that dψ outruns it: the bound then refutes no turn)."""
     def to_dict(self) -> dict[str, Any]:
         """The result as a dict of its attributes (nested results as dicts too)."""
     def __eq__(self, other: object) -> bool: ...

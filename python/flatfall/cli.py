@@ -287,11 +287,18 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
 def _reach_text(sc: Scenario) -> tuple[bool, str]:
     r = _core.psi_reach(sc.device, sc.maneuver, sc.limits)
     lo, hi = r.turn
-    span = (
-        "any turn (a level circle of D lies wholly within the Euler bound and can be wound around)"
-        if math.isinf(lo)
-        else f"{_deg(lo):.3f} to {_deg(hi):.3f} deg"
-    )
+    if not r.resolved:
+        span = (
+            "any turn as far as the bound can tell (an end lies so near D = 0 that the bound's "
+            "grid cannot follow the turn there)"
+        )
+    elif math.isinf(lo):
+        span = (
+            "any turn (a level circle of D lies wholly within the Euler bound and can be wound "
+            "around)"
+        )
+    else:
+        span = f"{_deg(lo):.3f} to {_deg(hi):.3f} deg"
     text = (
         f"{sc.name}: psi_f - psi_0 = {_deg(r.needed):.3f} deg (modulo 360); admissible paths "
         f"(D monotone, |theta| within the Euler bound, theta3 in range) turn psi by {span}; "
@@ -303,7 +310,7 @@ def _reach_text(sc: Scenario) -> tuple[bool, str]:
             f" Every path that lands at psi_f reaches |theta| >= "
             f"{_deg(r.theta_needed):.1f} deg{how}."
         )
-    else:
+    elif r.resolved:
         text += (
             f" The nearest turn that lands at psi_f lies {_deg(r.gap):.3f} deg outside the "
             f"range (the bound's allowance is {_deg(r.slack):.3f} deg)."

@@ -50,8 +50,12 @@ const POLE: f64 = 1.0 - 1e-9;
 pub struct PsiReach {
     /// Smallest and largest ψ(tf) − ψ(t0) (rad) over paths with D monotone between its end
     /// values, |θ| ≤ 90° − euler margin and θ3 within its range; (−∞, ∞) when a level circle
-    /// of D can be wound around.
+    /// of D can be wound around, or when the bound is not `resolved`.
     pub turn: (f64, f64),
+    /// Whether the bound's grid follows the paths from end to end. Not where an end lies so
+    /// near D = 0 that dψ (whose 1-form has 1/D, eq. 7) outruns the grid: the bound then
+    /// refutes no turn (`turn` is (−∞, ∞), `theta_needed` None).
+    pub resolved: bool,
     /// θ3's part of `turn` (rad): the range of ∫ f13 dθ3.
     pub hinge_share: (f64, f64),
     /// ψf − ψ0 (rad) as given; any multiple of 2π may be added to it.
@@ -415,8 +419,11 @@ pub(crate) fn psi_reach_checked(dev: &Device, m: &Maneuver, limits: &Limits) -> 
         Turns::None => None,
     };
     let theta_limit = PI / 2.0 - limits.euler_margin;
-    // The pre-check has the ends within the Euler bound, so some path joins them.
-    let turn = range(theta_limit).unwrap_or((f64::NAN, f64::NAN));
+    // The pre-check has the ends within the Euler bound, so some path joins them: when the
+    // grid finds none, an end is too near D = 0 for it (see `PsiReach::resolved`).
+    let full = range(theta_limit);
+    let resolved = full.is_some();
+    let turn = full.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
     let gap = gap_to(turn, needed);
     let slack = if turn.0.is_finite() {
         SLACK_ABS + SLACK_REL * (turn.1 - turn.0)
@@ -426,7 +433,7 @@ pub(crate) fn psi_reach_checked(dev: &Device, m: &Maneuver, limits: &Limits) -> 
     // The smallest |θ| bound under which the turn is reachable: paths that stay closer to
     // level cannot make it (the arcs of the grid cover the true ones, so the figure errs low).
     let reaches = |theta_max: f64| range(theta_max).is_some_and(|t| gap_to(t, needed) == 0.0);
-    let theta_needed = (gap == 0.0).then(|| {
+    let theta_needed = (resolved && gap == 0.0).then(|| {
         let mut lo = m.start[1].abs().max(m.end[1].abs());
         let mut hi = theta_limit;
         if reaches(lo) {
@@ -445,6 +452,7 @@ pub(crate) fn psi_reach_checked(dev: &Device, m: &Maneuver, limits: &Limits) -> 
     let winds = theta_needed.is_some_and(|t| range(t).is_some_and(|r| r.0.is_infinite()));
     PsiReach {
         turn,
+        resolved,
         hinge_share,
         needed,
         gap,

@@ -225,3 +225,29 @@ def test_a_tumble_plans_in_the_sphere_family_and_round_trips():
     assert w.report.windings == 1 and w.report.family == "sphere"
     with pytest.raises(flatfall.ParameterError, match=r"windings must be in -3\.\.=3, got 4"):
         flatfall.plan(DEV, m, family="sphere", windings=4)
+
+
+def test_the_reach_bound_near_d_zero_is_unresolved_and_the_cli_says_so(tmp_path, capsys):
+    # Released with D/|A n| = 0.0021: the bound's grid cannot follow d psi (1/D) there. It
+    # says so and refutes no turn (no NaN), and the maneuver plans.
+    start_deg = (114.0251, 7.8734, 173.1289, 20.9624)
+    end_deg = (19.3429, -0.5630, -5.0440, 49.7943)
+    m = flatfall.Maneuver(
+        start=[math.radians(x) for x in start_deg],
+        end=[math.radians(x) for x in end_deg],
+        drop_height=2.5824,
+    )
+    r = flatfall.psi_reach(DEV, m)
+    assert not r.resolved and r.reachable and r.theta_needed is None and not r.winds
+    assert r.turn == (-math.inf, math.inf) and r.gap == 0.0
+    flatfall.plan(DEV, m)
+    from flatfall import cli
+
+    scenario = tmp_path / "near_d_zero.toml"
+    scenario.write_text(
+        'name = "near_d_zero"\n[device]\npreset = "paper_laptop"\n[maneuver]\n'
+        f"drop_height_m = 2.5824\nstart_deg = {list(start_deg)}\nend_deg = {list(end_deg)}\n"
+    )
+    assert cli.main(["reach", str(scenario)]) == 0
+    out = capsys.readouterr().out
+    assert "as far as the bound can tell" in out and "nan" not in out

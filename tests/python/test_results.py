@@ -37,7 +37,17 @@ SAMPLE_KEYS = [
     "ydd",
 ]
 CHECK_KEYS = ["regularity", "flat_inverse", "d", "f13_dot", "f13_change", "cos_theta", "psi_dot"]
-REACH_KEYS = ["turn", "hinge_share", "needed", "gap", "slack", "reachable", "theta_needed", "winds"]
+REACH_KEYS = [
+    "turn",
+    "hinge_share",
+    "needed",
+    "gap",
+    "slack",
+    "reachable",
+    "theta_needed",
+    "winds",
+    "resolved",
+]
 SIM_KEYS = [
     "t",
     "posture",

@@ -282,6 +282,9 @@ result_class! {
         theta_needed: Option<f64>,
         /// Whether landing takes a tumble around a level circle of D.
         winds: bool,
+        /// Whether the bound's grid follows the paths from end to end (not where an end lies
+        /// so near D = 0 that dψ outruns it: the bound then refutes no turn).
+        resolved: bool,
     }
 }
 
@@ -297,6 +300,7 @@ impl PsiReachResult {
             reachable: r.reachable(),
             theta_needed: r.theta_needed,
             winds: r.winds,
+            resolved: r.resolved,
         }
     }
 }
