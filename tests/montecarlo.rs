@@ -5,7 +5,7 @@ use std::sync::OnceLock;
 
 use flatfall::montecarlo::{
     draw, Aggregate, ControllerKind, Dispersions, MonteCarlo, MonteCarloError, Outcome, RunRecord,
-    PERCENTILES,
+    MAX_INITIAL_ERROR_SIGMA, PERCENTILES,
 };
 use flatfall::planner::{self, Limits, Maneuver, Plan, PlanOptions};
 use flatfall::replan::PlanReference;
@@ -442,4 +442,22 @@ fn a_watched_study_counts_its_runs_and_stops_when_cancelled() {
     let e = in_pool(2, || mc.run_indices_watched(&indices, &watch)).unwrap_err();
     assert!(matches!(e, MonteCarloError::Cancelled { done: 0 }), "{e}");
     assert_eq!(watch.done(), 0);
+}
+
+/// An initial-error σ so wide that draws go beyond half a turn (errors no run can start from,
+/// whose replay `simulate` refuses) is refused up front, in radians and degrees; π/10 (a
+/// draw beyond π is then a 10σ event) is accepted.
+#[test]
+fn an_initial_error_wider_than_a_tenth_of_a_turn_is_refused() {
+    let at = |sigma: f64| Dispersions {
+        initial_error: [0.0, sigma, 0.0, 0.0],
+        ..Dispersions::default()
+    };
+    let e = at(1.3).validate().unwrap_err().to_string();
+    assert!(
+        e.contains("initial_error") && e.contains("74.5 deg") && e.contains("pi/10"),
+        "{e}"
+    );
+    assert!(at(MAX_INITIAL_ERROR_SIGMA).validate().is_ok());
+    assert!(at(MAX_INITIAL_ERROR_SIGMA * 1.01).validate().is_err());
 }

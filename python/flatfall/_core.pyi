@@ -422,7 +422,7 @@ class Maneuver:
 
 class Limits:
     """Limits on a trajectory: θ3 range (rad, default (0, π/2)), |speed| limits (rad/s) for
-    the rotors (one number or a pair) and the hinge, the distance of θ from ±π/2 (rad,
+    the rotors (one number, or a pair whose entries may be None) and the hinge, the distance of θ from ±π/2 (rad,
     default 5°) and the required |ḟ13| as a fraction (default 0.25, at least 0.001) of its
     smaller end value at the ends (but never more than of the mean) and of the mean rate
     |Δf13|/T in the middle."""
@@ -430,25 +430,25 @@ class Limits:
     def __init__(
         self,
         theta3: Sequence[float] | None = None,
-        rotor_speed: float | Sequence[float] | None = None,
+        rotor_speed: float | Sequence[float | None] | None = None,
         hinge_speed: float | None = None,
         euler_margin: float | None = None,
         flat_margin: float | None = None,
-        rotor_accel: float | Sequence[float] | None = None,
+        rotor_accel: float | Sequence[float | None] | None = None,
         hinge_accel: float | None = None,
     ) -> None: ...
     @property
     def theta3(self) -> tuple[float, float]:
         """θ3 range (rad)."""
     @property
-    def rotor_speed(self) -> tuple[float, float] | None:
-        """|θ̇1|, |θ̇2| limits (rad/s) or None."""
+    def rotor_speed(self) -> tuple[float | None, float | None] | None:
+        """|θ̇1|, |θ̇2| limits (rad/s), None where a rotor has none; None when neither has."""
     @property
     def hinge_speed(self) -> float | None:
         """|θ̇3| limit (rad/s) or None."""
     @property
-    def rotor_accel(self) -> tuple[float, float] | None:
-        """|θ̈1|, |θ̈2| limits (rad/s²) or None."""
+    def rotor_accel(self) -> tuple[float | None, float | None] | None:
+        """|θ̈1|, |θ̈2| limits (rad/s²), None where a rotor has none; None when neither has."""
     @property
     def hinge_accel(self) -> float | None:
         """|θ̈3| limit (rad/s²) or None."""

@@ -47,6 +47,10 @@ fn sigma_ok(what: &'static str, v: f64) -> Result<(), MonteCarloError> {
     }
 }
 
+/// Largest σ (rad) of an initial error: π/10, so that a draw beyond half a turn (an error a
+/// run cannot start from) is a 10σ event.
+pub const MAX_INITIAL_ERROR_SIGMA: f64 = core::f64::consts::PI / 10.0;
+
 /// Names of the presets of [`Dispersions::preset`].
 pub const PRESETS: [&str; 2] = ["default", "realistic"];
 
@@ -86,10 +90,22 @@ impl Dispersions {
         }
     }
 
-    /// Every σ finite and ≥ 0; the lag range finite with 0 ≤ lo ≤ hi.
+    /// Every σ finite and ≥ 0, the initial errors' at most [`MAX_INITIAL_ERROR_SIGMA`]; the
+    /// lag range finite with 0 ≤ lo ≤ hi.
     pub fn validate(&self) -> Result<(), MonteCarloError> {
         for &s in &self.initial_error {
             sigma_ok("initial_error", s)?;
+            if s > MAX_INITIAL_ERROR_SIGMA {
+                return Err(invalid(
+                    "initial_error",
+                    format!(
+                        "initial_error: a standard deviation of {s} rad ({:.1} deg) draws errors \
+                         beyond half a turn, which no run can start from (a replay of such a run \
+                         is refused); at most pi/10 = {MAX_INITIAL_ERROR_SIGMA:.4} rad (18 deg)",
+                        s.to_degrees()
+                    ),
+                ));
+            }
         }
         sigma_ok("mass_rel", self.mass_rel)?;
         sigma_ok("com", self.com)?;

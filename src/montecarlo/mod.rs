@@ -39,7 +39,7 @@ mod error;
 mod record;
 mod stats;
 
-pub use dispersions::{Dispersions, PRESETS};
+pub use dispersions::{Dispersions, MAX_INITIAL_ERROR_SIGMA, PRESETS};
 pub use draw::{draw, run_seed, Draw, MAX_DEVICE_DRAWS};
 pub use error::MonteCarloError;
 pub use record::RunRecord;

@@ -225,3 +225,20 @@ def test_scenario_acceleration_limits():
                 'max_torque_n_m = "strong"\n',
             )
         )
+
+
+def test_a_limit_on_one_rotor_survives_pickling_and_export():
+    # A device speed limit on rotor 1 only: the plan's limits say so (the other rotor None),
+    # and a pickled plan keeps it, in its limits and in its exported image.
+    dev = flatfall.Device.paper_laptop().with_actuators(max_speed=[1e5, None, None])
+    p = flatfall.plan(dev, flatfall.Maneuver.paper_reversed())
+    assert p.limits.rotor_speed == (1e5, None) and p.limits.hinge_speed is None
+    q = pickle.loads(pickle.dumps(p))
+    assert q.limits == p.limits and q.export() == p.export()
+    lim = flatfall.Limits(rotor_speed=[None, 300.0], rotor_accel=(50.0, None))
+    assert lim.rotor_speed == (None, 300.0) and lim.rotor_accel == (50.0, None)
+    assert pickle.loads(pickle.dumps(lim)) == lim
+    assert flatfall.Limits().rotor_speed is None
+    assert flatfall.Limits(rotor_speed=60).rotor_speed == (60.0, 60.0)
+    with pytest.raises(flatfall.ParameterError, match="rotor_speed"):
+        flatfall.Limits(rotor_speed=[1.0, 2.0, 3.0])

@@ -8,12 +8,32 @@ use crate::planner::Limits;
 use crate::python::arrays::read_vector;
 
 /// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
-/// (one number for both, or a pair) and the hinge, the distance of theta from +-pi/2 (rad)
+/// (one number for both, or a pair whose entries may be None) and the hinge, the distance of theta from +-pi/2 (rad)
 /// and the required |f13_dot| as a fraction (in [0.001, 1)) of its smaller end value.
 #[pyclass(module = "flatfall", name = "Limits", frozen, eq)]
 #[derive(Clone, Copy, PartialEq)]
 pub(crate) struct PyLimits {
     pub(crate) inner: Limits,
+}
+
+/// A rotor limit as given: one number for both rotors, or a pair of numbers or None.
+fn read_rotor_pair(r: &Bound<'_, PyAny>, what: &str) -> PyResult<[Option<f64>; 2]> {
+    if let Ok(x) = r.extract::<f64>() {
+        return Ok([Some(x); 2]);
+    }
+    if let Ok(v) = r.extract::<Vec<Option<f64>>>() {
+        if let [a, b] = v[..] {
+            return Ok([a, b]);
+        }
+    }
+    // Arrays, and the error that names the expected shape.
+    let [a, b] = read_vector::<2>(r, what)?;
+    Ok([Some(a), Some(b)])
+}
+
+/// The rotors' entries of a limit, as the getters give them.
+fn rotor_pair(l: [Option<f64>; 3]) -> Option<(Option<f64>, Option<f64>)> {
+    (l[0].is_some() || l[1].is_some()).then_some((l[0], l[1]))
 }
 
 #[pymethods]
@@ -37,25 +57,11 @@ impl PyLimits {
             l.theta3 = (lo, hi);
         }
         if let Some(r) = rotor_speed {
-            if let Ok(x) = r.extract::<f64>() {
-                l.speed[0] = Some(x);
-                l.speed[1] = Some(x);
-            } else {
-                let [a, b] = read_vector::<2>(r, "rotor_speed")?;
-                l.speed[0] = Some(a);
-                l.speed[1] = Some(b);
-            }
+            [l.speed[0], l.speed[1]] = read_rotor_pair(r, "rotor_speed")?;
         }
         l.speed[2] = hinge_speed;
         if let Some(r) = rotor_accel {
-            if let Ok(x) = r.extract::<f64>() {
-                l.accel[0] = Some(x);
-                l.accel[1] = Some(x);
-            } else {
-                let [a, b] = read_vector::<2>(r, "rotor_accel")?;
-                l.accel[0] = Some(a);
-                l.accel[1] = Some(b);
-            }
+            [l.accel[0], l.accel[1]] = read_rotor_pair(r, "rotor_accel")?;
         }
         l.accel[2] = hinge_accel;
         if let Some(e) = euler_margin {
@@ -73,26 +79,22 @@ impl PyLimits {
     fn theta3(&self) -> (f64, f64) {
         self.inner.theta3
     }
-    /// |theta1_dot|, |theta2_dot| limits (rad/s), or None.
+    /// |theta1_dot|, |theta2_dot| limits (rad/s), None where a rotor has none; None when
+    /// neither has.
     #[getter]
-    fn rotor_speed(&self) -> Option<(f64, f64)> {
-        match (self.inner.speed[0], self.inner.speed[1]) {
-            (Some(a), Some(b)) => Some((a, b)),
-            _ => None,
-        }
+    fn rotor_speed(&self) -> Option<(Option<f64>, Option<f64>)> {
+        rotor_pair(self.inner.speed)
     }
     /// |theta3_dot| limit (rad/s), or None.
     #[getter]
     fn hinge_speed(&self) -> Option<f64> {
         self.inner.speed[2]
     }
-    /// |theta1_ddot|, |theta2_ddot| limits (rad/s²), or None.
+    /// |theta1_ddot|, |theta2_ddot| limits (rad/s²), None where a rotor has none; None when
+    /// neither has.
     #[getter]
-    fn rotor_accel(&self) -> Option<(f64, f64)> {
-        match (self.inner.accel[0], self.inner.accel[1]) {
-            (Some(a), Some(b)) => Some((a, b)),
-            _ => None,
-        }
+    fn rotor_accel(&self) -> Option<(Option<f64>, Option<f64>)> {
+        rotor_pair(self.inner.accel)
     }
     /// |theta3_ddot| limit (rad/s²), or None.
     #[getter]
