@@ -54,8 +54,17 @@ DEFAULT_SCALE = (0.25, 4.0)
 
 Progress = Callable[[int, tuple[float, float], float], object]
 
-PLANNER_OPTIONS = ("family", "objective", "samples", "degree", "max_iterations", "regularity")
-"""The planner options :func:`size_rotors` passes to every atlas (see :func:`flatfall.plan`)."""
+PLANNER_OPTIONS = (
+    "family",
+    "objective",
+    "samples",
+    "degree",
+    "max_iterations",
+    "regularity",
+    "settings",
+)
+"""The planner options :func:`size_rotors` passes to every atlas (see :func:`flatfall.plan`;
+``settings`` a :class:`flatfall.PlannerSettings`)."""
 
 DEFAULT_RTOL = 0.02
 """Default relative tolerance on each rotor's axial inertia J."""
@@ -467,38 +476,48 @@ def _size(
             return hi
         return (lo[0] * math.exp(t * log_ratio[0]), lo[1] * math.exp(t * log_ratio[1]))
 
+    # The bisections carry the radii they evaluated: the size found is the last one that met
+    # the coverage, exactly as evaluated (a radius recomputed through exp(log r) can lie an
+    # ulp away, where the plan may flip).
     # 2. Both rotors on one scale t in [0, 1] (log radius).
     current = joint(0.0)
     if not meets(current):
         a, b = 0.0, 1.0
+        current = hi
         while (b - a) * max(log_ratio) > stop:
             mid = 0.5 * (a + b)
-            if meets(joint(mid)):
-                b = mid
+            r = joint(mid)
+            if meets(r):
+                b, current = mid, r
             else:
                 a = mid
-        current = joint(b)
     # 3. Each rotor alone, down from the joint size; the last size it missed at.
     rejected: list[tuple[float, float] | None] = [None, None]
     for k in range(2):
-        if current[k] <= lo[k] or meets(_with(current, k, lo[k])):
-            current = _with(current, k, lo[k])
+        if current[k] <= lo[k]:
+            continue
+        low = _with(current, k, lo[k])
+        if meets(low):
+            current = low
             continue
         a, b = math.log(lo[k]), math.log(current[k])
+        missed = low
         while b - a > stop:
             mid = 0.5 * (a + b)
-            if meets(_with(current, k, math.exp(mid))):
-                b = mid
+            r = _with(current, k, math.exp(mid))
+            if meets(r):
+                b, current = mid, r
             else:
-                a = mid
-        rejected[k] = _with(current, k, math.exp(a))
-        current = _with(current, k, math.exp(b))
+                a, missed = mid, r
+        rejected[k] = missed
+    # Every cell planned at the size found: with pruning some were inferred, and a cell
+    # against the monotonicity sends the search back to plan every cell. Without pruning
+    # every cell of that size was planned when it met (each cell is planned once per size),
+    # so this is the coverage it met.
     final = search.run(current, prune=False)
     coverage = float(np.mean(final.status == 0))
-    if coverage < target:
-        if prune:
-            raise _Unverified
-        raise RuntimeError("the size found misses the coverage it met")  # cannot happen
+    if prune and coverage < target:
+        raise _Unverified
 
     def cells(mask: np.ndarray, p: _Point) -> tuple[SizingCell, ...]:
         out = []

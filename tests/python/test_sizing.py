@@ -241,3 +241,59 @@ def test_a_cell_against_the_monotonicity_sends_the_search_back_to_every_cell(mon
     r1, r2 = (x.radius for x in r.rotors)
     assert passes == [True, False]
     assert all(planned(i, r1, r2) for i in range(4)) and r.coverage == 1.0
+
+
+def test_the_size_found_is_the_radius_evaluated_not_one_recomputed_through_its_log(monkeypatch):
+    # Rotor 2 plans only at its largest radius, one whose exp(log(r)) round trip lands an ulp
+    # below it: its own bisection never meets below it, and the size found must be that very
+    # radius (a recomputed one misses the coverage it met).
+    hi2 = next(x for x in (0.09, 0.08, 0.11, 0.13) if math.exp(math.log(x)) < x)
+    monkeypatch.setattr(
+        flatfall.sizing, "run_chunk", fake_atlas(lambda i, r1, r2: r1 >= 0.005 and r2 >= hi2)
+    )
+    r = size_rotors(
+        DEV, TABLE, grid="theta=10", coverage=1.0, min_radius=(0.003, 0.03), max_radius=(0.012, hi2)
+    )
+    assert r.rotors[1].radius == hi2 and r.coverage == 1.0 and r.failing == ()
+    assert 0.005 <= r.rotors[0].radius <= 0.005 * math.sqrt(1.02)
+    # Its last miss lies within rtol (on J) below it.
+    assert hi2 / math.sqrt(1.02) <= r.rotors[1].rejected_radius < hi2
+
+
+def test_planner_settings_reach_every_atlas(monkeypatch):
+    seen = []
+    core = fake_atlas(lambda i, r1, r2: r1 >= A[i] and r2 >= B[i])
+
+    def run_chunk(device, template, axes, indices, limits, options):
+        seen.append(options.get("settings"))
+        return core(device, template, axes, indices, limits, options)
+
+    monkeypatch.setattr(flatfall.sizing, "run_chunk", run_chunk)
+    settings = flatfall.PlannerSettings(backoff=0.002)
+    size_rotors(DEV, TABLE, grid=FAKE_GRID, coverage=0.75, settings=settings)
+    assert len(seen) >= 4 and all(s == settings for s in seen)
+
+
+def test_the_cli_sizes_with_survey_settings_and_a_settings_table(tmp_path, capsys):
+    argv = [
+        "-q",
+        "size-rotors",
+        str(SCENARIO),
+        "--grid",
+        GRID,
+        "--coverage",
+        "0.6",
+        "--min-radius",
+        "0.006,0.06",
+        "--max-radius",
+        "0.012,0.12",
+    ]
+    assert cli.main([*argv, "--survey", "--out", str(tmp_path / "a")]) == cli.EXIT_OK
+    data = json.loads((tmp_path / "a" / "sizing.json").read_text())
+    assert data["coverage"] == pytest.approx(2 / 3)
+    scenario = tmp_path / "settings.toml"
+    scenario.write_text(SCENARIO.read_text() + "\n[planner.settings]\nbackoff = 0.002\n")
+    argv[2] = str(scenario)
+    assert cli.main([*argv, "--out", str(tmp_path / "b")]) == cli.EXIT_OK
+    data = json.loads((tmp_path / "b" / "sizing.json").read_text())
+    assert data["coverage"] == pytest.approx(2 / 3)
