@@ -425,6 +425,8 @@ def _animation(out: Path, plan: _core.Plan, frames: int) -> list[str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    if not 1 <= args.frames <= MAX_FRAMES:
+        raise ParameterError(f"--frames must be in 1..{MAX_FRAMES}, got {args.frames}")
     sc = load(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

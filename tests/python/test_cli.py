@@ -165,3 +165,14 @@ def test_malformed_file_exits_1_with_one_paragraph(tmp_path):
     assert r.returncode == 1 and "bad.toml" in r.stderr and "Traceback" not in r.stderr
     r = run("check", str(tmp_path / "missing.toml"))
     assert r.returncode == 1 and "cannot read" in r.stderr
+
+
+@pytest.mark.parametrize("frames", ["0", "601"])
+def test_run_refuses_a_bad_frame_count_before_planning(tmp_path, capsys, frames):
+    from flatfall import cli
+
+    out = tmp_path / "out"
+    argv = ["run", str(SCEN / "paper_reversed.toml"), "--out", str(out), "--animate"]
+    assert cli.main([*argv, "--frames", frames]) == cli.EXIT_BAD_INPUT
+    assert f"--frames must be in 1..600, got {frames}" in capsys.readouterr().err
+    assert not out.exists()  # nothing planned, simulated or written
