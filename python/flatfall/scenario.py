@@ -11,14 +11,14 @@ or ``max_speed_rpm``, ``max_torque_n_m``, ``max_accel_rad_s2`` (each optional) a
 theta3); rates (theta_dot, phi_dot, theta3_dot); accelerations (theta_ddot, phi_ddot).
 See ``scenarios/`` for examples.
 
-An optional ``[montecarlo]`` table sets the dispersions of ``flatfall montecarlo`` (see
-:mod:`flatfall.montecarlo`): ``initial_error_deg`` and ``sensor_noise_deg`` (standard
-deviations on psi, theta, phi, theta3: a number or a list of 4), ``mass_rel`` (standard
-deviation of each body's relative mass error), ``com_m`` (standard deviation of each body's
-centre-of-mass offset per axis), ``lag_s`` (actuator time constant range ``[lo, hi]``, or one
-number), ``tolerance_deg`` (landing tolerance per angle, default 0.5) and
-``theta3_slack_deg`` (how far theta3 may pass its limits in a successful run, default 0).
-Without the table, :data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
+An optional ``[montecarlo]`` table sets the dispersions of ``flatfall montecarlo``: every key
+of :data:`flatfall.montecarlo.DISPERSION_KEYS`, in the units and with the checks of
+:func:`flatfall.monte_carlo` (``initial_error_deg``, ``mass_rel``, ``com_m``, ``lag_s``,
+``sensor_noise_deg``, and for the adaptive loop ``gyro_noise_deg_s``, ``gyro_bias_deg_s``,
+``speed_resolution_rad_s``, ``hinge_resolution_deg``, ``attitude``, ``release_error_deg``),
+plus ``tolerance_deg`` (landing tolerance per angle, default 0.5) and ``theta3_slack_deg``
+(how far theta3 may pass its limits in a successful run, default 0). Without the table,
+:data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
 
 The ``[planner]`` table takes the options of :func:`flatfall.plan` (``family``,
 ``objective``, ``samples``, ``degree``, ``max_iterations``, ``regularity``, ``windings``),
@@ -46,9 +46,11 @@ from flatfall._core import (
     Inertia,
     Limits,
     Maneuver,
+    ParameterError,
     PlannerSettings,
     _planner_vocabulary,
 )
+from flatfall.montecarlo import DISPERSION_KEYS, core_dispersions
 
 
 class ScenarioError(FlatfallError, ValueError):
@@ -137,15 +139,8 @@ _PLANNER_RANGES = {k: _VOCABULARY[k] for k in ("samples", "degree", "max_iterati
 # flatfall.simulate: at most this many samples per run (from the core).
 _MAX_SAMPLES = MAX_SIM_SAMPLES
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
-_MONTECARLO = {
-    "initial_error_deg",
-    "mass_rel",
-    "com_m",
-    "lag_s",
-    "sensor_noise_deg",
-    "tolerance_deg",
-    "theta3_slack_deg",
-}
+# The dispersions of flatfall.monte_carlo, then what the table adds.
+_MONTECARLO = {*DISPERSION_KEYS, "tolerance_deg", "theta3_slack_deg"}
 _BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
 _ACTUATOR_SLOTS = ("rotor1", "rotor2", "hinge")
 _ACTUATOR = {"motor", "max_speed_rad_s", "max_speed_rpm", "max_torque_n_m", "max_accel_rad_s2"}
@@ -478,38 +473,13 @@ def _montecarlo(r: _Reader, data: dict) -> MonteCarloSpec | None:
     if "montecarlo" not in data:
         return None
     t = r.table(data, "montecarlo", _MONTECARLO)
-
-    def sigma(key: str) -> float:
-        v = r.number(t, key, f"montecarlo.{key}")
-        if v < 0:
-            raise r.error(f"montecarlo.{key}", f"is a standard deviation, must be >= 0, got {v}")
-        return v
-
-    def sigmas(key: str) -> float | list[float]:
-        if isinstance(t[key], list):
-            v = r.vector(t, key, f"montecarlo.{key}", 4)
-            if min(v) < 0:
-                raise r.error(
-                    f"montecarlo.{key}", f"are standard deviations, must be >= 0, got {v}"
-                )
-            return v
-        return sigma(key)
-
-    disp: dict[str, Any] = {}
-    for key in ("initial_error_deg", "sensor_noise_deg"):
-        if key in t:
-            disp[key] = sigmas(key)
-    for key in ("mass_rel", "com_m"):
-        if key in t:
-            disp[key] = sigma(key)
-    if "lag_s" in t:
-        if isinstance(t["lag_s"], list):
-            lo, hi = r.vector(t, "lag_s", "montecarlo.lag_s", 2)
-        else:
-            lo = hi = r.number(t, "lag_s", "montecarlo.lag_s")
-        if lo < 0 or lo > hi:
-            raise r.error("montecarlo.lag_s", f"needs 0 <= lo <= hi, got [{lo}, {hi}]")
-        disp["lag_s"] = (lo, hi)
+    # Each dispersion checked as flatfall.monte_carlo checks it (same keys, same units).
+    disp = {k: v for k, v in t.items() if k in DISPERSION_KEYS}
+    for k, v in disp.items():
+        try:
+            core_dispersions({k: v})
+        except ParameterError as e:
+            raise r.error(f"montecarlo.{k}", str(e).replace(f"dispersions[{k!r}]", k)) from e
     tol = r.number(t, "tolerance_deg", "montecarlo.tolerance_deg", 0.5)
     if tol <= 0:
         raise r.error("montecarlo.tolerance_deg", f"must be positive, got {tol}")

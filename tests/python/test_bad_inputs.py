@@ -723,7 +723,7 @@ SCENARIOS = [
     ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
     ("unknown key in [montecarlo]", BASE + "[montecarlo]\nmass_kg = 0.1\n", "montecarlo.mass_kg", BASE.count("\n") + 2, r"unknown key; allowed:"),
     ("negative sigma in [montecarlo]", BASE + "[montecarlo]\nmass_rel = -0.1\n", "montecarlo.mass_rel", BASE.count("\n") + 2, r"must be >= 0, got -0\.1"),
-    ("lag range reversed in [montecarlo]", BASE + "[montecarlo]\nlag_s = [0.01, 0.001]\n", "montecarlo.lag_s", BASE.count("\n") + 2, r"needs 0 <= lo <= hi, got \[0\.01, 0\.001\]"),
+    ("lag range reversed in [montecarlo]", BASE + "[montecarlo]\nlag_s = [0.01, 0.001]\n", "montecarlo.lag_s", BASE.count("\n") + 2, r"lag_s: the range needs lo <= hi, got lo = 0\.01 > hi = 0\.001"),
 ]  # fmt: skip
 
 

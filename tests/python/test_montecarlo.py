@@ -331,12 +331,28 @@ def test_the_scenario_montecarlo_table():
         "sensor_noise_deg": [0.001, 0.001, 0.001, 0.002],
         "mass_rel": 0.01,
         "com_m": 0.0005,
-        "lag_s": (0.0, 0.0005),
+        "lag_s": [0.0, 0.0005],
     }
     assert mc.tolerance == pytest.approx(math.radians(1.0))
     assert mc.theta3_slack == pytest.approx(math.radians(0.1))
     assert montecarlo.core_dispersions(mc.dispersions)["lag"] == (0.0, 0.0005)
     assert loads(SCENARIO.split("[montecarlo]")[0], "x.toml").montecarlo is None
+
+
+def test_the_montecarlo_table_takes_every_dispersion_of_the_python_api():
+    # Every key monte_carlo accepts, in its own units: the realistic preset and a gyro-only
+    # attitude with a release estimate error, as a scenario writes them.
+    disp = {**montecarlo.REALISTIC_DISPERSIONS, "attitude": "gyro", "release_error_deg": 0.3}
+    assert set(disp) == set(montecarlo.DISPERSION_KEYS)
+
+    def toml(v):
+        return json.dumps(list(v) if isinstance(v, tuple) else v)
+
+    table = "".join(f"{k} = {toml(v)}\n" for k, v in disp.items())
+    sc = loads(SCENARIO.split("[montecarlo]")[0] + "[montecarlo]\n" + table, "mc.toml")
+    assert montecarlo.core_dispersions(sc.montecarlo.dispersions) == (
+        montecarlo.core_dispersions(disp)
+    )
 
 
 @pytest.mark.parametrize(
@@ -347,6 +363,9 @@ def test_the_scenario_montecarlo_table():
         ("lag_s = [0.01, 0.001]", r"line 12: key 'montecarlo.lag_s'.*lo <= hi"),
         ("initial_error_deg = [1.0, 2.0]", r"line 12: key 'montecarlo.initial_error_deg'"),
         ("tolerance_deg = 0.0", r"line 12: key 'montecarlo.tolerance_deg'.*positive"),
+        ("gyro_noise_deg_s = -0.1", r"line 12: key 'montecarlo.gyro_noise_deg_s'.*>= 0, got -0.1"),
+        ("attitude = 'compass'", r"line 12: key 'montecarlo.attitude'.*'direct' or 'gyro'"),
+        ("release_error_deg = true", r"line 12: key 'montecarlo.release_error_deg'.*a number"),
     ],
 )
 def test_bad_montecarlo_keys_name_the_key_and_line(line, match):
