@@ -339,6 +339,34 @@ def _device(r: _Reader, data: dict) -> Device:
         raise r.error("device.actuators", str(e)) from e
 
 
+# The core's bounds on the angles of a scenario, in the file's degrees (flatfall's units
+# module): psi of a posture within two turns, theta, phi and theta3 within one; a theta3
+# limit within half a turn; the Euler margin in [0, 90). Checked here so that the error
+# names the key as written and its numbers in degrees.
+_PSI_BOUND_DEG = 720.0
+_POSTURE_BOUND_DEG = 360.0
+_THETA3_LIMIT_BOUND_DEG = 180.0
+_EULER_MARGIN_MAX_DEG = 90.0
+_POSTURE_NAMES = ("psi", "theta", "phi", "theta3")
+
+
+def _posture_deg(r: _Reader, key: str, v: list[float]) -> list[float]:
+    """A posture ``maneuver.<key>`` (deg) within the core's bounds, else the error naming
+    ``<key>[i]`` in degrees."""
+    leaf = key.rpartition(".")[2]
+    for i, x in enumerate(v):
+        bound = _PSI_BOUND_DEG if i == 0 else _POSTURE_BOUND_DEG
+        if abs(x) > bound:
+            turns = "two turns" if i == 0 else "a turn"
+            raise r.error(
+                key,
+                f"{leaf}[{i}] ({_POSTURE_NAMES[i]}) = {x:g} deg lies beyond +-{bound:g} deg "
+                f"({turns}): give the same angle within it ({x:g} deg is "
+                f"{math.remainder(x, 360.0):g} deg modulo 360)",
+            )
+    return v
+
+
 def _radians(v: list[float]) -> tuple[float, ...]:
     """Degrees (a scenario's ``*_deg`` values) to radians."""
     return tuple(math.radians(x) for x in v)
@@ -353,8 +381,9 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     kw[arg] = r.number(t, key, f"maneuver.{key}")
     if kw[arg] <= 0:
         raise r.error(f"maneuver.{key}", f"must be positive, got {kw[arg]!r}")
-    kw["start"] = _radians(r.vector(t, "start_deg", "maneuver.start_deg", 4))
-    kw["end"] = _radians(r.vector(t, "end_deg", "maneuver.end_deg", 4))
+    for key in ("start", "end"):
+        full = f"maneuver.{key}_deg"
+        kw[key] = _radians(_posture_deg(r, full, r.vector(t, f"{key}_deg", full, 4)))
     # Rates and accelerations default to rest: a drop released from rest that lands at rest.
     kw["start_rates"] = _radians(
         r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3, [0.0, 0.0, 0.0])
@@ -378,7 +407,21 @@ def _limits(r: _Reader, data: dict) -> Limits:
     t = r.table(data, "limits", _LIMITS)
     kw: dict[str, Any] = {}
     if "theta3_deg" in t:
-        kw["theta3"] = _radians(r.vector(t, "theta3_deg", "limits.theta3_deg", 2))
+        lo, hi = r.vector(t, "theta3_deg", "limits.theta3_deg", 2)
+        if not lo < hi:
+            raise r.error(
+                "limits.theta3_deg",
+                f"theta3_deg = [{lo:g}, {hi:g}] deg must be [lo, hi] with lo < hi"
+                + (f": swap them, [{hi:g}, {lo:g}]" if hi < lo else ""),
+            )
+        for i, x in enumerate((lo, hi)):
+            if abs(x) > _THETA3_LIMIT_BOUND_DEG:
+                raise r.error(
+                    "limits.theta3_deg",
+                    f"theta3_deg[{i}] = {x:g} deg lies beyond +-{_THETA3_LIMIT_BOUND_DEG:g} deg "
+                    "(the lid would pass through the base): give a limit within it",
+                )
+        kw["theta3"] = _radians([lo, hi])
     # One number for both rotors, or a pair (rotor 1, rotor 2).
     for key, arg in (("rotor_speed_rad_s", "rotor_speed"), ("rotor_accel_rad_s2", "rotor_accel")):
         if key in t:
@@ -392,9 +435,14 @@ def _limits(r: _Reader, data: dict) -> Limits:
     if "hinge_accel_rad_s2" in t:
         kw["hinge_accel"] = r.number(t, "hinge_accel_rad_s2", "limits.hinge_accel_rad_s2")
     if "euler_margin_deg" in t:
-        kw["euler_margin"] = math.radians(
-            r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
-        )
+        margin = r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
+        if not 0.0 <= margin < _EULER_MARGIN_MAX_DEG:
+            raise r.error(
+                "limits.euler_margin_deg",
+                f"euler_margin_deg = {margin:g} deg must be in [0, {_EULER_MARGIN_MAX_DEG:g}) "
+                "deg (the distance of theta from +-90 deg)",
+            )
+        kw["euler_margin"] = math.radians(margin)
     if "flat_margin" in t:
         kw["flat_margin"] = r.number(t, "flat_margin", "limits.flat_margin")
     try:

@@ -701,7 +701,11 @@ SCENARIOS = [
     ("device not a table", "device = 3\n" + BASE.replace('[device]\npreset = "paper_laptop"\n', ""), "device", 1, r"must be a table"),
     ("short posture list", sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [30.0, 20.0, 20.0]"), "maneuver.start_deg", line(BASE, "start_deg"), r"must be a list of 4 numbers, got \[30\.0, 20\.0, 20\.0\]"),
     ("string in a posture list", sub("end_deg = [0.0, 0.0, 0.0, 10.0]", 'end_deg = [0.0, "x", 0.0, 10.0]'), "maneuver.end_deg", line(BASE, "end_deg"), r"must hold finite numbers, got 'x'"),
-    ("theta3 limits reversed", sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [90.0, 0.0]"), "limits", line(BASE, "[limits]"), r"lo < hi, got \(1\.57\d*, 0\.0\)"),
+    ("theta3 limits reversed", sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [90.0, 0.0]"), "limits.theta3_deg", line(BASE, "theta3_deg"), r"theta3_deg = \[90, 0\] deg must be \[lo, hi\] with lo < hi: swap them, \[0, 90\]"),
+    ("theta3 limit beyond half a turn", sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [0.0, 200.0]"), "limits.theta3_deg", line(BASE, "theta3_deg"), r"theta3_deg\[1\] = 200 deg lies beyond \+-180 deg"),
+    ("euler margin of 95 deg", sub("theta3_deg = [0.0, 90.0]", "euler_margin_deg = 95.0"), "limits.euler_margin_deg", line(BASE, "theta3_deg"), r"euler_margin_deg = 95 deg must be in \[0, 90\) deg"),
+    ("theta3 of 3000 deg", sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [30.0, 20.0, 20.0, 3000.0]"), "maneuver.start_deg", line(BASE, "start_deg"), r"start_deg\[3\] \(theta3\) = 3000 deg lies beyond \+-360 deg \(a turn\).*3000 deg is 120 deg modulo 360"),
+    ("psi of 800 deg", sub("end_deg = [0.0, 0.0, 0.0, 10.0]", "end_deg = [800.0, 0.0, 0.0, 10.0]"), "maneuver.end_deg", line(BASE, "end_deg"), r"end_deg\[0\] \(psi\) = 800 deg lies beyond \+-720 deg \(two turns\)"),
     ("unknown preset", sub('preset = "paper_laptop"', 'preset = "laptop"'), "device.preset", line(BASE, "preset"), r"unknown preset 'laptop'"),
     ("unknown family", sub("samples = 100", 'family = "splines"'), "planner.family", line(BASE, "samples = 100"), r"must be one of angles, flat_outputs, sphere; got 'splines'"),
     ("objective not a string", sub("samples = 100", "objective = 3"), "planner.objective", line(BASE, "samples = 100"), r"must be a string, got 3"),
@@ -748,6 +752,28 @@ def test_scenario_errors_name_key_and_line(source, key, lineno, pattern):
 def test_the_base_scenarios_load():
     assert scenario.loads(BASE).maneuver.duration == 0.8
     assert scenario.loads(BODY_TEXT).device == DEV
+
+
+def test_scenario_angle_bounds_are_the_cores():
+    # The loader checks the angles in degrees itself (to name the key as written); at its
+    # bounds the core accepts them, and no scenario error speaks of radians.
+    at = sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [720.0, 20.0, 20.0, 360.0]")
+    at = sub("end_deg = [0.0, 0.0, 0.0, 10.0]", "end_deg = [-720.0, -360.0, 360.0, 10.0]", at)
+    m = scenario.loads(at).maneuver
+    assert m.start[0] == math.radians(720.0) and m.end[1] == math.radians(-360.0)
+    limits = sub(
+        "theta3_deg = [0.0, 90.0]", "theta3_deg = [-180.0, 180.0]\neuler_margin_deg = 89.9"
+    )
+    assert scenario.loads(limits).limits.theta3 == (-math.pi, math.pi)
+    for bad in (
+        sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [30.0, 20.0, 360.5, 5.0]"),
+        sub("start_deg = [30.0, 20.0, 20.0, 5.0]", "start_deg = [720.5, 20.0, 20.0, 5.0]"),
+        sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [-180.5, 90.0]"),
+        sub("theta3_deg = [0.0, 90.0]", "euler_margin_deg = 90.0"),
+    ):
+        with pytest.raises(scenario.ScenarioError, match=" deg") as e:
+            scenario.loads(bad)
+        assert "rad" not in str(e.value)
 
 
 def test_scenario_ranges_match_the_core():
