@@ -249,27 +249,81 @@ def cmd_check(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_ACTUATORS = ("rotor 1", "rotor 2", "hinge")
+
+
+def _speed_limits(sc: Scenario) -> list[float | None]:
+    """Per actuator (rotor 1, rotor 2, hinge) the speed limit a plan of ``sc`` meets (rad/s):
+    the tighter of the scenario's [limits] and the device's actuator limit, as the planner
+    applies them; None where neither limits it."""
+    given = [*(sc.limits.rotor_speed or (None, None)), sc.limits.hinge_speed]
+    out: list[float | None] = []
+    for a, b in zip(given, sc.device.max_speed):
+        out.append(min(a, b) if a is not None and b is not None else a if b is None else b)
+    return out
+
+
+def _min_duration(sc: Scenario, limits: list[float | None], opts: dict[str, Any]) -> dict:
+    """flatfall.min_duration against ``limits`` (per actuator, None for none). A Limits sets
+    both rotors' speed limits or neither: a rotor without one gets a stand-in limit, raised
+    until it does not bind (its min-max peak at most half the limited ones' share), so the
+    shortest fall is the one the limited actuators set."""
+    free = [i for i in (0, 1) if limits[i] is None]
+    stand_in = 10.0 * max(v for v in limits[:2] if v is not None) if len(free) == 1 else None
+    for _ in range(4):
+        rotors = [stand_in if v is None else v for v in limits[:2]]
+        lim = _core.Limits(
+            theta3=sc.limits.theta3,
+            rotor_speed=None if None in rotors else rotors,
+            hinge_speed=limits[2],
+            euler_margin=sc.limits.euler_margin,
+            flat_margin=sc.limits.flat_margin,
+            rotor_accel=sc.limits.rotor_accel,
+            hinge_accel=sc.limits.hinge_accel,
+        )
+        r = _with_progress(
+            "minimum duration",
+            lambda lim=lim: _core.min_duration(sc.device, sc.maneuver, lim, **opts),
+        )
+        if stand_in is None or r["min_peak_speeds"][free[0]] / stand_in <= r["min_peak_ratio"] / 2:
+            return r
+        stand_in *= 10.0
+    raise _core.InfeasibleError(
+        f"min-duration: {_ACTUATORS[free[0]]} has no speed limit and its peak keeps up with "
+        f"a stand-in limit of {stand_in / 10:.4g} rad/s; give it one (device.actuators or "
+        "limits.rotor_speed_rad_s)"
+    )
+
+
 def cmd_min_duration(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
-    if sc.limits.rotor_speed is None and sc.limits.hinge_speed is None:
+    limits = _speed_limits(sc)
+    if all(v is None for v in limits):
         raise ScenarioError(
-            f"{sc.source}: key 'limits': min-duration needs rotor_speed_rad_s or hinge_speed_rad_s"
+            f"{sc.source}: key 'limits': min-duration needs a speed limit: rotor_speed_rad_s or "
+            "hinge_speed_rad_s in [limits], or max_speed_rad_s / max_speed_rpm in "
+            "[device.actuators.rotor1], .rotor2 or .hinge"
         )
-    opts = {k: v for k, v in sc.planner.items() if k in ("samples", "degree", "max_iterations")}
-    r = _with_progress(
-        "minimum duration", lambda: _core.min_duration(sc.device, sc.maneuver, sc.limits, **opts)
-    )
-    names = ("rotor 1", "rotor 2", "hinge")
+    opts = {
+        k: v
+        for k, v in sc.planner.items()
+        if k in ("samples", "degree", "max_iterations", "settings")
+    }
+    r = _min_duration(sc, limits, opts)
     print(
         f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
         f"{r['min_peak_ratio']:.4f} x the limit"
     )
-    for i, name in enumerate(names):
-        lim = r["limits"][i]
+    for i, name in enumerate(_ACTUATORS):
+        lim = limits[i]
         if lim is not None:
             print(
                 f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
                 f" rad/s, alone {r['min_peak_each'][i]:.3f} rad/s"
+            )
+        else:
+            print(
+                f"  {name}: no speed limit, min-max plan peak {r['min_peak_speeds'][i]:.3f} rad/s"
             )
     print(
         f"shortest fall meeting the limits: {r['min_duration']:.4f} s "
@@ -281,6 +335,16 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         f"confirmed by a plan at {r['min_duration']:.4f} s: peaks "
         f"{p.peak_speeds[0]:.3f}, {p.peak_speeds[1]:.3f}, {p.peak_speeds[2]:.3f} rad/s"
     )
+    accel = [
+        sc.device.accel_limits,
+        [*(sc.limits.rotor_accel or (None, None)), sc.limits.hinge_accel],
+    ]
+    limited = [n for i, n in enumerate(_ACTUATORS) if any(a[i] is not None for a in accel)]
+    if limited:
+        _console.note(
+            f"note: min-duration meets the speed limits only; the acceleration and torque limits "
+            f"of {', '.join(limited)} are not part of it (flatfall run plans with them)"
+        )
     return EXIT_OK
 
 
@@ -849,9 +913,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     ),
     "min-duration": (
         "the shortest fall meeting the speed limits",
-        "Find the shortest fall (and drop height) at which a plan meets the scenario's "
-        "rotor_speed_rad_s / hinge_speed_rad_s limits, confirmed by a plan there. Needs at "
-        "least one speed limit in [limits].",
+        "Find the shortest fall (and drop height) at which a plan meets the speed limits, "
+        "confirmed by a plan there: per actuator the tighter of [limits] rotor_speed_rad_s / "
+        "hinge_speed_rad_s and the device's [device.actuators.*] max_speed, as run plans with "
+        "them. Needs at least one speed limit (acceleration and torque limits are not part of "
+        "it).",
         "example: flatfall min-duration scenarios/paper_reversed_60rads.toml",
     ),
     "reach": (

@@ -176,3 +176,46 @@ def test_run_refuses_a_bad_frame_count_before_planning(tmp_path, capsys, frames)
     assert cli.main([*argv, "--frames", frames]) == cli.EXIT_BAD_INPUT
     assert f"--frames must be in 1..600, got {frames}" in capsys.readouterr().err
     assert not out.exists()  # nothing planned, simulated or written
+
+
+ONE_MOTOR = f"""name = "one_motor"
+{LAPTOP}[device.actuators.rotor1]
+max_speed_rpm = 20000
+[maneuver]
+drop_height_m = 1.5
+start_deg = [25.0, -20.0, 15.0, 30.0]
+end_deg = [0.0, 0.0, 0.0, 15.0]
+"""
+
+
+def test_min_duration_meets_the_device_motor_limits_as_plan_does(tmp_path, capsys):
+    from flatfall import cli
+
+    path = tmp_path / "one_motor.toml"
+    path.write_text(ONE_MOTOR)
+    assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_OK
+    out = capsys.readouterr().out
+    limit = 20000 * 2 * np.pi / 60
+    assert f"rotor 1: limit {limit:.3f} rad/s" in out and "rotor 2: no speed limit" in out
+    shortest = float(out.split("shortest fall meeting the limits: ")[1].split(" s")[0])
+    # plan applies the motor's limit itself: a fall 2 % shorter is refused, and the planner's
+    # own speed analysis puts the shortest fall where min-duration does.
+    sc = load(path)
+    m = sc.maneuver
+    short = flatfall.Maneuver(
+        start=m.start, end=m.end, duration=0.98 * shortest, start_rates=m.start_rates
+    )
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(sc.device, short, sc.limits)
+    assert e.value.condition == "speed_limit"
+    assert e.value.min_duration == pytest.approx(shortest, rel=1e-3)
+
+
+def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys):
+    from flatfall import cli
+
+    path = tmp_path / "free.toml"
+    path.write_text(ONE_MOTOR.replace("max_speed_rpm = 20000", "max_torque_n_m = 0.5"))
+    assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "needs a speed limit" in err and "[device.actuators.rotor1]" in err
