@@ -219,3 +219,33 @@ def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys
     assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert "needs a speed limit" in err and "[device.actuators.rotor1]" in err
+
+
+def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_path, capsys):
+    # Rotor 1 needs thousands of rad/s on Table I: its stand-in limit must rise until it does
+    # not bind, and the shortest fall is the one rotor 2's 60 rad/s motor sets, as plan says.
+    from flatfall import cli
+
+    text = (SCEN / "paper_reversed_60rads.toml").read_text()
+    text = text.replace("rotor_speed_rad_s = 60.0\n", "").replace(
+        "[maneuver]", "[device.actuators.rotor2]\nmax_speed_rad_s = 60\n[maneuver]"
+    )
+    path = tmp_path / "rotor2_motor.toml"
+    path.write_text(text)
+    assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_OK
+    out = capsys.readouterr().out
+    assert "rotor 1: no speed limit" in out and "rotor 2: limit 60.000 rad/s" in out
+    shortest = float(out.split("shortest fall meeting the limits: ")[1].split(" s")[0])
+    sc = load(path)
+    m = sc.maneuver
+    short = flatfall.Maneuver(
+        start=m.start,
+        end=m.end,
+        duration=0.98 * shortest,
+        start_rates=m.start_rates,
+        end_rates=m.end_rates,
+    )
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(sc.device, short, sc.limits)
+    assert e.value.condition == "speed_limit"
+    assert e.value.min_duration == pytest.approx(shortest, rel=1e-3)
