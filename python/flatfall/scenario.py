@@ -11,14 +11,14 @@ or ``max_speed_rpm``, ``max_torque_n_m``, ``max_accel_rad_s2`` (each optional) a
 theta3); rates (theta_dot, phi_dot, theta3_dot); accelerations (theta_ddot, phi_ddot).
 See ``scenarios/`` for examples.
 
-An optional ``[montecarlo]`` table sets the dispersions of ``flatfall montecarlo`` (see
-:mod:`flatfall.montecarlo`): ``initial_error_deg`` and ``sensor_noise_deg`` (standard
-deviations on psi, theta, phi, theta3: a number or a list of 4), ``mass_rel`` (standard
-deviation of each body's relative mass error), ``com_m`` (standard deviation of each body's
-centre-of-mass offset per axis), ``lag_s`` (actuator time constant range ``[lo, hi]``, or one
-number), ``tolerance_deg`` (landing tolerance per angle, default 0.5) and
-``theta3_slack_deg`` (how far theta3 may pass its limits in a successful run, default 0).
-Without the table, :data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
+An optional ``[montecarlo]`` table sets the dispersions of ``flatfall montecarlo``: every key
+of :data:`flatfall.montecarlo.DISPERSION_KEYS`, in the units and with the checks of
+:func:`flatfall.monte_carlo` (``initial_error_deg``, ``mass_rel``, ``com_m``, ``lag_s``,
+``sensor_noise_deg``, and for the adaptive loop ``gyro_noise_deg_s``, ``gyro_bias_deg_s``,
+``speed_resolution_rad_s``, ``hinge_resolution_deg``, ``attitude``, ``release_error_deg``),
+plus ``tolerance_deg`` (landing tolerance per angle, default 0.5) and ``theta3_slack_deg``
+(how far theta3 may pass its limits in a successful run, default 0). Without the table,
+:data:`flatfall.montecarlo.DEFAULT_DISPERSIONS` apply.
 
 The ``[planner]`` table takes the options of :func:`flatfall.plan` (``family``,
 ``objective``, ``samples``, ``degree``, ``max_iterations``, ``regularity``, ``windings``),
@@ -46,9 +46,11 @@ from flatfall._core import (
     Inertia,
     Limits,
     Maneuver,
+    ParameterError,
     PlannerSettings,
     _planner_vocabulary,
 )
+from flatfall.montecarlo import DISPERSION_KEYS, core_dispersions
 
 
 class ScenarioError(FlatfallError, ValueError):
@@ -137,15 +139,8 @@ _PLANNER_RANGES = {k: _VOCABULARY[k] for k in ("samples", "degree", "max_iterati
 # flatfall.simulate: at most this many samples per run (from the core).
 _MAX_SAMPLES = MAX_SIM_SAMPLES
 _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
-_MONTECARLO = {
-    "initial_error_deg",
-    "mass_rel",
-    "com_m",
-    "lag_s",
-    "sensor_noise_deg",
-    "tolerance_deg",
-    "theta3_slack_deg",
-}
+# The dispersions of flatfall.monte_carlo, then what the table adds.
+_MONTECARLO = {*DISPERSION_KEYS, "tolerance_deg", "theta3_slack_deg"}
 _BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
 _ACTUATOR_SLOTS = ("rotor1", "rotor2", "hinge")
 _ACTUATOR = {"motor", "max_speed_rad_s", "max_speed_rpm", "max_torque_n_m", "max_accel_rad_s2"}
@@ -344,6 +339,34 @@ def _device(r: _Reader, data: dict) -> Device:
         raise r.error("device.actuators", str(e)) from e
 
 
+# The core's bounds on the angles of a scenario, in the file's degrees (flatfall's units
+# module): psi of a posture within two turns, theta, phi and theta3 within one; a theta3
+# limit within half a turn; the Euler margin in [0, 90). Checked here so that the error
+# names the key as written and its numbers in degrees.
+_PSI_BOUND_DEG = 720.0
+_POSTURE_BOUND_DEG = 360.0
+_THETA3_LIMIT_BOUND_DEG = 180.0
+_EULER_MARGIN_MAX_DEG = 90.0
+_POSTURE_NAMES = ("psi", "theta", "phi", "theta3")
+
+
+def _posture_deg(r: _Reader, key: str, v: list[float]) -> list[float]:
+    """A posture ``maneuver.<key>`` (deg) within the core's bounds, else the error naming
+    ``<key>[i]`` in degrees."""
+    leaf = key.rpartition(".")[2]
+    for i, x in enumerate(v):
+        bound = _PSI_BOUND_DEG if i == 0 else _POSTURE_BOUND_DEG
+        if abs(x) > bound:
+            turns = "two turns" if i == 0 else "a turn"
+            raise r.error(
+                key,
+                f"{leaf}[{i}] ({_POSTURE_NAMES[i]}) = {x:g} deg lies beyond +-{bound:g} deg "
+                f"({turns}): give the same angle within it ({x:g} deg is "
+                f"{math.remainder(x, 360.0):g} deg modulo 360)",
+            )
+    return v
+
+
 def _radians(v: list[float]) -> tuple[float, ...]:
     """Degrees (a scenario's ``*_deg`` values) to radians."""
     return tuple(math.radians(x) for x in v)
@@ -358,8 +381,9 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     kw[arg] = r.number(t, key, f"maneuver.{key}")
     if kw[arg] <= 0:
         raise r.error(f"maneuver.{key}", f"must be positive, got {kw[arg]!r}")
-    kw["start"] = _radians(r.vector(t, "start_deg", "maneuver.start_deg", 4))
-    kw["end"] = _radians(r.vector(t, "end_deg", "maneuver.end_deg", 4))
+    for key in ("start", "end"):
+        full = f"maneuver.{key}_deg"
+        kw[key] = _radians(_posture_deg(r, full, r.vector(t, f"{key}_deg", full, 4)))
     # Rates and accelerations default to rest: a drop released from rest that lands at rest.
     kw["start_rates"] = _radians(
         r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3, [0.0, 0.0, 0.0])
@@ -383,7 +407,21 @@ def _limits(r: _Reader, data: dict) -> Limits:
     t = r.table(data, "limits", _LIMITS)
     kw: dict[str, Any] = {}
     if "theta3_deg" in t:
-        kw["theta3"] = _radians(r.vector(t, "theta3_deg", "limits.theta3_deg", 2))
+        lo, hi = r.vector(t, "theta3_deg", "limits.theta3_deg", 2)
+        if not lo < hi:
+            raise r.error(
+                "limits.theta3_deg",
+                f"theta3_deg = [{lo:g}, {hi:g}] deg must be [lo, hi] with lo < hi"
+                + (f": swap them, [{hi:g}, {lo:g}]" if hi < lo else ""),
+            )
+        for i, x in enumerate((lo, hi)):
+            if abs(x) > _THETA3_LIMIT_BOUND_DEG:
+                raise r.error(
+                    "limits.theta3_deg",
+                    f"theta3_deg[{i}] = {x:g} deg lies beyond +-{_THETA3_LIMIT_BOUND_DEG:g} deg "
+                    "(the lid would pass through the base): give a limit within it",
+                )
+        kw["theta3"] = _radians([lo, hi])
     # One number for both rotors, or a pair (rotor 1, rotor 2).
     for key, arg in (("rotor_speed_rad_s", "rotor_speed"), ("rotor_accel_rad_s2", "rotor_accel")):
         if key in t:
@@ -397,9 +435,14 @@ def _limits(r: _Reader, data: dict) -> Limits:
     if "hinge_accel_rad_s2" in t:
         kw["hinge_accel"] = r.number(t, "hinge_accel_rad_s2", "limits.hinge_accel_rad_s2")
     if "euler_margin_deg" in t:
-        kw["euler_margin"] = math.radians(
-            r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
-        )
+        margin = r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
+        if not 0.0 <= margin < _EULER_MARGIN_MAX_DEG:
+            raise r.error(
+                "limits.euler_margin_deg",
+                f"euler_margin_deg = {margin:g} deg must be in [0, {_EULER_MARGIN_MAX_DEG:g}) "
+                "deg (the distance of theta from +-90 deg)",
+            )
+        kw["euler_margin"] = math.radians(margin)
     if "flat_margin" in t:
         kw["flat_margin"] = r.number(t, "flat_margin", "limits.flat_margin")
     try:
@@ -478,38 +521,13 @@ def _montecarlo(r: _Reader, data: dict) -> MonteCarloSpec | None:
     if "montecarlo" not in data:
         return None
     t = r.table(data, "montecarlo", _MONTECARLO)
-
-    def sigma(key: str) -> float:
-        v = r.number(t, key, f"montecarlo.{key}")
-        if v < 0:
-            raise r.error(f"montecarlo.{key}", f"is a standard deviation, must be >= 0, got {v}")
-        return v
-
-    def sigmas(key: str) -> float | list[float]:
-        if isinstance(t[key], list):
-            v = r.vector(t, key, f"montecarlo.{key}", 4)
-            if min(v) < 0:
-                raise r.error(
-                    f"montecarlo.{key}", f"are standard deviations, must be >= 0, got {v}"
-                )
-            return v
-        return sigma(key)
-
-    disp: dict[str, Any] = {}
-    for key in ("initial_error_deg", "sensor_noise_deg"):
-        if key in t:
-            disp[key] = sigmas(key)
-    for key in ("mass_rel", "com_m"):
-        if key in t:
-            disp[key] = sigma(key)
-    if "lag_s" in t:
-        if isinstance(t["lag_s"], list):
-            lo, hi = r.vector(t, "lag_s", "montecarlo.lag_s", 2)
-        else:
-            lo = hi = r.number(t, "lag_s", "montecarlo.lag_s")
-        if lo < 0 or lo > hi:
-            raise r.error("montecarlo.lag_s", f"needs 0 <= lo <= hi, got [{lo}, {hi}]")
-        disp["lag_s"] = (lo, hi)
+    # Each dispersion checked as flatfall.monte_carlo checks it (same keys, same units).
+    disp = {k: v for k, v in t.items() if k in DISPERSION_KEYS}
+    for k, v in disp.items():
+        try:
+            core_dispersions({k: v})
+        except ParameterError as e:
+            raise r.error(f"montecarlo.{k}", str(e).replace(f"dispersions[{k!r}]", k)) from e
     tol = r.number(t, "tolerance_deg", "montecarlo.tolerance_deg", 0.5)
     if tol <= 0:
         raise r.error("montecarlo.tolerance_deg", f"must be positive, got {tol}")
