@@ -263,38 +263,6 @@ def _speed_limits(sc: Scenario) -> list[float | None]:
     return out
 
 
-def _min_duration(sc: Scenario, limits: list[float | None], opts: dict[str, Any]) -> dict:
-    """flatfall.min_duration against ``limits`` (per actuator, None for none). A Limits sets
-    both rotors' speed limits or neither: a rotor without one gets a stand-in limit, raised
-    until it does not bind (its min-max peak at most half the limited ones' share), so the
-    shortest fall is the one the limited actuators set."""
-    free = [i for i in (0, 1) if limits[i] is None]
-    stand_in = 10.0 * max(v for v in limits[:2] if v is not None) if len(free) == 1 else None
-    for _ in range(4):
-        rotors = [stand_in if v is None else v for v in limits[:2]]
-        lim = _core.Limits(
-            theta3=sc.limits.theta3,
-            rotor_speed=None if None in rotors else rotors,
-            hinge_speed=limits[2],
-            euler_margin=sc.limits.euler_margin,
-            flat_margin=sc.limits.flat_margin,
-            rotor_accel=sc.limits.rotor_accel,
-            hinge_accel=sc.limits.hinge_accel,
-        )
-        r = _with_progress(
-            "minimum duration",
-            lambda lim=lim: _core.min_duration(sc.device, sc.maneuver, lim, **opts),
-        )
-        if stand_in is None or r["min_peak_speeds"][free[0]] / stand_in <= r["min_peak_ratio"] / 2:
-            return r
-        stand_in *= 10.0
-    raise _core.InfeasibleError(
-        f"min-duration: {_ACTUATORS[free[0]]} has no speed limit and its peak keeps up with "
-        f"a stand-in limit of {stand_in / 10:.4g} rad/s; give it one (device.actuators or "
-        "limits.rotor_speed_rad_s)"
-    )
-
-
 def cmd_min_duration(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     limits = _speed_limits(sc)
@@ -309,7 +277,10 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         for k, v in sc.planner.items()
         if k in ("samples", "degree", "max_iterations", "settings")
     }
-    r = _min_duration(sc, limits, opts)
+    r = _with_progress(
+        "minimum duration",
+        lambda: _core.min_duration(sc.device, sc.maneuver, sc.limits, **opts),
+    )
     print(
         f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
         f"{r['min_peak_ratio']:.4f} x the limit"

@@ -66,6 +66,8 @@ pub fn speed_limit_analysis(
     limits: &Limits,
     opts: &PlanOptions,
 ) -> Result<SpeedLimitReport, PlanError> {
+    // The device's actuator limits apply as in a plan ([`Limits::applied`]).
+    let limits = &limits.applied(dev);
     let free = Limits {
         speed: [None; 3],
         ..*limits
@@ -170,10 +172,13 @@ pub fn min_duration(
     limits: &Limits,
     opts: &PlanOptions,
 ) -> Result<DurationReport, PlanError> {
+    // The device's actuator limits apply as in a plan ([`Limits::applied`]).
+    let limits = &limits.applied(dev);
     if limits.speed.iter().all(Option::is_none) {
         return Err(PlanError::InvalidInput {
             what: "limits",
-            message: "min_duration needs at least one speed limit (rotor_speed or hinge_speed)"
+            message: "min_duration needs at least one speed limit (rotor_speed or hinge_speed \
+                      in the limits, or the device's actuator max_speed)"
                 .into(),
         });
     }

@@ -209,6 +209,10 @@ def test_min_duration_meets_the_device_motor_limits_as_plan_does(tmp_path, capsy
         flatfall.plan(sc.device, short, sc.limits)
     assert e.value.condition == "speed_limit"
     assert e.value.min_duration == pytest.approx(shortest, rel=1e-3)
+    # The Python API applies the device's limits the same way.
+    r = flatfall.min_duration(sc.device, sc.maneuver, sc.limits)
+    assert r["min_duration"] == pytest.approx(shortest, rel=1e-4)
+    assert r["limits"][0] == pytest.approx(limit) and r["limits"][1] is None
 
 
 def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys):
@@ -222,8 +226,8 @@ def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys
 
 
 def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_path, capsys):
-    # Rotor 1 needs thousands of rad/s on Table I: its stand-in limit must rise until it does
-    # not bind, and the shortest fall is the one rotor 2's 60 rad/s motor sets, as plan says.
+    # Rotor 1 needs thousands of rad/s on Table I and has no limit: the shortest fall is the
+    # one rotor 2's 60 rad/s motor sets, as plan says.
     from flatfall import cli
 
     text = (SCEN / "paper_reversed_60rads.toml").read_text()
