@@ -422,10 +422,10 @@ class Maneuver:
 
 class Limits:
     """Limits on a trajectory: θ3 range (rad, default (0, π/2)), |speed| limits (rad/s) for
-    the rotors (one number, or a pair whose entries may be None) and the hinge, the distance of θ from ±π/2 (rad,
-    default 5°) and the required |ḟ13| as a fraction (default 0.25, at least 0.001) of its
-    smaller end value at the ends (but never more than of the mean) and of the mean rate
-    |Δf13|/T in the middle."""
+    the rotors (one number, or a pair whose entries may be None) and the hinge, the distance
+    of θ from ±π/2 (rad, default 5°) and the required |ḟ13| as a fraction (default 0.25, at
+    least 0.001) of its smaller end value at the ends (but never more than of the mean) and
+    of the mean rate |Δf13|/T in the middle."""
 
     def __init__(
         self,
