@@ -282,7 +282,7 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         lambda: _core.min_duration(sc.device, sc.maneuver, sc.limits, **opts),
     )
     print(
-        f"{sc.name}: at {sc.maneuver.duration:.4f} s the smallest achievable peak is "
+        f"{sc.name}: at {sc.maneuver.duration:.4f} s the min-max plan's peak is "
         f"{r['min_peak_ratio']:.4f} x the limit"
     )
     for i, name in enumerate(_ACTUATORS):

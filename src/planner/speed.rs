@@ -1,4 +1,4 @@
-//! The speed-limit analyses: the smallest achievable limit-normalised peak (a min-max plan
+//! The speed-limit analyses: the smallest limit-normalised peak a min-max plan reaches (a plan
 //! without the limits), the smallest peak of each limited actuator alone, the shortest fall
 //! at which the limits hold, and the plan there.
 
@@ -30,14 +30,25 @@ pub struct SpeedLimitReport {
     pub(crate) min_peak_coefficients: Vec<f64>,
 }
 
+/// A min-max peak ratio below this is reported as possibly within reach of another path: the
+/// min-max plan is a local optimum of the SCP.
+const NEAR_ONE: f64 = 1.05;
+
 impl fmt::Display for SpeedLimitReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let names = ["rotor 1", "rotor 2", "hinge"];
         write!(
             f,
-            "speed limits cannot be met in {:.4} s: the smallest achievable peak is {:.4}x the limit",
+            "speed limits cannot be met in {:.4} s: the smallest peak the planner's min-max plan \
+             reaches is {:.4}x the limit",
             self.duration, self.min_peak_ratio
         )?;
+        if self.min_peak_ratio < NEAR_ONE {
+            write!(
+                f,
+                " (a local optimum, not a bound: so close to 1, another path may meet the limits)"
+            )?;
+        }
         for i in 0..3 {
             if let Some(l) = self.limits[i] {
                 write!(
@@ -194,4 +205,39 @@ pub fn min_duration(
         Warm::Coefficients(&analysis.min_peak_coefficients),
     )?;
     Ok(DurationReport { analysis, plan })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The refusal's figure is the min-max plan's, a local optimum: near 1 it says that
+    /// another path may meet the limits; far above 1 it does not.
+    #[test]
+    fn a_ratio_near_one_is_not_called_a_bound() {
+        let at = |ratio: f64| {
+            SpeedLimitReport {
+                duration: 0.8,
+                limits: [Some(3000.0), None, None],
+                min_peak_speeds: [3000.0 * ratio, 10.0, 1.0],
+                min_peak_ratio: ratio,
+                min_peak_each: [Some(3000.0 * ratio), None, None],
+                min_duration: 0.8 * ratio,
+                min_drop_height: 1.0,
+                min_duration_scaled: 0.8 * ratio,
+                min_peak_coefficients: Vec::new(),
+            }
+            .to_string()
+        };
+        let near = at(1.0069);
+        assert!(
+            near.contains("1.0069x the limit") && near.contains("local optimum"),
+            "{near}"
+        );
+        let far = at(63.6);
+        assert!(
+            far.contains("63.6000x the limit") && !far.contains("local optimum"),
+            "{far}"
+        );
+    }
 }

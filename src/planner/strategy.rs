@@ -214,7 +214,7 @@ pub(super) fn plan_tries(
     let accel_limited = limits.accel.iter().any(Option::is_some);
     // Speed limits that even the min-max plan exceeds explain a failed plan before any other
     // family is tried (on the reversed Table I under 60 rad/s those tries took 10 s and
-    // could not succeed): report the smallest achievable peak and the duration at which the
+    // could not succeed): report the min-max plan's peak and the duration at which the
     // limits hold. Any other outcome of the analysis is kept for the end.
     let limited = limits.speed.iter().any(Option::is_some);
     let mut analysis = None;

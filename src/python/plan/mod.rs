@@ -264,7 +264,7 @@ pub(crate) fn check(
     Ok(super::results::CheckResult::of(&pre, flat))
 }
 
-/// Minimum-peak analysis: smallest achievable peaks and the minimum duration and drop height
+/// Minimum-peak analysis: the min-max plan's peaks and the minimum duration and drop height
 /// at which the speed limits hold.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
