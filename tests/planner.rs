@@ -714,6 +714,34 @@ fn the_reach_bound_near_d_zero_is_unresolved_not_nan() {
     assert_verified(&dev, &p);
 }
 
+/// A lid released closed (θ3 = 0, the bound of its range) and one landing fully open
+/// (θ3 = 90°): the back-off that keeps θ3 inside its range at the samples would ask the
+/// ends themselves to lie inside it, so it is taken away beside them. Both plan, verify
+/// (θ3 within its true range on a dense grid) and stay at the bound only at that end.
+#[test]
+fn a_lid_at_the_end_of_its_range_at_release_or_landing_plans() {
+    let dev = Device::paper_laptop();
+    let lim = Limits::default();
+    let (lo, hi) = lim.theta3;
+    for (start, end) in [
+        (
+            Vector4::new(deg(10.0), deg(-10.0), deg(10.0), lo),
+            Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
+        ),
+        (
+            Vector4::new(deg(10.0), deg(-10.0), deg(10.0), deg(30.0)),
+            Vector4::new(0.0, 0.0, 0.0, hi),
+        ),
+    ] {
+        let m = Maneuver::from_rest(Maneuver::duration_for_drop(1.5), start, end);
+        let p = planner::plan(&dev, &m, &lim, &PlanOptions::default())
+            .unwrap_or_else(|e| panic!("{start} -> {end}: {e}"));
+        assert_verified(&dev, &p);
+        let mid = p.eval(0.5 * p.duration()).unwrap().posture[3];
+        assert!(mid > lo + 1e-3 && mid < hi - 1e-3, "theta3 {mid} mid-fall");
+    }
+}
+
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of
 /// D = 0 plans, verifies independently (RK4 through eq. 6, θ3 on a dense grid) and lands
 /// from (1, −1, 1, 0.5)° of initial error within 0.1° under the replanning controller.

@@ -536,7 +536,8 @@ class PlannerSettings:
     def backoff(self) -> float:
         """Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
         samples, as a fraction of the range or limit, so that the trajectory between the samples
-        stays inside the true bounds checked by the dense verification."""
+        stays inside the true bounds checked by the dense verification (θ3's is taken away
+        beside an end that lies within it)."""
     @property
     def flat_backoff(self) -> float:
         """The same for the ḟ13 (or D) margin, as a fraction of the required value."""

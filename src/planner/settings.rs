@@ -44,8 +44,9 @@ pub struct PlannerSettings {
     /// plan may have. Default 1e-4 rad (0.0057°); Table I reversed differs by below 1e-9 rad.
     pub psi_quadrature_tol: f64,
     /// Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
-    /// samples, as a fraction of the range or limit, so that the trajectory between the samples stays inside the true
-    /// bounds checked by the dense verification. Default 1e-3 (0.1 %).
+    /// samples, as a fraction of the range or limit, so that the trajectory between the
+    /// samples stays inside the true bounds checked by the dense verification (θ3's is taken
+    /// away beside an end that lies within it). Default 1e-3 (0.1 %).
     pub backoff: f64,
     /// The same for the ḟ13 (or D) margin, as a fraction of the required value.
     /// Default 0.1 (10 %).

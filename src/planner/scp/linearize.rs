@@ -329,8 +329,8 @@ impl Problem {
             if want_jac {
                 self.chain(&jac, &unit(2), &mut row);
             }
-            let lo_b = lo + self.settings.backoff * range;
-            let hi_b = hi - self.settings.backoff * range;
+            let (back_lo, back_hi) = self.theta3_backoff(node.tau);
+            let (lo_b, hi_b) = (lo + back_lo, hi - back_hi);
             push(&mut lin, (lo_b - s[2]) / range, &row, -1.0 / range);
             push(&mut lin, (s[2] - hi_b) / range, &row, 1.0 / range);
             // Euler margin on θ.
@@ -400,11 +400,9 @@ impl Problem {
             }
         }
         // θ3 at its own extrema between the samples (exact rows: θ3 is a channel).
-        let (lo_b, hi_b) = (
-            lo + self.settings.backoff * range,
-            hi - self.settings.backoff * range,
-        );
         for node in extra {
+            let (back_lo, back_hi) = self.theta3_backoff(node.tau);
+            let (lo_b, hi_b) = (lo + back_lo, hi - back_hi);
             let t3 = self.channel(node, c, 2)[0];
             if want_jac {
                 row.iter_mut().for_each(|x| *x = 0.0);

@@ -83,7 +83,13 @@ pub(super) struct Problem {
     pub(super) p_ref: f64,
     /// The tuning ([`PlanOptions::settings`]).
     pub(super) settings: PlannerSettings,
+    /// θ3 at the start and the end (rad): an end within the back-off of a bound of its range
+    /// takes the back-off away near that end ([`Problem::theta3_backoff`]).
+    pub(super) theta3_ends: (f64, f64),
 }
+
+/// Fraction of the fall over which the θ3 back-off returns beside an end that lies within it.
+const THETA3_BACKOFF_RAMP: f64 = 0.05;
 
 pub(super) fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], Vec<[f64; 3]>) {
     let scale = |v: [f64; 3]| [v[0], v[1] / t, v[2] / (t * t)];
@@ -96,6 +102,31 @@ pub(super) fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], V
 }
 
 impl Problem {
+    /// The back-off (rad) of θ3's lower and upper bound at τ: `settings.backoff` of the range,
+    /// except beside an end whose θ3 lies within it (a lid released or landing closed, at the
+    /// bound itself), where it grows as (τ/0.05)³ from that end: θ3 leaves a bound from rest
+    /// as τ², so the rows ask only what such a path does, and the dense verification holds
+    /// the true bounds.
+    pub(super) fn theta3_backoff(&self, tau: f64) -> (f64, f64) {
+        let (lo, hi) = self.limits.theta3;
+        let band = self.settings.backoff * (hi - lo);
+        let (a, b) = self.theta3_ends;
+        let ramp = |near_start: bool, near_end: bool| {
+            let mut w = 1.0f64;
+            if near_start {
+                w = w.min((tau / THETA3_BACKOFF_RAMP).powi(3));
+            }
+            if near_end {
+                w = w.min(((1.0 - tau) / THETA3_BACKOFF_RAMP).powi(3));
+            }
+            band * w
+        };
+        (
+            ramp(a - lo < band, b - lo < band),
+            ramp(hi - a < band, hi - b < band),
+        )
+    }
+
     /// The |ḟ13| (or |D|/|A n|, see `regularity`) the trajectory must keep at τ (see
     /// `flat_end`, `flat_mid`).
     pub(super) fn flat_required(&self, tau: f64) -> f64 {
@@ -362,6 +393,7 @@ pub(super) fn build_problem(
         e_ref: 1.0,
         p_ref: 1.0,
         settings: opts.settings,
+        theta3_ends: (m.start[3], m.end[3]),
     };
     // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
     // Sphere family integrates on the trajectory's own 128 panels.

@@ -154,30 +154,27 @@ pub(super) fn worst_violation(
             continue;
         };
         let t = tau * traj.duration;
-        offer(
-            (lo + back * range - a.theta3) / range,
-            Violated::Theta3,
-            &|| {
-                format!(
+        let (back_lo, back_hi) = if backed_off {
+            problem.theta3_backoff(tau)
+        } else {
+            (0.0, 0.0)
+        };
+        offer((lo + back_lo - a.theta3) / range, Violated::Theta3, &|| {
+            format!(
                 "theta3 = {:.3} deg at t = {t:.3} s, {} the lower limit {:.3} deg (Limits.theta3)",
                 deg(a.theta3),
                 side(a.theta3 < lo, "below", "above"),
                 deg(lo)
             )
-            },
-        );
-        offer(
-            (a.theta3 - hi + back * range) / range,
-            Violated::Theta3,
-            &|| {
-                format!(
+        });
+        offer((a.theta3 - hi + back_hi) / range, Violated::Theta3, &|| {
+            format!(
                 "theta3 = {:.3} deg at t = {t:.3} s, {} the upper limit {:.3} deg (Limits.theta3)",
                 deg(a.theta3),
                 side(a.theta3 > hi, "above", "below"),
                 deg(hi)
             )
-            },
-        );
+        });
         offer(
             (a.theta.abs() - theta_bound * (1.0 - back)) / theta_bound,
             Violated::Euler,

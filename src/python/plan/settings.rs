@@ -182,8 +182,9 @@ settings_class!(
     /// may have.
     psi_quadrature_tol: f64,
     /// Back-off of the θ3, speed and acceleration bounds and of the Euler bound on |θ| at the
-    /// samples, as a fraction of the range or limit, so that the trajectory between the samples stays inside the true bounds checked by
-    /// the dense verification.
+    /// samples, as a fraction of the range or limit, so that the trajectory between the
+    /// samples stays inside the true bounds checked by the dense verification (θ3's is taken
+    /// away beside an end that lies within it).
     backoff: f64,
     /// The same for the ḟ13 (or D) margin, as a fraction of the required value.
     flat_backoff: f64,
