@@ -337,10 +337,24 @@ impl Device {
                 reason: "A, A^-1 or B^-1 is not finite: masses or sizes out of range",
             });
         }
-        let n = b.column(0).cross(&b.column(1)).normalize();
+        // n is normal to B's first two columns, which lie along x and z whatever J1 and J2
+        // are: from the axes, so that J1 J2 cannot underflow (masses of 1e-160 kg gave a NaN
+        // n, D and every refusal "on opposite sides of D = 0").
+        let n = Vector3::x().cross(&Vector3::z());
         let an = a * n;
         let c = n.dot(&b.column(2));
-        let an_norm = an.norm();
+        // |A n| by the sum of squares, rescaled where the squares underflow or overflow.
+        let an_norm = match an.norm() {
+            v if (1e-150..1e150).contains(&v) => v,
+            _ => {
+                let s = an.amax();
+                if s > 0.0 {
+                    s * (an / s).norm()
+                } else {
+                    0.0
+                }
+            }
+        };
         Ok(Device {
             bodies,
             mass,
@@ -385,9 +399,23 @@ impl Device {
             return Err(singular_kinematics(k.determinant()));
         };
         // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
-        let n = b.column(0).cross(&b.column(1)).normalize();
+        // n is normal to B's first two columns, which lie along x and z whatever J1 and J2
+        // are: from the axes, so that J1 J2 cannot underflow (masses of 1e-160 kg gave a NaN
+        // n, D and every refusal "on opposite sides of D = 0").
+        let n = Vector3::x().cross(&Vector3::z());
         let an = self.a * n;
-        let an_norm = an.norm();
+        // |A n| by the sum of squares, rescaled where the squares underflow or overflow.
+        let an_norm = match an.norm() {
+            v if (1e-150..1e150).contains(&v) => v,
+            _ => {
+                let s = an.amax();
+                if s > 0.0 {
+                    s * (an / s).norm()
+                } else {
+                    0.0
+                }
+            }
+        };
         Ok(Device {
             b: *b,
             rotor_gain: -k_inv,

@@ -76,6 +76,23 @@ fn device_parameters() {
     let b = laptop_bodies();
     let e = Device::new(tiny(b[0]), tiny(b[1]), tiny(b[2]), tiny(b[3])).unwrap_err();
     says(e, &["device", "not finite", "out of range"]);
+    // Masses of 1e-160 kg: A and B are usable, and so are n and D (J1 J2 underflows, and
+    // n once came out NaN from it). D scales with the masses, its margin does not.
+    let small = |b: Body| Body {
+        mass: b.mass * 1e-160,
+        ..b
+    };
+    let dev = Device::new(small(b[0]), small(b[1]), small(b[2]), small(b[3])).unwrap();
+    let lap = Device::paper_laptop();
+    assert_eq!(dev.n(), lap.n());
+    let (d, d_lap) = (dev.d(0.1, 0.2), lap.d(0.1, 0.2));
+    assert!(d.is_finite() && d != 0.0);
+    assert!(
+        (d / dev.an_norm() - d_lap / lap.an_norm()).abs() < 1e-12,
+        "{d} {} {d_lap} {}",
+        dev.an_norm(),
+        lap.an_norm()
+    );
 }
 
 #[test]

@@ -164,9 +164,12 @@ pub(super) fn plan_with(
     if !fallback {
         return result;
     }
+    // In the Angles family, whatever the family asked for (the report says which planned);
+    // windings belong to the Sphere family alone.
     let d_sign = PlanOptions {
         regularity: Regularity::DSign,
         family: Family::Angles,
+        windings: 0,
         ..*opts
     };
     // What D of one sign needs, the pre-check of the regularity asked for has checked.

@@ -251,3 +251,17 @@ def test_the_reach_bound_near_d_zero_is_unresolved_and_the_cli_says_so(tmp_path,
     assert cli.main(["reach", str(scenario)]) == 0
     out = capsys.readouterr().out
     assert "as far as the bound can tell" in out and "nan" not in out
+
+
+def test_windings_are_reported_only_for_the_sphere_family():
+    # Windings belong to the sphere family: an angles plan reports 0 whatever was asked
+    # (a sphere request that the fallback to D of one sign plans in angles too).
+    m = flatfall.Maneuver.paper_reversed()
+    assert flatfall.plan(DEV, m, family="angles", windings=2).report.windings == 0
+    rest = flatfall.Maneuver(
+        start=[math.radians(x) for x in (25, -20, 15, 30)],
+        end=[0, 0, 0, math.radians(15)],
+        drop_height=1.5,
+    )
+    r = flatfall.plan(DEV, rest, family="sphere", windings=1).report
+    assert r.windings == (1 if r.family == "sphere" else 0)

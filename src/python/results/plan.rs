@@ -6,6 +6,7 @@ use pyo3::types::PyDict;
 
 use super::{item, triple, Array, Pair, ResultClass, Triple};
 use crate::planner::{Plan, Precheck, PsiReach, Report};
+use crate::trajectory::Family;
 
 result_class! {
     /// A plan's report (`Plan.report`): how the solve went and the figures of the trajectory
@@ -81,7 +82,11 @@ impl PlanReport {
             status: r.status.name().to_owned(),
             family: family.to_owned(),
             degree: o.degree,
-            windings: o.windings,
+            windings: if o.family == Family::Sphere {
+                o.windings
+            } else {
+                0
+            },
             regularity: r.regularity.name().to_owned(),
             iterations: r.iterations,
             qp_solves: r.qp_solves,
