@@ -416,7 +416,7 @@ mod tests {
                     ..PlannerSettings::default()
                 },
                 "qp_tol_min",
-                "at most 0.00001, got 0.001",
+                "at most the smaller of settings.qp_tol_max and settings.replan_qp_tol (0.00001), got 0.001",
             ),
             (
                 PlannerSettings {
@@ -448,7 +448,7 @@ mod tests {
                     ..PlannerSettings::default()
                 },
                 "qp_tol_min",
-                "at most 0.00000001, got 0.0000001",
+                "settings.replan_qp_tol (0.00000001), got 0.0000001",
             ),
             (
                 PlannerSettings {
