@@ -157,6 +157,17 @@ fn ends(list: &[End]) -> String {
         .join(" and ")
 }
 
+/// Degrees of an angle (rad) with four decimals, or four significant digits below 1e-3 deg
+/// (an excess of 1e-7 rad is not "0.0000 deg").
+fn small_deg(x: f64) -> String {
+    let d = x.to_degrees();
+    if d == 0.0 || d.abs() >= 1e-3 {
+        format!("{d:.4}")
+    } else {
+        format!("{d:.3e}")
+    }
+}
+
 impl fmt::Display for Refusal {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -172,22 +183,22 @@ impl fmt::Display for Refusal {
                 };
                 write!(
                     f,
-                    "theta3 (the lid's hinge angle) at the {end} is {:.4} deg, outside the allowed range \
-                     [{:.4}, {:.4}] deg (Limits.theta3): {dir} by at least {:.4} deg or widen the range",
-                    deg(*theta3),
+                    "theta3 (the lid's hinge angle) at the {end} is {} deg, outside the allowed range \
+                     [{:.4}, {:.4}] deg (Limits.theta3): {dir} by at least {} deg or widen the range",
+                    small_deg(*theta3),
                     deg(*lo),
                     deg(*hi),
-                    deg(by)
+                    small_deg(by)
                 )
             }
             Refusal::Euler { end, theta, bound } => write!(
                 f,
                 "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \
                  need |theta| <= {:.4} deg (90 deg minus Limits.euler_margin); tilt the {end} \
-                 posture back by at least {:.4} deg (toward theta = 0)",
+                 posture back by at least {} deg (toward theta = 0)",
                 deg(*theta),
                 deg(*bound),
-                deg(theta.abs() - bound)
+                small_deg(theta.abs() - bound)
             ),
             Refusal::OnSingularSet {
                 end,
@@ -307,6 +318,18 @@ mod tests {
                 && text.contains("[0.0000, 90.0000] deg")
                 && text.contains("lower it by at least 5.0000 deg"),
             "{text}"
+        );
+        // A tiny excess keeps its digits.
+        let just_below = Refusal::Theta3Range {
+            end: End::Start,
+            theta3: -1e-7,
+            range: (0.0, 90f64.to_radians()),
+        }
+        .to_string();
+        assert!(
+            just_below.contains("at the start is -5.730e-6 deg")
+                && just_below.contains("raise it by at least 5.730e-6 deg"),
+            "{just_below}"
         );
         let lambda3 = Refusal::Lambda3 {
             min_abs_f13_dot: 0.0,
