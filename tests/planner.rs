@@ -742,6 +742,24 @@ fn a_lid_at_the_end_of_its_range_at_release_or_landing_plans() {
     }
 }
 
+/// The shortest fall of the laptop's drop from rest under rotor limits of 2000 rad/s: the
+/// analysis runs from rest (it used to stop at its energy plan, "did not converge"), and its
+/// plan at that fall meets the limits.
+#[test]
+fn the_shortest_fall_of_a_drop_from_rest_is_found() {
+    let dev = Device::paper_laptop();
+    let m = laptop_from_rest(Maneuver::duration_for_drop(1.5));
+    let lim = Limits {
+        speed: [Some(2000.0), Some(2000.0), None],
+        ..Limits::default()
+    };
+    let r = planner::min_duration(&dev, &m, &lim, &PlanOptions::default()).unwrap();
+    assert!(r.analysis.min_peak_ratio > 1.0, "{:?}", r.analysis);
+    assert!(r.analysis.min_duration > m.duration);
+    assert!(r.plan.report.peak_speeds[0] <= 2000.0 && r.plan.report.peak_speeds[1] <= 2000.0);
+    assert_verified(&dev, &r.plan);
+}
+
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of
 /// D = 0 plans, verifies independently (RK4 through eq. 6, θ3 on a dense grid) and lands
 /// from (1, −1, 1, 0.5)° of initial error within 0.1° under the replanning controller.
