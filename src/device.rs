@@ -276,6 +276,22 @@ pub struct Device {
     actuators: ActuatorLimits,
 }
 
+/// |v| by the sum of squares, rescaled by the largest component where the squares would
+/// underflow or overflow (bodies of 1e-160 kg).
+fn norm_rescaled(v: &Vector3<f64>) -> f64 {
+    match v.norm() {
+        n if (1e-150..1e150).contains(&n) => n,
+        _ => {
+            let s = v.amax();
+            if s > 0.0 {
+                s * (v / s).norm()
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
 impl Device {
     /// Assemble a device from its four bodies (eq. 3–5), validating every parameter.
     pub fn new(base: Body, rotor1: Body, rotor2: Body, hinge: Body) -> Result<Self> {
@@ -343,18 +359,7 @@ impl Device {
         let n = Vector3::x().cross(&Vector3::z());
         let an = a * n;
         let c = n.dot(&b.column(2));
-        // |A n| by the sum of squares, rescaled where the squares underflow or overflow.
-        let an_norm = match an.norm() {
-            v if (1e-150..1e150).contains(&v) => v,
-            _ => {
-                let s = an.amax();
-                if s > 0.0 {
-                    s * (an / s).norm()
-                } else {
-                    0.0
-                }
-            }
-        };
+        let an_norm = norm_rescaled(&an);
         Ok(Device {
             bodies,
             mass,
@@ -399,23 +404,9 @@ impl Device {
             return Err(singular_kinematics(k.determinant()));
         };
         // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
-        // n is normal to B's first two columns, which lie along x and z whatever J1 and J2
-        // are: from the axes, so that J1 J2 cannot underflow (masses of 1e-160 kg gave a NaN
-        // n, D and every refusal "on opposite sides of D = 0").
-        let n = Vector3::x().cross(&Vector3::z());
+        let n = b.column(0).cross(&b.column(1)).normalize();
         let an = self.a * n;
-        // |A n| by the sum of squares, rescaled where the squares underflow or overflow.
-        let an_norm = match an.norm() {
-            v if (1e-150..1e150).contains(&v) => v,
-            _ => {
-                let s = an.amax();
-                if s > 0.0 {
-                    s * (an / s).norm()
-                } else {
-                    0.0
-                }
-            }
-        };
+        let an_norm = norm_rescaled(&an);
         Ok(Device {
             b: *b,
             rotor_gain: -k_inv,

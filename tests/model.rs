@@ -452,3 +452,27 @@ proptest! {
         prop_assert!((again.ydd - jet.ydd).abs().max() < 1e-10 * scale);
     }
 }
+
+/// A device given by K (B = A K, B's columns along no axis): n is the unit normal of B's
+/// first two columns, and the closed forms still agree with the f̄ route (eq. 7).
+#[test]
+fn a_model_given_by_k_has_the_normal_of_its_own_b() {
+    let lap = Device::paper_laptop();
+    let k = lap.kinematics_matrix()
+        * Matrix3::new(1.05, 0.02, -0.03, 0.01, 0.97, 0.04, -0.02, 0.03, 1.02);
+    let dev = lap.with_kinematics(&k).unwrap();
+    let (b, n) = (dev.b(), dev.n());
+    assert!((n.norm() - 1.0).abs() < 1e-15);
+    assert!(n.dot(&b.column(0)).abs() < 1e-12 * b.column(0).norm());
+    assert!(n.dot(&b.column(1)).abs() < 1e-12 * b.column(1).norm());
+    for (theta, phi) in [(0.3, -0.2), (-0.5, 0.7)] {
+        let f = dev.input_transform(theta, phi).unwrap().f;
+        let want = f_from_fbar(&dev, theta, phi);
+        for i in 0..3 {
+            assert!(
+                (f[i] - want[i]).abs() < 1e-9 * (1.0 + want[i].abs()),
+                "{f:?} {want:?}"
+            );
+        }
+    }
+}
