@@ -117,6 +117,19 @@ def _spec_number(key: str, text: str, item: str) -> float:
     return v
 
 
+PLANNER_OPTIONS = (
+    "family",
+    "objective",
+    "samples",
+    "degree",
+    "max_iterations",
+    "regularity",
+    "settings",
+)
+"""The options of :func:`flatfall.plan` an atlas passes to every cell (``settings`` a
+:class:`flatfall.PlannerSettings`)."""
+
+
 def parse_grid(spec: str) -> dict[str, np.ndarray]:
     """Read a grid spec in degrees (see the module docstring) into axes in radians: a dict
     from the keys given to their values. Raises :class:`GridSpecError` naming the bad key
@@ -541,9 +554,8 @@ def atlas_result(
         raise TypeError(f"limits must be a flatfall.Limits or None, got {type(limits).__name__}")
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
-    known = {"family", "objective", "samples", "degree", "max_iterations", "regularity", "settings"}
     for k in planner:
-        if k not in known:
+        if k not in PLANNER_OPTIONS:
             raise TypeError(f"atlas() got an unexpected keyword argument {k!r}")
     if warm_start not in ("cold", "along_theta"):
         raise ParameterError(f"warm_start must be 'cold' or 'along_theta', got {warm_start!r}")

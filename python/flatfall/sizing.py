@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from flatfall._core import Cylinder, Device, InfeasibleError, Limits, Maneuver, ParameterError
-from flatfall.atlas import AXES, STATUSES, _template, grid_axes, run_chunk
+from flatfall.atlas import AXES, PLANNER_OPTIONS, STATUSES, _template, grid_axes, run_chunk
 
 ROTORS = ("rotor1", "rotor2")
 
@@ -53,18 +53,6 @@ DEFAULT_SCALE = (0.25, 4.0)
 """Default search range of each rotor's radius, as factors of the device's radius."""
 
 Progress = Callable[[int, tuple[float, float], float], object]
-
-PLANNER_OPTIONS = (
-    "family",
-    "objective",
-    "samples",
-    "degree",
-    "max_iterations",
-    "regularity",
-    "settings",
-)
-"""The planner options :func:`size_rotors` passes to every atlas (see :func:`flatfall.plan`;
-``settings`` a :class:`flatfall.PlannerSettings`)."""
 
 DEFAULT_RTOL = 0.02
 """Default relative tolerance on each rotor's axial inertia J."""

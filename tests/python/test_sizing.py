@@ -124,22 +124,29 @@ def test_bad_arguments_are_typed_errors_naming_the_value():
         size_rotors(boxed, TABLE, grid=GRID)
 
 
+# size-rotors on GRID at coverage 0.6, with the scenario's own radii as the smallest: 2 of the
+# 3 cells plan there.
+SIZE_ARGS = (
+    "-q",
+    "size-rotors",
+    str(SCENARIO),
+    "--grid",
+    GRID,
+    "--coverage",
+    "0.6",
+    "--min-radius",
+    "0.006,0.06",
+    "--max-radius",
+    "0.012,0.12",
+)
+
+
 def test_the_cli_writes_sizing_json(tmp_path, capsys):
     out = tmp_path / "sizing"
     # The scenario's own radii as the smallest: 2 of the 3 cells plan there.
     code = cli.main(
         [
-            "-q",
-            "size-rotors",
-            str(SCENARIO),
-            "--grid",
-            GRID,
-            "--coverage",
-            "0.6",
-            "--min-radius",
-            "0.006,0.06",
-            "--max-radius",
-            "0.012,0.12",
+            *SIZE_ARGS,
             "--out",
             str(out),
         ]
@@ -275,19 +282,7 @@ def test_planner_settings_reach_every_atlas(monkeypatch):
 
 
 def test_the_cli_sizes_with_survey_settings_and_a_settings_table(tmp_path, capsys):
-    argv = [
-        "-q",
-        "size-rotors",
-        str(SCENARIO),
-        "--grid",
-        GRID,
-        "--coverage",
-        "0.6",
-        "--min-radius",
-        "0.006,0.06",
-        "--max-radius",
-        "0.012,0.12",
-    ]
+    argv = list(SIZE_ARGS)
     assert cli.main([*argv, "--survey", "--out", str(tmp_path / "a")]) == cli.EXIT_OK
     data = json.loads((tmp_path / "a" / "sizing.json").read_text())
     assert data["coverage"] == pytest.approx(2 / 3)
