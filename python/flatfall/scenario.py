@@ -50,6 +50,7 @@ from flatfall._core import (
     PlannerSettings,
     _planner_vocabulary,
 )
+from flatfall.atlas import PLANNER_OPTIONS
 from flatfall.montecarlo import DISPERSION_KEYS, core_dispersions
 
 
@@ -120,16 +121,8 @@ _LIMITS = {
     "euler_margin_deg",
     "flat_margin",
 }
-_PLANNER = {
-    "family",
-    "objective",
-    "samples",
-    "degree",
-    "max_iterations",
-    "regularity",
-    "windings",
-    "settings",
-}
+# The [planner] table: what an atlas passes to every cell, and the sphere family's windings.
+_PLANNER = {*PLANNER_OPTIONS, "windings"}
 # The choices and ranges flatfall.plan accepts, from the Rust core (PlanOptions::validate
 # checks them there too), so that a bad value is reported with its key and line before any
 # planning.
