@@ -160,7 +160,8 @@ def test_a_run_that_stops_early_raises_with_time_cause_and_records(plan):
 
 
 def test_a_stopped_monte_carlo_run_is_a_failure_not_an_error(plan):
-    r = flatfall.monte_carlo(DEV, plan, 4, dispersions={"initial_error_deg": 115.0}, seed=1)
+    # 18 deg, the widest initial error a Monte Carlo draws: one of these 4 runs stops.
+    r = flatfall.monte_carlo(DEV, plan, 4, dispersions={"initial_error_deg": 18.0}, seed=3)
     assert r.summary.stopped >= 1
     assert not r.success[r.stopped].any()
 
