@@ -760,6 +760,39 @@ fn the_shortest_fall_of_a_drop_from_rest_is_found() {
     assert_verified(&dev, &r.plan);
 }
 
+/// Rotor limits of 0.01 rad/s on the laptop's drop: the fall they need (about 6.6e4 s) is
+/// longer than a maneuver may last, so no plan can confirm it. The refusal is still the
+/// speed limit's, with the min-max plan's figures and that fall, not "did not converge".
+#[test]
+fn limits_that_need_a_fall_beyond_the_longest_are_refused_with_the_figure() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(1.5),
+        Vector4::new(deg(10.0), deg(-10.0), deg(10.0), deg(30.0)),
+        Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
+    );
+    let lim = Limits {
+        speed: [Some(0.01), Some(0.01), None],
+        ..Limits::default()
+    };
+    let e = planner::plan(&dev, &m, &lim, &PlanOptions::default()).unwrap_err();
+    let PlanError::SpeedLimit(r) = &e else {
+        panic!("{e:?}");
+    };
+    assert!(
+        !r.confirmed && r.min_duration > planner::MAX_DURATION,
+        "{r:?}"
+    );
+    assert!((r.min_duration / (m.duration * r.min_peak_ratio) - 1.0).abs() < 0.01);
+    assert!(
+        e.to_string()
+            .contains("longer than the 10000 s a maneuver may last"),
+        "{e}"
+    );
+    let e = planner::min_duration(&dev, &m, &lim, &PlanOptions::default()).unwrap_err();
+    assert!(matches!(e, PlanError::SpeedLimit(_)), "{e:?}");
+}
+
 /// Random drops from rest to rest on moved layouts: each one whose ends lie on one side of
 /// D = 0 plans, verifies independently (RK4 through eq. 6, θ3 on a dense grid) and lands
 /// from (1, −1, 1, 0.5)° of initial error within 0.1° under the replanning controller.

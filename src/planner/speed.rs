@@ -6,7 +6,7 @@ use std::fmt;
 
 use super::feasibility::check_with;
 use super::scp::{peak_scales, solve, Warm};
-use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions};
+use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, MAX_DURATION};
 use crate::device::Device;
 
 /// Why a speed limit cannot be met, in numbers.
@@ -27,6 +27,10 @@ pub struct SpeedLimitReport {
     pub min_drop_height: f64,
     /// T · ratio: the exact figure with boundary rates scaled with time.
     pub min_duration_scaled: f64,
+    /// Whether plans at falls near `min_duration` with the maneuver's own boundary rates set
+    /// it. Not when that fall is longer than a maneuver may last ([`super::MAX_DURATION`]):
+    /// `min_duration` is then the min-max plan's time scaling (with the back-off).
+    pub confirmed: bool,
     pub(crate) min_peak_coefficients: Vec<f64>,
 }
 
@@ -60,6 +64,14 @@ impl fmt::Display for SpeedLimitReport {
                     write!(f, " (alone it can reach {e:.3} rad/s)")?;
                 }
             }
+        }
+        if !self.confirmed {
+            return write!(
+                f,
+                ". The limits would need a fall of about {:.4e} s (the min-max plan's time \
+                 scaling), longer than the {MAX_DURATION} s a maneuver may last",
+                self.min_duration
+            );
         }
         write!(
             f,
@@ -125,9 +137,21 @@ pub fn speed_limit_analysis(
     }
     let scaled = m.duration * ratio;
     // Confirm with the maneuver's own boundary rates: iterate T ← T · ratio(T).
+    // The planner keeps speeds `settings.backoff` below their limits at the samples, and
+    // speeds fall as 1/T: a fall 1/(1 − `settings.backoff`) longer (rounded up a little
+    // more) is one it can plan, so
+    // that the figure is on the feasible side. At exactly the limit the plan there ran into
+    // its own back-off whenever a sample sat on the peak (a hinge limit did).
+    let backed_off = |t: f64| t * (1.0 + 1e-4) / (1.0 - opts.settings.backoff);
     let mut t = scaled.max(1e-3);
     let mut warm = minmax.coefficients.clone();
+    let mut confirmed = true;
     for _ in 0..6 {
+        if backed_off(t) > MAX_DURATION {
+            // Longer than any maneuver: no plan can confirm it.
+            confirmed = false;
+            break;
+        }
         let at = m.with_duration(t);
         let p = solve(
             dev,
@@ -147,12 +171,7 @@ pub fn speed_limit_analysis(
         }
         t *= r;
     }
-    // The planner keeps speeds `settings.backoff` below their limits at the samples, and
-    // speeds fall as 1/T: a fall 1/(1 − `settings.backoff`) longer (rounded up a little
-    // more) is one it can plan, so
-    // that the figure is on the feasible side. At exactly the limit the plan there ran into
-    // its own back-off whenever a sample sat on the peak (a hinge limit did).
-    let t_min = t * (1.0 + 1e-4) / (1.0 - opts.settings.backoff);
+    let t_min = backed_off(t);
     Ok(SpeedLimitReport {
         duration: m.duration,
         limits: limits.speed,
@@ -162,6 +181,7 @@ pub fn speed_limit_analysis(
         min_duration: t_min,
         min_drop_height: Maneuver::drop_for_duration(t_min),
         min_duration_scaled: scaled,
+        confirmed,
         min_peak_coefficients: minmax.coefficients,
     })
 }
@@ -194,6 +214,9 @@ pub fn min_duration(
         });
     }
     let analysis = speed_limit_analysis(dev, m, limits, opts)?;
+    if !analysis.confirmed {
+        return Err(PlanError::SpeedLimit(Box::new(analysis)));
+    }
     let at = m.with_duration(analysis.min_duration);
     let plan = solve(
         dev,
@@ -225,6 +248,7 @@ mod tests {
                 min_duration: 0.8 * ratio,
                 min_drop_height: 1.0,
                 min_duration_scaled: 0.8 * ratio,
+                confirmed: true,
                 min_peak_coefficients: Vec::new(),
             }
             .to_string()

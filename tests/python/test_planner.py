@@ -89,6 +89,13 @@ def test_sixty_rad_per_second_reports_the_minimum_duration():
     assert err.min_peak_ratio > 1 and err.min_duration > 0.8
     assert err.min_drop_height == pytest.approx(9.81 * err.min_duration**2 / 2)
     assert err.min_peak_speeds[0] > 60
+    assert err.confirmed  # planned at that fall
+    # Limits so tight that the fall they need is longer than any maneuver: refused the same
+    # way, with the min-max plan's time scaling as the figure, not confirmed by a plan.
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), flatfall.Limits(rotor_speed=1e-4))
+    assert e.value.condition == "speed_limit" and not e.value.confirmed
+    assert e.value.min_duration > 1e4 and "a maneuver may last" in str(e.value)
 
 
 def test_time_scaling_law():

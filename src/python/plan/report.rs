@@ -44,6 +44,14 @@ pub(super) fn speed_report_items<'a>(
             "min_duration_scaled",
             r.min_duration_scaled.into_pyobject(py)?.into_any().unbind(),
         ),
+        (
+            "confirmed",
+            r.confirmed
+                .into_pyobject(py)?
+                .to_owned()
+                .into_any()
+                .unbind(),
+        ),
     ])
 }
 
