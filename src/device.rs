@@ -276,6 +276,14 @@ pub struct Device {
     actuators: ActuatorLimits,
 }
 
+/// n: the unit normal of B's first two columns, each taken as a unit vector first (by
+/// [`norm_rescaled`]) so that their cross product cannot underflow (bodies of 1e-160 kg gave a NaN n and D). For a
+/// device of bodies they lie along x and z, and n = x × z exactly.
+fn unit_normal(b: &Matrix3<f64>) -> Vector3<f64> {
+    let unit = |v: Vector3<f64>| v / norm_rescaled(&v);
+    unit(unit(b.column(0).into()).cross(&unit(b.column(1).into())))
+}
+
 /// |v| by the sum of squares, rescaled by the largest component where the squares would
 /// underflow or overflow (bodies of 1e-160 kg).
 fn norm_rescaled(v: &Vector3<f64>) -> f64 {
@@ -353,10 +361,7 @@ impl Device {
                 reason: "A, A^-1 or B^-1 is not finite: masses or sizes out of range",
             });
         }
-        // n is normal to B's first two columns, which lie along x and z whatever J1 and J2
-        // are: from the axes, so that J1 J2 cannot underflow (masses of 1e-160 kg gave a NaN
-        // n, D and every refusal "on opposite sides of D = 0").
-        let n = Vector3::x().cross(&Vector3::z());
+        let n = unit_normal(&b);
         let an = a * n;
         let c = n.dot(&b.column(2));
         let an_norm = norm_rescaled(&an);
@@ -404,7 +409,7 @@ impl Device {
             return Err(singular_kinematics(k.determinant()));
         };
         // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
-        let n = b.column(0).cross(&b.column(1)).normalize();
+        let n = unit_normal(b);
         let an = self.a * n;
         let an_norm = norm_rescaled(&an);
         Ok(Device {
