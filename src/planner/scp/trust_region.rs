@@ -70,6 +70,8 @@ pub(super) fn run_scp(
     // penalty at `settings.mu_max`, or a collapsed trust region) is accepted with.
     let near_enough =
         |lin: &Lin| lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_accept;
+    // Feasible with ψ on target (`settings.psi_tol`): what convergence asks.
+    let on_target = |lin: &Lin| lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
     let Some(mut lin) = first else {
         return Err(stalled(
             None,
@@ -139,7 +141,7 @@ pub(super) fn run_scp(
             (s.qp_tol_fraction * pred / merit.abs().max(1.0)).clamp(s.qp_tol_min, tol_max);
         let step_norm = dc.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         if pred <= s.opt_tol * merit.abs().max(1.0) || step_norm < 1e-13 {
-            let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+            let feasible = on_target(&lin);
             if feasible {
                 return Ok(lin);
             }
@@ -208,7 +210,7 @@ pub(super) fn run_scp(
             qp_tol = next_tol;
             lambda_psi = lambda;
             *c = trial;
-            let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+            let feasible = on_target(&lin);
             let gain = ratio * pred;
             slow = if feasible && gain <= s.stall_tol * merit.abs().max(1.0) {
                 slow + 1
@@ -227,10 +229,7 @@ pub(super) fn run_scp(
             if ratio > 0.75 && step_norm > 0.9 * rho {
                 rho = (2.0 * rho).min(s.rho_max);
             }
-            if slow >= s.stall_iterations
-                && lin.violation() <= s.feas_tol
-                && lin.psi_err.abs() <= s.psi_tol
-            {
+            if slow >= s.stall_iterations && on_target(&lin) {
                 return Ok(lin);
             }
             // ψ creeping toward the target with no progress otherwise: stop once it is
@@ -248,7 +247,7 @@ pub(super) fn run_scp(
             rho = 0.25 * rho.min(step_norm);
             qp_tol = (0.1 * qp_tol).max(s.qp_tol_min);
             if rho < s.rho_min {
-                let feasible = lin.violation() <= s.feas_tol && lin.psi_err.abs() <= s.psi_tol;
+                let feasible = on_target(&lin);
                 if feasible {
                     return Ok(lin);
                 }
