@@ -252,21 +252,10 @@ def cmd_check(args: argparse.Namespace) -> int:
 _ACTUATORS = ("rotor 1", "rotor 2", "hinge")
 
 
-def _speed_limits(sc: Scenario) -> list[float | None]:
-    """Per actuator (rotor 1, rotor 2, hinge) the speed limit a plan of ``sc`` meets (rad/s):
-    the tighter of the scenario's [limits] and the device's actuator limit, as the planner
-    applies them; None where neither limits it."""
-    given = [*(sc.limits.rotor_speed or (None, None)), sc.limits.hinge_speed]
-    out: list[float | None] = []
-    for a, b in zip(given, sc.device.max_speed):
-        out.append(min(a, b) if a is not None and b is not None else a if b is None else b)
-    return out
-
-
 def cmd_min_duration(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
-    limits = _speed_limits(sc)
-    if all(v is None for v in limits):
+    given = (*(sc.limits.rotor_speed or (None, None)), sc.limits.hinge_speed)
+    if all(v is None for v in (*given, *sc.device.max_speed)):
         raise ScenarioError(
             f"{sc.source}: key 'limits': min-duration needs a speed limit: rotor_speed_rad_s or "
             "hinge_speed_rad_s in [limits], or max_speed_rad_s / max_speed_rpm in "
@@ -286,7 +275,7 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
         f"{r['min_peak_ratio']:.4f} x the limit"
     )
     for i, name in enumerate(_ACTUATORS):
-        lim = limits[i]
+        lim = r["limits"][i]  # the scenario's limits with the device's applied
         if lim is not None:
             print(
                 f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
