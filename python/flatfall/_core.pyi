@@ -20,6 +20,14 @@ CONTROLLERS: list[str]
 """The closed loops of ``simulate`` and ``monte_carlo``: "pd", "replan", "adaptive"."""
 
 MAX_SIM_SAMPLES: int
+PSI_BOUND: float
+"""Largest |ψ| (rad) of a boundary posture: two turns (beyond it an angle looks like degrees)."""
+POSTURE_BOUND: float
+"""Largest |θ|, |φ|, |θ3| (rad) of a boundary posture: one turn."""
+HINGE_LIMIT_BOUND: float
+"""Largest |θ3 limit| (rad): half a turn."""
+EULER_MARGIN_BOUND: float
+"""Euler margins (rad) lie in [0, this): a quarter turn."""
 """At most this many controller samples per closed-loop run."""
 
 _Vec3 = Sequence[float] | npt.ArrayLike

@@ -38,7 +38,11 @@ from typing import Any
 
 from flatfall._core import (
     CONTROLLERS,
+    EULER_MARGIN_BOUND,
+    HINGE_LIMIT_BOUND,
     MAX_SIM_SAMPLES,
+    POSTURE_BOUND,
+    PSI_BOUND,
     Box,
     Cylinder,
     Device,
@@ -332,14 +336,14 @@ def _device(r: _Reader, data: dict) -> Device:
         raise r.error("device.actuators", str(e)) from e
 
 
-# The core's bounds on the angles of a scenario, in the file's degrees (flatfall's units
-# module): psi of a posture within two turns, theta, phi and theta3 within one; a theta3
-# limit within half a turn; the Euler margin in [0, 90). Checked here so that the error
-# names the key as written and its numbers in degrees.
-_PSI_BOUND_DEG = 720.0
-_POSTURE_BOUND_DEG = 360.0
-_THETA3_LIMIT_BOUND_DEG = 180.0
-_EULER_MARGIN_MAX_DEG = 90.0
+# The core's bounds on the angles of a scenario, in the file's degrees: psi of a posture
+# within two turns, theta, phi and theta3 within one; a theta3 limit within half a turn; the
+# Euler margin in [0, 90). Checked here so that the error names the key as written and its
+# numbers in degrees.
+_PSI_BOUND_DEG = math.degrees(PSI_BOUND)
+_POSTURE_BOUND_DEG = math.degrees(POSTURE_BOUND)
+_THETA3_LIMIT_BOUND_DEG = math.degrees(HINGE_LIMIT_BOUND)
+_EULER_MARGIN_MAX_DEG = math.degrees(EULER_MARGIN_BOUND)
 _POSTURE_NAMES = ("psi", "theta", "phi", "theta3")
 
 

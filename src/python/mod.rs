@@ -23,6 +23,11 @@ pub(crate) mod sim;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The bounds (rad) beyond which an angle looks like degrees (see `units`).
+    m.add("PSI_BOUND", crate::units::PSI_BOUND)?;
+    m.add("POSTURE_BOUND", crate::units::POSTURE_BOUND)?;
+    m.add("HINGE_LIMIT_BOUND", crate::units::HINGE_LIMIT_BOUND)?;
+    m.add("EULER_MARGIN_BOUND", crate::units::EULER_MARGIN_BOUND)?;
     errors::register(m)?;
     device::register(m)?;
     results::register(m)?;
