@@ -44,7 +44,9 @@ typedef struct ff_controller { uint64_t words[FF_CONTROLLER_WORDS]; } ff_control
 typedef struct ff_plan_info {
     double duration;     /* T */
     double sample_time;  /* the tracker's sample time */
-    uint64_t samples;    /* round(T / sample_time): the samples of a flight */
+    uint64_t samples;    /* steps of a flight: sample k at k * sample_time for k < samples */
+    double last_step;    /* the last step, sample_time or less where it does not divide T */
+    double end;          /* the landing: the time after the last step */
     double start[4];     /* (psi, theta, phi, theta3) at t = 0 */
 } ff_plan_info;
 

@@ -37,6 +37,7 @@ use std::time::Instant;
 
 use nalgebra::{Vector3, Vector4};
 
+use crate::clock::SampleClock;
 use crate::controller::{Controller, ControllerConfig};
 use crate::device::Device;
 use crate::error::Result;
@@ -159,7 +160,7 @@ pub fn simulate_adaptive(
     crate::validate::non_negative("adaptive settle_lags", adaptive.settle_lags)?;
     let dt = config.sample_time;
     let tf = plan.duration();
-    let samples = (tf / dt).round();
+    let samples = SampleClock::steps_for(tf, dt);
     if samples > MAX_SAMPLES as f64 || substeps == 0 || substeps > MAX_SUBSTEPS {
         return Err(crate::error::Error::InvalidParameter {
             what: "duration / sample_time or substeps",
@@ -167,7 +168,8 @@ pub fn simulate_adaptive(
             reason: "a run has at most 1e6 samples and 1..=1000 substeps",
         });
     }
-    let n = samples as usize;
+    let clock = SampleClock::new(0.0, tf, dt);
+    let n = clock.steps();
     let config = ControllerConfig {
         hinge_feedforward: true,
         ..config
@@ -203,12 +205,14 @@ pub fn simulate_adaptive(
     let k_plant = plant.device().kinematics_matrix();
     let mut previous: Option<PlantState> = None;
     for k in 0..=n {
-        let t = k as f64 * dt;
+        let t = clock.time(k);
+        // The time since the previous sample: T, or the shorter last step.
+        let since = k.checked_sub(1).map_or(dt, |j| clock.step(j));
         let sample = (|| -> Result<()> {
             // The mean speeds over the last sample from the actuators' travel, and the mean
             // body rate they give (H = 0 is linear in the speeds: ω0 = −K θ̇r).
             let mean_speeds = match previous {
-                Some(p) => travel(&p, &state) / dt,
+                Some(p) => travel(&p, &state) / since,
                 None => state.speeds,
             };
             previous = Some(state);
@@ -219,10 +223,10 @@ pub fn simulate_adaptive(
                 &state.speeds,
                 &mean_speeds,
                 &identified.bias,
-                dt,
+                since,
             )?;
             estimator.update(&measured.omega, &measured.mean_speeds);
-            measured.posture = filter.update(&measured, &identified.bias, dt);
+            measured.posture = filter.update(&measured, &identified.bias, since);
             lag.observe(&measured.speeds);
             identified = estimator.estimate();
             if identified.trusted && trusted_at.is_none() {
@@ -285,7 +289,7 @@ pub fn simulate_adaptive(
             peaks[0] = peaks[0].max(h.relative());
             peaks[1] = peaks[1].max(hm.relative());
             if k < n {
-                state = plant.advance(&state, &sent, dt, substeps)?;
+                state = plant.advance(&state, &sent, clock.step(k), substeps)?;
             }
             Ok(())
         })();

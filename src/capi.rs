@@ -17,6 +17,7 @@ use core::ptr;
 
 use nalgebra::{Vector3, Vector4};
 
+use crate::clock::SampleClock;
 use crate::controller::Controller;
 use crate::export::PlanImage;
 use crate::flight::tracker_config;
@@ -58,8 +59,12 @@ pub struct FfPlanInfo {
     pub duration: f64,
     /// The tracker's sample time (s).
     pub sample_time: f64,
-    /// Samples of a flight: round(T / sample time).
+    /// Steps of a flight: sample k at k × sample time for k < samples ([`SampleClock`]).
     pub samples: u64,
+    /// The last step (s): the sample time, or less where it does not divide T.
+    pub last_step: f64,
+    /// The landing (s): the time after the last step.
+    pub end: f64,
     /// (ψ, θ, φ, θ3) at t = 0 (rad).
     pub start: [f64; 4],
 }
@@ -179,10 +184,13 @@ pub unsafe extern "C" fn ff_plan_get_info(plan: *const FfPlan, out: *mut FfPlanI
         Ok(p) => p.posture,
         Err(_) => return FF_ERR_MODEL,
     };
+    let clock = SampleClock::new(0.0, t.duration, sample_time);
     let info = FfPlanInfo {
         duration: t.duration,
         sample_time,
-        samples: libm::round(t.duration / sample_time) as u64,
+        samples: clock.steps() as u64,
+        last_step: clock.step(clock.steps().saturating_sub(1)),
+        end: clock.time(clock.steps()),
         start: start.into(),
     };
     // SAFETY: `out` is non-null and points to an ff_plan_info.

@@ -17,6 +17,7 @@ use core::fmt;
 
 use nalgebra::{Vector3, Vector4};
 
+use crate::clock::SampleClock;
 use crate::controller::{Command, Controller, ControllerConfig, Reference};
 use crate::device::Device;
 use crate::error::Result;
@@ -41,7 +42,7 @@ pub fn tracker_config(limits: &PlanLimits) -> ControllerConfig {
 pub struct Landing {
     /// Samples flown.
     pub samples: usize,
-    /// Time of the landing, samples × sample time (s).
+    /// Time of the landing (s): the plan's duration once every sample has been flown.
     pub t: f64,
     /// Posture at `t` minus the plan's posture there, (ψ, θ, φ, θ3) (rad).
     pub error: Vector4<f64>,
@@ -151,12 +152,13 @@ pub struct Flight<'a> {
     plant: Dynamics,
     state: PlantState,
     sample: usize,
-    samples: usize,
+    clock: SampleClock,
 }
 
 impl<'a> Flight<'a> {
-    /// A flight of the plan in `image`: round(T / sample time) samples, from the plan's start
-    /// posture at rest.
+    /// A flight of the plan in `image`, sampled every sample time from the plan's start
+    /// posture at rest to its end ([`SampleClock`]: a shorter last step where the sample time
+    /// does not divide the plan's duration).
     pub fn new(image: &'a PlanImage) -> Result<Self> {
         let reference = Ahead::new(&image.trajectory);
         let start = reference.start()?;
@@ -171,20 +173,20 @@ impl<'a> Flight<'a> {
         let trajectory = &image.trajectory;
         let config = tracker_config(&image.limits);
         // A duration is positive and finite, and a plan lasts seconds: the count is small.
-        let samples = libm::round(trajectory.duration / config.sample_time) as usize;
+        let clock = SampleClock::new(0.0, trajectory.duration, config.sample_time);
         // Built in one expression, so that the parts are not copied into it.
         Ok(Flight {
             controller: Controller::new(trajectory.device, reference, config, 0.0)?,
             plant: Dynamics::ideal(&trajectory.device),
             state: PlantState::at_rest(start),
             sample: 0,
-            samples,
+            clock,
         })
     }
 
     /// True once every sample has been flown.
     pub fn is_done(&self) -> bool {
-        self.sample >= self.samples
+        self.sample >= self.clock.steps()
     }
 
     /// The plant's state now.
@@ -194,7 +196,7 @@ impl<'a> Flight<'a> {
 
     /// Time of the next sample (s).
     pub fn time(&self) -> f64 {
-        self.sample as f64 * self.controller.config().sample_time
+        self.clock.time(self.sample)
     }
 
     /// One sample: the plan at the sample time and its midpoint, the tracker's command from
@@ -234,7 +236,7 @@ impl<'a> Flight<'a> {
     /// The plant's state one sample on, with the rotor speeds `speeds` held.
     #[inline(never)]
     fn advance(&self, speeds: &Vector3<f64>) -> Result<PlantState> {
-        let dt = self.controller.config().sample_time;
+        let dt = self.clock.step(self.sample);
         self.plant.step_unfused(&self.state, speeds, dt)
     }
 

@@ -11,6 +11,7 @@
 pub mod actuators;
 #[cfg(feature = "capi")]
 pub mod capi;
+pub mod clock;
 pub mod controller;
 mod cpu;
 pub mod device;
@@ -31,6 +32,7 @@ pub mod sensors;
 pub mod sim;
 
 pub use actuators::{ActuatorLimits, ACTUATOR_NAMES};
+pub use clock::SampleClock;
 pub use controller::{Command, Controller, ControllerConfig, Flags, Reference};
 pub use device::{Body, Device, Shape, Slot};
 pub use error::{Error, Result, SingularSet};

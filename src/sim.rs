@@ -4,6 +4,7 @@
 
 use nalgebra::Vector4;
 
+use crate::clock::SampleClock;
 use crate::controller::{Command, Controller, Reference};
 use crate::error::{Error, Result};
 use crate::noise::Sensor;
@@ -19,8 +20,9 @@ pub const MAX_SUBSTEPS: usize = 1000;
 pub struct SimOptions {
     /// Start time (s); the controller should have been built for this time.
     pub t0: f64,
-    /// Duration (s): the run has round(duration / T) controller samples after the first, T the
-    /// controller's sample time.
+    /// Duration (s): the run has a controller sample every T from `t0`, T the controller's
+    /// sample time, and its last sample at `t0 + duration` (a shorter last step where T does
+    /// not divide the duration; [`SampleClock`]).
     pub duration: f64,
     /// RK4 steps per controller sample (≥ 1).
     pub substeps: usize,
@@ -135,7 +137,7 @@ where
             reason: "t0 and duration must be finite, duration >= 0",
         });
     }
-    let samples = (options.duration / dt).round();
+    let samples = SampleClock::steps_for(options.duration, dt);
     if samples > MAX_SAMPLES as f64 {
         return Err(Error::InvalidParameter {
             what: "duration / sample_time",
@@ -150,14 +152,15 @@ where
             reason: "must be in 1..=1000",
         });
     }
-    let n = samples as usize;
+    let clock = SampleClock::new(options.t0, options.duration, dt);
+    let n = clock.steps();
     let mut sensor = options.sensor;
     let mut rec = Record::default();
     let mut state = initial;
     let mut stopped = None;
     let mut peaks = [0.0f64; 2];
     for k in 0..=n {
-        let t = options.t0 + k as f64 * dt;
+        let t = clock.time(k);
         let sample = (|| -> Result<()> {
             let measured = match sensor.as_mut() {
                 Some(s) => s.measure(&state.posture),
@@ -179,7 +182,8 @@ where
             peaks[0] = peaks[0].max(h.relative());
             peaks[1] = peaks[1].max(hm.relative());
             if k < n {
-                state = plant.advance(&state, &cmd.rotor_speeds, dt, options.substeps)?;
+                state =
+                    plant.advance(&state, &cmd.rotor_speeds, clock.step(k), options.substeps)?;
             }
             Ok(())
         })();
@@ -204,7 +208,6 @@ pub(crate) fn summarise<R: Reference>(
     rec: &Record,
     [peak_momentum, peak_model_momentum]: [f64; 2],
 ) -> Summary {
-    let dt = controller.config().sample_time;
     let last = rec.t.len() - 1;
     let t_end = rec.t[last];
     let q_end = Vector4::from(rec.posture[last]);
@@ -225,11 +228,13 @@ pub(crate) fn summarise<R: Reference>(
         theta3.fold(f64::NEG_INFINITY, f64::max),
     ];
     // Saturation at a sample holds until the next one; the final sample issues no held step.
-    let time_saturated = rec.command_detail[..last]
+    let time_saturated = rec
+        .command_detail
         .iter()
-        .filter(|c| c.flags.saturated)
-        .count() as f64
-        * dt;
+        .zip(rec.t.windows(2))
+        .filter(|(c, _)| c.flags.saturated)
+        .map(|(_, t)| t[1] - t[0])
+        .sum();
     let lambda3_events = rec
         .command_detail
         .iter()

@@ -219,6 +219,78 @@ fn the_flight_lands_as_the_simulation_driver() {
     );
 }
 
+/// A plan whose duration the 1 ms sample time does not divide (0.7996 s): the flight's last
+/// step is 0.6 ms and it lands at the plan's end, as the simulation driver's run of the same
+/// duration does; the C interface's plan information gives the same clock.
+#[test]
+fn a_flight_lands_at_the_plans_end_where_the_sample_time_does_not_divide_it() {
+    let mut m = Maneuver::paper_reversed();
+    m.duration = 0.7996;
+    let lim = Limits::default().with_rotor_speed(5000.0);
+    let p = planner::plan(&Device::paper_laptop(), &m, &lim, &PlanOptions::default()).unwrap();
+    let image = PlanImage::from_bytes(&PlanImage::of_plan(&p).to_bytes()).unwrap();
+    let landing = Flight::run(&image).unwrap();
+    assert_eq!((landing.samples, landing.t), (800, 0.7996));
+    let t = &image.trajectory;
+    let config = flatfall::flight::tracker_config(&image.limits);
+    let mut ctrl = Controller::new(t.device, *t, config, 0.0).unwrap();
+    let start = PlantState::at_rest(t.eval(0.0).unwrap().posture);
+    let sim = simulate(
+        &mut ctrl,
+        &Plant::new(t.device),
+        start,
+        &SimOptions::new(0.0, 0.7996),
+    )
+    .unwrap();
+    let times = &sim.record.t;
+    assert_eq!(times.len(), 801);
+    assert_eq!((times[799], times[800]), (799.0 * 1e-3, 0.7996));
+    assert_eq!(sim.summary.t_end, 0.7996);
+    let end = sim.record.posture.last().unwrap();
+    let planned = t.eval(0.7996).unwrap().posture;
+    for i in 0..4 {
+        let e = end[i] - planned[i];
+        assert!(
+            (e - landing.error[i]).abs() < 1e-10,
+            "{i}: {e:e} vs {landing:?}"
+        );
+    }
+    assert!(
+        landing.error_deg().iter().all(|e| e.abs() < 0.01),
+        "{landing:?}"
+    );
+    // Flown to the nearest whole sample instead (0.8 s, past the plan's end), the record
+    // would end 0.4 ms late; the posture at the landing is the one that RK4 on a 0.6 ms last
+    // step reaches: the same run at 0.2 ms samples (which divide 0.7996 s) agrees with it to
+    // the loop's second order in the sample time.
+    let mut fine = Controller::new(
+        t.device,
+        *t,
+        flatfall::ControllerConfig {
+            sample_time: 2e-4,
+            ..config
+        },
+        0.0,
+    )
+    .unwrap();
+    let fine = simulate(
+        &mut fine,
+        &Plant::new(t.device),
+        start,
+        &SimOptions::new(0.0, 0.7996),
+    )
+    .unwrap();
+    assert_eq!(fine.record.t.len(), 3999);
+    let fine_end = fine.record.posture.last().unwrap();
+    for i in 0..3 {
+        let d = (fine_end[i] - end[i]).to_degrees().abs();
+        assert!(
+            d < 0.01,
+            "{i}: {d:e} deg between the 1 ms and the 0.2 ms runs"
+        );
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig {
         cases: 256,

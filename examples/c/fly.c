@@ -54,14 +54,15 @@ int main(int argc, char **argv) {
         double t = (double)k * info.sample_time;
         ff_command command;
         if ((status = ff_controller_step(&controller, t, state.posture, &command)) != FF_OK ||
-            (status = ff_plant_step(&plan, &state, command.rotor_speeds, info.sample_time,
+            (status = ff_plant_step(&plan, &state, command.rotor_speeds,
+                                    k + 1 == info.samples ? info.last_step : info.sample_time,
                                     &state)) != FF_OK) {
             fprintf(stderr, "c: sample %" PRIu64 ": status %d\n", k, (int)status);
             return 1;
         }
     }
     double planned[4], error[4];
-    double t_end = (double)info.samples * info.sample_time;
+    double t_end = info.end;
     if ((status = ff_plan_posture(&plan, t_end, planned)) != FF_OK) {
         fprintf(stderr, "c: ff_plan_posture: status %d\n", (int)status);
         return 1;

@@ -110,12 +110,12 @@ pub(crate) fn runs<'py>(
         ));
     }
     // Every run would fail on this (sim::simulate): say it once, up front.
-    if (duration / dt).round() > crate::sim::MAX_SAMPLES as f64 {
+    let samples = crate::clock::SampleClock::steps_for(duration, dt);
+    if samples > crate::sim::MAX_SAMPLES as f64 {
         return Err(parameter_error(
             py,
             format!(
-                "dt = {dt:?} gives {:e} samples over {duration:?} s; a run has at most 1e6",
-                (duration / dt).round()
+                "dt = {dt:?} gives {samples:e} samples over {duration:?} s; a run has at most 1e6"
             ),
         ));
     }

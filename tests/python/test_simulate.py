@@ -27,6 +27,24 @@ def test_shapes_and_momentum_of_the_nominal_plant(plan):
     assert r.summary.stopped is None
 
 
+@pytest.mark.parametrize("controller", ["replan", "adaptive"])
+def test_a_fall_the_sample_time_does_not_divide_lands_at_its_end(controller):
+    # A 1 m drop lasts 0.45152 s: 451 samples of 1 ms and a last step of 0.52 ms, so the
+    # record ends at the landing, not at the nearest whole sample (0.451 s).
+    r = math.radians
+    m = flatfall.Maneuver(
+        start=(0.0, r(20), r(15), r(60)), end=(r(25), 0.0, 0.0, r(60)), drop_height=1.0
+    )
+    p = flatfall.plan(DEV, m)
+    run = flatfall.simulate(DEV, p, controller=controller)
+    assert len(run.t) == 453 and run.t[-2] == pytest.approx(0.451)
+    assert run.t[-1] == m.duration == run.summary.t_end
+    # Against the target: a replanned reference ends there too (ψ to the planner's tolerance).
+    landed = run.posture[-1] - np.array(m.end)
+    np.testing.assert_allclose(run.summary.final_error, landed, rtol=0, atol=1e-5)
+    assert max(abs(x) for x in run.summary.final_error) < math.radians(0.1)
+
+
 def test_zero_error_pd_follows_theta_and_phi(plan):
     s = flatfall.simulate(DEV, plan).summary
     err = np.degrees(np.abs(s.final_error))
