@@ -115,6 +115,30 @@ fn check_kinematics(k: &Matrix3<f64>) -> Result<()> {
     Ok(())
 }
 
+/// Each actuator's momentum per unit speed, B's column, has a positive component along the
+/// actuator's own axis (rotor 1 x, rotor 2 z, the hinge y): that component is the axial
+/// inertia of eq. (5), J > 0. A K that flips it describes no device of these bodies; it is
+/// what a speed or rate measured with the wrong sign identifies.
+fn check_axial_momenta(b: &Matrix3<f64>) -> Result<()> {
+    const AXES: [(usize, usize, &str); 3] = [
+        (0, 0, "rotor 1's axial inertia B[x, 1] of B = A K"),
+        (2, 1, "rotor 2's axial inertia B[z, 2] of B = A K"),
+        (1, 2, "the hinge's axial inertia B[y, 3] of B = A K"),
+    ];
+    for (row, column, what) in AXES {
+        let j = b[(row, column)];
+        if j.is_nan() || j <= 0.0 {
+            return Err(Error::InvalidParameter {
+                what,
+                value: j,
+                reason: "must be positive (kg m^2): an actuator's momentum points along its own \
+                         axis; a K with it reversed has a speed or a rate of the wrong sign",
+            });
+        }
+    }
+    Ok(())
+}
+
 fn singular_kinematics(det: f64) -> Error {
     Error::InvalidParameter {
         what: "K = A^-1 B",
@@ -405,6 +429,7 @@ impl Device {
     pub fn with_input_matrix(&self, b: &Matrix3<f64>) -> Result<Device> {
         let k = self.a_inv * b;
         check_kinematics(&k)?;
+        check_axial_momenta(b)?;
         let Some(k_inv) = k.try_inverse() else {
             return Err(singular_kinematics(k.determinant()));
         };
@@ -668,5 +693,25 @@ mod tests {
             Err(Error::InvalidParameter { value, .. }) if value.is_nan()
         ));
         assert!(dev.with_input_matrix(&Matrix3::zeros()).is_err());
+    }
+
+    /// −K, or one actuator's column reversed, is invertible but has that actuator's momentum
+    /// against its axis: a negative axial inertia, refused by name.
+    #[test]
+    fn a_k_with_an_actuator_reversed_is_refused() {
+        let dev = Device::paper_laptop();
+        let k = dev.kinematics_matrix();
+        let refused = |k: Matrix3<f64>| match dev.with_kinematics(&k) {
+            Err(Error::InvalidParameter { what, value, .. }) => (what, value),
+            other => panic!("expected a refusal, got {other:?}"),
+        };
+        let (what, value) = refused(-k);
+        assert!(what.starts_with("rotor 1's axial inertia"), "{what}");
+        assert!((value + dev.b()[(0, 0)]).abs() <= 1e-15, "{value:e}");
+        for (column, name) in [(1, "rotor 2's"), (2, "the hinge's")] {
+            let mut flipped = k;
+            flipped.set_column(column, &(-k.column(column)));
+            assert!(refused(flipped).0.starts_with(name));
+        }
     }
 }

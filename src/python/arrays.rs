@@ -6,6 +6,7 @@ use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::types::PyBool;
 
 use super::errors::parameter_error;
 use crate::budget::{try_reserve, MemoryBudget};
@@ -238,19 +239,24 @@ pub(crate) fn read_times(
 
 /// An integer argument as pyo3 extracts it: Python ints (and numpy integers) of any size are
 /// accepted here and range-checked by [`count`] / [`seed`], so that an out-of-range value is a
-/// `ParameterError` naming the argument rather than an `OverflowError`. Non-integers are a
-/// `TypeError` (from pyo3, with a note naming the argument).
+/// `ParameterError` naming the argument rather than an `OverflowError`; so is a `bool`, which
+/// Python counts as the integer 0 or 1 (`samples=True` is a mistake, not 1). Other
+/// non-integers are a `TypeError` (from pyo3, with a note naming the argument).
 #[derive(Clone, Debug)]
 pub(crate) enum IntArg {
     Small(i64),
     /// Beyond i64: its decimal text.
     Large(String),
+    Bool(bool),
 }
 
 impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
     type Error = PyErr;
 
     fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_instance_of::<PyBool>() {
+            return Ok(IntArg::Bool(obj.extract()?));
+        }
         match obj.extract::<i64>() {
             Ok(v) => Ok(IntArg::Small(v)),
             Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => {
@@ -259,6 +265,39 @@ impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
             Err(e) => Err(e),
         }
     }
+}
+
+/// A real-number argument as pyo3 extracts it, keeping a `bool` apart (Python counts it as
+/// 0 or 1: `PlannerSettings(feas_tol=True)` is a mistake to report, not 1.0); [`real`] reads it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Real {
+    Number(f64),
+    Bool(bool),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Real {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        if obj.is_instance_of::<PyBool>() {
+            return Ok(Real::Bool(obj.extract()?));
+        }
+        obj.extract::<f64>().map(Real::Number)
+    }
+}
+
+/// The number of a [`Real`] argument `name`; a bool is a `ParameterError` naming it.
+pub(crate) fn real(py: Python<'_>, name: &str, value: Real) -> PyResult<f64> {
+    match value {
+        Real::Number(v) => Ok(v),
+        Real::Bool(b) => Err(not_a_bool(py, name, "a real number", b)),
+    }
+}
+
+/// The error for a bool given where a number is meant.
+pub(crate) fn not_a_bool(py: Python<'_>, name: &str, meant: &str, value: bool) -> PyErr {
+    let text = if value { "True" } else { "False" };
+    parameter_error(py, format!("{name} = {text} must be {meant}, not a bool"))
 }
 
 /// A non-negative count (samples, degree, iterations, substeps); its range is the core's to
@@ -275,20 +314,18 @@ pub(crate) fn count(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<usiz
             py,
             format!("{name} = {text} is out of range"),
         )),
+        IntArg::Bool(b) => Err(not_a_bool(py, name, "a non-negative integer", *b)),
     }
 }
 
 /// A seed in [0, 2^64).
 pub(crate) fn seed(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<u64> {
-    let parsed = match value {
-        IntArg::Small(v) => u64::try_from(*v).ok(),
-        IntArg::Large(text) => text.parse::<u64>().ok(),
+    let (parsed, text) = match value {
+        IntArg::Small(v) => (u64::try_from(*v).ok(), v.to_string()),
+        IntArg::Large(text) => (text.parse::<u64>().ok(), text.clone()),
+        IntArg::Bool(b) => return Err(not_a_bool(py, name, "an integer in [0, 2**64)", *b)),
     };
     parsed.ok_or_else(|| {
-        let text = match value {
-            IntArg::Small(v) => v.to_string(),
-            IntArg::Large(t) => t.clone(),
-        };
         parameter_error(
             py,
             format!("{name} = {text} must be an integer in [0, 2**64)"),

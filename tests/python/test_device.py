@@ -296,6 +296,9 @@ def test_a_singular_or_malformed_k_is_refused(laptop):
     k[:, 2] = 2.0 * k[:, 0]
     with pytest.raises(flatfall.ParameterError, match="invertible"):
         laptop.with_kinematics(k)
+    # Invertible, but with the rotors' momenta against their axes (negative inertias).
+    with pytest.raises(flatfall.ParameterError, match=r"rotor 1's axial inertia.*positive"):
+        laptop.with_kinematics(-laptop.K)
     k = laptop.K.copy()
     k[1, 2] = np.nan
     with pytest.raises(flatfall.ParameterError, match=r"K\[1, 2\]"):

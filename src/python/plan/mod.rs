@@ -15,7 +15,7 @@ mod settings;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::arrays::{count, IntArg};
+use super::arrays::{count, not_a_bool, IntArg};
 use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
@@ -42,6 +42,7 @@ fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
             py,
             format!("windings = {text} is out of range"),
         )),
+        IntArg::Bool(b) => Err(not_a_bool(py, "windings", "an integer", *b)),
     }
 }
 

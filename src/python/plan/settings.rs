@@ -11,13 +11,13 @@ use crate::planner::{
     Objective, PlannerSettings, Regularity, DEGREE_RANGE, MAX_ITERATIONS_RANGE, SAMPLES_RANGE,
     WINDINGS_RANGE,
 };
-use crate::python::arrays::{count, IntArg};
+use crate::python::arrays::{count, real, IntArg, Real};
 use crate::trajectory::Family;
 
 /// The value a Python keyword of the class takes for a field of type `$ty`.
 macro_rules! arg_type {
     (f64) => {
-        f64
+        Real
     };
     (usize) => {
         IntArg
@@ -30,7 +30,7 @@ macro_rules! arg_type {
 /// The field's value from its Python keyword.
 macro_rules! from_arg {
     ($py:ident, $name:ident, f64) => {
-        $name
+        real($py, concat!("settings.", stringify!($name)), $name)?
     };
     ($py:ident, $name:ident, usize) => {
         count($py, concat!("settings.", stringify!($name)), &$name)?
@@ -43,7 +43,7 @@ macro_rules! from_arg {
 /// The field's value as a default keyword: what `__reduce__` and `replace` pass back.
 macro_rules! to_arg {
     ($v:expr, f64) => {
-        $v
+        Real::Number($v)
     };
     ($v:expr, usize) => {
         IntArg::Small($v as i64)
