@@ -139,6 +139,12 @@ _SIMULATION = {"controllers", "initial_error_deg", "dt_s"}
 # The dispersions of flatfall.monte_carlo, then what the table adds.
 _MONTECARLO = {*DISPERSION_KEYS, "tolerance_deg", "theta3_slack_deg"}
 _BODY = {"shape", "mass_kg", "size_m", "length_m", "radius_m", "com_m", "inertia_kg_m2"}
+# The keys of each body shape beside shape, mass_kg and com_m.
+_SHAPE_KEYS = {
+    "box": ("size_m",),
+    "cylinder": ("length_m", "radius_m"),
+    "inertia": ("inertia_kg_m2",),
+}
 _ACTUATOR_SLOTS = ("rotor1", "rotor2", "hinge")
 _ACTUATOR = {"motor", "max_speed_rad_s", "max_speed_rpm", "max_torque_n_m", "max_accel_rad_s2"}
 
@@ -251,6 +257,15 @@ def _body(r: _Reader, data: dict, slot: str):
         raise r.error(key, f"the table [{key}] is missing (or give device.preset)")
     t = r.table(data, key, _BODY)
     shape = t.get("shape")
+    if not isinstance(shape, str) or shape not in _SHAPE_KEYS:
+        raise r.error(f"{key}.shape", f"must be 'box', 'cylinder' or 'inertia', got {shape!r}")
+    for k in sorted(set(t) - {"shape", "mass_kg", "com_m", *_SHAPE_KEYS[shape]}):
+        other = next(name for name, keys in _SHAPE_KEYS.items() if k in keys)
+        raise r.error(
+            f"{key}.{k}",
+            f"is a key of a {other} body, not of this {shape} "
+            f"(a {shape} takes {', '.join(_SHAPE_KEYS[shape])}): remove it or change the shape",
+        )
     mass = r.number(t, "mass_kg", f"{key}.mass_kg")
     com = r.vector(t, "com_m", f"{key}.com_m", 3)
     try:
@@ -260,14 +275,12 @@ def _body(r: _Reader, data: dict, slot: str):
             length = r.number(t, "length_m", f"{key}.length_m")
             radius = r.number(t, "radius_m", f"{key}.radius_m")
             return Cylinder(mass, length, radius, com)
-        if shape == "inertia":
-            tensor = r.matrix(t, "inertia_kg_m2", f"{key}.inertia_kg_m2")
-            return Inertia(mass, tensor, com)
+        tensor = r.matrix(t, "inertia_kg_m2", f"{key}.inertia_kg_m2")
+        return Inertia(mass, tensor, com)
     except ScenarioError:
         raise
     except (FlatfallError, TypeError, ValueError) as e:
         raise r.error(key, str(e)) from e
-    raise r.error(f"{key}.shape", f"must be 'box', 'cylinder' or 'inertia', got {shape!r}")
 
 
 def _actuators(r: _Reader, t: dict) -> dict[str, Any]:
@@ -374,13 +387,14 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     if ("duration_s" in t) == ("drop_height_m" in t):
         raise r.error("maneuver", "give exactly one of duration_s and drop_height_m")
     kw: dict[str, Any] = {}
-    key, arg = ("duration_s", "duration") if "duration_s" in t else ("drop_height_m", "drop_height")
-    kw[arg] = r.number(t, key, f"maneuver.{key}")
+    by_time = "duration_s" in t
+    fall, arg = ("duration_s", "duration") if by_time else ("drop_height_m", "drop_height")
+    kw[arg] = r.number(t, fall, f"maneuver.{fall}")
     if kw[arg] <= 0:
-        raise r.error(f"maneuver.{key}", f"must be positive, got {kw[arg]!r}")
-    for key in ("start", "end"):
-        full = f"maneuver.{key}_deg"
-        kw[key] = _radians(_posture_deg(r, full, r.vector(t, f"{key}_deg", full, 4)))
+        raise r.error(f"maneuver.{fall}", f"must be positive, got {kw[arg]!r}")
+    for end in ("start", "end"):
+        full = f"maneuver.{end}_deg"
+        kw[end] = _radians(_posture_deg(r, full, r.vector(t, f"{end}_deg", full, 4)))
     # Rates and accelerations default to rest: a drop released from rest that lands at rest.
     kw["start_rates"] = _radians(
         r.vector(t, "start_rates_deg_s", "maneuver.start_rates_deg_s", 3, [0.0, 0.0, 0.0])
@@ -397,7 +411,8 @@ def _maneuver(r: _Reader, data: dict) -> Maneuver:
     try:
         return Maneuver(**kw)
     except (FlatfallError, TypeError, ValueError) as e:
-        raise r.error("maneuver", str(e)) from e
+        # Every other value is checked above: what Maneuver refuses is the fall's length.
+        raise r.error(f"maneuver.{fall}", str(e)) from e
 
 
 def _limits(r: _Reader, data: dict) -> Limits:
@@ -445,7 +460,30 @@ def _limits(r: _Reader, data: dict) -> Limits:
     try:
         return Limits(**kw)
     except (FlatfallError, TypeError, ValueError) as e:
-        raise r.error("limits", str(e)) from e
+        # The key of the first value that Limits refuses on its own (else the table).
+        refused = [a for a in kw if not _limit_accepted(a, kw[a])]
+        where = f"limits.{_LIMIT_KEYS[refused[0]]}" if refused else "limits"
+        raise r.error(where, str(e)) from e
+
+
+# The scenario key of each Limits argument.
+_LIMIT_KEYS = {
+    "theta3": "theta3_deg",
+    "rotor_speed": "rotor_speed_rad_s",
+    "rotor_accel": "rotor_accel_rad_s2",
+    "hinge_speed": "hinge_speed_rad_s",
+    "hinge_accel": "hinge_accel_rad_s2",
+    "euler_margin": "euler_margin_deg",
+    "flat_margin": "flat_margin",
+}
+
+
+def _limit_accepted(arg: str, value: Any) -> bool:
+    try:
+        Limits(**{arg: value})
+    except (FlatfallError, TypeError, ValueError):
+        return False
+    return True
 
 
 def _planner(r: _Reader, data: dict) -> dict[str, Any]:

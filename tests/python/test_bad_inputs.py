@@ -690,6 +690,10 @@ def body_line(text: str, table: str, key: str) -> int:
 
 
 BODY_TEXT = with_bodies(BASE)
+BOX_WITH_RADIUS = sub(
+    "size_m = [0.32, 0.22, 0.012]", "size_m = [0.32, 0.22, 0.012]\nradius_m = 0.1", BODY_TEXT
+)
+ROTOR_WITH_SIZE = sub("radius_m = 0.006", "radius_m = 0.006\nsize_m = [0.1, 0.1, 0.1]", BODY_TEXT)
 SCENARIOS = [
     # (id, text, key, line, message)
     ("malformed TOML", sub("[device]", "[device"), None, 3, r"not valid TOML: .*line 3"),
@@ -699,7 +703,9 @@ SCENARIOS = [
     ("wrong type: bool duration", sub("duration_s = 0.8", "duration_s = true"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be a number, got True"),
     ("nan duration", sub("duration_s = 0.8", "duration_s = nan"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be finite, got nan"),
     ("negative duration", sub("duration_s = 0.8", "duration_s = -1.0"), "maneuver.duration_s", line(BASE, "duration_s"), r"must be positive, got -1\.0"),
-    ("duration too short", sub("duration_s = 0.8", "duration_s = 1e-6"), "maneuver", line(BASE, "[maneuver]"), r"duration must be in \[0\.001, 10000\.0\] s, got 1e-6"),
+    ("duration too short", sub("duration_s = 0.8", "duration_s = 1e-6"), "maneuver.duration_s", line(BASE, "duration_s"), r"duration must be in \[0\.001, 10000\.0\] s, got 1e-6"),
+    ("a drop too high", sub("duration_s = 0.8", "drop_height_m = 1e12"), "maneuver.drop_height_m", line(BASE, "duration_s"), r"duration must be in \[0\.001, 10000\.0\] s"),
+    ("a negative speed limit", sub("theta3_deg = [0.0, 90.0]", "theta3_deg = [0.0, 90.0]\nhinge_speed_rad_s = 3.0\nrotor_speed_rad_s = -5.0"), "limits.rotor_speed_rad_s", line(BASE, "theta3_deg") + 2, r"-5"),
     ("missing maneuver table", BASE.split("[maneuver]")[0], "maneuver", None, r"the table \[maneuver\] is missing"),
     ("missing device table", BASE.replace('[device]\npreset = "paper_laptop"\n', ""), "device", None, r"the table \[device\] is missing"),
     ("device not a table", "device = 3\n" + BASE.replace('[device]\npreset = "paper_laptop"\n', ""), "device", 1, r"must be a table"),
@@ -727,6 +733,9 @@ SCENARIOS = [
     ("malformed inertia tensor", sub('shape = "box"\nmass_kg = 0.8\nsize_m = [0.32, 0.22, 0.012]', 'shape = "inertia"\nmass_kg = 0.8\ninertia_kg_m2 = [[1.0, 0.0], [0.0, 1.0]]', BODY_TEXT), "device.base.inertia_kg_m2", None, r"must be a 3x3 list of lists of numbers"),
     ("inertia tensor with strings", sub('shape = "box"\nmass_kg = 0.8\nsize_m = [0.32, 0.22, 0.012]', 'shape = "inertia"\nmass_kg = 0.8\ninertia_kg_m2 = [[1.0, 0.0, 0.0], [0.0, "a", 0.0], [0.0, 0.0, 1.0]]', BODY_TEXT), "device.base.inertia_kg_m2", None, r"must hold finite numbers, got 'a'"),
     ("non-axisymmetric rotor", sub('shape = "cylinder"\nmass_kg = 0.2\nlength_m = 0.12\nradius_m = 0.006', 'shape = "box"\nmass_kg = 0.2\nsize_m = [0.12, 0.01, 0.02]', BODY_TEXT), "device", None, r"rotor1 spins about x0 but is not axisymmetric"),
+    ("a cylinder key on a box", BOX_WITH_RADIUS, "device.base.radius_m", body_line(BOX_WITH_RADIUS, "device.base", "radius_m"), r"is a key of a cylinder body, not of this box \(a box takes size_m\): remove it or change the shape"),
+    ("a box key on a cylinder", ROTOR_WITH_SIZE, "device.rotor1.size_m", body_line(ROTOR_WITH_SIZE, "device.rotor1", "size_m"), r"is a key of a box body, not of this cylinder \(a cylinder takes length_m, radius_m\)"),
+    ("a shape that is a list", sub('shape = "box"', 'shape = ["box"]', BODY_TEXT), "device.base.shape", body_line(BODY_TEXT, "device.base", "shape"), r"must be 'box', 'cylinder' or 'inertia', got \['box'\]"),
     ("unknown shape", sub('shape = "box"', 'shape = "sphere"', BODY_TEXT), "device.base.shape", body_line(BODY_TEXT, "device.base", "shape"), r"must be 'box', 'cylinder' or 'inertia', got 'sphere'"),
     ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
     ("unknown key in [montecarlo]", BASE + "[montecarlo]\nmass_kg = 0.1\n", "montecarlo.mass_kg", BASE.count("\n") + 2, r"unknown key; allowed:"),
