@@ -180,6 +180,13 @@ def parse_grid(spec: str) -> dict[str, np.ndarray]:
                     key,
                     value,
                 )
+            if n > 1 and lo == hi:
+                raise GridSpecError(
+                    f"grid spec item {item!r}: {n} values of {key} all at {lo:g} deg repeat one "
+                    "release posture; give a single number or LO < HI",
+                    key,
+                    value,
+                )
             if n == 1 and lo != hi:
                 raise GridSpecError(
                     f"grid spec item {item!r}: one value of {key} between {lo:g} and {hi:g} deg "
@@ -208,6 +215,11 @@ def _axis(key: str, value: Any) -> np.ndarray:
         raise ParameterError(f"grid[{key!r}] must hold 1 to {MAX_AXIS} values, got {a.size}")
     if not np.all(np.isfinite(a)):
         raise ParameterError(f"grid[{key!r}] must hold finite values, got {a.tolist()}")
+    if np.any(np.diff(a) <= 0):
+        raise ParameterError(
+            f"grid[{key!r}] must be increasing without repeats (an axis of the dataset and of "
+            f"the heat maps), got {a.tolist()}: sort it and drop the repeats"
+        )
     return a
 
 
@@ -672,6 +684,16 @@ def atlas(
     return result.to_dataset()
 
 
+def cell_edges(v: np.ndarray) -> np.ndarray:
+    """The edges of a heat map's cells around increasing axis values ``v`` (which may be
+    unevenly spaced): halfway between neighbours and half a step beyond the ends; 1 unit
+    wide for an axis of one value."""
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.concatenate(([2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]))
+
+
 def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     """Write feasible.png (status per cell), peak_rotor_speed.png (the larger rotor peak of
     planned cells) and shortest_fall.png over the two longest axes; over the other axes the
@@ -690,17 +712,13 @@ def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     single = all(sizes[k] == 1 for k in other)
 
     def reduce(a: np.ndarray, how: Callable[..., np.ndarray]) -> np.ndarray:
-        # (x, y) after the reduction, transposed for imshow's rows = y.
+        # (x, y) after the reduction, transposed for the colour mesh's rows = y.
         with np.errstate(all="ignore"):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)
                 return how(a, axis=other).T
 
-    def extent(v: np.ndarray) -> list[float]:
-        step = (v[-1] - v[0]) / (v.size - 1) if v.size > 1 else 1.0
-        return [v[0] - step / 2, v[-1] + step / 2]
-
-    ext = [*extent(x), *extent(y)]
+    xe, ye = cell_edges(x), cell_edges(y)
     names = []
 
     def save(fig: Any, name: str) -> None:
@@ -714,12 +732,12 @@ def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
         colors = plt.get_cmap("tab10").colors[: len(STATUSES)]
         cmap = ListedColormap(colors)
         norm = BoundaryNorm(np.arange(len(STATUSES) + 1) - 0.5, len(STATUSES))
-        im = ax.imshow(codes, origin="lower", extent=ext, aspect="auto", cmap=cmap, norm=norm)
+        im = ax.pcolormesh(xe, ye, codes, cmap=cmap, norm=norm)
         bar = fig.colorbar(im, ax=ax, ticks=range(len(STATUSES)))
         bar.ax.set_yticklabels(STATUSES)
     else:
         frac = reduce((result.status == 0).astype(float), np.mean)
-        im = ax.imshow(frac, origin="lower", extent=ext, aspect="auto", vmin=0, vmax=1)
+        im = ax.pcolormesh(xe, ye, frac, vmin=0, vmax=1)
         fig.colorbar(im, ax=ax, label="fraction planned over " + ", ".join(AXES[k] for k in other))
     ax.set(xlabel=f"{AXES[x_ax]} (deg)", ylabel=f"{AXES[y_ax]} (deg)", title=f"{title}: feasible")
     save(fig, "feasible.png")
@@ -731,7 +749,7 @@ def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     ):
         fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
         m = reduce(data, how)
-        im = ax.imshow(m, origin="lower", extent=ext, aspect="auto")
+        im = ax.pcolormesh(xe, ye, m)
         fig.colorbar(im, ax=ax, label=label)
         if not np.isfinite(m).any():
             ax.text(0.5, 0.5, "no cell has this figure", ha="center", transform=ax.transAxes)

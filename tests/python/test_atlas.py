@@ -11,6 +11,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -25,7 +26,9 @@ from flatfall.atlas import (
     AtlasResult,
     GridSpecError,
     atlas_result,
+    cell_edges,
     grid_axes,
+    heat_maps,
     parse_grid,
 )
 
@@ -250,6 +253,7 @@ def test_grid_specs_are_degrees_and_fill_the_rest_from_the_release():
         ("theta=0:30:0", "theta", "the count of theta must be in 1..10000, got 0"),
         ("theta=30:-30:3", "theta", "LO <= HI, got 30 > -30 deg"),
         ("theta=0:30:1", "theta", "ambiguous"),
+        ("theta=10:10:3", "theta", "3 values of theta all at 10 deg repeat one release posture"),
         ("psi=1:2", "psi", "a number or LO:HI:N"),
         ("theta3=1000", "theta3", "beyond \\+-360 deg"),
     ],
@@ -274,6 +278,20 @@ def test_bad_arguments():
         atlas_result(DEV, TABLE, grid="theta=0:1:10000,phi=0:1:10000,psi=0:1:100")
     with pytest.raises(TypeError, match="executor must be"):
         atlas_result(DEV, TABLE, grid="theta=20", executor=object())
+    for axis in ([0.1, -0.1], [0.2, 0.2]):
+        with pytest.raises(flatfall.ParameterError, match=r"increasing without repeats.*sort it"):
+            atlas_result(DEV, TABLE, grid={"phi": axis})
+
+
+def test_heat_map_cells_are_centred_on_uneven_axis_values(tmp_path):
+    # Edges halfway between values: 0, 10 and 40 deg own [-5, 5], [5, 25] and [25, 55].
+    np.testing.assert_array_equal(cell_edges(np.array([0.0, 10.0, 40.0])), [-5, 5, 25, 55])
+    np.testing.assert_array_equal(cell_edges(np.array([7.0])), [6.5, 7.5])
+    result = atlas_result(DEV, TABLE, grid={"phi": np.radians([-10.0, 0.0, 25.0])})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        names = heat_maps(result, tmp_path, "uneven")
+    assert all((tmp_path / n).stat().st_size > 0 for n in names)
 
 
 def test_from_rest_with_a_drop_height(tmp_path):
