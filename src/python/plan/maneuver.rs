@@ -4,7 +4,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::plan_error;
-use crate::planner::Maneuver;
+use crate::planner::{Maneuver, MAX_DURATION, MIN_DURATION};
 use crate::python::arrays::{finite, read_vector};
 use crate::python::errors::parameter_error;
 
@@ -53,7 +53,22 @@ impl PyManeuver {
                         format!("drop_height must be positive, got {h}"),
                     ));
                 }
-                Maneuver::duration_for_drop(h)
+                let t = Maneuver::duration_for_drop(h);
+                if !(MIN_DURATION..=MAX_DURATION).contains(&t) {
+                    let (lo, hi) = (
+                        Maneuver::drop_for_duration(MIN_DURATION),
+                        Maneuver::drop_for_duration(MAX_DURATION),
+                    );
+                    return Err(parameter_error(
+                        py,
+                        format!(
+                            "drop_height = {h:e} m falls for {t:.3e} s, and a maneuver lasts \
+                             {MIN_DURATION:?} to {MAX_DURATION:?} s: give a height in \
+                             [{lo:.3e}, {hi:.3e}] m"
+                        ),
+                    ));
+                }
+                t
             }
             _ => {
                 return Err(parameter_error(
