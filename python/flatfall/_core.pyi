@@ -1302,7 +1302,9 @@ def simulate(
     release_error: float | Sequence[float] | None = None,
     partial: bool = False,
 ) -> Simulation:
-    """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``).
+    """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``). The
+    samples are every ``dt`` from 0 and the last at the plan's duration, the landing: where
+    ``dt`` does not divide it, the last step is shorter.
 
     ``"adaptive"``: replanning with the kinematics K = A⁻¹B identified in flight from the
     gyro (``gyro_noise`` rad/s, ``gyro_bias`` rad/s) and the encoders (``speed_resolution``

@@ -391,7 +391,8 @@ fn simulation_result(
 
 /// Simulate a plan in closed loop: the plant integrates eq. (6) by RK4 (`substeps` per
 /// sample) under zero-order hold of the controller's rotor-speed commands, sampled every
-/// `dt` seconds.
+/// `dt` seconds from 0 and last at the plan's duration, the landing (a shorter last step
+/// where `dt` does not divide it).
 ///
 /// `controller="pd"` is the paper's flat-output PD (eq. 17-18, gains `kp`, `kv`) tracking the
 /// plan; `"replan"` tracks with PD on theta and phi, the plan's own hinge rate, and replans
