@@ -1041,8 +1041,9 @@ def replan(
     from a state measured there. Warm-started from the tail of ``previous``; returns the
     smallest change of that tail which meets the constraints and lands ψ within 1e-5 rad,
     verified on the dense grid like any plan (``report.status == "feasible"``), not the
-    energy optimum. Family, degree and settings are those of ``previous``. ParameterError for ``t0``
-    outside [0, previous duration); otherwise the errors of :func:`plan`."""
+    energy optimum. Family, degree and settings are those of ``previous``, and so are the
+    limits unless ``limits`` is given. ParameterError for ``t0`` outside [0, previous
+    duration); otherwise the errors of :func:`plan`."""
 
 def check(
     device: Device,

@@ -162,6 +162,20 @@ def test_replan_from_a_measured_state_lands(reversed_plan):
         flatfall.replan(DEV, tail, p, p.duration + 1.0)
 
 
+def test_a_replan_keeps_the_limits_of_its_plan_unless_given_others():
+    r = np.radians
+    limits = flatfall.Limits(theta3=(r(-30), r(120)), rotor_speed=[700.0, 400.0])
+    m = flatfall.Maneuver(start=(0.3, 0.2, 0.2, r(10)), end=(0, 0, 0, r(10)), duration=0.8)
+    p = flatfall.plan(DEV, m, limits)
+    tail = tail_maneuver(p, 0.1, np.radians([0.6, 0.0, 0.0, 0.0]))
+    kept = flatfall.replan(DEV, tail, p, 0.1)
+    assert kept.limits == limits
+    assert kept.report.peak_speeds[0] <= 700.0 and kept.report.peak_speeds[1] <= 400.0
+    # Given limits replace them: the default Limits() has no rotor limit, theta3 in [0, 90].
+    free = flatfall.replan(DEV, tail, p, 0.1, flatfall.Limits())
+    assert free.limits == flatfall.Limits() and free.report.peak_speeds[0] > 700.0
+
+
 def test_psi_reach_bounds_the_plan_and_certifies_an_unreachable_turn(reversed_plan):
     m = flatfall.Maneuver.paper_reversed()
     r = flatfall.psi_reach(DEV, m)

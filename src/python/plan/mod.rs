@@ -219,7 +219,8 @@ pub(crate) fn plan(
 /// Replan in flight: `maneuver` starts at time `t0` of `previous` (typically from a state
 /// measured there); warm-started from the tail of `previous`, the smallest change of it that
 /// meets the constraints, verified like any plan (report status "feasible"). Options
-/// (family, degree, settings) are those of `previous`.
+/// (family, degree, settings) are those of `previous`, and so are the limits unless
+/// `limits` is given.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, previous, t0, limits=None))]
 pub(crate) fn replan(
@@ -230,7 +231,8 @@ pub(crate) fn replan(
     t0: f64,
     limits: Option<&PyLimits>,
 ) -> PyResult<PyPlan> {
-    let (dev, m, lim) = (device.inner, maneuver.inner, limits_of(limits));
+    let lim = limits.map_or(previous.inner.limits, |l| l.inner);
+    let (dev, m) = (device.inner, maneuver.inner);
     let (opts, prev) = (previous.inner.options, previous.inner.trajectory);
     run_planner(py, "replan", move || {
         planner::replan(&dev, &m, &lim, &opts, &prev, t0)
