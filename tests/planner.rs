@@ -1885,3 +1885,107 @@ fn a_replan_far_in_psi_is_the_same_posture_change() {
         assert!((b.posture - a.posture).rows(1, 3).abs().max() < 1e-6);
     }
 }
+
+/// The pre-check refuses what no path and no fall length can change at an end: the lid on an
+/// end of its range moving out of it, and an actuator speed that the boundary rates fix
+/// (H = 0) beyond its limit — at once, as typed refusals with their numbers, instead of the
+/// SCP's failure after seconds of fallbacks.
+#[test]
+fn boundary_rates_that_leave_the_range_or_break_a_speed_limit_are_refused_at_once() {
+    let dev = Device::paper_laptop();
+    let opts = PlanOptions::default();
+    let refusal = |m: &Maneuver, lim: &Limits| match planner::plan(&dev, m, lim, &opts) {
+        Err(PlanError::Infeasible(r)) => *r,
+        other => panic!("expected a refusal, got {other:?}"),
+    };
+    let rest = Maneuver::from_rest(
+        0.6,
+        Vector4::new(deg(25.0), deg(10.0), deg(5.0), 0.0),
+        Vector4::new(0.0, 0.0, 0.0, deg(90.0)),
+    );
+    // Released closed (θ3 = 0 at the range's lower end) and closing further.
+    let mut closing = rest;
+    closing.start_rates[2] = -0.01;
+    match refusal(&closing, &Limits::default()) {
+        Refusal::Theta3Leaving {
+            end: End::Start,
+            rate,
+            ..
+        } => assert_eq!(rate, -0.01),
+        other => panic!("{other:?}"),
+    }
+    // Landing fully open (90°, the upper end) while still closing: it came from above.
+    let mut from_above = rest;
+    from_above.end_rates[2] = -0.01;
+    let r = refusal(&from_above, &Limits::default());
+    assert!(
+        matches!(r, Refusal::Theta3Leaving { end: End::End, .. }),
+        "{r:?}"
+    );
+    assert_eq!(r.condition(), Condition::Theta3Range);
+    assert!(
+        r.to_string().contains("arrives from outside the range"),
+        "{r}"
+    );
+    // Moving into the range from its ends is fine.
+    let mut inward = rest;
+    inward.start_rates[2] = 0.01;
+    inward.end_rates[2] = 0.01;
+    assert!(planner::check(&dev, &inward, &Limits::default()).is_ok());
+
+    // The hinge released at 2 rad/s under a 1 rad/s hinge limit.
+    let mut m = Maneuver::paper_reversed();
+    m.start_rates[2] = 2.0;
+    let lim = Limits {
+        speed: [None, None, Some(1.0)],
+        ..Limits::default()
+    };
+    match refusal(&m, &lim) {
+        Refusal::BoundarySpeed {
+            end: End::Start,
+            actuator: 2,
+            speed,
+            limit,
+            ..
+        } => assert_eq!((speed, limit), (2.0, 1.0)),
+        other => panic!("{other:?}"),
+    }
+    // Rotor 1's speed at the start, by the public map from rates to rotor speeds: half of it
+    // as the limit is refused with that speed, twice the larger end's is not refused.
+    let m = Maneuver::paper_reversed();
+    let at_start = dev
+        .rotor_speeds(m.start[1], m.start[2], &m.start_rates)
+        .unwrap()[0];
+    let half = Limits {
+        speed: [Some(0.5 * at_start.abs()), None, None],
+        ..Limits::default()
+    };
+    match refusal(&m, &half) {
+        Refusal::BoundarySpeed {
+            actuator: 0, speed, ..
+        } => assert!((speed - at_start).abs() <= 1e-12 * at_start.abs()),
+        other => panic!("{other:?}"),
+    }
+    let at_end = dev.rotor_speeds(m.end[1], m.end[2], &m.end_rates).unwrap()[0];
+    let twice = Limits {
+        speed: [Some(2.0 * at_start.abs().max(at_end.abs())), None, None],
+        ..Limits::default()
+    };
+    assert!(planner::check(&dev, &m, &twice).is_ok());
+    // The device's own motor limit counts as a speed limit.
+    let slow = dev.with_actuators(flatfall::ActuatorLimits {
+        max_speed: [Some(0.5 * at_start.abs()), None, None],
+        ..flatfall::ActuatorLimits::NONE
+    });
+    let e = planner::plan(&slow.unwrap(), &m, &Limits::default(), &opts).unwrap_err();
+    assert_eq!(e.condition(), "boundary_speed", "{e}");
+    // So do the speed analyses: no fall length is claimed.
+    let e = planner::speed_limit_analysis(&dev, &m, &half, &opts).unwrap_err();
+    assert_eq!(e.condition(), "boundary_speed", "{e}");
+    let e = planner::speed_limit_analysis(&dev, &m, &Limits::default(), &opts).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("speed_limit_analysis needs at least one speed limit"),
+        "{e}"
+    );
+}

@@ -56,12 +56,15 @@ class SingularityError(FlatfallError):
 class InfeasibleError(FlatfallError):
     """No trajectory satisfies the boundary conditions and constraints. ``condition`` names
     what failed. A refusal by the pre-check carries its numbers in ``figures`` (radians, SI
-    units; ``end`` is "start" or "end"): theta3_range ``end, theta3, range``; euler ``end,
-    theta, bound``; input_transform ``end, theta, phi, d, d_zero_phis`` (an end on D = 0) or
-    ``d, d_zero_phis`` (the ends on opposite sides); flat_map ``end, rates, toward``;
-    sign_condition ``f13_dot, f13, d, wrong, toward``; psi_turn ``turn, hinge_share, needed,
-    gap, slack, theta_bound``; lambda3 ``min_abs_f13_dot, at_rest``. The speed-limit and
-    actuator refusals carry theirs as attributes (see :func:`plan`), ``figures`` None."""
+    units; ``end`` is "start" or "end"): theta3_range ``end, theta3, range`` (an end outside
+    the range) or ``end, theta3, rate, range`` (on an end of it, moving out); euler ``end,
+    theta, bound``; boundary_speed ``end, actuator, speed, limit, rates`` (an actuator speed
+    that the boundary rates fix beyond its limit); input_transform ``end, theta, phi, d,
+    d_zero_phis`` (an end on D = 0) or ``d, d_zero_phis`` (the ends on opposite sides);
+    flat_map ``end, rates, toward``; sign_condition ``f13_dot, f13, d, wrong, toward``;
+    psi_turn ``turn, hinge_share, needed, gap, slack, theta_bound``; lambda3
+    ``min_abs_f13_dot, at_rest``. The speed-limit and actuator refusals carry theirs as
+    attributes (see :func:`plan`), ``figures`` None."""
 
     condition: str
     figures: dict[str, Any] | None

@@ -276,8 +276,42 @@ pub fn check(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<Precheck, Pl
     check_with(dev, m, limits, Regularity::Auto, Family::Angles)
 }
 
+/// The actuator speeds that the boundary rates fix at each end (H = 0: ψ̇ from eq. 7, the
+/// rotor speeds from eq. 5) within the speed limits, the device's included
+/// ([`Limits::applied`]): no path or fall length changes them.
+fn boundary_speeds(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    transforms: [&InputTransform; 2],
+) -> Result<(), PlanError> {
+    let limits = limits.applied(dev);
+    let ends = [
+        (End::Start, &m.start, &m.start_rates),
+        (End::End, &m.end, &m.end_rates),
+    ];
+    for ((end, q, rates), it) in ends.into_iter().zip(transforms) {
+        let speeds = dev.rotor_speeds_with(it, q[1], q[2], rates);
+        for (actuator, limit) in limits.speed.iter().enumerate() {
+            if let Some(limit) = *limit {
+                if speeds[actuator].abs() > limit {
+                    return Err(infeasible(Refusal::BoundarySpeed {
+                        end,
+                        actuator,
+                        speed: speeds[actuator],
+                        limit,
+                        rates: (rates[0], rates[1], rates[2]),
+                    }));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Check a maneuver before planning: valid data, regular end postures (cos θ ≠ 0, D ≠ 0),
-/// θ3 inside its range, D of one sign at both ends, and — where the plan keeps
+/// θ3 inside its range and not leaving it at an end, the actuator speeds the boundary
+/// rates fix within their limits, D of one sign at both ends, and — where the plan keeps
 /// [`Regularity::FlatInverse`] — the sign condition of the flat inverse
 /// ([`flat_inverse_condition`]). Every failure names the condition and the numbers in
 /// degrees, and says what would fix it.
@@ -298,11 +332,26 @@ pub fn check_with(
         ));
     }
     let (lo, hi) = limits.theta3;
-    for (end, q) in [(End::Start, &m.start), (End::End, &m.end)] {
+    let ends = [
+        (End::Start, &m.start, &m.start_rates, 1.0),
+        (End::End, &m.end, &m.end_rates, -1.0),
+    ];
+    for (end, q, rates, ahead) in ends {
         if q[3] < lo || q[3] > hi {
             return Err(infeasible(Refusal::Theta3Range {
                 end,
                 theta3: q[3],
+                range: (lo, hi),
+            }));
+        }
+        // On an end of the range, the lid must move into it (after the start; before the
+        // end, looking back in time: `ahead` = −1).
+        let inward = ahead * rates[2];
+        if (q[3] == lo && inward < 0.0) || (q[3] == hi && inward > 0.0) {
+            return Err(infeasible(Refusal::Theta3Leaving {
+                end,
+                theta3: q[3],
+                rate: rates[2],
                 range: (lo, hi),
             }));
         }
@@ -337,6 +386,7 @@ pub fn check_with(
     }
     let it0 = dev.input_transform(m.start[1], m.start[2])?;
     let it1 = dev.input_transform(m.end[1], m.end[2])?;
+    boundary_speeds(dev, m, limits, [&it0, &it1])?;
     let flat = flat_condition(dev, m, &it0, &it1);
     let regularity = resolve(regularity, family, flat.is_ok());
     if regularity == Regularity::FlatInverse {

@@ -18,6 +18,8 @@ pub enum Condition {
     Theta3Range,
     /// |θ| at an end beyond 90° less `Limits::euler_margin` (eq. 1's Euler singularity).
     Euler,
+    /// An actuator speed that the boundary rates fix at an end beyond its speed limit.
+    BoundarySpeed,
     /// An end on the singular set D = 0 of eq. (7), or the ends on opposite sides of it.
     InputTransform,
     /// The flat map of eq. (11) or its inverse (eq. 15) is singular at an end.
@@ -32,9 +34,10 @@ pub enum Condition {
 
 impl Condition {
     /// Every condition, in the order of the pre-check.
-    pub const ALL: [Condition; 7] = [
+    pub const ALL: [Condition; 8] = [
         Condition::Theta3Range,
         Condition::Euler,
+        Condition::BoundarySpeed,
         Condition::InputTransform,
         Condition::FlatMap,
         Condition::SignCondition,
@@ -43,11 +46,12 @@ impl Condition {
     ];
 
     /// Short name, as Python's `InfeasibleError.condition`: "theta3_range", "euler",
-    /// "input_transform", "flat_map", "sign_condition", "psi_turn" or "lambda3".
+    /// "boundary_speed", "input_transform", "flat_map", "sign_condition", "psi_turn" or "lambda3".
     pub fn name(&self) -> &'static str {
         match self {
             Condition::Theta3Range => "theta3_range",
             Condition::Euler => "euler",
+            Condition::BoundarySpeed => "boundary_speed",
             Condition::InputTransform => "input_transform",
             Condition::FlatMap => "flat_map",
             Condition::SignCondition => "sign_condition",

@@ -76,8 +76,28 @@ pub enum Refusal {
         theta3: f64,
         range: (f64, f64),
     },
+    /// θ3 at `end` on an end of `Limits::theta3` = `range` (rad) with the rate θ̇3 `rate`
+    /// (rad/s) out of the range: the lid leaves it at once after the start, or arrives from
+    /// outside it at the end.
+    Theta3Leaving {
+        end: End,
+        theta3: f64,
+        rate: f64,
+        range: (f64, f64),
+    },
     /// |θ| at `end` above `bound` = 90° less `Limits::euler_margin` (rad).
     Euler { end: End, theta: f64, bound: f64 },
+    /// The boundary rates at `end` need actuator `actuator` (0 rotor 1, 1 rotor 2, 2 the
+    /// hinge) at `speed` (rad/s; H = 0 fixes the rotor speeds at a posture and its rates),
+    /// beyond its |speed| limit `limit` (the tighter of `Limits::speed` and the device's):
+    /// no fall length changes an end.
+    BoundarySpeed {
+        end: End,
+        actuator: usize,
+        speed: f64,
+        limit: f64,
+        rates: (f64, f64, f64),
+    },
     /// The posture (θ, φ) at `end` on D = 0: `d` is D/|A n| there.
     OnSingularSet {
         end: End,
@@ -122,8 +142,9 @@ impl Refusal {
     /// The condition that failed.
     pub fn condition(&self) -> Condition {
         match self {
-            Refusal::Theta3Range { .. } => Condition::Theta3Range,
+            Refusal::Theta3Range { .. } | Refusal::Theta3Leaving { .. } => Condition::Theta3Range,
             Refusal::Euler { .. } => Condition::Euler,
+            Refusal::BoundarySpeed { .. } => Condition::BoundarySpeed,
             Refusal::OnSingularSet { .. } | Refusal::AcrossSingularSet { .. } => {
                 Condition::InputTransform
             }
@@ -191,6 +212,48 @@ impl fmt::Display for Refusal {
                     small_deg(by)
                 )
             }
+            Refusal::Theta3Leaving {
+                end,
+                theta3,
+                rate,
+                range: (lo, hi),
+            } => {
+                let (side, at) = if theta3 <= lo { ("lower", lo) } else { ("upper", hi) };
+                let (what, fix) = match end {
+                    End::Start => ("leaves the range at once", "into the range"),
+                    End::End => ("arrives from outside the range", "that arrives from inside"),
+                };
+                let sign = if (side == "lower") == (*end == End::Start) { ">=" } else { "<=" };
+                write!(
+                    f,
+                    "theta3 (the lid's hinge angle) at the {end} is at the {side} end of its range \
+                     [{:.4}, {:.4}] deg (Limits.theta3), {:.4} deg, with theta3_dot = {:.4} deg/s: \
+                     it {what}. Give a {end} rate {fix} (theta3_dot {sign} 0), move the {end} \
+                     posture inside the range, or widen it",
+                    deg(*lo),
+                    deg(*hi),
+                    deg(*at),
+                    deg(*rate),
+                )
+            }
+            Refusal::BoundarySpeed {
+                end,
+                actuator,
+                speed,
+                limit,
+                rates: (t, p, t3),
+            } => write!(
+                f,
+                "at the {end} the boundary rates (theta_dot, phi_dot, theta3_dot) = ({:.4}, {:.4}, \
+                 {:.4}) deg/s need {} at {speed:.4} rad/s (with H = 0 the posture and its rates fix \
+                 the actuator speeds), {:.3}x its speed limit of {limit:.4} rad/s: no fall length \
+                 changes that. Lower the {end} rates or raise the limit",
+                deg(*t),
+                deg(*p),
+                deg(*t3),
+                ["rotor 1", "rotor 2", "the hinge"][*actuator],
+                speed.abs() / limit,
+            ),
             Refusal::Euler { end, theta, bound } => write!(
                 f,
                 "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \

@@ -27,9 +27,11 @@ pub struct SpeedLimitReport {
     pub min_drop_height: f64,
     /// T · ratio: the exact figure with boundary rates scaled with time.
     pub min_duration_scaled: f64,
-    /// Whether plans at falls near `min_duration` with the maneuver's own boundary rates set
-    /// it. Not when that fall is longer than a maneuver may last ([`super::MAX_DURATION`]):
-    /// `min_duration` is then the min-max plan's time scaling (with the back-off).
+    /// Whether the last of the plans at falls near `min_duration` (before the back-off)
+    /// with the maneuver's own boundary rates peaked within 1e-3 of the limits. Not when that
+    /// fall is longer than a maneuver may last ([`super::MAX_DURATION`]): `min_duration` is
+    /// then the min-max plan's time scaling (with the back-off); nor when six such plans did
+    /// not settle on it.
     pub confirmed: bool,
     pub(crate) min_peak_coefficients: Vec<f64>,
 }
@@ -65,12 +67,21 @@ impl fmt::Display for SpeedLimitReport {
                 }
             }
         }
-        if !self.confirmed {
+        if !self.confirmed && self.min_duration > MAX_DURATION {
             return write!(
                 f,
                 ". The limits would need a fall of about {:.4e} s (the min-max plan's time \
                  scaling), longer than the {MAX_DURATION} s a maneuver may last",
                 self.min_duration
+            );
+        }
+        if !self.confirmed {
+            return write!(
+                f,
+                ". The limits may hold for a fall of about {:.4} s (drop height {:.3} m), but \
+                 the plans at longer falls with the same boundary rates did not settle on it: \
+                 not confirmed",
+                self.min_duration, self.min_drop_height
             );
         }
         write!(
@@ -79,6 +90,20 @@ impl fmt::Display for SpeedLimitReport {
             self.min_duration, self.min_drop_height
         )
     }
+}
+
+/// The error for an analysis of speed limits (`what`) without any.
+fn require_speed_limit(limits: &Limits, what: &str) -> Result<(), PlanError> {
+    if limits.speed.iter().all(Option::is_none) {
+        return Err(PlanError::InvalidInput {
+            what: "limits",
+            message: format!(
+                "{what} needs at least one speed limit (rotor_speed or hinge_speed in the \
+                 limits, or the device's actuator max_speed)"
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Minimum-peak analysis: the smallest achievable limit-normalised peak, the smallest peak of
@@ -105,8 +130,11 @@ pub fn speed_limit_analysis(
         objective: Objective::Energy,
         ..*opts
     };
+    require_speed_limit(limits, "speed_limit_analysis")?;
     let scales = peak_scales(limits, None);
-    let pre = check_with(dev, m, &free, opts.regularity, opts.family)?;
+    // The pre-check with the limits: boundary rates that already need more than a speed
+    // limit are refused there (no fall length helps); the solves drop the speed limits.
+    let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
     let energy = solve(dev, m, &free, &energy_opts, &pre, [None; 3], Warm::Cold)?;
     let minmax = solve(
         dev,
@@ -145,11 +173,11 @@ pub fn speed_limit_analysis(
     let backed_off = |t: f64| t * (1.0 + 1e-4) / (1.0 - opts.settings.backoff);
     let mut t = scaled.max(1e-3);
     let mut warm = minmax.coefficients.clone();
-    let mut confirmed = true;
+    // Confirmed when the last plan's ratio is within 1e-3 of 1; not beyond the longest
+    // maneuver.
+    let mut confirmed = false;
     for _ in 0..6 {
         if backed_off(t) > MAX_DURATION {
-            // Longer than any maneuver: no plan can confirm it.
-            confirmed = false;
             break;
         }
         let at = m.with_duration(t);
@@ -166,6 +194,10 @@ pub fn speed_limit_analysis(
             .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
             .fold(0.0f64, f64::max);
         warm = p.coefficients.clone();
+        // The SCP's optimum settles to a few 1e-4 (plans alternate about it): within the
+        // back-off's 1e-3 the figure is confirmed; a ratio that stays away from 1 is not
+        // (one that time scaling does not move, such as a boundary rate's).
+        confirmed = (r - 1.0).abs() < 1e-3;
         if (r - 1.0).abs() < 1e-4 {
             break;
         }
@@ -205,14 +237,7 @@ pub fn min_duration(
 ) -> Result<DurationReport, PlanError> {
     // The device's actuator limits apply as in a plan ([`Limits::applied`]).
     let limits = &limits.applied(dev);
-    if limits.speed.iter().all(Option::is_none) {
-        return Err(PlanError::InvalidInput {
-            what: "limits",
-            message: "min_duration needs at least one speed limit (rotor_speed or hinge_speed \
-                      in the limits, or the device's actuator max_speed)"
-                .into(),
-        });
-    }
+    require_speed_limit(limits, "min_duration")?;
     let analysis = speed_limit_analysis(dev, m, limits, opts)?;
     if !analysis.confirmed {
         return Err(PlanError::SpeedLimit(Box::new(analysis)));
@@ -262,6 +287,35 @@ mod tests {
         assert!(
             far.contains("63.6000x the limit") && !far.contains("local optimum"),
             "{far}"
+        );
+    }
+
+    /// An unconfirmed figure says why: beyond the longest maneuver, or not settled on.
+    #[test]
+    fn an_unconfirmed_fall_is_not_stated_as_one_the_limits_hold_for() {
+        let report = |min_duration: f64| {
+            SpeedLimitReport {
+                duration: 0.8,
+                limits: [Some(3000.0), None, None],
+                min_peak_speeds: [6000.0, 10.0, 1.0],
+                min_peak_ratio: 2.0,
+                min_peak_each: [Some(6000.0), None, None],
+                min_duration,
+                min_drop_height: Maneuver::drop_for_duration(min_duration),
+                min_duration_scaled: min_duration,
+                confirmed: false,
+                min_peak_coefficients: Vec::new(),
+            }
+            .to_string()
+        };
+        let long = report(6.6e4);
+        assert!(long.contains("longer than the 10000 s"), "{long}");
+        let unsettled = report(1.6);
+        assert!(
+            unsettled.contains("may hold for a fall of about 1.6000 s")
+                && unsettled.contains("not confirmed")
+                && !unsettled.contains("The limits hold"),
+            "{unsettled}"
         );
     }
 }

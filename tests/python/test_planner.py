@@ -48,6 +48,32 @@ def test_table_one_as_printed_is_infeasible_for_the_flat_inverse_only():
     assert e.value.figures == {"min_abs_f13_dot": p.report.min_abs_f13_dot, "at_rest": []}
 
 
+def test_a_boundary_rate_beyond_a_speed_limit_is_refused_with_its_figures():
+    t = flatfall.Maneuver.paper_reversed()
+    m = flatfall.Maneuver(
+        start=t.start,
+        end=t.end,
+        start_rates=(*t.start_rates[:2], 2.0),
+        end_rates=t.end_rates,
+        duration=t.duration,
+    )
+    limits = flatfall.Limits(hinge_speed=1.0)
+    for analysis in (flatfall.plan, flatfall.speed_limit_analysis, flatfall.min_duration):
+        with pytest.raises(flatfall.InfeasibleError) as e:
+            analysis(DEV, m, limits)
+        assert e.value.condition == "boundary_speed"
+        assert e.value.figures == {
+            "end": "start",
+            "actuator": "hinge",
+            "speed": 2.0,
+            "limit": 1.0,
+            "rates": m.start_rates,
+        }
+        assert "no fall length changes that" in str(e.value)
+    with pytest.raises(flatfall.ParameterError, match="needs at least one speed limit"):
+        flatfall.speed_limit_analysis(DEV, t, flatfall.Limits())
+
+
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report
@@ -90,10 +116,18 @@ def test_sixty_rad_per_second_reports_the_minimum_duration():
     assert err.min_drop_height == pytest.approx(9.81 * err.min_duration**2 / 2)
     assert err.min_peak_speeds[0] > 60
     assert err.confirmed  # planned at that fall
-    # Limits so tight that the fall they need is longer than any maneuver: refused the same
-    # way, with the min-max plan's time scaling as the figure, not confirmed by a plan.
+    # Below the speeds Table I's own boundary rates fix at its ends: no fall length helps.
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), flatfall.Limits(rotor_speed=1e-4))
+    assert e.value.condition == "boundary_speed"
+    # From rest, limits so tight that the fall they need is longer than any maneuver: a
+    # speed-limit refusal with the min-max plan's time scaling as the figure, not confirmed.
+    r = math.radians
+    rest = flatfall.Maneuver(
+        start=(r(10), r(-10), r(10), r(30)), end=(0, 0, 0, r(15)), duration=0.55
+    )
+    with pytest.raises(flatfall.InfeasibleError) as e:
+        flatfall.plan(DEV, rest, flatfall.Limits(rotor_speed=0.01))
     assert e.value.condition == "speed_limit" and not e.value.confirmed
     assert e.value.min_duration > 1e4 and "a maneuver may last" in str(e.value)
 

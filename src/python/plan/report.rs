@@ -4,6 +4,7 @@
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
+use crate::actuators::ACTUATOR_NAMES;
 use crate::planner::{ActuatorReport, End, Refusal, SpeedLimitReport};
 
 fn opt3<'py>(py: Python<'py>, v: &[Option<f64>; 3]) -> PyResult<Bound<'py, PyTuple>> {
@@ -119,6 +120,30 @@ pub(super) fn refusal_figures<'py>(py: Python<'py>, r: &Refusal) -> PyResult<Bou
             d.set_item("end", end.name())?;
             d.set_item("theta3", theta3)?;
             d.set_item("range", range)?;
+        }
+        Refusal::Theta3Leaving {
+            end,
+            theta3,
+            rate,
+            range,
+        } => {
+            d.set_item("end", end.name())?;
+            d.set_item("theta3", theta3)?;
+            d.set_item("rate", rate)?;
+            d.set_item("range", range)?;
+        }
+        Refusal::BoundarySpeed {
+            end,
+            actuator,
+            speed,
+            limit,
+            rates,
+        } => {
+            d.set_item("end", end.name())?;
+            d.set_item("actuator", ACTUATOR_NAMES[*actuator])?;
+            d.set_item("speed", speed)?;
+            d.set_item("limit", limit)?;
+            d.set_item("rates", rates)?;
         }
         Refusal::Euler { end, theta, bound } => {
             d.set_item("end", end.name())?;
