@@ -1989,3 +1989,47 @@ fn boundary_rates_that_leave_the_range_or_break_a_speed_limit_are_refused_at_onc
         "{e}"
     );
 }
+
+/// An acceleration limit holds at the ends too, where the accelerations of a plan often peak:
+/// by second-order one-sided differences of the plan's own rotor speeds at t = 0 and t = T
+/// (independent of the planner's stencils), the hinge stays within its 1 rad/s² and the
+/// report's peak is the largest of them to 1e-4.
+#[test]
+fn an_acceleration_limit_holds_at_the_ends_of_the_fall() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver {
+        duration: 0.8,
+        start: Vector4::new(0.3, 0.2, 0.2, deg(10.0)),
+        end: Vector4::new(0.0, 0.0, 0.0, deg(10.0)),
+        start_rates: Vector3::zeros(),
+        end_rates: Vector3::zeros(),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    let lim = Limits {
+        accel: [None, None, Some(1.0)],
+        ..Limits::default()
+    };
+    let p = planner::plan(&dev, &m, &lim, &PlanOptions::default()).unwrap();
+    let w = |t: f64| p.eval(t).unwrap().rotor_speeds[2];
+    let h = 1e-5;
+    let at_start = ((-3.0 * w(0.0) + 4.0 * w(h) - w(2.0 * h)) / (2.0 * h)).abs();
+    let t = m.duration;
+    let at_end = ((3.0 * w(t) - 4.0 * w(t - h) + w(t - 2.0 * h)) / (2.0 * h)).abs();
+    let interior = (1..4000)
+        .map(|k| {
+            let t = m.duration * k as f64 / 4000.0;
+            ((w(t + h) - w(t - h)) / (2.0 * h)).abs()
+        })
+        .fold(0.0f64, f64::max);
+    let peak = at_start.max(at_end).max(interior);
+    assert!(
+        peak <= 1.0 + 1e-6,
+        "hinge acceleration {peak} (ends {at_start}, {at_end})"
+    );
+    assert!(
+        (p.report.peak_accels[2] - peak).abs() <= 1e-4 * peak,
+        "report {} against {peak}",
+        p.report.peak_accels[2]
+    );
+}

@@ -16,12 +16,24 @@ use crate::trajectory::{
     gauss_legendre, wrap_pi, Boundary, ChannelBasis, Family, Poly, Trajectory, PSI_PANELS,
 };
 
-/// The two times of the central difference of half-width `step` (in τ) at τ, clamped to
-/// [0, 1] (one-sided at the ends).
+/// How much shorter than the central difference's half-width the one-sided difference is
+/// where the central one does not fit in [0, 1].
+const ONE_SIDED_SHRINK: f64 = 1e-2;
+
+/// The two times of the difference that gives the actuators' accelerations at τ: central, of
+/// half-width `step` (in τ), where it fits in [0, 1] (error O(step²)); else one-sided from τ
+/// into the interval with a hundredth of the step, so that its first-order error stays far
+/// below the planner's back-off. (Clamping the central difference to [0, 1] had measured the
+/// mean acceleration over [0, step] at τ = 0: from rest, where the accelerations peak at
+/// the ends, 0.3 % under their value there, past an acceleration limit.)
 pub(super) fn accel_stencil(step: f64, tau: f64) -> (f64, f64) {
-    let a = (tau - step).max(0.0);
-    let b = (tau + step).min(1.0);
-    (a, b)
+    if tau - step >= 0.0 && tau + step <= 1.0 {
+        (tau - step, tau + step)
+    } else if tau + step <= 1.0 {
+        (tau, tau + ONE_SIDED_SHRINK * step)
+    } else {
+        (tau - ONE_SIDED_SHRINK * step, tau)
+    }
 }
 
 /// Basis values of one node: per channel, Hermite part and free functions as
@@ -74,9 +86,9 @@ pub(super) struct Problem {
     /// predecessor's density keeps that density's grid
     /// ([`PlannerSettings::replan_sample_fraction`]).
     pub(super) grid_samples: usize,
-    /// Per sample, the nodes at τ ∓ `settings.accel_step` (clamped to [0, 1]) and the time
-    /// between them: the actuators' accelerations by central differences of their speeds (only
-    /// with acceleration limits).
+    /// Per sample, the two nodes of [`accel_stencil`] and the time between them: the
+    /// actuators' accelerations by differences of their speeds (only with acceleration
+    /// limits).
     pub(super) accel_nodes: Vec<([Node; 2], f64)>,
     pub(super) quad: Vec<Node>,
     pub(super) e_ref: f64,

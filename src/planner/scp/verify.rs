@@ -43,7 +43,7 @@ pub(super) struct Assessed {
     pub(super) d: f64,
     pub(super) cos_theta: f64,
     pub(super) speeds: [f64; 3],
-    /// |accelerations| of the actuators (rad/s², central differences, [`accel_stencil`]).
+    /// |accelerations| of the actuators (rad/s², differences over [`accel_stencil`]).
     pub(super) accels: [f64; 3],
 }
 
@@ -102,8 +102,8 @@ pub(super) fn exact_accels(
     }))
 }
 
-/// |accelerations| (rad/s²) of the three actuators at τ: central differences of the exact
-/// speeds over [`accel_stencil`].
+/// |accelerations| (rad/s²) of the three actuators at τ: differences of the exact speeds
+/// over [`accel_stencil`] (central, one-sided at the ends).
 pub(super) fn actuator_accels(traj: &Trajectory, tau: f64, step: f64) -> Option<[f64; 3]> {
     let (a, b) = accel_stencil(step, tau);
     let t = traj.duration;
