@@ -108,6 +108,17 @@ pub struct ReplanRun {
 }
 
 impl ReplanConfig {
+    /// This configuration with replans at most once per sample of a controller sampled every
+    /// `sample_time` (s): the period raised to it where samples lie further apart (a default
+    /// period of 25 ms under a 30 ms sample time). [`ReplanConfig::validate`] refuses a period
+    /// shorter than the sample time that a user set.
+    pub fn sampled(self, sample_time: f64) -> Self {
+        ReplanConfig {
+            period: self.period.max(sample_time),
+            ..self
+        }
+    }
+
     /// Every field in its domain, for a controller sampled every `sample_time` (s).
     pub fn validate(&self, sample_time: f64) -> Result<()> {
         positive("replan period", self.period)?;

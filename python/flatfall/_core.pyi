@@ -1294,7 +1294,7 @@ def simulate(
     seed: int = 0,
     speed_limits: float | Sequence[float] | None = None,
     hinge_rate_limit: float = 60.0,
-    replan_period: float = 0.025,
+    replan_period: float | None = None,
     replan_min_remaining: float = 0.1,
     replan_stop_fraction: float = 0.15,
     replan_theta3_margin: float | None = None,
@@ -1322,6 +1322,7 @@ def simulate(
 
     ``"pd"``: the paper's flat-output PD (eq. 17-18). ``"replan"``: PD on θ and φ, the
     plan's hinge rate, and replanning from the measured state every ``replan_period`` s
+    (default 25 ms, or every sample where ``dt`` is longer)
     while at least max(``replan_min_remaining``, ``replan_stop_fraction`` · t_f) is left,
     keeping θ3 ``replan_theta3_margin`` (rad, default 0.5°) inside its range.
     Returns a :class:`Simulation`: numpy arrays ``t``, ``posture`` (N, 4), ``rotor_speeds``,

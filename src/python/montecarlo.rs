@@ -19,6 +19,7 @@ use super::device::PyDevice;
 use super::errors::{core_error, parameter_error};
 use super::interrupt;
 use super::plan::{plan_error, PyPlan};
+use crate::adaptive::AdaptiveConfig;
 use crate::budget::MemoryBudget;
 use crate::controller::ControllerConfig;
 use crate::montecarlo::{
@@ -163,7 +164,11 @@ pub(crate) fn runs<'py>(
             sample_time: dt,
             ..ControllerConfig::default()
         },
-        replan: ReplanConfig::default(),
+        replan: ReplanConfig::default().sampled(dt),
+        adaptive: AdaptiveConfig {
+            replan: AdaptiveConfig::default().replan.sampled(dt),
+            ..AdaptiveConfig::default()
+        },
         substeps,
         ..MonteCarlo::new(device.inner, plan.inner.clone(), kind)
     };

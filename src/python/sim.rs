@@ -77,7 +77,7 @@ struct SimArgs<'a, 'py> {
     seed: IntArg,
     speed_limits: Option<&'a Bound<'py, PyAny>>,
     hinge_rate_limit: f64,
-    replan_period: f64,
+    replan_period: Option<f64>,
     replan_min_remaining: f64,
     replan_stop_fraction: f64,
     replan_theta3_margin: Option<f64>,
@@ -190,7 +190,9 @@ impl SimSetup {
             hinge_feedforward: replanning,
         };
         let replan = ReplanConfig {
-            period: a.replan_period,
+            period: a
+                .replan_period
+                .unwrap_or_else(|| ReplanConfig::default().sampled(dt).period),
             min_remaining: a.replan_min_remaining,
             stop_fraction: a.replan_stop_fraction,
             theta3_margin: match a.replan_theta3_margin {
@@ -237,7 +239,9 @@ impl SimSetup {
                 let adaptive = AdaptiveConfig {
                     replan: ReplanConfig {
                         theta3_margin: self.replan.theta3_margin,
-                        ..AdaptiveConfig::default().replan
+                        ..AdaptiveConfig::default()
+                            .replan
+                            .sampled(self.config.sample_time)
                     },
                     ..AdaptiveConfig::default()
                 };
@@ -396,10 +400,11 @@ fn simulation_result(
 ///
 /// `controller="pd"` is the paper's flat-output PD (eq. 17-18, gains `kp`, `kv`) tracking the
 /// plan; `"replan"` tracks with PD on theta and phi, the plan's own hinge rate, and replans
-/// from the measured state every `replan_period` s while at least
+/// from the measured state every `replan_period` s (default 25 ms, or every sample where
+/// `dt` is longer) while at least
 /// max(`replan_min_remaining`, `replan_stop_fraction` * t_f) is left, keeping theta3
 /// `replan_theta3_margin` (rad, default 0.5 deg) inside its range. `"adaptive"` replans
-/// too (every 25 ms while 5 % of t_f, at least 50 ms, is left; a replan that needs more than
+/// too (every 25 ms or every sample, while 5 % of t_f, at least 50 ms, is left; a replan that needs more than
 /// 1.5 times the speeds the current plan still needs is not flown), with the kinematics
 /// K = A^-1 B identified in flight from the gyro and the encoders, the actuator lag
 /// identified and led, theta3 fed back, and only the sensors' measurements: a gyro with
@@ -425,9 +430,9 @@ fn simulation_result(
 /// (`result`); with `partial=True` it returns those records with a `FlatfallWarning`
 /// (`summary.stopped` holds the time and the cause). Ctrl-C is checked every 50 ms.
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=None, partial=false))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=None, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=None, partial=false))]
 #[pyo3(
-    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=0.025, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude=\"direct\", release_error=None, partial=False)"
+    text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=None, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude=\"direct\", release_error=None, partial=False)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn simulate<'py>(
@@ -447,7 +452,7 @@ pub(crate) fn simulate<'py>(
     seed: IntArg,
     speed_limits: Option<&Bound<'py, PyAny>>,
     hinge_rate_limit: f64,
-    replan_period: f64,
+    replan_period: Option<f64>,
     replan_min_remaining: f64,
     replan_stop_fraction: f64,
     replan_theta3_margin: Option<f64>,

@@ -45,6 +45,18 @@ def test_a_fall_the_sample_time_does_not_divide_lands_at_its_end(controller):
     assert max(abs(x) for x in run.summary.final_error) < math.radians(0.1)
 
 
+def test_a_sample_time_longer_than_the_default_replan_period_replans_every_sample(plan):
+    # 30 ms samples: the default 25 ms period becomes one replan per sample (it was refused
+    # as "replan period = 0.025", a value the caller never gave).
+    for controller in ("replan", "adaptive"):
+        run = flatfall.simulate(DEV, plan, controller=controller, dt=0.03)
+        assert run.t[-1] == plan.duration and run.summary.replans > 0
+    mc = flatfall.monte_carlo(DEV, plan, n=2, controller="replan", dt=0.03)
+    assert not mc.stopped.any()
+    with pytest.raises(flatfall.ParameterError, match=r"replan period = 0\.01: must be at least"):
+        flatfall.simulate(DEV, plan, controller="replan", dt=0.03, replan_period=0.01)
+
+
 def test_zero_error_pd_follows_theta_and_phi(plan):
     s = flatfall.simulate(DEV, plan).summary
     err = np.degrees(np.abs(s.final_error))
