@@ -194,18 +194,41 @@ def _plan(sc: Scenario) -> _core.Plan:
     return plan
 
 
-def _check_text(sc: Scenario) -> str:
+def _precheck(sc: Scenario) -> _core.CheckResult:
+    """The pre-check of the scenario's maneuver with its own [planner] regularity and family,
+    as its plan is made."""
     opts = {k: v for k, v in sc.planner.items() if k in ("regularity", "family")}
-    pre = _core.check(sc.device, sc.maneuver, sc.limits, **opts)
+    return _core.check(sc.device, sc.maneuver, sc.limits, **opts)
+
+
+def _f13_text(pre: _core.CheckResult) -> str:
+    return (
+        f"f13_dot = {pre.f13_dot[0]:.4e} and {pre.f13_dot[1]:.4e} 1/s share the sign of the "
+        f"change of f13 ({pre.f13_change:.4e})"
+    )
+
+
+def _pd_cannot_fly(pre: _core.CheckResult) -> str | None:
+    """Why the paper's PD cannot fly the plan the pre-check foresees, None where it can.
+    check gives no reason when the ends would allow a flat-inverse plan: then it is the
+    scenario's [planner] regularity = "d_sign" that keeps only D away from 0."""
     if pre.regularity == "flat_inverse":
-        flat = (
-            f"f13_dot = {pre.f13_dot[0]:.4e} and {pre.f13_dot[1]:.4e} 1/s share the sign "
-            f"of the change of f13 ({pre.f13_change:.4e}), so the paper's PD can fly the plan"
-        )
+        return None
+    return pre.flat_inverse or (
+        '[planner] regularity = "d_sign" keeps only D away from 0, not f13_dot (which the '
+        f"paper's PD divides by), although the ends would allow it ({_f13_text(pre)}); leave "
+        'regularity out or set it to "flat_inverse" to fly the plan with the paper\'s PD'
+    )
+
+
+def _check_text(sc: Scenario, pre: _core.CheckResult) -> str:
+    why = _pd_cannot_fly(pre)
+    if why is None:
+        flat = f"{_f13_text(pre)}, so the paper's PD can fly the plan"
     else:
         flat = (
             "the plan keeps D of one sign (regularity d_sign) and is flown by the replanning "
-            f"controller; the paper's PD cannot fly it: {pre.flat_inverse}"
+            f"controller; the paper's PD cannot fly it: {why}"
         )
     return (
         f"{sc.name}: the pre-check passes. D/|A n| = {pre.d[0]:.4f} at the start and "
@@ -230,20 +253,22 @@ def _singular_map_anyway(sc: Scenario, out: Path | None) -> None:
     _console.note(f"wrote {out / name} (the singular sets and both ends of the maneuver)")
 
 
-def _checked(sc: Scenario, out: Path | None) -> str:
-    """The pre-check's text; on failure, the singular-set map is written to ``out`` before
-    the error propagates."""
+def _checked(sc: Scenario, out: Path | None) -> _core.CheckResult:
+    """The pre-check (:func:`_precheck`), its text printed; on failure, the singular-set map
+    is written to ``out`` before the error propagates."""
     try:
-        return _check_text(sc)
+        pre = _precheck(sc)
     except _core.InfeasibleError:
         _singular_map_anyway(sc, out)
         raise
+    print(_check_text(sc, pre))
+    return pre
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out) if args.out else None
-    print(_checked(sc, out))
+    _checked(sc, out)
     if out is not None:
         _singular_map_anyway(sc, out)
     return EXIT_OK
@@ -388,7 +413,10 @@ def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> _core.Simulation:
 
 
 def _run_report(
-    sc: Scenario, plan: _core.Plan, runs: dict[str, _core.Simulation]
+    sc: Scenario,
+    pre: _core.CheckResult,
+    plan: _core.Plan,
+    runs: dict[str, _core.Simulation],
 ) -> dict[str, Any]:
     """report.json: every key with its unit (see flatfall.outputs)."""
     m = sc.maneuver
@@ -410,7 +438,7 @@ def _run_report(
             "rotor_speed_rad_s": sc.limits.rotor_speed,
             "hinge_speed_rad_s": sc.limits.hinge_speed,
         },
-        "check": check_json(_core.check(sc.device, sc.maneuver, sc.limits)),
+        "check": {**check_json(pre), "flat_inverse": _pd_cannot_fly(pre)},
         "plan": plan_json(plan.report),
         "simulations": {name: summary_json(r.summary) for name, r in runs.items()},
     }
@@ -461,7 +489,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(_checked(sc, out))
+    pre = _checked(sc, out)
     plan = _plan(sc)
     rep = plan.report
     n = round(plan.duration / 1e-3) + 1
@@ -484,7 +512,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for name, r in runs.items():
         rows.append((name, np.column_stack([r.t, r.posture, r.rotor_speeds])))
     write_csv(out / "trajectory.csv", rows)
-    report = _run_report(sc, plan, runs)
+    report = _run_report(sc, pre, plan, runs)
     report["notes"] = _speed_notes(sc, rep, runs) + _range_notes(sc, runs)
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     figures: list[str] = []

@@ -253,3 +253,35 @@ def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_pa
         flatfall.plan(sc.device, short, sc.limits)
     assert e.value.condition == "speed_limit"
     assert e.value.min_duration == pytest.approx(shortest, rel=1e-3)
+
+
+def _d_sign_demo(tmp_path):
+    """The demo maneuver (whose ends allow a flat-inverse plan) with [planner] regularity =
+    "d_sign" chosen."""
+    text = (SCEN / "paper_reversed.toml").read_text()
+    assert "[planner]\n" in text and "regularity" not in text
+    path = tmp_path / "d_sign.toml"
+    path.write_text(text.replace("[planner]\n", '[planner]\nregularity = "d_sign"\n'))
+    return path
+
+
+def test_check_says_why_the_pd_cannot_fly_a_chosen_d_sign_plan(tmp_path, capsys):
+    from flatfall import cli
+
+    assert cli.main(["-q", "check", str(_d_sign_demo(tmp_path))]) == cli.EXIT_OK
+    out = capsys.readouterr().out
+    why = out.split("the paper's PD cannot fly it: ")[1]
+    assert not why.startswith("None")
+    assert '[planner] regularity = "d_sign" keeps only D away from 0' in why
+    assert "1.4180e-06 and 2.6625e-05 1/s" in why and '"flat_inverse"' in why
+
+
+def test_run_report_checks_with_the_scenarios_regularity(tmp_path, capsys):
+    from flatfall import cli
+
+    out = tmp_path / "out"
+    assert cli.main(["-q", "run", str(_d_sign_demo(tmp_path)), "--out", str(out)]) == cli.EXIT_OK
+    report = json.loads((out / "report.json").read_text())
+    assert report["check"]["regularity"] == report["plan"]["regularity"] == "d_sign"
+    assert 'regularity = "d_sign"' in report["check"]["flat_inverse"]
+    assert set(report["simulations"]) == {"replan"}
