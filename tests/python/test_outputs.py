@@ -239,6 +239,8 @@ def test_quiet_prints_no_notes(tmp_path):
 
 
 def test_progress_bar_counts_and_stays_quiet_when_asked(capsys, monkeypatch):
+    # A console of its own: a cli.main(["-q", ...]) of an earlier test leaves a quiet one.
+    monkeypatch.setattr(cli, "_console", cli.Console())
     times = iter([0.0, 2.0, 4.0, 6.0])
     monkeypatch.setattr(cli.time, "perf_counter", lambda: next(times))
     bar = cli.ProgressBar("work")
