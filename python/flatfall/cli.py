@@ -381,13 +381,17 @@ def _table(rows: list[tuple[str, ...]]) -> str:
     return "\n".join(lines)
 
 
-def _pd_refusal(sc: Scenario, plan: _core.Plan) -> str:
-    """Why the paper's PD cannot fly `plan` (the simulator's own typed refusal)."""
+def _pd_refusal(sc: Scenario, plan: _core.Plan) -> _core.InfeasibleError | None:
+    """The simulator's own typed refusal of the paper's PD on `plan` (it divides by
+    lambda3 = -f13_dot, which a plan of regularity d_sign lets reach 0), None where the PD
+    can fly it."""
+    if plan.report.regularity == "flat_inverse":
+        return None
     try:
         _core.simulate(sc.device, plan, controller="pd")
     except _core.InfeasibleError as e:
-        return str(e)
-    return "the plan keeps D of one sign only"
+        return e
+    return None
 
 
 def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> _core.Simulation:
@@ -496,10 +500,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     t = np.linspace(0.0, plan.duration, n)
     s = plan.sample(t)
     runs = {}
+    refusal = _pd_refusal(sc, plan) if any(r.controller == "pd" for r in sc.simulations) else None
     for spec in sc.simulations:
-        if spec.controller == "pd" and rep.regularity != "flat_inverse":
-            # The paper's PD divides by lambda3 = -f13_dot, which this plan lets reach 0.
-            _console.note(f"note: pd not run: {_pd_refusal(sc, plan)}")
+        if spec.controller == "pd" and refusal is not None:
+            _console.note(f"note: pd not run: {refusal}")
             continue
         runs[spec.controller] = _simulate(sc, plan, spec)
     # trajectory.csv: the plan, then each run, sampled at their own times.
@@ -652,8 +656,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "both": ["pd", "replan"],
         "all": ["pd", "replan", "adaptive"],
     }.get(args.controller, [args.controller])
-    # Every controller's results are kept to the end: refuse what would not fit, up front.
-    _core._monte_carlo_check_size(args.n * len(controllers))
     spec = sc.montecarlo or MonteCarloSpec(dict(DEFAULT_DISPERSIONS))
     if args.dispersions is not None:
         if args.dispersions not in PRESETS:
@@ -664,6 +666,17 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
     out.mkdir(parents=True, exist_ok=True)
     plan = _plan(sc)
+    not_run: dict[str, str] = {}
+    refusal = _pd_refusal(sc, plan) if "pd" in controllers else None
+    if refusal is not None:
+        if controllers == ["pd"]:
+            raise refusal
+        # As run does: the other controllers fly the plan, the PD is left out and says why.
+        not_run["pd"] = str(refusal)
+        _console.note(f"note: pd not run: {refusal}")
+        controllers.remove("pd")
+    # Every controller's results are kept to the end: refuse what would not fit, up front.
+    _core._monte_carlo_check_size(args.n * len(controllers))
     results: dict[str, MonteCarloResult] = {}
     seconds: dict[str, float] = {}
     for c in controllers:
@@ -735,6 +748,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "controllers": {
             c: _mc_json(results[c], seconds[c], plan.limits.theta3) for c in controllers
         },
+        "not_run": not_run,
     }
     (out / "montecarlo.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     written = [str(out / "montecarlo.json")]
@@ -927,8 +941,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Run the plan in closed loop N times per controller with the dispersions of the "
         "scenario's [montecarlo] table (or the defaults), print the success rate and the "
         "landing-error statistics per angle, and write montecarlo.json (with the worst "
-        "cases) and montecarlo_hist.png. A progress bar shows on stderr after a second; "
-        "Ctrl-C stops the runs at once.",
+        "cases) and montecarlo_hist.png. On a plan the paper's PD cannot fly (regularity "
+        "d_sign), the PD is left out with a note saying why (kept under not_run in "
+        "montecarlo.json) and the other controllers run; with pd alone it exits 2. A "
+        "progress bar shows on stderr after a second; Ctrl-C stops the runs at once.",
         "example: flatfall montecarlo scenarios/paper_reversed.toml -n 1000 --seed 7",
     ),
     "atlas": (

@@ -285,3 +285,41 @@ def test_run_report_checks_with_the_scenarios_regularity(tmp_path, capsys):
     assert report["check"]["regularity"] == report["plan"]["regularity"] == "d_sign"
     assert 'regularity = "d_sign"' in report["check"]["flat_inverse"]
     assert set(report["simulations"]) == {"replan"}
+
+
+@pytest.mark.parametrize("controller", ["both", "all"])
+def test_montecarlo_leaves_out_the_pd_on_a_rest_plan_and_runs_the_others(
+    tmp_path, capsys, controller
+):
+    from flatfall import cli
+
+    out = tmp_path / "mc"
+    args = ["montecarlo", str(SCEN / "drop_from_rest.toml"), "-n", "2", "--out", str(out)]
+    assert cli.main([*args, "--controller", controller]) == cli.EXIT_OK
+    captured = capsys.readouterr()
+    assert "note: pd not run: the paper's PD cannot fly this plan" in captured.err
+    report = json.loads((out / "montecarlo.json").read_text())
+    others = ["replan"] if controller == "both" else ["replan", "adaptive"]
+    assert list(report["controllers"]) == others
+    assert all(report["controllers"][c]["runs"] == 2 for c in others)
+    assert list(report["not_run"]) == ["pd"] and "lambda3 = -f13_dot" in report["not_run"]["pd"]
+    assert captured.out.splitlines()[1].split() == others
+
+
+def test_montecarlo_of_the_pd_alone_on_a_rest_plan_exits_2_saying_why(tmp_path, capsys):
+    from flatfall import cli
+
+    args = ["-q", "montecarlo", str(SCEN / "drop_from_rest.toml"), "-n", "2", "--controller"]
+    assert cli.main([*args, "pd", "--out", str(tmp_path)]) == cli.EXIT_INFEASIBLE
+    assert "infeasible (lambda3): the paper's PD cannot fly this plan" in capsys.readouterr().err
+    assert not (tmp_path / "montecarlo.json").exists()
+
+
+def test_montecarlo_runs_every_controller_that_can_fly_the_plan(tmp_path, capsys):
+    from flatfall import cli
+
+    out = tmp_path / "mc"
+    args = ["-q", "montecarlo", str(SCEN / "paper_reversed.toml"), "-n", "2", "--out", str(out)]
+    assert cli.main(args) == cli.EXIT_OK
+    report = json.loads((out / "montecarlo.json").read_text())
+    assert list(report["controllers"]) == ["pd", "replan"] and report["not_run"] == {}
