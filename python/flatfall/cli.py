@@ -39,7 +39,7 @@ import textwrap
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -776,22 +776,90 @@ def _survey(planner: dict[str, Any], survey: bool) -> dict[str, Any]:
     return {**planner, "settings": PlannerSettings.survey()}
 
 
+SCHEDULER_TIMEOUT_S = 30.0
+"""How long atlas --scheduler waits for the scheduler to answer (dask's default connect
+timeout)."""
+
+
+def _check_scheduler_address(text: str, schemes: Collection[str]) -> None:
+    """--scheduler: a dask scheduler's address, tcp://host:port (or another of dask's
+    ``schemes`` with host:port, or inproc:// for a scheduler of this process; a bare
+    host:port is tcp, as dask takes it); ParameterError naming the address and the expected
+    form otherwise."""
+    scheme, sep, location = text.partition("://")
+    if not sep:
+        scheme, location = "tcp", text
+    if scheme == "inproc" and scheme in schemes:
+        return
+    host, colon, port = location.rpartition(":")
+    if scheme not in schemes:
+        why = f"the protocol {scheme!r} is not one of dask's ({', '.join(sorted(schemes))})"
+    elif not colon or not port:
+        why = "it has no port"
+    elif not host:
+        why = "it has no host"
+    elif not port.isdigit() or not 1 <= int(port) <= 65535:
+        why = f"the port {port!r} is not a number in 1..65535"
+    else:
+        return
+    raise ParameterError(
+        f"--scheduler must be a dask scheduler's address, tcp://host:port (the address "
+        f"'dask scheduler' prints), got {text!r}: {why}"
+    )
+
+
+def _dask_client(address: str) -> Any:
+    """A dask.distributed Client of the scheduler at ``address`` (checked first);
+    ConnectionError naming it when no scheduler answers within SCHEDULER_TIMEOUT_S. The
+    Client is made on a thread of its own: dask's connect timeout does not cover a server
+    that accepts the connection and never answers, and a thread still waiting on one is left
+    behind (a daemon)."""
+    try:
+        from distributed import Client
+        from distributed.comm.registry import backends
+    except ImportError as e:
+        raise ParameterError(
+            f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
+        ) from e
+    _check_scheduler_address(address, backends)
+    made: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+        except Exception as e:  # whatever dask raised, given back to the caller below
+            made["error"] = e
+
+    th = threading.Thread(target=connect, daemon=True)
+    th.start()
+    th.join(SCHEDULER_TIMEOUT_S)
+    fix = "start one ('dask scheduler' prints its address) or check the host and port"
+    if th.is_alive():
+        raise ConnectionError(
+            f"--scheduler {address}: no dask scheduler answered within "
+            f"{SCHEDULER_TIMEOUT_S:g} s; {fix}"
+        )
+    e = made.get("error")
+    if isinstance(e, OSError):
+        raise ConnectionError(
+            f"--scheduler {address}: no dask scheduler answered ({e}); {fix}"
+        ) from e
+    if e is not None:
+        raise ConnectionError(
+            f"--scheduler {address}: what answered there is not a dask scheduler "
+            f"({type(e).__name__}: {e}); {fix}"
+        ) from e
+    return made["client"]
+
+
 def cmd_atlas(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
+    client = None if args.scheduler is None else _dask_client(args.scheduler)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    client = None
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError as e:
-            raise ParameterError(
-                f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
-            ) from e
-        client = Client(args.scheduler)
     bar = ProgressBar("atlas")
     start = time.perf_counter()
     try:
+        out.mkdir(parents=True, exist_ok=True)
         result = atlas_result(
             sc.device,
             sc.maneuver,
@@ -1091,7 +1159,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
+        help="a dask.distributed scheduler (tcp://host:port) to run the cells on; one that "
+        f"does not answer within {SCHEDULER_TIMEOUT_S:g} s is an error",
     )
     p = parsers["size-rotors"]
     for name in ("atlas", "size-rotors"):

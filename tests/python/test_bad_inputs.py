@@ -8,9 +8,13 @@ pre-check, Plan.sample, simulate (arguments and diverging runs), scenario files 
 
 import functools
 import math
+import pathlib
 import re
+import socket
 import subprocess
 import sys
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -853,3 +857,70 @@ def test_cli_process_prints_no_traceback(tmp_path):
     )
     assert out.returncode == 1
     assert "Traceback" not in out.stderr and "not a UTF-8 text file" in out.stderr
+
+
+SCEN = pathlib.Path(__file__).resolve().parents[2] / "scenarios"
+ATLAS_ARGS = ["-q", "atlas", str(SCEN / "paper_reversed.toml"), "--grid", "theta=0"]
+
+
+@pytest.mark.parametrize(
+    "address, why",
+    [
+        ("nonsense", "it has no port"),
+        ("tcp://localhost", "it has no port"),
+        ("tcp://:8786", "it has no host"),
+        ("tcp://localhost:http", "the port 'http' is not a number in 1..65535"),
+        ("localhost:99999", "the port '99999' is not a number in 1..65535"),
+        ("udp://localhost:8786", "the protocol 'udp' is not one of dask's (inproc, tcp, tls"),
+    ],
+)
+def test_cli_atlas_refuses_a_malformed_scheduler_address(tmp_path, capsys, address, why):
+    pytest.importorskip("distributed")
+    out = tmp_path / "atlas"
+    assert cli.main([*ATLAS_ARGS, "--out", str(out), "--scheduler", address]) == cli.EXIT_BAD_INPUT
+    err = " ".join(capsys.readouterr().err.split())
+    assert err.startswith("error: --scheduler must be a dask scheduler's address, tcp://host:port")
+    assert f"got {address!r}: {why}" in err and not out.exists()
+
+
+def _http_server():
+    """A local server that answers every connection as a web server would, not as dask."""
+    srv = socket.create_server(("127.0.0.1", 0))
+
+    def serve():
+        while True:
+            try:
+                conn, _ = srv.accept()
+            except OSError:  # the test closed the server
+                return
+            with conn:
+                conn.recv(1024)
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\ncontent-length: 0\r\n\r\n")
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv
+
+
+@pytest.mark.parametrize("server", ["none", "silent", "http"])
+def test_cli_atlas_says_when_no_scheduler_answers_within_the_timeout(
+    tmp_path, capsys, monkeypatch, server
+):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(cli, "SCHEDULER_TIMEOUT_S", 2.0)
+    if server == "http":
+        srv = _http_server()
+    else:
+        srv = socket.create_server(("127.0.0.1", 0))  # listens, and accepts nothing
+    port = srv.getsockname()[1]
+    if server == "none":
+        srv.close()  # nothing listens on the port
+    address = f"tcp://127.0.0.1:{port}"
+    start = time.perf_counter()
+    code = cli.main([*ATLAS_ARGS, "--out", str(tmp_path), "--scheduler", address])
+    assert time.perf_counter() - start < 10
+    srv.close()
+    err = " ".join(capsys.readouterr().err.split())
+    assert code == cli.EXIT_BAD_INPUT, err
+    assert err.startswith(f"error: --scheduler {address}: ")
+    expect = "is not a dask scheduler" if server == "http" else "no dask scheduler answered"
+    assert expect in err and "'dask scheduler' prints its address" in err
