@@ -283,9 +283,20 @@ def _body(r: _Reader, data: dict, slot: str):
         raise r.error(key, str(e)) from e
 
 
+# Each limit of an actuator table: its key, the Device.with_actuators argument, the unit as
+# written in the file, what it limits, and the factor to the argument's unit.
+_ACTUATOR_LIMITS = (
+    ("max_speed_rad_s", "max_speed", "rad/s", "speed", 1.0),
+    ("max_speed_rpm", "max_speed", "rpm", "speed", 2.0 * math.pi / 60.0),
+    ("max_torque_n_m", "max_torque", "N m", "torque", 1.0),
+    ("max_accel_rad_s2", "max_accel", "rad/s^2", "acceleration", 1.0),
+)
+
+
 def _actuators(r: _Reader, t: dict) -> dict[str, Any]:
     """The ``[device.actuators.rotor1|rotor2|hinge]`` tables as ``Device.with_actuators``
-    keyword arguments (rad/s, N m, rad/s²; None where a limit is left out)."""
+    keyword arguments (rad/s, N m, rad/s²; None where a limit is left out). A limit that is
+    not a positive number is refused here, with its key, line and value as written."""
     a = r.table(t, "device.actuators", set(_ACTUATOR_SLOTS))
     limits: dict[str, list[float | None]] = {
         "max_speed": [None] * 3,
@@ -299,17 +310,24 @@ def _actuators(r: _Reader, t: dict) -> dict[str, Any]:
         m = r.table(a, key, _ACTUATOR)
         if "max_speed_rad_s" in m and "max_speed_rpm" in m:
             raise r.error(key, "give max_speed_rad_s or max_speed_rpm, not both")
-        if "max_speed_rad_s" in m:
-            limits["max_speed"][i] = r.number(m, "max_speed_rad_s", f"{key}.max_speed_rad_s")
-        if "max_speed_rpm" in m:
-            rpm = r.number(m, "max_speed_rpm", f"{key}.max_speed_rpm")
-            limits["max_speed"][i] = rpm * 2.0 * math.pi / 60.0
-        if "max_torque_n_m" in m:
-            limits["max_torque"][i] = r.number(m, "max_torque_n_m", f"{key}.max_torque_n_m")
-        if "max_accel_rad_s2" in m:
-            limits["max_accel"][i] = r.number(m, "max_accel_rad_s2", f"{key}.max_accel_rad_s2")
+        for leaf, arg, unit, what, factor in _ACTUATOR_LIMITS:
+            if leaf not in m:
+                continue
+            value = r.number(m, leaf, f"{key}.{leaf}")
+            if not value > 0.0:
+                raise r.error(
+                    f"{key}.{leaf}",
+                    f"{leaf} = {m[leaf]} {unit} must be positive (the largest |{what}| the "
+                    f"motor allows): give the motor's rated {what}, or leave {leaf} out for no "
+                    "limit",
+                )
+            limits[arg][i] = value * factor
         if "motor" in m and not isinstance(m["motor"], str):
-            raise r.error(f"{key}.motor", f"must be a string naming the motor, got {m['motor']!r}")
+            raise r.error(
+                f"{key}.motor",
+                f"must be a string naming the motor, got {m['motor']!r}: put the name in "
+                'quotes, as in motor = "maxon EC 45 flat"',
+            )
     return {k: tuple(v) for k, v in limits.items()}
 
 

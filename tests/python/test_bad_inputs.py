@@ -694,6 +694,19 @@ def body_line(text: str, table: str, key: str) -> int:
 
 
 BODY_TEXT = with_bodies(BASE)
+
+
+def actuator(slot: str, body: str) -> str:
+    """BASE with the table [device.actuators.SLOT] holding `body`."""
+    return sub("[maneuver]", f"[device.actuators.{slot}]\n{body}\n\n[maneuver]")
+
+
+def actuator_case(name: str, slot: str, leaf: str, value: str, pattern: str) -> tuple:
+    text = actuator(slot, f"{leaf} = {value}")
+    key = f"device.actuators.{slot}"
+    return (name, text, f"{key}.{leaf}", body_line(text, key, leaf), pattern)
+
+
 BOX_WITH_RADIUS = sub(
     "size_m = [0.32, 0.22, 0.012]", "size_m = [0.32, 0.22, 0.012]\nradius_m = 0.1", BODY_TEXT
 )
@@ -744,6 +757,13 @@ SCENARIOS = [
     ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
     ("unknown key in [montecarlo]", BASE + "[montecarlo]\nmass_kg = 0.1\n", "montecarlo.mass_kg", BASE.count("\n") + 2, r"unknown key; allowed:"),
     ("negative sigma in [montecarlo]", BASE + "[montecarlo]\nmass_rel = -0.1\n", "montecarlo.mass_rel", BASE.count("\n") + 2, r"must be >= 0, got -0\.1"),
+    actuator_case("a negative rpm limit", "rotor1", "max_speed_rpm", "-5", r"max_speed_rpm = -5 rpm must be positive \(the largest \|speed\| the motor allows\): give the motor's rated speed, or leave max_speed_rpm out for no limit$"),
+    actuator_case("a zero speed limit", "rotor2", "max_speed_rad_s", "0", r"max_speed_rad_s = 0 rad/s must be positive \(the largest \|speed\|.*leave max_speed_rad_s out for no limit$"),
+    actuator_case("a negative torque limit", "hinge", "max_torque_n_m", "-0.5", r"max_torque_n_m = -0\.5 N m must be positive \(the largest \|torque\| the motor allows\): give the motor's rated torque"),
+    actuator_case("a negative acceleration limit", "rotor1", "max_accel_rad_s2", "-1000", r"max_accel_rad_s2 = -1000 rad/s\^2 must be positive \(the largest \|acceleration\|"),
+    actuator_case("a string speed limit", "rotor2", "max_speed_rpm", '"fast"', r"must be a number, got 'fast'"),
+    actuator_case("a motor that is a number", "hinge", "motor", "5", r"must be a string naming the motor, got 5: put the name in quotes"),
+    ("both speed keys of an actuator", actuator("rotor1", "max_speed_rpm = 100\nmax_speed_rad_s = 10"), "device.actuators.rotor1", line(actuator("rotor1", ""), "[device.actuators.rotor1]"), r"give max_speed_rad_s or max_speed_rpm, not both"),
     ("lag range reversed in [montecarlo]", BASE + "[montecarlo]\nlag_s = [0.01, 0.001]\n", "montecarlo.lag_s", BASE.count("\n") + 2, r"lag_s: the range needs lo <= hi, got lo = 0\.01 > hi = 0\.001"),
 ]  # fmt: skip
 
