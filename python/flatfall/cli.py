@@ -58,6 +58,7 @@ from flatfall.montecarlo import (
     monte_carlo,
 )
 from flatfall.outputs import (
+    REPORT_UNITS,
     check_json,
     deg,
     jsonable,
@@ -425,8 +426,7 @@ def _run_report(
     """report.json: every key with its unit (see flatfall.outputs)."""
     m = sc.maneuver
     return {
-        "units": "angles in deg, speeds and rates in rad/s (rotor speeds also in rpm), "
-        "times in s; each key names its unit, keys without one are counts or ratios",
+        "units": REPORT_UNITS,
         "scenario": sc.name,
         "source": sc.source,
         "maneuver": {

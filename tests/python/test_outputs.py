@@ -2,8 +2,10 @@
 files carry their units, the speed notes, and the command line's help, version and exit
 codes."""
 
+import json
 import math
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -170,6 +172,83 @@ def test_degrees_in_files_are_rounded_for_reading_only(laptop):
     assert plan["peak_speeds_rad_s"] == (10.0, 0, 0)
     assert plan["peak_speeds_rpm"] == [rpm(10.0), 0.0, 0.0]
     assert "theta3_range" not in plan and plan["status"] == real.status
+
+
+# Keys of report.json without a unit suffix: names, flags, counts and dimensionless figures
+# (outputs.REPORT_UNITS lists the dimensionless ones).
+UNITLESS = {
+    *("units", "scenario", "source", "notes", "maneuver", "limits", "check", "plan"),
+    *("simulations", "pd", "replan", "adaptive", "regularity", "flat_inverse", "status"),
+    *("family", "degree", "windings", "iterations", "qp_solves", "qp_iterations", "objective"),
+    *("samples", "verified_points", "psi_turns", "controller", "theta3_within_limits"),
+    *("lambda3_events", "replans", "replan_failures", "replan_rejections", "stopped", "reason"),
+    *("d_over_abs_an", "f13_change", "cos_theta", "min_abs_cos_theta", "identified_k", "true_k"),
+}
+DIMENSIONLESS_SUFFIXES = ("_rel", "_rel_std", "_d_over_abs_an")
+
+
+def unitless_keys(x, path=""):
+    """The keys of a JSON document that name no unit."""
+    if isinstance(x, list):
+        return [k for v in x for k in unitless_keys(v, path)]
+    if not isinstance(x, dict):
+        return []
+    bad = []
+    for k, v in x.items():
+        named = k.endswith((*outputs.UNIT_SUFFIXES, *DIMENSIONLESS_SUFFIXES))
+        if not (named or k in UNITLESS):
+            bad.append(path + k)
+        bad += unitless_keys(v, f"{path}{k}.")
+    return bad
+
+
+@pytest.mark.parametrize(
+    "name, regularity", [("paper_reversed", "flat_inverse"), ("drop_from_rest", "d_sign")]
+)
+def test_report_json_names_every_unit_and_agrees_with_the_objects(tmp_path, name, regularity):
+    path = SCEN / f"{name}.toml"
+    assert cli.main(["-q", "run", str(path), "--out", str(tmp_path)]) == cli.EXIT_OK
+    text = (tmp_path / "report.json").read_text()
+    report = json.loads(text)
+    assert unitless_keys(report) == []
+    assert report["units"] == outputs.REPORT_UNITS and "_rad_s2 (accelerations)" in text
+    assert not re.search(r"-0\.0[,\]\s]", text), "a zero written as -0.0"
+    sc = load(path)
+    plan = flatfall.plan(sc.device, sc.maneuver, sc.limits, **sc.planner)
+    rep, got = plan.report, report["plan"]
+    assert rep.regularity == got["regularity"] == regularity
+    assert got["peak_accels_rad_s2"] == list(rep.peak_accels)
+    assert got["margin_accel_rad_s2"] == ["inf"] * 3 and list(rep.margin_accel) == [math.inf] * 3
+    margin = {"flat_inverse": "margin_f13_dot_1_s", "d_sign": "margin_d_over_abs_an"}
+    assert got[margin[regularity]] == rep.margin_flat and "margin_flat" not in got
+    assert got["min_abs_d_over_abs_an"] == rep.min_abs_d
+    for spec in sc.simulations:
+        if spec.controller == "pd" and regularity == "d_sign":
+            continue
+        kw = {"dt": spec.dt, "initial_error": spec.initial_error, "partial": True}
+        s = flatfall.simulate(sc.device, plan, controller=spec.controller, **kw).summary
+        run_json = report["simulations"][spec.controller]
+        assert run_json["final_flat_error_deg"] == outputs.deg(s.final_flat_error)
+        assert run_json["time_saturated_s"] == s.time_saturated
+        assert run_json["peak_momentum_rel"] == s.peak_momentum
+        assert [e["t_s"] for e in run_json["replan_rejections"]] == [
+            t for t, _ in s.replan_rejections
+        ]
+        found = s.identification
+        if found is not None:
+            assert run_json["trusted_at_s"] == found.trusted_at
+            assert run_json["time_constants_s"] == list(found.time_constants)
+            assert run_json["k_error_rel"] == found.k_error
+            assert run_json["gyro_bias_std_rad_s"] == found.gyro_bias_std
+    assert set(report["simulations"]) == {s.controller for s in sc.simulations} - (
+        {"pd"} if regularity == "d_sign" else set()
+    )
+
+
+def test_json_writes_zero_as_zero():
+    assert json.dumps(outputs.jsonable({"a": -0.0, "b": [np.float64(-0.0)]})) == (
+        '{"a": 0.0, "b": [0.0]}'
+    )
 
 
 # --- the command line --------------------------------------------------------------------------
