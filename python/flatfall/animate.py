@@ -309,6 +309,30 @@ def _run_arrays(result: Simulation) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return t, q, w
 
 
+def _check_run_of(plan: Plan, result: Simulation, t: np.ndarray) -> None:
+    """ParameterError unless the run's times fit ``plan``: from its start (0 s) to its
+    landing at ``plan.duration``, or to an earlier stop (``summary.stopped``)."""
+    tf = plan.duration
+    tol = 1e-9 * max(tf, 1.0)
+    if abs(t[0]) > tol:
+        raise ParameterError(
+            f"result starts at t = {t[0]:.6g} s, and a run of this plan starts at its start, "
+            "0 s: give the plan the run was simulated from"
+        )
+    if t[-1] > tf + tol:
+        raise ParameterError(
+            f"result runs to t = {t[-1]:.6g} s, past this plan's landing at {tf:.6g} s: it is "
+            "a run of another, longer plan; give the plan it was simulated from"
+        )
+    summary = getattr(result, "summary", None)
+    if summary is not None and summary.stopped is None and t[-1] < tf - tol:
+        raise ParameterError(
+            f"result ends at t = {t[-1]:.6g} s without a stop, and this plan lands at "
+            f"{tf:.6g} s: it is a run of another, shorter plan; give the plan it was "
+            "simulated from"
+        )
+
+
 def _integrated(t: np.ndarray, w: np.ndarray) -> np.ndarray:
     """∫ w dt from t[0] by the trapezoidal rule, (N, k)."""
     inc = 0.5 * (w[1:] + w[:-1]) * np.diff(t)[:, None]
@@ -327,7 +351,9 @@ def frame_geometry(
     rotor speeds (for a plan on a 0.2 ms grid, at most SPIN_STEPS steps; for a run on its
     own samples).
 
-    Raises ParameterError for ``count`` outside 1..MAX_FRAMES or a malformed ``result``."""
+    Raises ParameterError for ``count`` outside 1..MAX_FRAMES, a malformed ``result``, or
+    one whose times do not fit the plan (a run of another plan: it must start at 0 s and
+    end at the plan's landing, or before it where it stopped)."""
     count = _check_count("frames", count, 1, MAX_FRAMES)
     if not isinstance(plan, Plan):
         raise ParameterError(f"plan must be a flatfall.Plan, got {type(plan).__name__}")
@@ -344,6 +370,7 @@ def frame_geometry(
         spun = _integrated(grid, dense)
     else:
         t, q, w = _run_arrays(result)
+        _check_run_of(plan, result, t)
         times = np.linspace(t[0], t[-1], count)
         posture = np.column_stack([np.interp(times, t, q[:, k]) for k in range(4)])
         speeds = np.column_stack([np.interp(times, t, w[:, k]) for k in range(3)])

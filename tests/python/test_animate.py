@@ -255,3 +255,44 @@ def test_run_animate_writes_the_gif(tmp_path, capsys):
         assert im.n_frames == 3
     assert (out / "animation_strip.png").read_bytes()[:4] == b"\x89PNG"
     assert "animation.gif" in capsys.readouterr().out
+
+
+def test_a_run_of_another_plan_is_refused_naming_both_durations(paper):
+    sc, plan = paper
+    m = plan.maneuver
+    assert plan.duration == 0.8
+    for duration, message in (
+        (1.6, r"result runs to t = 1\.6 s, past this plan's landing at 0\.8 s: it is a run of "
+         r"another, longer plan"),
+        (0.6, r"result ends at t = 0\.6 s without a stop, and this plan lands at 0\.8 s: it is "
+         r"a run of another, shorter plan"),
+    ):  # fmt: skip
+        other = flatfall.plan(sc.device, m.time_scaled(duration), sc.limits, **sc.planner)
+        run = flatfall.simulate(sc.device, other, controller="replan")
+        with pytest.raises(flatfall.ParameterError, match=message):
+            frame_geometry(plan, 4, result=run)
+        # Its own plan draws it, down to the ground.
+        assert frame_geometry(other, 4, result=run)[-1].height == pytest.approx(0.0, abs=1e-12)
+    late = SimpleNamespace(t=[0.1, 0.2], posture=np.zeros((2, 4)), rotor_speeds=np.zeros((2, 3)))
+    with pytest.raises(flatfall.ParameterError, match=r"result starts at t = 0\.1 s"):
+        frame_geometry(plan, 4, result=late)
+
+
+@needs_plot
+def test_animate_refuses_a_run_of_a_longer_plan_before_drawing(paper, tmp_path):
+    sc, plan = paper
+    longer = flatfall.plan(sc.device, plan.maneuver.time_scaled(1.3), sc.limits, **sc.planner)
+    run = flatfall.simulate(sc.device, longer, controller="replan")
+    for draw, name in ((flatfall.animate, "a.gif"), (flatfall.animate_strip, "a.png")):
+        with pytest.raises(flatfall.ParameterError, match="another, longer plan"):
+            draw(plan, tmp_path / name, result=run)
+        assert not (tmp_path / name).exists()
+
+
+def test_a_stopped_run_of_the_plan_is_drawn_to_its_stop(paper):
+    sc, plan = paper
+    with pytest.warns(flatfall.FlatfallWarning, match="stopped at t = "):
+        run = flatfall.simulate(sc.device, plan, controller="pd", kp=1e9, partial=True)
+    assert run.summary.stopped is not None and run.t[-1] < plan.duration
+    f = frame_geometry(plan, 3, result=run)
+    assert f[-1].t == pytest.approx(run.t[-1]) and f[-1].height > 0.0
