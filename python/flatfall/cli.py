@@ -153,12 +153,13 @@ class ProgressBar:
 
 
 def _with_progress(label: str, fn: Callable[[], T]) -> T:
-    """Run fn; if it takes longer than a second, print a progress line until it ends (not
-    with --quiet)."""
+    """Run fn; if it takes longer than a second, print a progress line until it ends, then
+    how it ended: done, failed (its error follows) or interrupted (not with --quiet)."""
     if _console.quiet:
         return fn()
     done = threading.Event()
     start = time.perf_counter()
+    outcome = "failed"  # until fn returns
 
     def ticker() -> None:
         if done.wait(1.0):
@@ -171,12 +172,18 @@ def _with_progress(label: str, fn: Callable[[], T]) -> T:
         else:
             print(f"{label} ...", file=sys.stderr, flush=True)
             done.wait()
-        print(f"{label}: done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+        how = "done in" if outcome == "done" else f"{outcome} after"
+        print(f"{label}: {how} {time.perf_counter() - start:.1f} s", file=sys.stderr)
 
     th = threading.Thread(target=ticker, daemon=True)
     th.start()
     try:
-        return fn()
+        result = fn()
+        outcome = "done"
+        return result
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        raise
     finally:
         done.set()
         th.join()

@@ -8,6 +8,7 @@ import pathlib
 import re
 import subprocess
 import sys
+import time
 
 import matplotlib.colors as mcolors
 import numpy as np
@@ -330,3 +331,37 @@ def test_progress_bar_counts_and_stays_quiet_when_asked(capsys, monkeypatch):
     monkeypatch.setattr(cli, "_console", cli.Console(quiet=True))
     bar(10, 10)
     assert capsys.readouterr().err == ""
+
+
+def _slow(outcome):
+    """A task past the progress line's first second that ends in `outcome`."""
+
+    def fn():
+        time.sleep(1.2)
+        if outcome == "failed":
+            raise flatfall.ConvergenceError("no convergence")
+        if outcome == "interrupted":
+            raise KeyboardInterrupt
+        return 42
+
+    return fn
+
+
+@pytest.mark.parametrize(
+    "outcome, line",
+    [
+        ("done", "work: done in 1."),
+        ("failed", "work: failed after 1."),
+        ("interrupted", "work: interrupted after 1."),
+    ],
+)
+def test_the_progress_line_says_how_the_work_ended(capsys, monkeypatch, outcome, line):
+    monkeypatch.setattr(cli, "_console", cli.Console())
+    if outcome == "done":
+        assert cli._with_progress("work", _slow(outcome)) == 42
+    else:
+        with pytest.raises((flatfall.ConvergenceError, KeyboardInterrupt)):
+            cli._with_progress("work", _slow(outcome))
+    err = capsys.readouterr().err
+    assert err.startswith("work ...\n") and line in err
+    assert ("done" in err) == (outcome == "done")
