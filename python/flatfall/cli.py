@@ -39,7 +39,7 @@ import textwrap
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -58,6 +58,7 @@ from flatfall.montecarlo import (
     monte_carlo,
 )
 from flatfall.outputs import (
+    REPORT_UNITS,
     check_json,
     deg,
     jsonable,
@@ -152,12 +153,13 @@ class ProgressBar:
 
 
 def _with_progress(label: str, fn: Callable[[], T]) -> T:
-    """Run fn; if it takes longer than a second, print a progress line until it ends (not
-    with --quiet)."""
+    """Run fn; if it takes longer than a second, print a progress line until it ends, then
+    how it ended: done, failed (its error follows) or interrupted (not with --quiet)."""
     if _console.quiet:
         return fn()
     done = threading.Event()
     start = time.perf_counter()
+    outcome = "failed"  # until fn returns
 
     def ticker() -> None:
         if done.wait(1.0):
@@ -170,12 +172,18 @@ def _with_progress(label: str, fn: Callable[[], T]) -> T:
         else:
             print(f"{label} ...", file=sys.stderr, flush=True)
             done.wait()
-        print(f"{label}: done in {time.perf_counter() - start:.1f} s", file=sys.stderr)
+        how = "done in" if outcome == "done" else f"{outcome} after"
+        print(f"{label}: {how} {time.perf_counter() - start:.1f} s", file=sys.stderr)
 
     th = threading.Thread(target=ticker, daemon=True)
     th.start()
     try:
-        return fn()
+        result = fn()
+        outcome = "done"
+        return result
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+        raise
     finally:
         done.set()
         th.join()
@@ -194,18 +202,41 @@ def _plan(sc: Scenario) -> _core.Plan:
     return plan
 
 
-def _check_text(sc: Scenario) -> str:
+def _precheck(sc: Scenario) -> _core.CheckResult:
+    """The pre-check of the scenario's maneuver with its own [planner] regularity and family,
+    as its plan is made."""
     opts = {k: v for k, v in sc.planner.items() if k in ("regularity", "family")}
-    pre = _core.check(sc.device, sc.maneuver, sc.limits, **opts)
+    return _core.check(sc.device, sc.maneuver, sc.limits, **opts)
+
+
+def _f13_text(pre: _core.CheckResult) -> str:
+    return (
+        f"f13_dot = {pre.f13_dot[0]:.4e} and {pre.f13_dot[1]:.4e} 1/s share the sign of the "
+        f"change of f13 ({pre.f13_change:.4e})"
+    )
+
+
+def _pd_cannot_fly(pre: _core.CheckResult) -> str | None:
+    """Why the paper's PD cannot fly the plan the pre-check foresees, None where it can.
+    check gives no reason when the ends would allow a flat-inverse plan: then it is the
+    scenario's [planner] regularity = "d_sign" that keeps only D away from 0."""
     if pre.regularity == "flat_inverse":
-        flat = (
-            f"f13_dot = {pre.f13_dot[0]:.4e} and {pre.f13_dot[1]:.4e} 1/s share the sign "
-            f"of the change of f13 ({pre.f13_change:.4e}), so the paper's PD can fly the plan"
-        )
+        return None
+    return pre.flat_inverse or (
+        '[planner] regularity = "d_sign" keeps only D away from 0, not f13_dot (which the '
+        f"paper's PD divides by), although the ends would allow it ({_f13_text(pre)}); leave "
+        'regularity out or set it to "flat_inverse" to fly the plan with the paper\'s PD'
+    )
+
+
+def _check_text(sc: Scenario, pre: _core.CheckResult) -> str:
+    why = _pd_cannot_fly(pre)
+    if why is None:
+        flat = f"{_f13_text(pre)}, so the paper's PD can fly the plan"
     else:
         flat = (
             "the plan keeps D of one sign (regularity d_sign) and is flown by the replanning "
-            f"controller; the paper's PD cannot fly it: {pre.flat_inverse}"
+            f"controller; the paper's PD cannot fly it: {why}"
         )
     return (
         f"{sc.name}: the pre-check passes. D/|A n| = {pre.d[0]:.4f} at the start and "
@@ -230,20 +261,22 @@ def _singular_map_anyway(sc: Scenario, out: Path | None) -> None:
     _console.note(f"wrote {out / name} (the singular sets and both ends of the maneuver)")
 
 
-def _checked(sc: Scenario, out: Path | None) -> str:
-    """The pre-check's text; on failure, the singular-set map is written to ``out`` before
-    the error propagates."""
+def _checked(sc: Scenario, out: Path | None) -> _core.CheckResult:
+    """The pre-check (:func:`_precheck`), its text printed; on failure, the singular-set map
+    is written to ``out`` before the error propagates."""
     try:
-        return _check_text(sc)
+        pre = _precheck(sc)
     except _core.InfeasibleError:
         _singular_map_anyway(sc, out)
         raise
+    print(_check_text(sc, pre))
+    return pre
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out) if args.out else None
-    print(_checked(sc, out))
+    _checked(sc, out)
     if out is not None:
         _singular_map_anyway(sc, out)
     return EXIT_OK
@@ -356,13 +389,17 @@ def _table(rows: list[tuple[str, ...]]) -> str:
     return "\n".join(lines)
 
 
-def _pd_refusal(sc: Scenario, plan: _core.Plan) -> str:
-    """Why the paper's PD cannot fly `plan` (the simulator's own typed refusal)."""
+def _pd_refusal(sc: Scenario, plan: _core.Plan) -> _core.InfeasibleError | None:
+    """The simulator's own typed refusal of the paper's PD on `plan` (it divides by
+    lambda3 = -f13_dot, which a plan of regularity d_sign lets reach 0), None where the PD
+    can fly it."""
+    if plan.report.regularity == "flat_inverse":
+        return None
     try:
         _core.simulate(sc.device, plan, controller="pd")
     except _core.InfeasibleError as e:
-        return str(e)
-    return "the plan keeps D of one sign only"
+        return e
+    return None
 
 
 def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> _core.Simulation:
@@ -388,13 +425,15 @@ def _simulate(sc: Scenario, plan: _core.Plan, spec: Any) -> _core.Simulation:
 
 
 def _run_report(
-    sc: Scenario, plan: _core.Plan, runs: dict[str, _core.Simulation]
+    sc: Scenario,
+    pre: _core.CheckResult,
+    plan: _core.Plan,
+    runs: dict[str, _core.Simulation],
 ) -> dict[str, Any]:
     """report.json: every key with its unit (see flatfall.outputs)."""
     m = sc.maneuver
     return {
-        "units": "angles in deg, speeds and rates in rad/s (rotor speeds also in rpm), "
-        "times in s; each key names its unit, keys without one are counts or ratios",
+        "units": REPORT_UNITS,
         "scenario": sc.name,
         "source": sc.source,
         "maneuver": {
@@ -410,7 +449,7 @@ def _run_report(
             "rotor_speed_rad_s": sc.limits.rotor_speed,
             "hinge_speed_rad_s": sc.limits.hinge_speed,
         },
-        "check": check_json(_core.check(sc.device, sc.maneuver, sc.limits)),
+        "check": {**check_json(pre), "flat_inverse": _pd_cannot_fly(pre)},
         "plan": plan_json(plan.report),
         "simulations": {name: summary_json(r.summary) for name, r in runs.items()},
     }
@@ -461,17 +500,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    print(_checked(sc, out))
+    pre = _checked(sc, out)
     plan = _plan(sc)
     rep = plan.report
     n = round(plan.duration / 1e-3) + 1
     t = np.linspace(0.0, plan.duration, n)
     s = plan.sample(t)
     runs = {}
+    refusal = _pd_refusal(sc, plan) if any(r.controller == "pd" for r in sc.simulations) else None
     for spec in sc.simulations:
-        if spec.controller == "pd" and rep.regularity != "flat_inverse":
-            # The paper's PD divides by lambda3 = -f13_dot, which this plan lets reach 0.
-            _console.note(f"note: pd not run: {_pd_refusal(sc, plan)}")
+        if spec.controller == "pd" and refusal is not None:
+            _console.note(f"note: pd not run: {refusal}")
             continue
         runs[spec.controller] = _simulate(sc, plan, spec)
     # trajectory.csv: the plan, then each run, sampled at their own times.
@@ -484,7 +523,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for name, r in runs.items():
         rows.append((name, np.column_stack([r.t, r.posture, r.rotor_speeds])))
     write_csv(out / "trajectory.csv", rows)
-    report = _run_report(sc, plan, runs)
+    report = _run_report(sc, pre, plan, runs)
     report["notes"] = _speed_notes(sc, rep, runs) + _range_notes(sc, runs)
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     figures: list[str] = []
@@ -624,8 +663,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "both": ["pd", "replan"],
         "all": ["pd", "replan", "adaptive"],
     }.get(args.controller, [args.controller])
-    # Every controller's results are kept to the end: refuse what would not fit, up front.
-    _core._monte_carlo_check_size(args.n * len(controllers))
     spec = sc.montecarlo or MonteCarloSpec(dict(DEFAULT_DISPERSIONS))
     if args.dispersions is not None:
         if args.dispersions not in PRESETS:
@@ -636,6 +673,17 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
     out.mkdir(parents=True, exist_ok=True)
     plan = _plan(sc)
+    not_run: dict[str, str] = {}
+    refusal = _pd_refusal(sc, plan) if "pd" in controllers else None
+    if refusal is not None:
+        if controllers == ["pd"]:
+            raise refusal
+        # As run does: the other controllers fly the plan, the PD is left out and says why.
+        not_run["pd"] = str(refusal)
+        _console.note(f"note: pd not run: {refusal}")
+        controllers.remove("pd")
+    # Every controller's results are kept to the end: refuse what would not fit, up front.
+    _core._monte_carlo_check_size(args.n * len(controllers))
     results: dict[str, MonteCarloResult] = {}
     seconds: dict[str, float] = {}
     for c in controllers:
@@ -707,6 +755,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         "controllers": {
             c: _mc_json(results[c], seconds[c], plan.limits.theta3) for c in controllers
         },
+        "not_run": not_run,
     }
     (out / "montecarlo.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     written = [str(out / "montecarlo.json")]
@@ -734,22 +783,90 @@ def _survey(planner: dict[str, Any], survey: bool) -> dict[str, Any]:
     return {**planner, "settings": PlannerSettings.survey()}
 
 
+SCHEDULER_TIMEOUT_S = 30.0
+"""How long atlas --scheduler waits for the scheduler to answer (dask's default connect
+timeout)."""
+
+
+def _check_scheduler_address(text: str, schemes: Collection[str]) -> None:
+    """--scheduler: a dask scheduler's address, tcp://host:port (or another of dask's
+    ``schemes`` with host:port, or inproc:// for a scheduler of this process; a bare
+    host:port is tcp, as dask takes it); ParameterError naming the address and the expected
+    form otherwise."""
+    scheme, sep, location = text.partition("://")
+    if not sep:
+        scheme, location = "tcp", text
+    if scheme == "inproc" and scheme in schemes:
+        return
+    host, colon, port = location.rpartition(":")
+    if scheme not in schemes:
+        why = f"the protocol {scheme!r} is not one of dask's ({', '.join(sorted(schemes))})"
+    elif not colon or not port:
+        why = "it has no port"
+    elif not host:
+        why = "it has no host"
+    elif not port.isdigit() or not 1 <= int(port) <= 65535:
+        why = f"the port {port!r} is not a number in 1..65535"
+    else:
+        return
+    raise ParameterError(
+        f"--scheduler must be a dask scheduler's address, tcp://host:port (the address "
+        f"'dask scheduler' prints), got {text!r}: {why}"
+    )
+
+
+def _dask_client(address: str) -> Any:
+    """A dask.distributed Client of the scheduler at ``address`` (checked first);
+    ConnectionError naming it when no scheduler answers within SCHEDULER_TIMEOUT_S. The
+    Client is made on a thread of its own: dask's connect timeout does not cover a server
+    that accepts the connection and never answers, and a thread still waiting on one is left
+    behind (a daemon)."""
+    try:
+        from distributed import Client
+        from distributed.comm.registry import backends
+    except ImportError as e:
+        raise ParameterError(
+            f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
+        ) from e
+    _check_scheduler_address(address, backends)
+    made: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            made["client"] = Client(address, timeout=SCHEDULER_TIMEOUT_S)
+        except Exception as e:  # whatever dask raised, given back to the caller below
+            made["error"] = e
+
+    th = threading.Thread(target=connect, daemon=True)
+    th.start()
+    th.join(SCHEDULER_TIMEOUT_S)
+    fix = "start one ('dask scheduler' prints its address) or check the host and port"
+    if th.is_alive():
+        raise ConnectionError(
+            f"--scheduler {address}: no dask scheduler answered within "
+            f"{SCHEDULER_TIMEOUT_S:g} s; {fix}"
+        )
+    e = made.get("error")
+    if isinstance(e, OSError):
+        raise ConnectionError(
+            f"--scheduler {address}: no dask scheduler answered ({e}); {fix}"
+        ) from e
+    if e is not None:
+        raise ConnectionError(
+            f"--scheduler {address}: what answered there is not a dask scheduler "
+            f"({type(e).__name__}: {e}); {fix}"
+        ) from e
+    return made["client"]
+
+
 def cmd_atlas(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
+    client = None if args.scheduler is None else _dask_client(args.scheduler)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    client = None
-    if args.scheduler:
-        try:
-            from distributed import Client
-        except ImportError as e:
-            raise ParameterError(
-                f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
-            ) from e
-        client = Client(args.scheduler)
     bar = ProgressBar("atlas")
     start = time.perf_counter()
     try:
+        out.mkdir(parents=True, exist_ok=True)
         result = atlas_result(
             sc.device,
             sc.maneuver,
@@ -899,8 +1016,10 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Run the plan in closed loop N times per controller with the dispersions of the "
         "scenario's [montecarlo] table (or the defaults), print the success rate and the "
         "landing-error statistics per angle, and write montecarlo.json (with the worst "
-        "cases) and montecarlo_hist.png. A progress bar shows on stderr after a second; "
-        "Ctrl-C stops the runs at once.",
+        "cases) and montecarlo_hist.png. On a plan the paper's PD cannot fly (regularity "
+        "d_sign), the PD is left out with a note saying why (kept under not_run in "
+        "montecarlo.json) and the other controllers run; with pd alone it exits 2. A "
+        "progress bar shows on stderr after a second; Ctrl-C stops the runs at once.",
         "example: flatfall montecarlo scenarios/paper_reversed.toml -n 1000 --seed 7",
     ),
     "atlas": (
@@ -1047,7 +1166,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="a dask.distributed scheduler (tcp://host:port) to run the cells on",
+        help="a dask.distributed scheduler (tcp://host:port) to run the cells on; one that "
+        f"does not answer within {SCHEDULER_TIMEOUT_S:g} s is an error",
     )
     p = parsers["size-rotors"]
     for name in ("atlas", "size-rotors"):

@@ -8,9 +8,13 @@ pre-check, Plan.sample, simulate (arguments and diverging runs), scenario files 
 
 import functools
 import math
+import pathlib
 import re
+import socket
 import subprocess
 import sys
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -690,6 +694,19 @@ def body_line(text: str, table: str, key: str) -> int:
 
 
 BODY_TEXT = with_bodies(BASE)
+
+
+def actuator(slot: str, body: str) -> str:
+    """BASE with the table [device.actuators.SLOT] holding `body`."""
+    return sub("[maneuver]", f"[device.actuators.{slot}]\n{body}\n\n[maneuver]")
+
+
+def actuator_case(name: str, slot: str, leaf: str, value: str, pattern: str) -> tuple:
+    text = actuator(slot, f"{leaf} = {value}")
+    key = f"device.actuators.{slot}"
+    return (name, text, f"{key}.{leaf}", body_line(text, key, leaf), pattern)
+
+
 BOX_WITH_RADIUS = sub(
     "size_m = [0.32, 0.22, 0.012]", "size_m = [0.32, 0.22, 0.012]\nradius_m = 0.1", BODY_TEXT
 )
@@ -740,6 +757,13 @@ SCENARIOS = [
     ("preset and bodies", sub("[device]\n", '[device]\nbase = 1\n'), "device", line(BASE, "[device]"), r"give either preset or bodies, not both"),
     ("unknown key in [montecarlo]", BASE + "[montecarlo]\nmass_kg = 0.1\n", "montecarlo.mass_kg", BASE.count("\n") + 2, r"unknown key; allowed:"),
     ("negative sigma in [montecarlo]", BASE + "[montecarlo]\nmass_rel = -0.1\n", "montecarlo.mass_rel", BASE.count("\n") + 2, r"must be >= 0, got -0\.1"),
+    actuator_case("a negative rpm limit", "rotor1", "max_speed_rpm", "-5", r"max_speed_rpm = -5 rpm must be positive \(the largest \|speed\| the motor allows\): give the motor's rated speed, or leave max_speed_rpm out for no limit$"),
+    actuator_case("a zero speed limit", "rotor2", "max_speed_rad_s", "0", r"max_speed_rad_s = 0 rad/s must be positive \(the largest \|speed\|.*leave max_speed_rad_s out for no limit$"),
+    actuator_case("a negative torque limit", "hinge", "max_torque_n_m", "-0.5", r"max_torque_n_m = -0\.5 N m must be positive \(the largest \|torque\| the motor allows\): give the motor's rated torque"),
+    actuator_case("a negative acceleration limit", "rotor1", "max_accel_rad_s2", "-1000", r"max_accel_rad_s2 = -1000 rad/s\^2 must be positive \(the largest \|acceleration\|"),
+    actuator_case("a string speed limit", "rotor2", "max_speed_rpm", '"fast"', r"must be a number, got 'fast'"),
+    actuator_case("a motor that is a number", "hinge", "motor", "5", r"must be a string naming the motor, got 5: put the name in quotes"),
+    ("both speed keys of an actuator", actuator("rotor1", "max_speed_rpm = 100\nmax_speed_rad_s = 10"), "device.actuators.rotor1", line(actuator("rotor1", ""), "[device.actuators.rotor1]"), r"give max_speed_rad_s or max_speed_rpm, not both"),
     ("lag range reversed in [montecarlo]", BASE + "[montecarlo]\nlag_s = [0.01, 0.001]\n", "montecarlo.lag_s", BASE.count("\n") + 2, r"lag_s: the range needs lo <= hi, got lo = 0\.01 > hi = 0\.001"),
 ]  # fmt: skip
 
@@ -853,3 +877,70 @@ def test_cli_process_prints_no_traceback(tmp_path):
     )
     assert out.returncode == 1
     assert "Traceback" not in out.stderr and "not a UTF-8 text file" in out.stderr
+
+
+SCEN = pathlib.Path(__file__).resolve().parents[2] / "scenarios"
+ATLAS_ARGS = ["-q", "atlas", str(SCEN / "paper_reversed.toml"), "--grid", "theta=0"]
+
+
+@pytest.mark.parametrize(
+    "address, why",
+    [
+        ("nonsense", "it has no port"),
+        ("tcp://localhost", "it has no port"),
+        ("tcp://:8786", "it has no host"),
+        ("tcp://localhost:http", "the port 'http' is not a number in 1..65535"),
+        ("localhost:99999", "the port '99999' is not a number in 1..65535"),
+        ("udp://localhost:8786", "the protocol 'udp' is not one of dask's (inproc, tcp, tls"),
+    ],
+)
+def test_cli_atlas_refuses_a_malformed_scheduler_address(tmp_path, capsys, address, why):
+    pytest.importorskip("distributed")
+    out = tmp_path / "atlas"
+    assert cli.main([*ATLAS_ARGS, "--out", str(out), "--scheduler", address]) == cli.EXIT_BAD_INPUT
+    err = " ".join(capsys.readouterr().err.split())
+    assert err.startswith("error: --scheduler must be a dask scheduler's address, tcp://host:port")
+    assert f"got {address!r}: {why}" in err and not out.exists()
+
+
+def _http_server():
+    """A local server that answers every connection as a web server would, not as dask."""
+    srv = socket.create_server(("127.0.0.1", 0))
+
+    def serve():
+        while True:
+            try:
+                conn, _ = srv.accept()
+            except OSError:  # the test closed the server
+                return
+            with conn:
+                conn.recv(1024)
+                conn.sendall(b"HTTP/1.1 400 Bad Request\r\ncontent-length: 0\r\n\r\n")
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv
+
+
+@pytest.mark.parametrize("server", ["none", "silent", "http"])
+def test_cli_atlas_says_when_no_scheduler_answers_within_the_timeout(
+    tmp_path, capsys, monkeypatch, server
+):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr(cli, "SCHEDULER_TIMEOUT_S", 2.0)
+    if server == "http":
+        srv = _http_server()
+    else:
+        srv = socket.create_server(("127.0.0.1", 0))  # listens, and accepts nothing
+    port = srv.getsockname()[1]
+    if server == "none":
+        srv.close()  # nothing listens on the port
+    address = f"tcp://127.0.0.1:{port}"
+    start = time.perf_counter()
+    code = cli.main([*ATLAS_ARGS, "--out", str(tmp_path), "--scheduler", address])
+    assert time.perf_counter() - start < 10
+    srv.close()
+    err = " ".join(capsys.readouterr().err.split())
+    assert code == cli.EXIT_BAD_INPUT, err
+    assert err.startswith(f"error: --scheduler {address}: ")
+    expect = "is not a dask scheduler" if server == "http" else "no dask scheduler answered"
+    assert expect in err and "'dask scheduler' prints its address" in err
