@@ -222,19 +222,24 @@ fn aggregate_statistics_by_hand() {
     let a = Aggregate::of(&outcomes, 0.0035, 3).unwrap();
     assert_eq!((a.runs, a.successes, a.success_rate), (4, 2, 0.5));
     assert_eq!((a.theta3_within, a.stopped, a.rejected_draws), (3, 1, 6));
-    // |e| <= 0.0035 on every angle: runs 0 and 3.
-    assert_eq!(a.within_tolerance, 2);
-    let psi = [0.001, 0.003, -0.004, 0.0];
-    let mean = psi.iter().sum::<f64>() / 4.0;
-    let var = psi.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 3.0;
+    // |e| <= 0.0035 on every angle among the runs that landed: run 0 (run 3 stopped in
+    // mid-fall: it has no landing, and its error at the stop is not one).
+    assert_eq!(a.within_tolerance, 1);
+    let psi = [0.001, 0.003, -0.004];
+    let mean = psi.iter().sum::<f64>() / 3.0;
+    let var = psi.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / 2.0;
     assert!((a.mean[0] - mean).abs() < 1e-18);
     assert!((a.std[0] - var.sqrt()).abs() < 1e-15);
-    // |psi error| sorted: 0, 0.001, 0.003, 0.004; the 50th percentile interpolates
-    // between 0.001 and 0.003, the 90th between 0.003 and 0.004 at 0.7.
+    // |psi error| of the landed runs sorted: 0.001, 0.003, 0.004; the 50th percentile is
+    // 0.003, the 90th between 0.003 and 0.004 at 0.8.
     assert_eq!(PERCENTILES[0], 50.0);
-    assert!((a.abs_percentiles[0][0] - 0.002).abs() < 1e-15);
-    assert!((a.abs_percentiles[1][0] - (0.003 + 0.7 * 0.001)).abs() < 1e-15);
+    assert!((a.abs_percentiles[0][0] - 0.003).abs() < 1e-15);
+    assert!((a.abs_percentiles[1][0] - (0.003 + 0.8 * 0.001)).abs() < 1e-15);
     assert_eq!(a.abs_percentiles[4][3], 0.1);
+    // None landed: no landing statistics, NaN rather than figures of mid-air errors.
+    let none = Aggregate::of(&outcomes[3..], 0.0035, 3).unwrap();
+    assert!(none.mean.iter().chain(&none.std).all(|x| x.is_nan()));
+    assert!(none.abs_percentiles.iter().flatten().all(|x| x.is_nan()));
     // Failures first (run 1 has the larger error), then successes by error.
     assert_eq!(a.worst, vec![1, 3, 2]);
     assert!(matches!(

@@ -234,7 +234,7 @@ class MonteCarloSummary(_Fields):
     success_rate: float
     """``successes / runs``."""
     within_tolerance: int
-    """Runs whose every |landing error| <= ``tolerance``."""
+    """Runs that landed with every |landing error| <= ``tolerance``."""
     theta3_within: int
     """Runs whose θ3 stayed within the limits (widened by ``theta3_slack``)."""
     stopped: int
@@ -244,13 +244,15 @@ class MonteCarloSummary(_Fields):
     tolerance: float
     """The landing tolerance (rad)."""
     mean: np.ndarray
-    """Mean of the signed landing error per angle, shape (4,)."""
+    """Mean of the signed landing error per angle over the runs that landed (a run that
+    stopped in mid-fall has none), shape (4,); NaN if none landed."""
     std: np.ndarray
-    """Standard deviation of the landing error per angle, shape (4,)."""
+    """Standard deviation of the landing error per angle over the runs that landed, shape
+    (4,)."""
     percentile_levels: np.ndarray
     """The percentiles of ``abs_percentiles`` (50, 90, 95, 99, 100), shape (5,)."""
     abs_percentiles: np.ndarray
-    """Percentiles of |landing error| per angle, shape (5, 4)."""
+    """Percentiles of |landing error| per angle over the runs that landed, shape (5, 4)."""
     worst: tuple[MonteCarloCase, ...]
     """The ``keep_worst`` worst runs (failures first, then by the largest |landing error|)."""
     controller: str
@@ -571,8 +573,9 @@ def monte_carlo(
     (a :class:`MonteCarloSummary`): counts (``runs``, ``successes``, ``success_rate``,
     ``within_tolerance``, ``theta3_within``, ``stopped``, ``rejected_draws``), the signed
     landing error's ``mean`` and ``std`` (4,), ``abs_percentiles`` (5, 4) of |landing error|
-    at ``percentile_levels`` (50, 90, 95, 99, 100), and ``worst``: the ``keep_worst`` worst
-    runs (failures first, then by the largest |landing error|), each a
+    (over the runs that landed) at ``percentile_levels`` (50, 90, 95, 99, 100), and
+    ``worst``: the ``keep_worst`` worst runs (failures first, then by the largest |landing
+    error|), each a
     :class:`MonteCarloCase` with its index, figures, draws and ``simulate_kwargs`` such
     that ``flatfall.simulate(device, plan,
     **simulate_kwargs)`` re-runs it exactly.

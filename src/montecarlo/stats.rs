@@ -27,7 +27,7 @@ pub struct Aggregate {
     pub successes: usize,
     /// successes / runs.
     pub success_rate: f64,
-    /// Runs with every |final error| ≤ tolerance (θ3 and stops aside).
+    /// Runs that landed with every |landing error| ≤ tolerance (θ3 aside).
     pub within_tolerance: usize,
     /// Runs whose θ3 stayed within the plan's limits.
     pub theta3_within: usize,
@@ -36,10 +36,12 @@ pub struct Aggregate {
     /// Device draws rejected, summed over the runs.
     pub rejected_draws: usize,
     /// Mean and standard deviation (n − 1; 0 for one run) of the signed landing error
-    /// per angle (rad).
+    /// per angle (rad), over the runs that landed: a run that stopped in mid-fall has no
+    /// landing (its error at the stop is in its record). NaN when none landed.
     pub mean: [f64; 4],
     pub std: [f64; 4],
-    /// Percentiles of |landing error| per angle (rad), one row per level of [`PERCENTILES`].
+    /// Percentiles of |landing error| per angle (rad) over the runs that landed, one row per
+    /// level of [`PERCENTILES`]; NaN when none landed.
     pub abs_percentiles: [[f64; 4]; 5],
     /// Indices of the worst runs, worst first: failures before successes, then by the
     /// largest |landing error| over the angles (NaN counts as the largest), then by index.
@@ -87,15 +89,17 @@ impl Aggregate {
         }
         let count = |f: &dyn Fn(&Outcome) -> bool| outcomes.iter().filter(|o| f(o)).count();
         let successes = count(&|o| o.success);
-        let mut mean = [0.0; 4];
-        let mut std = [0.0; 4];
-        let mut abs_percentiles = [[0.0; 4]; 5];
-        for k in 0..4 {
-            let e: Vec<f64> = outcomes.iter().map(|o| o.final_error[k]).collect();
-            let m = e.iter().sum::<f64>() / n as f64;
+        let landed: Vec<&Outcome> = outcomes.iter().filter(|o| !o.stopped).collect();
+        let l = landed.len();
+        let mut mean = [f64::NAN; 4];
+        let mut std = [f64::NAN; 4];
+        let mut abs_percentiles = [[f64::NAN; 4]; 5];
+        for k in (0..4).filter(|_| l > 0) {
+            let e: Vec<f64> = landed.iter().map(|o| o.final_error[k]).collect();
+            let m = e.iter().sum::<f64>() / l as f64;
             mean[k] = m;
-            std[k] = if n > 1 {
-                (e.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1) as f64).sqrt()
+            std[k] = if l > 1 {
+                (e.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (l - 1) as f64).sqrt()
             } else {
                 0.0
             };
@@ -116,7 +120,9 @@ impl Aggregate {
             runs: n,
             successes,
             success_rate: successes as f64 / n as f64,
-            within_tolerance: count(&|o| o.final_error.iter().all(|e| e.abs() <= tolerance)),
+            within_tolerance: count(&|o| {
+                !o.stopped && o.final_error.iter().all(|e| e.abs() <= tolerance)
+            }),
             theta3_within: count(&|o| o.theta3_within),
             stopped: count(&|o| o.stopped),
             rejected_draws: outcomes.iter().map(|o| o.rejected).sum(),

@@ -132,12 +132,14 @@ def test_result_rows_and_summary_agree_with_numpy(pd_result):
     np.testing.assert_array_equal(r.success, expect)
     assert s.runs == n and s.successes == int(expect.sum())
     assert s.success_rate == expect.mean()
-    assert s.within_tolerance == int(np.all(np.abs(r.final_error) <= tol, axis=1).sum())
-    np.testing.assert_allclose(s.mean, r.final_error.mean(axis=0), rtol=1e-12, atol=0)
-    np.testing.assert_allclose(s.std, r.final_error.std(axis=0, ddof=1), rtol=1e-12)
+    # The landing statistics are over the runs that landed (a stopped run has no landing).
+    landed = r.final_error[~r.stopped]
+    assert s.within_tolerance == int(np.all(np.abs(landed) <= tol, axis=1).sum())
+    np.testing.assert_allclose(s.mean, landed.mean(axis=0), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(s.std, landed.std(axis=0, ddof=1), rtol=1e-12)
     np.testing.assert_allclose(
         s.abs_percentiles,
-        np.percentile(np.abs(r.final_error), s.percentile_levels, axis=0),
+        np.percentile(np.abs(landed), s.percentile_levels, axis=0),
         rtol=1e-12,
     )
     # psi wrapped to (-pi, pi]; the mass factors and lags follow the dispersions.
