@@ -346,7 +346,8 @@ class AtlasResult:
 
     @classmethod
     def from_dataset(cls, ds: Any) -> AtlasResult:
-        """The arrays of a Dataset made by :meth:`to_dataset`."""
+        """The arrays of a Dataset made by :meth:`to_dataset`, also as read back from either
+        NetCDF engine of :meth:`write_netcdf`."""
 
         def stack(prefix: str) -> np.ndarray:
             return np.stack([ds[f"{prefix}_{a}"].values for a in ACTUATORS], axis=-1)
@@ -354,8 +355,11 @@ class AtlasResult:
         return cls(
             *(ds[k].values for k in AXES),
             status=ds["status"].values.astype(np.int64),
-            condition=ds["condition"].values.astype(object),
-            qp_solves=ds["qp_solves"].values,
+            # NetCDF 3 (scipy's engine) stores it as bytes.
+            condition=np.char.decode(ds["condition"].values.astype("S")).astype(object)
+            if ds["condition"].dtype.kind == "S"
+            else ds["condition"].values.astype(object),
+            qp_solves=ds["qp_solves"].values.astype(np.int64),
             peak_speeds=stack("peak_speed"),
             peak_accels=stack("peak_accel"),
             energy=ds["energy"].values,

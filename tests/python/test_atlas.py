@@ -194,7 +194,7 @@ def test_a_dask_cluster_gives_the_local_result(table, tmp_path):
     assert "1 singular (input_transform 1)" in (out / "summary.txt").read_text()
 
 
-def test_the_dataset_and_its_files(table, tmp_path):
+def test_the_dataset_and_its_files(table, tmp_path, monkeypatch):
     xr = pytest.importorskip("xarray")
     assert isinstance(flatfall.atlas(DEV, TABLE, grid="theta=20,phi=-20"), xr.Dataset)
     ds = table.to_dataset()
@@ -207,13 +207,20 @@ def test_the_dataset_and_its_files(table, tmp_path):
             table.peak_speeds[..., ("rotor1", "rotor2", "hinge").index(a)],
         )
     assert_same(table, AtlasResult.from_dataset(ds))
-    engine = table.write_netcdf(tmp_path / "atlas.nc")
-    assert engine in ("netcdf4", "scipy")
-    with xr.open_dataset(tmp_path / "atlas.nc", engine=engine) as back:
-        back = back.load()
-    if engine == "scipy":
-        back = back.assign(condition=back["condition"].astype(str))
-    assert_same(table, AtlasResult.from_dataset(back))
+    # Both engines round-trip every array and its dtype: netCDF4 where it is installed,
+    # else scipy's NetCDF 3 (no int64, no strings), which CI has.
+    engines = []
+    with monkeypatch.context() as m:
+        for hidden in ([], ["netCDF4"]):
+            for module in hidden:
+                m.setitem(sys.modules, module, None)
+            path = tmp_path / f"atlas_{len(hidden)}.nc"
+            engine = table.write_netcdf(path)
+            assert engine in ("netcdf4", "scipy")
+            engines.append(engine)
+            with xr.open_dataset(path, engine=engine) as back:
+                assert_same(table, AtlasResult.from_dataset(back.load()))
+    assert engines[-1] == "scipy"
     table.write_csv(tmp_path / "atlas.csv")
     rows = list(csv.DictReader(open(tmp_path / "atlas.csv")))
     assert len(rows) == 6
