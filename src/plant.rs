@@ -148,15 +148,21 @@ pub(crate) struct Dynamics {
 }
 
 impl Plant {
-    /// A plant with ideal actuators.
+    /// A plant with ideal actuators, saturated at the device's motor speed limits
+    /// ([`Device::actuators`], where it has them).
     pub fn new(device: Device) -> Self {
         Plant {
             device,
-            dynamics: Dynamics::ideal(&device),
+            dynamics: Dynamics {
+                actuators: Self::rated(&device, [Actuator::IDEAL; 3]),
+                ..Dynamics::ideal(&device)
+            },
         }
     }
 
-    /// A plant with the given actuators for (θ̇1, θ̇2, θ̇3).
+    /// A plant with the given actuators for (θ̇1, θ̇2, θ̇3); a device's motor speed limit
+    /// saturates its actuator too (the tighter of the two where both are set): a motor does
+    /// not exceed its rated speed.
     pub fn with_actuators(device: Device, actuators: [Actuator; 3]) -> Result<Self> {
         const NAMES: [&str; 3] = ["actuator1", "actuator2", "actuator3"];
         for (a, name) in actuators.iter().zip(NAMES) {
@@ -165,9 +171,21 @@ impl Plant {
         Ok(Plant {
             device,
             dynamics: Dynamics {
-                actuators,
+                actuators: Self::rated(&device, actuators),
                 ..Dynamics::ideal(&device)
             },
+        })
+    }
+
+    /// `actuators` with the device's motor speed limits as saturation.
+    fn rated(device: &Device, actuators: [Actuator; 3]) -> [Actuator; 3] {
+        let rated = device.actuators().max_speed;
+        core::array::from_fn(|i| Actuator {
+            limit: match (actuators[i].limit, rated[i]) {
+                (Some(a), Some(b)) => Some(a.min(b)),
+                (a, b) => a.or(b),
+            },
+            ..actuators[i]
         })
     }
 

@@ -265,3 +265,33 @@ fn sensor_adds_scaled_noise() {
     }
     assert!(Sensor::new(Vector4::new(-1.0, 0.0, 0.0, 0.0), 1).is_err());
 }
+
+/// A device's motor speed limits saturate the plant (a motor does not exceed its rated
+/// speed), with or without servo models of the caller's; the tighter limit counts.
+#[test]
+fn a_devices_motor_limits_saturate_its_plant() {
+    let dev = Device::paper_laptop()
+        .with_actuators(flatfall::ActuatorLimits {
+            max_speed: [Some(50.0), None, Some(1.0)],
+            ..flatfall::ActuatorLimits::NONE
+        })
+        .unwrap();
+    let cmd = Vector3::new(80.0, -300.0, -2.0);
+    let x = start();
+    assert_eq!(
+        Plant::new(dev).applied_speeds(&x, &cmd),
+        Vector3::new(50.0, -300.0, -1.0)
+    );
+    let servo = Actuator {
+        time_constant: 0.0,
+        limit: Some(20.0),
+    };
+    let plant = Plant::with_actuators(dev, [servo, servo, Actuator::IDEAL]).unwrap();
+    assert_eq!(
+        plant.applied_speeds(&x, &cmd),
+        Vector3::new(20.0, -20.0, -1.0)
+    );
+    // Without motor limits the plant is what it was: ideal.
+    let free = Plant::new(Device::paper_laptop());
+    assert_eq!(free.applied_speeds(&x, &cmd), cmd);
+}

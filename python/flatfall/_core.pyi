@@ -1308,7 +1308,9 @@ def simulate(
 ) -> Simulation:
     """Simulate a plan in closed loop (RK4 plant of eq. 6, zero-order hold at ``dt``). The
     samples are every ``dt`` from 0 and the last at the plan's duration, the landing: where
-    ``dt`` does not divide it, the last step is shorter.
+    ``dt`` does not divide it, the last step is shorter. The plant's motors saturate at its
+    device's ``max_speed`` (and at ``actuator_limit``, the tighter), and the controller
+    scales its commands to the model device's ``max_speed`` unless ``speed_limits`` is given.
 
     ``"adaptive"``: replanning with the kinematics K = A⁻¹B identified in flight from the
     gyro (``gyro_noise`` rad/s, ``gyro_bias`` rad/s) and the encoders (``speed_resolution``

@@ -35,14 +35,16 @@ pub struct Draw {
 }
 
 impl Draw {
-    /// The plant's device: the nominal bodies with this draw's masses and centres of mass.
+    /// The plant's device: the nominal bodies with this draw's masses and centres of mass,
+    /// and the nominal motors' limits.
     pub fn plant_device(&self, nominal: &Device) -> Result<Device, Error> {
         let b = nominal.bodies();
         let p = |k: usize| perturb(&b[k], self.mass_factor[k], self.com_offset[k]);
-        Device::new(p(0), p(1), p(2), p(3))
+        Device::new(p(0), p(1), p(2), p(3))?.with_actuators(*nominal.actuators())
     }
 
-    /// The plant's actuators: ideal servos with this draw's lags, no saturation.
+    /// The plant's actuators: servos with this draw's lags (saturated at the device's motor
+    /// speed limits by the plant, [`crate::Plant::with_actuators`]).
     pub fn actuators(&self) -> [Actuator; 3] {
         self.lag.map(|tau| Actuator {
             time_constant: tau,

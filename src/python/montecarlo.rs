@@ -162,6 +162,8 @@ pub(crate) fn runs<'py>(
             kp: Vector3::repeat(kp),
             kv: Vector3::repeat(kv),
             sample_time: dt,
+            // The controller scales its commands to the device's motors.
+            speed_limits: device.inner.actuators().max_speed,
             ..ControllerConfig::default()
         },
         replan: ReplanConfig::default().sampled(dt),

@@ -186,7 +186,8 @@ impl SimSetup {
             kv: Vector3::repeat(a.kv),
             sample_time: dt,
             hinge_rate_limit: a.hinge_rate_limit,
-            speed_limits: limits.map_or([None; 3], |l| l.map(Some)),
+            // The model's motors unless given: the controller scales its commands to them.
+            speed_limits: limits.map_or(model.actuators().max_speed, |l| l.map(Some)),
             hinge_feedforward: replanning,
         };
         let replan = ReplanConfig {

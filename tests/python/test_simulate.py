@@ -57,6 +57,19 @@ def test_a_sample_time_longer_than_the_default_replan_period_replans_every_sampl
         flatfall.simulate(DEV, plan, controller="replan", dt=0.03, replan_period=0.01)
 
 
+def test_the_devices_motor_limits_bound_the_simulated_speeds():
+    # The paper's PD from a 69 deg error commands far past the motors' 6000 and 1000 rad/s:
+    # the plant's motors saturate there (they delivered 28548 and 18790 rad/s before) and the
+    # controller, told of them by the device, scales its commands and says so.
+    dev = DEV.with_actuators(max_speed=[6000.0, 1000.0, 100.0])
+    p = flatfall.plan(dev, flatfall.Maneuver.paper_reversed())
+    run = flatfall.simulate(dev, p, initial_error=(0.03, 1.2, 0.03, 0.02))
+    assert np.all(np.abs(run.rotor_speeds) <= np.array([6000.0, 1000.0, 100.0]))
+    assert run.summary.time_saturated > 0
+    mc = flatfall.monte_carlo(dev, p, 4, controller="replan", dispersions="realistic")
+    assert np.all(mc.peak_speeds <= np.array([6000.0, 1000.0, 100.0]))
+
+
 def test_zero_error_pd_follows_theta_and_phi(plan):
     s = flatfall.simulate(DEV, plan).summary
     err = np.degrees(np.abs(s.final_error))
