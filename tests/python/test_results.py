@@ -149,6 +149,19 @@ def test_a_changed_attribute_breaks_equality(results, which):
         type(r)(**{**fields, key: object()})
 
 
+def test_wall_clock_timings_do_not_enter_equality():
+    # The same plan twice, the same replanning run twice: equal, though each solve took its
+    # own time; a changed figure still breaks equality.
+    m = flatfall.Maneuver.paper_reversed()
+    a, b = flatfall.plan(DEV, m), flatfall.plan(DEV, m)
+    fields = a.report.to_dict()
+    timed = flatfall.PlanReport(**{**fields, "solve_time": fields["solve_time"] + 1.0})
+    assert a.report == b.report == timed
+    assert flatfall.PlanReport(**{**fields, "energy": fields["energy"] * 2}) != a.report
+    runs = [flatfall.simulate(DEV, a, controller="replan") for _ in range(2)]
+    assert runs[0] == runs[1] and runs[0].summary == runs[1].summary
+
+
 def test_the_planner_results_are_json_ready(results):
     for which in ("report", "check", "reach"):
         d = results[which].to_dict()

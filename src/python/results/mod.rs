@@ -44,9 +44,17 @@ fn values_equal(a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<bool> {
     a.eq(b)
 }
 
-/// Whether two dicts of attributes (same keys, in the same order) are equal.
+/// The attributes that time a run on the wall clock: what the machine measured, not what
+/// the run computed, so equality passes them over (the same plan solved twice is equal).
+const WALL_CLOCK: [&str; 3] = ["solve_time", "qp_time", "replan_solve_seconds"];
+
+/// Whether two dicts of attributes (same keys, in the same order) are equal, the
+/// [`WALL_CLOCK`] timings aside.
 pub(crate) fn fields_equal(a: &Bound<'_, PyDict>, b: &Bound<'_, PyDict>) -> PyResult<bool> {
     for (key, x) in a.iter() {
+        if WALL_CLOCK.iter().any(|w| key.eq(*w).unwrap_or(false)) {
+            continue;
+        }
         match b.get_item(&key)? {
             Some(y) if values_equal(&x, &y)? => {}
             _ => return Ok(false),
