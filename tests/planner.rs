@@ -374,12 +374,12 @@ fn a_speed_limit_is_reported_the_same_under_the_peak_objective() {
     }
 }
 
-/// When the speed-limit analysis cannot finish (in the paper's flat-output family the
-/// reversed Table I does not converge under 60 rad/s, and the analysis's min-max run does not
-/// either), the plan's error says so instead of passing on the analysis's inner failure as
-/// its own.
+/// In the paper's flat-output family the reversed Table I does not converge under 60 rad/s;
+/// the speed analysis then refuses it with its figures. Its one-actuator figure for rotor 2
+/// does not converge there: that figure is left out (it once failed the whole analysis, and
+/// the plan's error said only that whether the limits can be met is not known).
 #[test]
-fn a_failed_speed_limit_analysis_is_named() {
+fn a_speed_analysis_goes_on_without_a_figure_whose_run_stops() {
     let dev = Device::paper_laptop();
     let m = Maneuver::paper_reversed();
     let lim = Limits::default().with_rotor_speed(60.0);
@@ -388,16 +388,15 @@ fn a_failed_speed_limit_analysis_is_named() {
         ..PlanOptions::default()
     };
     match planner::plan(&dev, &m, &lim, &opts) {
-        Err(e @ PlanError::NotConverged { .. }) => {
-            let msg = e.to_string();
+        Err(PlanError::SpeedLimit(r)) => {
+            assert!(r.min_peak_ratio > 1.0 && r.confirmed, "{r:?}");
+            assert!(r.min_peak_each[0].is_some(), "{r:?}");
             assert!(
-                msg.starts_with("planner did not converge")
-                    && msg.contains("the speed-limit analysis")
-                    && msg.contains("whether the limits can be met is not known"),
-                "{msg}"
+                r.min_duration > m.duration * r.min_peak_ratio * 0.9,
+                "{r:?}"
             );
         }
-        other => panic!("expected NotConverged, got {other:?}"),
+        other => panic!("expected the speed-limit refusal, got {other:?}"),
     }
 }
 

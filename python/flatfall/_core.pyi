@@ -1066,19 +1066,24 @@ def speed_limit_analysis(
     maneuver: Maneuver,
     limits: Limits,
     *,
+    family: Literal["angles", "flat_outputs", "sphere"] = "angles",
+    regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
     samples: int = 100,
     degree: int = 4,
     max_iterations: int = 200,
     settings: PlannerSettings | None = None,
 ) -> dict[str, Any]:
-    """Smallest achievable peaks (together and per actuator) and the minimum duration and
-    drop height at which the speed limits hold."""
+    """Smallest achievable peaks (together and per actuator; a one-actuator figure is None
+    where its run did not converge) and the minimum duration and drop height at which the
+    speed limits hold, for plans of ``family`` and ``regularity`` (as :func:`plan`)."""
 
 def min_duration(
     device: Device,
     maneuver: Maneuver,
     limits: Limits,
     *,
+    family: Literal["angles", "flat_outputs", "sphere"] = "angles",
+    regularity: Literal["auto", "flat_inverse", "d_sign"] = "auto",
     samples: int = 100,
     degree: int = 4,
     max_iterations: int = 200,

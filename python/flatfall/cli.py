@@ -297,7 +297,7 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
     opts = {
         k: v
         for k, v in sc.planner.items()
-        if k in ("samples", "degree", "max_iterations", "settings")
+        if k in ("family", "regularity", "samples", "degree", "max_iterations", "settings")
     }
     r = _with_progress(
         "minimum duration",
@@ -310,9 +310,15 @@ def cmd_min_duration(args: argparse.Namespace) -> int:
     for i, name in enumerate(_ACTUATORS):
         lim = r["limits"][i]  # the scenario's limits with the device's applied
         if lim is not None:
+            alone = r["min_peak_each"][i]
             print(
                 f"  {name}: limit {lim:.3f} rad/s, min-max plan peak {r['min_peak_speeds'][i]:.3f}"
-                f" rad/s, alone {r['min_peak_each'][i]:.3f} rad/s"
+                " rad/s, alone "
+                + (
+                    "not found (that run did not converge)"
+                    if alone is None
+                    else f"{alone:.3f} rad/s"
+                )
             )
         else:
             print(

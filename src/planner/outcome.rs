@@ -98,11 +98,15 @@ pub enum Attempt {
     },
     /// Keeping D of one sign only ([`super::Regularity::DSign`]) did not plan either.
     DSign,
+    /// The run that stopped was one of a speed analysis ([`super::speed_limit_analysis`],
+    /// [`super::min_duration`]): its `stage` at a fall of `duration` (s).
+    AnalysisStage { stage: &'static str, duration: f64 },
 }
 
 impl Attempt {
     /// Short name, as Python's `ConvergenceError.attempts`: "richer_degree", "psi_bound",
-    /// "sphere", "sphere_not_tried", "speed_analysis", "relaxed_margin" or "d_sign".
+    /// "sphere", "sphere_not_tried", "speed_analysis", "relaxed_margin", "d_sign" or
+    /// "analysis_stage".
     pub fn name(&self) -> &'static str {
         match self {
             Attempt::RicherDegree { .. } => "richer_degree",
@@ -112,6 +116,7 @@ impl Attempt {
             Attempt::SpeedAnalysis(_) => "speed_analysis",
             Attempt::RelaxedMargin { .. } => "relaxed_margin",
             Attempt::DSign => "d_sign",
+            Attempt::AnalysisStage { .. } => "analysis_stage",
         }
     }
 }
@@ -177,6 +182,11 @@ impl fmt::Display for Attempt {
             Attempt::DSign => f.write_str(
                 "keeping D of one sign only (regularity 'd_sign', paths that may turn back in D) \
                  it does not plan either",
+            ),
+            Attempt::AnalysisStage { stage, duration } => write!(
+                f,
+                "this run was the speed analysis's {stage} at a fall of {duration:.4} s: the \
+                 shortest fall that meets the limits is not known"
             ),
         }
     }
@@ -327,6 +337,10 @@ mod tests {
                     min_abs_f13_dot: None,
                 },
                 Attempt::DSign,
+                Attempt::AnalysisStage {
+                    stage: "min-max plan",
+                    duration: 0.55,
+                },
             ],
         };
         assert_eq!(e.condition(), "not_converged");
@@ -334,12 +348,29 @@ mod tests {
             unreachable!()
         };
         let names: Vec<&str> = attempts.iter().map(Attempt::name).collect();
-        assert_eq!(names, ["richer_degree", "relaxed_margin", "d_sign"]);
+        assert_eq!(
+            names,
+            [
+                "richer_degree",
+                "relaxed_margin",
+                "d_sign",
+                "analysis_stage"
+            ]
+        );
         assert_eq!(
             e.to_string(),
             "planner did not converge; degree 6 (two higher) did not plan either; with \
              Limits.flat_margin = 0.05 (a fifth) it does not find one either; keeping D of one \
-             sign only (regularity 'd_sign', paths that may turn back in D) it does not plan either"
+             sign only (regularity 'd_sign', paths that may turn back in D) it does not plan \
+             either; this run was the speed analysis's min-max plan at a fall of 0.5500 s: the \
+             shortest fall that meets the limits is not known"
+        );
+        // A plan's error carries an analysis that did not finish as one attempt.
+        let analysis = Attempt::SpeedAnalysis(Box::new(e));
+        let text = analysis.to_string();
+        assert!(
+            text.contains("whether the limits can be met is not known: planner did not converge"),
+            "{text}"
         );
     }
 }

@@ -6,7 +6,7 @@ use std::fmt;
 
 use super::feasibility::check_with;
 use super::scp::{peak_scales, solve, Warm};
-use super::{Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, MAX_DURATION};
+use super::{Attempt, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, MAX_DURATION};
 use crate::device::Device;
 
 /// Why a speed limit cannot be met, in numbers.
@@ -18,7 +18,8 @@ pub struct SpeedLimitReport {
     pub min_peak_speeds: [f64; 3],
     /// That largest normalised peak (peak / limit); > 1 means infeasible.
     pub min_peak_ratio: f64,
-    /// Per limited actuator: the smallest peak it alone can reach (rad/s).
+    /// Per limited actuator: the smallest peak it alone can reach (rad/s); `None` for an
+    /// unlimited one, or where that run did not converge.
     pub min_peak_each: [Option<f64>; 3],
     /// Shortest duration and drop height at which the planner meets the limits with the
     /// maneuver's own boundary rates: the duration at which the min-max peak equals the limit,
@@ -92,6 +93,20 @@ impl fmt::Display for SpeedLimitReport {
     }
 }
 
+/// A solve of the analysis, `stage` at a fall of `duration` (s): a run that stops says so.
+fn in_stage<T>(
+    result: Result<T, PlanError>,
+    stage: &'static str,
+    duration: f64,
+) -> Result<T, PlanError> {
+    result.map_err(|mut e| {
+        if let PlanError::NotConverged { attempts, .. } = &mut e {
+            attempts.push(Attempt::AnalysisStage { stage, duration });
+        }
+        e
+    })
+}
+
 /// The error for an analysis of speed limits (`what`) without any.
 fn require_speed_limit(limits: &Limits, what: &str) -> Result<(), PlanError> {
     if limits.speed.iter().all(Option::is_none) {
@@ -135,15 +150,23 @@ pub fn speed_limit_analysis(
     // The pre-check with the limits: boundary rates that already need more than a speed
     // limit are refused there (no fall length helps); the solves drop the speed limits.
     let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
-    let energy = solve(dev, m, &free, &energy_opts, &pre, [None; 3], Warm::Cold)?;
-    let minmax = solve(
-        dev,
-        m,
-        &free,
-        &peak_opts,
-        &pre,
-        scales,
-        Warm::Coefficients(&energy.coefficients),
+    let energy = in_stage(
+        solve(dev, m, &free, &energy_opts, &pre, [None; 3], Warm::Cold),
+        "energy plan without the speed limits (the min-max plan's warm start)",
+        m.duration,
+    )?;
+    let minmax = in_stage(
+        solve(
+            dev,
+            m,
+            &free,
+            &peak_opts,
+            &pre,
+            scales,
+            Warm::Coefficients(&energy.coefficients),
+        ),
+        "min-max plan (the smallest peak over the limits)",
+        m.duration,
     )?;
     let ratio = (0..3)
         .filter_map(|i| limits.speed[i].map(|l| minmax.report.peak_speeds[i] / l))
@@ -151,7 +174,8 @@ pub fn speed_limit_analysis(
     let mut each = [None; 3];
     for (i, e) in each.iter_mut().enumerate() {
         if limits.speed[i].is_some() {
-            let one = solve(
+            // A figure of the refusal only: where its run stops, the analysis goes on without it.
+            *e = solve(
                 dev,
                 m,
                 &free,
@@ -159,8 +183,9 @@ pub fn speed_limit_analysis(
                 &pre,
                 peak_scales(limits, Some(i)),
                 Warm::Coefficients(&minmax.coefficients),
-            )?;
-            *e = Some(one.report.peak_speeds[i]);
+            )
+            .ok()
+            .map(|one| one.report.peak_speeds[i]);
         }
     }
     let scaled = m.duration * ratio;
@@ -181,14 +206,18 @@ pub fn speed_limit_analysis(
             break;
         }
         let at = m.with_duration(t);
-        let p = solve(
-            dev,
-            &at,
-            &free,
-            &peak_opts,
-            &check_with(dev, &at, &free, opts.regularity, opts.family)?,
-            scales,
-            Warm::Coefficients(&warm),
+        let p = in_stage(
+            solve(
+                dev,
+                &at,
+                &free,
+                &peak_opts,
+                &check_with(dev, &at, &free, opts.regularity, opts.family)?,
+                scales,
+                Warm::Coefficients(&warm),
+            ),
+            "min-max plan at a longer fall (the search for the shortest one)",
+            t,
         )?;
         let r = (0..3)
             .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
@@ -243,14 +272,18 @@ pub fn min_duration(
         return Err(PlanError::SpeedLimit(Box::new(analysis)));
     }
     let at = m.with_duration(analysis.min_duration);
-    let plan = solve(
-        dev,
-        &at,
-        limits,
-        opts,
-        &check_with(dev, &at, limits, opts.regularity, opts.family)?,
-        peak_scales(limits, None),
-        Warm::Coefficients(&analysis.min_peak_coefficients),
+    let plan = in_stage(
+        solve(
+            dev,
+            &at,
+            limits,
+            opts,
+            &check_with(dev, &at, limits, opts.regularity, opts.family)?,
+            peak_scales(limits, None),
+            Warm::Coefficients(&analysis.min_peak_coefficients),
+        ),
+        "plan under the limits at the shortest fall it found",
+        analysis.min_duration,
     )?;
     Ok(DurationReport { analysis, plan })
 }

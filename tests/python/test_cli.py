@@ -255,6 +255,20 @@ def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_pa
     assert e.value.min_duration == pytest.approx(shortest, rel=1e-3)
 
 
+def test_min_duration_says_when_a_one_actuator_figure_was_not_found(tmp_path, capsys):
+    # In the paper's flat-output family rotor 2's one-actuator run does not converge under
+    # 60 rad/s: the analysis goes on without that figure and the table says so.
+    from flatfall import cli
+
+    text = (SCEN / "paper_reversed_60rads.toml").read_text()
+    path = tmp_path / "flat_outputs.toml"
+    path.write_text(text.replace('family = "angles"', 'family = "flat_outputs"'))
+    cli.main(["-q", "min-duration", str(path)])
+    out = capsys.readouterr().out
+    assert "rotor 2: limit 60.000 rad/s" in out, out
+    assert "alone not found (that run did not converge)" in out, out
+
+
 def _d_sign_demo(tmp_path):
     """The demo maneuver (whose ends allow a flat-inverse plan) with [planner] regularity =
     "d_sign" chosen."""

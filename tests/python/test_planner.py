@@ -74,6 +74,19 @@ def test_a_boundary_rate_beyond_a_speed_limit_is_refused_with_its_figures():
         flatfall.speed_limit_analysis(DEV, t, flatfall.Limits())
 
 
+def test_the_shortest_fall_of_a_drop_from_rest_under_rotor_limits():
+    # The single-actuator figure of the analysis did not converge on this drop, and that had
+    # failed the whole analysis ("attempts: ()"); it is a figure only, the search goes on.
+    r = np.radians
+    rest = flatfall.Maneuver(
+        start=(r(25), r(-20), r(15), r(30)), end=(0.0, 0.0, 0.0, r(15)), drop_height=1.5
+    )
+    out = flatfall.min_duration(DEV, rest, flatfall.Limits(rotor_speed=(600.0, 600.0)))
+    p = out["plan"]
+    assert p.duration > rest.duration
+    assert max(p.report.peak_speeds[:2]) <= 600.0
+
+
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report

@@ -125,9 +125,13 @@ pub(crate) fn plan_options(
     Ok(opts)
 }
 
-/// The options of the speed-limit analyses: the default family, objective and regularity.
+/// The options of the speed-limit analyses: the given family and regularity, the energy
+/// objective (the analyses set their own).
+#[allow(clippy::too_many_arguments)]
 fn analysis_options(
     py: Python<'_>,
+    family: &str,
+    regularity: &str,
     samples: &IntArg,
     degree: &IntArg,
     max_iterations: &IntArg,
@@ -135,13 +139,13 @@ fn analysis_options(
 ) -> PyResult<PlanOptions> {
     plan_options(
         py,
-        "angles",
+        family,
         "energy",
         samples,
         degree,
         max_iterations,
         &IntArg::Small(0),
-        "auto",
+        regularity,
         settings,
     )
 }
@@ -270,9 +274,9 @@ pub(crate) fn check(
 /// Minimum-peak analysis: the min-max plan's peaks and the minimum duration and drop height
 /// at which the speed limits hold.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
+#[pyo3(signature = (device, maneuver, limits, *, family="angles", regularity="auto", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
 #[pyo3(
-    text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200, settings=None)"
+    text_signature = "(device, maneuver, limits, *, family=\"angles\", regularity=\"auto\", samples=100, degree=4, max_iterations=200, settings=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn speed_limit_analysis<'py>(
@@ -280,12 +284,22 @@ pub(crate) fn speed_limit_analysis<'py>(
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: &PyLimits,
+    family: &str,
+    regularity: &str,
     samples: IntArg,
     degree: IntArg,
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = analysis_options(py, &samples, &degree, &max_iterations, settings)?;
+    let opts = analysis_options(
+        py,
+        family,
+        regularity,
+        &samples,
+        &degree,
+        &max_iterations,
+        settings,
+    )?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "speed_limit_analysis", move || {
         planner::speed_limit_analysis(&dev, &m, &lim, &opts)
@@ -295,9 +309,9 @@ pub(crate) fn speed_limit_analysis<'py>(
 
 /// The shortest fall (and drop height) meeting the speed limits, with the plan there.
 #[pyfunction]
-#[pyo3(signature = (device, maneuver, limits, *, samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
+#[pyo3(signature = (device, maneuver, limits, *, family="angles", regularity="auto", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), settings=None))]
 #[pyo3(
-    text_signature = "(device, maneuver, limits, *, samples=100, degree=4, max_iterations=200, settings=None)"
+    text_signature = "(device, maneuver, limits, *, family=\"angles\", regularity=\"auto\", samples=100, degree=4, max_iterations=200, settings=None)"
 )]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn min_duration<'py>(
@@ -305,12 +319,22 @@ pub(crate) fn min_duration<'py>(
     device: &PyDevice,
     maneuver: &PyManeuver,
     limits: &PyLimits,
+    family: &str,
+    regularity: &str,
     samples: IntArg,
     degree: IntArg,
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = analysis_options(py, &samples, &degree, &max_iterations, settings)?;
+    let opts = analysis_options(
+        py,
+        family,
+        regularity,
+        &samples,
+        &degree,
+        &max_iterations,
+        settings,
+    )?;
     let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
     let r = run_planner(py, "min_duration", move || {
         planner::min_duration(&dev, &m, &lim, &opts)
