@@ -794,7 +794,8 @@ class PlanReport:
         """Worst limit − |acceleration| per actuator (rad/s²; inf where unlimited)."""
     @property
     def margin_flat(self) -> float:
-        """Worst |ḟ13| − required (1/s)."""
+        """Worst margin of the kept regularity: |ḟ13| − required (1/s) on a ``flat_inverse``
+        plan, |D|/|A n| − required (no unit) on a ``d_sign`` plan."""
     @property
     def samples(self) -> int:
         """Collocation samples of the solve."""

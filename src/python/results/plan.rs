@@ -63,7 +63,8 @@ result_class! {
         margin_speed: Triple,
         /// Worst limit − |acceleration| per actuator (rad/s²; inf where unlimited).
         margin_accel: Triple,
-        /// Worst |ḟ13| − required (1/s).
+        /// Worst margin of the kept regularity: |ḟ13| − required (1/s) on a "flat_inverse"
+        /// plan, |D|/|A n| − required (no unit) on a "d_sign" plan.
         margin_flat: f64,
         /// Collocation samples of the solve.
         samples: usize,
