@@ -87,6 +87,14 @@ def test_the_shortest_fall_of_a_drop_from_rest_under_rotor_limits():
     assert max(p.report.peak_speeds[:2]) <= 600.0
 
 
+def test_a_time_one_rounding_past_the_end_is_the_end(reversed_plan):
+    p = reversed_plan
+    t = np.nextafter(p.duration, 1.0)
+    s = p.sample([t, -0.0, -1e-17])
+    end, start = p.sample([p.duration, 0.0]).psi
+    assert s.t[0] == t and s.psi[0] == end and s.psi[1] == s.psi[2] == start
+
+
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report

@@ -58,18 +58,18 @@ impl PyPlan {
             if k > 0 && k % SAMPLE_CHUNK == 0 {
                 py.check_signals()?;
             }
-            if tk < 0.0 || tk > self.inner.duration() {
+            // A few ulps past an end (0.1 * 3 = 0.30000000000000004 on a 0.3 s plan) is the end.
+            let duration = self.inner.duration();
+            let slack = 4.0 * f64::EPSILON * duration;
+            if !(-slack..=duration + slack).contains(&tk) {
                 return Err(parameter_error(
                     py,
-                    format!(
-                        "t[{k}] = {tk:?} is outside [0, {:?}]",
-                        self.inner.duration()
-                    ),
+                    format!("t[{k}] = {tk:?} is outside [0, {duration:?}] s"),
                 ));
             }
             let p = self
                 .inner
-                .eval(tk)
+                .eval(tk.clamp(0.0, duration))
                 .map_err(|e| core_error(py, e, Some(k)))?;
             for (c, v) in cols.iter_mut().zip([
                 p.posture[0],
