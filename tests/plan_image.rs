@@ -191,16 +191,7 @@ fn the_flight_lands_as_the_simulation_driver() {
     let image = PlanImage::from_bytes(image_bytes()).unwrap();
     let landing = Flight::run(&image).unwrap();
     let t = &image.trajectory;
-    let config = flatfall::flight::tracker_config(&image.limits);
-    let mut ctrl = Controller::new(t.device, *t, config, 0.0).unwrap();
-    let start = PlantState::at_rest(t.eval(0.0).unwrap().posture);
-    let sim = simulate(
-        &mut ctrl,
-        &Plant::new(t.device),
-        start,
-        &SimOptions::new(0.0, landing.t),
-    )
-    .unwrap();
+    let sim = driven(&image, 1e-3, landing.t);
     assert!(sim.stopped.is_none());
     let end = sim.record.posture.last().unwrap();
     let planned = t.eval(landing.t).unwrap().posture;
@@ -219,9 +210,23 @@ fn the_flight_lands_as_the_simulation_driver() {
     );
 }
 
+/// The simulation driver's run of an image's plan with the flight's tracker at `sample_time`
+/// (s) for `duration` (s), from the plan's start at rest on the ideal plant.
+fn driven(image: &PlanImage, sample_time: f64, duration: f64) -> flatfall::Simulation {
+    let t = &image.trajectory;
+    let config = flatfall::ControllerConfig {
+        sample_time,
+        ..flatfall::flight::tracker_config(&image.limits)
+    };
+    let mut ctrl = Controller::new(t.device, *t, config, 0.0).unwrap();
+    let start = PlantState::at_rest(t.eval(0.0).unwrap().posture);
+    let options = SimOptions::new(0.0, duration);
+    simulate(&mut ctrl, &Plant::new(t.device), start, &options).unwrap()
+}
+
 /// A plan whose duration the 1 ms sample time does not divide (0.7996 s): the flight's last
 /// step is 0.6 ms and it lands at the plan's end, as the simulation driver's run of the same
-/// duration does; the C interface's plan information gives the same clock.
+/// duration does.
 #[test]
 fn a_flight_lands_at_the_plans_end_where_the_sample_time_does_not_divide_it() {
     let mut m = Maneuver::paper_reversed();
@@ -232,16 +237,7 @@ fn a_flight_lands_at_the_plans_end_where_the_sample_time_does_not_divide_it() {
     let landing = Flight::run(&image).unwrap();
     assert_eq!((landing.samples, landing.t), (800, 0.7996));
     let t = &image.trajectory;
-    let config = flatfall::flight::tracker_config(&image.limits);
-    let mut ctrl = Controller::new(t.device, *t, config, 0.0).unwrap();
-    let start = PlantState::at_rest(t.eval(0.0).unwrap().posture);
-    let sim = simulate(
-        &mut ctrl,
-        &Plant::new(t.device),
-        start,
-        &SimOptions::new(0.0, 0.7996),
-    )
-    .unwrap();
+    let sim = driven(&image, 1e-3, 0.7996);
     let times = &sim.record.t;
     assert_eq!(times.len(), 801);
     assert_eq!((times[799], times[800]), (799.0 * 1e-3, 0.7996));
@@ -263,23 +259,7 @@ fn a_flight_lands_at_the_plans_end_where_the_sample_time_does_not_divide_it() {
     // would end 0.4 ms late; the posture at the landing is the one that RK4 on a 0.6 ms last
     // step reaches: the same run at 0.2 ms samples (which divide 0.7996 s) agrees with it to
     // the loop's second order in the sample time.
-    let mut fine = Controller::new(
-        t.device,
-        *t,
-        flatfall::ControllerConfig {
-            sample_time: 2e-4,
-            ..config
-        },
-        0.0,
-    )
-    .unwrap();
-    let fine = simulate(
-        &mut fine,
-        &Plant::new(t.device),
-        start,
-        &SimOptions::new(0.0, 0.7996),
-    )
-    .unwrap();
+    let fine = driven(&image, 2e-4, 0.7996);
     assert_eq!(fine.record.t.len(), 3999);
     let fine_end = fine.record.posture.last().unwrap();
     for i in 0..3 {

@@ -127,14 +127,10 @@ pub(crate) fn plan_options(
 
 /// The options of the speed-limit analyses: the given family and regularity, the energy
 /// objective (the analyses set their own).
-#[allow(clippy::too_many_arguments)]
 fn analysis_options(
     py: Python<'_>,
-    family: &str,
-    regularity: &str,
-    samples: &IntArg,
-    degree: &IntArg,
-    max_iterations: &IntArg,
+    (family, regularity): (&str, &str),
+    [samples, degree, max_iterations]: [&IntArg; 3],
     settings: Option<&PySettings>,
 ) -> PyResult<PlanOptions> {
     plan_options(
@@ -148,6 +144,21 @@ fn analysis_options(
         regularity,
         settings,
     )
+}
+
+/// A speed analysis (`what`, [`planner::speed_limit_analysis`] or [`planner::min_duration`])
+/// of `maneuver` on `device` under `limits`, through [`run_planner`].
+fn run_analysis<T: Send + 'static>(
+    py: Python<'_>,
+    what: &str,
+    device: &PyDevice,
+    maneuver: &PyManeuver,
+    limits: &PyLimits,
+    opts: PlanOptions,
+    analysis: fn(&Device, &Maneuver, &Limits, &PlanOptions) -> Result<T, PlanError>,
+) -> PyResult<T> {
+    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
+    run_planner(py, what, move || analysis(&dev, &m, &lim, &opts))
 }
 
 /// Run a planner call with the interpreter detached and Ctrl-C checked every 50 ms
@@ -291,19 +302,17 @@ pub(crate) fn speed_limit_analysis<'py>(
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = analysis_options(
+    let counts = [&samples, &degree, &max_iterations];
+    let opts = analysis_options(py, (family, regularity), counts, settings)?;
+    let r = run_analysis(
         py,
-        family,
-        regularity,
-        &samples,
-        &degree,
-        &max_iterations,
-        settings,
+        "speed_limit_analysis",
+        device,
+        maneuver,
+        limits,
+        opts,
+        planner::speed_limit_analysis,
     )?;
-    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
-    let r = run_planner(py, "speed_limit_analysis", move || {
-        planner::speed_limit_analysis(&dev, &m, &lim, &opts)
-    })?;
     speed_report_dict(py, &r)
 }
 
@@ -326,19 +335,18 @@ pub(crate) fn min_duration<'py>(
     max_iterations: IntArg,
     settings: Option<&PySettings>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let opts = analysis_options(
+    let counts = [&samples, &degree, &max_iterations];
+    let opts = analysis_options(py, (family, regularity), counts, settings)?;
+    let dev = device.inner;
+    let r = run_analysis(
         py,
-        family,
-        regularity,
-        &samples,
-        &degree,
-        &max_iterations,
-        settings,
+        "min_duration",
+        device,
+        maneuver,
+        limits,
+        opts,
+        planner::min_duration,
     )?;
-    let (dev, m, lim) = (device.inner, maneuver.inner, limits.inner);
-    let r = run_planner(py, "min_duration", move || {
-        planner::min_duration(&dev, &m, &lim, &opts)
-    })?;
     let d = speed_report_dict(py, &r.analysis)?;
     d.set_item(
         "plan",
