@@ -237,6 +237,19 @@ def test_repr_evaluates_back(laptop):
     body = Inertia(1.0, np.diag([1.0, 2.0, 2.5]), (0.1, 0.2, 0.3))
     assert eval(repr(body), namespace) == body
     assert repr(laptop).startswith("Device(base=Box(mass=0.8, size=(0.32, 0.22, 0.012)")
+    # Motor limits are part of the device: its repr keeps them (it used to drop them).
+    motors = laptop.with_actuators(max_speed=[6000.0, None, 100.0], max_torque=[None, 0.01, None])
+    again = eval(repr(motors), namespace)
+    assert again == motors and again.max_speed == [6000.0, None, 100.0]
+    assert ".with_actuators(" not in repr(laptop)
+    limits = [
+        flatfall.Limits(rotor_speed=(1.0, None), hinge_accel=3.0, euler_margin=0.1),
+        flatfall.Limits(theta3=(-0.5, 2.0), rotor_accel=5.0, flat_margin=1e-3),
+        flatfall.Limits(),
+    ]
+    for lim in limits:
+        assert "Some(" not in repr(lim)
+        assert eval(repr(lim), {"Limits": flatfall.Limits}) == lim
 
 
 def test_exception_hierarchy():

@@ -433,7 +433,8 @@ impl PyDevice {
         Ok(d)
     }
 
-    /// The constructor call, and `.with_kinematics(K)` where K was replaced (to rounding).
+    /// The constructor call, `.with_actuators(...)` where motor limits are set, and
+    /// `.with_kinematics(K)` where K was replaced (to rounding).
     fn __repr__(&self) -> PyResult<String> {
         let b = self.inner.bodies();
         let mut text = format!(
@@ -443,6 +444,20 @@ impl PyDevice {
             body_repr(&b[2]),
             body_repr(&b[3])
         );
+        let a = self.inner.actuators();
+        let one = |x: Option<f64>| x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"));
+        let limits: Vec<String> = [
+            ("max_speed", a.max_speed),
+            ("max_torque", a.max_torque),
+            ("max_accel", a.max_accel),
+        ]
+        .iter()
+        .filter(|(_, v)| v.iter().any(Option::is_some))
+        .map(|(name, v)| format!("{name}=[{}, {}, {}]", one(v[0]), one(v[1]), one(v[2])))
+        .collect();
+        if !limits.is_empty() {
+            text += &format!(".with_actuators({})", limits.join(", "));
+        }
         if self.kinematics_replaced()? {
             let k = self.inner.kinematics_matrix();
             let rows: Vec<String> = (0..3)

@@ -127,12 +127,27 @@ impl PyLimits {
         Ok((PyTuple::empty(py), kw))
     }
 
+    /// The constructor call that makes these limits, in Python's syntax (every keyword).
     fn __repr__(&self) -> String {
+        let one = |x: Option<f64>| x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"));
+        let pair = |p: Option<(Option<f64>, Option<f64>)>| {
+            p.map_or_else(
+                || "None".to_string(),
+                |(a, b)| format!("({}, {})", one(a), one(b)),
+            )
+        };
+        let l = &self.inner;
         format!(
-            "Limits(theta3={:?}, rotor_speed={:?}, hinge_speed={:?})",
-            self.inner.theta3,
-            self.rotor_speed(),
-            self.inner.speed[2]
+            "Limits(theta3=({:?}, {:?}), rotor_speed={}, hinge_speed={}, euler_margin={:?}, \
+             flat_margin={:?}, rotor_accel={}, hinge_accel={})",
+            l.theta3.0,
+            l.theta3.1,
+            pair(self.rotor_speed()),
+            one(l.speed[2]),
+            l.euler_margin,
+            l.flat_margin,
+            pair(self.rotor_accel()),
+            one(l.accel[2]),
         )
     }
 }
