@@ -95,6 +95,15 @@ def test_a_time_one_rounding_past_the_end_is_the_end(reversed_plan):
     assert s.t[0] == t and s.psi[0] == end and s.psi[1] == s.psi[2] == start
 
 
+def test_a_small_iteration_limit_is_named_as_the_stop():
+    with pytest.raises(flatfall.ConvergenceError) as e:
+        flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), max_iterations=1, degree=4)
+    assert (
+        "no convergence in 1 iterations, the max_iterations limit; that is below the "
+        "default of 200, and a larger max_iterations may converge" in str(e.value)
+    )
+
+
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report

@@ -265,8 +265,17 @@ pub(super) fn run_scp(
         stats.hit_iteration_limit = true;
         return Ok(lin);
     }
+    // Below the default limit the stop is likely the limit's, whatever follows in the message.
+    let default = super::super::PlanOptions::default().max_iterations;
+    let hint = if max_iter < default {
+        format!(
+            "; that is below the default of {default}, and a larger max_iterations may converge"
+        )
+    } else {
+        String::new()
+    };
     Err(stalled(
         Some(&lin),
-        format!("no convergence in {max_iter} iterations"),
+        format!("no convergence in {max_iter} iterations, the max_iterations limit{hint}"),
     ))
 }
