@@ -104,6 +104,21 @@ def test_a_small_iteration_limit_is_named_as_the_stop():
     )
 
 
+def test_a_d_margin_inside_the_back_off_is_not_called_short_of_the_margin():
+    # D/|A n| = 0.0075 against the 0.0068 the margin asks: inside the rows' 10 % back-off,
+    # which the message used to hide ("short of the 0.0068").
+    m = flatfall.Maneuver(
+        start=(0.2, math.radians(85), 0.2, math.radians(20)),
+        end=(0.0, 0.0, 0.0, math.radians(20)),
+        duration=0.8,
+    )
+    with pytest.raises(flatfall.ConvergenceError) as e:
+        flatfall.plan(DEV, m)
+    text = str(e.value)
+    assert "inside the planner's back-off above the 0.0068 that Limits.flat_margin" in text
+    assert "(the SCP's rows ask 10 % more, 0.0075)" in text
+
+
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
     p = reversed_plan
     r = p.report

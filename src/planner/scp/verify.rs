@@ -195,17 +195,28 @@ pub(super) fn worst_violation(
                 (need * (1.0 + flat_back) - along) / need,
                 Violated::DMargin,
                 &|| {
+                    // Past the margin itself, or (rows only) short of its back-off above it.
+                    let (relation, back_off) = if along <= 0.0 {
+                        ("across zero from", String::new())
+                    } else if along < need {
+                        ("short of", String::new())
+                    } else {
+                        (
+                            "inside the planner's back-off above",
+                            format!(
+                                " (the SCP's rows ask {:.0} % more, {:.4})",
+                                100.0 * flat_back,
+                                problem.flat_sign * need * (1.0 + flat_back)
+                            ),
+                        )
+                    };
                     format!(
-                        "D(theta, phi)/|A n| = {:.4} at t = {t:.3} s (theta = {:.2} deg), {} the {:.4} \
-                         that Limits.flat_margin = {} asks (a fraction of its smaller end value): the path \
-                         nears the singular set D = 0 of eq. (7), where the rotor speeds diverge",
+                        "D(theta, phi)/|A n| = {:.4} at t = {t:.3} s (theta = {:.2} deg), {relation} \
+                         the {:.4} that Limits.flat_margin = {} asks (a fraction of its smaller end \
+                         value){back_off}: the path nears the singular set D = 0 of eq. (7), where the \
+                         rotor speeds diverge",
                         a.d,
                         deg(a.theta),
-                        if along <= 0.0 {
-                            "across zero from"
-                        } else {
-                            "short of"
-                        },
                         problem.flat_sign * need,
                         limits.flat_margin
                     )
