@@ -62,13 +62,16 @@ impl ActuatorLimits {
     /// The acceleration limits (rad/s²) with axial inertias `j` (kg m²): the tighter of
     /// τ_i / J_i and the direct limit.
     pub fn accel_limits(&self, j: [f64; 3]) -> [Option<f64>; 3] {
-        core::array::from_fn(|i| {
-            let from_torque = self.max_torque[i].map(|t| t / j[i]);
-            match (from_torque, self.max_accel[i]) {
-                (Some(a), Some(b)) => Some(a.min(b)),
-                (a, b) => a.or(b),
-            }
-        })
+        core::array::from_fn(|i| tighter(self.max_torque[i].map(|t| t / j[i]), self.max_accel[i]))
+    }
+}
+
+/// The tighter of two optional limits: the smaller where both are set, else the one that is
+/// (`None` = unlimited).
+pub fn tighter(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
     }
 }
 

@@ -20,6 +20,7 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3, Vector4};
 
+use crate::actuators::tighter;
 use crate::device::Device;
 use crate::error::{Error, Result, SingularSet};
 use crate::kinematics::{check_margin, euler_rate_matrix};
@@ -181,10 +182,7 @@ impl Plant {
     fn rated(device: &Device, actuators: [Actuator; 3]) -> [Actuator; 3] {
         let rated = device.actuators().max_speed;
         core::array::from_fn(|i| Actuator {
-            limit: match (actuators[i].limit, rated[i]) {
-                (Some(a), Some(b)) => Some(a.min(b)),
-                (a, b) => a.or(b),
-            },
+            limit: tighter(actuators[i].limit, rated[i]),
             ..actuators[i]
         })
     }

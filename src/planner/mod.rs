@@ -24,6 +24,7 @@ mod strategy;
 
 use nalgebra::{Vector2, Vector3, Vector4};
 
+use crate::actuators::tighter;
 use crate::device::Device;
 use crate::error::Error;
 use crate::trajectory::{Family, Trajectory, TrajectoryPoint};
@@ -172,10 +173,6 @@ impl Limits {
     /// speed limit and the tighter acceleration limit (the device's from torque / axial
     /// inertia, see [`crate::actuators`]). What the planner plans with.
     pub fn applied(&self, dev: &Device) -> Limits {
-        let tighter = |a: Option<f64>, b: Option<f64>| match (a, b) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        };
         let (speed, accel) = (dev.actuators().max_speed, dev.accel_limits());
         Limits {
             speed: core::array::from_fn(|i| tighter(self.speed[i], speed[i])),
