@@ -15,6 +15,7 @@ use super::arrays::{
     rows_to_py, vector3_to_py,
 };
 use super::errors::core_error;
+use super::results::item;
 use crate::actuators::ActuatorLimits;
 use crate::device::Device;
 use crate::error::Error;
@@ -435,7 +436,7 @@ impl PyDevice {
 
     /// The constructor call, `.with_actuators(...)` where motor limits are set, and
     /// `.with_kinematics(K)` where K was replaced (to rounding).
-    fn __repr__(&self) -> PyResult<String> {
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let b = self.inner.bodies();
         let mut text = format!(
             "Device(base={}, rotor1={}, rotor2={}, hinge={})",
@@ -445,16 +446,15 @@ impl PyDevice {
             body_repr(&b[3])
         );
         let a = self.inner.actuators();
-        let one = |x: Option<f64>| x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"));
-        let limits: Vec<String> = [
+        let limits = [
             ("max_speed", a.max_speed),
             ("max_torque", a.max_torque),
             ("max_accel", a.max_accel),
         ]
-        .iter()
+        .into_iter()
         .filter(|(_, v)| v.iter().any(Option::is_some))
-        .map(|(name, v)| format!("{name}=[{}, {}, {}]", one(v[0]), one(v[1]), one(v[2])))
-        .collect();
+        .map(|(name, v)| item(py, name, v.to_vec()))
+        .collect::<PyResult<Vec<String>>>()?;
         if !limits.is_empty() {
             text += &format!(".with_actuators({})", limits.join(", "));
         }

@@ -6,6 +6,7 @@ use pyo3::types::{PyDict, PyTuple};
 use super::plan_error;
 use crate::planner::Limits;
 use crate::python::arrays::read_vector;
+use crate::python::results::item;
 
 /// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
 /// (one number for both, or a pair whose entries may be None) and the hinge, the distance of theta from +-pi/2 (rad)
@@ -128,26 +129,17 @@ impl PyLimits {
     }
 
     /// The constructor call that makes these limits, in Python's syntax (every keyword).
-    fn __repr__(&self) -> String {
-        let one = |x: Option<f64>| x.map_or_else(|| "None".to_string(), |v| format!("{v:?}"));
-        let pair = |p: Option<(Option<f64>, Option<f64>)>| {
-            p.map_or_else(
-                || "None".to_string(),
-                |(a, b)| format!("({}, {})", one(a), one(b)),
-            )
-        };
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         let l = &self.inner;
-        format!(
-            "Limits(theta3=({:?}, {:?}), rotor_speed={}, hinge_speed={}, euler_margin={:?}, \
-             flat_margin={:?}, rotor_accel={}, hinge_accel={})",
-            l.theta3.0,
-            l.theta3.1,
-            pair(self.rotor_speed()),
-            one(l.speed[2]),
-            l.euler_margin,
-            l.flat_margin,
-            pair(self.rotor_accel()),
-            one(l.accel[2]),
-        )
+        let items = [
+            item(py, "theta3", l.theta3)?,
+            item(py, "rotor_speed", self.rotor_speed())?,
+            item(py, "hinge_speed", l.speed[2])?,
+            item(py, "euler_margin", l.euler_margin)?,
+            item(py, "flat_margin", l.flat_margin)?,
+            item(py, "rotor_accel", self.rotor_accel())?,
+            item(py, "hinge_accel", l.accel[2])?,
+        ];
+        Ok(format!("Limits({})", items.join(", ")))
     }
 }
