@@ -130,7 +130,19 @@ pub fn speed_limit_analysis(
     opts: &PlanOptions,
 ) -> Result<SpeedLimitReport, PlanError> {
     // The device's actuator limits apply as in a plan ([`Limits::applied`]).
-    let limits = &limits.applied(dev);
+    let limits = limits.applied(dev);
+    require_speed_limit(&limits, "speed_limit_analysis")?;
+    analyse(dev, m, &limits, opts)
+}
+
+/// [`speed_limit_analysis`] under `limits` that already hold the device's
+/// ([`Limits::applied`]) and at least one speed limit.
+pub(super) fn analyse(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+) -> Result<SpeedLimitReport, PlanError> {
     let free = Limits {
         speed: [None; 3],
         ..*limits
@@ -145,7 +157,6 @@ pub fn speed_limit_analysis(
         objective: Objective::Energy,
         ..*opts
     };
-    require_speed_limit(limits, "speed_limit_analysis")?;
     let scales = peak_scales(limits, None);
     // The pre-check with the limits: boundary rates that already need more than a speed
     // limit are refused there (no fall length helps); the solves drop the speed limits.
@@ -267,7 +278,7 @@ pub fn min_duration(
     // The device's actuator limits apply as in a plan ([`Limits::applied`]).
     let limits = &limits.applied(dev);
     require_speed_limit(limits, "min_duration")?;
-    let analysis = speed_limit_analysis(dev, m, limits, opts)?;
+    let analysis = analyse(dev, m, limits, opts)?;
     if !analysis.confirmed {
         return Err(PlanError::SpeedLimit(Box::new(analysis)));
     }

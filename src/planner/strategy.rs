@@ -7,7 +7,7 @@
 use super::feasibility::{check_with, Precheck};
 use super::reach::{psi_reach_checked, tumble_windings, unreachable_error};
 use super::scp::{peak_scales, solve, sphere_degree, sphere_tries, Warm};
-use super::speed::speed_limit_analysis;
+use super::speed;
 use super::{
     Attempt, Condition, Limits, Maneuver, Plan, PlanError, PlanOptions, Regularity, Violated,
 };
@@ -222,7 +222,7 @@ pub(super) fn plan_tries(
     let limited = limits.speed.iter().any(Option::is_some);
     let mut analysis = None;
     if limited && !accel_limited && matches!(first, Err(PlanError::NotConverged { .. })) {
-        match speed_limit_analysis(dev, m, limits, opts) {
+        match speed::analyse(dev, m, limits, opts) {
             Ok(report) if report.min_peak_ratio > 1.0 => {
                 return Err(PlanError::SpeedLimit(Box::new(report)));
             }
