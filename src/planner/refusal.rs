@@ -223,7 +223,8 @@ impl fmt::Display for Refusal {
                     End::Start => ("leaves the range at once", "into the range"),
                     End::End => ("arrives from outside the range", "that arrives from inside"),
                 };
-                let sign = if (side == "lower") == (*end == End::Start) { ">=" } else { "<=" };
+                // The rate of the other sign fixes it.
+                let sign = if *rate < 0.0 { ">=" } else { "<=" };
                 write!(
                     f,
                     "theta3 (the lid's hinge angle) at the {end} is at the {side} end of its range \
