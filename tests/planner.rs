@@ -1926,6 +1926,7 @@ fn boundary_rates_that_leave_the_range_or_break_a_speed_limit_are_refused_at_onc
         r.to_string().contains("arrives from outside the range"),
         "{r}"
     );
+    assert!(r.to_string().contains("(theta3_dot >= 0)"), "{r}");
     // Moving into the range from its ends is fine.
     let mut inward = rest;
     inward.start_rates[2] = 0.01;
