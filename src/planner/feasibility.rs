@@ -3,6 +3,8 @@
 //! refusal names its condition and says, in degrees and directions, what is wrong and what
 //! would fix it.
 
+use nalgebra::{Vector3, Vector4};
+
 use crate::device::Device;
 use crate::flatness::FlatJet;
 use crate::kinematics::InputTransform;
@@ -276,6 +278,14 @@ pub fn check(dev: &Device, m: &Maneuver, limits: &Limits) -> Result<Precheck, Pl
     check_with(dev, m, limits, Regularity::Auto, Family::Angles)
 }
 
+/// Each end of `m` with its posture and rates (θ̇, φ̇, θ̇3).
+fn ends(m: &Maneuver) -> [(End, &Vector4<f64>, &Vector3<f64>); 2] {
+    [
+        (End::Start, &m.start, &m.start_rates),
+        (End::End, &m.end, &m.end_rates),
+    ]
+}
+
 /// The actuator speeds that the boundary rates fix at each end (H = 0: ψ̇ from eq. 7, the
 /// rotor speeds from eq. 5) within the speed limits, the device's included
 /// ([`Limits::applied`]): no path or fall length changes them.
@@ -286,11 +296,7 @@ fn boundary_speeds(
     transforms: [&InputTransform; 2],
 ) -> Result<(), PlanError> {
     let limits = limits.applied(dev);
-    let ends = [
-        (End::Start, &m.start, &m.start_rates),
-        (End::End, &m.end, &m.end_rates),
-    ];
-    for ((end, q, rates), it) in ends.into_iter().zip(transforms) {
+    for ((end, q, rates), it) in ends(m).into_iter().zip(transforms) {
         let speeds = dev.rotor_speeds_with(it, q[1], q[2], rates);
         for (actuator, limit) in limits.speed.iter().enumerate() {
             if let Some(limit) = *limit {
@@ -332,11 +338,7 @@ pub fn check_with(
         ));
     }
     let (lo, hi) = limits.theta3;
-    let ends = [
-        (End::Start, &m.start, &m.start_rates, 1.0),
-        (End::End, &m.end, &m.end_rates, -1.0),
-    ];
-    for (end, q, rates, ahead) in ends {
+    for (end, q, rates) in ends(m) {
         if q[3] < lo || q[3] > hi {
             return Err(infeasible(Refusal::Theta3Range {
                 end,
@@ -344,9 +346,13 @@ pub fn check_with(
                 range: (lo, hi),
             }));
         }
-        // On an end of the range, the lid must move into it (after the start; before the
-        // end, looking back in time: `ahead` = −1).
-        let inward = ahead * rates[2];
+        // On an end of the range, the lid must move into it: after the start, and before
+        // the end (looking back in time there).
+        let inward = if end == End::Start {
+            rates[2]
+        } else {
+            -rates[2]
+        };
         if (q[3] == lo && inward < 0.0) || (q[3] == hi && inward > 0.0) {
             return Err(infeasible(Refusal::Theta3Leaving {
                 end,
