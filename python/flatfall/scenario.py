@@ -116,15 +116,17 @@ _MANEUVER = {
     "start_accels_deg_s2",
     "end_accels_deg_s2",
 }
-_LIMITS = {
-    "theta3_deg",
-    "rotor_speed_rad_s",
-    "hinge_speed_rad_s",
-    "rotor_accel_rad_s2",
-    "hinge_accel_rad_s2",
-    "euler_margin_deg",
-    "flat_margin",
+# The [limits] table: the scenario key of each Limits argument.
+_LIMIT_KEYS = {
+    "theta3": "theta3_deg",
+    "rotor_speed": "rotor_speed_rad_s",
+    "rotor_accel": "rotor_accel_rad_s2",
+    "hinge_speed": "hinge_speed_rad_s",
+    "hinge_accel": "hinge_accel_rad_s2",
+    "euler_margin": "euler_margin_deg",
+    "flat_margin": "flat_margin",
 }
+_LIMITS = set(_LIMIT_KEYS.values())
 # The [planner] table: what an atlas passes to every cell, and the sphere family's windings.
 _PLANNER = {*PLANNER_OPTIONS, "windings"}
 # The choices and ranges flatfall.plan accepts, from the Rust core (PlanOptions::validate
@@ -452,18 +454,15 @@ def _limits(r: _Reader, data: dict) -> Limits:
                     "(the lid would pass through the base): give a limit within it",
                 )
         kw["theta3"] = _radians([lo, hi])
-    # One number for both rotors, or a pair (rotor 1, rotor 2).
-    for key, arg in (("rotor_speed_rad_s", "rotor_speed"), ("rotor_accel_rad_s2", "rotor_accel")):
+    # Numbers; a rotor limit is one for both rotors, or a pair (rotor 1, rotor 2).
+    for arg in ("rotor_speed", "rotor_accel", "hinge_speed", "hinge_accel", "flat_margin"):
+        key = _LIMIT_KEYS[arg]
         if key in t:
             full = f"limits.{key}"
-            if isinstance(t[key], list):
+            if arg.startswith("rotor_") and isinstance(t[key], list):
                 kw[arg] = tuple(r.vector(t, key, full, 2))
             else:
                 kw[arg] = r.number(t, key, full)
-    if "hinge_speed_rad_s" in t:
-        kw["hinge_speed"] = r.number(t, "hinge_speed_rad_s", "limits.hinge_speed_rad_s")
-    if "hinge_accel_rad_s2" in t:
-        kw["hinge_accel"] = r.number(t, "hinge_accel_rad_s2", "limits.hinge_accel_rad_s2")
     if "euler_margin_deg" in t:
         margin = r.number(t, "euler_margin_deg", "limits.euler_margin_deg")
         if not 0.0 <= margin < _EULER_MARGIN_MAX_DEG:
@@ -473,8 +472,6 @@ def _limits(r: _Reader, data: dict) -> Limits:
                 "deg (the distance of theta from +-90 deg)",
             )
         kw["euler_margin"] = math.radians(margin)
-    if "flat_margin" in t:
-        kw["flat_margin"] = r.number(t, "flat_margin", "limits.flat_margin")
     try:
         return Limits(**kw)
     except (FlatfallError, TypeError, ValueError) as e:
@@ -482,18 +479,6 @@ def _limits(r: _Reader, data: dict) -> Limits:
         refused = [a for a in kw if not _limit_accepted(a, kw[a])]
         where = f"limits.{_LIMIT_KEYS[refused[0]]}" if refused else "limits"
         raise r.error(where, str(e)) from e
-
-
-# The scenario key of each Limits argument.
-_LIMIT_KEYS = {
-    "theta3": "theta3_deg",
-    "rotor_speed": "rotor_speed_rad_s",
-    "rotor_accel": "rotor_accel_rad_s2",
-    "hinge_speed": "hinge_speed_rad_s",
-    "hinge_accel": "hinge_accel_rad_s2",
-    "euler_margin": "euler_margin_deg",
-    "flat_margin": "flat_margin",
-}
 
 
 def _limit_accepted(arg: str, value: Any) -> bool:
