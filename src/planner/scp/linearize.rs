@@ -443,24 +443,26 @@ impl Problem {
         out
     }
 
-    /// The smallest change of `c` that zeroes the linearised ψ(tf) error: Δc = −e g/‖g‖²,
-    /// g = ∂ψ(tf)/∂c (one Gauss–Newton step on ψ alone, the least change in the anchored
-    /// objective ½‖c − c0‖²), with the values at the new iterate (`None` if it touches a
-    /// singular set or g = 0). For a replan whose iterate already meets the constraints, with
-    /// ψ(tf) close: the quadratic convergence of that step usually finishes it without a QP;
-    /// the caller accepts the new iterate only if it meets the constraints too.
+    /// The smallest change of `c` that zeroes the linearised ψ(tf) error `psi_err` along the
+    /// gradient `g` = ∂ψ(tf)/∂c: Δc = −e g/‖g‖² (one Gauss–Newton step on ψ alone, the least
+    /// change in the anchored objective ½‖c − c0‖²), with the values at the new iterate
+    /// (`None` if it touches a singular set or g = 0). For a replan whose iterate already
+    /// meets the constraints, with ψ(tf) close: the quadratic convergence of that step usually
+    /// finishes it without a QP; and, with the gradient of the iterate, for a trial step of
+    /// the SCP (its second-order correction). The caller accepts the new point only if it
+    /// meets the constraints too.
     pub(super) fn psi_projection(
         &self,
         c: &[f64],
-        lin: &Lin,
+        psi_err: f64,
+        g: &[f64],
         extra: &[Node],
     ) -> Option<(Vec<f64>, Lin)> {
-        let g = &lin.psi_jac;
         let gg: f64 = g.iter().map(|x| x * x).sum();
         if !(self.family.psi_by_quadrature() && gg > 0.0 && gg.is_finite()) {
             return None;
         }
-        let k = -lin.psi_err / gg;
+        let k = -psi_err / gg;
         let projected: Vec<f64> = c.iter().zip(g).map(|(a, b)| a + k * b).collect();
         let at = self.linearize(&projected, false, extra)?;
         Some((projected, at))

@@ -176,6 +176,24 @@ impl Problem {
         }
     }
 
+    /// Panels of the quadrature of ψ(tf) and the energy ([`Problem::set_quadrature`]).
+    pub(super) fn quad_panels(&self) -> usize {
+        self.quad.len() / gauss_legendre(0.0, 1.0).count()
+    }
+
+    /// The Gauss–Legendre nodes of ψ(tf) and the energy on `panels` equal panels of the fall.
+    pub(super) fn set_quadrature(&mut self, panels: usize) {
+        let mut quad = Vec::with_capacity(panels * 8);
+        for k in 0..panels {
+            let a = k as f64 / panels as f64;
+            let b = (k + 1) as f64 / panels as f64;
+            for (x, w) in gauss_legendre(a, b) {
+                quad.push(self.node(x, w * self.duration));
+            }
+        }
+        self.quad = quad;
+    }
+
     pub(super) fn set_samples(&mut self, taus: &[f64]) {
         self.samples = taus
             .iter()
@@ -409,21 +427,26 @@ pub(super) fn build_problem(
     };
     // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
     // Sphere family integrates on the trajectory's own 128 panels.
-    let panels = match opts.family {
+    problem.set_quadrature(match opts.family {
         Family::Sphere => PSI_PANELS,
         _ => opts.settings.quad_panels,
-    };
-    let mut quad = Vec::with_capacity(panels * 8);
-    for k in 0..panels {
-        let a = k as f64 / panels as f64;
-        let b = (k + 1) as f64 / panels as f64;
-        for (x, w) in gauss_legendre(a, b) {
-            quad.push(problem.node(x, w * t));
-        }
-    }
-    problem.quad = quad;
+    });
     problem.set_samples(&chebyshev_samples(samples));
     Ok(problem)
+}
+
+/// The problem of `m` under `limits` and `opts` with its pre-check `pre`, no peak scales, on
+/// `opts.samples` samples and no replan cap: what the unit tests of the SCP start from.
+#[cfg(test)]
+pub(super) fn test_problem(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    pre: &Precheck,
+) -> Problem {
+    build_problem(dev, m, limits, opts, pre, [None; 3], opts.samples, None)
+        .expect("the test's maneuver has a problem")
 }
 
 pub(in crate::planner) fn peak_scales(limits: &Limits, only: Option<usize>) -> [Option<f64>; 3] {
@@ -476,17 +499,7 @@ mod tests {
         let ends = pre.f13_dot.0.abs().min(pre.f13_dot.1.abs());
         assert!(ends * m.duration > 4.0 * pre.f13_change.abs(), "{ends}");
         let opts = PlanOptions::default();
-        let problem = build_problem(
-            &dev,
-            &m,
-            &limits,
-            &opts,
-            &pre,
-            [None; 3],
-            opts.samples,
-            None,
-        )
-        .unwrap();
+        let problem = test_problem(&dev, &m, &limits, &opts, &pre);
         let asked: f64 = gauss_legendre(0.0, 1.0)
             .map(|(x, w)| w * problem.flat_required(x))
             .sum::<f64>()

@@ -418,10 +418,11 @@ pub(super) fn verify(problem: &Problem, traj: &Trajectory) -> Result<Verified, P
 }
 
 /// Whether the plan's ψ quadrature (Gauss–Legendre on PSI_PANELS panels) resolves ψ̇ along
-/// the path, by a second rule: in the Angles family the optimiser's own ψ(tf), on
-/// `settings.quad_panels` panels, which met ψf; in the Sphere family, whose optimiser uses
-/// the plan's panels, the same rule on twice as many (a violent tumble near the pole of the
-/// Euler angles can outrun the panels, and its plan would land elsewhere than it says).
+/// the path, by a second rule: in the Angles family the optimiser's own ψ(tf), on its own
+/// panels (`settings.quad_panels`, or the plan's after a resumption), which met ψf; in the
+/// Sphere family, whose optimiser uses the plan's panels, the same rule on twice as many (a
+/// violent tumble near the pole of the Euler angles can outrun the panels, and its plan
+/// would land elsewhere than it says).
 /// Returns the second rule's ψ(tf) less the plan's where that rule is the finer (Sphere),
 /// else 0; refuses the plan when they differ by more than `settings.psi_quadrature_tol`.
 pub(super) fn psi_quadrature_check(
@@ -436,7 +437,7 @@ pub(super) fn psi_quadrature_check(
         Family::FlatOutputs => return Ok(0.0),
         Family::Angles => (
             problem.psi_target + lin.psi_err - problem.psi0,
-            problem.settings.quad_panels,
+            problem.quad_panels(),
             0.0,
         ),
         Family::Sphere => {
@@ -464,7 +465,7 @@ pub(super) fn psi_quadrature_check(
 
 #[cfg(test)]
 mod tests {
-    use super::super::transcribe::{build_problem, peak_scales};
+    use super::super::transcribe::{build_problem, peak_scales, test_problem};
     use super::*;
     use crate::device::Device;
     use crate::planner::{plan, Limits, Maneuver, Plan, PlanOptions};
@@ -484,17 +485,7 @@ mod tests {
             ..PlanOptions::default()
         };
         let pre = crate::planner::check(&dev, &m, &limits).unwrap();
-        let problem = build_problem(
-            &dev,
-            &m,
-            &limits,
-            &opts,
-            &pre,
-            [None; 3],
-            opts.samples,
-            None,
-        )
-        .unwrap();
+        let problem = test_problem(&dev, &m, &limits, &opts, &pre);
         let lin = problem
             .linearize(&vec![0.0; problem.nc], false, &[])
             .unwrap();
