@@ -2033,3 +2033,68 @@ fn an_acceleration_limit_holds_at_the_ends_of_the_fall() {
         p.report.peak_accels[2]
     );
 }
+
+/// Case 27 of `examples/planner_stress.rs -- 100 1224 --rest`: a drop from rest whose
+/// optimum the SCP's ψ(tf) on its 16 quadrature panels does not resolve (it differed from the
+/// plan's 64-panel ψ by 1e-2°, and the plan was refused). The SCP resumes on the plan's own
+/// panels and the plan lands where it says.
+#[test]
+fn a_path_the_coarse_psi_rule_misses_is_finished_on_the_plans_panels() {
+    let dev = moved_layout(
+        [
+            0.7352997207147762,
+            0.18818644165333168,
+            0.07770906740040029,
+            0.2269460595933511,
+        ],
+        [
+            [
+                0.15135997058013034,
+                -0.011899365747666453,
+                0.0016860028879223795,
+            ],
+            [
+                0.1442362910882869,
+                0.010182830514247555,
+                0.0005406816059980481,
+            ],
+            [
+                -0.022296844622890184,
+                0.015390606804934273,
+                0.008967313339567252,
+            ],
+            [
+                -0.014404925422668465,
+                -0.031044938054883568,
+                0.0004352789194451128,
+            ],
+        ],
+    );
+    let m = Maneuver {
+        duration: 0.8025095020882275,
+        start: Vector4::new(
+            -0.553313126136923,
+            0.1715509259318051,
+            -0.336783673675889,
+            0.1486104484390855,
+        ),
+        end: Vector4::new(
+            0.028278923938801603,
+            0.028329644880813427,
+            -0.031319632760546764,
+            0.48121287966924947,
+        ),
+        start_rates: Vector3::zeros(),
+        end_rates: Vector3::zeros(),
+        start_accels: Vector2::zeros(),
+        end_accels: Vector2::zeros(),
+    };
+    let p = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default())
+        .expect("plans on the finer panels");
+    assert_verified(&dev, &p);
+    assert!(
+        p.report.end_error[0].abs() < 1e-5,
+        "{:?}",
+        p.report.end_error
+    );
+}

@@ -203,7 +203,19 @@ pub(in crate::planner) fn solve(
             } else {
                 last
             };
-            let psi_shift = psi_quadrature_check(&problem, &traj, &lin, stats.iterations)?;
+            let psi_shift = match psi_quadrature_check(&problem, &traj, &lin, stats.iterations) {
+                Ok(shift) => shift,
+                // The SCP's coarser rule missed what the plan's resolves: the SCP resumes
+                // from here on the plan's own panels (once), whose ψ(tf) is the plan's.
+                Err(_)
+                    if problem.family == Family::Angles
+                        && problem.quad_panels() < traj.psi_panels() =>
+                {
+                    problem.set_quadrature(traj.psi_panels());
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             return Ok(finish(
                 &problem,
                 traj,
