@@ -9,13 +9,16 @@
 //! k = max_i(s_i / S_i, √(a_i / A_i)). The path here is the energy-optimal one without
 //! limits, so k·T is an upper bound on the shortest fall, which the confirming plan (with
 //! the limits, at k·T) makes a fact. A plan under the limits reshapes its path to meet them,
-//! so shorter falls often plan too: a bisection between T (where the plan failed) and k·T,
-//! each probe a plan under the limits, narrows the shortest fall to [`BISECTIONS`] halvings
-//! of that ratio (in logarithm). Longer falls are never harder at rest ends (time scaling),
-//! so what it reports is the shortest fall the planner finds, with its plan.
+//! so shorter falls often plan too: a bisection between T (where the plan failed) and k·T
+//! narrows the shortest fall to [`BISECTIONS`] halvings of that ratio (in logarithm). Each
+//! probe plans under the limits from the path of the shortest fall confirmed so far, with
+//! that plan's family, degree and regularity and without the planner's fallbacks. Longer
+//! falls are never harder at rest ends (time scaling), so what it reports is the shortest
+//! fall the planner finds along that search, with its plan.
 
 use std::fmt;
 
+use super::scp::Warm;
 use super::{Limits, Maneuver, Plan, PlanError, PlanOptions};
 use crate::actuators::{ActuatorLimits, ACTUATOR_NAMES};
 use crate::device::Device;
@@ -194,17 +197,39 @@ pub fn actuator_analysis(
         }
         t *= LENGTHEN;
     }
-    if report.confirmed.is_some() {
+    // A probe of the bisection plans the path of the shortest confirmed fall again, time-scaled
+    // (at rest ends a fall's path in normalised time does not depend on its length), with that
+    // plan's family, degree and regularity and no fallbacks: one SCP run, where the full
+    // strategy (richer degrees, the Sphere family, D of one sign) took Table I reversed under
+    // torque limits 11–17 s per probe, 95 s in all.
+    let probe = |t: f64, last: &Plan| {
+        let opts = PlanOptions {
+            retry_degree: false,
+            ..last.options
+        };
+        let warm = Warm::Coefficients(&last.coefficients);
+        super::strategy::plan_with(
+            &bare,
+            &m.with_duration(t),
+            &limits,
+            &opts,
+            warm,
+            true,
+            false,
+        )
+    };
+    if let Some(mut last) = report.confirmed.take() {
         for _ in 0..BISECTIONS {
             let mid = (report.failed_below * report.min_duration).sqrt();
-            match under_limits(mid) {
+            match probe(mid, &last) {
                 Ok(p) => {
                     report.min_duration = mid;
-                    report.confirmed = Some(Box::new(p));
+                    last = Box::new(p);
                 }
                 Err(_) => report.failed_below = mid,
             }
         }
+        report.confirmed = Some(last);
     }
     report.min_drop_height = Maneuver::drop_for_duration(report.min_duration);
     Ok(report)
