@@ -402,6 +402,20 @@ fn singular_and_infeasible_boundary_data() {
     let mut down = m;
     down.end[1] = -half_pi;
     assert_eq!(check(&down).0, "euler");
+    // Without a margin the bound is the gimbal lock itself: still refused by it, not by D
+    // (which vanishes with cos theta there).
+    let no_margin = Limits {
+        euler_margin: 0.0,
+        ..lim
+    };
+    for q in [&up, &down] {
+        let (c, msg) = condition(planner::check(&dev, q, &no_margin));
+        assert_eq!(c, "euler", "{msg}");
+        says(
+            msg,
+            &["gimbal lock", "Limits.euler_margin = 0 leaves no room"],
+        );
+    }
     let a = dev.an();
     let mut on_d = m;
     on_d.end[2] = a[0].atan2(a[1]);

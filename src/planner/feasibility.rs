@@ -13,6 +13,10 @@ use crate::units;
 use super::refusal::{End, Refusal, SingularLevel};
 use super::{Family, Limits, Maneuver, PlanError, Regularity, FLAT_MARGIN_MIN};
 
+/// |cos θ| below which a posture is at the gimbal lock |θ| = 90° of the 1-2-3 Euler angles
+/// (rounding of θ = ±π/2 leaves 6e-17).
+pub(super) const GIMBAL_LOCK: f64 = 1e-12;
+
 /// Figures of the pre-check.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Precheck {
@@ -361,8 +365,10 @@ pub fn check_with(
                 range: (lo, hi),
             }));
         }
+        // With no margin the bound is the gimbal lock itself, where the Euler angles are
+        // singular: an end there is refused by it (not by D, which vanishes with cos θ).
         let bound = core::f64::consts::FRAC_PI_2 - limits.euler_margin;
-        if q[1].abs() > bound {
+        if q[1].abs() > bound || q[1].cos().abs() < GIMBAL_LOCK {
             return Err(infeasible(Refusal::Euler {
                 end,
                 theta: q[1],

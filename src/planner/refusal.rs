@@ -255,6 +255,17 @@ impl fmt::Display for Refusal {
                 ["rotor 1", "rotor 2", "the hinge"][*actuator],
                 speed.abs() / limit,
             ),
+            Refusal::Euler { end, theta, bound } if theta.abs() <= *bound => {
+                write!(
+                f,
+                "theta (the base's pitch) at the {end} is {:.4} deg: there the 1-2-3 Euler angles of \
+                 eq. (1) are singular (the gimbal lock, where psi and phi turn about one axis), \
+                 and Limits.euler_margin = 0 leaves no room; tilt the {end} posture back toward \
+                 theta = 0, and keep Limits.euler_margin (default 5 deg) so that the path stays \
+                 clear of it",
+                deg(*theta),
+                )
+            }
             Refusal::Euler { end, theta, bound } => write!(
                 f,
                 "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \
