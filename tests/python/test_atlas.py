@@ -7,7 +7,6 @@ import importlib.util
 import math
 import pathlib
 import signal
-import subprocess
 import sys
 import textwrap
 import time
@@ -16,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from interrupts import interruptible
 
 import flatfall
 from flatfall import cli
@@ -389,12 +389,7 @@ def test_ctrl_c_stops_the_atlas_within_a_cell():
     print("ready", flush=True)
     flatfall.atlas(dev, (0, 0, 0, 0.26), drop_height=1.5, grid="theta=-30:30:40,phi=0:30:40")
     """
-    child = subprocess.Popen(
-        [sys.executable, "-c", textwrap.dedent(code)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    child = interruptible([sys.executable, "-c", textwrap.dedent(code)])
     try:
         assert child.stdout.readline().strip() == "ready"
         time.sleep(1.0)

@@ -5,13 +5,13 @@ stops early is not a normal return, and angles that look like degrees are refuse
 import math
 import os
 import signal
-import subprocess
 import sys
 import textwrap
 import time
 
 import numpy as np
 import pytest
+from interrupts import interruptible
 
 import flatfall
 from flatfall import _core
@@ -38,9 +38,7 @@ def interrupt(code, *, delay=0.7, argv=None):
     prints "ready" (or starts), and return (seconds from SIGINT to exit, returncode,
     stdout, stderr)."""
     cmd = argv or [sys.executable, "-c", SETUP + textwrap.dedent(code)]
-    child = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT
-    )
+    child = interruptible(cmd, cwd=ROOT)
     try:
         if argv is None:
             assert child.stdout.readline().strip() == "ready"
