@@ -6,7 +6,7 @@ use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArrayDyn, PyUntypedArray};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use pyo3::types::PyBool;
+use pyo3::types::{PyBool, PyComplex, PyList, PyTuple};
 
 use super::errors::parameter_error;
 use crate::budget::{try_reserve, MemoryBudget};
@@ -49,12 +49,46 @@ fn shape_str(shape: &[usize]) -> String {
     }
 }
 
+/// The first `bool` in `obj` or in the lists and tuples it nests, `depth` levels down.
+/// numpy turns `(0, True)` into integers, so a bool among numbers is found before it does.
+fn first_bool(obj: &Bound<'_, PyAny>, depth: usize) -> Option<bool> {
+    if obj.is_instance_of::<PyBool>() {
+        return obj.extract().ok();
+    }
+    if depth == 0 {
+        return None;
+    }
+    if let Ok(t) = obj.cast::<PyTuple>() {
+        t.iter().find_map(|x| first_bool(&x, depth - 1))
+    } else if let Ok(l) = obj.cast::<PyList>() {
+        l.iter().find_map(|x| first_bool(&x, depth - 1))
+    } else {
+        None
+    }
+}
+
 /// Convert `obj` to a float64 numpy array; integer and floating inputs are accepted, anything
-/// else (bool, complex, strings, objects) is a `TypeError` naming the argument.
+/// else (complex, strings, objects) is a `TypeError` naming the argument, and a bool (alone
+/// or among numbers in a list or tuple; Python counts it as 0 or 1) a `ParameterError`.
 fn as_f64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     let py = obj.py();
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
         return Ok(a.clone());
+    }
+    match first_bool(obj, 2) {
+        Some(b) if obj.is_instance_of::<PyBool>() => {
+            return Err(not_a_bool(py, name, "a real number", b))
+        }
+        Some(b) => {
+            return Err(parameter_error(
+                py,
+                format!(
+                    "{name} holds a bool ({}) where a real number is meant",
+                    bool_text(b)
+                ),
+            ))
+        }
+        None => {}
     }
     let np = py.import("numpy")?;
     let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
@@ -282,6 +316,14 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Real {
         if obj.is_instance_of::<PyBool>() {
             return Ok(Real::Bool(obj.extract()?));
         }
+        // numpy's complex scalars subclass complex and convert to float with a warning,
+        // keeping the real part.
+        if obj.is_instance_of::<PyComplex>() {
+            return Err(PyTypeError::new_err(format!(
+                "expected a real number (float or int), got the complex {}",
+                obj.repr()?
+            )));
+        }
         obj.extract::<f64>().map(Real::Number)
     }
 }
@@ -294,9 +336,27 @@ pub(crate) fn real(py: Python<'_>, name: &str, value: Real) -> PyResult<f64> {
     }
 }
 
+/// [`real`] of an optional argument (`None` stays `None`).
+pub(crate) fn optional_real(
+    py: Python<'_>,
+    name: &str,
+    value: Option<Real>,
+) -> PyResult<Option<f64>> {
+    value.map(|v| real(py, name, v)).transpose()
+}
+
+/// A bool as Python writes it.
+fn bool_text(value: bool) -> &'static str {
+    if value {
+        "True"
+    } else {
+        "False"
+    }
+}
+
 /// The error for a bool given where a number is meant.
 pub(crate) fn not_a_bool(py: Python<'_>, name: &str, meant: &str, value: bool) -> PyErr {
-    let text = if value { "True" } else { "False" };
+    let text = bool_text(value);
     parameter_error(py, format!("{name} = {text} must be {meant}, not a bool"))
 }
 

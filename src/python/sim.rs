@@ -9,7 +9,9 @@
 use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;
 
-use super::arrays::{count, finite, read_vector, rows_to_py, seed as read_seed, IntArg};
+use super::arrays::{
+    count, finite, optional_real, read_vector, real, rows_to_py, seed as read_seed, IntArg, Real,
+};
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallWarning, SimulationStoppedError};
 use super::interrupt;
@@ -431,7 +433,7 @@ fn simulation_result(
 /// (`result`); with `partial=True` it returns those records with a `FlatfallWarning`
 /// (`summary.stopped` holds the time and the cause). Ctrl-C is checked every 50 ms.
 #[pyfunction]
-#[pyo3(signature = (device, plan, *, controller="pd", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=60.0, replan_period=None, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude="direct", release_error=None, partial=false))]
+#[pyo3(signature = (device, plan, *, controller="pd", dt=Real::Number(1e-3), initial_error=None, plant=None, kp=Real::Number(400.0), kv=Real::Number(40.0), substeps=IntArg::Small(1), actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=IntArg::Small(0), speed_limits=None, hinge_rate_limit=Real::Number(60.0), replan_period=None, replan_min_remaining=Real::Number(0.1), replan_stop_fraction=Real::Number(0.15), replan_theta3_margin=None, gyro_noise=Real::Number(0.0), gyro_bias=None, speed_resolution=Real::Number(0.0), hinge_resolution=Real::Number(0.0), attitude="direct", release_error=None, partial=false))]
 #[pyo3(
     text_signature = "(device, plan, *, controller=\"pd\", dt=1e-3, initial_error=None, plant=None, kp=400.0, kv=40.0, substeps=1, actuator_lag=None, actuator_limit=None, sensor_noise=None, seed=0, speed_limits=None, hinge_rate_limit=60.0, replan_period=None, replan_min_remaining=0.1, replan_stop_fraction=0.15, replan_theta3_margin=None, gyro_noise=0.0, gyro_bias=None, speed_resolution=0.0, hinge_resolution=0.0, attitude=\"direct\", release_error=None, partial=False)"
 )]
@@ -441,52 +443,52 @@ pub(crate) fn simulate<'py>(
     device: &PyDevice,
     plan: &PyPlan,
     controller: &str,
-    dt: f64,
+    dt: Real,
     initial_error: Option<&Bound<'py, PyAny>>,
     plant: Option<&PyDevice>,
-    kp: f64,
-    kv: f64,
+    kp: Real,
+    kv: Real,
     substeps: IntArg,
     actuator_lag: Option<&Bound<'py, PyAny>>,
     actuator_limit: Option<&Bound<'py, PyAny>>,
     sensor_noise: Option<&Bound<'py, PyAny>>,
     seed: IntArg,
     speed_limits: Option<&Bound<'py, PyAny>>,
-    hinge_rate_limit: f64,
-    replan_period: Option<f64>,
-    replan_min_remaining: f64,
-    replan_stop_fraction: f64,
-    replan_theta3_margin: Option<f64>,
-    gyro_noise: f64,
+    hinge_rate_limit: Real,
+    replan_period: Option<Real>,
+    replan_min_remaining: Real,
+    replan_stop_fraction: Real,
+    replan_theta3_margin: Option<Real>,
+    gyro_noise: Real,
     gyro_bias: Option<&Bound<'py, PyAny>>,
-    speed_resolution: f64,
-    hinge_resolution: f64,
+    speed_resolution: Real,
+    hinge_resolution: Real,
     attitude: &str,
     release_error: Option<&Bound<'py, PyAny>>,
     partial: bool,
 ) -> PyResult<SimulationResult> {
     let args = SimArgs {
         controller,
-        dt,
+        dt: real(py, "dt", dt)?,
         initial_error,
         plant,
-        kp,
-        kv,
+        kp: real(py, "kp", kp)?,
+        kv: real(py, "kv", kv)?,
         substeps,
         actuator_lag,
         actuator_limit,
         sensor_noise,
         seed,
         speed_limits,
-        hinge_rate_limit,
-        replan_period,
-        replan_min_remaining,
-        replan_stop_fraction,
-        replan_theta3_margin,
-        gyro_noise,
+        hinge_rate_limit: real(py, "hinge_rate_limit", hinge_rate_limit)?,
+        replan_period: optional_real(py, "replan_period", replan_period)?,
+        replan_min_remaining: real(py, "replan_min_remaining", replan_min_remaining)?,
+        replan_stop_fraction: real(py, "replan_stop_fraction", replan_stop_fraction)?,
+        replan_theta3_margin: optional_real(py, "replan_theta3_margin", replan_theta3_margin)?,
+        gyro_noise: real(py, "gyro_noise", gyro_noise)?,
         gyro_bias,
-        speed_resolution,
-        hinge_resolution,
+        speed_resolution: real(py, "speed_resolution", speed_resolution)?,
+        hinge_resolution: real(py, "hinge_resolution", hinge_resolution)?,
         attitude,
         release_error,
     };

@@ -243,6 +243,10 @@ METHODS = [
 # --- Maneuver and Limits -------------------------------------------------------------------
 
 MANEUVERS = [
+    ("duration a numpy complex", T, r"got the complex", lambda: maneuver(duration=np.complex128(1.0))),
+    ("duration a bool", P, r"duration = True must be a real number, not a bool", lambda: maneuver(duration=True)),
+    ("drop_height a bool", P, r"drop_height = False must be a real number, not a bool", lambda: Maneuver(start=M.start, end=M.end, drop_height=False)),
+    ("start holds a bool", P, r"start holds a bool \(True\) where a real number is meant", lambda: maneuver(start=(0.1, 0.0, True, 0.3))),
     ("duration nan", P, r"duration = NaN is not a finite", lambda: maneuver(duration=NAN)),
     ("duration inf", P, r"duration = inf is not a finite", lambda: maneuver(duration=INF)),
     ("duration zero", P, r"duration must be positive, got 0", lambda: maneuver(duration=0.0)),
@@ -270,6 +274,13 @@ MANEUVERS = [
 ]  # fmt: skip
 
 LIMITS = [
+    ("hinge_speed a numpy complex", T, r"expected a real number \(float or int\), got the complex", lambda: Limits(hinge_speed=np.complex128(3 + 1j))),
+    ("theta3 holds a bool", P, r"theta3 holds a bool \(True\)", lambda: Limits(theta3=(0.0, True))),
+    ("rotor_speed a bool", P, r"rotor_speed = True must be a real number, not a bool", lambda: Limits(rotor_speed=True)),
+    ("rotor_speed holds a bool", P, r"rotor_speed\[0\] = True must be a real number, not a bool", lambda: Limits(rotor_speed=(True, None))),
+    ("hinge_speed a bool", P, r"hinge_speed = True must be a real number, not a bool", lambda: Limits(hinge_speed=True)),
+    ("euler_margin a bool", P, r"euler_margin = False must be a real number, not a bool", lambda: Limits(euler_margin=False)),
+    ("an actuator limit a bool", P, r"max_torque\[1\] = False must be a real number, not a bool", lambda: DEV.with_actuators(max_torque=(None, False, 1.0))),
     ("theta3 lo > hi", P, r"theta3 range must be finite with lo < hi, got \(1\.0, 0\.5\)", lambda: Limits(theta3=(1.0, 0.5))),
     ("theta3 lo = hi", P, r"lo < hi, got \(0\.5, 0\.5\)", lambda: Limits(theta3=(0.5, 0.5))),
     ("theta3 nan", P, r"theta3\[0\] = NaN is not a finite", lambda: Limits(theta3=(NAN, 1.0))),
@@ -365,11 +376,17 @@ SAMPLES = [
     ("t two-dimensional", P, r"t must be a number or a 1-D array; got shape \(2, 2\)", lambda: sample(np.zeros((2, 2)))),
     ("t string", T, r"t must be an array of real numbers .*dtype <U", lambda: sample("0.1")),
     ("t complex", T, r"t must be an array of real numbers .*complex128", lambda: sample(np.array([0.1j]))),
-    ("t bool", T, r"t must be an array of real numbers .*dtype bool", lambda: sample(True)),
+    ("t bool", P, r"t = True must be a real number, not a bool", lambda: sample(True)),
+    ("t a bool among numbers", P, r"t holds a bool \(True\) where a real number is meant", lambda: sample([0.1, True])),
+    ("t a bool array", T, r"t must be an array of real numbers .*dtype bool", lambda: sample(np.array([True]))),
     ("t objects", T, r"t .*dtype object", lambda: sample(np.array([0.1, None], dtype=object))),
 ]  # fmt: skip
 
 SIMULATE = [
+    ("dt a bool", P, r"dt = True must be a real number, not a bool", lambda: sim(dt=True)),
+    ("kp a bool", P, r"kp = True must be a real number, not a bool", lambda: sim(kp=True)),
+    ("replan_period a bool", P, r"replan_period = False must be a real number, not a bool", lambda: sim(controller="replan", replan_period=False)),
+    ("replan t0 a bool", P, r"t0 = True must be a real number, not a bool", lambda: flatfall.replan(DEV, M, short_plan(), True)),
     ("dt nan", P, r"dt = NaN is not a finite", lambda: sim(dt=NAN)),
     ("dt inf", P, r"dt = inf is not a finite", lambda: sim(dt=INF)),
     ("dt zero", P, r"dt must be in \(0, duration = 0\.8\] s, got 0\.0", lambda: sim(dt=0.0)),
@@ -419,6 +436,7 @@ def mc(**kwargs):
 
 
 MONTE_CARLO = [
+    ("dt a bool", P, r"dt must be a number, got True", lambda: mc(dt=True)),
     ("n zero", P, r"n \(the number of runs\) must be in \[1, 10000000\], got 0", lambda: mc(n=0)),
     ("n huge", P, r"n \(the number of runs\) must be in \[1, 10000000\], got 10{12}", lambda: mc(n=10**12)),
     ("n a float", P, r"n \(the number of runs\) must be an integer, got 2\.5", lambda: mc(n=2.5)),

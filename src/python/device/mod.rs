@@ -11,8 +11,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::arrays::{
-    column_to_py, common_batch, finite, matrix3_to_py, read_matrix3, read_rows, read_vector,
-    rows_to_py, vector3_to_py,
+    column_to_py, common_batch, finite, matrix3_to_py, optional_real, read_matrix3, read_rows,
+    read_vector, rows_to_py, vector3_to_py, Real,
 };
 use super::errors::core_error;
 use super::results::item;
@@ -70,14 +70,22 @@ impl PyDevice {
     #[pyo3(signature = (*, max_speed=None, max_torque=None, max_accel=None))]
     fn with_actuators(
         &self,
-        max_speed: Option<[Option<f64>; 3]>,
-        max_torque: Option<[Option<f64>; 3]>,
-        max_accel: Option<[Option<f64>; 3]>,
+        py: Python<'_>,
+        max_speed: Option<[Option<Real>; 3]>,
+        max_torque: Option<[Option<Real>; 3]>,
+        max_accel: Option<[Option<Real>; 3]>,
     ) -> PyResult<Self> {
+        let read = |name: &str, given: Option<[Option<Real>; 3]>| -> PyResult<[Option<f64>; 3]> {
+            let mut out = [None; 3];
+            for (k, v) in given.into_iter().flatten().enumerate() {
+                out[k] = optional_real(py, &format!("{name}[{k}]"), v)?;
+            }
+            Ok(out)
+        };
         let inner = self.inner.with_actuators(ActuatorLimits {
-            max_speed: max_speed.unwrap_or_default(),
-            max_torque: max_torque.unwrap_or_default(),
-            max_accel: max_accel.unwrap_or_default(),
+            max_speed: read("max_speed", max_speed)?,
+            max_torque: read("max_torque", max_torque)?,
+            max_accel: read("max_accel", max_accel)?,
         })?;
         Ok(PyDevice { inner })
     }

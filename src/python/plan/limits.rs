@@ -5,7 +5,7 @@ use pyo3::types::{PyDict, PyTuple};
 
 use super::plan_error;
 use crate::planner::Limits;
-use crate::python::arrays::read_vector;
+use crate::python::arrays::{optional_real, read_vector, real, Real};
 use crate::python::results::item;
 
 /// Limits on a trajectory: theta3 range (rad), |speed| limits (rad/s) for the rotors
@@ -19,12 +19,16 @@ pub(crate) struct PyLimits {
 
 /// A rotor limit as given: one number for both rotors, or a pair of numbers or None.
 fn read_rotor_pair(r: &Bound<'_, PyAny>, what: &str) -> PyResult<[Option<f64>; 2]> {
-    if let Ok(x) = r.extract::<f64>() {
-        return Ok([Some(x); 2]);
+    let py = r.py();
+    if let Ok(x) = r.extract::<Real>() {
+        return Ok([Some(real(py, what, x)?); 2]);
     }
-    if let Ok(v) = r.extract::<Vec<Option<f64>>>() {
+    if let Ok(v) = r.extract::<Vec<Option<Real>>>() {
         if let [a, b] = v[..] {
-            return Ok([a, b]);
+            return Ok([
+                optional_real(py, &format!("{what}[0]"), a)?,
+                optional_real(py, &format!("{what}[1]"), b)?,
+            ]);
         }
     }
     // Arrays, and the error that names the expected shape.
@@ -46,12 +50,21 @@ impl PyLimits {
         py: Python<'_>,
         theta3: Option<&Bound<'_, PyAny>>,
         rotor_speed: Option<&Bound<'_, PyAny>>,
-        hinge_speed: Option<f64>,
-        euler_margin: Option<f64>,
-        flat_margin: Option<f64>,
+        hinge_speed: Option<Real>,
+        euler_margin: Option<Real>,
+        flat_margin: Option<Real>,
         rotor_accel: Option<&Bound<'_, PyAny>>,
-        hinge_accel: Option<f64>,
+        hinge_accel: Option<Real>,
     ) -> PyResult<Self> {
+        let num = |name: &str, v: Option<Real>| optional_real(py, name, v);
+        let (hinge_speed, hinge_accel) = (
+            num("hinge_speed", hinge_speed)?,
+            num("hinge_accel", hinge_accel)?,
+        );
+        let (euler_margin, flat_margin) = (
+            num("euler_margin", euler_margin)?,
+            num("flat_margin", flat_margin)?,
+        );
         let mut l = Limits::default();
         if let Some(t) = theta3 {
             let [lo, hi] = read_vector::<2>(t, "theta3")?;

@@ -5,7 +5,7 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::plan_error;
 use crate::planner::{Maneuver, MAX_DURATION, MIN_DURATION};
-use crate::python::arrays::{finite, read_vector};
+use crate::python::arrays::{finite, read_vector, real, Real};
 use crate::python::errors::parameter_error;
 
 /// A point-to-point maneuver: postures (psi, theta, phi, theta3), rates (theta_dot, phi_dot,
@@ -38,15 +38,15 @@ impl PyManeuver {
         end: &Bound<'_, PyAny>,
         start_rates: Option<&Bound<'_, PyAny>>,
         end_rates: Option<&Bound<'_, PyAny>>,
-        duration: Option<f64>,
+        duration: Option<Real>,
         start_accels: Option<&Bound<'_, PyAny>>,
         end_accels: Option<&Bound<'_, PyAny>>,
-        drop_height: Option<f64>,
+        drop_height: Option<Real>,
     ) -> PyResult<Self> {
         let duration = match (duration, drop_height) {
-            (Some(t), None) => finite(py, "duration", t)?,
+            (Some(t), None) => finite(py, "duration", real(py, "duration", t)?)?,
             (None, Some(h)) => {
-                let h = finite(py, "drop_height", h)?;
+                let h = finite(py, "drop_height", real(py, "drop_height", h)?)?;
                 if h <= 0.0 {
                     return Err(parameter_error(
                         py,

@@ -15,7 +15,7 @@ mod settings;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::arrays::{count, not_a_bool, IntArg};
+use super::arrays::{count, not_a_bool, real, IntArg, Real};
 use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
@@ -243,9 +243,10 @@ pub(crate) fn replan(
     device: &PyDevice,
     maneuver: &PyManeuver,
     previous: &PyPlan,
-    t0: f64,
+    t0: Real,
     limits: Option<&PyLimits>,
 ) -> PyResult<PyPlan> {
+    let t0 = real(py, "t0", t0)?;
     let lim = limits.map_or(previous.inner.limits, |l| l.inner);
     let (dev, m) = (device.inner, maneuver.inner);
     let (opts, prev) = (previous.inner.options, previous.inner.trajectory);
