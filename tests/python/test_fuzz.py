@@ -376,7 +376,11 @@ def test_plan(data, dev, lkw, kw):
     p = outcome(flatfall.plan, dev, m, lim, **kw)
     if p is not None:
         assert p.maneuver == m and p.limits == lim
-        assert max(abs(x) for x in p.report.end_error) < 1e-6
+        # theta, phi and theta3 land by construction; psi within the planner's tolerance, which
+        # a run stopped short of convergence takes as PlannerSettings.psi_accept (1e-5 rad).
+        psi_error, *others = p.report.end_error
+        assert max(abs(x) for x in others) < 1e-6, p.report
+        assert abs(psi_error) < (1e-6 if p.report.status == "solved" else 1.1e-5), p.report
         outcome(flatfall.plan, dev, m, lim, max_iterations=2, warm_start=p)
 
 
