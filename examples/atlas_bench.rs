@@ -5,12 +5,15 @@
 //! and where the time goes: per status, in Clarabel's QPs (from plan reports of a sample of
 //! planned cells), and with the warm start along θ instead of cold cells.
 //!
-//! `cargo run --release --example atlas_bench -- [N_THETA N_PHI]`
+//! `cargo run --release --example atlas_bench -- [N_THETA N_PHI] [--survey]`
+//!
+//! `--survey` plans with [`PlannerSettings::survey`] (the coarser stall test of
+//! `flatfall atlas --survey`) instead of the defaults.
 
 use std::time::Instant;
 
 use flatfall::atlas::{Atlas, AtlasSettings, Cell, Grid, Status, WarmStart};
-use flatfall::planner::{self, Maneuver, PlanStatus};
+use flatfall::planner::{self, Maneuver, PlanStatus, PlannerSettings};
 use flatfall::Device;
 use nalgebra::Vector4;
 use rayon::prelude::*;
@@ -43,8 +46,10 @@ fn timed(atlas: &Atlas) -> (f64, Vec<(Cell, f64)>) {
 }
 
 fn main() {
+    let survey = std::env::args().any(|a| a == "--survey");
     let args: Vec<usize> = std::env::args()
         .skip(1)
+        .filter(|a| a != "--survey")
         .map(|a| a.parse().expect("N_THETA N_PHI: positive integers"))
         .collect();
     let (nt, np) = match args[..] {
@@ -59,12 +64,16 @@ fn main() {
         psi: vec![0.0, 25f64.to_radians()],
         theta3: vec![30f64.to_radians()],
     };
-    let cold = Atlas::from_rest(Device::paper_laptop(), end, duration, grid);
+    let mut cold = Atlas::from_rest(Device::paper_laptop(), end, duration, grid);
+    if survey {
+        cold.options.settings = PlannerSettings::survey();
+    }
     let n = cold.grid.cells();
     let threads = rayon::current_num_threads();
     println!(
         "atlas of the paper laptop from rest: {nt} x {np} tilts (theta, phi in +-30 deg) x psi {{0, 25}} deg, \
-         theta3 30 deg: {n} cells, fall {duration:.4} s (1.5 m), {threads} threads"
+         theta3 30 deg: {n} cells, fall {duration:.4} s (1.5 m), {threads} threads, {} settings",
+        if survey { "survey" } else { "default" }
     );
 
     let (wall, cells) = timed(&cold);

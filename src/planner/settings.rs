@@ -222,7 +222,8 @@ impl PlannerSettings {
     /// merit each, and one whose ψ creeps within [`PlannerSettings::psi_accept`] after 5
     /// such steps. Plans are verified as always but stop short of the energy optimum: on 200
     /// releases from rest of the paper laptop every cell planned or was refused as with the
-    /// defaults, 4.8 times faster, with the energy +0.28 % at the median and +72 % at worst.
+    /// defaults, about 2.7 times faster (41 QPs per planned cell against 94), with the energy
+    /// +0.04 % at the median, +5.2 % at p90 and +30 % at worst.
     pub fn survey() -> Self {
         PlannerSettings {
             stall_tol: 1e-3,
