@@ -741,6 +741,31 @@ fn a_lid_at_the_end_of_its_range_at_release_or_landing_plans() {
     }
 }
 
+/// A release and a landing tilted just inside the Euler bound (0.01° from 85°, within the
+/// 0.1 % back-off of the SCP's rows), with the default margin and with none: the back-off is
+/// taken away beside such an end, as for θ3, so they plan (they used to run to the iteration
+/// limit) and the path stays within the true bound.
+#[test]
+fn an_end_just_inside_the_euler_bound_plans() {
+    let dev = Device::paper_laptop();
+    for margin in [5.0, 0.0] {
+        let lim = Limits {
+            euler_margin: deg(margin),
+            ..Limits::default()
+        };
+        let bound = std::f64::consts::FRAC_PI_2 - lim.euler_margin;
+        let tilted = Vector4::new(deg(10.0), bound - deg(0.01), deg(10.0), deg(30.0));
+        let level = Vector4::new(0.0, 0.0, 0.0, deg(15.0));
+        for (start, end) in [(tilted, level), (level, tilted)] {
+            let m = Maneuver::from_rest(Maneuver::duration_for_drop(1.5), start, end);
+            let p = planner::plan(&dev, &m, &lim, &PlanOptions::default())
+                .unwrap_or_else(|e| panic!("margin {margin} deg, {start} -> {end}: {e}"));
+            assert_verified(&dev, &p);
+            assert!(p.report.min_abs_cos_theta >= bound.cos() * (1.0 - 1e-9));
+        }
+    }
+}
+
 /// The shortest fall of the laptop's drop from rest under rotor limits of 2000 rad/s: the
 /// analysis runs from rest (it used to stop at its energy plan, "did not converge"), and its
 /// plan at that fall meets the limits.

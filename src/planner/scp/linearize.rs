@@ -308,7 +308,6 @@ impl Problem {
         let (lo, hi) = self.limits.theta3;
         let range = hi - lo;
         let theta_bound = core::f64::consts::FRAC_PI_2 - self.limits.euler_margin;
-        let theta_backed_off = theta_bound * (1.0 - self.settings.backoff);
         let push = |lin: &mut Lin, value: f64, grad: &[f64], scale: f64| {
             lin.ineq.push(value);
             if want_jac {
@@ -337,6 +336,7 @@ impl Problem {
             if want_jac {
                 self.chain(&jac, &unit(0), &mut row);
             }
+            let theta_backed_off = theta_bound - self.theta_backoff(node.tau);
             push(&mut lin, s[0] - theta_backed_off, &row, 1.0);
             push(&mut lin, -s[0] - theta_backed_off, &row, -1.0);
             // ḟ13 (or D) keeps its sign with a margin.

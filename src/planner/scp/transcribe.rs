@@ -98,10 +98,28 @@ pub(super) struct Problem {
     /// θ3 at the start and the end (rad): an end within the back-off of a bound of its range
     /// takes the back-off away near that end ([`Problem::theta3_backoff`]).
     pub(super) theta3_ends: (f64, f64),
+    /// θ at the start and the end (rad), likewise for the Euler bound
+    /// ([`Problem::theta_backoff`]).
+    pub(super) theta_ends: (f64, f64),
 }
 
-/// Fraction of the fall over which the θ3 back-off returns beside an end that lies within it.
-const THETA3_BACKOFF_RAMP: f64 = 0.05;
+/// Fraction of the fall over which a back-off returns beside an end that lies within it.
+const BACKOFF_RAMP: f64 = 0.05;
+
+/// The share in [0, 1] of a back-off kept at τ when the start (`near_start`) or the end
+/// (`near_end`) lies within it: (τ/0.05)³ from such a start, ((1 − τ)/0.05)³ from such an
+/// end, 1 elsewhere. A path leaves a bound from rest as τ², so the rows ask only what such a
+/// path does, and the dense verification holds the true bound.
+fn backoff_share(tau: f64, near_start: bool, near_end: bool) -> f64 {
+    let mut w = 1.0f64;
+    if near_start {
+        w = w.min((tau / BACKOFF_RAMP).powi(3));
+    }
+    if near_end {
+        w = w.min(((1.0 - tau) / BACKOFF_RAMP).powi(3));
+    }
+    w
+}
 
 pub(super) fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], Vec<[f64; 3]>) {
     let scale = |v: [f64; 3]| [v[0], v[1] / t, v[2] / (t * t)];
@@ -116,27 +134,26 @@ pub(super) fn eval_basis(basis: &ChannelBasis, tau: f64, t: f64) -> ([f64; 3], V
 impl Problem {
     /// The back-off (rad) of θ3's lower and upper bound at τ: `settings.backoff` of the range,
     /// except beside an end whose θ3 lies within it (a lid released or landing closed, at the
-    /// bound itself), where it grows as (τ/0.05)³ from that end: θ3 leaves a bound from rest
-    /// as τ², so the rows ask only what such a path does, and the dense verification holds
-    /// the true bounds.
+    /// bound itself), where it grows from that end by [`backoff_share`].
     pub(super) fn theta3_backoff(&self, tau: f64) -> (f64, f64) {
         let (lo, hi) = self.limits.theta3;
         let band = self.settings.backoff * (hi - lo);
         let (a, b) = self.theta3_ends;
-        let ramp = |near_start: bool, near_end: bool| {
-            let mut w = 1.0f64;
-            if near_start {
-                w = w.min((tau / THETA3_BACKOFF_RAMP).powi(3));
-            }
-            if near_end {
-                w = w.min(((1.0 - tau) / THETA3_BACKOFF_RAMP).powi(3));
-            }
-            band * w
-        };
         (
-            ramp(a - lo < band, b - lo < band),
-            ramp(hi - a < band, hi - b < band),
+            band * backoff_share(tau, a - lo < band, b - lo < band),
+            band * backoff_share(tau, hi - a < band, hi - b < band),
         )
+    }
+
+    /// The back-off (rad) of the Euler bound |θ| ≤ 90° − `euler_margin` at τ:
+    /// `settings.backoff` of the bound, except beside an end whose |θ| lies within it (an end
+    /// the pre-check admits, on or just inside the bound), where it grows from that end by
+    /// [`backoff_share`].
+    pub(super) fn theta_backoff(&self, tau: f64) -> f64 {
+        let bound = core::f64::consts::FRAC_PI_2 - self.limits.euler_margin;
+        let band = self.settings.backoff * bound;
+        let (a, b) = self.theta_ends;
+        band * backoff_share(tau, bound - a.abs() < band, bound - b.abs() < band)
     }
 
     /// The |ḟ13| (or |D|/|A n|, see `regularity`) the trajectory must keep at τ (see
@@ -424,6 +441,7 @@ pub(super) fn build_problem(
         p_ref: 1.0,
         settings: opts.settings,
         theta3_ends: (m.start[3], m.end[3]),
+        theta_ends: (m.start[1], m.end[1]),
     };
     // A tumble turns ψ through several revolutions at rates far above an Angles path's: the
     // Sphere family integrates on the trajectory's own 128 panels.

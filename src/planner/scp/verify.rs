@@ -154,10 +154,11 @@ pub(super) fn worst_violation(
             continue;
         };
         let t = tau * traj.duration;
-        let (back_lo, back_hi) = if backed_off {
-            problem.theta3_backoff(tau)
+        let (back_lo, back_hi, theta_back) = if backed_off {
+            let (lo, hi) = problem.theta3_backoff(tau);
+            (lo, hi, problem.theta_backoff(tau))
         } else {
-            (0.0, 0.0)
+            (0.0, 0.0, 0.0)
         };
         offer((lo + back_lo - a.theta3) / range, Violated::Theta3, &|| {
             format!(
@@ -176,7 +177,7 @@ pub(super) fn worst_violation(
             )
         });
         offer(
-            (a.theta.abs() - theta_bound * (1.0 - back)) / theta_bound,
+            (a.theta.abs() - theta_bound + theta_back) / theta_bound,
             Violated::Euler,
             &|| {
                 format!(
