@@ -405,6 +405,11 @@ pub(crate) fn finite(py: Python<'_>, name: &str, value: f64) -> PyResult<f64> {
     }
 }
 
+/// [`finite`] of a [`Real`] argument: a bool is a `ParameterError` naming it, like a NaN.
+pub(crate) fn finite_real(py: Python<'_>, name: &str, value: Real) -> PyResult<f64> {
+    finite(py, name, real(py, name, value)?)
+}
+
 /// A row-major buffer of `width` columns as a numpy array: shape `(width,)` when `batch` is
 /// `None`, `(n, width)` otherwise.
 pub(crate) fn rows_to_py<'py>(

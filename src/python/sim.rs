@@ -10,7 +10,8 @@ use nalgebra::{Vector3, Vector4};
 use pyo3::prelude::*;
 
 use super::arrays::{
-    count, finite, optional_real, read_vector, real, rows_to_py, seed as read_seed, IntArg, Real,
+    count, finite, finite_real, optional_real, read_vector, real, rows_to_py, seed as read_seed,
+    IntArg, Real,
 };
 use super::device::PyDevice;
 use super::errors::{core_error, parameter_error, FlatfallWarning, SimulationStoppedError};
@@ -47,8 +48,8 @@ fn optional3(
     match obj {
         None => Ok(None),
         Some(o) => {
-            if let Ok(x) = o.extract::<f64>() {
-                Ok(Some([finite(py, name, x)?; 3]))
+            if let Ok(x) = o.extract::<Real>() {
+                Ok(Some([finite_real(py, name, x)?; 3]))
             } else {
                 Ok(Some(read_vector::<3>(o, name)?))
             }
@@ -169,8 +170,8 @@ impl SimSetup {
         let sensor = match a.sensor_noise {
             None => None,
             Some(o) => {
-                noise = if let Ok(x) = o.extract::<f64>() {
-                    [finite(py, "sensor_noise", x)?; 4]
+                noise = if let Ok(x) = o.extract::<Real>() {
+                    [finite_real(py, "sensor_noise", x)?; 4]
                 } else {
                     read_vector::<4>(o, "sensor_noise")?
                 };

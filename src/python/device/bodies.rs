@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 use crate::device::{Body, Shape};
-use crate::python::arrays::{finite, matrix3_to_py, read_matrix3, read_vector};
+use crate::python::arrays::{finite_real, matrix3_to_py, read_matrix3, read_vector, Real};
 use crate::python::errors::parameter_error;
 
 /// Python-style literal of a float (Rust's `Debug` prints the shortest round-trip form).
@@ -19,15 +19,15 @@ fn lit3(v: &[f64; 3]) -> String {
     format!("({}, {}, {})", lit(v[0]), lit(v[1]), lit(v[2]))
 }
 
-fn check_positive(py: Python<'_>, what: &str, value: f64) -> PyResult<()> {
-    finite(py, what, value)?;
+fn check_positive(py: Python<'_>, what: &str, value: Real) -> PyResult<f64> {
+    let value = finite_real(py, what, value)?;
     if value <= 0.0 {
         return Err(parameter_error(
             py,
             format!("{what} = {value:?} must be positive"),
         ));
     }
-    Ok(())
+    Ok(value)
 }
 
 /// A centre of mass argument (default the origin), every coordinate finite.
@@ -55,14 +55,14 @@ impl PyBox {
     #[pyo3(signature = (mass, size, com = None))]
     fn new(
         py: Python<'_>,
-        mass: f64,
+        mass: Real,
         size: &Bound<'_, PyAny>,
         com: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        check_positive(py, "Box.mass", mass)?;
+        let mass = check_positive(py, "Box.mass", mass)?;
         let size = read_vector::<3>(size, "Box.size")?;
         for (k, &s) in size.iter().enumerate() {
-            check_positive(py, &format!("Box.size[{k}]"), s)?;
+            check_positive(py, &format!("Box.size[{k}]"), Real::Number(s))?;
         }
         let com = read_com("Box", com)?;
         Ok(PyBox { mass, size, com })
@@ -120,14 +120,14 @@ impl PyCylinder {
     #[pyo3(signature = (mass, length, radius, com = None))]
     fn new(
         py: Python<'_>,
-        mass: f64,
-        length: f64,
-        radius: f64,
+        mass: Real,
+        length: Real,
+        radius: Real,
         com: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        check_positive(py, "Cylinder.mass", mass)?;
-        check_positive(py, "Cylinder.length", length)?;
-        check_positive(py, "Cylinder.radius", radius)?;
+        let mass = check_positive(py, "Cylinder.mass", mass)?;
+        let length = check_positive(py, "Cylinder.length", length)?;
+        let radius = check_positive(py, "Cylinder.radius", radius)?;
         let com = read_com("Cylinder", com)?;
         Ok(PyCylinder {
             mass,
@@ -180,11 +180,11 @@ impl PyInertia {
     #[pyo3(signature = (mass, tensor, com = None))]
     fn new(
         py: Python<'_>,
-        mass: f64,
+        mass: Real,
         tensor: &Bound<'_, PyAny>,
         com: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        check_positive(py, "Inertia.mass", mass)?;
+        let mass = check_positive(py, "Inertia.mass", mass)?;
         let tensor = read_matrix3(tensor, "Inertia.tensor")?;
         let com = read_com("Inertia", com)?;
         Ok(PyInertia { mass, tensor, com })

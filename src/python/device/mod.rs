@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::arrays::{
-    column_to_py, common_batch, finite, matrix3_to_py, optional_real, read_matrix3, read_rows,
+    column_to_py, common_batch, finite_real, matrix3_to_py, optional_real, read_matrix3, read_rows,
     read_vector, rows_to_py, vector3_to_py, Real,
 };
 use super::errors::core_error;
@@ -45,10 +45,11 @@ impl PyDevice {
         rotor1: &Bound<'_, PyAny>,
         rotor2: &Bound<'_, PyAny>,
         hinge: &Bound<'_, PyAny>,
-        max_speed: Option<[Option<f64>; 3]>,
-        max_torque: Option<[Option<f64>; 3]>,
-        max_accel: Option<[Option<f64>; 3]>,
+        max_speed: Option<[Option<Real>; 3]>,
+        max_torque: Option<[Option<Real>; 3]>,
+        max_accel: Option<[Option<Real>; 3]>,
     ) -> PyResult<Self> {
+        let py = base.py();
         let inner = Device::new(
             extract_body(base, "base")?,
             extract_body(rotor1, "rotor1")?,
@@ -56,9 +57,9 @@ impl PyDevice {
             extract_body(hinge, "hinge")?,
         )?
         .with_actuators(ActuatorLimits {
-            max_speed: max_speed.unwrap_or_default(),
-            max_torque: max_torque.unwrap_or_default(),
-            max_accel: max_accel.unwrap_or_default(),
+            max_speed: limits(py, "max_speed", max_speed)?,
+            max_torque: limits(py, "max_torque", max_torque)?,
+            max_accel: limits(py, "max_accel", max_accel)?,
         })?;
         Ok(PyDevice { inner })
     }
@@ -75,17 +76,10 @@ impl PyDevice {
         max_torque: Option<[Option<Real>; 3]>,
         max_accel: Option<[Option<Real>; 3]>,
     ) -> PyResult<Self> {
-        let read = |name: &str, given: Option<[Option<Real>; 3]>| -> PyResult<[Option<f64>; 3]> {
-            let mut out = [None; 3];
-            for (k, v) in given.into_iter().flatten().enumerate() {
-                out[k] = optional_real(py, &format!("{name}[{k}]"), v)?;
-            }
-            Ok(out)
-        };
         let inner = self.inner.with_actuators(ActuatorLimits {
-            max_speed: read("max_speed", max_speed)?,
-            max_torque: read("max_torque", max_torque)?,
-            max_accel: read("max_accel", max_accel)?,
+            max_speed: limits(py, "max_speed", max_speed)?,
+            max_torque: limits(py, "max_torque", max_torque)?,
+            max_accel: limits(py, "max_accel", max_accel)?,
         })?;
         Ok(PyDevice { inner })
     }
@@ -212,18 +206,24 @@ impl PyDevice {
     fn fbar<'py>(
         &self,
         py: Python<'py>,
-        theta: f64,
-        phi: f64,
+        theta: Real,
+        phi: Real,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         Ok(matrix3_to_py(py, &self.inner.fbar(theta, phi)?))
     }
 
     /// (f11, f12, f13) of eq. (7) at (θ, φ): ψ̇ = f11 θ̇ + f12 φ̇ + f13 θ̇3.
     ///
     /// Raises SingularityError on cos θ = 0 ("euler") or D(θ, φ) = 0 ("input_transform").
-    fn f(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<(f64, f64, f64)> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+    fn f(&self, py: Python<'_>, theta: Real, phi: Real) -> PyResult<(f64, f64, f64)> {
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         let f = self.inner.input_transform(theta, phi)?.f;
         Ok((f[0], f[1], f[2]))
     }
@@ -236,10 +236,13 @@ impl PyDevice {
     fn input_transform<'py>(
         &self,
         py: Python<'py>,
-        theta: f64,
-        phi: f64,
+        theta: Real,
+        phi: Real,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         let it = self.inner.input_transform(theta, phi)?;
         let d = PyDict::new(py);
         d.set_item("D", it.d)?;
@@ -257,16 +260,22 @@ impl PyDevice {
     /// D(θ, φ) = a1 cθ cφ − a2 cθ sφ + a3 sθ with a = A n (kg m²): the coefficient of ψ̇ in the
     /// momentum constraint along n. D = 0 is the input-transformation singular set.
     #[pyo3(name = "D")]
-    fn d(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<f64> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+    fn d(&self, py: Python<'_>, theta: Real, phi: Real) -> PyResult<f64> {
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         Ok(self.inner.d(theta, phi))
     }
 
     /// First components of the Lie brackets of eq. (8)-(9) at (θ, φ):
     /// ([X1, X2], [X1, X3], [X2, X3]) = (∂f12/∂θ − ∂f11/∂φ, ∂f13/∂θ, ∂f13/∂φ).
     /// The system is controllable (hence flat) where one of them is non-zero.
-    fn brackets(&self, py: Python<'_>, theta: f64, phi: f64) -> PyResult<(f64, f64, f64)> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+    fn brackets(&self, py: Python<'_>, theta: Real, phi: Real) -> PyResult<(f64, f64, f64)> {
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         let b = self.inner.brackets(theta, phi)?;
         Ok((b[0], b[1], b[2]))
     }
@@ -278,15 +287,15 @@ impl PyDevice {
     fn margins<'py>(
         &self,
         py: Python<'py>,
-        theta: f64,
-        phi: f64,
-        theta_dot: f64,
-        phi_dot: f64,
+        theta: Real,
+        phi: Real,
+        theta_dot: Real,
+        phi_dot: Real,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let theta = finite(py, "theta", theta)?;
-        let phi = finite(py, "phi", phi)?;
-        let theta_dot = finite(py, "theta_dot", theta_dot)?;
-        let phi_dot = finite(py, "phi_dot", phi_dot)?;
+        let theta = finite_real(py, "theta", theta)?;
+        let phi = finite_real(py, "phi", phi)?;
+        let theta_dot = finite_real(py, "theta_dot", theta_dot)?;
+        let phi_dot = finite_real(py, "phi_dot", phi_dot)?;
         let m = self.inner.margins(theta, phi, theta_dot, phi_dot);
         let (set, value) = m.nearest();
         let d = PyDict::new(py);
@@ -305,11 +314,14 @@ impl PyDevice {
     fn rotor_speeds<'py>(
         &self,
         py: Python<'py>,
-        theta: f64,
-        phi: f64,
+        theta: Real,
+        phi: Real,
         rates: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         let u = Vector3::from(read_vector::<3>(rates, "rates")?);
         Ok(vector3_to_py(py, &self.inner.rotor_speeds(theta, phi, &u)?))
     }
@@ -321,11 +333,14 @@ impl PyDevice {
     fn posture_rates<'py>(
         &self,
         py: Python<'py>,
-        theta: f64,
-        phi: f64,
+        theta: Real,
+        phi: Real,
         rotor_speeds: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (theta, phi) = (finite(py, "theta", theta)?, finite(py, "phi", phi)?);
+        let (theta, phi) = (
+            finite_real(py, "theta", theta)?,
+            finite_real(py, "phi", phi)?,
+        );
         let r = Vector3::from(read_vector::<3>(rotor_speeds, "rotor_speeds")?);
         let q = self.inner.posture_rates(theta, phi, &r)?;
         Ok(PyArray1::from_slice(py, q.as_slice()))
@@ -354,17 +369,17 @@ impl PyDevice {
     fn decoupling(
         &self,
         py: Python<'_>,
-        theta: f64,
-        phi: f64,
-        theta3: f64,
-        theta_dot: f64,
-        phi_dot: f64,
+        theta: Real,
+        phi: Real,
+        theta3: Real,
+        theta_dot: Real,
+        phi_dot: Real,
     ) -> PyResult<(f64, f64, f64, f64)> {
-        let theta = finite(py, "theta", theta)?;
-        let phi = finite(py, "phi", phi)?;
-        let theta3 = finite(py, "theta3", theta3)?;
-        let theta_dot = finite(py, "theta_dot", theta_dot)?;
-        let phi_dot = finite(py, "phi_dot", phi_dot)?;
+        let theta = finite_real(py, "theta", theta)?;
+        let phi = finite_real(py, "phi", phi)?;
+        let theta3 = finite_real(py, "theta3", theta3)?;
+        let theta_dot = finite_real(py, "theta_dot", theta_dot)?;
+        let phi_dot = finite_real(py, "phi_dot", phi_dot)?;
         let l = self
             .inner
             .decoupling(theta, phi, theta3, theta_dot, phi_dot)?
@@ -513,6 +528,20 @@ impl PyDevice {
     }
 }
 
+/// One actuator-limit argument (per rotor 1, rotor 2, hinge; None for no limit) as numbers,
+/// a bool in it a `ParameterError` naming the entry.
+fn limits(
+    py: Python<'_>,
+    name: &str,
+    given: Option<[Option<Real>; 3]>,
+) -> PyResult<[Option<f64>; 3]> {
+    let mut out = [None; 3];
+    for (k, v) in given.into_iter().flatten().enumerate() {
+        out[k] = optional_real(py, &format!("{name}[{k}]"), v)?;
+    }
+    Ok(out)
+}
+
 /// Rebuild a pickled Device: the bodies and limits, then B when the pickled device's K was
 /// replaced (the target of `Device.__reduce__`).
 #[pyfunction]
@@ -533,9 +562,9 @@ fn restore_device(
         rotor1,
         rotor2,
         hinge,
-        Some(max_speed),
-        Some(max_torque),
-        Some(max_accel),
+        Some(max_speed.map(|v| v.map(Real::Number))),
+        Some(max_torque.map(|v| v.map(Real::Number))),
+        Some(max_accel.map(|v| v.map(Real::Number))),
     )?;
     match b {
         None => Ok(dev),

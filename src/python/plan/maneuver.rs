@@ -5,7 +5,7 @@ use pyo3::types::{PyDict, PyTuple, PyType};
 
 use super::plan_error;
 use crate::planner::{Maneuver, MAX_DURATION, MIN_DURATION};
-use crate::python::arrays::{finite, read_vector, real, Real};
+use crate::python::arrays::{finite_real, read_vector, Real};
 use crate::python::errors::parameter_error;
 
 /// A point-to-point maneuver: postures (psi, theta, phi, theta3), rates (theta_dot, phi_dot,
@@ -44,9 +44,9 @@ impl PyManeuver {
         drop_height: Option<Real>,
     ) -> PyResult<Self> {
         let duration = match (duration, drop_height) {
-            (Some(t), None) => finite(py, "duration", real(py, "duration", t)?)?,
+            (Some(t), None) => finite_real(py, "duration", t)?,
             (None, Some(h)) => {
-                let h = finite(py, "drop_height", real(py, "drop_height", h)?)?;
+                let h = finite_real(py, "drop_height", h)?;
                 if h <= 0.0 {
                     return Err(parameter_error(
                         py,
@@ -172,14 +172,14 @@ impl PyManeuver {
 
     /// The same maneuver over `duration` with rates and accelerations time-scaled (exact for
     /// this driftless system).
-    fn time_scaled(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
-        let d = finite(py, "duration", duration)?;
+    fn time_scaled(&self, py: Python<'_>, duration: Real) -> PyResult<Self> {
+        let d = finite_real(py, "duration", duration)?;
         PyManeuver::checked(py, self.inner.time_scaled(d))
     }
 
     /// The same boundary data over another duration.
-    fn with_duration(&self, py: Python<'_>, duration: f64) -> PyResult<Self> {
-        let d = finite(py, "duration", duration)?;
+    fn with_duration(&self, py: Python<'_>, duration: Real) -> PyResult<Self> {
+        let d = finite_real(py, "duration", duration)?;
         PyManeuver::checked(py, self.inner.with_duration(d))
     }
 
