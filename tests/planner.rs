@@ -1873,6 +1873,39 @@ fn motor_limits_refuse_with_the_shortest_fall() {
     assert!((r.min_drop_height - Maneuver::drop_for_duration(r.min_duration)).abs() < 1e-9);
 }
 
+/// Table I reversed under torque limits of 10, 10 and 50 mN m: the first run stops on an
+/// acceleration row with ψf missed. The refusal says what the motors need, and the shortest
+/// fall it found plans under the same limits (checked again here).
+#[test]
+fn table_one_under_torque_limits_is_refused_with_the_shortest_fall() {
+    let dev = Device::paper_laptop()
+        .with_actuators(flatfall::ActuatorLimits {
+            max_torque: [Some(10e-3), Some(10e-3), Some(50e-3)],
+            ..flatfall::ActuatorLimits::NONE
+        })
+        .unwrap();
+    let m = Maneuver::paper_reversed();
+    let e = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap_err();
+    let PlanError::ActuatorLimits(r) = &e else {
+        panic!("{e:?}")
+    };
+    assert!(r.factor > 1.0, "{r:?}");
+    assert!(m.duration <= r.failed_below && r.failed_below < r.min_duration);
+    let again = planner::plan(
+        &dev,
+        &m.with_duration(r.min_duration),
+        &Limits::default(),
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    assert_verified(&dev, &again);
+    let lim = dev.accel_limits();
+    let peaks = dense_peak_accels(&again);
+    for i in 0..3 {
+        assert!(peaks[i] <= lim[i].unwrap() * (1.0 + 1e-6), "{peaks:?}");
+    }
+}
+
 #[test]
 fn actuator_limits_are_validated() {
     let bad = flatfall::ActuatorLimits {

@@ -135,6 +135,26 @@ impl fmt::Display for ActuatorReport {
     }
 }
 
+/// `m` planned under `limits` (already applied) from the path of `longer`, a plan of the same
+/// boundary data over a longer fall, time-scaled (at rest ends a fall's path in normalised
+/// time does not depend on its length), with its family, degree and regularity and no
+/// fallbacks: a continuation in the duration. One SCP run, where the full strategy (richer
+/// degrees, the Sphere family, D of one sign) took Table I reversed under torque limits
+/// 11–17 s per probe of the bisection, 95 s in all.
+pub(super) fn continued(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    longer: &Plan,
+) -> Result<Plan, PlanError> {
+    let opts = PlanOptions {
+        retry_degree: false,
+        ..longer.options
+    };
+    let warm = Warm::Coefficients(&longer.coefficients);
+    super::strategy::plan_with(dev, m, limits, &opts, warm, true, false)
+}
+
 /// What `m` needs of the actuators against `limits` (applied with the device's own, see
 /// [`Limits::applied`]), and the shortest fall that meets them, confirmed by planning there
 /// with the maneuver's own boundary data. Fails if the maneuver has no plan even without
@@ -197,31 +217,10 @@ pub fn actuator_analysis(
         }
         t *= LENGTHEN;
     }
-    // A probe of the bisection plans the path of the shortest confirmed fall again, time-scaled
-    // (at rest ends a fall's path in normalised time does not depend on its length), with that
-    // plan's family, degree and regularity and no fallbacks: one SCP run, where the full
-    // strategy (richer degrees, the Sphere family, D of one sign) took Table I reversed under
-    // torque limits 11–17 s per probe, 95 s in all.
-    let probe = |t: f64, last: &Plan| {
-        let opts = PlanOptions {
-            retry_degree: false,
-            ..last.options
-        };
-        let warm = Warm::Coefficients(&last.coefficients);
-        super::strategy::plan_with(
-            &bare,
-            &m.with_duration(t),
-            &limits,
-            &opts,
-            warm,
-            true,
-            false,
-        )
-    };
     if let Some(mut last) = report.confirmed.take() {
         for _ in 0..BISECTIONS {
             let mid = (report.failed_below * report.min_duration).sqrt();
-            match probe(mid, &last) {
+            match continued(&bare, &m.with_duration(mid), &limits, &last) {
                 Ok(p) => {
                     report.min_duration = mid;
                     last = Box::new(p);

@@ -335,6 +335,14 @@ pub(super) fn plan_tries(
         {
             let report = crate::planner::actuation::actuator_analysis(dev, m, limits, opts)?;
             if !report.fits() {
+                // The analysis plans down from a longer fall: its shortest plan, time-scaled
+                // to this one, is one more start (a plan at the fall it reports would
+                // otherwise be refused from the cold start that missed it).
+                if let Some(shortest) = &report.confirmed {
+                    if let Ok(p) = super::actuation::continued(dev, m, limits, shortest) {
+                        return Ok(p);
+                    }
+                }
                 return Err(PlanError::ActuatorLimits(Box::new(report)));
             }
             result
