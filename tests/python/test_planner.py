@@ -104,19 +104,18 @@ def test_a_small_iteration_limit_is_named_as_the_stop():
     )
 
 
-def test_a_d_margin_inside_the_back_off_is_not_called_short_of_the_margin():
-    # D/|A n| = 0.0075 against the 0.0068 the margin asks: inside the rows' 10 % back-off,
-    # which the message used to hide ("short of the 0.0068").
+def test_a_release_on_the_euler_bound_plans_and_stays_within_it():
+    # Released tilted 85 deg, on the default Euler bound: the SCP's rows take their 0.1 %
+    # back-off away beside such an end (this release used to run to a ConvergenceError).
     m = flatfall.Maneuver(
         start=(0.2, math.radians(85), 0.2, math.radians(20)),
         end=(0.0, 0.0, 0.0, math.radians(20)),
         duration=0.8,
     )
-    with pytest.raises(flatfall.ConvergenceError) as e:
-        flatfall.plan(DEV, m)
-    text = str(e.value)
-    assert "inside the planner's back-off above the 0.0068 that Limits.flat_margin" in text
-    assert "(the SCP's rows ask 10 % more, 0.0075)" in text
+    p = flatfall.plan(DEV, m)
+    s = p.sample(np.linspace(0.0, p.duration, 20001))
+    assert np.abs(s.theta).max() <= math.radians(85) + 1e-12
+    assert max(abs(e) for e in p.report.end_error) < 1e-8
 
 
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):

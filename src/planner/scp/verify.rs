@@ -618,6 +618,61 @@ mod tests {
         assert!(text.contains("Limits.flat_margin = 0.99"), "{text}");
     }
 
+    /// Under D of one sign, a D margin between what `Limits::flat_margin` asks and the 10 %
+    /// more the SCP's rows ask: no violation to the verification, and to the rows a point
+    /// inside the back-off, named so rather than "short of" the margin. The margin is set
+    /// from the plan's own smallest ratio of D to the requirement so that the plan's worst
+    /// point asks 5 % below its D.
+    #[test]
+    fn a_d_margin_inside_the_back_off_is_named_so() {
+        let (dev, m) = (Device::paper_laptop(), Maneuver::paper_reversed());
+        let opts = PlanOptions {
+            regularity: Regularity::DSign,
+            ..PlanOptions::default()
+        };
+        let plan = plan(&dev, &m, &Limits::default(), &opts).expect("plans keeping D's sign");
+        let pre = crate::planner::feasibility::Precheck {
+            regularity: Regularity::DSign,
+            ..crate::planner::check(&dev, &m, &Limits::default()).expect("the pre-check passes")
+        };
+        let build = |flat_margin: f64| {
+            let limits = Limits {
+                flat_margin,
+                ..Limits::default()
+            };
+            let scales = peak_scales(&limits, None);
+            build_problem(&dev, &m, &limits, &opts, &pre, scales, opts.samples, None)
+                .expect("valid problem")
+        };
+        let grid: Vec<f64> = (1..1000).map(|k| k as f64 / 1000.0).collect();
+        let base_margin = Limits::default().flat_margin;
+        let base = build(base_margin);
+        assert_eq!(base.regularity, Regularity::DSign);
+        let ratio = grid
+            .iter()
+            .filter_map(|&tau| {
+                let a = assess(&base, &plan.trajectory, tau)?;
+                Some(base.flat_sign * a.d / base.flat_required(tau))
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            ratio > 1.1,
+            "the plan keeps D above the rows' back-off: {ratio}"
+        );
+        let problem = build(base_margin * ratio / 1.05);
+        assert_eq!(
+            worst_violation(&problem, &plan.trajectory, &grid, false),
+            None
+        );
+        let (kind, text) = worst_violation(&problem, &plan.trajectory, &grid, true).unwrap();
+        assert_eq!(kind, Violated::DMargin, "{text}");
+        assert!(
+            text.contains("inside the planner's back-off above"),
+            "{text}"
+        );
+        assert!(text.contains("(the SCP's rows ask 10 % more,"), "{text}");
+    }
+
     /// A replan's exact actuator accelerations (the chain rule through the rotor speeds'
     /// gradient) agree with central differences of the exact speeds: to 1e-5 of the peak
     /// acceleration with the default step that a plan's verification takes (whose truncation
