@@ -20,8 +20,9 @@
 //! 5. **Verified-or-keep replans**: a replan is [`planner::replan`] (verified on the dense
 //!    grid like any plan) from the measured state; it is flown only if its peak actuator
 //!    speeds are at most `max_growth` times the larger of what the current plan still needs
-//!    and the first plan's peak (or within the plan's speed limits, where those are larger),
-//!    unless it is planned on another model than the current plan (K changed by more than
+//!    and the first plan's peak (not the motors' limits: a hinge limited to 60 rad/s on a
+//!    plan that needs 2 rad/s let a replan 50 ms before landing fly a 60 rad/s loop the
+//!    lagging servo could not follow), unless it is planned on another model than the current plan (K changed by more than
 //!    `model_change`): speeds planned on different models do not compare. A failed or
 //!    rejected replan keeps the current plan.
 //!
@@ -356,9 +357,7 @@ fn replan_now(
             let k_plan = current.trajectory.device.kinematics_matrix();
             let same_model = (k_now - k_plan).norm() <= adaptive.model_change * k_plan.norm();
             let worse = (0..3).filter(|_| same_model).find(|&i| {
-                let allowed = (adaptive.max_growth * left[i].max(first[i]))
-                    .max(plan.limits.speed[i].unwrap_or(0.0))
-                    .max(1e-9);
+                let allowed = (adaptive.max_growth * left[i].max(first[i])).max(1e-9);
                 new[i] > allowed
             });
             if let Some(i) = worse {

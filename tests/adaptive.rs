@@ -177,3 +177,48 @@ fn monte_carlo_smoke_realistic() {
     let replan = study(ControllerKind::Replan);
     assert!(replan.success_rate <= 0.5, "{replan:?}");
 }
+
+/// The paper laptop with rotors sized for the paper's 60 rad/s (radii 50.7 mm and 83.1 mm,
+/// `scenarios/sized_rotors.toml`), on Table I reversed under those limits: its plan needs
+/// 2.2 rad/s of the hinge, whose limit is 60 rad/s. Run 50 of the realistic preset at seed 11
+/// replanned 50 ms before landing into a loop that used the hinge's whole 60 rad/s, which its
+/// 2.4 ms servo lag could not follow (θ3 to −0.37°, landing 0.46° off). The growth test bounds
+/// a replan by the plans' own speeds, not by the motors' limits: the run lands, the hinge
+/// within 1.5 times the plan's peak.
+#[test]
+fn a_replan_within_the_motors_limits_but_far_beyond_the_plans_speeds_is_not_flown() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let b = *Device::paper_laptop().bodies();
+    let radius = |body: Body, r: f64| match body.shape {
+        Shape::Cylinder { length, .. } => Body {
+            shape: Shape::Cylinder { length, radius: r },
+            ..body
+        },
+        _ => unreachable!("the paper laptop's rotors are cylinders"),
+    };
+    let dev = Device::new(b[0], radius(b[1], 0.0507), radius(b[2], 0.0831), b[3]).unwrap();
+    let limits = Limits {
+        speed: [Some(60.0); 3],
+        ..Limits::default()
+    };
+    let plan = planner::plan(
+        &dev,
+        &Maneuver::paper_reversed(),
+        &limits,
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    let hinge_peak = plan.report.peak_speeds[2];
+    assert!(hinge_peak < 3.0, "{hinge_peak}");
+    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
+    mc.dispersions = Dispersions::preset("realistic").unwrap();
+    mc.seed = 11;
+    let run = mc.run_one(50).unwrap();
+    assert!(run.success, "{run:?}");
+    assert!(
+        run.peak_speeds[2] <= 1.5 * hinge_peak,
+        "{:?}",
+        run.peak_speeds
+    );
+    assert!(max_abs_deg(&run.final_error) < 0.1, "{:?}", run.final_error);
+}
