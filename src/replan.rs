@@ -70,8 +70,8 @@ pub struct ReplanConfig {
     pub stop_fraction: f64,
     /// Replans keep θ3 this far (rad) inside the plan's θ3 range, so that the closed loop
     /// (servo lag, the held hinge rate between replans) has room before the true limits.
-    /// Default 0.5°. Where the measured or final θ3 is closer to a limit, the margin on that
-    /// side shrinks to it.
+    /// Default 0.5°. Where the measured or final θ3 is closer to a limit, that side keeps
+    /// the plan's own limit.
     pub theta3_margin: f64,
 }
 
@@ -166,7 +166,10 @@ pub(crate) fn replan_maneuver(
 }
 
 /// The limits of a replan from `measured`: the plan's, with θ3 kept `theta3_margin` inside
-/// its range (less on a side where the measured or final θ3 is closer to the limit).
+/// its range, except on a side where the measured or final θ3 lies within the margin: there
+/// the plan's own limit (or that θ3, if it is beyond it). A lid measured 0.08° from its
+/// limit and still closing must turn back beyond where it is, which a bound at the measured
+/// θ3 refused.
 pub(crate) fn replan_limits(
     plan: &Plan,
     measured: &Vector4<f64>,
@@ -176,8 +179,18 @@ pub(crate) fn replan_limits(
     let end = plan.maneuver.end[3];
     let (a, b) = (measured[3].min(end), measured[3].max(end));
     let margin = replan.theta3_margin.min(0.25 * (hi - lo));
+    let lower = if a < lo + margin {
+        lo.min(a)
+    } else {
+        lo + margin
+    };
+    let upper = if b > hi - margin {
+        hi.max(b)
+    } else {
+        hi - margin
+    };
     planner::Limits {
-        theta3: ((lo + margin).min(a), (hi - margin).max(b)),
+        theta3: (lower, upper),
         ..plan.limits
     }
 }
