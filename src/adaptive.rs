@@ -16,7 +16,9 @@
 //!    and measured speeds.
 //! 4. **θ3 feedback**: the hinge is actuated directly, so its command gets
 //!    `hinge_gain` · (θ3 of the plan − θ3 predicted at the midpoint): θ3 stays on the plan
-//!    between replans and after the last one.
+//!    between replans and after the last one; the part of the command beyond the plan's
+//!    own is clipped so that θ3's offset from the plan cannot carry the lid past its limits
+//!    ([`stop_within`]).
 //! 5. **Verified-or-keep replans**: a replan is [`planner::replan`] (verified on the dense
 //!    grid like any plan) from the measured state; it is flown only if its peak actuator
 //!    speeds are at most `max_growth` times the larger of what the current plan still needs
@@ -43,13 +45,16 @@ use crate::controller::{Controller, ControllerConfig};
 use crate::device::Device;
 use crate::error::Result;
 use crate::estimator::{EstimatorConfig, Identified, KinematicsEstimator};
-use crate::lag::{LagCompensator, LagConfig};
+use crate::lag::{stop_within, LagCompensator, LagConfig};
 use crate::planner::{self, Plan};
 use crate::plant::{Plant, PlantState};
 use crate::replan::{replan_maneuver, PlanReference, ReplanConfig, ReplanStats};
 use crate::sensors::{AttitudeSource, PostureFilter, SensorModel, Sensors};
 use crate::sim::{summarise, Record, Simulation, Stop, MAX_SAMPLES, MAX_SUBSTEPS};
 use crate::trajectory::Trajectory;
+
+/// Samples of the plan ahead over which the hinge's stop guard holds θ3's offset from it.
+const STOP_LOOKAHEAD: usize = 5;
 
 /// Settings of the adaptive loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -192,6 +197,11 @@ pub fn simulate_adaptive(
         AttitudeSource::Gyro => 1.0,
     };
     let mut filter = PostureFilter::new(gain)?;
+    // θ3's range, one encoder step inside (the measured θ3 is that coarse).
+    let stops = (
+        plan.limits.theta3.0 + sensors.hinge_resolution,
+        plan.limits.theta3.1 - sensors.hinge_resolution,
+    );
     let mut sensors = Sensors::new(*sensors, seed)?;
     let mut identified = estimator.estimate();
     let mut trusted_at = None;
@@ -274,6 +284,34 @@ pub fn simulate_adaptive(
                 sent = lag.lead(&sent, &rate);
                 let theta3_mid = measured.posture[3] + 0.5 * dt * cmd.rates[2];
                 sent[2] += adaptive.hinge_gain * (mid.posture[3] - theta3_mid);
+                // The lid's stops: a plan may ride them within its back-off, where a tracking
+                // error (θ3 released 1° off decays over 50 ms) would carry θ3 past them. The
+                // led servo follows the plan, so what can carry it past is its gap to the
+                // plan: θ3's offset carried to the plan's next sample, the speed gap (which
+                // it travels τ times over) and the command beyond the plan's own lead.
+                // The offset is held against the plan's θ3 over the next few samples, so
+                // that it is taken up before the plan reaches its closest approach.
+                let (mut low, mut high) = (after.posture[3], after.posture[3]);
+                for j in 2..=STOP_LOOKAHEAD {
+                    if let Ok(q) = at(t + j as f64 * dt) {
+                        (low, high) = (low.min(q.posture[3]), high.max(q.posture[3]));
+                    }
+                }
+                let here = measured.posture[3];
+                let planned = lag.lead(&mid.rotor_speeds, &rate)[2];
+                sent[2] = planned
+                    + stop_within(
+                        sent[2] - planned,
+                        after.posture[3] + here - before.posture[3],
+                        measured.speeds[2] - before.rotor_speeds[2],
+                        tau[2],
+                        dt,
+                        // A lid measured outside its range may stay where it is.
+                        (
+                            stops.0.min(here) + (after.posture[3] - low),
+                            stops.1.max(here) - (high - after.posture[3]),
+                        ),
+                    );
             }
             lag.sent(&sent);
             let speeds = plant.applied_speeds(&state, &sent);

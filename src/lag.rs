@@ -143,6 +143,27 @@ impl LagCompensator {
     }
 }
 
+/// The command nearest `command` (rad/s) under which a servo of time constant `tau` (s), now
+/// at `position` (rad) and turning at `speed` (rad/s), would stay within `range` if it were
+/// commanded to stop after this sample of length `sample_time`: held at c over T and then at
+/// 0, it travels c T + τ s in all (exact: τ ṡ = c − s, so ∫ s dt = ∫ c dt − τ Δs); from
+/// outside the range it comes back to its edge. The same holds of a servo's gap to a reference it otherwise follows (led, [`LagCompensator::lead`]):
+/// position, speed and command then are the gaps to the reference's.
+pub fn stop_within(
+    command: f64,
+    position: f64,
+    speed: f64,
+    tau: f64,
+    sample_time: f64,
+    range: (f64, f64),
+) -> f64 {
+    let coast = position + tau * speed;
+    let lo = (range.0 - coast) / sample_time;
+    let hi = (range.1 - coast) / sample_time;
+    // An empty range (lo > hi) gives hi, toward the upper edge: no panic in flight.
+    command.max(lo).min(hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,5 +224,42 @@ mod tests {
         let order = (e1 / e2).log2();
         assert!(order > 1.8, "order {order}: {e1:e} {e2:e}");
         assert!(run(1e-3, false) > 100.0 * e1);
+    }
+
+    /// A servo commanded the guarded speed for one sample and then stopped comes to rest
+    /// exactly on the bound when the guard binds (integrated finely, an independent route
+    /// from c T + τ s), and from outside on its edge; a command away from the bound is
+    /// left as it is.
+    #[test]
+    fn the_stop_guard_brings_the_servo_to_rest_within_the_range() {
+        let (tau, dt) = (3e-3, 1e-3);
+        let rest_at = |position: f64, speed: f64, command: f64| {
+            let (mut x, mut s) = (position, speed);
+            let h = 1e-7;
+            for k in 0..(0.2 / h) as usize {
+                let c = if (k as f64) * h < dt { command } else { 0.0 };
+                let ds = (c - s) / tau;
+                x += h * (s + 0.5 * h * ds);
+                s += h * ds;
+            }
+            x
+        };
+        let range = (0.0, 1.5);
+        // Toward the upper bound at 2 rad/s, commanded 5 rad/s: the guard binds.
+        let c = stop_within(5.0, 1.49, 2.0, tau, dt, range);
+        assert!(c < 5.0);
+        assert!(
+            (rest_at(1.49, 2.0, c) - 1.5).abs() < 1e-6,
+            "{}",
+            rest_at(1.49, 2.0, c)
+        );
+        // Away from it: untouched.
+        assert_eq!(stop_within(-5.0, 1.49, -2.0, tau, dt, range), -5.0);
+        // Toward the lower bound.
+        let c = stop_within(-3.0, 0.004, -1.0, tau, dt, range);
+        assert!((rest_at(0.004, -1.0, c) - 0.0).abs() < 1e-6);
+        // Outside (below 0), moving out: brought back to the edge.
+        let c = stop_within(-1.0, -0.01, -0.5, tau, dt, range);
+        assert!(rest_at(-0.01, -0.5, c).abs() < 1e-6);
     }
 }

@@ -222,3 +222,75 @@ fn a_replan_within_the_motors_limits_but_far_beyond_the_plans_speeds_is_not_flow
     );
     assert!(max_abs_deg(&run.final_error) < 0.1, "{:?}", run.final_error);
 }
+
+/// A moved layout released from rest whose plan swings the lid from 20° to within 0.07° of
+/// its 90° stop at 22 rad/s in 70 ms (the planner's back-off): run 11 of the realistic preset
+/// at seed 1 releases θ3 0.5° off, and the offset, decaying over 50 ms, carried the lid
+/// 0.18° past the stop. The stop guard takes the offset up before the plan's closest
+/// approach: θ3 stays within its range, and the landing stays within 0.1°.
+#[test]
+fn the_hinge_stop_guard_keeps_the_lid_off_its_stop() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    use nalgebra::Vector4;
+    let dev = Device::new(
+        Body::cuboid(
+            0.9598241059335335,
+            [0.32, 0.22, 0.012],
+            [0.13484650735590825, 0.007448186302317051, 0.0],
+        ),
+        Body::cylinder(
+            0.22864360639959222,
+            0.12,
+            0.006,
+            [0.19472409212595448, 0.0, -0.0030945747193180362],
+        ),
+        Body::cylinder(
+            0.08140736371621253,
+            0.012,
+            0.06,
+            [0.005318785623726147, 0.0, 0.0],
+        ),
+        Body::cylinder(
+            0.37315045264023317,
+            0.22,
+            0.006,
+            [0.0, -0.05101438827856937, 0.0],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver::from_rest(
+        0.8921697000014253,
+        Vector4::new(
+            -0.5930254774246876,
+            -0.16684451825749472,
+            -0.02365218303998774,
+            0.3501052983778206,
+        ),
+        Vector4::new(
+            0.02773675630069624,
+            0.022454919849529964,
+            0.005043260430567852,
+            0.6668831167266299,
+        ),
+    );
+    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    let top = plan.report.theta3_range.1;
+    assert!(
+        top > 89.9f64.to_radians() && top < 90f64.to_radians(),
+        "{}",
+        top.to_degrees()
+    );
+    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
+    mc.dispersions = Dispersions::preset("realistic").unwrap();
+    mc.seed = 1;
+    let run = mc.run_one(11).unwrap();
+    assert!(
+        run.theta3_within,
+        "{:?}",
+        run.theta3_range.map(f64::to_degrees)
+    );
+    assert!(
+        run.success && max_abs_deg(&run.final_error) < 0.1,
+        "{run:?}"
+    );
+}
