@@ -1855,18 +1855,8 @@ fn motor_limits_refuse_with_the_shortest_fall() {
     assert!(r.failed_below < r.min_duration);
     let confirmed = r.confirmed.as_ref().expect("a plan at the shortest fall");
     assert!((confirmed.duration() - r.min_duration).abs() < 1e-12);
-    let again = planner::plan(
-        &dev,
-        &m.with_duration(r.min_duration),
-        &Limits::default(),
-        &PlanOptions::default(),
-    )
-    .unwrap();
-    assert_verified(&dev, &again);
-    let lim = dev.accel_limits();
-    let peaks = dense_peak_accels(&again);
+    let again = plans_at_the_shortest_fall(&dev, &m, r);
     for i in 0..3 {
-        assert!(peaks[i] <= lim[i].unwrap() * (1.0 + 1e-6), "{peaks:?}");
         assert!(again.report.peak_speeds[i] <= dev.actuators().max_speed[i].unwrap());
     }
     // The drop height is the fall's.
@@ -1891,19 +1881,26 @@ fn table_one_under_torque_limits_is_refused_with_the_shortest_fall() {
     };
     assert!(r.factor > 1.0, "{r:?}");
     assert!(m.duration <= r.failed_below && r.failed_below < r.min_duration);
+    plans_at_the_shortest_fall(&dev, &m, r);
+}
+
+/// `m` planned again at the shortest fall the refusal `r` reports: it plans, passes the
+/// independent check, and its accelerations (on a dense grid) are within the motors'.
+fn plans_at_the_shortest_fall(dev: &Device, m: &Maneuver, r: &planner::ActuatorReport) -> Plan {
     let again = planner::plan(
-        &dev,
+        dev,
         &m.with_duration(r.min_duration),
         &Limits::default(),
         &PlanOptions::default(),
     )
     .unwrap();
-    assert_verified(&dev, &again);
+    assert_verified(dev, &again);
     let lim = dev.accel_limits();
     let peaks = dense_peak_accels(&again);
     for i in 0..3 {
         assert!(peaks[i] <= lim[i].unwrap() * (1.0 + 1e-6), "{peaks:?}");
     }
+    again
 }
 
 #[test]
