@@ -70,7 +70,7 @@ pub struct AdaptiveConfig {
     pub replan: ReplanConfig,
     /// A replan whose peak speed on an actuator exceeds this multiple of the larger of what
     /// the current plan still needs there and the first plan's peak is not flown. Default
-    /// 1.5.
+    /// 1.5, relaxed early in the fall by max(1, 2 T_left / t_f) (3 at release).
     pub max_growth: f64,
     /// Relative change of K (Frobenius) beyond which a replan is on another model than the
     /// current plan, and the growth test does not apply to it. Default 0.01.
@@ -394,8 +394,12 @@ fn replan_now(
             let k_now = model.kinematics_matrix();
             let k_plan = current.trajectory.device.kinematics_matrix();
             let same_model = (k_now - k_plan).norm() <= adaptive.model_change * k_plan.norm();
+            // A replan's speeds for a given error grow like 1/T_left, which is a blow-up only
+            // near the end: early in the fall the bound is relaxed by 2 T_left / t_f (twice
+            // at release, none past mid-fall).
+            let early = (2.0 * (plan.duration() - t) / plan.duration()).max(1.0);
             let worse = (0..3).filter(|_| same_model).find(|&i| {
-                let allowed = (adaptive.max_growth * left[i].max(first[i])).max(1e-9);
+                let allowed = (adaptive.max_growth * early * left[i].max(first[i])).max(1e-9);
                 new[i] > allowed
             });
             if let Some(i) = worse {

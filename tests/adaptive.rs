@@ -294,3 +294,65 @@ fn the_hinge_stop_guard_keeps_the_lid_off_its_stop() {
         "{run:?}"
     );
 }
+
+/// A moved layout released from rest whose replans, from a release 1° off, need 1.7–2.7
+/// times the speed its plan gives rotor 1: with the growth bound of the end game at release
+/// too, every one was rejected, the first plan was flown to the end and ψ landed 3.7° off
+/// (run 70 of the realistic preset at seed 6). The bound is relaxed early in the fall
+/// (2 T_left / t_f), so the replans fly and the run lands.
+#[test]
+fn a_replan_early_in_the_fall_may_need_more_than_the_end_game_allows() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    use nalgebra::Vector4;
+    let dev = Device::new(
+        Body::cuboid(
+            0.673711879951236,
+            [0.32, 0.22, 0.012],
+            [0.15738477929446285, 2.3184977503264842e-5, 0.0],
+        ),
+        Body::cylinder(
+            0.1847524892575093,
+            0.12,
+            0.006,
+            [0.18203301708304628, 0.0, -0.0008885947797937698],
+        ),
+        Body::cylinder(
+            0.10602035959250145,
+            0.012,
+            0.06,
+            [-0.0035073031522659358, 0.0, 0.0],
+        ),
+        Body::cylinder(
+            0.31948190310633195,
+            0.22,
+            0.006,
+            [0.0, -0.041762735990892086, 0.0],
+        ),
+    )
+    .unwrap();
+    let m = Maneuver::from_rest(
+        0.8138208109519537,
+        Vector4::new(
+            -0.3051413638322657,
+            -0.11549519021351014,
+            0.4012736570775501,
+            0.9036390254635378,
+        ),
+        Vector4::new(
+            -0.012383305213917633,
+            -0.019796159552309775,
+            -0.030767363501496416,
+            0.22186246677400367,
+        ),
+    );
+    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
+    mc.dispersions = Dispersions::preset("realistic").unwrap();
+    mc.seed = 6;
+    let run = mc.run_one(70).unwrap();
+    assert!(run.replans >= 10, "{run:?}");
+    assert!(
+        run.success && max_abs_deg(&run.final_error) < 0.2,
+        "{run:?}"
+    );
+}
