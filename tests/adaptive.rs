@@ -4,7 +4,8 @@
 mod common;
 
 use flatfall::adaptive::{simulate_adaptive, AdaptiveConfig};
-use flatfall::montecarlo::{landing_error, ControllerKind, Dispersions, MonteCarlo};
+use flatfall::montecarlo::{landing_error, ControllerKind, Dispersions, MonteCarlo, RunRecord};
+use flatfall::planner::Plan;
 use flatfall::plant::{Actuator, Plant, PlantState};
 use flatfall::replan::simulate_replanning;
 use flatfall::sensors::SensorModel;
@@ -210,10 +211,7 @@ fn a_replan_within_the_motors_limits_but_far_beyond_the_plans_speeds_is_not_flow
     .unwrap();
     let hinge_peak = plan.report.peak_speeds[2];
     assert!(hinge_peak < 3.0, "{hinge_peak}");
-    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
-    mc.dispersions = Dispersions::preset("realistic").unwrap();
-    mc.seed = 11;
-    let run = mc.run_one(50).unwrap();
+    let run = realistic_run(dev, plan, 11, 50);
     assert!(run.success, "{run:?}");
     assert!(
         run.peak_speeds[2] <= 1.5 * hinge_peak,
@@ -223,6 +221,37 @@ fn a_replan_within_the_motors_limits_but_far_beyond_the_plans_speeds_is_not_flow
     assert!(max_abs_deg(&run.final_error) < 0.1, "{:?}", run.final_error);
 }
 
+/// Run `index` of the realistic preset at `seed`, with the adaptive loop.
+fn realistic_run(dev: Device, plan: Plan, seed: u64, index: u64) -> RunRecord {
+    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
+    mc.dispersions = Dispersions::preset("realistic").unwrap();
+    mc.seed = seed;
+    mc.run_one(index).unwrap()
+}
+
+/// The paper laptop's bodies (a box and three cylinders of its sizes) with these masses (kg)
+/// and centres of mass (m), as the stress sweep moves them, and its plan of a drop from rest
+/// over `duration` (s) between the postures `start` and `end` (rad).
+fn moved_laptop_plan(
+    mass: [f64; 4],
+    com: [[f64; 3]; 4],
+    duration: f64,
+    start: [f64; 4],
+    end: [f64; 4],
+) -> (Device, Plan) {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let dev = Device::new(
+        Body::cuboid(mass[0], [0.32, 0.22, 0.012], com[0]),
+        Body::cylinder(mass[1], 0.12, 0.006, com[1]),
+        Body::cylinder(mass[2], 0.012, 0.06, com[2]),
+        Body::cylinder(mass[3], 0.22, 0.006, com[3]),
+    )
+    .unwrap();
+    let m = Maneuver::from_rest(duration, start.into(), end.into());
+    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    (dev, plan)
+}
+
 /// A moved layout released from rest whose plan swings the lid from 20° to within 0.07° of
 /// its 90° stop at 22 rad/s in 70 ms (the planner's back-off): run 11 of the realistic preset
 /// at seed 1 releases θ3 0.5° off, and the offset, decaying over 50 ms, carried the lid
@@ -230,60 +259,40 @@ fn a_replan_within_the_motors_limits_but_far_beyond_the_plans_speeds_is_not_flow
 /// approach: θ3 stays within its range, and the landing stays within 0.1°.
 #[test]
 fn the_hinge_stop_guard_keeps_the_lid_off_its_stop() {
-    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
-    use nalgebra::Vector4;
-    let dev = Device::new(
-        Body::cuboid(
+    let (dev, plan) = moved_laptop_plan(
+        [
             0.9598241059335335,
-            [0.32, 0.22, 0.012],
-            [0.13484650735590825, 0.007448186302317051, 0.0],
-        ),
-        Body::cylinder(
             0.22864360639959222,
-            0.12,
-            0.006,
-            [0.19472409212595448, 0.0, -0.0030945747193180362],
-        ),
-        Body::cylinder(
             0.08140736371621253,
-            0.012,
-            0.06,
-            [0.005318785623726147, 0.0, 0.0],
-        ),
-        Body::cylinder(
             0.37315045264023317,
-            0.22,
-            0.006,
+        ],
+        [
+            [0.13484650735590825, 0.007448186302317051, 0.0],
+            [0.19472409212595448, 0.0, -0.0030945747193180362],
+            [0.005318785623726147, 0.0, 0.0],
             [0.0, -0.05101438827856937, 0.0],
-        ),
-    )
-    .unwrap();
-    let m = Maneuver::from_rest(
+        ],
         0.8921697000014253,
-        Vector4::new(
+        [
             -0.5930254774246876,
             -0.16684451825749472,
             -0.02365218303998774,
             0.3501052983778206,
-        ),
-        Vector4::new(
+        ],
+        [
             0.02773675630069624,
             0.022454919849529964,
             0.005043260430567852,
             0.6668831167266299,
-        ),
+        ],
     );
-    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
     let top = plan.report.theta3_range.1;
     assert!(
         top > 89.9f64.to_radians() && top < 90f64.to_radians(),
         "{}",
         top.to_degrees()
     );
-    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
-    mc.dispersions = Dispersions::preset("realistic").unwrap();
-    mc.seed = 1;
-    let run = mc.run_one(11).unwrap();
+    let run = realistic_run(dev, plan, 1, 11);
     assert!(
         run.theta3_within,
         "{:?}",
@@ -302,54 +311,34 @@ fn the_hinge_stop_guard_keeps_the_lid_off_its_stop() {
 /// (2 T_left / t_f), so the replans fly and the run lands.
 #[test]
 fn a_replan_early_in_the_fall_may_need_more_than_the_end_game_allows() {
-    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
-    use nalgebra::Vector4;
-    let dev = Device::new(
-        Body::cuboid(
+    let (dev, plan) = moved_laptop_plan(
+        [
             0.673711879951236,
-            [0.32, 0.22, 0.012],
-            [0.15738477929446285, 2.3184977503264842e-5, 0.0],
-        ),
-        Body::cylinder(
             0.1847524892575093,
-            0.12,
-            0.006,
-            [0.18203301708304628, 0.0, -0.0008885947797937698],
-        ),
-        Body::cylinder(
             0.10602035959250145,
-            0.012,
-            0.06,
-            [-0.0035073031522659358, 0.0, 0.0],
-        ),
-        Body::cylinder(
             0.31948190310633195,
-            0.22,
-            0.006,
+        ],
+        [
+            [0.15738477929446285, 2.3184977503264842e-5, 0.0],
+            [0.18203301708304628, 0.0, -0.0008885947797937698],
+            [-0.0035073031522659358, 0.0, 0.0],
             [0.0, -0.041762735990892086, 0.0],
-        ),
-    )
-    .unwrap();
-    let m = Maneuver::from_rest(
+        ],
         0.8138208109519537,
-        Vector4::new(
+        [
             -0.3051413638322657,
             -0.11549519021351014,
             0.4012736570775501,
             0.9036390254635378,
-        ),
-        Vector4::new(
+        ],
+        [
             -0.012383305213917633,
             -0.019796159552309775,
             -0.030767363501496416,
             0.22186246677400367,
-        ),
+        ],
     );
-    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
-    let mut mc = MonteCarlo::new(dev, plan, ControllerKind::Adaptive);
-    mc.dispersions = Dispersions::preset("realistic").unwrap();
-    mc.seed = 6;
-    let run = mc.run_one(70).unwrap();
+    let run = realistic_run(dev, plan, 6, 70);
     assert!(run.replans >= 10, "{run:?}");
     assert!(
         run.success && max_abs_deg(&run.final_error) < 0.2,
