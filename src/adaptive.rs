@@ -24,9 +24,9 @@
 //!    speeds are at most `max_growth` times the larger of what the current plan still needs
 //!    and the first plan's peak (not the motors' limits: a hinge limited to 60 rad/s on a
 //!    plan that needs 2 rad/s let a replan 50 ms before landing fly a 60 rad/s loop the
-//!    lagging servo could not follow), unless it is planned on another model than the current plan (K changed by more than
-//!    `model_change`): speeds planned on different models do not compare. A failed or
-//!    rejected replan keeps the current plan.
+//!    lagging servo could not follow), unless it is planned on another model than the
+//!    current plan (K changed by more than `model_change`): speeds planned on different
+//!    models do not compare. A failed or rejected replan keeps the current plan.
 //!
 //! # The end game
 //!
@@ -292,9 +292,11 @@ pub fn simulate_adaptive(
                 // The offset is held against the plan's θ3 over the next few samples, so
                 // that it is taken up before the plan reaches its closest approach.
                 let (mut low, mut high) = (after.posture[3], after.posture[3]);
+                // θ3 alone: the motion, without ψ's quadrature and the flat map of `eval`.
                 for j in 2..=STOP_LOOKAHEAD {
-                    if let Ok(q) = at(t + j as f64 * dt) {
-                        (low, high) = (low.min(q.posture[3]), high.max(q.posture[3]));
+                    let s = t + j as f64 * dt - reference.t0;
+                    if let Ok(q) = reference.trajectory.motion(s) {
+                        (low, high) = (low.min(q.theta3), high.max(q.theta3));
                     }
                 }
                 let here = measured.posture[3];

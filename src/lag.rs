@@ -147,8 +147,9 @@ impl LagCompensator {
 /// at `position` (rad) and turning at `speed` (rad/s), would stay within `range` if it were
 /// commanded to stop after this sample of length `sample_time`: held at c over T and then at
 /// 0, it travels c T + τ s in all (exact: τ ṡ = c − s, so ∫ s dt = ∫ c dt − τ Δs); from
-/// outside the range it comes back to its edge. The same holds of a servo's gap to a reference it otherwise follows (led, [`LagCompensator::lead`]):
-/// position, speed and command then are the gaps to the reference's.
+/// outside the range it comes back to its edge. The same holds of a servo's gap to a
+/// reference it otherwise follows (led, [`LagCompensator::lead`]): position, speed and
+/// command then are the gaps to the reference's.
 pub fn stop_within(
     command: f64,
     position: f64,
