@@ -24,7 +24,8 @@
 //!    speeds are at most `max_growth` times the larger of what the current plan still needs
 //!    and the first plan's peak (not the motors' limits: a hinge limited to 60 rad/s on a
 //!    plan that needs 2 rad/s let a replan 50 ms before landing fly a 60 rad/s loop the
-//!    lagging servo could not follow), unless it is planned on another model than the
+//!    lagging servo could not follow; only before mid-fall may a replan use a share of the
+//!    limit, all of it at release), unless it is planned on another model than the
 //!    current plan (K changed by more than `model_change`): speeds planned on different
 //!    models do not compare. A failed or rejected replan keeps the current plan.
 //!
@@ -70,7 +71,9 @@ pub struct AdaptiveConfig {
     pub replan: ReplanConfig,
     /// A replan whose peak speed on an actuator exceeds this multiple of the larger of what
     /// the current plan still needs there and the first plan's peak is not flown. Default
-    /// 1.5, relaxed early in the fall by max(1, 2 T_left / t_f) (3 at release).
+    /// 1.5, relaxed early in the fall by max(1, 2 T_left / t_f) (3 at release); before
+    /// mid-fall a share 2 T_left / t_f − 1 of the replan's speed limit, where it has one,
+    /// is allowed too.
     pub max_growth: f64,
     /// Relative change of K (Frobenius) beyond which a replan is on another model than the
     /// current plan, and the growth test does not apply to it. Default 0.01.
@@ -377,7 +380,7 @@ fn replan_now(
             .push((t, "the current plan cannot be evaluated".into()));
         return;
     };
-    let limits = crate::replan::replan_limits(plan, measured, &adaptive.replan);
+    let limits = crate::replan::replan_limits(plan, model, &m, &adaptive.replan);
     let clock = Instant::now();
     match planner::replan(
         model,
@@ -398,11 +401,17 @@ fn replan_now(
             let same_model = (k_now - k_plan).norm() <= adaptive.model_change * k_plan.norm();
             // A replan's speeds for a given error grow like 1/T_left, which is a blow-up only
             // near the end: early in the fall the bound is relaxed by 2 T_left / t_f (twice
-            // at release, none past mid-fall).
-            let early = (2.0 * (plan.duration() - t) / plan.duration()).max(1.0);
+            // at release, none past mid-fall), and where the actuator has a speed limit, a
+            // share 2 T_left / t_f − 1 of it is allowed too (all of it at release, none
+            // past mid-fall): a plan that needs 50 rad/s of a 3000 rad/s rotor could not
+            // take up a 1.5° release error, whose replans needed 560 rad/s.
+            let share = 2.0 * (plan.duration() - t) / plan.duration();
+            let early = share.max(1.0);
+            let reach = limits.applied(model).speed;
             let worse = (0..3).filter(|_| same_model).find(|&i| {
-                let allowed = (adaptive.max_growth * early * left[i].max(first[i])).max(1e-9);
-                new[i] > allowed
+                let grown = adaptive.max_growth * early * left[i].max(first[i]);
+                let allowed = grown.max(reach[i].map_or(0.0, |l| (share - 1.0).max(0.0) * l));
+                new[i] > allowed.max(1e-9)
             });
             if let Some(i) = worse {
                 stats.rejected.push((

@@ -73,6 +73,10 @@ pub struct ReplanConfig {
     /// Default 0.5°. Where the measured or final θ3 is closer to a limit, that side keeps
     /// the plan's own limit.
     pub theta3_margin: f64,
+    /// Replans may use this fraction more than the plan's speed limits (of the start's
+    /// speed where the replan starts beyond them, [`replan_limits`]); the device's own
+    /// limits stay. Default 0.1.
+    pub speed_headroom: f64,
 }
 
 impl Default for ReplanConfig {
@@ -82,6 +86,7 @@ impl Default for ReplanConfig {
             min_remaining: 0.1,
             stop_fraction: 0.15,
             theta3_margin: 0.5f64.to_radians(),
+            speed_headroom: 0.1,
         }
     }
 }
@@ -132,6 +137,7 @@ impl ReplanConfig {
             });
         }
         non_negative("replan theta3_margin", self.theta3_margin)?;
+        non_negative("replan speed_headroom", self.speed_headroom)?;
         if !(self.stop_fraction.is_finite() && (0.0..1.0).contains(&self.stop_fraction)) {
             return Err(Error::InvalidParameter {
                 what: "replan stop_fraction",
@@ -165,19 +171,28 @@ pub(crate) fn replan_maneuver(
     })
 }
 
-/// The limits of a replan from `measured`: the plan's, with θ3 kept `theta3_margin` inside
+/// The limits of a replan `m` on `model`: the plan's, with θ3 kept `theta3_margin` inside
 /// its range, except on a side where the measured or final θ3 lies within the margin: there
 /// the plan's own limit (or that θ3, if it is beyond it). A lid measured 0.08° from its
 /// limit and still closing must turn back beyond where it is, which a bound at the measured
 /// θ3 refused.
+///
+/// The plan's speed limits get `speed_headroom` more, and where the replan's start rates
+/// already need an actuator beyond that (H = 0 fixes the speeds, eq. 5), the limit is that
+/// speed with the same headroom, so that the replan can bring it back. A plan that uses
+/// 88 % of its limit, flown on a plant 5 % off the model with a 3 ms servo lag, needs 2 %
+/// more than the limit to land, and every replan that could take up the error was refused
+/// (ψ landed 40° and 157° off). The device's own limits ([`planner::Limits::applied`])
+/// stay as they are: those are the motor's.
 pub(crate) fn replan_limits(
     plan: &Plan,
-    measured: &Vector4<f64>,
+    model: &Device,
+    m: &Maneuver,
     replan: &ReplanConfig,
 ) -> planner::Limits {
     let (lo, hi) = plan.limits.theta3;
     let end = plan.maneuver.end[3];
-    let (a, b) = (measured[3].min(end), measured[3].max(end));
+    let (a, b) = (m.start[3].min(end), m.start[3].max(end));
     let margin = replan.theta3_margin.min(0.25 * (hi - lo));
     let lower = if a < lo + margin {
         lo.min(a)
@@ -189,8 +204,18 @@ pub(crate) fn replan_limits(
     } else {
         hi - margin
     };
+    let mut speed = plan.limits.speed;
+    if let Ok(it) = model.input_transform(m.start[1], m.start[2]) {
+        let needed = model.rotor_speeds_with(&it, m.start[1], m.start[2], &m.start_rates);
+        for (limit, need) in speed.iter_mut().zip(needed.iter()) {
+            if let Some(l) = limit {
+                *l = l.max(need.abs()) * (1.0 + replan.speed_headroom);
+            }
+        }
+    }
     planner::Limits {
         theta3: (lower, upper),
+        speed,
         ..plan.limits
     }
 }
@@ -232,7 +257,7 @@ pub fn simulate_replanning(
                 .push((t, "the current plan cannot be evaluated".into()));
             return;
         };
-        let limits = replan_limits(plan, measured, replan);
+        let limits = replan_limits(plan, model, &m, replan);
         let clock = Instant::now();
         let replanned = planner::replan(
             model,
@@ -266,4 +291,76 @@ pub fn simulate_replanning(
         simulation,
         replans: stats,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::actuators::ActuatorLimits;
+    use crate::planner::{Limits, PlanOptions};
+
+    /// Table I reversed under speed limits 20 % above its own peaks.
+    fn limited_plan() -> (Device, Plan) {
+        let dev = Device::paper_laptop();
+        let m = Maneuver::paper_reversed();
+        let free = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+        let peaks = free.report.peak_speeds;
+        let limits = Limits {
+            speed: [0, 1, 2].map(|i| Some(1.2 * peaks[i])),
+            ..Limits::default()
+        };
+        (
+            dev,
+            planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap(),
+        )
+    }
+
+    /// A replan gets the headroom over the plan's speed limits, and where its start rates
+    /// need more, the headroom over that speed (H = 0, checked against the device's own
+    /// speeds); the device's actuator limits are not raised.
+    #[test]
+    fn a_replan_may_exceed_the_plans_speed_limits_by_the_headroom() {
+        let (dev, plan) = limited_plan();
+        let config = ReplanConfig::default();
+        let t = 0.3;
+        let here = plan.trajectory.eval(t).unwrap();
+        let mut m = Maneuver {
+            duration: plan.duration() - t,
+            start: here.posture,
+            end: plan.maneuver.end,
+            start_rates: here.rates,
+            end_rates: plan.maneuver.end_rates,
+            start_accels: here.accels,
+            end_accels: plan.maneuver.end_accels,
+        };
+        let own = plan.limits.speed.map(Option::unwrap);
+        let got = replan_limits(&plan, &dev, &m, &config)
+            .speed
+            .map(Option::unwrap);
+        for i in 0..3 {
+            assert!((got[i] / own[i] - 1.1).abs() < 1e-12, "{got:?} {own:?}");
+        }
+        // Twice the rates: rotor 1 at more than its limit already.
+        m.start_rates *= 2.0;
+        let it = dev.input_transform(m.start[1], m.start[2]).unwrap();
+        let need = dev.rotor_speeds_with(&it, m.start[1], m.start[2], &m.start_rates);
+        assert!(need[0].abs() > own[0], "{need} {own:?}");
+        let got = replan_limits(&plan, &dev, &m, &config)
+            .speed
+            .map(Option::unwrap);
+        assert!(
+            (got[0] / (1.1 * need[0].abs()) - 1.0).abs() < 1e-12,
+            "{got:?} {need}"
+        );
+        // The device's own limit, tighter, is what a replan plans with.
+        let motor = 0.9 * own[0];
+        let geared = dev
+            .with_actuators(ActuatorLimits {
+                max_speed: [Some(motor), None, None],
+                ..ActuatorLimits::NONE
+            })
+            .unwrap();
+        let applied = replan_limits(&plan, &geared, &m, &config).applied(&geared);
+        assert_eq!(applied.speed[0], Some(motor));
+    }
 }

@@ -229,9 +229,21 @@ fn realistic_run(dev: Device, plan: Plan, seed: u64, index: u64) -> RunRecord {
     mc.run_one(index).unwrap()
 }
 
-/// The paper laptop's bodies (a box and three cylinders of its sizes) with these masses (kg)
-/// and centres of mass (m), as the stress sweep moves them, and its plan of a drop from rest
-/// over `duration` (s) between the postures `start` and `end` (rad).
+/// The paper laptop's bodies (a box and three cylinders of its sizes, rotor 1 of radius
+/// `rotor1_radius` in m) with these masses (kg) and centres of mass (m), as the stress sweep
+/// moves them.
+fn moved_laptop(mass: [f64; 4], com: [[f64; 3]; 4], rotor1_radius: f64) -> Device {
+    Device::new(
+        Body::cuboid(mass[0], [0.32, 0.22, 0.012], com[0]),
+        Body::cylinder(mass[1], 0.12, rotor1_radius, com[1]),
+        Body::cylinder(mass[2], 0.012, 0.06, com[2]),
+        Body::cylinder(mass[3], 0.22, 0.006, com[3]),
+    )
+    .unwrap()
+}
+
+/// [`moved_laptop`] with the paper's rotor 1 and its plan of a drop from rest over
+/// `duration` (s) between the postures `start` and `end` (rad).
 fn moved_laptop_plan(
     mass: [f64; 4],
     com: [[f64; 3]; 4],
@@ -240,13 +252,7 @@ fn moved_laptop_plan(
     end: [f64; 4],
 ) -> (Device, Plan) {
     use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
-    let dev = Device::new(
-        Body::cuboid(mass[0], [0.32, 0.22, 0.012], com[0]),
-        Body::cylinder(mass[1], 0.12, 0.006, com[1]),
-        Body::cylinder(mass[2], 0.012, 0.06, com[2]),
-        Body::cylinder(mass[3], 0.22, 0.006, com[3]),
-    )
-    .unwrap();
+    let dev = moved_laptop(mass, com, 0.006);
     let m = Maneuver::from_rest(duration, start.into(), end.into());
     let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
     (dev, plan)
@@ -340,6 +346,117 @@ fn a_replan_early_in_the_fall_may_need_more_than_the_end_game_allows() {
     );
     let run = realistic_run(dev, plan, 6, 70);
     assert!(run.replans >= 10, "{run:?}");
+    assert!(
+        run.success && max_abs_deg(&run.final_error) < 0.2,
+        "{run:?}"
+    );
+}
+
+/// A moved layout with a 2x rotor 1, released from rest, whose plan turns ψ by 325° with
+/// rotor 1 at up to 2631 rad/s of its 3000 rad/s limit. In run 28 of the realistic preset at
+/// seed 1, rotor 1's 3 ms lag leaves ψ behind, and the replans that take it up need 2 % more
+/// than the limit: all were refused, and ψ landed 40° off. In run 41 the plant is lighter
+/// than the model, rotor 1 runs past the limit, and every replan was refused at its start
+/// (157° off). Replans get `ReplanConfig::speed_headroom` (10 %) over the plan's limits.
+#[test]
+fn a_replan_may_use_more_than_a_plan_near_its_speed_limit() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let dev = moved_laptop(
+        [
+            0.7134708994309733,
+            0.24938315648499426,
+            0.10107132792322882,
+            0.2530730809661181,
+        ],
+        [
+            [0.15546992171829696, -0.0008196084166179028, 0.0],
+            [0.13272902994297464, 0.0, -0.0013770570483680766],
+            [-0.0074271432659332864, 0.0, 0.0],
+            [0.0, -0.062229136647672524, 0.0],
+        ],
+        0.011223984721743794,
+    );
+    let m = Maneuver::from_rest(
+        0.785922101429588,
+        [
+            -0.5895614541243944,
+            0.2816946241564674,
+            0.05540263042372442,
+            0.8865687722914855,
+        ]
+        .into(),
+        [
+            0.01874731045935633,
+            -0.045583195484413454,
+            -0.049454821319237154,
+            0.17051717972405922,
+        ]
+        .into(),
+    );
+    let limits = Limits {
+        speed: [Some(3000.0), Some(3000.0), Some(60.0)],
+        ..Limits::default()
+    };
+    let plan = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
+    let peak = plan.report.peak_speeds[0];
+    assert!(peak > 2500.0 && peak <= 3000.0, "{peak}");
+    for index in [28, 41] {
+        let run = realistic_run(dev, plan.clone(), 1, index);
+        assert!(
+            run.success && max_abs_deg(&run.final_error) < 0.2,
+            "run {index}: {run:?}"
+        );
+    }
+}
+
+/// A moved layout with a 2.4x rotor 1, released from rest, whose plan turns ψ by 7° with
+/// rotor 1 at 50 rad/s of its 3000 rad/s limit. Run 21 of the realistic preset at seed 4
+/// releases ψ 1.5° off; the replans that take it up need 560–620 rad/s, more than the
+/// growth bound (3x at release) allows, so all were rejected and ψ landed 10.8° off.
+/// Before mid-fall a replan may use a share of the speed limit (all of it at release).
+#[test]
+fn an_early_replan_may_use_the_limit_a_slow_plan_leaves() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let dev = moved_laptop(
+        [
+            0.800438649655895,
+            0.17501971579485529,
+            0.08548177912598764,
+            0.29464392407741097,
+        ],
+        [
+            [0.1867169460916442, 0.005624455843799168, 0.0],
+            [0.18362088773636318, 0.0, -0.000794178759020223],
+            [0.011680737210673694, 0.0, 0.0],
+            [0.0, -0.052743118424037144, 0.0],
+        ],
+        0.014118385636789178,
+    );
+    let m = Maneuver::from_rest(
+        0.8830448256626504,
+        [
+            0.12644387854333208,
+            -0.03087724028335613,
+            0.06158476149427246,
+            0.9842984934366421,
+        ]
+        .into(),
+        [
+            0.006539961163709754,
+            -0.0508687134228405,
+            -0.03090181837179104,
+            0.1464773444453193,
+        ]
+        .into(),
+    );
+    let limits = Limits {
+        speed: [Some(3000.0), Some(3000.0), Some(60.0)],
+        ..Limits::default()
+    };
+    let plan = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
+    let peak = plan.report.peak_speeds[0];
+    assert!(peak < 100.0, "{peak}");
+    let run = realistic_run(dev, plan, 4, 21);
     assert!(
         run.success && max_abs_deg(&run.final_error) < 0.2,
         "{run:?}"

@@ -760,6 +760,13 @@ fn replanning_configuration() {
             },
             "replan stop_fraction = 1.0",
         ),
+        (
+            ReplanConfig {
+                speed_headroom: -0.1,
+                ..base
+            },
+            "replan speed_headroom = -0.1",
+        ),
     ] {
         let e =
             simulate_replanning(&dev, &plan, &plant, start, config, &replan, 1, None).unwrap_err();

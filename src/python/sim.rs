@@ -203,6 +203,7 @@ impl SimSetup {
                 Some(m) => finite(py, "replan_theta3_margin", m)?,
                 None => ReplanConfig::default().theta3_margin,
             },
+            ..ReplanConfig::default()
         };
         let sensors = SensorModel {
             gyro_noise: finite(py, "gyro_noise", a.gyro_noise)?,
