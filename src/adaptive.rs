@@ -27,7 +27,8 @@
 //!    lagging servo could not follow; only before mid-fall may a replan use a share of the
 //!    limit, all of it at release), unless it is planned on another model than the
 //!    current plan (K changed by more than `model_change`): speeds planned on different
-//!    models do not compare. A failed or rejected replan keeps the current plan.
+//!    models do not compare. A failed or rejected replan keeps the current plan. A replan
+//!    takes at most `ReplanConfig::max_iterations` SCP iterations (20).
 //!
 //! # The end game
 //!
@@ -386,7 +387,7 @@ fn replan_now(
         model,
         &m,
         &limits,
-        options,
+        &adaptive.replan.options(options),
         &current.trajectory,
         t - current.t0,
     ) {

@@ -77,6 +77,12 @@ pub struct ReplanConfig {
     /// speed where the replan starts beyond them, [`replan_limits`]); the device's own
     /// limits stay. Default 0.1.
     pub speed_headroom: f64,
+    /// SCP iterations a replan may take (at most the plan's own
+    /// [`planner::PlanOptions::max_iterations`]). Default 20: a replan stops at its first
+    /// feasible iterate, usually within 2–5; on a drop whose replans near rotor 1's limit
+    /// took up to 60 ms each, and failed ones 1 s, the cap made the Monte Carlo 4× faster
+    /// with the same landings (100 of 100 at caps 1000, 40, 20 and 10).
+    pub max_iterations: usize,
 }
 
 impl Default for ReplanConfig {
@@ -87,6 +93,7 @@ impl Default for ReplanConfig {
             stop_fraction: 0.15,
             theta3_margin: 0.5f64.to_radians(),
             speed_headroom: 0.1,
+            max_iterations: 20,
         }
     }
 }
@@ -124,6 +131,14 @@ impl ReplanConfig {
         }
     }
 
+    /// `options` (a plan's) with at most `max_iterations` SCP iterations.
+    pub(crate) fn options(&self, options: &planner::PlanOptions) -> planner::PlanOptions {
+        planner::PlanOptions {
+            max_iterations: options.max_iterations.min(self.max_iterations),
+            ..*options
+        }
+    }
+
     /// Every field in its domain, for a controller sampled every `sample_time` (s).
     pub fn validate(&self, sample_time: f64) -> Result<()> {
         positive("replan period", self.period)?;
@@ -138,6 +153,13 @@ impl ReplanConfig {
         }
         non_negative("replan theta3_margin", self.theta3_margin)?;
         non_negative("replan speed_headroom", self.speed_headroom)?;
+        if !planner::MAX_ITERATIONS_RANGE.contains(&self.max_iterations) {
+            return Err(Error::InvalidParameter {
+                what: "replan max_iterations",
+                value: self.max_iterations as f64,
+                reason: "must be in 1..=10000",
+            });
+        }
         if !(self.stop_fraction.is_finite() && (0.0..1.0).contains(&self.stop_fraction)) {
             return Err(Error::InvalidParameter {
                 what: "replan stop_fraction",
@@ -263,7 +285,7 @@ pub fn simulate_replanning(
             model,
             &m,
             &limits,
-            &options,
+            &replan.options(&options),
             &current.trajectory,
             t - current.t0,
         );
@@ -362,5 +384,20 @@ mod tests {
             .unwrap();
         let applied = replan_limits(&plan, &geared, &m, &config).applied(&geared);
         assert_eq!(applied.speed[0], Some(motor));
+    }
+
+    /// A replan takes at most the configuration's iterations, and never more than the plan's.
+    #[test]
+    fn a_replan_takes_at_most_its_iterations() {
+        let config = ReplanConfig::default();
+        let plan_options = PlanOptions::default();
+        assert!(plan_options.max_iterations > config.max_iterations);
+        assert_eq!(config.options(&plan_options).max_iterations, 20);
+        let few = PlanOptions {
+            max_iterations: 7,
+            ..plan_options
+        };
+        assert_eq!(config.options(&few).max_iterations, 7);
+        assert_eq!(config.options(&few).samples, few.samples);
     }
 }

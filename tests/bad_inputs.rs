@@ -767,6 +767,13 @@ fn replanning_configuration() {
             },
             "replan speed_headroom = -0.1",
         ),
+        (
+            ReplanConfig {
+                max_iterations: 0,
+                ..base
+            },
+            "replan max_iterations = 0",
+        ),
     ] {
         let e =
             simulate_replanning(&dev, &plan, &plant, start, config, &replan, 1, None).unwrap_err();
