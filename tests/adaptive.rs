@@ -242,8 +242,22 @@ fn moved_laptop(mass: [f64; 4], com: [[f64; 3]; 4], rotor1_radius: f64) -> Devic
     .unwrap()
 }
 
-/// [`moved_laptop`] with the paper's rotor 1 and its plan of a drop from rest over
-/// `duration` (s) between the postures `start` and `end` (rad).
+/// The plan on `dev` of a drop from rest over `duration` (s) between the postures `start`
+/// and `end` (rad) under `limits`.
+fn plan_from_rest(
+    dev: &Device,
+    duration: f64,
+    start: [f64; 4],
+    end: [f64; 4],
+    limits: &flatfall::planner::Limits,
+) -> Plan {
+    use flatfall::planner::{self, Maneuver, PlanOptions};
+    let m = Maneuver::from_rest(duration, start.into(), end.into());
+    planner::plan(dev, &m, limits, &PlanOptions::default()).unwrap()
+}
+
+/// [`moved_laptop`] with the paper's rotor 1 and its [`plan_from_rest`] under the default
+/// limits.
 fn moved_laptop_plan(
     mass: [f64; 4],
     com: [[f64; 3]; 4],
@@ -251,11 +265,17 @@ fn moved_laptop_plan(
     start: [f64; 4],
     end: [f64; 4],
 ) -> (Device, Plan) {
-    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
     let dev = moved_laptop(mass, com, 0.006);
-    let m = Maneuver::from_rest(duration, start.into(), end.into());
-    let plan = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    let plan = plan_from_rest(&dev, duration, start, end, &Default::default());
     (dev, plan)
+}
+
+/// Rotors limited to 3000 rad/s, the hinge to 60 rad/s.
+fn motor_limits() -> flatfall::planner::Limits {
+    flatfall::planner::Limits {
+        speed: [Some(3000.0), Some(3000.0), Some(60.0)],
+        ..Default::default()
+    }
 }
 
 /// A moved layout released from rest whose plan swings the lid from 20° to within 0.07° of
@@ -360,7 +380,6 @@ fn a_replan_early_in_the_fall_may_need_more_than_the_end_game_allows() {
 /// (157° off). Replans get `ReplanConfig::speed_headroom` (10 %) over the plan's limits.
 #[test]
 fn a_replan_may_use_more_than_a_plan_near_its_speed_limit() {
-    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
     let dev = moved_laptop(
         [
             0.7134708994309733,
@@ -376,28 +395,23 @@ fn a_replan_may_use_more_than_a_plan_near_its_speed_limit() {
         ],
         0.011223984721743794,
     );
-    let m = Maneuver::from_rest(
+    let plan = plan_from_rest(
+        &dev,
         0.785922101429588,
         [
             -0.5895614541243944,
             0.2816946241564674,
             0.05540263042372442,
             0.8865687722914855,
-        ]
-        .into(),
+        ],
         [
             0.01874731045935633,
             -0.045583195484413454,
             -0.049454821319237154,
             0.17051717972405922,
-        ]
-        .into(),
+        ],
+        &motor_limits(),
     );
-    let limits = Limits {
-        speed: [Some(3000.0), Some(3000.0), Some(60.0)],
-        ..Limits::default()
-    };
-    let plan = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
     let peak = plan.report.peak_speeds[0];
     assert!(peak > 2500.0 && peak <= 3000.0, "{peak}");
     for index in [28, 41] {
@@ -416,7 +430,6 @@ fn a_replan_may_use_more_than_a_plan_near_its_speed_limit() {
 /// Before mid-fall a replan may use a share of the speed limit (all of it at release).
 #[test]
 fn an_early_replan_may_use_the_limit_a_slow_plan_leaves() {
-    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
     let dev = moved_laptop(
         [
             0.800438649655895,
@@ -432,28 +445,23 @@ fn an_early_replan_may_use_the_limit_a_slow_plan_leaves() {
         ],
         0.014118385636789178,
     );
-    let m = Maneuver::from_rest(
+    let plan = plan_from_rest(
+        &dev,
         0.8830448256626504,
         [
             0.12644387854333208,
             -0.03087724028335613,
             0.06158476149427246,
             0.9842984934366421,
-        ]
-        .into(),
+        ],
         [
             0.006539961163709754,
             -0.0508687134228405,
             -0.03090181837179104,
             0.1464773444453193,
-        ]
-        .into(),
+        ],
+        &motor_limits(),
     );
-    let limits = Limits {
-        speed: [Some(3000.0), Some(3000.0), Some(60.0)],
-        ..Limits::default()
-    };
-    let plan = planner::plan(&dev, &m, &limits, &PlanOptions::default()).unwrap();
     let peak = plan.report.peak_speeds[0];
     assert!(peak < 100.0, "{peak}");
     let run = realistic_run(dev, plan, 4, 21);
