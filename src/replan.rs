@@ -226,13 +226,16 @@ pub(crate) fn replan_limits(
     } else {
         hi - margin
     };
+    // At D = 0 the start fixes no speeds (the replan is refused there anyway).
+    let needed = model
+        .input_transform(m.start[1], m.start[2])
+        .map_or(Vector3::zeros(), |it| {
+            model.rotor_speeds_with(&it, m.start[1], m.start[2], &m.start_rates)
+        });
     let mut speed = plan.limits.speed;
-    if let Ok(it) = model.input_transform(m.start[1], m.start[2]) {
-        let needed = model.rotor_speeds_with(&it, m.start[1], m.start[2], &m.start_rates);
-        for (limit, need) in speed.iter_mut().zip(needed.iter()) {
-            if let Some(l) = limit {
-                *l = l.max(need.abs()) * (1.0 + replan.speed_headroom);
-            }
+    for (limit, need) in speed.iter_mut().zip(needed.iter()) {
+        if let Some(l) = limit {
+            *l = l.max(need.abs()) * (1.0 + replan.speed_headroom);
         }
     }
     planner::Limits {
