@@ -74,8 +74,8 @@ pub struct ReplanConfig {
     /// the plan's own limit.
     pub theta3_margin: f64,
     /// Replans may use this fraction more than the plan's speed limits (of the start's
-    /// speed where the replan starts beyond them, [`replan_limits`]); the device's own
-    /// limits stay. Default 0.1.
+    /// speed where the replan starts beyond them); the device's own limits stay. Default
+    /// 0.1.
     pub speed_headroom: f64,
     /// SCP iterations a replan may take (at most the plan's own
     /// [`planner::PlanOptions::max_iterations`]). Default 20: a replan stops at its first
