@@ -153,11 +153,13 @@ impl ReplanConfig {
         }
         non_negative("replan theta3_margin", self.theta3_margin)?;
         non_negative("replan speed_headroom", self.speed_headroom)?;
-        if !planner::MAX_ITERATIONS_RANGE.contains(&self.max_iterations) {
+        // A cap on the plan's own count (which `PlanOptions::validate` bounds): any count
+        // from one up caps it.
+        if self.max_iterations == 0 {
             return Err(Error::InvalidParameter {
                 what: "replan max_iterations",
-                value: self.max_iterations as f64,
-                reason: "must be in 1..=10000",
+                value: 0.0,
+                reason: "must be at least 1 (the SCP iterations a replan may take)",
             });
         }
         if !(self.stop_fraction.is_finite() && (0.0..1.0).contains(&self.stop_fraction)) {
