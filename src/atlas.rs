@@ -5,8 +5,10 @@
 //! time) comes from one template [`Maneuver`] — and keeps per cell a typed [`Status`], the
 //! planner's name for what refused it, the peak speed and acceleration of each actuator
 //! (rotor 1, rotor 2, hinge), the energy ∫ Σ θ̇ᵢ² dt of the plan (the planner's objective,
-//! [`crate::planner::Report::energy`], rad²/s) and, where the actuator limits refuse the
-//! fall, the shortest fall that meets them (the planner's own analyses:
+//! [`crate::planner::Report::energy`], rad²/s), how close the plan comes to the singular set
+//! D = 0 of eq. (7) ([`crate::planner::Report::min_abs_d`]: near it the rotor speeds grow as
+//! 1/D, and a closed loop on a model a few percent off lands fewer such drops) and, where the
+//! actuator limits refuse the fall, the shortest fall that meets them (the planner's own analyses:
 //! [`crate::planner::speed_limit_analysis`] for speed limits alone,
 //! [`crate::planner::actuator_analysis`] under torque limits).
 //!
@@ -255,6 +257,9 @@ pub struct Cell {
     /// ∫ Σ θ̇ᵢ² dt over rotor 1, rotor 2 and the hinge (rad²/s), the planner's energy; NaN
     /// unless planned.
     pub energy: f64,
+    /// The least |D|/|A n| along the plan (its closest approach to D = 0, eq. 7); NaN unless
+    /// planned.
+    pub min_abs_d: f64,
     /// For [`Status::SpeedLimit`] and [`Status::ActuatorLimits`]: the shortest fall (s) that
     /// meets the limits, as the planner's analysis found it (for actuator limits: confirmed
     /// by a plan there; NaN when none was found). NaN otherwise.
@@ -270,6 +275,7 @@ impl Cell {
             peak_speeds: [f64::NAN; 3],
             peak_accels: [f64::NAN; 3],
             energy: f64::NAN,
+            min_abs_d: f64::NAN,
             shortest_fall: f64::NAN,
         }
     }
@@ -282,6 +288,7 @@ impl Cell {
             peak_speeds: p.report.peak_speeds,
             peak_accels: p.report.peak_accels,
             energy: p.report.energy,
+            min_abs_d: p.report.min_abs_d,
             shortest_fall: f64::NAN,
         }
     }

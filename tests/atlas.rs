@@ -89,6 +89,7 @@ fn same(a: &Cell, b: &Cell) -> bool {
         && (0..3).all(|i| eq(a.peak_speeds[i], b.peak_speeds[i]))
         && (0..3).all(|i| eq(a.peak_accels[i], b.peak_accels[i]))
         && eq(a.energy, b.energy)
+        && eq(a.min_abs_d, b.min_abs_d)
         && eq(a.shortest_fall, b.shortest_fall)
 }
 
@@ -113,6 +114,7 @@ fn each_cell_is_what_a_plan_call_says_of_its_maneuver() {
                 assert_eq!(c.peak_speeds, plan.report.peak_speeds);
                 assert_eq!(c.peak_accels, plan.report.peak_accels);
                 assert_eq!(c.energy, plan.report.energy);
+                assert_eq!(c.min_abs_d, plan.report.min_abs_d);
                 assert_eq!(c.qp_solves, Some(plan.report.qp_solves));
                 assert!(c.shortest_fall.is_nan());
             }
@@ -122,6 +124,7 @@ fn each_cell_is_what_a_plan_call_says_of_its_maneuver() {
                 assert_eq!(c.condition, "input_transform");
                 assert_eq!(c.qp_solves, Some(0));
                 assert!(c.peak_speeds.iter().all(|x| x.is_nan()) && c.energy.is_nan());
+                assert!(c.min_abs_d.is_nan());
             }
         }
     }

@@ -1482,9 +1482,9 @@ def _atlas_cells(
     rad; ``template`` gives every boundary datum but the release posture), in parallel on a
     thread pool of its own with the GIL released: a dict with ``index``, ``status`` (codes
     of ``ATLAS_STATUSES``), ``condition`` (list of str), ``qp_solves`` (-1: solved and
-    failed, not counted), ``peak_speeds`` and ``peak_accels`` (n, 3), ``energy`` and
-    ``shortest_fall``, one row per index in the order given. Every 50 ms: Ctrl-C is checked
-    and ``progress(done, total)`` called; once more at the end. Under
+    failed, not counted), ``peak_speeds`` and ``peak_accels`` (n, 3), ``energy``,
+    ``min_abs_d`` and ``shortest_fall``, one row per index in the order given. Every 50 ms:
+    Ctrl-C is checked and ``progress(done, total)`` called; once more at the end. Under
     ``warm_start="along_theta"`` the indices are runs of consecutive cells of lines of
     theta, each run planned in order from its first cell, cold."""
 

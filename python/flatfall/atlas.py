@@ -261,7 +261,15 @@ def run_chunk(
     )
 
 
-_CELL_KEYS = ("status", "qp_solves", "peak_speeds", "peak_accels", "energy", "shortest_fall")
+_CELL_KEYS = (
+    "status",
+    "qp_solves",
+    "peak_speeds",
+    "peak_accels",
+    "energy",
+    "min_abs_d",
+    "shortest_fall",
+)
 
 
 @dataclass(frozen=True)
@@ -269,7 +277,9 @@ class AtlasResult:
     """An atlas as numpy arrays of shape (theta, phi, psi, theta3) (``peak_speeds`` and
     ``peak_accels`` with a last axis over rotor 1, rotor 2, hinge). Axes in rad; speeds
     rad/s, accelerations rad/s^2, ``energy`` the integral of the summed squared actuator
-    speeds rad^2/s, ``shortest_fall`` s (NaN unless the limits refused the cell);
+    speeds rad^2/s, ``min_abs_d`` the least |D|/|A n| along the plan (its closest approach
+    to the singular set D = 0, where the rotor speeds grow as 1/D; no unit), ``shortest_fall``
+    s (NaN unless the limits refused the cell);
     ``qp_solves`` -1 where the planner ran and failed (its errors do not count QPs), 0 where
     the cell was refused without a solve."""
 
@@ -283,6 +293,7 @@ class AtlasResult:
     peak_speeds: np.ndarray
     peak_accels: np.ndarray
     energy: np.ndarray
+    min_abs_d: np.ndarray
     shortest_fall: np.ndarray
     duration: float
 
@@ -333,6 +344,11 @@ class AtlasResult:
                 self.energy,
                 {"units": "rad2 s-1", "description": "integral of the summed squared speeds"},
             ),
+            "min_abs_d": (
+                dims,
+                self.min_abs_d,
+                {"units": "1", "description": "least |D|/|A n| along the plan (D = 0: singular)"},
+            ),
             "shortest_fall": (
                 dims,
                 self.shortest_fall,
@@ -363,14 +379,16 @@ class AtlasResult:
             peak_speeds=stack("peak_speed"),
             peak_accels=stack("peak_accel"),
             energy=ds["energy"].values,
+            min_abs_d=ds["min_abs_d"].values,
             shortest_fall=ds["shortest_fall"].values,
             duration=float(ds.attrs["duration_s"]),
         )
 
     def write_csv(self, path: str | Path) -> None:
         """One row per cell: the release posture in degrees, the status code and name, the
-        condition, the QP count, the peaks (rad/s, rad/s^2), energy (rad^2/s) and the
-        shortest fall (s); numbers at full precision, NaN where not defined."""
+        condition, the QP count, the peaks (rad/s, rad/s^2), energy (rad^2/s), the least
+        |D|/|A n| and the shortest fall (s); numbers at full precision, NaN where not
+        defined."""
         header = [
             "theta_deg",
             "phi_deg",
@@ -383,6 +401,7 @@ class AtlasResult:
             *(f"peak_speed_{a}_rad_s" for a in ACTUATORS),
             *(f"peak_accel_{a}_rad_s2" for a in ACTUATORS),
             "energy_rad2_s",
+            "min_abs_d",
             "shortest_fall_s",
         ]
         with open(path, "w", newline="") as f:
@@ -403,6 +422,7 @@ class AtlasResult:
                         *(repr(float(x)) for x in self.peak_speeds[idx]),
                         *(repr(float(x)) for x in self.peak_accels[idx]),
                         repr(float(self.energy[idx])),
+                        repr(float(self.min_abs_d[idx])),
                         repr(float(self.shortest_fall[idx])),
                     ]
                 )
@@ -464,7 +484,9 @@ class AtlasResult:
             text += (
                 f". Over the planned cells the larger rotor peak is {rotor.min():.4g} to "
                 f"{rotor.max():.4g} rad/s and the energy {self.energy[planned].min():.4g} to "
-                f"{self.energy[planned].max():.4g} rad^2/s"
+                f"{self.energy[planned].max():.4g} rad^2/s; the plans come within "
+                f"|D|/|A n| = {self.min_abs_d[planned].min():.3g} to "
+                f"{self.min_abs_d[planned].max():.3g} of the singular set D = 0"
             )
         falls = self.shortest_fall[np.isfinite(self.shortest_fall)]
         if falls.size:
@@ -495,6 +517,7 @@ def _from_rows(rows: dict[str, Any], axes: dict[str, np.ndarray], duration: floa
         peak_speeds=arr("peak_speeds", 3),
         peak_accels=arr("peak_accels", 3),
         energy=arr("energy"),
+        min_abs_d=arr("min_abs_d"),
         shortest_fall=arr("shortest_fall"),
         duration=duration,
     )
@@ -700,9 +723,10 @@ def cell_edges(v: np.ndarray) -> np.ndarray:
 
 def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     """Write feasible.png (status per cell), peak_rotor_speed.png (the larger rotor peak of
-    planned cells) and shortest_fall.png over the two longest axes; over the other axes the
-    figures show the fraction planned, the largest peak and the smallest fall. Returns the
-    file names."""
+    planned cells), closest_to_singular.png (the least |D|/|A n| of planned cells) and
+    shortest_fall.png over the two longest axes; over the other axes the figures show the
+    fraction planned, the largest peak, the closest approach and the smallest fall. Returns
+    the file names."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -749,6 +773,7 @@ def heat_maps(result: AtlasResult, out: Path, title: str) -> list[str]:
     rotor = np.where(result.status == 0, np.max(result.peak_speeds[..., :2], axis=-1), np.nan)
     for name, data, how, label in (
         ("peak_rotor_speed.png", rotor, np.nanmax, "larger rotor peak speed (rad/s)"),
+        ("closest_to_singular.png", result.min_abs_d, np.nanmin, "least |D|/|A n| along the plan"),
         ("shortest_fall.png", result.shortest_fall, np.nanmin, "shortest fall meeting limits (s)"),
     ):
         fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")

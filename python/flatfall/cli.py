@@ -1033,7 +1033,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "Plan the scenario's maneuver from every release posture (theta, phi, psi, theta3) of "
         "--grid, keeping its end posture, rates, fall and limits, and write atlas.nc "
         "(NetCDF, with xarray), atlas.csv (one row per cell), feasible.png, "
-        "peak_rotor_speed.png, shortest_fall.png and summary.txt (the grid's coverage and "
+        "peak_rotor_speed.png, closest_to_singular.png, shortest_fall.png and summary.txt "
+        "(the grid's coverage and "
         "why the other cells failed, also printed). Cells run in parallel over the cores, or "
         "on a dask cluster with --scheduler.",
         "example: flatfall atlas scenarios/drop_from_rest.toml --out out/atlas "

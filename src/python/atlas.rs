@@ -46,9 +46,9 @@ fn choice<T: Copy>(py: Python<'_>, what: &str, name: &str, table: &[(&str, T)]) 
 /// (theta, phi, psi, theta3)). Returns a dict of numpy arrays with one row per index, in the
 /// order given: `index`, `status` (codes of `ATLAS_STATUSES`), `condition` (list of str),
 /// `qp_solves` (-1: the planner ran and failed, its error does not count them),
-/// `peak_speeds` and `peak_accels` (n, 3), `energy`, `shortest_fall`. Every 50 ms the call
-/// checks for Ctrl-C (and stops the cells) and calls `progress(done, total)` if given; once
-/// more at the end.
+/// `peak_speeds` and `peak_accels` (n, 3), `energy`, `min_abs_d`, `shortest_fall`. Every
+/// 50 ms the call checks for Ctrl-C (and stops the cells) and calls `progress(done, total)`
+/// if given; once more at the end.
 #[pyfunction]
 #[pyo3(name = "_atlas_cells")]
 #[pyo3(signature = (device, template, theta, phi, psi, theta3, indices, limits=None, *, family="angles", objective="energy", samples=IntArg::Small(100), degree=IntArg::Small(4), max_iterations=IntArg::Small(200), regularity="auto", settings=None, warm_start="cold", threads=None, progress=None))]
@@ -177,6 +177,8 @@ fn cells_to_py<'py>(
     )?;
     let energy: Vec<f64> = cells.iter().map(|c| c.energy).collect();
     d.set_item("energy", PyArray1::from_vec(py, energy))?;
+    let min_abs_d: Vec<f64> = cells.iter().map(|c| c.min_abs_d).collect();
+    d.set_item("min_abs_d", PyArray1::from_vec(py, min_abs_d))?;
     let fall: Vec<f64> = cells.iter().map(|c| c.shortest_fall).collect();
     d.set_item("shortest_fall", PyArray1::from_vec(py, fall))?;
     Ok(d)

@@ -61,7 +61,8 @@ def table():
 def assert_same(a: AtlasResult, b: AtlasResult):
     for k in AXES:
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
-    for k in ("status", "qp_solves", "peak_speeds", "peak_accels", "energy", "shortest_fall"):
+    cell = ("status", "qp_solves", "peak_speeds", "peak_accels", "energy", "min_abs_d")
+    for k in (*cell, "shortest_fall"):
         assert getattr(a, k).dtype == getattr(b, k).dtype, k
         np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
     assert a.condition.tolist() == b.condition.tolist()
@@ -91,12 +92,14 @@ def test_cells_agree_with_single_plan_calls(table):
             assert e.condition == table.condition[idx] == "input_transform"
             assert table.qp_solves[idx] == 0
             assert np.isnan(table.peak_speeds[idx]).all() and np.isnan(table.energy[idx])
+            assert np.isnan(table.min_abs_d[idx])
             continue
         r = p.report
         assert STATUSES[table.status[idx]] == "planned", idx
         np.testing.assert_allclose(table.peak_speeds[idx], r.peak_speeds, rtol=1e-9)
         np.testing.assert_allclose(table.peak_accels[idx], r.peak_accels, rtol=1e-9)
         np.testing.assert_allclose(table.energy[idx], r.energy, rtol=1e-9)
+        np.testing.assert_allclose(table.min_abs_d[idx], r.min_abs_d, rtol=1e-9)
         assert table.qp_solves[idx] == r.qp_solves
         assert np.isnan(table.shortest_fall[idx])
     assert table.counts() == {**dict.fromkeys(STATUSES, 0), "planned": 3, "singular": 3}
@@ -227,6 +230,8 @@ def test_the_dataset_and_its_files(table, tmp_path, monkeypatch):
     assert [float(r["theta_deg"]) for r in rows] == [10, 10, 20, 20, 30, 30]
     assert rows[1]["status_name"] == "planned" and rows[0]["condition"] == "input_transform"
     assert float(rows[1]["peak_speed_rotor1_rad_s"]) == table.peak_speeds[0, 1, 0, 0, 0]
+    assert float(rows[1]["min_abs_d"]) == table.min_abs_d[0, 1, 0, 0]
+    assert math.isnan(float(rows[0]["min_abs_d"]))
 
 
 def test_without_xarray_the_result_says_what_is_missing(table, monkeypatch):
@@ -346,7 +351,8 @@ def test_the_cli_writes_the_files(tmp_path, capsys):
         "drop_from_rest: 2 release postures" in summary and "psi 25 deg, theta3 30 deg" in summary
     )
     assert summary.split()[:4] == printed.split()[:4]
-    for name in ("atlas.csv", "feasible.png", "peak_rotor_speed.png", "shortest_fall.png"):
+    maps = ("feasible.png", "peak_rotor_speed.png", "closest_to_singular.png", "shortest_fall.png")
+    for name in ("atlas.csv", *maps):
         assert (out / name).stat().st_size > 0, name
     assert (out / "atlas.nc").exists() == (importlib.util.find_spec("xarray") is not None)
     code = cli.main(["-q", "atlas", str(SCENARIO), "--out", str(out), "--grid", "theta=1:2:x"])
