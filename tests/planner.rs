@@ -3,7 +3,7 @@
 
 use flatfall::planner::{
     self, Attempt, Condition, End, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions,
-    PlanStatus, Refusal, Regularity, Violated,
+    PlanStatus, PlannerSettings, Refusal, Regularity, Violated,
 };
 use flatfall::{Body, Device, Family};
 use nalgebra::{Vector2, Vector3, Vector4};
@@ -589,22 +589,28 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
     println!("{:#?}", p.report);
     assert_eq!(p.report.regularity, Regularity::DSign);
     assert_verified(&dev, &p);
-    // At rest at both ends, and D kept on the start's side with its margin.
+    // At rest at both ends (to the rounding of the polynomials there: 2.5e-9 rad/s of the
+    // hinge at the end of this plan), and D kept on the start's side with its margin.
     for t in [0.0, p.duration()] {
         let pt = p.eval(t).unwrap();
         assert!(
-            pt.rates.abs().max() < 1e-9 && pt.rotor_speeds.abs().max() < 1e-6,
+            pt.rates.abs().max() < 1e-8 && pt.rotor_speeds.abs().max() < 1e-6,
             "{} {}",
             pt.rates,
             pt.rotor_speeds
         );
     }
+    // The margin it kept: `settings.d_keep` (0.75) of the nearer end's |D|/|A n|, which its
+    // limits record, above the requirement `flat_margin` (0.25).
     let pre = planner::check(&dev, &m, &lim).unwrap();
-    let floor = lim.flat_margin * pre.d.0.abs().min(pre.d.1.abs());
+    let nearer = pre.d.0.abs().min(pre.d.1.abs());
+    assert_eq!(p.limits.flat_margin, PlannerSettings::default().d_keep);
     assert!(
-        p.report.min_abs_d >= floor,
-        "{} < {floor}",
-        p.report.min_abs_d
+        p.report.min_abs_d >= p.limits.flat_margin * nearer
+            && p.limits.flat_margin > lim.flat_margin,
+        "{} < {} x {nearer}",
+        p.report.min_abs_d,
+        p.limits.flat_margin
     );
     assert!(p.report.margin_flat >= 0.0);
     let e = refused_for_the_pd(&p);
@@ -625,10 +631,12 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
 }
 
 /// The laptop released level from rest with ψ turned 25° (the lid at 30°), landing level with
-/// the lid at 15° after 1.5 m: the SCP reaches a point where no step improves its merit with ψ
-/// landing about 2e-5° off, which is within `psi_accept` (and far inside the 0.01° landing
-/// requirement). That is a plan, flagged as stopped short of convergence, not a failure
-/// (it used to be refused as "did not converge" after trying every fallback).
+/// the lid at 15° after 1.5 m. With the D margin at the requirement alone (`d_keep` off),
+/// the SCP reaches a point where no step improves its merit with ψ landing about 2e-5° off,
+/// which is within `psi_accept` (and far inside the 0.01° landing requirement). That is a
+/// plan, flagged as stopped short of convergence, not a failure (it used to be refused as
+/// "did not converge" after trying every fallback). Keeping D at 0.75 of its ends (the
+/// default), the same drop converges.
 #[test]
 fn a_level_release_turning_psi_plans_within_psi_accept() {
     let dev = Device::paper_laptop();
@@ -637,8 +645,17 @@ fn a_level_release_turning_psi_plans_within_psi_accept() {
         Vector4::new(deg(25.0), 0.0, 0.0, deg(30.0)),
         Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
     );
-    let opts = PlanOptions::default();
+    let kept = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default()).unwrap();
+    assert_eq!(kept.report.status, PlanStatus::Solved);
+    let opts = PlanOptions {
+        settings: PlannerSettings {
+            d_keep: 0.0,
+            ..PlannerSettings::default()
+        },
+        ..PlanOptions::default()
+    };
     let p = planner::plan(&dev, &m, &Limits::default(), &opts).unwrap();
+    assert_eq!(p.limits.flat_margin, Limits::default().flat_margin);
     assert_eq!(p.report.status, PlanStatus::FeasibleIterationLimit);
     assert!(
         p.report.end_error[0].abs() <= opts.settings.psi_accept,

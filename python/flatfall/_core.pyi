@@ -519,6 +519,7 @@ class PlannerSettings:
         cluster_half_width: float = 0.0075,
         cluster_spacing: float = 0.0025,
         flat_margin_relax: float = 5.0,
+        d_keep: float = 0.75,
         sphere_windings: int = 2,
         rate_floor_reg: float = 1e-09,
         trace: bool = False,
@@ -655,6 +656,12 @@ class PlannerSettings:
     @property
     def flat_margin_relax(self) -> float:
         """When the ḟ13 margin stops a plan, the planner tries the margin divided by this (once)."""
+    @property
+    def d_keep(self) -> float:
+        """The D margin a plan that keeps D of one sign (every plan from rest) tries first, as a
+        fraction of the smaller |D|/|A n| of its ends; where that finds no plan, it plans with
+        ``Limits.flat_margin`` (the plan's ``limits`` say which it kept). At most
+        ``Limits.flat_margin`` turns it off."""
     @property
     def sphere_windings(self) -> int:
         """Windings of the Sphere family's tries beyond the shorter way round: the first this many
@@ -979,7 +986,9 @@ class Plan:
         """The maneuver planned."""
     @property
     def limits(self) -> Limits:
-        """The limits planned for."""
+        """The limits planned for (with the device's own applied); on a plan that keeps D of one
+        sign, ``flat_margin`` is the D margin it kept (``settings.d_keep`` where it planned
+        with it), which its replans keep."""
     @property
     def settings(self) -> PlannerSettings:
         """The planner's settings the plan was made with (its replans keep them)."""

@@ -264,7 +264,8 @@ pub enum Regularity {
     /// the flat inverse (eq. 15) and the paper's PD are regular all along.
     FlatInverse,
     /// D keeps its sign with |D|/|A n| at least `Limits::flat_margin` times the smaller of
-    /// its end values; ḟ13 may vanish or change sign. Not for the flat-output family.
+    /// its end values (a plan first tries `PlannerSettings::d_keep` times it); ḟ13 may
+    /// vanish or change sign. Not for the flat-output family.
     DSign,
 }
 
@@ -444,6 +445,9 @@ pub struct Report {
 pub struct Plan {
     pub trajectory: Trajectory,
     pub maneuver: Maneuver,
+    /// The limits planned with, the device's own applied ([`Limits::applied`]). On a plan
+    /// that keeps D of one sign, `flat_margin` is the D margin it kept
+    /// ([`PlannerSettings::d_keep`] where it planned with it); replans keep it.
     pub limits: Limits,
     pub options: PlanOptions,
     pub report: Report,

@@ -158,6 +158,16 @@ pub struct PlannerSettings {
     /// When the ḟ13 margin stops a plan, the planner tries the margin divided by this (once).
     /// Default 5 (a fifth).
     pub flat_margin_relax: f64,
+    /// The D margin a plan that keeps D of one sign ([`crate::planner::Regularity::DSign`]:
+    /// every plan from rest) tries first, as a fraction of the smaller |D|/|A n| of its ends:
+    /// where the planner finds no plan with it, it plans with `Limits::flat_margin`, the
+    /// requirement (a plan's `limits` say which it kept; replans keep the plan's). Near
+    /// D = 0 the rotor speeds grow as 1/D, and a closed loop on a model a few percent off
+    /// lands fewer drops whose path comes close to it: on 30 random devices and drops from
+    /// rest (README, "Robust landing"), 0.75 kept the paths' closest approach at 0.75 of the
+    /// nearer end's and landed 2869 of 3000 realistic runs against 2843 with 0.25. Default
+    /// 0.75; at most `Limits::flat_margin` turns it off.
+    pub d_keep: f64,
     /// Windings of the Sphere family's tries beyond the shorter way round: the first this
     /// many non-zero windings with which a tumble can land. Default 2.
     pub sphere_windings: usize,
@@ -209,6 +219,7 @@ impl Default for PlannerSettings {
             cluster_half_width: 0.0075,
             cluster_spacing: 0.0025,
             flat_margin_relax: 5.0,
+            d_keep: 0.75,
             sphere_windings: 2,
             rate_floor_reg: 1e-9,
             trace: false,
@@ -314,6 +325,9 @@ impl PlannerSettings {
                 "finite and above 1",
                 format!("{}", self.flat_margin_relax),
             );
+        }
+        if !(self.d_keep >= 0.0 && self.d_keep < 1.0) {
+            return bad("d_keep", "in [0, 1)", format!("{}", self.d_keep));
         }
         for (what, lo, bound, hi) in [
             (
@@ -458,6 +472,22 @@ mod tests {
                 },
                 "flat_margin_relax",
                 "finite and above 1, got 1",
+            ),
+            (
+                PlannerSettings {
+                    d_keep: 1.0,
+                    ..PlannerSettings::default()
+                },
+                "d_keep",
+                "in [0, 1), got 1",
+            ),
+            (
+                PlannerSettings {
+                    d_keep: f64::NAN,
+                    ..PlannerSettings::default()
+                },
+                "d_keep",
+                "in [0, 1), got NaN",
             ),
         ];
         for (settings, what, tail) in cases {

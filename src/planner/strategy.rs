@@ -152,7 +152,7 @@ pub(super) fn plan_with(
 ) -> Result<Plan, PlanError> {
     // The pre-check, once per plan call: every try below plans the same maneuver.
     let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
-    let result = plan_tries(dev, m, limits, opts, &pre, warm, relax_margin, analyse);
+    let result = kept_d_tries(dev, m, limits, opts, &pre, warm, relax_margin, analyse);
     let fallback = opts.regularity == Regularity::Auto
         && opts.family != Family::FlatOutputs
         && !matches!(warm, Warm::Tail(..))
@@ -177,7 +177,7 @@ pub(super) fn plan_with(
         regularity: Regularity::DSign,
         ..pre
     };
-    match plan_tries(
+    match kept_d_tries(
         dev,
         m,
         limits,
@@ -191,6 +191,39 @@ pub(super) fn plan_with(
         Err(PlanError::NotConverged { .. }) => result.map_err(|e| noted(e, [Attempt::DSign])),
         Err(other) => Err(other),
     }
+}
+
+/// [`plan_tries`], and for a plan (not a replan in flight) that keeps D of one sign, first
+/// with the D margin [`crate::planner::PlannerSettings::d_keep`] in place of
+/// `limits.flat_margin` where it is the larger: a path that keeps farther from D = 0 (where
+/// the rotor speeds grow as 1/D) is one a closed loop on a model a few percent off lands
+/// more often. That try runs without the analyses of a failure; where it finds no plan, the
+/// tries with `limits` as given decide, as without it.
+#[allow(clippy::too_many_arguments)]
+fn kept_d_tries(
+    dev: &Device,
+    m: &Maneuver,
+    limits: &Limits,
+    opts: &PlanOptions,
+    pre: &Precheck,
+    warm: Warm,
+    relax_margin: bool,
+    analyse: bool,
+) -> Result<Plan, PlanError> {
+    let keep = opts.settings.d_keep;
+    if pre.regularity == Regularity::DSign
+        && keep > limits.flat_margin
+        && !matches!(warm, Warm::Tail(..))
+    {
+        let kept = Limits {
+            flat_margin: keep,
+            ..*limits
+        };
+        if let Ok(p) = plan_tries(dev, m, &kept, opts, pre, warm, false, false) {
+            return Ok(p);
+        }
+    }
+    plan_tries(dev, m, limits, opts, pre, warm, relax_margin, analyse)
 }
 
 /// One regularity's tries: the family asked for, then the fallbacks below.

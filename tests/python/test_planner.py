@@ -115,7 +115,11 @@ def test_a_release_on_the_euler_bound_plans_and_stays_within_it():
     p = flatfall.plan(DEV, m)
     s = p.sample(np.linspace(0.0, p.duration, 20001))
     assert np.abs(s.theta).max() <= math.radians(85) + 1e-12
-    assert max(abs(e) for e in p.report.end_error) < 1e-8
+    # It stops at the iteration limit, feasible, with psi within psi_accept (5e-8 rad).
+    r = p.report
+    assert r.status == "feasible_iteration_limit"
+    assert abs(r.end_error[0]) <= p.settings.psi_accept
+    assert max(abs(e) for e in r.end_error[1:]) < 1e-8
 
 
 def test_reversed_plan_lands_on_the_end_posture(reversed_plan):
@@ -245,9 +249,13 @@ def test_a_replan_keeps_the_limits_of_its_plan_unless_given_others():
     limits = flatfall.Limits(theta3=(r(-30), r(120)), rotor_speed=[700.0, 400.0])
     m = flatfall.Maneuver(start=(0.3, 0.2, 0.2, r(10)), end=(0, 0, 0, r(10)), duration=0.8)
     p = flatfall.plan(DEV, m, limits)
+    # A plan from rest keeps D of one sign, with the margin settings.d_keep where it plans
+    # with it: its limits say so, and its replans keep them.
+    assert p.report.regularity == "d_sign" and p.limits.flat_margin == p.settings.d_keep
+    assert repr(p.limits) == repr(limits).replace("flat_margin=0.25", "flat_margin=0.75")
     tail = tail_maneuver(p, 0.1, np.radians([0.6, 0.0, 0.0, 0.0]))
     kept = flatfall.replan(DEV, tail, p, 0.1)
-    assert kept.limits == limits
+    assert kept.limits == p.limits
     assert kept.report.peak_speeds[0] <= 700.0 and kept.report.peak_speeds[1] <= 400.0
     # Given limits replace them: the default Limits() has no rotor limit, theta3 in [0, 90].
     free = flatfall.replan(DEV, tail, p, 0.1, flatfall.Limits())

@@ -134,7 +134,9 @@ impl PyPlan {
         }
     }
 
-    /// The limits planned for.
+    /// The limits planned for (with the device's own applied); on a plan that keeps D of one
+    /// sign, ``flat_margin`` is the D margin it kept (``settings.d_keep`` where it planned
+    /// with it), which its replans keep.
     #[getter]
     fn limits(&self) -> PyLimits {
         PyLimits {

@@ -261,6 +261,11 @@ settings_class!(
     cluster_spacing: f64,
     /// When the ḟ13 margin stops a plan, the planner tries the margin divided by this (once).
     flat_margin_relax: f64,
+    /// The D margin a plan that keeps D of one sign (every plan from rest) tries first, as a
+    /// fraction of the smaller |D|/|A n| of its ends; where that finds no plan, it plans with
+    /// ``Limits.flat_margin`` (the plan's ``limits`` say which it kept). At most
+    /// ``Limits.flat_margin`` turns it off.
+    d_keep: f64,
     /// Windings of the Sphere family's tries beyond the shorter way round: the first this many non-
     /// zero windings with which a tumble can land.
     sphere_windings: usize,
