@@ -630,6 +630,47 @@ fn the_laptop_dropped_from_rest_plans_and_lands() {
     assert!(e.to_string().contains("the start is at rest"), "{e}");
 }
 
+/// The laptop released from rest at θ −30° (ψ 25°, lid 30°), landing level from 1.5 m: with no
+/// speed limit the plan keeps D at `d_keep` (0.75) of its nearer end (rotor 1 peaks above
+/// 18,000 rad/s); under a 17,000 rad/s rotor limit the planner finds no such path, and the plan
+/// falls back on the requirement `flat_margin`, coming closer to D = 0 than the kept one may,
+/// within the limit. Each plan's limits say which it kept.
+#[test]
+fn a_plan_from_rest_keeps_d_where_it_can_and_the_requirement_where_not() {
+    let dev = Device::paper_laptop();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(1.5),
+        Vector4::new(deg(25.0), deg(-30.0), 0.0, deg(30.0)),
+        Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
+    );
+    let free = Limits::default();
+    let pre = planner::check(&dev, &m, &free).unwrap();
+    let nearer = pre.d.0.abs().min(pre.d.1.abs());
+    let keep = PlannerSettings::default().d_keep;
+    let kept = planner::plan(&dev, &m, &free, &PlanOptions::default()).unwrap();
+    assert_verified(&dev, &kept);
+    assert_eq!(kept.limits.flat_margin, keep);
+    assert!(
+        kept.report.min_abs_d >= keep * nearer,
+        "{}",
+        kept.report.min_abs_d
+    );
+    assert!(kept.report.peak_speeds[0] > 17_000.0);
+    let limited = Limits {
+        speed: [Some(17_000.0), None, None],
+        ..free
+    };
+    let p = planner::plan(&dev, &m, &limited, &PlanOptions::default()).unwrap();
+    assert_verified(&dev, &p);
+    assert_eq!(p.limits.flat_margin, free.flat_margin);
+    assert!(p.report.peak_speeds[0] <= 17_000.0);
+    let d = p.report.min_abs_d;
+    assert!(
+        d >= free.flat_margin * nearer && d < keep * nearer,
+        "{d} of {nearer}"
+    );
+}
+
 /// The laptop released level from rest with ψ turned 25° (the lid at 30°), landing level with
 /// the lid at 15° after 1.5 m. With the D margin at the requirement alone (`d_keep` off),
 /// the SCP reaches a point where no step improves its merit with ψ landing about 2e-5° off,

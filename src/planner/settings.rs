@@ -164,9 +164,10 @@ pub struct PlannerSettings {
     /// requirement (a plan's `limits` say which it kept; replans keep the plan's). Near
     /// D = 0 the rotor speeds grow as 1/D, and a closed loop on a model a few percent off
     /// lands fewer drops whose path comes close to it: on 30 random devices and drops from
-    /// rest (README, "Robust landing"), 0.75 kept the paths' closest approach at 0.75 of the
-    /// nearer end's and landed 2869 of 3000 realistic runs against 2843 with 0.25. Default
-    /// 0.75; at most `Limits::flat_margin` turns it off.
+    /// rest (README, "Devices of any layout"), paths that kept |D|/|A n| ≥ 0.05 landed 99.4 %
+    /// of realistic runs and those within 0.01 about 8 in 10; with 0.75, 2876 of 3000 runs
+    /// landed against 2843 with the requirement alone (0.25). Default 0.75; at most
+    /// `Limits::flat_margin` turns it off.
     pub d_keep: f64,
     /// Windings of the Sphere family's tries beyond the shorter way round: the first this
     /// many non-zero windings with which a tumble can land. Default 2.
