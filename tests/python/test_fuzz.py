@@ -375,7 +375,15 @@ def test_plan(data, dev, lkw, kw):
         return
     p = outcome(flatfall.plan, dev, m, lim, **kw)
     if p is not None:
-        assert p.maneuver == m and p.limits == lim
+        assert p.maneuver == m
+        # The limits given, but for the D margin a plan keeping D of one sign may have kept:
+        # settings.d_keep where it planned with it.
+        kept = p.limits.flat_margin
+        if kept != lim.flat_margin:
+            assert p.report.regularity == "d_sign" and kept == p.settings.d_keep > lim.flat_margin
+        assert repr(p.limits) == repr(lim).replace(
+            f"flat_margin={lim.flat_margin!r}", f"flat_margin={kept!r}"
+        )
         # theta, phi and theta3 land by construction; psi within the planner's tolerance, which
         # a run stopped short of convergence takes as PlannerSettings.psi_accept (1e-5 rad).
         psi_error, *others = p.report.end_error
