@@ -472,6 +472,25 @@ def _speed_notes(
     return notes
 
 
+NEAR_SINGULAR_D = 0.02
+"""A plan whose least |D|/|A n| is below this gets a note: on random devices and drops from
+rest (README, "Devices of any layout") realistic closed loops landed 99.4 % of the runs of
+plans that kept 0.05 or more, and about 8 in 10 of those that came within 0.02."""
+
+
+def _singular_notes(rep: _core.PlanReport) -> list[str]:
+    """A note when the plan comes close to the singular set D = 0 (eq. 7)."""
+    if not rep.min_abs_d < NEAR_SINGULAR_D:
+        return []
+    return [
+        f"note: the plan comes within |D|/|A n| = {rep.min_abs_d:.3g} of the singular set D = 0 "
+        f"(eq. 7), where the rotor speeds grow as 1/D: a closed loop on a model a few percent "
+        f"off lands fewer such drops (on random devices, about 8 in 10 within "
+        f"{NEAR_SINGULAR_D:g}, against 99 % at 0.05 or more). Release and landing postures "
+        f"farther from D = 0 (flatfall check gives D at both ends) leave it more room."
+    ]
+
+
 def _range_notes(sc: Scenario, runs: dict[str, _core.Simulation]) -> list[str]:
     """Notes on the runs whose theta3 left its limits (the figures clip them)."""
     lo, hi = (math.degrees(x) for x in sc.limits.theta3)
@@ -530,7 +549,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         rows.append((name, np.column_stack([r.t, r.posture, r.rotor_speeds])))
     write_csv(out / "trajectory.csv", rows)
     report = _run_report(sc, pre, plan, runs)
-    report["notes"] = _speed_notes(sc, rep, runs) + _range_notes(sc, runs)
+    report["notes"] = _speed_notes(sc, rep, runs) + _singular_notes(rep) + _range_notes(sc, runs)
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     figures: list[str] = []
     try:

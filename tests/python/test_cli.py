@@ -140,6 +140,27 @@ def test_sized_rotors_meet_every_limit(tmp_path):
     assert not any("no actuator speed limit" in n for n in rep["notes"])
 
 
+def test_a_plan_near_d_zero_gets_a_note(tmp_path, demo):
+    # Released 0.7 deg from D = 0 (|D|/|A n| = 0.013 at phi = -6 deg): the plan comes within
+    # 0.0036 of it, and the note says so with the figure; the demo's plan keeps farther.
+    scenario = tmp_path / "near.toml"
+    scenario.write_text(
+        LAPTOP + "[maneuver]\ndrop_height_m = 1.5\nstart_deg = [25.0, 0.0, -6.0, 30.0]\n"
+        "end_deg = [0.0, 0.0, 0.0, 15.0]\n[simulation]\ncontrollers = ['replan']\n"
+    )
+    r = run("run", str(scenario), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    closest = rep["plan"]["min_abs_d_over_abs_an"]
+    assert closest < 0.01
+    (note,) = [n for n in rep["notes"] if "singular set D = 0" in n]
+    assert f"|D|/|A n| = {closest:.3g}" in note and note in r.stderr.replace("\n", " ")
+    _, out = demo
+    demo_rep = json.loads((out / "report.json").read_text())
+    assert demo_rep["plan"]["min_abs_d_over_abs_an"] >= 0.02
+    assert not any("singular set D = 0" in n for n in demo_rep["notes"])
+
+
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
