@@ -21,6 +21,7 @@ speeds grow as 1/D.
 import argparse
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -84,25 +85,32 @@ def draw_any_device(rng: np.random.Generator) -> Device:
     return Device(base, rotor1, rotor2, lid)
 
 
-def draw_maneuver(rng: np.random.Generator) -> Maneuver:
-    def tilt(half: float) -> float:
-        return math.radians(rng.uniform(-half, half))
+@dataclass(frozen=True)
+class Drops:
+    """Where a family's drops are released and land (deg, m): psi and the tilts within +-,
+    the lid between 5 deg and `lid`, the landing level within +-3 deg, from `height`."""
 
-    start = (tilt(40.0), tilt(35.0), tilt(35.0), math.radians(rng.uniform(5.0, 60.0)))
-    end = (tilt(3.0), tilt(3.0), tilt(3.0), math.radians(rng.uniform(5.0, 60.0)))
-    return Maneuver(start=start, end=end, drop_height=rng.uniform(1.0, 4.0))
+    psi: float
+    tilt: float
+    lid: float
+    height: tuple[float, float]
+
+    def draw(self, rng: np.random.Generator) -> Maneuver:
+        def tilt(half: float) -> float:
+            return math.radians(rng.uniform(-half, half))
+
+        def lid() -> float:
+            return math.radians(rng.uniform(5.0, self.lid))
+
+        start = (tilt(self.psi), tilt(self.tilt), tilt(self.tilt), lid())
+        end = (tilt(3.0), tilt(3.0), tilt(3.0), lid())
+        return Maneuver(start=start, end=end, drop_height=rng.uniform(*self.height))
 
 
-def draw_any_maneuver(rng: np.random.Generator) -> Maneuver:
-    def tilt(half: float) -> float:
-        return math.radians(rng.uniform(-half, half))
-
-    start = (tilt(60.0), tilt(40.0), tilt(40.0), math.radians(rng.uniform(5.0, 80.0)))
-    end = (tilt(3.0), tilt(3.0), tilt(3.0), math.radians(rng.uniform(5.0, 80.0)))
-    return Maneuver(start=start, end=end, drop_height=rng.uniform(0.8, 4.0))
-
-
-FAMILIES = {"laptop": (draw_device, draw_maneuver), "any": (draw_any_device, draw_any_maneuver)}
+FAMILIES = {
+    "laptop": (draw_device, Drops(psi=40.0, tilt=35.0, lid=60.0, height=(1.0, 4.0)).draw),
+    "any": (draw_any_device, Drops(psi=60.0, tilt=40.0, lid=80.0, height=(0.8, 4.0)).draw),
+}
 """Per family: how it draws a device and a drop."""
 
 BANDS = (0.01, 0.02, 0.05)
