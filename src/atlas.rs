@@ -261,8 +261,8 @@ pub struct Cell {
     /// planned.
     pub min_abs_d: f64,
     /// For [`Status::SpeedLimit`] and [`Status::ActuatorLimits`]: the shortest fall (s) that
-    /// meets the limits, as the planner's analysis found it (for actuator limits: confirmed
-    /// by a plan there; NaN when none was found). NaN otherwise.
+    /// meets the limits, as the planner's analysis found it, at which [`planner::plan`]
+    /// plans the cell (NaN when no such fall was found). NaN otherwise.
     pub shortest_fall: f64,
 }
 
@@ -315,7 +315,7 @@ impl Cell {
             }
             PlanError::InvalidInput { what, .. } => Cell::refused(Status::Invalid, what, qp),
             PlanError::SpeedLimit(r) => Cell {
-                shortest_fall: r.min_duration,
+                shortest_fall: if r.planned { r.min_duration } else { f64::NAN },
                 ..Cell::refused(Status::SpeedLimit, "speed_limit", qp)
             },
             PlanError::ActuatorLimits(r) => Cell {

@@ -708,6 +708,32 @@ fn a_level_release_turning_psi_plans_within_psi_accept() {
     assert!(miss < 0.1 && in_range, "closed loop lands {miss} deg off");
 }
 
+/// A pure turn of ψ from rest, the lid as it was: the initial path stands still, where no
+/// linearisation moves ψ (its turn is the path's geometric phase, quadratic in a change of
+/// it). The plan starts from the quadratic model's step instead, and lands on both sides,
+/// at small and larger tilts, as the independent integration of its rotor speeds says.
+#[test]
+fn a_pure_turn_of_psi_plans_from_the_standing_path() {
+    let dev = Device::paper_laptop();
+    for (turn, tilt) in [(10.0, 5.7), (-10.0, 0.0), (10.0, -5.7), (25.0, 11.5)] {
+        let q = |psi: f64| Vector4::new(deg(psi), deg(tilt), deg(tilt), deg(30.0));
+        let m = Maneuver::from_rest(
+            Maneuver::duration_for_drop(1.5),
+            q(turn / 2.0),
+            q(-turn / 2.0),
+        );
+        let p = planner::plan(&dev, &m, &Limits::default(), &PlanOptions::default())
+            .unwrap_or_else(|e| panic!("turn {turn} deg at tilt {tilt} deg: {e}"));
+        assert!(
+            p.report.end_error[0].abs() <= PlannerSettings::default().psi_accept,
+            "turn {turn} at tilt {tilt}: {:?}",
+            p.report.end_error
+        );
+        assert!(p.report.energy > 0.0);
+        assert_verified(&dev, &p);
+    }
+}
+
 /// A drop from rest whose path rides the Euler bound |θ| ≤ 85° for a while: the bound holds on
 /// a grid far denser than the planner's (the rows keep |θ| inside it by the back-off, and the
 /// verification checks the extrema of θ between its grid points), and the report's smallest
@@ -1040,6 +1066,18 @@ fn replan_from_the_plans_own_state_is_its_tail() {
                 }
                 other => panic!("t0 = {bad}: {other:?}"),
             }
+        }
+        // So is a maneuver that does not last the time left.
+        let whole = Maneuver {
+            duration: p.duration(),
+            ..m
+        };
+        match planner::replan(&dev, &whole, &lim, &opts, &p.trajectory, t0) {
+            Err(PlanError::InvalidInput { what, message }) => {
+                assert_eq!(what, "duration", "{message}");
+                assert!(message.contains("the time left"), "{message}");
+            }
+            other => panic!("a replan over the whole fall: {other:?}"),
         }
         // Same density of samples in time as the plan for the verification grid (10× it); the
         // SCP solves on `settings.replan_sample_fraction` of them.

@@ -1036,7 +1036,8 @@ def plan(
     ``required_speed``, ``required_accel``, ``speed_limits``, ``accel_limits``, ``factor``,
     ``min_duration``, ``min_drop_height`` and ``confirmed``.
     Raises InfeasibleError (``condition`` names it; for speed limits also
-    ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``; for a
+    ``min_peak_speeds``, ``min_peak_ratio``, ``min_duration``, ``min_drop_height``,
+    ``confirmed`` and ``planned``: whether ``plan`` itself plans at that fall; for a
     turn that no admissible path makes ``"psi_turn"``) when no trajectory exists,
     ConvergenceError when the optimiser stops without a verified plan, ParameterError for
     ``samples`` outside 8..=5000, ``degree`` outside 1..=10, ``max_iterations`` outside
@@ -1055,8 +1056,9 @@ def replan(
     smallest change of that tail which meets the constraints and lands ψ within 1e-5 rad,
     verified on the dense grid like any plan (``report.status == "feasible"``), not the
     energy optimum. Family, degree and settings are those of ``previous``, and so are the
-    limits unless ``limits`` is given. ParameterError for ``t0`` outside [0, previous
-    duration); otherwise the errors of :func:`plan`."""
+    limits unless ``limits`` is given. The maneuver lasts the time left,
+    ``previous.duration - t0``. ParameterError for ``t0`` outside [0, previous duration)
+    or another duration (naming the time left); otherwise the errors of :func:`plan`."""
 
 def check(
     device: Device,
@@ -1348,8 +1350,8 @@ def simulate(
     time in saturation, λ3 events, replans).
 
     Every array is finite. A run that fails after its first sample (a singular set reached
-    or crossed, a diverging loop: more than 1 rad of base rotation in one plant step, or a
-    command that overflows) ends at the last good sample and raises
+    or crossed, a diverging loop: more than 1 rad of base or lid rotation in one plant step,
+    or a command that overflows) ends at the last good sample and raises
     :class:`SimulationStoppedError` (time, cause, and the records up to the stop as
     ``result``); with ``partial=True`` those records are returned with a
     :class:`FlatfallWarning` and ``summary.stopped`` is ``(t, reason)``. A failure at the

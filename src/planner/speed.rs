@@ -4,8 +4,10 @@
 
 use std::fmt;
 
+use super::actuation::{CONFIRM_TRIES, LENGTHEN};
 use super::feasibility::check_with;
 use super::scp::{peak_scales, solve, Warm};
+use super::strategy::plan_unanalysed;
 use super::{Attempt, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, MAX_DURATION};
 use crate::device::Device;
 
@@ -34,6 +36,12 @@ pub struct SpeedLimitReport {
     /// then the min-max plan's time scaling (with the back-off); nor when six such plans did
     /// not settle on it.
     pub confirmed: bool,
+    /// Whether [`super::plan`] itself (from its own start, under the limits) plans at
+    /// `min_duration`: the min-max path meets the limits there, but the SCP is local, so the
+    /// fall is lengthened by 5 % (at most six times) until it does; `min_duration` is the
+    /// min-max figure when it never did (or when not `confirmed`, or in the error of a
+    /// plan that an analysis made to look for it, which is never reported).
+    pub planned: bool,
     pub(crate) min_peak_coefficients: Vec<f64>,
 }
 
@@ -85,9 +93,21 @@ impl fmt::Display for SpeedLimitReport {
                 self.min_duration, self.min_drop_height
             );
         }
+        if !self.planned {
+            return write!(
+                f,
+                ". The min-max path meets the limits in a fall of {:.4} s (drop height {:.3} m) with \
+                 the same boundary rates, but a plan from the planner's own start did not converge \
+                 there nor at falls up to {:.0} % longer: plan a longer fall",
+                self.min_duration,
+                self.min_drop_height,
+                100.0 * (LENGTHEN.powi(CONFIRM_TRIES as i32 - 1) - 1.0)
+            );
+        }
         write!(
             f,
-            ". The limits hold for a fall of at least {:.4} s (drop height {:.3} m) with the same boundary rates",
+            ". The limits hold for a fall of at least {:.4} s (drop height {:.3} m) with the same boundary rates \
+             (the planner plans there)",
             self.min_duration, self.min_drop_height
         )
     }
@@ -121,27 +141,40 @@ fn require_speed_limit(limits: &Limits, what: &str) -> Result<(), PlanError> {
     Ok(())
 }
 
+/// The limits a speed analysis plans under: the caller's and the device's speed limits
+/// ([`Limits::applied`]), without acceleration (torque) limits, which
+/// [`super::actuator_analysis`] takes into account.
+fn speeds_only(dev: &Device, limits: &Limits) -> Limits {
+    Limits {
+        accel: [None; 3],
+        ..limits.applied(dev)
+    }
+}
+
 /// Minimum-peak analysis: the smallest achievable limit-normalised peak, the smallest peak of
-/// each limited actuator, and the minimum duration at which the limits hold.
+/// each limited actuator, and the minimum duration at which the speed limits hold (the
+/// caller's and the device's; acceleration and torque limits are left out).
 pub fn speed_limit_analysis(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
 ) -> Result<SpeedLimitReport, PlanError> {
-    // The device's actuator limits apply as in a plan ([`Limits::applied`]).
-    let limits = limits.applied(dev);
+    let limits = speeds_only(dev, limits);
     require_speed_limit(&limits, "speed_limit_analysis")?;
-    analyse(dev, m, &limits, opts)
+    analyse(dev, m, &limits, opts, true)
 }
 
 /// [`speed_limit_analysis`] under `limits` that already hold the device's
-/// ([`Limits::applied`]) and at least one speed limit.
+/// ([`Limits::applied`]) and at least one speed limit; `confirm`: whether to look for the
+/// fall at which [`super::plan`] plans ([`SpeedLimitReport::planned`]; not from within the
+/// plans that look for it).
 pub(super) fn analyse(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
+    confirm: bool,
 ) -> Result<SpeedLimitReport, PlanError> {
     let free = Limits {
         speed: [None; 3],
@@ -243,7 +276,27 @@ pub(super) fn analyse(
         }
         t *= r;
     }
-    let t_min = backed_off(t);
+    let mut t_min = backed_off(t);
+    // The figure a user plans with: `plan` at that fall, from the planner's own start, must
+    // find a plan too, which the min-max path there does not make sure of (the SCP is
+    // local). Lengthened by 5 % until it does, at most six times.
+    let mut planned = false;
+    if confirmed && confirm {
+        let first = t_min;
+        for _ in 0..CONFIRM_TRIES {
+            if t_min > MAX_DURATION {
+                break;
+            }
+            if plan_unanalysed(dev, &m.with_duration(t_min), limits, opts).is_ok() {
+                planned = true;
+                break;
+            }
+            t_min *= LENGTHEN;
+        }
+        if !planned {
+            t_min = first;
+        }
+    }
     Ok(SpeedLimitReport {
         duration: m.duration,
         limits: limits.speed,
@@ -254,6 +307,7 @@ pub(super) fn analyse(
         min_drop_height: Maneuver::drop_for_duration(t_min),
         min_duration_scaled: scaled,
         confirmed,
+        planned,
         min_peak_coefficients: minmax.coefficients,
     })
 }
@@ -263,22 +317,22 @@ pub(super) fn analyse(
 pub struct DurationReport {
     pub analysis: SpeedLimitReport,
     /// The plan at the minimum duration with the maneuver's own boundary rates, verified
-    /// against every limit.
+    /// against every speed limit.
     pub plan: Plan,
 }
 
 /// Minimum duration (and drop height) at which the speed limits hold, confirmed by planning
-/// there with the maneuver's own boundary rates.
+/// there with the maneuver's own boundary rates (speed limits only, as
+/// [`speed_limit_analysis`]).
 pub fn min_duration(
     dev: &Device,
     m: &Maneuver,
     limits: &Limits,
     opts: &PlanOptions,
 ) -> Result<DurationReport, PlanError> {
-    // The device's actuator limits apply as in a plan ([`Limits::applied`]).
-    let limits = &limits.applied(dev);
+    let limits = &speeds_only(dev, limits);
     require_speed_limit(limits, "min_duration")?;
-    let analysis = analyse(dev, m, limits, opts)?;
+    let analysis = analyse(dev, m, limits, opts, true)?;
     if !analysis.confirmed {
         return Err(PlanError::SpeedLimit(Box::new(analysis)));
     }
@@ -318,6 +372,7 @@ mod tests {
                 min_drop_height: 1.0,
                 min_duration_scaled: 0.8 * ratio,
                 confirmed: true,
+                planned: true,
                 min_peak_coefficients: Vec::new(),
             }
             .to_string()
@@ -348,12 +403,35 @@ mod tests {
                 min_drop_height: Maneuver::drop_for_duration(min_duration),
                 min_duration_scaled: min_duration,
                 confirmed: false,
+                planned: false,
                 min_peak_coefficients: Vec::new(),
             }
             .to_string()
         };
         let long = report(6.6e4);
         assert!(long.contains("longer than the 10000 s"), "{long}");
+        // Settled on by the min-max path, but where the planner from its own start found no
+        // plan: said so, not as a fall the limits hold for.
+        let min_max_only = SpeedLimitReport {
+            duration: 0.8,
+            limits: [Some(3000.0), None, None],
+            min_peak_speeds: [6000.0, 10.0, 1.0],
+            min_peak_ratio: 2.0,
+            min_peak_each: [Some(6000.0), None, None],
+            min_duration: 1.6,
+            min_drop_height: Maneuver::drop_for_duration(1.6),
+            min_duration_scaled: 1.6,
+            confirmed: true,
+            planned: false,
+            min_peak_coefficients: Vec::new(),
+        }
+        .to_string();
+        assert!(
+            min_max_only.contains("min-max path meets the limits in a fall of 1.6000 s")
+                && min_max_only.contains("up to 28 % longer")
+                && !min_max_only.contains("The limits hold"),
+            "{min_max_only}"
+        );
         let unsettled = report(1.6);
         assert!(
             unsettled.contains("may hold for a fall of about 1.6000 s")

@@ -15,8 +15,9 @@ use crate::device::Device;
 use crate::sphere::SphereFrame;
 use crate::trajectory::{wrap_pi, Family, Trajectory};
 
-/// [`plan`] without the actuator analysis on failure: the confirming plans of
-/// [`crate::planner::actuator_analysis`].
+/// [`plan`] without the actuator analysis on failure, and with the speed analysis's figure
+/// unconfirmed: the confirming plans of [`crate::planner::actuator_analysis`] and
+/// [`crate::planner::speed_limit_analysis`], which succeed where [`plan`] does.
 pub(super) fn plan_unanalysed(
     dev: &Device,
     m: &Maneuver,
@@ -51,8 +52,8 @@ pub fn plan_warm(
 
 /// Replan in flight: [`plan`] the maneuver `m`, which starts at time `t0` (s) of the earlier
 /// trajectory `previous` (typically from a state measured there), warm-started from the part
-/// of `previous` after `t0` fitted to the new basis ([`Trajectory::duration`] of the new plan
-/// is `m.duration`). When `m` starts and ends where `previous` does at t0 and at its end,
+/// of `previous` after `t0` fitted to the new basis. `m.duration` is the time left,
+/// `previous.duration − t0` (an [`PlanError::InvalidInput`] otherwise). When `m` starts and ends where `previous` does at t0 and at its end,
 /// the warm start already meets every constraint `previous` met.
 ///
 /// A replan in flight needs a feasible plan now more than the optimal one later, so it
@@ -81,6 +82,18 @@ pub fn replan(
             message: format!(
                 "t0 must be a time of the previous plan, in [0, {}) s, got {t0}",
                 previous.duration
+            ),
+        });
+    }
+    let left = previous.duration - t0;
+    if (m.duration - left).abs() > 1e-9 * previous.duration.max(1.0) {
+        return Err(PlanError::InvalidInput {
+            what: "duration",
+            message: format!(
+                "a replan at t0 = {t0} s lands when the previous plan does: the maneuver's \
+                 duration must be the time left, {left} s (the previous plan's {} s less t0), \
+                 got {} s",
+                previous.duration, m.duration
             ),
         });
     }
@@ -230,7 +243,9 @@ fn kept_d_tries(
 /// `relax_margin`: when the ḟ13 margin stops the plan, try it divided by
 /// [`crate::planner::PlannerSettings::flat_margin_relax`] (a fifth; see the end).
 /// `analyse`: when the actuator limits stop the plan, say what they would need (see
-/// [`crate::planner::actuator_analysis`]; its own confirming plans do not analyse again).
+/// [`crate::planner::actuator_analysis`]), and confirm the speed analysis's shortest fall by
+/// a plan there (see [`crate::planner::speed_limit_analysis`]); the analyses' own confirming
+/// plans do neither.
 /// The device's actuator limits apply on top of `limits` ([`Limits::applied`]). `pre`: the
 /// pre-check of `m` under `opts.regularity` ([`check_with`]).
 #[allow(clippy::too_many_arguments)]
@@ -251,11 +266,13 @@ pub(super) fn plan_tries(
     // Speed limits that even the min-max plan exceeds explain a failed plan before any other
     // family is tried (on the reversed Table I under 60 rad/s those tries took 10 s and
     // could not succeed): report the min-max plan's peak and the duration at which the
-    // limits hold. Any other outcome of the analysis is kept for the end.
+    // limits hold (confirmed by a plan there with `analyse`; the analysis's own confirming
+    // plans, and tries whose error is not reported, leave it unconfirmed). Any other outcome
+    // of the analysis is kept for the end.
     let limited = limits.speed.iter().any(Option::is_some);
     let mut analysis = None;
     if limited && !accel_limited && matches!(first, Err(PlanError::NotConverged { .. })) {
-        match speed::analyse(dev, m, limits, opts) {
+        match speed::analyse(dev, m, limits, opts, analyse) {
             Ok(report) if report.min_peak_ratio > 1.0 => {
                 return Err(PlanError::SpeedLimit(Box::new(report)));
             }

@@ -163,7 +163,8 @@ def test_sixty_rad_per_second_reports_the_minimum_duration():
     assert err.min_peak_ratio > 1 and err.min_duration > 0.8
     assert err.min_drop_height == pytest.approx(9.81 * err.min_duration**2 / 2)
     assert err.min_peak_speeds[0] > 60
-    assert err.confirmed  # planned at that fall
+    assert err.confirmed and err.planned  # planned at that fall
+    flatfall.plan(DEV, flatfall.Maneuver.paper_reversed().with_duration(err.min_duration), lim)
     # Below the speeds Table I's own boundary rates fix at its ends: no fall length helps.
     with pytest.raises(flatfall.InfeasibleError) as e:
         flatfall.plan(DEV, flatfall.Maneuver.paper_reversed(), flatfall.Limits(rotor_speed=1e-4))
@@ -178,6 +179,26 @@ def test_sixty_rad_per_second_reports_the_minimum_duration():
         flatfall.plan(DEV, rest, flatfall.Limits(rotor_speed=0.01))
     assert e.value.condition == "speed_limit" and not e.value.confirmed
     assert e.value.min_duration > 1e4 and "a maneuver may last" in str(e.value)
+
+
+def test_the_shortest_fall_of_a_speed_refusal_is_one_that_plan_plans():
+    # A tablet whose min-max path meets its motors' limits at a fall where the planner, from
+    # its own start, finds no plan: the refusal names a fall at which it does.
+    tablet = flatfall.Device(
+        flatfall.Box(0.7, (0.28, 0.2, 0.007), (0.14, 0, 0)),
+        flatfall.Cylinder(0.15, 0.2, 0.006, (0.14, 0, 0)),
+        flatfall.Cylinder(0.12, 0.006, 0.08, (0.14, 0, 0)),
+        flatfall.Cylinder(0.4, 0.2, 0.005, (0, -0.04, 0)),
+    ).with_actuators(max_speed=[2500.0, 1000.0, 30.0])
+    r = math.radians
+    start, end = (r(25), r(-20), 0.0, r(30)), (0.0, 0.0, 0.0, r(15))
+    for height in (0.5, 0.6):
+        with pytest.raises(flatfall.InfeasibleError) as e:
+            flatfall.plan(tablet, flatfall.Maneuver(start=start, end=end, drop_height=height))
+        err = e.value
+        assert err.condition == "speed_limit" and err.confirmed and err.planned, str(err)
+        at = flatfall.Maneuver(start=start, end=end, duration=err.min_duration)
+        assert max(flatfall.plan(tablet, at).report.peak_speeds[:2]) <= 2500.0
 
 
 def test_time_scaling_law():

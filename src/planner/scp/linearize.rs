@@ -468,6 +468,42 @@ impl Problem {
         Some((projected, at))
     }
 
+    /// A start from which ψ(tf) can be steered, for a path that stands still: a drop at
+    /// rest at both ends whose (θ, φ, θ3) ends coincide (a pure turn of ψ) starts on the
+    /// constant path, where ∂ψ(tf)/∂c = 0. ψ is turned by the geometric phase of the path
+    /// (eq. 7 integrated with the ends fixed), which is quadratic in a small change Δc of
+    /// it, so no linearisation there moves ψ and the SCP stops at once. `lin`, the values
+    /// at `c` with gradients, gives the quadratic model
+    /// ψ(c + s v) − ψf ≈ e + (∇ψ·v) s + ½ λ s² along the unit eigenvectors v of ∇²ψ(tf):
+    /// the start is c + s v for the eigenvector whose eigenvalue λ has the turn's sign and
+    /// the largest |λ| (the shortest such step), at the root s of least |s|. `None` in the
+    /// Sphere family (no ∇²ψ), or when no eigenvalue turns ψ the right way.
+    pub(super) fn quadratic_start(&self, c: &[f64], lin: &Lin) -> Option<Vec<f64>> {
+        let n = self.nc;
+        if lin.psi_hess.len() != n * n || lin.psi_jac.len() != n || !lin.psi_err.is_finite() {
+            return None;
+        }
+        let h = nalgebra::DMatrix::from_fn(n, n, |a, b| lin.psi_hess[a * n + b]);
+        let eig = nalgebra::SymmetricEigen::new(h);
+        let e = lin.psi_err;
+        let k = (0..n)
+            .filter(|&k| eig.eigenvalues[k] * e < 0.0 && eig.eigenvalues[k].is_finite())
+            .max_by(|&a, &b| {
+                eig.eigenvalues[a]
+                    .abs()
+                    .total_cmp(&eig.eigenvalues[b].abs())
+            })?;
+        let (lambda, v) = (eig.eigenvalues[k], eig.eigenvectors.column(k));
+        let b: f64 = v.iter().zip(&lin.psi_jac).map(|(x, g)| x * g).sum();
+        // ½ λ s² + b s + e = 0 has real roots since λ e < 0.
+        let root = (b * b - 2.0 * lambda * e).sqrt();
+        let s = [(-b + root) / lambda, (-b - root) / lambda]
+            .into_iter()
+            .min_by(|x, y| x.abs().total_cmp(&y.abs()))?;
+        let start: Vec<f64> = c.iter().zip(v.iter()).map(|(a, x)| a + s * x).collect();
+        start.iter().all(|x| x.is_finite()).then_some(start)
+    }
+
     pub(super) fn objective_value(&self, lin: &Lin) -> f64 {
         if self.anchor.is_some() {
             return 0.5 * lin.anchor_offset.iter().map(|d| d * d).sum::<f64>();

@@ -92,16 +92,19 @@ pub(in crate::planner) fn solve(
             }
             first = Some((extra, lin));
         }
-    } else if let Some(l0) = problem.linearize(&c, false, &[]) {
+    } else if let Some(l0) = problem
+        .linearize(&c, false, &[])
+        .and_then(|l0| standing_start(&problem, &mut c, &warm, l0))
+    {
         if opts.wrap_psi && opts.family.psi_by_quadrature() {
             // ψf and ψf + 2πk are the same landing posture: aim at the one nearest to where
             // the initial trajectory lands.
             let turns = (l0.psi_err / core::f64::consts::TAU).round();
             problem.psi_target += turns * core::f64::consts::TAU;
         }
-        problem.e_ref = l0.energy.max(1e-12);
+        problem.e_ref = l0.energy.max(ENERGY_FLOOR);
         problem.p_ref = match opts.objective {
-            Objective::Peak => l0.peak.max(1e-12),
+            Objective::Peak => l0.peak.max(ENERGY_FLOOR),
             Objective::Energy => 1.0,
         };
     }
@@ -120,8 +123,10 @@ pub(in crate::planner) fn solve(
         let last = match run {
             Ok(lin) => lin,
             Err(st) => {
-                // The constraint the last iterate violates most, at its samples and θ3 extrema.
-                let worst = if st.violation > 0.0 {
+                // The constraint the last iterate violates most, at its samples and θ3 extrema;
+                // none within the SCP's feasibility tolerance, where the run failed on ψ or
+                // stalled (a constraint met to 1e-8 is not why).
+                let worst = if st.violation > problem.settings.feas_tol {
                     let mut at: Vec<f64> = problem.samples.iter().map(|n| n.tau).collect();
                     at.extend(problem.theta3_extrema(&c));
                     trajectory(&problem, &c)
@@ -235,6 +240,31 @@ pub(in crate::planner) fn solve(
         taus.sort_by(f64::total_cmp);
         taus.dedup();
         problem.set_samples(&taus);
+    }
+}
+
+/// The least energy (and peak) that the objective is normalised by; the initial path of a
+/// pure turn of ψ has none.
+const ENERGY_FLOOR: f64 = 1e-12;
+
+/// The initial values `l0` of a cold plan, or, where its initial path stands still (its
+/// energy below [`ENERGY_FLOOR`]: a drop at rest whose (θ, φ, θ3) ends coincide, a pure
+/// turn of ψ), those of the start that [`Problem::quadratic_start`] moves `c` to: on the
+/// standing path no linearisation moves ψ.
+fn standing_start(problem: &Problem, c: &mut Vec<f64>, warm: &Warm, l0: Lin) -> Option<Lin> {
+    if !matches!(warm, Warm::Cold) || l0.energy >= ENERGY_FLOOR || l0.psi_err == 0.0 {
+        return Some(l0);
+    }
+    let moved = problem
+        .linearize(c, true, &[])
+        .and_then(|lin| problem.quadratic_start(c, &lin))
+        .and_then(|start| Some((problem.linearize(&start, false, &[])?, start)));
+    match moved {
+        Some((lin, start)) => {
+            *c = start;
+            Some(lin)
+        }
+        None => Some(l0),
     }
 }
 

@@ -235,7 +235,7 @@ pub(crate) fn plan(
 /// measured there); warm-started from the tail of `previous`, the smallest change of it that
 /// meets the constraints, verified like any plan (report status "feasible"). Options
 /// (family, degree, settings) are those of `previous`, and so are the limits unless
-/// `limits` is given.
+/// `limits` is given. The maneuver lasts the time left, `previous.duration - t0`.
 #[pyfunction]
 #[pyo3(signature = (device, maneuver, previous, t0, limits=None))]
 pub(crate) fn replan(

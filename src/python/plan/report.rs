@@ -53,6 +53,10 @@ pub(super) fn speed_report_items<'a>(
                 .into_any()
                 .unbind(),
         ),
+        (
+            "planned",
+            r.planned.into_pyobject(py)?.to_owned().into_any().unbind(),
+        ),
     ])
 }
 
