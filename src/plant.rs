@@ -28,8 +28,13 @@ use crate::math::{exp, fma, sincos, sincos2, sincos_step};
 use crate::validate::{all_finite, check_all_finite};
 
 /// Largest change of ψ, θ or φ (rad) one [`Plant::step`] accepts: beyond it RK4's result is
-/// meaningless and the step fails with [`Error::Diverged`].
+/// meaningless and the step fails with [`Error::Diverged`]. The lid's travel in one step is
+/// held to the same bound.
 pub const MAX_STEP_TURN: f64 = 1.0;
+
+/// dt/T below which a lag's travel over a step is summed by its series: there the closed
+/// form's terms cancel (its truncation, (dt/T)⁴/360 of the lag term, is below 3e-15).
+const SLOW_LAG: f64 = 1e-3;
 
 /// A rotor-speed servo: first-order lag with time constant `time_constant` (s; 0 = ideal)
 /// and optional saturation |speed| ≤ `limit` (rad/s).
@@ -237,7 +242,7 @@ impl Plant {
     /// One RK4 step of length `dt` with `command` held over the step (zero-order hold).
     /// Fails on a non-finite command, state or `dt`; when a stage reaches cos θ = 0 (a step
     /// that ends there fails on the next step) or the step jumps over it ([`Error::Crossed`]);
-    /// and when ψ, θ or φ change by more than [`MAX_STEP_TURN`] or overflow
+    /// and when ψ, θ, φ or θ3 change by more than [`MAX_STEP_TURN`] or overflow
     /// ([`Error::Diverged`], [`Error::InvalidParameter`]).
     ///
     /// On x86-64 with `std`, a CPU with FMA (and AVX2) runs a build of the step compiled for
@@ -357,7 +362,16 @@ impl Dynamics {
                 s0[i] = state.speeds[i];
                 s_half[i] = setpoint[i] + gap * decay_half;
                 s1[i] = setpoint[i] + gap * decay;
-                travel[i] += gap * tau * (1.0 - decay);
+                let x = dt / tau;
+                if x >= SLOW_LAG {
+                    travel[i] += gap * tau * (1.0 - decay);
+                } else {
+                    // s0 dt + (sp − s0) T (x − 1 + e^{−x}) by the series of its last factor:
+                    // above, 1 − e^{−x} and then sp dt against the lag term cancel to noise
+                    // (a lag of 1e9 s moved the lid by 1e5 rad in a step).
+                    let tail = x * x * (0.5 - x * (1.0 / 6.0 - x * (1.0 / 24.0 - x / 120.0)));
+                    travel[i] = state.speeds[i] * dt - gap * tau * tail;
+                }
             }
         }
         // ω0 = −A⁻¹ B s at the stage times; one product when every speed is held.
@@ -413,6 +427,15 @@ impl Dynamics {
                     after: c,
                 });
             }
+        }
+        if travel[2].abs() > MAX_STEP_TURN {
+            return Err(Error::Diverged {
+                what: "lid rotation in one plant step (rad)",
+                value: travel[2].abs(),
+                reason: "a loop whose hinge turns more than 1 rad between two samples no longer \
+                         controls it: the closed loop diverged, or the step is too long (use a \
+                         shorter dt)",
+            });
         }
         Ok(next)
     }

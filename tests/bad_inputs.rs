@@ -649,8 +649,12 @@ fn plant_steps() {
             "cos(theta) went from 1.205e-1",
         ],
     );
-    // Half the rate stays below 90°: fine.
-    assert!(plant.step(&near, &(up * 0.25), 1e-3).is_ok());
+    // A quarter of the rotors' rate stays below 90°: fine (without the hinge's share of
+    // `up`, 2.7e5 rad/s, which turns the lid by 268 rad in the step: a divergence).
+    let quarter = Vector3::new(up[0], up[1], 0.0) * 0.25;
+    assert!(plant.step(&near, &quarter, 1e-3).is_ok());
+    let lid = plant.step(&near, &(up * 0.25), 1e-3).unwrap_err();
+    says(lid, &["diverged", "lid rotation in one plant step"]);
 }
 
 #[test]

@@ -140,6 +140,53 @@ fn lag_is_stable_for_time_constants_far_below_the_step() {
     assert!((x.speeds - command()).norm() < 1e-9, "{}", x.speeds);
 }
 
+/// A lag far beyond the step: the actuator barely moves, and its travel is the closed form
+/// s0 dt + (sp − s0)(dt − T(1 − e^{−dt/T})) ≈ s0 dt + (sp − s0) dt²/(2T) without the
+/// cancellation of 1 − e^{−dt/T} (which at T = 1e9 s and a command of 1e12 rad/s moved the
+/// lid by 1e5 rad in a step).
+#[test]
+fn lag_is_accurate_for_time_constants_far_above_the_step() {
+    let dev = Device::paper_laptop();
+    let slow = Actuator {
+        time_constant: 1e9,
+        limit: None,
+    };
+    let plant = Plant::with_actuators(dev, [Actuator::IDEAL, Actuator::IDEAL, slow]).unwrap();
+    let mut x = start();
+    x.speeds[2] = 3.0;
+    let dt = 1e-3;
+    let setpoint = 1e12;
+    let y = plant
+        .step(&x, &Vector3::new(0.0, 0.0, setpoint), dt)
+        .unwrap();
+    let travel = 3.0 * dt + (setpoint - 3.0) * dt * dt / (2.0 * 1e9);
+    assert!(
+        ((y.posture[3] - x.posture[3]) - travel).abs() < 1e-12,
+        "lid travel {} vs {travel}",
+        y.posture[3] - x.posture[3]
+    );
+}
+
+/// A lid that turns by more than a radian between two samples is a diverged loop (or a step
+/// far too long), as a base that does.
+#[test]
+fn a_lid_turning_a_radian_in_one_step_is_a_divergence() {
+    let plant = Plant::new(Device::paper_laptop());
+    let e = plant
+        .step(&start(), &Vector3::new(0.0, 0.0, 1200.0), 1e-3)
+        .unwrap_err();
+    match e {
+        Error::Diverged { what, value, .. } => {
+            assert!(what.starts_with("lid rotation"), "{what}");
+            assert!((value - 1.2).abs() < 1e-12, "{value}");
+        }
+        other => panic!("{other}"),
+    }
+    assert!(plant
+        .step(&start(), &Vector3::new(0.0, 0.0, 900.0), 1e-3)
+        .is_ok());
+}
+
 #[test]
 fn momentum_of_the_plant_device_stays_zero() {
     let dev = Device::paper_laptop();

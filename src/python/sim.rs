@@ -163,6 +163,22 @@ impl SimSetup {
             finite(py, name, v)?;
         }
         let initial_error = initial_error(py, a.initial_error)?;
+        let theta0 = plan.maneuver.start[1] + initial_error[1];
+        if theta0.abs() >= core::f64::consts::FRAC_PI_2 - EULER_CLEARANCE {
+            return Err(parameter_error(
+                py,
+                format!(
+                    "initial_error[1] = {:?} rad ({:.3} deg) puts the release at theta = {:.3} deg \
+                     (the plan starts at {:.3} deg): the Euler angles are singular at |theta| = \
+                     90 deg, where the loop can neither start nor pass; give an error that keeps \
+                     |theta| below 90 deg",
+                    initial_error[1],
+                    initial_error[1].to_degrees(),
+                    theta0.to_degrees(),
+                    plan.maneuver.start[1].to_degrees()
+                ),
+            ));
+        }
         let lag = optional3(py, a.actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
         let sat = optional3(py, a.actuator_limit, "actuator_limit")?;
         let limits = optional3(py, a.speed_limits, "speed_limits")?;
@@ -300,6 +316,10 @@ impl SimSetup {
         }
     }
 }
+
+/// How near |θ| = 90° (rad) an initial error may put the release: cos θ is then 1e-6, a
+/// thousand times the plant's own test of the singular set.
+const EULER_CLEARANCE: f64 = 1e-6;
 
 /// `initial_error` (four angles, rad; zero when None), refused when one looks like degrees.
 fn initial_error(py: Python<'_>, obj: Option<&Bound<'_, PyAny>>) -> PyResult<[f64; 4]> {

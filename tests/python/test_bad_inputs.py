@@ -395,6 +395,7 @@ SIMULATE = [
     ("kp a bool", P, r"kp = True must be a real number, not a bool", lambda: sim(kp=True)),
     ("replan_period a bool", P, r"replan_period = False must be a real number, not a bool", lambda: sim(controller="replan", replan_period=False)),
     ("replan t0 a bool", P, r"t0 = True must be a real number, not a bool", lambda: flatfall.replan(DEV, M, short_plan(), True)),
+    ("replan over the whole fall", P, r"the maneuver's duration must be the time left, 0\.5\d* s .* got 0\.8 s", lambda: flatfall.replan(DEV, M, short_plan(), 0.3)),
     ("dt nan", P, r"dt = NaN is not a finite", lambda: sim(dt=NAN)),
     ("dt inf", P, r"dt = inf is not a finite", lambda: sim(dt=INF)),
     ("dt zero", P, r"dt must be in \(0, duration = 0\.8\] s, got 0\.0", lambda: sim(dt=0.0)),
@@ -565,8 +566,8 @@ def all_finite(run):
         pytest.param(dict(kp=1e9), r"diverged: base rotation in one plant step", id="kp 1e9"),
         pytest.param(dict(kv=1e9), r"diverged: base rotation in one plant step", id="kv 1e9"),
         pytest.param(dict(sensor_noise=1.0), r"diverged", id="sensor noise 1 rad"),
-        # The start is past theta = 90 deg: the plant's first step jumps far.
-        pytest.param(dict(initial_error=(0, 1.2218, 0, 0)), r"diverged|crossed", id="theta0 > 90 deg"),
+        # One sample for the whole fall: the hinge turns by radians in one step.
+        pytest.param(dict(controller="replan", dt=0.8), r"diverged: lid rotation in one plant step", id="dt = the fall"),
     ],
 )  # fmt: skip
 def test_a_diverging_run_stops_with_a_reason_and_finite_arrays(kwargs, reason):
@@ -586,6 +587,23 @@ def test_a_diverging_run_stops_with_a_reason_and_finite_arrays(kwargs, reason):
     with pytest.warns(FlatfallWarning, match=r"stopped at t = "):
         partial = sim(partial=True, **kwargs)
     np.testing.assert_array_equal(partial.posture, run.posture)
+
+
+@pytest.mark.parametrize("theta0_deg", [90.0, 95.0, -90.0])
+def test_an_initial_error_that_puts_theta_at_90_deg_or_past_is_refused_naming_it(theta0_deg):
+    start = short_plan().maneuver.start[1]
+    error = math.radians(theta0_deg) - start
+    expect(ParameterError, rf"initial_error\[1\] = .* puts the release at theta = {theta0_deg:.3f} "
+           rf"deg \(the plan starts at {math.degrees(start):.3f} deg\).*below 90 deg",
+           sim, controller="replan", initial_error=(0, error, 0, 0))  # fmt: skip
+
+
+def test_a_lag_far_beyond_the_step_moves_the_lid_as_its_speeds_do():
+    run = sim(controller="replan", actuator_lag=1e9)
+    step = np.abs(np.diff(run.posture[:, 3]))
+    # The lid's travel per sample is bounded by its fastest speed over that sample.
+    bound = np.maximum(np.abs(run.rotor_speeds[1:, 2]), np.abs(run.rotor_speeds[:-1, 2]))
+    assert (step <= bound * np.diff(run.t) * (1 + 1e-9) + 1e-15).all()
 
 
 def test_absurd_sensor_noise_fails_at_the_first_sample():

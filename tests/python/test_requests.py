@@ -144,16 +144,17 @@ def test_an_oversized_monte_carlo_is_refused_before_any_run(plan):
 
 
 def test_a_run_that_stops_early_raises_with_time_cause_and_records(plan):
-    # The degrees-sized initial error of the issue: 2 rad is 115 deg.
+    # A degrees-sized initial error like the issue's: 2 rad is 115 deg (theta kept below
+    # 90 deg, which a start at or past is refused up front).
     with pytest.raises(flatfall.SimulationStoppedError) as info:
-        flatfall.simulate(DEV, plan, initial_error=(2, -2, 2, 1))
+        flatfall.simulate(DEV, plan, initial_error=(2, 1.2, -2, 1))
     e = info.value
     assert e.condition == "diverged" and e.set is None and 0 < e.t < plan.duration
     assert "diverged" in e.cause and f"t = {e.t:.4f} s" in str(e)
     assert "initial_error reaches 2.000 rad (114.6 deg): it is in radians" in str(e)
     assert e.result.t[-1] <= e.t and e.result.summary.stopped[0] == e.t
     with pytest.warns(flatfall.FlatfallWarning, match="stopped at t = "):
-        r = flatfall.simulate(DEV, plan, initial_error=(2, -2, 2, 1), partial=True)
+        r = flatfall.simulate(DEV, plan, initial_error=(2, 1.2, -2, 1), partial=True)
     np.testing.assert_array_equal(r.t, e.result.t)
 
 
