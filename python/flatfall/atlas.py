@@ -52,7 +52,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import Device, Limits, Maneuver, ParameterError
-from flatfall.montecarlo import gather
+from flatfall.montecarlo import gather, threads_arg
 
 AXES = ("theta", "phi", "psi", "theta3")
 """The grid's dimensions, in the order of the result's arrays."""
@@ -210,7 +210,14 @@ def _axis(key: str, value: Any) -> np.ndarray:
         value = [value]
     if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)):
         raise ParameterError(f"grid[{key!r}] must be a number or numbers (rad), got {value!r}")
-    a = np.asarray(value, dtype=float).ravel()
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"grid[{key!r}] must hold real numbers (rad), got {value!r}") from None
+    if a.ndim != 1:
+        raise ParameterError(
+            f"grid[{key!r}] must be one axis of values (rad), got an array of shape {a.shape}"
+        )
     if a.size == 0 or a.size > MAX_AXIS:
         raise ParameterError(f"grid[{key!r}] must hold 1 to {MAX_AXIS} values, got {a.size}")
     if not np.all(np.isfinite(a)):
@@ -237,6 +244,21 @@ def grid_axes(grid: str | Mapping[str, Any], release: Sequence[float]) -> dict[s
     else:
         raise ParameterError(
             f"grid must be a spec string (degrees) or a dict of axes (rad), got {grid!r}"
+        )
+    tilt = given.get("theta")
+    # (Beyond a turn a value looks like degrees, which the core names as such.)
+    if (
+        tilt is not None
+        and np.any(np.abs(tilt) >= math.pi / 2)
+        and np.all(np.abs(tilt) <= math.tau)
+    ):
+        bad = math.degrees(float(tilt[np.argmax(np.abs(tilt))]))
+        raise GridSpecError(
+            f"the grid's theta reaches {bad:g} deg, which is no release tilt: theta lies within "
+            "(-90, 90) deg (at +-90 deg the Euler angles are singular, and the pre-check refuses "
+            "releases beyond the Euler bound, 85 deg with the default margin)",
+            "theta",
+            None,
         )
     return {k: given.get(k, np.array([float(release[_POSTURE[k]])])) for k in AXES}
 
@@ -607,7 +629,7 @@ def atlas_result(
             f"the grid {' x '.join(map(str, shape))} (theta, phi, psi, theta3) has {n} cells; "
             f"an atlas has at most {MAX_CELLS}"
         )
-    options: dict[str, Any] = {**planner, "warm_start": warm_start, "threads": threads}
+    options: dict[str, Any] = {**planner, "warm_start": warm_start, "threads": threads_arg(threads)}
     if warm_start == "cold":
         order = np.arange(n, dtype=np.int64)
         unit = 1

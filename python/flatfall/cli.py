@@ -256,9 +256,22 @@ def _singular_map_anyway(sc: Scenario, out: Path | None) -> None:
     except ImportError as e:
         _console.note(f"figure skipped: {e} (pip install 'flatfall[plot]' for matplotlib)")
         return
-    out.mkdir(parents=True, exist_ok=True)
+    _out_dir(out)
     name = fig.singular_map(out, sc.device, sc.maneuver)
     _console.note(f"wrote {out / name} (the singular sets and both ends of the maneuver)")
+
+
+def _out_dir(out: Path) -> Path:
+    """Create the output directory ``out`` (before any work) or say why it cannot be."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        why = "a file of that name exists" if out.exists() else (e.strerror or str(e))
+        raise ParameterError(
+            f"--out {out}: cannot make an output directory there ({why}); give the path of a "
+            "directory that exists or can be created"
+        ) from None
+    return out
 
 
 def _checked(sc: Scenario, out: Path | None) -> _core.CheckResult:
@@ -370,7 +383,7 @@ def _reach_text(sc: Scenario) -> tuple[bool, str]:
     if r.theta_needed is not None:
         how = " and go round a level circle of D (a tumble)" if r.winds else ""
         text += (
-            f" Every path that lands at psi_f reaches |theta| >= "
+            f" Every such path that lands at psi_f reaches |theta| >= "
             f"{_deg(r.theta_needed):.1f} deg{how}."
         )
     elif r.resolved:
@@ -378,6 +391,10 @@ def _reach_text(sc: Scenario) -> tuple[bool, str]:
             f" The nearest turn that lands at psi_f lies {_deg(r.gap):.3f} deg outside the "
             f"range (the bound's allowance is {_deg(r.slack):.3f} deg)."
         )
+    text += (
+        " Paths along which D turns back (regularity d_sign, as every drop from rest plans)"
+        " are not bounded by this."
+    )
     return r.reachable, text
 
 
@@ -523,8 +540,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not 1 <= args.frames <= MAX_FRAMES:
         raise ParameterError(f"--frames must be in 1..{MAX_FRAMES}, got {args.frames}")
     sc = load(args.scenario)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_dir(Path(args.out))
     pre = _checked(sc, out)
     plan = _plan(sc)
     rep = plan.report
@@ -695,8 +711,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
                 f"--dispersions must name a preset ({', '.join(PRESETS)}), got {args.dispersions!r}"
             )
         spec = replace(spec, dispersions=dict(PRESETS[args.dispersions]))
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo"
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_dir(Path(args.out) if args.out else Path("out") / f"{sc.name}-montecarlo")
     plan = _plan(sc)
     not_run: dict[str, str] = {}
     refusal = _pd_refusal(sc, plan) if "pd" in controllers else None
@@ -891,7 +906,7 @@ def cmd_atlas(args: argparse.Namespace) -> int:
     bar = ProgressBar("atlas")
     start = time.perf_counter()
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        _out_dir(out)
         result = atlas_result(
             sc.device,
             sc.maneuver,
@@ -946,7 +961,7 @@ def _radii(text: str | None, option: str) -> tuple[float, float] | None:
 
 def cmd_size_rotors(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}-sizing"
+    out = _out_dir(Path(args.out) if args.out else Path("out") / f"{sc.name}-sizing")
     _console.note(f"sizing the rotors of {sc.name} on the grid {args.grid}")
     result = size_rotors(
         sc.device,
@@ -962,7 +977,6 @@ def cmd_size_rotors(args: argparse.Namespace) -> int:
         **_survey(sc.planner, args.survey),
     )
     print(result.table())
-    out.mkdir(parents=True, exist_ok=True)
     data = {"scenario": sc.name, "grid": args.grid, **result.to_dict()}
     (out / "sizing.json").write_text(json.dumps(jsonable(data), indent=2) + "\n")
     print(f"wrote {out / 'sizing.json'}")

@@ -501,6 +501,16 @@ def _merge(parts: list[dict[str, Any]], keys: tuple[str, ...]) -> dict[str, Any]
     return out
 
 
+MAX_THREADS = 4096
+"""Most threads a study or an atlas runs its cells on."""
+
+
+def threads_arg(threads: Any) -> int | None:
+    """``threads`` of a study or an atlas: None (one per core) or an integer in [1,
+    :data:`MAX_THREADS`]."""
+    return None if threads is None else _int(threads, "threads", 1, MAX_THREADS)
+
+
 def _int(value: Any, what: str, lo: int, hi: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ParameterError(f"{what} must be an integer, got {value!r}")
@@ -611,7 +621,7 @@ def monte_carlo(
         "kp": _real(kp, "kp"),
         "kv": _real(kv, "kv"),
         "substeps": substeps,
-        "threads": None if threads is None else _int(threads, "threads", 1, 4096),
+        "threads": threads_arg(threads),
         **disp,
     }
     indices = np.arange(n, dtype=np.int64)

@@ -46,8 +46,14 @@ import numpy as np
 
 from flatfall._core import Cylinder, Device, InfeasibleError, Limits, Maneuver, ParameterError
 from flatfall.atlas import AXES, PLANNER_OPTIONS, STATUSES, _template, grid_axes, run_chunk
+from flatfall.montecarlo import threads_arg
 
 ROTORS = ("rotor1", "rotor2")
+
+GEOMETRIC_REFUSALS = ("singular", "refused_precheck")
+"""Atlas statuses that the postures at a cell's ends decide for a given device: ends on
+opposite sides of D = 0, or a pre-check condition at the ends. Neither the fall nor the
+motors change them, so a coverage above the share of the other cells cannot be met."""
 
 DEFAULT_SCALE = (0.25, 4.0)
 """Default search range of each rotor's radius, as factors of the device's radius."""
@@ -326,7 +332,7 @@ def size_rotors(
     # The grid and template checked once, before any evaluation.
     template = _template(end, duration, drop_height, release_rates)
     axes = grid_axes(grid, template.start)
-    options: dict[str, Any] = {**planner, "warm_start": "cold", "threads": threads}
+    options: dict[str, Any] = {**planner, "warm_start": "cold", "threads": threads_arg(threads)}
     start = time.perf_counter()
     search = _Search(device, template, axes, limits, options, target, progress)
     try:
@@ -444,13 +450,27 @@ def _size(
         counts: dict[str, int] = {}
         for code in top.status:
             counts[STATUSES[code]] = counts.get(STATUSES[code], 0) + 1
+        # Cells refused for the geometry of their ends: no fall or motor changes that.
+        geometric = sum(counts.get(k, 0) for k in GEOMETRIC_REFUSALS)
+        ceiling = 1.0 - geometric / search.n
+        if ceiling < target:
+            advice = (
+                f"; {geometric} of them are refused for the geometry of their ends ("
+                + " or ".join(k for k in GEOMETRIC_REFUSALS if counts.get(k))
+                + "), which neither a longer fall nor stronger motors change: at these radii "
+                f"at most {100 * ceiling:.1f} % can plan, so ask a coverage of at most that or "
+                "leave those releases out of the grid"
+            )
+        else:
+            advice = "; allow larger rotors (max_radius), a longer fall, or stronger motors"
         raise SizingError(
             f"even the largest rotors (radius {hi[0]:g} m and {hi[1]:g} m, J "
             f"{cyl[0].mass * hi[0] ** 2 / 2:.3e} and {cyl[1].mass * hi[1] ** 2 / 2:.3e} "
             f"kg m^2) plan {100 * reached:.1f} % of the {search.n} cells, short of the "
             f"{100 * target:.1f} % asked (cells: "
             + ", ".join(f"{n} {k}" for k, n in counts.items())
-            + "); allow larger rotors (max_radius), a longer fall, or stronger motors",
+            + ")"
+            + advice,
             reached,
             target,
             hi,

@@ -40,7 +40,8 @@ class ActuatorSpeed:
     limit: float | None
     """The speed limit applied, or None when there is none."""
     plausible: float | None
-    """What such an actuator plausibly reaches (rotors), or None (the hinge)."""
+    """What such an actuator plausibly reaches (a rotor without a speed limit), or None (the
+    hinge, and a rotor whose limit says what its motor reaches)."""
 
     @property
     def peak_rpm(self) -> float:
@@ -100,8 +101,8 @@ class SpeedCheck:
 def speed_check(limits: Limits, peaks: Sequence[float], device: Device | None = None) -> SpeedCheck:
     """Compare the peak |speeds| (rad/s; rotor 1, rotor 2, hinge) with the speed limit that
     applied to each actuator -- the tighter of ``limits`` and the device's own actuator
-    limits (``Device.max_speed``) -- and, for the rotors, with
-    :data:`PLAUSIBLE_ROTOR_SPEED`."""
+    limits (``Device.max_speed``) -- and, for the rotors without a limit, with
+    :data:`PLAUSIBLE_ROTOR_SPEED` (a limit states what the rotor's motor reaches)."""
     rotor = limits.rotor_speed
     given = (
         None if rotor is None else rotor[0],
@@ -113,7 +114,11 @@ def speed_check(limits: Limits, peaks: Sequence[float], device: Device | None = 
         None if a is None and b is None else min(x for x in (a, b) if x is not None)
         for a, b in zip(given, own, strict=True)
     )
-    plausible = (PLAUSIBLE_ROTOR_SPEED, PLAUSIBLE_ROTOR_SPEED, None)
+    # A rotor with a limit has a motor whose reach the user stated: it replaces the guess.
+    plausible = tuple(
+        None if cap is not None else guess
+        for cap, guess in zip(caps, (PLAUSIBLE_ROTOR_SPEED, PLAUSIBLE_ROTOR_SPEED, None))
+    )
     return SpeedCheck(
         tuple(
             ActuatorSpeed(name, float(abs(p)), cap, ok)

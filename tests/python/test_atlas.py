@@ -295,6 +295,27 @@ def test_bad_arguments():
             atlas_result(DEV, TABLE, grid={"phi": axis})
 
 
+@pytest.mark.parametrize("threads", [-1, 0, 2**64, 5000, True, 1.5])
+def test_a_thread_count_outside_1_to_4096_is_refused_naming_it(threads):
+    with pytest.raises(flatfall.ParameterError, match="threads must be"):
+        atlas_result(DEV, TABLE, grid="theta=20", threads=threads)
+
+
+@pytest.mark.parametrize(
+    ("grid", "match"),
+    [
+        ({"theta": ["a", "b"]}, r"grid\['theta'\] must hold real numbers"),
+        ({"theta": [1 + 2j]}, r"grid\['theta'\] must hold real numbers"),
+        ({"theta": np.zeros((2, 2))}, r"one axis of values .* shape \(2, 2\)"),
+        ("theta=-100:100:3", r"theta reaches -100 deg, which is no release tilt"),
+        ({"theta": [0.1, math.pi / 2]}, r"theta reaches 90 deg"),
+    ],
+)
+def test_grid_values_that_are_no_axis_or_no_tilt_are_refused(grid, match):
+    with pytest.raises(flatfall.ParameterError, match=match):
+        atlas_result(DEV, TABLE, grid=grid)
+
+
 def test_heat_map_cells_are_centred_on_uneven_axis_values(tmp_path):
     # Edges halfway between values: 0, 10 and 40 deg own [-5, 5], [5, 25] and [25, 55].
     np.testing.assert_array_equal(cell_edges(np.array([0.0, 10.0, 40.0])), [-5, 5, 25, 55])

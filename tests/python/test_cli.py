@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import flatfall
+from flatfall import cli
 from flatfall.scenario import ScenarioError, load, loads
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -103,7 +104,8 @@ def test_check_passes_on_the_demo():
 def test_reach_says_what_landing_takes():
     r = run("reach", str(SCEN / "paper_reversed.toml"))
     assert r.returncode == 0, r.stderr
-    assert "Every path that lands at psi_f reaches |theta| >= 20.0 deg" in r.stdout
+    assert "Every such path that lands at psi_f reaches |theta| >= 20.0 deg" in r.stdout
+    assert "D turns back" in r.stdout
 
 
 def test_reach_exits_2_on_a_turn_no_path_makes(tmp_path):
@@ -128,6 +130,38 @@ def test_min_duration_under_sixty_rad_per_second():
     r = run("min-duration", str(SCEN / "paper_reversed_60rads.toml"))
     assert r.returncode == 0, r.stderr
     assert "shortest fall meeting the limits" in r.stdout
+
+
+def test_min_duration_of_a_device_with_torque_limits_is_the_speed_limits_alone():
+    # The desk drop's motors limit torque too: the speed analysis leaves those limits out
+    # (as its note says) rather than failing on them.
+    r = run("min-duration", str(SCEN / "desk_drop.toml"))
+    assert r.returncode == 0, r.stderr
+    assert "shortest fall meeting the limits" in r.stdout and "confirmed by a plan" in r.stdout
+    assert "acceleration and torque limits of rotor 1, rotor 2, hinge are not part of it" in (
+        " ".join(r.stderr.split())
+    )
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["size-rotors", "size_from_atlas.toml", "--grid", "theta=10:30:3,phi=20"],
+        ["atlas", "paper_reversed.toml", "--grid", "theta=20"],
+        ["run", "paper_reversed.toml"],
+        ["montecarlo", "paper_reversed.toml", "-n", "2"],
+    ],
+)
+def test_an_out_path_that_is_a_file_is_refused_before_any_work(tmp_path, capsys, command):
+    taken = tmp_path / "taken"
+    taken.write_text("")
+    name, scenario, *rest = command
+    code = cli.main(["-q", name, str(SCEN / scenario), *rest, "--out", str(taken)])
+    assert code == cli.EXIT_BAD_INPUT
+    out, err = capsys.readouterr()
+    assert out == ""  # before any work: each prints its results
+    err = " ".join(err.split())
+    assert f"--out {taken}: cannot make an output directory there (a file of that name" in err
 
 
 def test_sized_rotors_meet_every_limit(tmp_path):

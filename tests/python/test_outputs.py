@@ -158,6 +158,13 @@ def test_speed_check_is_the_one_place_for_limits_and_peaks():
     both = speed_check(flatfall.Limits(hinge_speed=10.0), (50, 70, 7), dev)
     assert both.any_limit and [a.limit for a in both.actuators] == [100.0, None, 5.0]
     assert [a.over_limit for a in both.actuators] == [False, False, True]
+    # A rotor's limit says what its motor reaches: no guess about plausible speeds for it.
+    fast = speed_check(
+        flatfall.Limits(), (1943.0, 1500.0, 7), dev.with_actuators(max_speed=[3141.6, None, None])
+    )
+    assert [a.plausible for a in fast.actuators] == [None, 1000.0, None], fast
+    assert [n for n in fast.notes("x") if "plausibly" in n and "rotor 2" in n]
+    assert not [n for n in fast.notes("x") if "plausibly" in n and "rotor 1" in n]
 
 
 def test_degrees_in_files_are_rounded_for_reading_only(laptop):

@@ -91,6 +91,25 @@ def test_the_largest_rotors_short_of_the_coverage_are_refused_with_the_coverage_
     assert e.value.counts == {"planned": 2, "speed_limit": 1}
 
 
+def test_cells_refused_for_the_geometry_of_their_ends_set_the_ceiling_the_refusal_names():
+    # From rest, the release at phi -20 deg lies across D = 0 from the level landing: no
+    # rotor, fall or motor plans it, so a coverage of 1 cannot be met by any size.
+    dev = flatfall.Device.paper_laptop().with_actuators(max_speed=[6000.0, 6000.0, None])
+    with pytest.raises(
+        SizingError, match=r"geometry of their ends \(singular\).*at most 50\.0 %"
+    ) as e:
+        size_rotors(
+            dev,
+            (0.0, 0.0, 0.0, math.radians(15)),
+            grid="theta=0,phi=-20:10:2,psi=25,theta3=30",
+            coverage=1.0,
+            drop_height=1.5,
+            max_radius=(0.012, 0.12),
+        )
+    assert e.value.counts == {"singular": 1, "planned": 1}
+    assert "a longer fall" in str(e.value) and "allow larger rotors" not in str(e.value)
+
+
 @pytest.mark.parametrize("value", [0.0, -0.1, 1.5, math.nan, "0.9", True])
 def test_a_coverage_outside_0_1_is_refused_naming_it(value):
     with pytest.raises(flatfall.ParameterError, match=r"coverage must be a fraction in \(0, 1\]"):
