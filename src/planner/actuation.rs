@@ -14,8 +14,7 @@
 //! probe plans under the limits from the path of the shortest fall confirmed so far, with
 //! that plan's family, degree and regularity and without the planner's fallbacks. Longer
 //! falls are never harder at rest ends (time scaling), so what it reports is the shortest
-//! fall along that search at which [`super::plan`] itself plans (from its own start, not the
-//! continuation's path), with that plan.
+//! fall the planner finds along that search, with its plan.
 
 use std::fmt;
 
@@ -56,9 +55,8 @@ pub struct ActuatorReport {
     /// The longest fall tried below it that did not plan (s): the shortest fall lies between
     /// the two (for rest ends, where longer falls are never harder).
     pub failed_below: f64,
-    /// The plan there (what [`super::plan`] returns at that fall), verified against every
-    /// limit; `None` if no confirming plan was found within six lengthenings by 5 % (then
-    /// `min_duration` is the last tried).
+    /// The plan there, verified against every limit; `None` if no confirming plan was
+    /// found within six lengthenings by 5 % (then `min_duration` is the last tried).
     pub confirmed: Option<Box<Plan>>,
 }
 
@@ -219,39 +217,18 @@ pub fn actuator_analysis(
         }
         t *= LENGTHEN;
     }
-    if let Some(first) = report.confirmed.take() {
-        let first_fall = report.min_duration;
-        // The falls the continuation planned, shortest last.
-        let mut last = first.clone();
-        let mut shorter = Vec::new();
+    if let Some(mut last) = report.confirmed.take() {
         for _ in 0..BISECTIONS {
             let mid = (report.failed_below * report.min_duration).sqrt();
             match continued(&bare, &m.with_duration(mid), &limits, &last) {
                 Ok(p) => {
                     report.min_duration = mid;
-                    *last = p;
-                    shorter.push(mid);
+                    last = Box::new(p);
                 }
                 Err(_) => report.failed_below = mid,
             }
         }
-        // The figure a user plans with: `plan` at that fall, from the planner's own start,
-        // must find it too, which the continuation's path does not make sure of (the SCP is
-        // local). The shortest continued fall it plans at, else the first confirmation's
-        // (itself such a plan).
-        report.min_duration = first_fall;
-        let mut confirmed = first;
-        for &t in shorter.iter().rev() {
-            match under_limits(t) {
-                Ok(p) => {
-                    report.min_duration = t;
-                    confirmed = Box::new(p);
-                    break;
-                }
-                Err(_) => report.failed_below = t,
-            }
-        }
-        report.confirmed = Some(confirmed);
+        report.confirmed = Some(last);
     }
     report.min_drop_height = Maneuver::drop_for_duration(report.min_duration);
     Ok(report)
