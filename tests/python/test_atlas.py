@@ -295,6 +295,22 @@ def test_bad_arguments():
             atlas_result(DEV, TABLE, grid={"phi": axis})
 
 
+def test_a_cell_that_misses_psi_with_its_constraints_met_names_no_constraint():
+    # A phone with a heavy flip cover, released level: the planner misses psi by degrees
+    # with every constraint met to its tolerance; the cell's condition is the failure to
+    # converge, not the lid range a 1.6e-8 violation at the last iterate once named.
+    phone = flatfall.Device(
+        flatfall.Box(0.18, (0.15, 0.07, 0.008), (0.075, 0.0, 0.0)),
+        flatfall.Cylinder(0.012, 0.06, 0.003, (0.075, 0.0, 0.0)),
+        flatfall.Cylinder(0.02, 0.004, 0.025, (0.075, 0.0, 0.0)),
+        flatfall.Cylinder(0.15, 0.07, 0.004, (0.0, -0.015, 0.0)),
+    ).with_actuators(max_speed=[3000.0, 1500.0, 50.0])
+    end = (0.0, 0.0, 0.0, math.radians(15))
+    cell = atlas_result(phone, end, grid="theta=0,phi=0,psi=25,theta3=30", drop_height=0.5)
+    assert STATUSES[int(cell.status.ravel()[0])] == "not_converged"
+    assert cell.condition.ravel()[0] == "not_converged"
+
+
 @pytest.mark.parametrize("threads", [-1, 0, 2**64, 5000, True, 1.5])
 def test_a_thread_count_outside_1_to_4096_is_refused_naming_it(threads):
     with pytest.raises(flatfall.ParameterError, match="threads must be"):
