@@ -216,7 +216,7 @@ impl SimSetup {
             min_remaining: a.replan_min_remaining,
             stop_fraction: a.replan_stop_fraction,
             theta3_margin: match a.replan_theta3_margin {
-                Some(m) => finite(py, "replan_theta3_margin", m)?,
+                Some(m) => theta3_margin(py, plan, finite(py, "replan_theta3_margin", m)?)?,
                 None => ReplanConfig::default().theta3_margin,
             },
             ..ReplanConfig::default()
@@ -315,6 +315,27 @@ impl SimSetup {
             }
         }
     }
+}
+
+/// `replan_theta3_margin` (rad): non-negative and at most a quarter of the plan's θ3 range,
+/// the most a replan keeps inside it (more would leave it no room).
+fn theta3_margin(py: Python<'_>, plan: &Plan, margin: f64) -> PyResult<f64> {
+    let (lo, hi) = plan.limits.theta3;
+    let most = 0.25 * (hi - lo);
+    if (0.0..=most).contains(&margin) {
+        return Ok(margin);
+    }
+    Err(parameter_error(
+        py,
+        format!(
+            "replan_theta3_margin = {margin:?} rad ({:.3} deg) must be in [0, {most:.6}] rad: a \
+             replan keeps theta3 at most a quarter of the plan's theta3 range ({:.3} to {:.3} \
+             deg) inside it, so that it has room to move",
+            margin.to_degrees(),
+            lo.to_degrees(),
+            hi.to_degrees()
+        ),
+    ))
 }
 
 /// How near |θ| = 90° (rad) an initial error may put the release: cos θ is then 1e-6, a

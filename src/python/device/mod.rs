@@ -14,7 +14,7 @@ use super::arrays::{
     column_to_py, common_batch, finite_real, matrix3_to_py, optional_real, read_matrix3, read_rows,
     read_vector, rows_to_py, vector3_to_py, Real,
 };
-use super::errors::core_error;
+use super::errors::{core_error, parameter_error};
 use super::results::item;
 use crate::actuators::ActuatorLimits;
 use crate::device::Device;
@@ -45,23 +45,17 @@ impl PyDevice {
         rotor1: &Bound<'_, PyAny>,
         rotor2: &Bound<'_, PyAny>,
         hinge: &Bound<'_, PyAny>,
-        max_speed: Option<[Option<Real>; 3]>,
-        max_torque: Option<[Option<Real>; 3]>,
-        max_accel: Option<[Option<Real>; 3]>,
+        max_speed: Option<&Bound<'_, PyAny>>,
+        max_torque: Option<&Bound<'_, PyAny>>,
+        max_accel: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let py = base.py();
-        let inner = Device::new(
-            extract_body(base, "base")?,
-            extract_body(rotor1, "rotor1")?,
-            extract_body(rotor2, "rotor2")?,
-            extract_body(hinge, "hinge")?,
-        )?
-        .with_actuators(ActuatorLimits {
+        let given = ActuatorLimits {
             max_speed: limits(py, "max_speed", max_speed)?,
             max_torque: limits(py, "max_torque", max_torque)?,
             max_accel: limits(py, "max_accel", max_accel)?,
-        })?;
-        Ok(PyDevice { inner })
+        };
+        Self::build(base, rotor1, rotor2, hinge, given)
     }
 
     /// The same device with these actuator limits, per (rotor 1, rotor 2, hinge), None for
@@ -72,9 +66,9 @@ impl PyDevice {
     fn with_actuators(
         &self,
         py: Python<'_>,
-        max_speed: Option<[Option<Real>; 3]>,
-        max_torque: Option<[Option<Real>; 3]>,
-        max_accel: Option<[Option<Real>; 3]>,
+        max_speed: Option<&Bound<'_, PyAny>>,
+        max_torque: Option<&Bound<'_, PyAny>>,
+        max_accel: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let inner = self.inner.with_actuators(ActuatorLimits {
             max_speed: limits(py, "max_speed", max_speed)?,
@@ -528,15 +522,50 @@ impl PyDevice {
     }
 }
 
-/// One actuator-limit argument (per rotor 1, rotor 2, hinge; None for no limit) as numbers,
-/// a bool in it a `ParameterError` naming the entry.
+impl PyDevice {
+    /// The device of these bodies (checked and named as the arguments) with these limits.
+    fn build(
+        base: &Bound<'_, PyAny>,
+        rotor1: &Bound<'_, PyAny>,
+        rotor2: &Bound<'_, PyAny>,
+        hinge: &Bound<'_, PyAny>,
+        limits: ActuatorLimits,
+    ) -> PyResult<Self> {
+        let inner = Device::new(
+            extract_body(base, "base")?,
+            extract_body(rotor1, "rotor1")?,
+            extract_body(rotor2, "rotor2")?,
+            extract_body(hinge, "hinge")?,
+        )?
+        .with_actuators(limits)?;
+        Ok(PyDevice { inner })
+    }
+}
+
+/// One actuator-limit argument (per rotor 1, rotor 2, hinge; None for no limit) as numbers:
+/// anything but three such entries, or a bool among them, a `ParameterError` naming it.
 fn limits(
     py: Python<'_>,
     name: &str,
-    given: Option<[Option<Real>; 3]>,
+    given: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<[Option<f64>; 3]> {
+    let Some(obj) = given else {
+        return Ok([None; 3]);
+    };
+    let entries: [Option<Real>; 3] = obj.extract().map_err(|_| {
+        let shown = obj
+            .repr()
+            .map_or_else(|_| "?".to_owned(), |r| r.to_string());
+        parameter_error(
+            py,
+            format!(
+                "{name} must be three limits, for rotor 1, rotor 2 and the hinge (None where \
+                 there is none), got {shown}"
+            ),
+        )
+    })?;
     let mut out = [None; 3];
-    for (k, v) in given.into_iter().flatten().enumerate() {
+    for (k, v) in entries.into_iter().enumerate() {
         out[k] = optional_real(py, &format!("{name}[{k}]"), v)?;
     }
     Ok(out)
@@ -557,15 +586,12 @@ fn restore_device(
     max_accel: [Option<f64>; 3],
     b: Option<[[f64; 3]; 3]>,
 ) -> PyResult<PyDevice> {
-    let dev = PyDevice::new(
-        base,
-        rotor1,
-        rotor2,
-        hinge,
-        Some(max_speed.map(|v| v.map(Real::Number))),
-        Some(max_torque.map(|v| v.map(Real::Number))),
-        Some(max_accel.map(|v| v.map(Real::Number))),
-    )?;
+    let given = ActuatorLimits {
+        max_speed,
+        max_torque,
+        max_accel,
+    };
+    let dev = PyDevice::build(base, rotor1, rotor2, hinge, given)?;
     match b {
         None => Ok(dev),
         Some(b) => Ok(PyDevice {
