@@ -538,6 +538,16 @@ def test_huge_rates_keep_the_flat_margin():
     assert abs(huge["f13_dot"]) > 0.5
 
 
+def test_an_iterate_gone_astray_is_reported_in_exponent_form():
+    # Accelerations of 1e300 at the start send the iterates to |theta| ~ 1e299 deg: the
+    # message gives the figure as 3.0e299, not in 300 digits.
+    r = math.radians
+    m = Maneuver(start=(r(25), r(-20), r(15), r(30)), end=(0, 0, 0, r(15)), drop_height=1.5,
+                 start_accels=(1e300, 0.0))  # fmt: skip
+    err = expect(FlatfallError, r"\|theta\| = \d\.\d{3}e\d+ deg at t = ", flatfall.plan, DEV, m)
+    assert not re.search(r"\d{20}", text(err)), text(err)
+
+
 def test_singular_errors_carry_the_set():
     err = expect(SingularityError, "euler", DEV.f, math.pi / 2, 0.0)
     assert err.set == "euler" and not isinstance(err, ValueError)

@@ -7,6 +7,7 @@
 
 use super::linearize::{parabola_vertex, Lin};
 use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
+use crate::error::Figure;
 use crate::planner::point::{point, Order};
 use crate::planner::{PlanError, Regularity, Violated};
 use crate::trajectory::{Family, Motion, Trajectory};
@@ -162,16 +163,16 @@ pub(super) fn worst_violation(
         };
         offer((lo + back_lo - a.theta3) / range, Violated::Theta3, &|| {
             format!(
-                "theta3 = {:.3} deg at t = {t:.3} s, {} the lower limit {:.3} deg (Limits.theta3)",
-                deg(a.theta3),
+                "theta3 = {} deg at t = {t:.3} s, {} the lower limit {:.3} deg (Limits.theta3)",
+                Figure(deg(a.theta3), 3),
                 side(a.theta3 < lo, "below", "above"),
                 deg(lo)
             )
         });
         offer((a.theta3 - hi + back_hi) / range, Violated::Theta3, &|| {
             format!(
-                "theta3 = {:.3} deg at t = {t:.3} s, {} the upper limit {:.3} deg (Limits.theta3)",
-                deg(a.theta3),
+                "theta3 = {} deg at t = {t:.3} s, {} the upper limit {:.3} deg (Limits.theta3)",
+                Figure(deg(a.theta3), 3),
                 side(a.theta3 > hi, "above", "below"),
                 deg(hi)
             )
@@ -181,9 +182,9 @@ pub(super) fn worst_violation(
             Violated::Euler,
             &|| {
                 format!(
-                    "|theta| = {:.3} deg at t = {t:.3} s, {} the Euler bound {:.3} deg (90 deg less \
+                    "|theta| = {} deg at t = {t:.3} s, {} the Euler bound {:.3} deg (90 deg less \
                      Limits.euler_margin)",
-                    deg(a.theta.abs()),
+                    Figure(deg(a.theta.abs()), 3),
                     side(a.theta.abs() > theta_bound, "beyond", "inside"),
                     deg(theta_bound)
                 )
@@ -270,8 +271,8 @@ pub(super) fn worst_violation(
                     Violated::Speed(i),
                     &|| {
                         format!(
-                        "the speed of {name} is {:.3} rad/s at t = {t:.3} s, {} its limit {l} rad/s",
-                        a.speeds[i],
+                        "the speed of {name} is {} rad/s at t = {t:.3} s, {} its limit {l} rad/s",
+                        Figure(a.speeds[i], 3),
                         side(a.speeds[i] > l, "above", "below")
                     )
                     },
