@@ -537,8 +537,11 @@ def _animation(out: Path, plan: _core.Plan, frames: int) -> list[str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    if not 1 <= args.frames <= MAX_FRAMES:
-        raise ParameterError(f"--frames must be in 1..{MAX_FRAMES}, got {args.frames}")
+    if args.frames is not None and not args.animate:
+        raise ParameterError("--frames sets the frames of --animate's GIF; give --animate too")
+    frames = DEFAULT_FRAMES if args.frames is None else args.frames
+    if not 1 <= frames <= MAX_FRAMES:
+        raise ParameterError(f"--frames must be in 1..{MAX_FRAMES}, got {frames}")
     sc = load(args.scenario)
     out = _out_dir(Path(args.out))
     pre = _checked(sc, out)
@@ -575,7 +578,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         figures = _with_progress("figures", lambda: fig.write_all(out, sc, plan, s, runs))
     if args.animate:
-        figures += _animation(out, plan, args.frames)
+        figures += _animation(out, plan, frames)
     table = [("quantity", "value")]
     table.append(
         (
@@ -1158,7 +1161,7 @@ def build_parser() -> argparse.ArgumentParser:
     parsers["run"].add_argument(
         "--frames",
         type=int,
-        default=DEFAULT_FRAMES,
+        default=None,
         metavar="N",
         help=f"with --animate: frames of animation.gif, 1..{MAX_FRAMES} (default "
         f"{DEFAULT_FRAMES}, shown at {DEFAULT_FPS:g} per second)",

@@ -160,8 +160,10 @@ impl Limits {
             return Err(invalid(
                 "limits",
                 format!(
-                    "flat_margin must be in [{FLAT_MARGIN_MIN:?}, 1), got {:?}: it keeps f13_dot away from 0, \
-                     where the flat inverse (eq. 15) is singular, so it cannot be 0",
+                    "flat_margin must be in [{FLAT_MARGIN_MIN:?}, 1), got {:?}: it is the fraction of the \
+                     ends' value of f13_dot (or of D) that a path keeps, away from 0 where the flat \
+                     inverse (eq. 15) is singular; a fraction of 1 or more leaves no path between \
+                     the ends, and 0 allows the singular set",
                     self.flat_margin
                 ),
             ));

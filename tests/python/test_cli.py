@@ -224,13 +224,21 @@ def test_malformed_file_exits_1_with_one_paragraph(tmp_path):
 
 @pytest.mark.parametrize("frames", ["0", "601"])
 def test_run_refuses_a_bad_frame_count_before_planning(tmp_path, capsys, frames):
-    from flatfall import cli
-
     out = tmp_path / "out"
     argv = ["run", str(SCEN / "paper_reversed.toml"), "--out", str(out), "--animate"]
     assert cli.main([*argv, "--frames", frames]) == cli.EXIT_BAD_INPUT
     assert f"--frames must be in 1..600, got {frames}" in capsys.readouterr().err
     assert not out.exists()  # nothing planned, simulated or written
+
+
+def test_run_refuses_frames_without_animate(tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = ["run", str(SCEN / "paper_reversed.toml"), "--out", str(out), "--frames", "5"]
+    assert cli.main(argv) == cli.EXIT_BAD_INPUT
+    assert "--frames sets the frames of --animate's GIF; give --animate too" in (
+        capsys.readouterr().err
+    )
+    assert not out.exists()
 
 
 ONE_MOTOR = f"""name = "one_motor"
@@ -244,8 +252,6 @@ end_deg = [0.0, 0.0, 0.0, 15.0]
 
 
 def test_min_duration_meets_the_device_motor_limits_as_plan_does(tmp_path, capsys):
-    from flatfall import cli
-
     path = tmp_path / "one_motor.toml"
     path.write_text(ONE_MOTOR)
     assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_OK
@@ -271,8 +277,6 @@ def test_min_duration_meets_the_device_motor_limits_as_plan_does(tmp_path, capsy
 
 
 def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys):
-    from flatfall import cli
-
     path = tmp_path / "free.toml"
     path.write_text(ONE_MOTOR.replace("max_speed_rpm = 20000", "max_torque_n_m = 0.5"))
     assert cli.main(["-q", "min-duration", str(path)]) == cli.EXIT_BAD_INPUT
@@ -283,8 +287,6 @@ def test_min_duration_without_any_speed_limit_names_both_places(tmp_path, capsys
 def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_path, capsys):
     # Rotor 1 needs thousands of rad/s on Table I and has no limit: the shortest fall is the
     # one rotor 2's 60 rad/s motor sets, as plan says.
-    from flatfall import cli
-
     text = (SCEN / "paper_reversed_60rads.toml").read_text()
     text = text.replace("rotor_speed_rad_s = 60.0\n", "").replace(
         "[maneuver]", "[device.actuators.rotor2]\nmax_speed_rad_s = 60\n[maneuver]"
@@ -313,8 +315,6 @@ def test_min_duration_with_a_motor_on_rotor_2_alone_lets_rotor_1_run_free(tmp_pa
 def test_min_duration_says_when_a_one_actuator_figure_was_not_found(tmp_path, capsys):
     # In the paper's flat-output family rotor 2's one-actuator run does not converge under
     # 60 rad/s: the analysis goes on without that figure and the table says so.
-    from flatfall import cli
-
     text = (SCEN / "paper_reversed_60rads.toml").read_text()
     path = tmp_path / "flat_outputs.toml"
     path.write_text(text.replace('family = "angles"', 'family = "flat_outputs"'))
@@ -335,8 +335,6 @@ def _d_sign_demo(tmp_path):
 
 
 def test_check_says_why_the_pd_cannot_fly_a_chosen_d_sign_plan(tmp_path, capsys):
-    from flatfall import cli
-
     assert cli.main(["-q", "check", str(_d_sign_demo(tmp_path))]) == cli.EXIT_OK
     out = capsys.readouterr().out
     why = out.split("the paper's PD cannot fly it: ")[1]
@@ -346,8 +344,6 @@ def test_check_says_why_the_pd_cannot_fly_a_chosen_d_sign_plan(tmp_path, capsys)
 
 
 def test_run_report_checks_with_the_scenarios_regularity(tmp_path, capsys):
-    from flatfall import cli
-
     out = tmp_path / "out"
     assert cli.main(["-q", "run", str(_d_sign_demo(tmp_path)), "--out", str(out)]) == cli.EXIT_OK
     report = json.loads((out / "report.json").read_text())
@@ -360,8 +356,6 @@ def test_run_report_checks_with_the_scenarios_regularity(tmp_path, capsys):
 def test_montecarlo_leaves_out_the_pd_on_a_rest_plan_and_runs_the_others(
     tmp_path, capsys, controller
 ):
-    from flatfall import cli
-
     out = tmp_path / "mc"
     args = ["montecarlo", str(SCEN / "drop_from_rest.toml"), "-n", "2", "--out", str(out)]
     assert cli.main([*args, "--controller", controller]) == cli.EXIT_OK
@@ -376,8 +370,6 @@ def test_montecarlo_leaves_out_the_pd_on_a_rest_plan_and_runs_the_others(
 
 
 def test_montecarlo_of_the_pd_alone_on_a_rest_plan_exits_2_saying_why(tmp_path, capsys):
-    from flatfall import cli
-
     args = ["-q", "montecarlo", str(SCEN / "drop_from_rest.toml"), "-n", "2", "--controller"]
     assert cli.main([*args, "pd", "--out", str(tmp_path)]) == cli.EXIT_INFEASIBLE
     assert "infeasible (lambda3): the paper's PD cannot fly this plan" in capsys.readouterr().err
@@ -385,8 +377,6 @@ def test_montecarlo_of_the_pd_alone_on_a_rest_plan_exits_2_saying_why(tmp_path, 
 
 
 def test_montecarlo_runs_every_controller_that_can_fly_the_plan(tmp_path, capsys):
-    from flatfall import cli
-
     out = tmp_path / "mc"
     args = ["-q", "montecarlo", str(SCEN / "paper_reversed.toml"), "-n", "2", "--out", str(out)]
     assert cli.main(args) == cli.EXIT_OK
