@@ -267,12 +267,13 @@ pub(super) fn plan_tries(
     // family is tried (on the reversed Table I under 60 rad/s those tries took 10 s and
     // could not succeed): report the min-max plan's peak and the duration at which the
     // limits hold (confirmed by a plan there with `analyse`; the analysis's own confirming
-    // plans, and tries whose error is not reported, leave it unconfirmed). Any other outcome
-    // of the analysis is kept for the end.
+    // plans, tries whose error is not reported and replans in flight, which no one plans
+    // again, leave it unconfirmed). Any other outcome of the analysis is kept for the end.
     let limited = limits.speed.iter().any(Option::is_some);
     let mut analysis = None;
     if limited && !accel_limited && matches!(first, Err(PlanError::NotConverged { .. })) {
-        match speed::analyse(dev, m, limits, opts, analyse) {
+        let confirm = analyse && !matches!(warm, Warm::Tail(..));
+        match speed::analyse(dev, m, limits, opts, confirm) {
             Ok(report) if report.min_peak_ratio > 1.0 => {
                 return Err(PlanError::SpeedLimit(Box::new(report)));
             }
