@@ -432,7 +432,7 @@ def _check_path(path: str | Path, suffix: str) -> Path:
             f"cannot write {p}: the directory {p.parent} does not exist (create it first)"
         )
     if p.suffix.lower() != suffix:
-        raise ParameterError(f"{p} must end in {suffix}")
+        raise ParameterError(f"the path {str(path)!r} must be a file name ending in {suffix}")
     return p
 
 

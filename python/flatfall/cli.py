@@ -49,7 +49,7 @@ import numpy as np
 from flatfall import _core
 from flatfall._core import FlatfallWarning, ParameterError, PlannerSettings, TooLargeError
 from flatfall.animate import DEFAULT_FPS, DEFAULT_FRAMES, MAX_FRAMES, animate, animate_strip
-from flatfall.atlas import atlas_result, heat_maps
+from flatfall.atlas import atlas_result, grid_axes, heat_maps
 from flatfall.montecarlo import (
     DEFAULT_DISPERSIONS,
     MAX_RUNS,
@@ -904,6 +904,7 @@ def _dask_client(address: str) -> Any:
 
 def cmd_atlas(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
+    grid_axes(args.grid, sc.maneuver.start)  # a bad grid is refused before any of the rest
     client = None if args.scheduler is None else _dask_client(args.scheduler)
     out = Path(args.out)
     bar = ProgressBar("atlas")

@@ -47,6 +47,7 @@ import numpy as np
 from flatfall._core import Cylinder, Device, InfeasibleError, Limits, Maneuver, ParameterError
 from flatfall.atlas import AXES, PLANNER_OPTIONS, STATUSES, _template, grid_axes, run_chunk
 from flatfall.montecarlo import threads_arg
+from flatfall.outputs import deg
 
 ROTORS = ("rotor1", "rotor2")
 
@@ -100,7 +101,7 @@ class SizingCell:
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            **{f"{k}_deg": math.degrees(getattr(self, k)) for k in AXES},
+            **{f"{k}_deg": deg(getattr(self, k)) for k in AXES},
             "status": self.status,
             "condition": self.condition,
         }

@@ -203,7 +203,7 @@ def test_gif_has_the_frames_asked(paper, tmp_path):
         ({"fps": -1.0}, r"fps must be a number in \(0, 50\] frames per second, got -1.0"),
         ({"fps": math.nan}, "fps must be a number"),
         ({"path": "missing/a.gif"}, "the directory .*missing does not exist"),
-        ({"path": "a.png"}, "must end in .gif"),
+        ({"path": "a.png"}, r"the path '.*a\.png' must be a file name ending in \.gif"),
         ({"result": SimpleNamespace(t=[0.0, 0.1])}, "it has no posture, rotor_speeds"),
         (
             {

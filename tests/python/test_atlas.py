@@ -368,6 +368,14 @@ def test_from_rest_with_a_drop_height(tmp_path):
     assert "1 singular (input_transform 1)" in text
 
 
+def test_the_cli_refuses_a_bad_grid_before_making_its_out_directory(tmp_path, capsys):
+    out = tmp_path / "atlas"
+    argv = ["-q", "atlas", str(SCENARIO), "--out", str(out), "--grid", "theta=10:0:3"]
+    assert cli.main(argv) == cli.EXIT_BAD_INPUT
+    assert "theta needs LO <= HI, got 10 > 0 deg" in capsys.readouterr().err
+    assert not out.exists()
+
+
 def test_the_cli_writes_the_files(tmp_path, capsys):
     out = tmp_path / "atlas"
     code = cli.main(

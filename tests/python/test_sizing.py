@@ -64,7 +64,7 @@ def test_plain_data_and_table(sized):
     assert d["rotors"][0]["radius_m"] == sized.rotors[0].radius
     assert d["coverage"] == 1.0 and d["target_coverage"] == 1.0 and d["cells"] == 3
     cell = d["rotors"][1]["binding"][0]
-    assert cell["theta_deg"] == pytest.approx(30.0) and cell["status"] == "speed_limit"
+    assert cell["theta_deg"] == 30.0 and cell["status"] == "speed_limit"  # no rounding noise
     text = sized.table()
     assert "rotor1" in text and "coverage 100.0 % (3 of 3 cells" in text
     with pytest.raises(AttributeError):
