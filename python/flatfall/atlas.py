@@ -583,6 +583,8 @@ def _template(
     end4 = tuple(end)
     if len(end4) != 4:
         raise ParameterError(f"end must be (psi, theta, phi, theta3) (rad), got {end!r}")
+    # The end checked as an end (its errors name end[i]); the cells replace the start.
+    Maneuver(start=(0.0, 0.0, 0.0, 0.0), end=end4, **fall)
     return Maneuver(
         start=end4,
         end=end4,

@@ -280,6 +280,10 @@ def test_bad_grid_specs_are_typed_errors_naming_the_key(spec, key, match):
 def test_bad_arguments():
     with pytest.raises(flatfall.ParameterError, match="give duration"):
         atlas_result(DEV, (0, 0, 0, 0.2))
+    with pytest.raises(
+        flatfall.ParameterError, match=r"^end\[3\] = 15\.0 rad .* looks like degrees"
+    ):
+        atlas_result(DEV, (0, 0, 0, 15), grid="theta=0", drop_height=1.0)
     with pytest.raises(flatfall.ParameterError, match="grid's theta value"):
         atlas_result(DEV, TABLE, grid={"theta": [30.0]})
     with pytest.raises(flatfall.ParameterError, match="warm_start"):
