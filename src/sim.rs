@@ -233,8 +233,8 @@ pub(crate) fn summarise<R: Reference>(
         .iter()
         .zip(rec.t.windows(2))
         .filter(|(c, _)| c.flags.saturated)
-        .map(|(_, t)| t[1] - t[0])
-        .sum();
+        // From +0 (an empty f64 sum is −0, which prints as "-0.0").
+        .fold(0.0, |sum, (_, t)| sum + (t[1] - t[0]));
     let lambda3_events = rec
         .command_detail
         .iter()

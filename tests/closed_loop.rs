@@ -97,6 +97,8 @@ fn pd_tracks_a_feasible_reference_from_zero_error() {
     assert!(sim.record.command_detail.iter().all(|c| !c.flags.any()));
     assert_eq!(sim.summary.lambda3_events, 0);
     assert_eq!(sim.summary.time_saturated, 0.0);
+    // +0, not the −0 of an empty sum (which a report printed as "-0.0").
+    assert!(sim.summary.time_saturated.is_sign_positive());
     // Flat errors stay tiny throughout.
     let worst = sim
         .record
