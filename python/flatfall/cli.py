@@ -34,6 +34,7 @@ import importlib.metadata
 import json
 import math
 import os
+import socket
 import sys
 import textwrap
 import threading
@@ -839,10 +840,12 @@ def _check_scheduler_address(text: str, schemes: Collection[str]) -> None:
     scheme, sep, location = text.partition("://")
     if not sep:
         scheme, location = "tcp", text
-    if scheme == "inproc" and scheme in schemes:
-        return
     host, colon, port = location.rpartition(":")
-    if scheme not in schemes:
+    if scheme == "inproc" and scheme in schemes:
+        if location:
+            return
+        why = "it names no scheduler of this process (inproc://ADDRESS, its Scheduler.address)"
+    elif scheme not in schemes:
         why = f"the protocol {scheme!r} is not one of dask's ({', '.join(sorted(schemes))})"
     elif not colon or not port:
         why = "it has no port"
@@ -872,6 +875,20 @@ def _dask_client(address: str) -> Any:
             f"--scheduler needs dask.distributed (pip install 'dask[distributed]'): {e}"
         ) from e
     _check_scheduler_address(address, backends)
+    fix = "start one ('dask scheduler' prints its address) or check the host and port"
+    scheme, sep, location = address.partition("://")
+    if not sep or scheme == "tcp":
+        # A port nothing listens on refuses at once, where dask would retry until its timeout.
+        host, _, port = (location if sep else address).rpartition(":")
+        try:
+            socket.create_connection((host.strip("[]"), int(port)), SCHEDULER_TIMEOUT_S).close()
+        except ConnectionRefusedError as e:
+            raise ConnectionError(
+                f"--scheduler {address}: no dask scheduler answered (connection refused: "
+                f"nothing listens on that port); {fix}"
+            ) from e
+        except OSError:
+            pass  # unreachable or slow: dask's own attempt says so, within the timeout
     made: dict[str, Any] = {}
 
     def connect() -> None:
@@ -883,7 +900,6 @@ def _dask_client(address: str) -> Any:
     th = threading.Thread(target=connect, daemon=True)
     th.start()
     th.join(SCHEDULER_TIMEOUT_S)
-    fix = "start one ('dask scheduler' prints its address) or check the host and port"
     if th.is_alive():
         raise ConnectionError(
             f"--scheduler {address}: no dask scheduler answered within "

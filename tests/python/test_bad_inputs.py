@@ -953,6 +953,7 @@ ATLAS_ARGS = ["-q", "atlas", str(SCEN / "paper_reversed.toml"), "--grid", "theta
         ("tcp://localhost:http", "the port 'http' is not a number in 1..65535"),
         ("localhost:99999", "the port '99999' is not a number in 1..65535"),
         ("udp://localhost:8786", "the protocol 'udp' is not one of dask's (inproc, tcp, tls"),
+        ("inproc://", "it names no scheduler of this process (inproc://ADDRESS"),
     ],
 )
 def test_cli_atlas_refuses_a_malformed_scheduler_address(tmp_path, capsys, address, why):
@@ -1005,3 +1006,5 @@ def test_cli_atlas_says_when_no_scheduler_answers_within_the_timeout(
     assert err.startswith(f"error: --scheduler {address}: ")
     expect = "is not a dask scheduler" if server == "http" else "no dask scheduler answered"
     assert expect in err and "'dask scheduler' prints its address" in err
+    # Nothing listening refuses the connection: said so at once, not after the timeout.
+    assert ("connection refused: nothing listens on that port" in err) == (server == "none")
