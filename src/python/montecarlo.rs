@@ -92,6 +92,7 @@ pub(crate) fn runs<'py>(
     if kind == ControllerKind::Pd {
         plan.inner.check_flat_pd().map_err(|e| plan_error(py, e))?;
     }
+    super::sim::warn_if_not_planned_for(py, &device.inner, plan)?;
     if indices.is_empty() {
         return Err(parameter_error(py, "indices must hold at least one run"));
     }

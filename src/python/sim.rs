@@ -338,6 +338,31 @@ fn theta3_margin(py: Python<'_>, plan: &Plan, margin: f64) -> PyResult<f64> {
     ))
 }
 
+/// A `FlatfallWarning` when `model`, the device that flies `plan` as the controller's model,
+/// is not the device it was planned for (K = A⁻¹B, all the kinematics take of a device,
+/// differs from the plan's by more than rounding): the plan's reference then disagrees with
+/// the model that flies it, a model error no replan sees.
+pub(super) fn warn_if_not_planned_for(
+    py: Python<'_>,
+    model: &Device,
+    plan: &PyPlan,
+) -> PyResult<()> {
+    let (k, planned) = (model.kinematics_matrix(), plan.device.kinematics_matrix());
+    let off = (k - planned).norm() / planned.norm();
+    if off <= 1e-9 {
+        return Ok(());
+    }
+    let message = format!(
+        "device is not the device the plan was planned for: its K = A^-1 B differs from the \
+         plan's by {:.3} %, so the controller flies the plan's reference with another model. \
+         To fly the plan on another plant, pass the plan's device (plan.device) and the other \
+         one as plant= (simulate) or draw it with dispersions (monte_carlo)",
+        100.0 * off
+    );
+    let warning = py.get_type::<FlatfallWarning>();
+    PyErr::warn(py, &warning, &std::ffi::CString::new(message)?, 1)
+}
+
 /// How near |θ| = 90° (rad) an initial error may put the release: cos θ is then 1e-6, a
 /// thousand times the plant's own test of the singular set.
 const EULER_CLEARANCE: f64 = 1e-6;
@@ -536,6 +561,7 @@ pub(crate) fn simulate<'py>(
         release_error,
     };
     let setup = SimSetup::parse(py, device.inner, &plan.inner, &args)?;
+    warn_if_not_planned_for(py, &device.inner, plan)?;
     let (model, plan_copy) = (device.inner, plan.inner.clone());
     let work = move || {
         setup

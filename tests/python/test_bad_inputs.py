@@ -309,7 +309,8 @@ LIMITS = [
     ("euler margin pi/2", P, r"euler_margin must be in \[0, pi/2\), got 1\.5707963267948966", lambda: Limits(euler_margin=math.pi / 2)),
     ("euler margin nan", P, r"euler_margin .*got NaN", lambda: Limits(euler_margin=NAN)),
     ("flat margin one", P, r"flat_margin must be in \[0\.001, 1\), got 1\.0", lambda: Limits(flat_margin=1.0)),
-    ("flat margin zero", P, r"flat_margin .*got 0\.0: .*cannot be 0", lambda: Limits(flat_margin=0.0)),
+    ("flat margin zero", P, r"flat_margin .*got 0\.0: .*and 0 allows the singular set", lambda: Limits(flat_margin=0.0)),
+    ("flat margin one", P, r"flat_margin must be in \[0\.001, 1\), got 1\.0: .*a fraction of 1 or more leaves no path", lambda: Limits(flat_margin=1.0)),
     ("flat margin negative", P, r"flat_margin .*got -0\.5", lambda: Limits(flat_margin=-0.5)),
 ]  # fmt: skip
 
@@ -624,6 +625,21 @@ def test_absurd_sensor_noise_fails_at_the_first_sample():
     # The first measurement is off by ~1e300 rad: the command it gives overflows the momentum.
     expect(ParameterError, r"momentum is not finite for inputs as large as \d\.\d{3}e30\d",
            sim, sensor_noise=1e300)  # fmt: skip
+
+
+def test_flying_a_plan_with_another_device_as_the_model_warns():
+    other = device(base=Box(0.9, (0.32, 0.22, 0.012), (0.16, 0, 0)))
+    plan = short_plan()
+    pattern = r"device is not the device the plan was planned for: its K = A\^-1 B differs from the plan's by \d+\.\d{3} %"
+    with pytest.warns(FlatfallWarning, match=pattern):
+        flatfall.simulate(other, plan)
+    with pytest.warns(FlatfallWarning, match=pattern):
+        flatfall.monte_carlo(other, plan, 2)
+    # The plan's device with other actuator limits is the same model: no warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        flatfall.simulate(DEV.with_actuators(max_speed=(1e4, None, None)), plan)
+        flatfall.simulate(DEV, plan, plant=other)
 
 
 @pytest.mark.parametrize("controller", ["pd", "replan"])
