@@ -246,7 +246,7 @@ fn the_smallest_flat_margin_plans_and_zero_is_refused() {
             what: "limits",
             message,
         }) => {
-            assert!(message.contains("cannot be 0"), "{message}")
+            assert!(message.contains("0 allows the singular set"), "{message}")
         }
         other => panic!("expected the limits to be refused, got {other:?}"),
     }
