@@ -35,8 +35,10 @@ impl SingularSet {
 /// A figure in a message: fixed-point with `.1` decimals below 1e6 in magnitude, in
 /// exponent form beyond (an iterate gone astray reaches 1e300, which fixed-point writes out
 /// in 300 digits).
+#[cfg(feature = "std")]
 pub(crate) struct Figure(pub(crate) f64, pub(crate) usize);
 
+#[cfg(feature = "std")]
 impl core::fmt::Display for Figure {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         if self.0.abs() < 1e6 {

@@ -17,6 +17,7 @@ use crate::error::{Error, Result};
 use crate::kinematics::euler_rate_inverse;
 use crate::math::round;
 use crate::noise::Gaussian;
+use crate::units::{check_radian, check_radians, ERROR_BOUND};
 use crate::validate::{check_finite, non_negative};
 
 /// Where the controller's attitude comes from.
@@ -107,6 +108,9 @@ impl SensorModel {
         }
         check_finite("gyro_bias", self.gyro_bias.iter())?;
         check_finite("release_error", self.release_error.iter())?;
+        // Angles of errors and resolutions: beyond half a turn they are degrees.
+        check_radians("release_error", &self.release_error, ERROR_BOUND)?;
+        check_radian("hinge_resolution", self.hinge_resolution, ERROR_BOUND)?;
         Ok(())
     }
 }

@@ -632,6 +632,9 @@ def atlas_result(
             f"an atlas has at most {MAX_CELLS}"
         )
     options: dict[str, Any] = {**planner, "warm_start": warm_start, "threads": threads_arg(threads)}
+    size = DEFAULT_CHUNK if chunk_size is None else chunk_size
+    if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
+        raise ParameterError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
     if warm_start == "cold":
         order = np.arange(n, dtype=np.int64)
         unit = 1
@@ -657,9 +660,6 @@ def atlas_result(
                 "executor must be a concurrent.futures.Executor or a dask.distributed.Client, "
                 f"got {type(executor).__name__}"
             )
-        size = DEFAULT_CHUNK if chunk_size is None else chunk_size
-        if isinstance(size, bool) or not isinstance(size, numbers.Integral) or size < 1:
-            raise ParameterError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
         step = int(size) * unit
         futures = [
             executor.submit(run_chunk, device, template, axes, order[k : k + step], limits, options)

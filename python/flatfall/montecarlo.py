@@ -605,6 +605,13 @@ def monte_carlo(
     tolerance = _real(tolerance, "tolerance")
     if tolerance <= 0:
         raise ParameterError(f"tolerance must be positive, got {tolerance}")
+    if tolerance > math.pi:
+        # An error beyond half a turn is a smaller one the other way: this is degrees.
+        raise ParameterError(
+            f"tolerance = {tolerance!r} rad is more than half a turn and looks like degrees: "
+            f"for {tolerance!r} deg pass math.radians({tolerance!r}) = "
+            f"{math.radians(tolerance):.6f} rad"
+        )
     theta3_slack = _real(theta3_slack, "theta3_slack")
     if theta3_slack < 0:
         raise ParameterError(f"theta3_slack must be >= 0, got {theta3_slack}")
@@ -624,12 +631,12 @@ def monte_carlo(
         "threads": threads_arg(threads),
         **disp,
     }
+    size = DEFAULT_BATCH_SIZE if batch_size is None else _int(batch_size, "batch_size", 1)
     indices = np.arange(n, dtype=np.int64)
     if executor is None:
         runs = _core._monte_carlo_runs(device, plan, indices, progress=progress, **options)
         runs = {k: runs[k] for k in _run_keys(controller)}
     else:
-        size = DEFAULT_BATCH_SIZE if batch_size is None else _int(batch_size, "batch_size", 1)
         if not callable(getattr(executor, "submit", None)):
             raise TypeError(
                 f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}"

@@ -294,6 +294,8 @@ def test_bad_arguments():
         atlas_result(DEV, TABLE, grid="theta=0:1:10000,phi=0:1:10000,psi=0:1:100")
     with pytest.raises(TypeError, match="executor must be"):
         atlas_result(DEV, TABLE, grid="theta=20", executor=object())
+    with pytest.raises(flatfall.ParameterError, match="chunk_size must be an integer >= 1"):
+        atlas_result(DEV, TABLE, grid="theta=20", chunk_size=0)
     for axis in ([0.1, -0.1], [0.2, 0.2]):
         with pytest.raises(flatfall.ParameterError, match=r"increasing without repeats.*sort it"):
             atlas_result(DEV, TABLE, grid={"phi": axis})

@@ -401,6 +401,8 @@ SIMULATE = [
     ("replan over the whole fall", P, r"the maneuver's duration must be the time left, 0\.5\d* s .* got 0\.8 s", lambda: flatfall.replan(DEV, M, short_plan(), 0.3)),
     ("replan_theta3_margin over the range", P, r"replan_theta3_margin = 2\.0 rad \(114\.592 deg\) must be in \[0, 0\.392699\] rad", lambda: sim(controller="replan", replan_theta3_margin=2.0)),
     ("replan_theta3_margin negative", P, r"replan_theta3_margin = -0\.1 rad", lambda: sim(controller="replan", replan_theta3_margin=-0.1)),
+    ("hinge resolution in degrees", P, r"hinge_resolution = 10\.0 rad lies beyond \+-3\.1416 rad and looks like degrees", lambda: sim(hinge_resolution=10.0)),
+    ("release error in degrees", P, r"release_error\[0\] = 10\.0 rad .*looks like degrees", lambda: sim(controller="adaptive", release_error=10.0)),
     ("dt nan", P, r"dt = NaN is not a finite", lambda: sim(dt=NAN)),
     ("dt inf", P, r"dt = inf is not a finite", lambda: sim(dt=INF)),
     ("dt zero", P, r"dt must be in \(0, duration = 0\.8\] s, got 0\.0", lambda: sim(dt=0.0)),

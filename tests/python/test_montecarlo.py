@@ -267,6 +267,11 @@ def test_a_dask_cluster_gives_the_local_result(plan, pd_result):
         (dict(dispersions={"sensor_noise": 0.1}), "unknown dispersion key 'sensor_noise'"),
         (dict(dispersions=[0.1]), "a dict, a preset name or None"),
         (dict(batch_size=0, executor=ThreadPoolExecutor(1)), "batch_size must be >= 1"),
+        (dict(batch_size=0), "batch_size must be >= 1"),
+        (
+            dict(tolerance=5.0),
+            r"tolerance = 5\.0 rad is more than half a turn and looks like degrees",
+        ),
         (dict(threads=0), r"threads must be in \[1, 4096\], got 0"),
         (dict(dt=-1e-3), "dt must be in"),
     ],
