@@ -1022,6 +1022,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
+class _Once(argparse.Action):
+    """An option that may be given once: a second one is an error, not a silent replacement
+    of the first (two --grid specs do not merge)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        if getattr(namespace, f"_{self.dest}_given", False):
+            parser.error(
+                f"{option_string} is given twice; give one (its items separated by commas)"
+            )
+        setattr(namespace, f"_{self.dest}_given", True)
+        setattr(namespace, self.dest, values)
+
+
 def _exit_codes_text() -> str:
     return "exit status:\n" + "\n".join(
         textwrap.fill(
@@ -1217,6 +1230,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--grid",
+        action=_Once,
         default="theta=-30:30:7,phi=-30:30:7",
         metavar="SPEC",
         help="release postures in degrees, KEY=VALUE items with KEY in theta, phi, psi, "
@@ -1240,6 +1254,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
     p.add_argument(
         "--grid",
+        action=_Once,
         default="theta=-30:30:7,phi=-30:30:7",
         metavar="SPEC",
         help="release postures in degrees, as for atlas (default theta=-30:30:7,phi=-30:30:7)",

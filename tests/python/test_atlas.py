@@ -382,6 +382,15 @@ def test_the_cli_refuses_a_bad_grid_before_making_its_out_directory(tmp_path, ca
     assert not out.exists()
 
 
+@pytest.mark.parametrize("command", ["atlas", "size-rotors"])
+def test_the_cli_refuses_a_second_grid(tmp_path, capsys, command):
+    argv = ["-q", command, str(SCENARIO), "--out", str(tmp_path / "o")]
+    with pytest.raises(SystemExit) as e:  # a usage error, as argparse reports them
+        cli.main([*argv, "--grid", "theta=0", "--grid", "phi=0"])
+    assert e.value.code == cli.EXIT_BAD_INPUT
+    assert "--grid is given twice" in capsys.readouterr().err
+
+
 def test_the_cli_writes_the_files(tmp_path, capsys):
     out = tmp_path / "atlas"
     code = cli.main(
