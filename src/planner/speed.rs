@@ -276,27 +276,20 @@ pub(super) fn analyse(
         }
         t *= r;
     }
-    let mut t_min = backed_off(t);
     // The figure a user plans with: `plan` at that fall, from the planner's own start, must
     // find a plan too, which the min-max path there does not make sure of (the SCP is
     // local). Lengthened by 5 % until it does, at most six times.
-    let mut planned = false;
-    if confirmed && confirm {
-        let first = t_min;
-        for _ in 0..CONFIRM_TRIES {
-            if t_min > MAX_DURATION {
-                break;
-            }
-            if plan_unanalysed(dev, &m.with_duration(t_min), limits, opts).is_ok() {
-                planned = true;
-                break;
-            }
-            t_min *= LENGTHEN;
-        }
-        if !planned {
-            t_min = first;
-        }
-    }
+    let min_max_fall = backed_off(t);
+    let planned_fall = if confirmed && confirm {
+        core::iter::successors(Some(min_max_fall), |t| Some(t * LENGTHEN))
+            .take(CONFIRM_TRIES)
+            .take_while(|&t| t <= MAX_DURATION)
+            .find(|&t| plan_unanalysed(dev, &m.with_duration(t), limits, opts).is_ok())
+    } else {
+        None
+    };
+    let planned = planned_fall.is_some();
+    let t_min = planned_fall.unwrap_or(min_max_fall);
     Ok(SpeedLimitReport {
         duration: m.duration,
         limits: limits.speed,
