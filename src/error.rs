@@ -183,13 +183,26 @@ impl fmt::Display for Error {
                     Some(i) => write!(f, "{what}[{i}]")?,
                     None => write!(f, "{what}")?,
                 }
-                write!(
-                    f,
-                    " = {value:?} rad lies beyond +-{bound:.4} rad and looks like degrees: \
-                     angles are in radians; for {value:?} deg pass math.radians({value:?}) = \
-                     {:.6} rad",
-                    value.to_radians()
-                )
+                // Just past the bound a value is as likely a slip in radians as degrees: say
+                // what the bound is and offer the conversion, without calling it degrees.
+                if value.abs() > 2.0 * bound {
+                    write!(
+                        f,
+                        " = {value:?} rad lies beyond +-{bound:.4} rad and looks like degrees: \
+                         angles are in radians; for {value:?} deg pass math.radians({value:?}) \
+                         = {:.6} rad",
+                        value.to_radians()
+                    )
+                } else {
+                    write!(
+                        f,
+                        " = {value:?} rad lies beyond +-{bound:.4} rad ({}), more than it can \
+                         mean: angles are in radians; if {value:?} is in degrees, pass \
+                         math.radians({value:?}) = {:.6} rad",
+                        crate::units::turns(bound),
+                        value.to_radians()
+                    )
+                }
             }
             Error::TooLarge {
                 what,

@@ -28,6 +28,18 @@ pub const HINGE_LIMIT_BOUND: f64 = core::f64::consts::PI;
 /// Largest Euler margin (rad): the distance of θ from ±π/2 is below a quarter turn.
 pub const EULER_MARGIN_BOUND: f64 = core::f64::consts::FRAC_PI_2;
 
+/// A bound of this module in words: "a quarter turn", "half a turn", "a turn", "two turns".
+pub fn turns(bound: f64) -> &'static str {
+    let quarters = 4.0 * bound / core::f64::consts::TAU + 0.5;
+    match quarters as u32 {
+        1 => "a quarter turn",
+        2 => "half a turn",
+        4 => "a full turn",
+        8 => "two turns",
+        _ => "the bound",
+    }
+}
+
 /// [`Error::LooksLikeDegrees`] for the first of `values` beyond ±`bound` rad; `what` names
 /// the argument (the error names `what[index]`).
 pub fn check_radians(what: &'static str, values: &[f64], bound: f64) -> Result<()> {

@@ -347,6 +347,24 @@ fn maneuvers_and_limits() {
     );
     assert_eq!(c, "model");
     says(msg, &["theta3[1] = 90.0 rad", "looks like degrees"]);
+    // Just past half a turn a limit is as likely meant in radians: the message says what the
+    // bound is and offers the conversion without calling the value degrees.
+    let (c, msg) = check(
+        &m,
+        &Limits {
+            theta3: (0.0, 3.2),
+            ..lim
+        },
+    );
+    assert_eq!(c, "model");
+    says(
+        &msg,
+        &[
+            "theta3[1] = 3.2 rad lies beyond +-3.1416 rad (half a turn)",
+            "if 3.2 is in degrees, pass math.radians(3.2) = 0.055851 rad",
+        ],
+    );
+    assert!(!msg.contains("looks like degrees"), "{msg}");
     for (theta3, shown) in [
         ((1.0, 0.5), "(1.0, 0.5)"),
         ((0.5, 0.5), "(0.5, 0.5)"),

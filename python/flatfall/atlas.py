@@ -96,6 +96,9 @@ class GridSpecError(ParameterError):
 
 def _spec_number(key: str, text: str, item: str) -> float:
     try:
+        # Python's float reads "1_0" as 10: a spec is a list a user typed, where "_" is a slip.
+        if "_" in text:
+            raise ValueError(text)
         v = float(text)
     except ValueError:
         raise GridSpecError(
@@ -160,6 +163,8 @@ def parse_grid(spec: str) -> dict[str, np.ndarray]:
         elif len(parts) == 3:
             lo, hi = (_spec_number(key, p, item) for p in parts[:2])
             try:
+                if "_" in parts[2]:
+                    raise ValueError(parts[2])
                 n = int(parts[2])
             except ValueError:
                 raise GridSpecError(

@@ -260,6 +260,8 @@ def test_grid_specs_are_degrees_and_fill_the_rest_from_the_release():
         ("tilt=3", "tilt", "unknown key 'tilt'"),
         ("theta=1,theta=2", "theta", "theta is given twice"),
         ("phi=abc", "phi", "'abc' is not a number"),
+        ("phi=1_0", "phi", "'1_0' is not a number"),
+        ("theta=0:30:1_0", "theta", "the count '1_0' of theta is not an integer"),
         ("phi=nan", "phi", "phi must be finite"),
         ("theta=0:30:2.5", "theta", "the count '2.5' of theta is not an integer"),
         ("theta=0:30:0", "theta", "the count of theta must be in 1..10000, got 0"),
