@@ -181,7 +181,8 @@ def test_a_stopped_monte_carlo_run_is_a_failure_not_an_error(plan):
                 start=(0.5, 0.3, 0.3, 0.1), end=(0, 0, 0, 10), start_rates=(0, 0, 0),
                 end_rates=(0, 0, 0), duration=0.8,
             ),
-            r"end\[3\] = 10\.0 rad .* looks like degrees",
+            r"end\[3\] = 10\.0 rad lies beyond \+-6\.2832 rad \(a full turn\).*if 10\.0 is in "
+            r"degrees, pass math\.radians\(10\.0\) = 0\.174533 rad",
             id="one end angle in degrees",
         ),
         pytest.param(
