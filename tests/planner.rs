@@ -421,6 +421,58 @@ fn min_duration_plans_under_a_hinge_limit() {
     assert_verified(&dev, &r.plan);
 }
 
+/// A phone with a flip cover dropped from rest under a hinge limit far below what its energy
+/// plan asks: the min-max SCP from the energy plan stopped at 79× the limit, while the path of
+/// the shortest fall, flown in the maneuver's own fall, peaks at 1.7× (rest to rest, a path
+/// flown k times faster is k times faster everywhere). The report's smallest peak, its figure
+/// per actuator and its shortest fall now agree with that scaling.
+#[test]
+fn a_refused_drop_from_rest_reports_a_peak_its_shortest_fall_agrees_with() {
+    let dev = Device::new(
+        Body::cuboid(0.16, [0.15, 0.075, 0.008], [0.075, 0.0, 0.0]),
+        Body::cylinder(0.03, 0.06, 0.005, [0.09, 0.01, 0.0]),
+        Body::cylinder(0.02, 0.004, 0.02, [0.03, 0.0, 0.0]),
+        Body::cylinder(0.04, 0.075, 0.004, [0.0, -0.01, 0.0]),
+    )
+    .unwrap();
+    let m = Maneuver::from_rest(
+        Maneuver::duration_for_drop(1.5),
+        Vector4::new(deg(25.0), deg(-20.0), deg(15.0), deg(30.0)),
+        Vector4::new(0.0, 0.0, 0.0, deg(15.0)),
+    );
+    let lim = Limits {
+        speed: [None, None, Some(0.3)],
+        ..Limits::default()
+    };
+    let Err(PlanError::SpeedLimit(r)) = planner::plan(&dev, &m, &lim, &PlanOptions::default())
+    else {
+        panic!("a hinge limit of 0.3 rad/s is refused");
+    };
+    assert!(r.planned, "{r}");
+    // The shortest fall is the min-max figure lengthened by the back-off (and by 5 % steps
+    // where `plan` needed them): from above by that, never below.
+    let scaled = r.min_peak_ratio * m.duration;
+    assert!(
+        scaled <= r.min_duration && r.min_duration <= 1.01 * scaled,
+        "ratio {} x {} s = {scaled} s against the shortest fall {} s",
+        r.min_peak_ratio,
+        m.duration,
+        r.min_duration
+    );
+    assert!((r.min_peak_speeds[2] / 0.3 - r.min_peak_ratio).abs() < 1e-12);
+    let alone = r.min_peak_each[2].unwrap();
+    assert!(alone <= 1.001 * r.min_peak_speeds[2], "{r}");
+    let at = planner::plan(
+        &dev,
+        &m.with_duration(r.min_duration),
+        &lim,
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    assert!(at.report.peak_speeds[2] <= 0.3);
+    assert_verified(&dev, &at);
+}
+
 #[test]
 fn peak_objective_lowers_the_peak() {
     let dev = Device::paper_laptop();

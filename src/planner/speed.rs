@@ -212,27 +212,12 @@ pub(super) fn analyse(
         "min-max plan (the smallest peak over the limits)",
         m.duration,
     )?;
-    let ratio = (0..3)
-        .filter_map(|i| limits.speed[i].map(|l| minmax.report.peak_speeds[i] / l))
-        .fold(0.0f64, f64::max);
-    let mut each = [None; 3];
-    for (i, e) in each.iter_mut().enumerate() {
-        if limits.speed[i].is_some() {
-            // A figure of the refusal only: where its run stops, the analysis goes on without it.
-            *e = solve(
-                dev,
-                m,
-                &free,
-                &peak_opts,
-                &pre,
-                peak_scales(limits, Some(i)),
-                Warm::Coefficients(&minmax.coefficients),
-            )
-            .ok()
-            .map(|one| one.report.peak_speeds[i]);
-        }
-    }
-    let scaled = m.duration * ratio;
+    let ratio_of = |p: &Plan| {
+        (0..3)
+            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
+            .fold(0.0f64, f64::max)
+    };
+    let scaled = m.duration * ratio_of(&minmax);
     // Confirm with the maneuver's own boundary rates: iterate T ← T · ratio(T).
     // The planner keeps speeds `settings.backoff` below their limits at the samples, and
     // speeds fall as 1/T: a fall 1/(1 − `settings.backoff`) longer (rounded up a little
@@ -263,9 +248,7 @@ pub(super) fn analyse(
             "min-max plan at a longer fall (the search for the shortest one)",
             t,
         )?;
-        let r = (0..3)
-            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
-            .fold(0.0f64, f64::max);
+        let r = ratio_of(&p);
         warm = p.coefficients.clone();
         // The SCP's optimum settles to a few 1e-4 (plans alternate about it): within the
         // back-off's 1e-3 the figure is confirmed; a ratio that stays away from 1 is not
@@ -290,6 +273,43 @@ pub(super) fn analyse(
     };
     let planned = planned_fall.is_some();
     let t_min = planned_fall.unwrap_or(min_max_fall);
+    // The min-max SCP is local: from the energy plan it can stop far above the smallest peak
+    // (a hinge limited far below what the energy plan asks of it stopped at 79× the limit,
+    // where the search's last path, flown in the maneuver's fall, peaks at 1.7×). That path
+    // is a second start; the report keeps the lower of the two.
+    let again = (warm != minmax.coefficients).then(|| {
+        solve(
+            dev,
+            m,
+            &free,
+            &peak_opts,
+            &pre,
+            scales,
+            Warm::Coefficients(&warm),
+        )
+    });
+    let minmax = match again {
+        Some(Ok(again)) if ratio_of(&again) < ratio_of(&minmax) => again,
+        _ => minmax,
+    };
+    let ratio = ratio_of(&minmax);
+    let mut each = [None; 3];
+    for (i, e) in each.iter_mut().enumerate() {
+        if limits.speed[i].is_some() {
+            // A figure of the refusal only: where its run stops, the analysis goes on without it.
+            *e = solve(
+                dev,
+                m,
+                &free,
+                &peak_opts,
+                &pre,
+                peak_scales(limits, Some(i)),
+                Warm::Coefficients(&minmax.coefficients),
+            )
+            .ok()
+            .map(|one| one.report.peak_speeds[i]);
+        }
+    }
     Ok(SpeedLimitReport {
         duration: m.duration,
         limits: limits.speed,
@@ -298,7 +318,7 @@ pub(super) fn analyse(
         min_peak_each: each,
         min_duration: t_min,
         min_drop_height: Maneuver::drop_for_duration(t_min),
-        min_duration_scaled: scaled,
+        min_duration_scaled: m.duration * ratio,
         confirmed,
         planned,
         min_peak_coefficients: minmax.coefficients,
