@@ -615,6 +615,14 @@ def monte_carlo(
     theta3_slack = _real(theta3_slack, "theta3_slack")
     if theta3_slack < 0:
         raise ParameterError(f"theta3_slack must be >= 0, got {theta3_slack}")
+    if theta3_slack > math.pi:
+        # θ3's limits lie within half a turn either way: a wider slack admits every lid angle.
+        raise ParameterError(
+            f"theta3_slack = {theta3_slack!r} rad is more than half a turn and looks like "
+            f"degrees (beyond it every lid angle counts as within the limits): for "
+            f"{theta3_slack!r} deg pass math.radians({theta3_slack!r}) = "
+            f"{math.radians(theta3_slack):.6f} rad"
+        )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
     _core._monte_carlo_check_size(n)

@@ -567,11 +567,18 @@ def _montecarlo(r: _Reader, data: dict) -> MonteCarloSpec | None:
         except ParameterError as e:
             raise r.error(f"montecarlo.{k}", str(e).replace(f"dispersions[{k!r}]", k)) from e
     tol = r.number(t, "tolerance_deg", "montecarlo.tolerance_deg", 0.5)
-    if tol <= 0:
-        raise r.error("montecarlo.tolerance_deg", f"must be positive, got {tol}")
+    if not 0 < tol <= 180:
+        raise r.error(
+            "montecarlo.tolerance_deg",
+            f"must be in (0, 180] deg (an error beyond half a turn is a smaller one the other "
+            f"way), got {tol}",
+        )
     slack = r.number(t, "theta3_slack_deg", "montecarlo.theta3_slack_deg", 0.0)
-    if slack < 0:
-        raise r.error("montecarlo.theta3_slack_deg", f"must be >= 0, got {slack}")
+    if not 0 <= slack <= 180:
+        raise r.error(
+            "montecarlo.theta3_slack_deg",
+            f"must be in [0, 180] deg (wider, every lid angle is within the limits), got {slack}",
+        )
     return MonteCarloSpec(disp, math.radians(tol), math.radians(slack))
 
 

@@ -272,6 +272,11 @@ def test_a_dask_cluster_gives_the_local_result(plan, pd_result):
             dict(tolerance=5.0),
             r"tolerance = 5\.0 rad is more than half a turn and looks like degrees",
         ),
+        (
+            dict(theta3_slack=90.0),
+            r"theta3_slack = 90\.0 rad is more than half a turn and looks like degrees.*"
+            r"math\.radians\(90\.0\) = 1\.570796 rad",
+        ),
         (dict(threads=0), r"threads must be in \[1, 4096\], got 0"),
         (dict(dt=-1e-3), "dt must be in"),
     ],
@@ -369,7 +374,9 @@ def test_the_montecarlo_table_takes_every_dispersion_of_the_python_api():
         ("mass_rel = -1.0", r"line 12: key 'montecarlo.mass_rel'.*>= 0, got -1.0"),
         ("lag_s = [0.01, 0.001]", r"line 12: key 'montecarlo.lag_s'.*lo <= hi"),
         ("initial_error_deg = [1.0, 2.0]", r"line 12: key 'montecarlo.initial_error_deg'"),
-        ("tolerance_deg = 0.0", r"line 12: key 'montecarlo.tolerance_deg'.*positive"),
+        ("tolerance_deg = 0.0", r"line 12: key 'montecarlo.tolerance_deg'.*\(0, 180\] deg"),
+        ("tolerance_deg = 200.0", r"line 12: key 'montecarlo.tolerance_deg'.*got 200.0"),
+        ("theta3_slack_deg = 400.0", r"line 12: key 'montecarlo.theta3_slack_deg'.*\[0, 180\] deg"),
         ("gyro_noise_deg_s = -0.1", r"line 12: key 'montecarlo.gyro_noise_deg_s'.*>= 0, got -0.1"),
         ("attitude = 'compass'", r"line 12: key 'montecarlo.attitude'.*'direct' or 'gyro'"),
         ("release_error_deg = true", r"line 12: key 'montecarlo.release_error_deg'.*a number"),
