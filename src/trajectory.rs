@@ -15,6 +15,12 @@ use crate::flatness::FlatJet;
 use crate::kinematics::Margins;
 use crate::sphere::{SphereFrame, SpherePoint};
 
+/// Shortest maneuver duration the planner accepts (s): below it t² underflows the basis scale.
+/// A plan image's duration is read within the same range.
+pub const MIN_DURATION: f64 = 1e-3;
+/// Longest maneuver duration the planner accepts (s).
+pub const MAX_DURATION: f64 = 1e4;
+
 /// Highest polynomial degree a channel may have.
 pub const MAX_DEGREE: usize = 16;
 /// Largest number of free coefficients per channel: the θ3 channel of the angles family

@@ -119,6 +119,17 @@ fn each_corruption_is_its_own_error() {
             }
         )
     });
+    // A version written big-endian says so.
+    let mut b = good.clone();
+    b[8..10].copy_from_slice(&FORMAT_VERSION.to_be_bytes());
+    let e = PlanImage::from_bytes(&b).unwrap_err();
+    assert!(
+        e.to_string().contains(
+            "format version 256 is not supported (this build reads version 1); read \
+                 little-endian as the format is, it is version 1 byte-swapped"
+        ),
+        "{e}"
+    );
     check(&good[..n - 1], |e| {
         matches!(e, FormatError::LengthMismatch { .. })
     });
@@ -164,18 +175,21 @@ fn each_corruption_is_its_own_error() {
             }
         )
     });
-    // The duration, infinite.
-    let mut b = good.clone();
-    b[traj + 16..traj + 24].copy_from_slice(&f64::INFINITY.to_le_bytes());
-    check(&resealed(b), |e| {
-        matches!(
-            e,
-            FormatError::InvalidNumber {
-                what: "duration",
-                ..
-            }
-        )
-    });
+    // The duration, infinite, or outside the planner's range of 1 ms to 1e4 s (a flight of
+    // 1e9 s would have 1e12 samples, one of 1e-9 s commands of 2e9 rad/s).
+    for duration in [f64::INFINITY, 1e-9, 5e-324, 1e9, 0.999e-3, 1.001e4] {
+        let mut b = good.clone();
+        b[traj + 16..traj + 24].copy_from_slice(&duration.to_le_bytes());
+        check(&resealed(b), |e| {
+            matches!(
+                e,
+                FormatError::InvalidNumber {
+                    what: "duration",
+                    ..
+                }
+            )
+        });
+    }
     let mut small = [0u8; 16];
     let image = PlanImage::from_bytes(&good).unwrap();
     assert!(matches!(

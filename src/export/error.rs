@@ -70,11 +70,22 @@ impl fmt::Display for FormatError {
                 f,
                 "not a plan image: it starts with {found:02x?}, a plan image with \"FLATPLAN\""
             ),
-            FormatError::UnsupportedVersion { found, supported } => write!(
-                f,
-                "plan image format version {found} is not supported (this build reads version \
-                 {supported}): export the plan again with this version of flatfall"
-            ),
+            FormatError::UnsupportedVersion { found, supported } => {
+                write!(
+                    f,
+                    "plan image format version {found} is not supported (this build reads \
+                     version {supported})"
+                )?;
+                if found.swap_bytes() == supported {
+                    // Version 1 read as 256: the bytes were written (or swapped) big-endian.
+                    write!(
+                        f,
+                        "; read little-endian as the format is, it is version {supported} \
+                         byte-swapped: the image was written or copied big-endian"
+                    )?;
+                }
+                write!(f, ": export the plan again with this version of flatfall")
+            }
             FormatError::LengthMismatch { declared, actual } => write!(
                 f,
                 "plan image declares {declared} bytes but {actual} were given (cut short or \

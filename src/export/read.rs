@@ -12,7 +12,9 @@ use super::{
 };
 use crate::device::{Body, Device, Shape, DERIVED};
 use crate::sphere::SphereFrame;
-use crate::trajectory::{Family, Poly, Trajectory, MAX_DEGREE, PSI_PANELS};
+use crate::trajectory::{
+    Family, Poly, Trajectory, MAX_DEGREE, MAX_DURATION, MIN_DURATION, PSI_PANELS,
+};
 
 /// A cursor over bytes that the length checks have sized: every read is in bounds, and one
 /// past the end reports truncation rather than panicking.
@@ -279,7 +281,11 @@ fn read_trajectory(r: &mut Reader<'_>, len: usize, t: &mut Trajectory) -> Result
     }
     let n = n as usize;
     expect_len(S, len, trajectory_len(n, want_m, want_p))?;
-    t.duration = r.number(S, "duration", |x| x.is_finite() && x > 0.0)?;
+    // A planner's duration: beyond its range a plan was not made by flatfall (or was
+    // resealed), and the flight's sample count or commands would run away.
+    t.duration = r.number(S, "duration", |x| {
+        (MIN_DURATION..=MAX_DURATION).contains(&x)
+    })?;
     for (what, c) in ["channel 0", "channel 1", "channel 2"]
         .into_iter()
         .zip(t.channels.iter_mut())

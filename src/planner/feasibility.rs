@@ -37,10 +37,7 @@ pub struct Precheck {
     pub regularity: Regularity,
 }
 
-/// Shortest maneuver duration the planner accepts (s): below it t² underflows the basis scale.
-pub const MIN_DURATION: f64 = 1e-3;
-/// Longest maneuver duration the planner accepts (s).
-pub const MAX_DURATION: f64 = 1e4;
+pub use crate::trajectory::{MAX_DURATION, MIN_DURATION};
 /// Largest |angle| (rad) of a boundary posture or θ3 limit. It keeps the rounding of an angle
 /// (1e-13 rad at 1e3 rad) far below the planner's ψ tolerance (1e-9 rad).
 pub const MAX_ANGLE: f64 = 1e3;
