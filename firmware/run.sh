@@ -18,7 +18,9 @@ echo "==> export the plan (Table I reversed, paper laptop) on the host"
 (cd "$root" && cargo run --locked --release --quiet --example fly_plan -- export "$plan")
 
 echo "==> build the firmware (thumbv7em-none-eabihf, release)"
-(cd "$here" && FLATFALL_PLAN="$plan" cargo build --locked --release --target thumbv7em-none-eabihf)
+# The ELF is read from firmware/target whatever CARGO_TARGET_DIR says.
+(cd "$here" && FLATFALL_PLAN="$plan" cargo build --locked --release --target thumbv7em-none-eabihf \
+    --target-dir "$here/target")
 
 echo "==> run it on QEMU (mps2-an500, Cortex-M7)"
 fw_out="$out/qemu.txt"

@@ -29,6 +29,7 @@ extern "C" {
 #define FF_ERR_FORMAT (-2)        /* not a valid plan image (wrong magic, version, length, checksum, number) */
 #define FF_ERR_UNINITIALISED (-3) /* storage not filled by ff_plan_load / ff_controller_init */
 #define FF_ERR_MODEL (-4)         /* singular posture, non-finite input or diverged step */
+#define FF_ERR_TIME (-5)          /* ff_controller_step not at the flight's next sample time */
 
 #define FF_PLAN_WORDS 512
 #define FF_CONTROLLER_WORDS 768
@@ -63,7 +64,8 @@ typedef struct ff_plant_state {
     double speeds[3];       /* delivered (theta1_dot, theta2_dot, theta3_dot) */
 } ff_plant_state;
 
-/* Read the plan image of len bytes at bytes into *out. */
+/* Read the plan image of len bytes at bytes into *out. On FF_ERR_FORMAT *out holds no plan
+   (any plan it held before is gone). */
 int32_t ff_plan_load(const uint8_t *bytes, size_t len, ff_plan *out);
 /* Duration, sample time, samples and start posture of a loaded plan. */
 int32_t ff_plan_get_info(const ff_plan *plan, ff_plan_info *out);
@@ -71,7 +73,10 @@ int32_t ff_plan_get_info(const ff_plan *plan, ff_plan_info *out);
 int32_t ff_plan_posture(const ff_plan *plan, double t, double out[4]);
 /* A tracker for the plan, starting at t = 0 (it keeps its own copy of the plan). */
 int32_t ff_controller_init(const ff_plan *plan, ff_controller *out);
-/* One sample at time t with the measured posture (4 doubles); unchanged on an error. */
+/* One sample at time t with the measured posture (4 doubles); unchanged on an error. The
+   tracker integrates over the sample time, so t must be the flight's next sample, k *
+   sample_time (ff_plan_info): the first step at any k < samples, each next one at k + 1, none
+   past samples - 1; FF_ERR_TIME otherwise. */
 int32_t ff_controller_step(ff_controller *controller, double t, const double measured[4],
                            ff_command *out);
 /* One RK4 step of the plant model (ideal actuators) over dt with command (3 doubles) held;

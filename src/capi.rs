@@ -34,6 +34,9 @@ pub const FF_ERR_FORMAT: i32 = -2;
 pub const FF_ERR_UNINITIALISED: i32 = -3;
 /// The model refused: a singular posture, a non-finite input, a diverged step.
 pub const FF_ERR_MODEL: i32 = -4;
+/// `ff_controller_step` at a time that is not the flight's next sample (k × sample time, one
+/// after the last step's; the first step at any sample of the flight), or past its last.
+pub const FF_ERR_TIME: i32 = -5;
 
 /// `uint64_t` words of `ff_plan` and `ff_controller` (the header's `FF_PLAN_WORDS`,
 /// `FF_CONTROLLER_WORDS`).
@@ -104,11 +107,37 @@ struct PlanSlot {
     image: PlanImage,
 }
 
-/// What `ff_controller` holds: a tag, then the tracker with its own copy of the trajectory.
+/// What `ff_controller` holds: a tag, then the tracker with its own copy of the trajectory,
+/// the flight's sample times and the sample the next step is at ([`NO_SAMPLE`] before the
+/// first).
 #[repr(C)]
 struct ControllerSlot {
     tag: u64,
     controller: Controller<Trajectory>,
+    clock: SampleClock,
+    next: u64,
+}
+
+/// [`ControllerSlot::next`] before the first step.
+const NO_SAMPLE: u64 = u64::MAX;
+
+/// How far (a fraction of the sample time) a step's `t` may lie from its sample: a time
+/// summed step by step over hours of samples stays far inside it, a skipped or repeated
+/// sample does not.
+const SAMPLE_SLACK: f64 = 1e-6;
+
+/// The sample of the flight `clock` at `t` that a step may be at: `next`, or before the first
+/// step ([`NO_SAMPLE`]) the nearest; `None` when `t` is not that sample's time or is past the
+/// last sample. A non-finite `t` is left to the controller (an [`FF_ERR_MODEL`]).
+fn sample_at(clock: &SampleClock, next: u64, t: f64) -> Option<u64> {
+    let dt = clock.step(0);
+    let k = if next == NO_SAMPLE {
+        libm::round(t / dt).max(0.0) as u64
+    } else {
+        next
+    };
+    let on_time = (t - clock.time(k as usize)).abs() <= SAMPLE_SLACK * dt;
+    (!t.is_finite() || (on_time && k < clock.steps() as u64)).then_some(k)
 }
 
 const _: () = {
@@ -151,7 +180,14 @@ pub unsafe extern "C" fn ff_plan_load(bytes: *const u8, len: usize, out: *mut Ff
     let data = unsafe { core::slice::from_raw_parts(bytes, len) };
     let image = match PlanImage::from_bytes(data) {
         Ok(image) => image,
-        Err(_) => return FF_ERR_FORMAT,
+        Err(_) => {
+            // The storage no longer holds a plan: a caller that misses the status must not
+            // fly the one it held before.
+            // SAFETY: `out` is non-null, sized and aligned for a PlanSlot; only its tag is
+            // written.
+            unsafe { ptr::write(ptr::addr_of_mut!((*out.cast::<PlanSlot>()).tag), 0) };
+            return FF_ERR_FORMAT;
+        }
     };
     // SAFETY: `out` is non-null, sized and aligned for a PlanSlot (assertions above); the
     // write does not read the old contents.
@@ -239,7 +275,8 @@ pub unsafe extern "C" fn ff_controller_init(plan: *const FfPlan, out: *mut FfCon
         return FF_ERR_NULL;
     }
     let t = image.trajectory;
-    let controller = match Controller::new(t.device, t, tracker_config(&image.limits), 0.0) {
+    let config = tracker_config(&image.limits);
+    let controller = match Controller::new(t.device, t, config, 0.0) {
         Ok(c) => c,
         Err(_) => return FF_ERR_MODEL,
     };
@@ -248,13 +285,18 @@ pub unsafe extern "C" fn ff_controller_init(plan: *const FfPlan, out: *mut FfCon
         out.cast::<ControllerSlot>().write(ControllerSlot {
             tag: CONTROLLER_TAG,
             controller,
+            clock: SampleClock::new(0.0, t.duration, config.sample_time),
+            next: NO_SAMPLE,
         })
     };
     FF_OK
 }
 
 /// One sample at time `t` with the measured posture `measured` (4 doubles: ψ, θ, φ, θ3).
-/// On an error the controller is unchanged.
+/// On an error the controller is unchanged. The tracker's integrator steps by the sample
+/// time, so `t` must be the flight's next sample ([`FF_ERR_TIME`] otherwise): the first step
+/// at any sample k × sample time of the flight, each next one at the sample after it, none
+/// past the last (`samples` of `ff_plan_get_info`).
 ///
 /// # Safety
 /// `controller` is null or points to an `ff_controller`; `measured` is null or valid for 4
@@ -273,16 +315,20 @@ pub unsafe extern "C" fn ff_controller_step(
     // SAFETY: `controller` is non-null, sized and aligned for a ControllerSlot; its first
     // word is read as an integer, and only a tagged slot (written whole by
     // `ff_controller_init`) is used as a controller. `measured` is valid for 4 doubles.
-    let (ctrl, q) = unsafe {
+    let (slot, q) = unsafe {
         if ptr::read(ptr::addr_of!((*slot).tag)) != CONTROLLER_TAG {
             return FF_ERR_UNINITIALISED;
         }
         let mut q = [0.0; 4];
         ptr::copy_nonoverlapping(measured, q.as_mut_ptr(), 4);
-        (&mut (*slot).controller, Vector4::from(q))
+        (&mut *slot, Vector4::from(q))
     };
-    match ctrl.step_unfused(t, &q) {
+    let Some(k) = sample_at(&slot.clock, slot.next, t) else {
+        return FF_ERR_TIME;
+    };
+    match slot.controller.step_unfused(t, &q) {
         Ok(c) => {
+            slot.next = k + 1;
             let f = c.flags;
             let command = FfCommand {
                 rotor_speeds: c.rotor_speeds.into(),

@@ -74,16 +74,26 @@ int main(int argc, char **argv) {
            error[3]);
     printf("c: final_error_bits %016" PRIx64 " %016" PRIx64 " %016" PRIx64 " %016" PRIx64 "\n",
            bits(error[0]), bits(error[1]), bits(error[2]), bits(error[3]));
-    /* The interface refuses what it must: no plan, a corrupted image, storage it did not
-       fill. */
+    /* The interface refuses what it must: no plan, a corrupted image (which leaves no plan
+       behind), storage it did not fill, a step that is not the flight's next sample. */
     static ff_controller blank;
     double measured[4] = {0};
     ff_command command;
+    memcpy(measured, info.start, sizeof measured);
+    int32_t past_landing = ff_controller_step(&controller, t_end, measured, &command);
+    int32_t fresh = ff_controller_init(&plan, &controller);
+    int32_t between = ff_controller_step(&controller, 0.5 * info.sample_time, measured, &command);
+    int32_t first = ff_controller_step(&controller, 0.0, measured, &command);
+    int32_t skipped = ff_controller_step(&controller, 2.0 * info.sample_time, measured, &command);
+    int32_t again = ff_controller_step(&controller, 0.0, measured, &command);
     bytes[len / 2] ^= 1;
-    if (ff_plan_load(NULL, len, &plan) != FF_ERR_NULL ||
+    if (past_landing != FF_ERR_TIME || fresh != FF_OK || between != FF_ERR_TIME ||
+        first != FF_OK || skipped != FF_ERR_TIME || again != FF_ERR_TIME ||
+        ff_plan_load(NULL, len, &plan) != FF_ERR_NULL ||
         ff_plan_load(bytes, len, &plan) != FF_ERR_FORMAT ||
+        ff_plan_get_info(&plan, &info) != FF_ERR_UNINITIALISED ||
         ff_controller_step(&blank, 0.0, measured, &command) != FF_ERR_UNINITIALISED ||
-        ff_controller_step(&controller, 0.0, NULL, &command) != FF_ERR_NULL) {
+        ff_controller_step(&controller, info.sample_time, NULL, &command) != FF_ERR_NULL) {
         fprintf(stderr, "c: a bad argument was not refused\n");
         return 1;
     }
