@@ -67,6 +67,10 @@ typedef struct ff_plant_state {
 /* Read the plan image of len bytes at bytes into *out. On FF_ERR_FORMAT *out holds no plan
    (any plan it held before is gone). */
 int32_t ff_plan_load(const uint8_t *bytes, size_t len, ff_plan *out);
+/* Why len bytes are not a plan image (truncated, magic, version, checksum, which field): a
+   NUL-terminated message of at most capacity bytes (cut to fit; 256 holds any). FF_OK and ""
+   for a valid image, FF_ERR_FORMAT with the reason. */
+int32_t ff_plan_explain(const uint8_t *bytes, size_t len, char *message, size_t capacity);
 /* Duration, sample time, samples and start posture of a loaded plan. */
 int32_t ff_plan_get_info(const ff_plan *plan, ff_plan_info *out);
 /* The planned posture (4 doubles) at time t. */

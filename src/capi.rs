@@ -200,6 +200,62 @@ pub unsafe extern "C" fn ff_plan_load(bytes: *const u8, len: usize, out: *mut Ff
     FF_OK
 }
 
+/// Writes into a byte buffer, keeping room for the NUL and cutting what does not fit.
+struct Message<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl core::fmt::Write for Message<'_> {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let room = self.buf.len().saturating_sub(1 + self.len);
+        let n = s.len().min(room);
+        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n;
+        Ok(())
+    }
+}
+
+/// Why the `len` bytes at `bytes` are not a plan image, in words (what `ff_plan_load` refuses
+/// with [`FF_ERR_FORMAT`]: truncated, a wrong magic or version, a checksum, a field out of
+/// range, and which): written to `message` as a NUL-terminated string of at most `capacity`
+/// bytes (cut to fit; 256 holds every message). Returns [`FF_OK`] with an empty message for a
+/// valid image, [`FF_ERR_FORMAT`] with the reason, [`FF_ERR_NULL`] for a null pointer or a
+/// `capacity` of 0.
+///
+/// # Safety
+/// `bytes` is null or valid for `len` bytes; `message` is null or valid for `capacity` bytes.
+#[no_mangle]
+pub unsafe extern "C" fn ff_plan_explain(
+    bytes: *const u8,
+    len: usize,
+    message: *mut u8,
+    capacity: usize,
+) -> i32 {
+    if bytes.is_null() || message.is_null() || capacity == 0 {
+        return FF_ERR_NULL;
+    }
+    // SAFETY: the caller guarantees `bytes` for `len` bytes and `message` for `capacity`.
+    let (data, buf) = unsafe {
+        (
+            core::slice::from_raw_parts(bytes, len),
+            core::slice::from_raw_parts_mut(message, capacity),
+        )
+    };
+    let mut out = Message { buf, len: 0 };
+    let status = match PlanImage::from_bytes(data) {
+        Ok(_) => FF_OK,
+        Err(e) => {
+            // Message::write_str never fails.
+            let _ = core::fmt::write(&mut out, format_args!("{e}"));
+            FF_ERR_FORMAT
+        }
+    };
+    let end = out.len;
+    out.buf[end] = 0;
+    status
+}
+
 /// Duration, sample time, samples and start posture of a loaded plan.
 ///
 /// # Safety

@@ -77,6 +77,7 @@ int main(int argc, char **argv) {
     /* The interface refuses what it must: no plan, a corrupted image (which leaves no plan
        behind), storage it did not fill, a step that is not the flight's next sample. */
     static ff_controller blank;
+    char reason[256];
     double measured[4] = {0};
     ff_command command;
     memcpy(measured, info.start, sizeof measured);
@@ -91,10 +92,13 @@ int main(int argc, char **argv) {
         first != FF_OK || skipped != FF_ERR_TIME || again != FF_ERR_TIME ||
         ff_plan_load(NULL, len, &plan) != FF_ERR_NULL ||
         ff_plan_load(bytes, len, &plan) != FF_ERR_FORMAT ||
+        ff_plan_explain(bytes, len, reason, sizeof reason) != FF_ERR_FORMAT ||
+        strstr(reason, "CRC-32") == NULL ||
+        ff_plan_explain(bytes, 10, reason, 8) != FF_ERR_FORMAT || strlen(reason) != 7 ||
         ff_plan_get_info(&plan, &info) != FF_ERR_UNINITIALISED ||
         ff_controller_step(&blank, 0.0, measured, &command) != FF_ERR_UNINITIALISED ||
         ff_controller_step(&controller, info.sample_time, NULL, &command) != FF_ERR_NULL) {
-        fprintf(stderr, "c: a bad argument was not refused\n");
+        fprintf(stderr, "c: a bad argument was not refused (last reason: %s)\n", reason);
         return 1;
     }
     return 0;
