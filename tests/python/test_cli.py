@@ -174,6 +174,30 @@ def test_sized_rotors_meet_every_limit(tmp_path):
     assert not any("no actuator speed limit" in n for n in rep["notes"])
 
 
+def test_a_plan_within_the_band_of_0_02_to_0_05_gets_its_share(tmp_path):
+    # The heavy-lidded laptop released at |D|/|A n| = 0.05: its plan keeps 0.041, inside the
+    # band where realistic runs land 96 % on average and 83-90 % on this device.
+    scenario = tmp_path / "heavy_lid.toml"
+    scenario.write_text(
+        "[device.base]\nshape = 'box'\nmass_kg = 1.2\nsize_m = [0.34, 0.24, 0.015]\n"
+        "com_m = [0.17, 0.0, 0.0]\n"
+        "[device.rotor1]\nshape = 'cylinder'\nmass_kg = 0.25\nlength_m = 0.14\n"
+        "radius_m = 0.01\ncom_m = [0.2, 0.02, 0.0]\n"
+        "[device.rotor2]\nshape = 'cylinder'\nmass_kg = 0.15\nlength_m = 0.012\n"
+        "radius_m = 0.07\ncom_m = [0.05, 0.0, 0.003]\n"
+        "[device.hinge]\nshape = 'cylinder'\nmass_kg = 1.0\nlength_m = 0.24\n"
+        "radius_m = 0.008\ncom_m = [0.0, -0.04, 0.0]\n"
+        "[maneuver]\ndrop_height_m = 4.0\nstart_deg = [40.0, 30.0, -5.0, 10.0]\n"
+        "end_deg = [0.0, 0.0, 0.0, 80.0]\n[simulation]\ncontrollers = ['replan']\n"
+    )
+    r = run("run", str(scenario), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert 0.02 <= rep["plan"]["min_abs_d_over_abs_an"] < cli.NEAR_SINGULAR_D
+    (note,) = [n for n in rep["notes"] if "singular set D = 0" in n]
+    assert "96 % on average, as few as 83 % on one device" in note
+
+
 def test_a_plan_near_d_zero_gets_a_note(tmp_path, demo):
     # Released 0.7 deg from D = 0 (|D|/|A n| = 0.013 at phi = -6 deg): the plan comes within
     # 0.0036 of it, and the note says so with the figure; the demo's plan keeps farther.
@@ -189,9 +213,10 @@ def test_a_plan_near_d_zero_gets_a_note(tmp_path, demo):
     assert closest < 0.01
     (note,) = [n for n in rep["notes"] if "singular set D = 0" in n]
     assert f"|D|/|A n| = {closest:.3g}" in note and note in r.stderr.replace("\n", " ")
+    assert "about 8 in 10 of realistic runs this close" in note
     _, out = demo
     demo_rep = json.loads((out / "report.json").read_text())
-    assert demo_rep["plan"]["min_abs_d_over_abs_an"] >= 0.02
+    assert demo_rep["plan"]["min_abs_d_over_abs_an"] >= cli.NEAR_SINGULAR_D
     assert not any("singular set D = 0" in n for n in demo_rep["notes"])
 
 
