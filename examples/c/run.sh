@@ -29,8 +29,9 @@ print(f"{len(consts)} constants compared")
 sys.exit(f"header and src/capi.rs disagree: {missing}" if missing or not consts else 0)
 PY
 echo "==> static library: cargo rustc --release --lib --features capi --crate-type staticlib"
+# Built into ./target whatever CARGO_TARGET_DIR says: the compile below links it from there.
 libs=$(cargo rustc --locked --release --lib --features capi --crate-type staticlib \
-    -- --print native-static-libs 2>&1 | tee "$out/build.log" |
+    --target-dir "$root/target" -- --print native-static-libs 2>&1 | tee "$out/build.log" |
     sed -n 's/.*native-static-libs: //p' | tail -n 1)
 echo "==> $CC examples/c/fly.c target/release/libflatfall.a $libs"
 # shellcheck disable=SC2086 # the library list is words
