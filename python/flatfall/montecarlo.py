@@ -70,6 +70,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import Device, ParameterError, Plan
+from flatfall._frozen import FrozenArrays
 
 DEFAULT_DISPERSIONS: dict[str, Any] = {
     "initial_error_deg": 0.5,
@@ -172,9 +173,10 @@ def _equal(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-class _Fields:
+class _Fields(FrozenArrays):
     """Equality attribute by attribute (numpy arrays by :func:`numpy.array_equal`) for the
-    frozen dataclasses of a result; such results are not hashable."""
+    frozen dataclasses of a result, whose arrays are read-only; such results are not
+    hashable."""
 
     __hash__ = None  # type: ignore[assignment]
 

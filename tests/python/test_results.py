@@ -12,6 +12,7 @@ import pytest
 
 import flatfall
 from flatfall import montecarlo
+from flatfall.atlas import atlas_result
 
 DEV = flatfall.Device.paper_laptop()
 
@@ -122,7 +123,23 @@ def test_results_are_frozen_unhashable_and_pickle_equal(results, which):
     for protocol in range(2, pickle.HIGHEST_PROTOCOL + 1):
         back = pickle.loads(pickle.dumps(r, protocol=protocol))
         assert type(back) is type(r) and back is not r and back == r
+        # Pickle restores arrays writable: the result freezes them again.
+        back_arrays = [v for v in back.to_dict().values() if isinstance(v, np.ndarray)]
+        assert len(back_arrays) == len(arrays)
+        assert all(not a.flags.writeable for a in back_arrays)
     assert r != object() and repr(r).startswith(type(r).__name__ + "(")
+
+
+def test_python_made_results_keep_their_arrays_read_only_through_pickling(plan):
+    mc = flatfall.monte_carlo(DEV, plan, 2, seed=3, controller="replan")
+    atlas = atlas_result(DEV, (0.0, 0.0, 0.0, 0.26), grid="theta=0:10:2", drop_height=1.5)
+    for r in (mc, mc.summary, atlas):
+        for back in (r, pickle.loads(pickle.dumps(r))):
+            arrays = [v for v in vars(back).values() if isinstance(v, np.ndarray)]
+            assert arrays, type(r)
+            for a in arrays:
+                with pytest.raises(ValueError, match="read-only"):
+                    a.flat[0] = 0.0
 
 
 CHANGE = {
@@ -228,3 +245,14 @@ def test_monte_carlo_result_is_a_frozen_dataclass(plan):
     changed = dataclasses.replace(r, final_error=r.final_error + 1.0)
     assert changed != r
     assert repr(r).startswith("MonteCarloResult(runs=3, controller='pd'")
+
+
+def test_float32_times_reach_the_landing(plan):
+    # np.linspace in float32 ends a rounding past T (0.800000011920929 for 0.8 s): that is the
+    # landing, not a time after it; a millisecond past it is still refused.
+    t = np.linspace(0.0, plan.duration, 5, dtype=np.float32)
+    assert float(t[-1]) > plan.duration
+    s = plan.sample(t)
+    assert s.psi[-1] == plan.sample([plan.duration]).psi[0]
+    with pytest.raises(flatfall.ParameterError, match=r"t\[0\] = 0\.801 is outside"):
+        plan.sample([plan.duration + 1e-3])

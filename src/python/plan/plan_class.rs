@@ -29,6 +29,12 @@ pub(crate) struct PyPlan {
 /// and the times (read and returned).
 const SAMPLE_BYTES: usize = (5 + 5 * 3 + 2) * 8;
 
+/// Why `Plan.sample` stopped at a time: outside the plan, or its evaluation failed there.
+enum Miss {
+    Outside(f64),
+    Model(crate::error::Error),
+}
+
 /// Times `Plan.sample` evaluates between two checks for Ctrl-C (about 10 ms of work).
 const SAMPLE_CHUNK: usize = 1 << 14;
 
@@ -54,37 +60,56 @@ impl PyPlan {
         for m in mats.iter_mut() {
             reserve(m, 3 * n)?;
         }
-        for (k, &tk) in times.iter().enumerate() {
-            if k > 0 && k % SAMPLE_CHUNK == 0 {
+        // Within a float32's rounding of an end (np.linspace(0, T, n, dtype=np.float32)
+        // ends a little past T; 0.1 * 3 = 0.30000000000000004 on a 0.3 s plan) is the end.
+        let duration = self.inner.duration();
+        let slack = f64::from(f32::EPSILON) * duration;
+        let plan = &self.inner;
+        for (c, chunk) in times.chunks(SAMPLE_CHUNK).enumerate() {
+            if c > 0 {
                 py.check_signals()?;
             }
-            // A few ulps past an end (0.1 * 3 = 0.30000000000000004 on a 0.3 s plan) is the end.
-            let duration = self.inner.duration();
-            let slack = 4.0 * f64::EPSILON * duration;
-            if !(-slack..=duration + slack).contains(&tk) {
-                return Err(parameter_error(
-                    py,
-                    format!("t[{k}] = {tk:?} is outside [0, {duration:?}] s"),
-                ));
-            }
-            let p = self
-                .inner
-                .eval(tk.clamp(0.0, duration))
-                .map_err(|e| core_error(py, e, Some(k)))?;
-            for (c, v) in cols.iter_mut().zip([
-                p.posture[0],
-                p.posture[1],
-                p.posture[2],
-                p.posture[3],
-                p.psi_dot,
-            ]) {
-                c.push(v);
-            }
-            for (m, v) in
-                mats.iter_mut()
-                    .zip([p.rates, p.rotor_speeds, p.flat.y, p.flat.yd, p.flat.ydd])
-            {
-                m.extend_from_slice(v.as_slice());
+            // The evaluation runs without the interpreter: other threads go on meanwhile.
+            let failed = py.detach(|| {
+                for (j, &tk) in chunk.iter().enumerate() {
+                    let k = c * SAMPLE_CHUNK + j;
+                    if !(-slack..=duration + slack).contains(&tk) {
+                        return Some((k, Miss::Outside(tk)));
+                    }
+                    let p = match plan.eval(tk.clamp(0.0, duration)) {
+                        Ok(p) => p,
+                        Err(e) => return Some((k, Miss::Model(e))),
+                    };
+                    for (c, v) in cols.iter_mut().zip([
+                        p.posture[0],
+                        p.posture[1],
+                        p.posture[2],
+                        p.posture[3],
+                        p.psi_dot,
+                    ]) {
+                        c.push(v);
+                    }
+                    for (m, v) in mats.iter_mut().zip([
+                        p.rates,
+                        p.rotor_speeds,
+                        p.flat.y,
+                        p.flat.yd,
+                        p.flat.ydd,
+                    ]) {
+                        m.extend_from_slice(v.as_slice());
+                    }
+                }
+                None
+            });
+            match failed {
+                None => {}
+                Some((k, Miss::Outside(tk))) => {
+                    return Err(parameter_error(
+                        py,
+                        format!("t[{k}] = {tk:?} is outside [0, {duration:?}] s"),
+                    ))
+                }
+                Some((k, Miss::Model(e))) => return Err(core_error(py, e, Some(k))),
             }
         }
         let [psi, theta, phi, theta3, psi_dot] =

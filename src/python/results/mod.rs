@@ -93,8 +93,14 @@ macro_rules! result_class {
             #[new]
             #[pyo3(signature = (*, $($field),*))]
             #[allow(clippy::too_many_arguments)]
-            fn new($($field: $ty),*) -> Self {
-                Self { $($field),* }
+            fn new(py: Python<'_>, $($field: $ty),*) -> ::pyo3::PyResult<Self> {
+                // Arrays read-only as built ones are, also when unpickled (pickle restores
+                // them writable): the autoref picks `FreezeArray` for an array field and
+                // `KeepAsIs` for any other.
+                #[allow(unused_imports)]
+                use $crate::python::results::{FreezeArray as _, KeepAsIs as _};
+                $( (&$field).freeze(py)?; )*
+                Ok(Self { $($field),* })
             }
 
             /// The result as a dict of its attributes (nested results as dicts too).
@@ -134,6 +140,26 @@ pub(crate) fn frozen(array: Bound<'_, PyAny>) -> PyResult<Array> {
     array.call_method("setflags", (), Some(&kwargs))?;
     Ok(array.cast_into::<PyArrayDyn<f64>>()?.unbind())
 }
+
+/// [`frozen`] on an array field of a result being built (see [`result_class!`]'s `new`).
+pub(crate) trait FreezeArray {
+    fn freeze(&self, py: Python<'_>) -> PyResult<()>;
+}
+
+impl FreezeArray for Array {
+    fn freeze(&self, py: Python<'_>) -> PyResult<()> {
+        frozen(self.bind(py).clone().into_any()).map(drop)
+    }
+}
+
+/// Any other field of a result being built: left as it is.
+pub(crate) trait KeepAsIs {
+    fn freeze(&self, _py: Python<'_>) -> PyResult<()> {
+        Ok(())
+    }
+}
+
+impl<T> KeepAsIs for &T {}
 
 pub(crate) type Pair = (f64, f64);
 pub(crate) type Triple = (f64, f64, f64);
