@@ -232,6 +232,41 @@ impl SimSetup {
             release_error: optional3(py, a.release_error, "release_error")?.unwrap_or([0.0; 3]),
         };
         sensors.validate()?;
+        // The pd and replan controllers see the posture directly (with `sensor_noise`): the
+        // gyro, the encoders and the attitude estimate are the adaptive loop's sensors, and
+        // silently flying without them would look like a run that had them.
+        if kind != ControllerKind::Adaptive {
+            let given: Vec<&str> = [
+                ("gyro_noise", sensors.gyro_noise != 0.0),
+                ("gyro_bias", sensors.gyro_bias != [0.0; 3]),
+                ("speed_resolution", sensors.speed_resolution != 0.0),
+                ("hinge_resolution", sensors.hinge_resolution != 0.0),
+                ("attitude", sensors.attitude != AttitudeSource::Direct),
+                ("release_error", sensors.release_error != [0.0; 3]),
+            ]
+            .into_iter()
+            .filter_map(|(name, set)| set.then_some(name))
+            .collect();
+            if !given.is_empty() {
+                return Err(parameter_error(
+                    py,
+                    format!(
+                        "{} {} the adaptive loop's sensors, which controller='{}' does not \
+                         have (it measures the posture directly, with sensor_noise): pass \
+                         controller='adaptive', or leave {} at {}",
+                        given.join(", "),
+                        if given.len() == 1 { "is one of" } else { "are" },
+                        a.controller,
+                        if given.len() == 1 { "it" } else { "them" },
+                        if given.len() == 1 && given[0] == "attitude" {
+                            "'direct'"
+                        } else {
+                            "the default"
+                        }
+                    ),
+                ));
+            }
+        }
         Ok(SimSetup {
             kind,
             config,
