@@ -32,6 +32,7 @@ names with ``from flatfall.animate import frame_geometry``.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -536,10 +537,12 @@ def animate(
     Raises ParameterError on bad frames, fps, dpi, path or result; ImportError naming
     ``pip install 'flatfall[plot]'`` without matplotlib or pillow."""
     nframes = _check_count("frames", frames, 1, MAX_FRAMES)
-    if not (isinstance(fps, int | float) and math.isfinite(fps) and 0 < fps <= MAX_FPS):
+    real = isinstance(fps, numbers.Real) and not isinstance(fps, bool)
+    if not (real and math.isfinite(fps) and 0 < fps <= MAX_FPS):
         raise ParameterError(
             f"fps must be a number in (0, {MAX_FPS:g}] frames per second, got {fps!r}"
         )
+    fps = float(fps)
     _check_count("dpi", dpi, 20, 600)
     out = _check_path(path, ".gif")
     fr = frame_geometry(plan, nframes, result=result)

@@ -194,6 +194,17 @@ def test_gif_has_the_frames_asked(paper, tmp_path):
         assert im.format == "PNG" and im.size == (4 * 3 * 30, round(3.4 * 30))
 
 
+@needs_plot
+@pytest.mark.parametrize("fps", [np.float32(5.0), np.int32(5), 5])
+def test_fps_may_be_any_real_number(paper, tmp_path, fps):
+    from PIL import Image
+
+    _, plan = paper
+    out = flatfall.animate(plan, tmp_path / "a.gif", frames=2, fps=fps, dpi=20)
+    with Image.open(out) as im:
+        assert im.n_frames == 2 and im.info["duration"] == 200
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -202,6 +213,7 @@ def test_gif_has_the_frames_asked(paper, tmp_path):
         ({"frames": MAX_FRAMES + 1}, "frames must be in 1..600"),
         ({"fps": -1.0}, r"fps must be a number in \(0, 50\] frames per second, got -1.0"),
         ({"fps": math.nan}, "fps must be a number"),
+        ({"fps": True}, "fps must be a number"),
         ({"path": "missing/a.gif"}, "the directory .*missing does not exist"),
         ({"path": "a.png"}, r"the path '.*a\.png' must be a file name ending in \.gif"),
         ({"result": SimpleNamespace(t=[0.0, 0.1])}, "it has no posture, rotor_speeds"),
