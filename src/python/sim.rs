@@ -19,6 +19,7 @@ use super::interrupt;
 use super::plan::{plan_error, PyPlan};
 use super::results::{frozen, Array, Identification, SimulationResult, SimulationSummary};
 use crate::adaptive::{simulate_adaptive, AdaptiveConfig};
+use crate::clock::SampleClock;
 use crate::controller::{Controller, ControllerConfig};
 use crate::device::Device;
 use crate::error::Error;
@@ -29,7 +30,7 @@ use crate::planner::Plan;
 use crate::plant::{Actuator, Plant, PlantState};
 use crate::replan::{simulate_replanning, PlanReference, ReplanConfig, ReplanStats};
 use crate::sensors::{AttitudeSource, SensorModel};
-use crate::sim::{simulate as run_simulation, SimOptions, Simulation};
+use crate::sim::{simulate as run_simulation, SimOptions, Simulation, MAX_SAMPLES};
 use crate::units;
 
 /// An initial error or sensor noise this large (rad, about 57 deg) is named in the message
@@ -153,6 +154,23 @@ impl SimSetup {
                 format!("dt must be in (0, duration = {duration:?}] s, got {dt:?}"),
             ));
         }
+        // The core's step limit, in the argument's terms (the core names the ratio).
+        let samples = SampleClock::steps_for(duration, dt);
+        if samples > MAX_SAMPLES as f64 {
+            let count = if samples < 1e15 {
+                format!("{samples:.0}")
+            } else {
+                format!("{samples:.3e}")
+            };
+            return Err(parameter_error(
+                py,
+                format!(
+                    "dt = {dt:?} s makes {count} samples of the {duration:?} s plan, more than \
+                     the {MAX_SAMPLES} a run may have: give dt >= {:.3e} s",
+                    duration / MAX_SAMPLES as f64
+                ),
+            ));
+        }
         let substeps = count(py, "substeps", &a.substeps)?;
         let seed = read_seed(py, "seed", &a.seed)?;
         for (name, v) in [
@@ -181,6 +199,30 @@ impl SimSetup {
         }
         let lag = optional3(py, a.actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
         let sat = optional3(py, a.actuator_limit, "actuator_limit")?;
+        // Named as passed (the core names the actuator): rotor 1, rotor 2, hinge.
+        if let Some(i) = lag.iter().position(|t| !(t.is_finite() && *t >= 0.0)) {
+            return Err(parameter_error(
+                py,
+                format!(
+                    "actuator_lag[{i}] = {:?} s must be finite and >= 0 (a servo's time \
+                     constant; 0 follows the command at once)",
+                    lag[i]
+                ),
+            ));
+        }
+        if let Some((i, l)) = sat
+            .iter()
+            .flat_map(|s| s.iter().enumerate())
+            .find(|(_, l)| !(l.is_finite() && **l > 0.0))
+        {
+            return Err(parameter_error(
+                py,
+                format!(
+                    "actuator_limit[{i}] = {l:?} rad/s must be positive and finite (a motor's \
+                     largest speed; None for no limit)"
+                ),
+            ));
+        }
         let limits = optional3(py, a.speed_limits, "speed_limits")?;
         let mut noise = [0.0; 4];
         let sensor = match a.sensor_noise {
@@ -191,6 +233,16 @@ impl SimSetup {
                 } else {
                     read_vector::<4>(o, "sensor_noise")?
                 };
+                if let Some(i) = noise.iter().position(|s| *s < 0.0) {
+                    return Err(parameter_error(
+                        py,
+                        format!(
+                            "sensor_noise[{i}] = {:?} rad must be >= 0 (a standard deviation \
+                             per sample)",
+                            noise[i]
+                        ),
+                    ));
+                }
                 Some(Sensor::new(Vector4::from(noise), seed)?)
             }
         };

@@ -410,7 +410,7 @@ SIMULATE = [
     ("dt zero", P, r"dt must be in \(0, duration = 0\.8\] s, got 0\.0", lambda: sim(dt=0.0)),
     ("dt negative", P, r"dt must be in .*got -0\.001", lambda: sim(dt=-1e-3)),
     ("dt longer than the plan", P, r"dt must be in \(0, duration = 0\.8\] s, got 1\.5", lambda: sim(dt=1.5)),
-    ("dt tiny: more than 1e6 samples", P, r"duration / sample_time = 8e299: a run has at most 1e6 samples", lambda: sim(dt=1e-300)),
+    ("dt tiny: more than 1e6 samples", P, r"dt = 1e-300 s makes 8\.000e299 samples of the 0\.8 s plan, more than the 1000000 a run may have: give dt >= 8\.000e-7 s", lambda: sim(dt=1e-300)),
     ("kp zero", P, r"kp = 0\.0: must be positive and finite", lambda: sim(kp=0.0)),
     ("kp negative", P, r"kp = -400\.0: must be positive", lambda: sim(kp=-400.0)),
     ("kp nan", P, r"kp = NaN is not a finite", lambda: sim(kp=NAN)),
@@ -423,14 +423,15 @@ SIMULATE = [
     ("initial error shape", P, r"initial_error must have shape \(4,\).*got shape \(3,\)", lambda: sim(initial_error=(0, 0, 0))),
     ("initial error beyond half a turn", P, r"initial_error\[1\] = 4\.0 rad is more than half a turn", lambda: sim(initial_error=(0, 4.0, 0, 0))),
     ("initial error strings", T, r"initial_error must be an array of real numbers", lambda: sim(initial_error="oops")),
-    ("actuator lag negative", P, r"actuator1 = -1\.0: actuator time constant must be finite and >= 0", lambda: sim(actuator_lag=-1.0)),
+    ("actuator lag negative", P, r"actuator_lag\[0\] = -1\.0 s must be finite and >= 0", lambda: sim(actuator_lag=-1.0)),
+    ("hinge lag negative", P, r"actuator_lag\[2\] = -0\.001 s must be finite and >= 0", lambda: sim(actuator_lag=(0.0, 0.0, -1e-3))),
     ("actuator lag nan", P, r"actuator_lag = NaN", lambda: sim(actuator_lag=NAN)),
     ("actuator lag shape", P, r"actuator_lag must have shape \(3,\)", lambda: sim(actuator_lag=(0.01, 0.02))),
     ("actuator lag a bool", P, r"actuator_lag = True must be a real number, not a bool", lambda: sim(actuator_lag=True)),
     ("sensor noise a bool", P, r"sensor_noise = True must be a real number, not a bool", lambda: sim(sensor_noise=True)),
-    ("actuator limit zero", P, r"actuator1 = 0\.0: actuator speed limit must be positive", lambda: sim(actuator_limit=0.0)),
+    ("actuator limit zero", P, r"actuator_limit\[0\] = 0\.0 rad/s must be positive and finite", lambda: sim(actuator_limit=0.0)),
     ("actuator limit inf", P, r"actuator_limit = inf", lambda: sim(actuator_limit=INF)),
-    ("sensor noise negative", P, r"sensor sigma = -1\.0: must be finite and >= 0", lambda: sim(sensor_noise=-1.0)),
+    ("sensor noise negative", P, r"sensor_noise\[0\] = -1\.0 rad must be >= 0", lambda: sim(sensor_noise=-1.0)),
     ("sensor noise nan", P, r"sensor_noise = NaN", lambda: sim(sensor_noise=NAN)),
     ("sensor noise shape", P, r"sensor_noise must have shape \(4,\)", lambda: sim(sensor_noise=(0.1, 0.1, 0.1))),
     ("seed negative", P, r"seed = -1 must be an integer in \[0, 2\*\*64\)", lambda: sim(sensor_noise=1e-3, seed=-1)),
@@ -906,7 +907,7 @@ def test_scenario_ranges_match_the_core():
             flatfall.plan(DEV, M, **{key: "no-such-" + key})
         assert all(isinstance(c, str) for c in choices)
     p = short_plan()
-    with pytest.raises(ParameterError, match="at most 1e6 samples"):
+    with pytest.raises(ParameterError, match="1000002 samples .* more than the 1000000 a run"):
         flatfall.simulate(DEV, p, dt=p.duration / (scenario._MAX_SAMPLES + 2))
 
 
