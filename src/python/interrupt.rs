@@ -19,8 +19,10 @@ use super::errors::{catch_panic, internal_error};
 /// How long the work runs between two checks for Ctrl-C and two progress reports.
 pub(crate) const POLL: Duration = Duration::from_millis(50);
 
-/// How long cooperative work may take to stop once it is told to.
-pub(crate) const GRACE: Duration = Duration::from_secs(1);
+/// How long cooperative work may take to stop once it is told to: a Monte Carlo run ends
+/// within it; an atlas cell or a sizing's plan may run longer (a refused cell's analyses take
+/// seconds), and finishes in the background, its result dropped, while the call has raised.
+pub(crate) const GRACE: Duration = Duration::from_millis(100);
 
 /// Run `work` on its own thread; every [`POLL`] check for Ctrl-C and call `tick`. On an
 /// interrupt, or an error from `tick`, call `cancel` (if given, then wait up to [`GRACE`] for

@@ -471,5 +471,5 @@ def test_ctrl_c_stops_the_atlas_within_a_cell():
             child.kill()
             child.communicate()
     assert "KeyboardInterrupt" in err, err
-    # The cells running go on for at most the grace of a second; the call raises then.
-    assert child.returncode != 0 and seconds < 1.5, (seconds, err)
+    # The call raises within the grace of 0.1 s (the cells running finish in the background).
+    assert child.returncode != 0 and seconds < 1.0, (seconds, err)
