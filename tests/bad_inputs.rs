@@ -411,10 +411,24 @@ fn singular_and_infeasible_boundary_data() {
     let (c, msg) = check(&up);
     assert_eq!(c, "euler");
     says(
-        msg,
+        &msg,
         &[
             "theta (the base's pitch) at the start is 90.0000 deg",
             "tilt the start posture back by at least 5.0000 deg",
+        ],
+    );
+    assert!(!msg.contains("math.radians"), "{msg}");
+    // A pitch of 6 rad (344 deg) is within a turn, so not refused as degrees, but no pitch
+    // of these angles lies beyond 90 deg: the refusal offers the conversion.
+    let mut six = m;
+    six.start[1] = 6.0;
+    let (c, msg) = check(&six);
+    assert_eq!(c, "euler");
+    says(
+        &msg,
+        &[
+            "at the start is 343.7747 deg",
+            "if 6.0 is in degrees, pass math.radians(6.0) = 0.104720 rad",
         ],
     );
     let mut down = m;

@@ -266,15 +266,28 @@ impl fmt::Display for Refusal {
                 deg(*theta),
                 )
             }
-            Refusal::Euler { end, theta, bound } => write!(
-                f,
-                "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of eq. (1) \
-                 need |theta| <= {:.4} deg (90 deg minus Limits.euler_margin); tilt the {end} \
-                 posture back by at least {} deg (toward theta = 0)",
-                deg(*theta),
-                deg(*bound),
-                small_deg(theta.abs() - bound)
-            ),
+            Refusal::Euler { end, theta, bound } => {
+                write!(
+                    f,
+                    "theta (the base's pitch) at the {end} is {:.4} deg: the 1-2-3 Euler angles of \
+                     eq. (1) need |theta| <= {:.4} deg (90 deg minus Limits.euler_margin); tilt \
+                     the {end} posture back by at least {} deg (toward theta = 0)",
+                    deg(*theta),
+                    deg(*bound),
+                    small_deg(theta.abs() - bound)
+                )?;
+                if theta.abs() > core::f64::consts::FRAC_PI_2 {
+                    // No pitch of these angles lies beyond a quarter turn: likely a slip.
+                    write!(
+                        f,
+                        "; no posture has a pitch beyond 90 deg in these angles: angles are in \
+                         radians, and if {theta:?} is in degrees, pass math.radians({theta:?}) = \
+                         {:.6} rad",
+                        theta.to_radians()
+                    )?;
+                }
+                Ok(())
+            }
             Refusal::OnSingularSet {
                 end,
                 theta,
