@@ -321,6 +321,24 @@ fn time_scaling_divides_speeds_exactly() {
     assert!((pa.posture - pb.posture).abs().max() < 1e-5);
 }
 
+/// The plan at a speed refusal's shortest fall, verified independently.
+fn plan_at_shortest_fall(
+    dev: &Device,
+    m: &Maneuver,
+    lim: &Limits,
+    r: &planner::SpeedLimitReport,
+) -> Plan {
+    let at = planner::plan(
+        dev,
+        &m.with_duration(r.min_duration),
+        lim,
+        &PlanOptions::default(),
+    )
+    .unwrap();
+    assert_verified(dev, &at);
+    at
+}
+
 #[test]
 fn sixty_rad_per_second_is_reported_with_min_peak_and_duration() {
     let dev = Device::paper_laptop();
@@ -334,15 +352,8 @@ fn sixty_rad_per_second_is_reported_with_min_peak_and_duration() {
     assert!(r.min_peak_ratio > 1.0);
     assert!(r.min_duration > m.duration);
     // The minimum duration is confirmed: a plan there meets 60 rad/s.
-    let at = planner::plan(
-        &dev,
-        &m.with_duration(r.min_duration),
-        &lim,
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let at = plan_at_shortest_fall(&dev, &m, &lim, r);
     assert!(at.report.peak_speeds[0] <= 60.0 && at.report.peak_speeds[1] <= 60.0);
-    assert_verified(&dev, &at);
     // The time-scaled figure is the exact law T·ratio.
     assert!((r.min_duration_scaled - m.duration * r.min_peak_ratio).abs() < 1e-12);
 }
@@ -462,15 +473,8 @@ fn a_refused_drop_from_rest_reports_a_peak_its_shortest_fall_agrees_with() {
     assert!((r.min_peak_speeds[2] / 0.3 - r.min_peak_ratio).abs() < 1e-12);
     let alone = r.min_peak_each[2].unwrap();
     assert!(alone <= 1.001 * r.min_peak_speeds[2], "{r}");
-    let at = planner::plan(
-        &dev,
-        &m.with_duration(r.min_duration),
-        &lim,
-        &PlanOptions::default(),
-    )
-    .unwrap();
+    let at = plan_at_shortest_fall(&dev, &m, &lim, &r);
     assert!(at.report.peak_speeds[2] <= 0.3);
-    assert_verified(&dev, &at);
 }
 
 #[test]

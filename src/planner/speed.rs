@@ -199,7 +199,7 @@ pub(super) fn analyse(
         "energy plan without the speed limits (the min-max plan's warm start)",
         m.duration,
     )?;
-    let minmax = in_stage(
+    let minmax_from = |w: &[f64]| {
         solve(
             dev,
             m,
@@ -207,8 +207,11 @@ pub(super) fn analyse(
             &peak_opts,
             &pre,
             scales,
-            Warm::Coefficients(&energy.coefficients),
-        ),
+            Warm::Coefficients(w),
+        )
+    };
+    let minmax = in_stage(
+        minmax_from(&energy.coefficients),
         "min-max plan (the smallest peak over the limits)",
         m.duration,
     )?;
@@ -277,17 +280,7 @@ pub(super) fn analyse(
     // (a hinge limited far below what the energy plan asks of it stopped at 79× the limit,
     // where the search's last path, flown in the maneuver's fall, peaks at 1.7×). That path
     // is a second start; the report keeps the lower of the two.
-    let again = (warm != minmax.coefficients).then(|| {
-        solve(
-            dev,
-            m,
-            &free,
-            &peak_opts,
-            &pre,
-            scales,
-            Warm::Coefficients(&warm),
-        )
-    });
+    let again = (warm != minmax.coefficients).then(|| minmax_from(&warm));
     let minmax = match again {
         Some(Ok(again)) if ratio_of(&again) < ratio_of(&minmax) => again,
         _ => minmax,
