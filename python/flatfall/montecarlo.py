@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, fields
@@ -69,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from flatfall import _core
-from flatfall._core import Device, ParameterError, Plan
+from flatfall._core import Device, FlatfallWarning, ParameterError, Plan
 from flatfall._frozen import FrozenArrays
 
 DEFAULT_DISPERSIONS: dict[str, Any] = {
@@ -120,6 +121,9 @@ DISPERSION_KEYS: dict[str, str] = {
     "release_error_deg": "sigma of the release attitude estimate per angle, deg (adaptive)",
 }
 """The keys of a dispersions dict and what they mean."""
+
+ADAPTIVE_DISPERSION_KEYS = tuple(k for k, text in DISPERSION_KEYS.items() if "(adaptive)" in text)
+"""The keys only the adaptive loop's sensors use."""
 
 MAX_RUNS = 10_000_000
 """Most runs one call accepts (each keeps a record of a few hundred bytes; the memory budget
@@ -629,6 +633,23 @@ def monte_carlo(
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
     _core._monte_carlo_check_size(n)
     disp = core_dispersions(dispersions)
+    if isinstance(dispersions, Mapping) and controller != "adaptive":
+        # A preset serves every loop; a dict that sets the adaptive loop's sensors for another
+        # loop asks for what that loop does not have.
+        unused = [
+            k
+            for k in ADAPTIVE_DISPERSION_KEYS
+            if k in dispersions and dispersions[k] not in (0, 0.0, None, "direct")
+        ]
+        if unused:
+            warnings.warn(
+                f"{', '.join(unused)} {'is' if len(unused) == 1 else 'are'} for the adaptive "
+                f"loop's sensors, which controller={controller!r} does not have (it measures "
+                f"the posture directly, with sensor_noise_deg): the runs draw "
+                f"{'it' if len(unused) == 1 else 'them'} but fly without",
+                FlatfallWarning,
+                stacklevel=2,
+            )
     options: dict[str, Any] = {
         "controller": controller,
         "seed": seed,

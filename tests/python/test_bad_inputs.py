@@ -907,7 +907,7 @@ def test_scenario_ranges_match_the_core():
             flatfall.plan(DEV, M, **{key: "no-such-" + key})
         assert all(isinstance(c, str) for c in choices)
     p = short_plan()
-    with pytest.raises(ParameterError, match="1000002 samples .* more than the 1000000 a run"):
+    with pytest.raises(ParameterError, match=r"1000002 samples .* more than the 1000000 a run"):
         flatfall.simulate(DEV, p, dt=p.duration / (scenario._MAX_SAMPLES + 2))
 
 

@@ -7,6 +7,7 @@ import json
 import math
 import multiprocessing
 import pickle
+import warnings
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
@@ -418,3 +419,13 @@ def test_cli_montecarlo_bad_arguments_exit_1(tmp_path, capsys):
     path.write_text(SCENARIO + "bogus = 1\n")
     assert cli.main(["montecarlo", str(path), "-n", "1", "--out", str(tmp_path)]) == 1
     assert "montecarlo.bogus" in capsys.readouterr().err
+
+
+def test_adaptive_sensor_keys_for_another_loop_are_warned_of(plan):
+    disp = {"gyro_bias_deg_s": 30.0, "attitude": "gyro", "mass_rel": 0.01}
+    with pytest.warns(flatfall.FlatfallWarning, match=r"gyro_bias_deg_s, attitude are for the"):
+        flatfall.monte_carlo(DEV, plan, 2, dispersions=disp, controller="replan")
+    # A preset serves every loop: no warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", flatfall.FlatfallWarning)
+        flatfall.monte_carlo(DEV, plan, 2, dispersions="realistic", controller="replan")
