@@ -52,7 +52,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import Device, Limits, Maneuver, ParameterError
-from flatfall._frozen import FrozenArrays
+from flatfall._frozen import FrozenResult
 from flatfall.montecarlo import gather, threads_arg
 
 AXES = ("theta", "phi", "psi", "theta3")
@@ -300,8 +300,8 @@ _CELL_KEYS = (
 )
 
 
-@dataclass(frozen=True)
-class AtlasResult(FrozenArrays):
+@dataclass(frozen=True, eq=False)
+class AtlasResult(FrozenResult):
     """An atlas as numpy arrays of shape (theta, phi, psi, theta3) (``peak_speeds`` and
     ``peak_accels`` with a last axis over rotor 1, rotor 2, hinge). Axes in rad; speeds
     rad/s, accelerations rad/s^2, ``energy`` the integral of the summed squared actuator

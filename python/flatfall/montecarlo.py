@@ -71,7 +71,7 @@ import numpy as np
 
 from flatfall import _core
 from flatfall._core import Device, FlatfallWarning, ParameterError, Plan
-from flatfall._frozen import FrozenArrays
+from flatfall._frozen import FrozenResult
 
 DEFAULT_DISPERSIONS: dict[str, Any] = {
     "initial_error_deg": 0.5,
@@ -167,34 +167,8 @@ CONTROLLERS = tuple(_core.CONTROLLERS)
 """The closed loops :func:`monte_carlo` and :func:`flatfall.simulate` run."""
 
 
-def _equal(a: Any, b: Any) -> bool:
-    """Whether two attribute values are equal: numpy arrays by shape and elements (NaN equal
-    to NaN: a run that did not stop has stop_time NaN), anything else by ``==``."""
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
-        nan = a.dtype.kind in "fc" and b.dtype.kind in "fc"
-        return bool(np.array_equal(a, b, equal_nan=nan))
-    return bool(a == b)
-
-
-class _Fields(FrozenArrays):
-    """Equality attribute by attribute (numpy arrays by :func:`numpy.array_equal`) for the
-    frozen dataclasses of a result, whose arrays are read-only; such results are not
-    hashable."""
-
-    __hash__ = None  # type: ignore[assignment]
-
-    def __eq__(self, other: object) -> bool:
-        if type(other) is not type(self):
-            return NotImplemented
-        return all(
-            _equal(getattr(self, f.name), getattr(other, f.name))
-            for f in fields(self)  # type: ignore[arg-type]
-        )
-
-
 @dataclass(frozen=True, eq=False)
-class MonteCarloCase(_Fields):
+class MonteCarloCase(FrozenResult):
     """One run of a study (one of :attr:`MonteCarloSummary.worst`): its figures, its draws
     and the arguments that re-run it (radians, SI units)."""
 
@@ -230,7 +204,7 @@ class MonteCarloCase(_Fields):
 
 
 @dataclass(frozen=True, eq=False)
-class MonteCarloSummary(_Fields):
+class MonteCarloSummary(FrozenResult):
     """The statistics of a study (:attr:`MonteCarloResult.summary`; radians)."""
 
     runs: int
@@ -285,7 +259,7 @@ class MonteCarloSummary(_Fields):
 
 
 @dataclass(frozen=True, eq=False)
-class MonteCarloResult(_Fields):
+class MonteCarloResult(FrozenResult):
     """A Monte Carlo study (:func:`monte_carlo`): numpy arrays with one row per run, in index
     order (radians, SI units), and the :class:`MonteCarloSummary`."""
 

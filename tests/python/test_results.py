@@ -130,11 +130,12 @@ def test_results_are_frozen_unhashable_and_pickle_equal(results, which):
     assert r != object() and repr(r).startswith(type(r).__name__ + "(")
 
 
-def test_python_made_results_keep_their_arrays_read_only_through_pickling(plan):
+def test_python_made_results_keep_their_arrays_read_only_and_compare_through_pickling(plan):
     mc = flatfall.monte_carlo(DEV, plan, 2, seed=3, controller="replan")
     atlas = atlas_result(DEV, (0.0, 0.0, 0.0, 0.26), grid="theta=0:10:2", drop_height=1.5)
     for r in (mc, mc.summary, atlas):
         for back in (r, pickle.loads(pickle.dumps(r))):
+            assert back == r
             arrays = [v for v in vars(back).values() if isinstance(v, np.ndarray)]
             assert arrays, type(r)
             for a in arrays:
