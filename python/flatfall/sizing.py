@@ -13,11 +13,15 @@ axial inertia (H = A w0 + B theta_dot = 0, eq. 5), so a larger rotor meets a spe
 in more cells. Under a torque limit the required torque J theta_ddot hardly depends on J
 (the acceleration falls as 1/J and so does torque / J): growing a rotor does not buy torque,
 and a grid that a torque limit refuses stays refused at every size (the search then says
-which coverage the largest rotors reach). In practice the coverage is monotone in each
-radius, and the search relies on that:
+which coverage the largest rotors reach). The coverage is mostly monotone in each radius,
+and the search relies on that, with one exception it looks for: a wider rotor-2 disc adds
+inertia about x0 that rotor 1 must turn, so under rotor 1's speed limit a larger rotor 2 can
+lose cells (a phone planned 9 of 9 cells with rotor 2 at 15 mm and 8 at 120 mm):
 
-1. the largest allowed rotors (``max_radius``) must reach the coverage, else
-   :class:`SizingError`;
+1. the largest allowed rotors (``max_radius``) must reach the coverage; where speed limits
+   refuse cells there, one rotor at its largest with the other halved, again and again down
+   to its smallest (rotor 2 first), may instead, and the first such size takes the place of
+   the largest in the steps below; else :class:`SizingError`;
 2. a joint bisection on one scale in log radius between ``min_radius`` and ``max_radius``
    (both rotors together) to the smallest scale that meets the coverage;
 3. rotor 1 alone, then rotor 2 alone, bisected down from there with the other fixed.
@@ -429,6 +433,28 @@ def _with(r: tuple[float, float], k: int, x: float) -> tuple[float, float]:
     return (x, r[1]) if k == 0 else (r[0], x)
 
 
+def _smaller_top(
+    search: _Search, hi: tuple[float, float], lo: tuple[float, float]
+) -> tuple[float, float] | None:
+    """The first size that meets the target with one rotor at its largest and the other
+    halved from its largest down to its smallest (rotor 2 first), or None."""
+    for k in (1, 0):
+        x = hi[k]
+        while x > lo[k]:
+            x = max(x / 2.0, lo[k])
+            r = _with(hi, k, x)
+            if search.coverage(r, prune=False) >= search.target:
+                return r
+    return None
+
+
+def _geometric_ceiling(p: _Point, n: int) -> float:
+    """The share of the cells that the geometry of their ends does not refuse
+    (:data:`GEOMETRIC_REFUSALS`): the most any size can plan."""
+    codes = [STATUSES.index(k) for k in GEOMETRIC_REFUSALS]
+    return 1.0 - float(np.isin(p.status, codes).sum()) / n
+
+
 def _size(
     search: _Search,
     cyl: tuple[Cylinder, Cylinder],
@@ -447,13 +473,26 @@ def _size(
 
     top = search.run(hi, prune=False)
     reached = float(np.mean(top.status == 0))
+    speed_limited = STATUSES.index("speed_limit") in top.status
+    if reached < target and speed_limited and _geometric_ceiling(top, search.n) >= target:
+        # Coverage need not grow with both radii at once: a wider rotor-2 disc adds inertia
+        # about x0 that rotor 1 must turn, and rotor 1 then needs more speed (a phone planned
+        # 9 of 9 cells with rotor 2 at 15 mm, 8 at 120 mm). One rotor at its largest with the
+        # other halved, and halved again down to its smallest, may meet what both at their
+        # largest do not; the search then runs below that size.
+        found = _smaller_top(search, hi, lo)
+        if found is not None:
+            hi, reached = found, target
+            # The sizes that missed lie where the coverage fell with a radius: none may
+            # settle a cell below the new top.
+            search.points = {hi: search.points[hi]}
     if reached < target:
         counts: dict[str, int] = {}
         for code in top.status:
             counts[STATUSES[code]] = counts.get(STATUSES[code], 0) + 1
         # Cells refused for the geometry of their ends: no fall or motor changes that.
         geometric = sum(counts.get(k, 0) for k in GEOMETRIC_REFUSALS)
-        ceiling = 1.0 - geometric / search.n
+        ceiling = _geometric_ceiling(top, search.n)
         if ceiling < target:
             advice = (
                 f"; {geometric} of them are refused for the geometry of their ends ("
@@ -461,6 +500,12 @@ def _size(
                 + "), which neither a longer fall nor stronger motors change: at these radii "
                 f"at most {100 * ceiling:.1f} % can plan, so ask a coverage of at most that or "
                 "leave those releases out of the grid"
+            )
+        elif speed_limited:
+            advice = (
+                "; nor does either rotor at its largest with the other halved down to its "
+                f"smallest ({lo[0]:g} m, {lo[1]:g} m): allow larger rotors (max_radius), a "
+                "longer fall, or stronger motors"
             )
         else:
             advice = "; allow larger rotors (max_radius), a longer fall, or stronger motors"

@@ -83,8 +83,11 @@ def test_the_largest_rotors_short_of_the_coverage_are_refused_with_the_coverage_
             max_radius=(0.006, 0.06),
             progress=lambda *a: calls.append(a),
         )
-    # One atlas, at the largest rotors.
-    assert calls == [(1, (0.006, 0.06), pytest.approx(2 / 3))]
+    # The largest rotors, then (speed limits refused a cell there) rotor 2 halved to its
+    # smallest with rotor 1 at its largest, and rotor 1 halved to its smallest.
+    assert [c[1] for c in calls] == [(0.006, 0.06), (0.006, 0.03), (0.003, 0.06)]
+    assert calls[0][2] == pytest.approx(2 / 3)
+    assert "nor does either rotor at its largest with the other halved" in str(e.value)
     assert isinstance(e.value, flatfall.InfeasibleError)
     assert e.value.coverage == pytest.approx(2 / 3) and e.value.target == 1.0
     assert e.value.max_radius == (0.006, 0.06)
@@ -244,6 +247,28 @@ def test_the_search_finds_a_smallest_size_of_a_threshold_model(monkeypatch):
     assert [c.theta for c in r.rotors[0].binding] == pytest.approx([math.radians(20)])
     assert [c.theta for c in r.rotors[1].binding] == pytest.approx([math.radians(30)])
     assert r.cells_planned < r.evaluations * 4  # pruning: not every cell at every size
+
+
+def test_a_rotor_2_too_large_for_rotor_1_is_found_below_the_largest(monkeypatch):
+    # Cell i plans iff r1 >= A[i] and B[i] <= r2 <= 0.05 m: past 50 mm rotor 2's disc adds
+    # more inertia than rotor 1 can turn within its speed limit (a phone's flip cover planned
+    # 9 of 9 cells with rotor 2 at 15 mm and 8 at 120 mm). The largest rotors plan nothing;
+    # rotor 2 halved (120, 60 mm: no; 30 mm: cells 1 and 3) is where the search starts.
+    B2 = (0.02, 0.025, 0.04, 0.01)
+    monkeypatch.setattr(
+        flatfall.sizing,
+        "run_chunk",
+        fake_atlas(lambda i, r1, r2: r1 >= A[i] and B2[i] <= r2 <= 0.05),
+    )
+    r = size_rotors(DEV, TABLE, grid=FAKE_GRID, coverage=0.5, max_radius=(0.024, 0.24), rtol=0.02)
+    r1, r2 = (x.radius for x in r.rotors)
+    met = [i for i in range(4) if r1 >= A[i] and B2[i] <= r2 <= 0.05]
+    assert r.coverage >= 0.5 and r.coverage == len(met) / 4
+    # The cheapest half: cells 0 and 3 (rotor 1 at 5 mm and 20 mm; rotor 2 at 20 mm and
+    # 10 mm) or cells 0 and 1; whichever, each radius within rtol (on J) of what it needs.
+    for radius, t in ((r1, A), (r2, B2)):
+        need = max(t[i] for i in met)
+        assert need <= radius <= need * math.sqrt(1.02) * (1 + 1e-12)
 
 
 def test_a_cell_against_the_monotonicity_sends_the_search_back_to_every_cell(monkeypatch):
