@@ -53,7 +53,7 @@ import numpy as np
 from flatfall import _core
 from flatfall._core import Device, Limits, Maneuver, ParameterError
 from flatfall._frozen import FrozenResult
-from flatfall.montecarlo import gather, threads_arg
+from flatfall.montecarlo import cluster_watch, gather, threads_arg
 
 AXES = ("theta", "phi", "psi", "theta3")
 """The grid's dimensions, in the order of the result's arrays."""
@@ -659,6 +659,7 @@ def atlas_result(
             **options,
         )
     else:
+        watch = cluster_watch(executor)
         if not isinstance(executor, Executor) and callable(getattr(executor, "get_executor", None)):
             executor = executor.get_executor()  # a dask.distributed.Client
         if not callable(getattr(executor, "submit", None)):
@@ -671,7 +672,7 @@ def atlas_result(
             executor.submit(run_chunk, device, template, axes, order[k : k + step], limits, options)
             for k in range(0, n, step)
         ]
-        rows = _merge(gather(futures, n, progress))
+        rows = _merge(gather(futures, n, progress, watch))
     return _from_rows(rows, axes, template.duration)
 
 

@@ -61,9 +61,11 @@ from __future__ import annotations
 
 import math
 import numbers
+import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, Future, as_completed
+from concurrent.futures import CancelledError, Executor, Future, as_completed
+from concurrent.futures import TimeoutError as FuturesTimeout
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -450,17 +452,77 @@ def run_batch(
     return _core._monte_carlo_runs(device, plan, np.asarray(indices, dtype=np.int64), **options)
 
 
-def gather(futures: list[Future], n: int, progress: Progress | None) -> list[dict[str, Any]]:
+WATCH_S = 1.0
+"""How often :func:`gather` asks its executor's cluster whether the batches can still run."""
+
+WORKERLESS_S = 30.0
+"""How long a dask cluster may have no worker (workers may join late, or restart) before a
+study or an atlas on it stops with a ConnectionError instead of waiting for ever."""
+
+
+def cluster_watch(executor: Any) -> Callable[[], str | None] | None:
+    """For a ``dask.distributed.Client`` (or its ``get_executor()``): a check that says why
+    the batches cannot run (no worker for :data:`WORKERLESS_S`), else None; None for any
+    other executor (its own threads or processes run the batches)."""
+    client = getattr(executor, "_client", executor)
+    info = getattr(client, "scheduler_info", None)
+    if not callable(info) or (isinstance(executor, Executor) and client is executor):
+        return None
+    since: list[float | None] = [None]
+
+    def watch() -> str | None:
+        try:
+            workers = len(info()["workers"])
+        except Exception as e:
+            return f"the dask scheduler no longer answers ({type(e).__name__}: {e})"
+        if workers:
+            since[0] = None
+            return None
+        first = since[0] = since[0] if since[0] is not None else time.monotonic()
+        if time.monotonic() - first < WORKERLESS_S:
+            return None
+        return (
+            f"the dask cluster has had no worker for {WORKERLESS_S:g} s, so the batches left "
+            "cannot run: start a worker (dask worker SCHEDULER_ADDRESS) and call again"
+        )
+
+    return watch
+
+
+def gather(
+    futures: list[Future],
+    n: int,
+    progress: Progress | None,
+    watch: Callable[[], str | None] | None = None,
+) -> list[dict[str, Any]]:
     """The batches' results in submission order (each a dict with an ``index`` array),
     reporting progress as they complete; on any exception (Ctrl-C, an error of a batch or of
-    ``progress``) the pending batches are cancelled. Also used by :mod:`flatfall.atlas`."""
+    ``progress``) the pending batches are cancelled. ``watch`` (see :func:`cluster_watch`) is
+    asked every :data:`WATCH_S` while none completes: a reason it gives is a
+    ConnectionError, as is a batch that the executor cancelled (its scheduler went away).
+    Also used by :mod:`flatfall.atlas`."""
     try:
         done = 0
-        for f in as_completed(futures):
-            done += len(f.result()["index"])
-            if progress is not None:
-                progress(done, n)
+        pending = set(futures)
+        while pending:
+            try:
+                for f in as_completed(pending, timeout=WATCH_S):
+                    pending.discard(f)
+                    done += len(f.result()["index"])
+                    if progress is not None:
+                        progress(done, n)
+            except FuturesTimeout:
+                why = watch() if watch is not None else None
+                if why is not None:
+                    raise ConnectionError(why) from None
         return [f.result() for f in futures]
+    except CancelledError:
+        for f in futures:
+            f.cancel()
+        raise ConnectionError(
+            "the executor cancelled a batch that flatfall did not: its scheduler or workers "
+            "went away (a dask scheduler that stopped, say)"
+        ) from None
     except BaseException:
         for f in futures:
             f.cancel()
@@ -650,7 +712,7 @@ def monte_carlo(
             executor.submit(run_batch, device, plan, indices[k : k + size], options)
             for k in range(0, n, size)
         ]
-        runs = _merge(gather(futures, n, progress), _run_keys(controller))
+        runs = _merge(gather(futures, n, progress, cluster_watch(executor)), _run_keys(controller))
     summary = _core._monte_carlo_summary(
         runs["index"],
         runs["final_error"],

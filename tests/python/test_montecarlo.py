@@ -429,3 +429,46 @@ def test_adaptive_sensor_keys_for_another_loop_are_warned_of(plan):
     with warnings.catch_warnings():
         warnings.simplefilter("error", flatfall.FlatfallWarning)
         flatfall.monte_carlo(DEV, plan, 2, dispersions="realistic", controller="replan")
+
+
+def test_gather_stops_when_its_cluster_cannot_run_the_batches(monkeypatch):
+    import threading
+
+    monkeypatch.setattr(montecarlo, "WATCH_S", 0.05)
+    release = threading.Event()
+
+    def batch():
+        release.wait()
+        return {"index": np.arange(1)}
+
+    with ThreadPoolExecutor(1) as pool:
+        stuck = [pool.submit(batch)]
+        with pytest.raises(ConnectionError, match="no worker"):
+            montecarlo.gather(stuck, 1, None, lambda: "no worker left")
+        release.set()
+    # A batch cancelled by someone else (a scheduler that went away) is a ConnectionError.
+    release.clear()
+    with ThreadPoolExecutor(1) as pool:
+        futures = [pool.submit(batch), pool.submit(batch)]
+        futures[1].cancel()
+        release.set()
+        with pytest.raises(ConnectionError, match="cancelled a batch that flatfall did not"):
+            montecarlo.gather(futures, 2, None)
+
+
+def test_a_dask_cluster_without_workers_is_reported_after_the_grace(monkeypatch):
+    class Client:
+        def __init__(self):
+            self.workers = {}
+
+        def scheduler_info(self):
+            return {"workers": self.workers}
+
+    client = Client()
+    watch = montecarlo.cluster_watch(client)
+    assert watch is not None and montecarlo.cluster_watch(ThreadPoolExecutor(1)) is None
+    assert watch() is None  # the grace starts
+    monkeypatch.setattr(montecarlo, "WORKERLESS_S", 0.0)
+    assert "has had no worker for 0 s" in watch()
+    client.workers = {"tcp://w": {}}
+    assert watch() is None
