@@ -282,6 +282,19 @@ pub(crate) enum IntArg {
     /// Beyond i64: its decimal text.
     Large(String),
     Bool(bool),
+    /// Not an integer (a float, a string, None): its repr and type, for the error that names
+    /// the argument ([`not_an_integer`]).
+    Other {
+        repr: String,
+        type_name: String,
+    },
+}
+
+/// The TypeError for an integer argument `name` given `repr` of type `type_name`.
+pub(crate) fn not_an_integer(name: &str, repr: &str, type_name: &str) -> PyErr {
+    pyo3::exceptions::PyTypeError::new_err(format!(
+        "{name} must be an integer, got {repr} ({type_name})"
+    ))
 }
 
 impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
@@ -295,6 +308,12 @@ impl<'a, 'py> FromPyObject<'a, 'py> for IntArg {
             Ok(v) => Ok(IntArg::Small(v)),
             Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(obj.py()) => {
                 Ok(IntArg::Large(obj.str()?.to_string()))
+            }
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyTypeError>(obj.py()) => {
+                Ok(IntArg::Other {
+                    repr: obj.repr()?.to_string(),
+                    type_name: obj.get_type().name()?.to_string(),
+                })
             }
             Err(e) => Err(e),
         }
@@ -375,6 +394,7 @@ pub(crate) fn count(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<usiz
             format!("{name} = {text} is out of range"),
         )),
         IntArg::Bool(b) => Err(not_a_bool(py, name, "a non-negative integer", *b)),
+        IntArg::Other { repr, type_name } => Err(not_an_integer(name, repr, type_name)),
     }
 }
 
@@ -384,6 +404,7 @@ pub(crate) fn seed(py: Python<'_>, name: &str, value: &IntArg) -> PyResult<u64> 
         IntArg::Small(v) => (u64::try_from(*v).ok(), v.to_string()),
         IntArg::Large(text) => (text.parse::<u64>().ok(), text.clone()),
         IntArg::Bool(b) => return Err(not_a_bool(py, name, "an integer in [0, 2**64)", *b)),
+        IntArg::Other { repr, type_name } => return Err(not_an_integer(name, repr, type_name)),
     };
     parsed.ok_or_else(|| {
         parameter_error(

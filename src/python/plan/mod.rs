@@ -15,7 +15,7 @@ mod settings;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::arrays::{count, not_a_bool, real, IntArg, Real};
+use super::arrays::{count, not_a_bool, not_an_integer, real, IntArg, Real};
 use super::device::PyDevice;
 use super::errors::{catch_panic, internal_error, parameter_error};
 use super::interrupt;
@@ -43,6 +43,7 @@ fn winding_count(py: Python<'_>, value: &IntArg) -> PyResult<i32> {
             format!("windings = {text} is out of range"),
         )),
         IntArg::Bool(b) => Err(not_a_bool(py, "windings", "an integer", *b)),
+        IntArg::Other { repr, type_name } => Err(not_an_integer("windings", repr, type_name)),
     }
 }
 
