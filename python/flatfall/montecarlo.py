@@ -529,6 +529,16 @@ def gather(
         raise
 
 
+def _within_half_turn(value: float, what: str, why: str = "") -> None:
+    """A ParameterError for an angle ``what`` (rad) beyond half a turn, which looks like
+    degrees (``why``: what such a value would do)."""
+    if value > math.pi:
+        raise ParameterError(
+            f"{what} = {value!r} rad is more than half a turn and looks like degrees{why}: for "
+            f"{value!r} deg pass math.radians({value!r}) = {math.radians(value):.6f} rad"
+        )
+
+
 def _run_keys(controller: str) -> tuple[str, ...]:
     return RUN_KEYS + (ADAPTIVE_RUN_KEYS if controller == "adaptive" else ())
 
@@ -647,24 +657,14 @@ def monte_carlo(
     tolerance = _real(tolerance, "tolerance")
     if tolerance <= 0:
         raise ParameterError(f"tolerance must be positive, got {tolerance}")
-    if tolerance > math.pi:
-        # An error beyond half a turn is a smaller one the other way: this is degrees.
-        raise ParameterError(
-            f"tolerance = {tolerance!r} rad is more than half a turn and looks like degrees: "
-            f"for {tolerance!r} deg pass math.radians({tolerance!r}) = "
-            f"{math.radians(tolerance):.6f} rad"
-        )
+    # An error beyond half a turn is a smaller one the other way.
+    _within_half_turn(tolerance, "tolerance")
     theta3_slack = _real(theta3_slack, "theta3_slack")
     if theta3_slack < 0:
         raise ParameterError(f"theta3_slack must be >= 0, got {theta3_slack}")
-    if theta3_slack > math.pi:
-        # θ3's limits lie within half a turn either way: a wider slack admits every lid angle.
-        raise ParameterError(
-            f"theta3_slack = {theta3_slack!r} rad is more than half a turn and looks like "
-            f"degrees (beyond it every lid angle counts as within the limits): for "
-            f"{theta3_slack!r} deg pass math.radians({theta3_slack!r}) = "
-            f"{math.radians(theta3_slack):.6f} rad"
-        )
+    _within_half_turn(
+        theta3_slack, "theta3_slack", " (beyond it every lid angle counts as within the limits)"
+    )
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
     _core._monte_carlo_check_size(n)

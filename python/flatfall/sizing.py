@@ -474,7 +474,9 @@ def _size(
     top = search.run(hi, prune=False)
     reached = float(np.mean(top.status == 0))
     speed_limited = STATUSES.index("speed_limit") in top.status
-    if reached < target and speed_limited and _geometric_ceiling(top, search.n) >= target:
+    # Cells refused for the geometry of their ends: no fall, motor or size changes that.
+    ceiling = _geometric_ceiling(top, search.n)
+    if reached < target and speed_limited and ceiling >= target:
         # Coverage need not grow with both radii at once: a wider rotor-2 disc adds inertia
         # about x0 that rotor 1 must turn, and rotor 1 then needs more speed (a phone planned
         # 9 of 9 cells with rotor 2 at 15 mm, 8 at 120 mm). One rotor at its largest with the
@@ -490,9 +492,7 @@ def _size(
         counts: dict[str, int] = {}
         for code in top.status:
             counts[STATUSES[code]] = counts.get(STATUSES[code], 0) + 1
-        # Cells refused for the geometry of their ends: no fall or motor changes that.
         geometric = sum(counts.get(k, 0) for k in GEOMETRIC_REFUSALS)
-        ceiling = _geometric_ceiling(top, search.n)
         if ceiling < target:
             advice = (
                 f"; {geometric} of them are refused for the geometry of their ends ("

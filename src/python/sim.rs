@@ -199,8 +199,9 @@ impl SimSetup {
         }
         let lag = optional3(py, a.actuator_lag, "actuator_lag")?.unwrap_or([0.0; 3]);
         let sat = optional3(py, a.actuator_limit, "actuator_limit")?;
-        // Named as passed (the core names the actuator): rotor 1, rotor 2, hinge.
-        if let Some(i) = lag.iter().position(|t| !(t.is_finite() && *t >= 0.0)) {
+        // Named as passed (the core names the actuator): rotor 1, rotor 2, hinge. Both are
+        // finite (`optional3`).
+        if let Some(i) = lag.iter().position(|t| *t < 0.0) {
             return Err(parameter_error(
                 py,
                 format!(
@@ -213,7 +214,7 @@ impl SimSetup {
         if let Some((i, l)) = sat
             .iter()
             .flat_map(|s| s.iter().enumerate())
-            .find(|(_, l)| !(l.is_finite() && **l > 0.0))
+            .find(|(_, l)| **l <= 0.0)
         {
             return Err(parameter_error(
                 py,
