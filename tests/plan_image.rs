@@ -5,7 +5,7 @@
 
 use std::sync::OnceLock;
 
-use flatfall::export::{crc32, FormatError, Section, FORMAT_VERSION, MAGIC};
+use flatfall::export::{crc32, FormatError, Section, FORMAT_VERSION, MAGIC, PATH_NUMBER_BOUND};
 use flatfall::planner::{self, Limits, Maneuver, Plan, PlanOptions};
 use flatfall::{
     simulate, Body, Controller, Device, Family, Flight, PlanImage, Plant, PlantState, SimOptions,
@@ -190,8 +190,36 @@ fn each_corruption_is_its_own_error() {
             )
         });
     }
-    let mut small = [0u8; 16];
+    // A coefficient finite but beyond the bound (channel 0's second, after the duration), and
+    // the same in ψ's last knot: the image would load and fail at its first evaluation. At the
+    // bound itself it loads.
+    let n_coeffs = u32::from_le_bytes(good[traj + 4..traj + 8].try_into().unwrap()) as usize;
+    let psi_last = traj + 24 + 8 * (3 * n_coeffs + 64);
+    for (at, what) in [(traj + 32, "channel 0"), (psi_last, "psi knots")] {
+        let mut b = good.clone();
+        b[at..at + 8].copy_from_slice(&(-1e300f64).to_le_bytes());
+        let e = PlanImage::from_bytes(&resealed(b)).unwrap_err();
+        assert!(
+            matches!(e, FormatError::InvalidNumber { what: w, value, .. } if w == what && value == -1e300),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("must be within ±1e12"), "{e}");
+        let mut b = good.clone();
+        b[at..at + 8].copy_from_slice(&PATH_NUMBER_BOUND.to_le_bytes());
+        PlanImage::from_bytes(&resealed(b)).unwrap();
+    }
+    // The greatest path number of a plan is far below the bound (1.04e6 here: τ's power
+    // basis of degree 16 cancels large coefficients).
     let image = PlanImage::from_bytes(&good).unwrap();
+    let t = &image.trajectory;
+    let largest = t
+        .channels
+        .iter()
+        .flat_map(|c| c.coeffs)
+        .chain(t.psi_knots)
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    assert!(largest < 1e-4 * PATH_NUMBER_BOUND, "{largest}");
+    let mut small = [0u8; 16];
     assert!(matches!(
         image.write_to(&mut small),
         Err(FormatError::BufferTooSmall { .. })

@@ -52,6 +52,8 @@ pub enum FormatError {
         what: &'static str,
         index: usize,
         value: f64,
+        /// What the number must be, in words ("finite", "positive (kg)", …).
+        rule: &'static str,
     },
     /// The output buffer is shorter than the image ([`PlanImage::write_to`]).
     ///
@@ -142,9 +144,11 @@ impl fmt::Display for FormatError {
                 what,
                 index,
                 value,
+                rule,
             } => write!(
                 f,
-                "plan image {} section: {what}[{index}] = {value:?} is not a valid value",
+                "plan image {} section: {what}[{index}] = {value:?} is not a valid value: it \
+                 must be {rule}",
                 section.name()
             ),
             FormatError::BufferTooSmall { needed, available } => write!(

@@ -62,8 +62,9 @@
 //!
 //! [`PlanImage::from_bytes`] checks, in this order: the length of the header, the magic, the
 //! format version, the declared length against the bytes given, the checksum, then each
-//! section (kind, version, length) and every number (finite, in its domain). Each failure is
-//! a [`FormatError`] naming what broke and the numbers; no input makes it panic or allocate
+//! section (kind, version, length) and every number (finite, in its domain; a path's
+//! coefficients and knots within ±[`PATH_NUMBER_BOUND`]). Each failure is a [`FormatError`]
+//! naming what broke, the numbers and what they must be; no input makes it panic or allocate
 //! (fuzzed in `tests/plan_image.rs`, counted in `tests/no_alloc.rs`). The trajectory read is the written one, field for field:
 //! its ψ and φ knots are taken as stored, and the sphere frame is rebuilt from the device as
 //! [`Trajectory::new`] builds it.
@@ -77,6 +78,7 @@ mod write;
 
 pub use crc::crc32;
 pub use error::FormatError;
+pub use read::PATH_NUMBER_BOUND;
 
 use crate::device::DERIVED;
 use crate::trajectory::{Family, Trajectory, PSI_PANELS};

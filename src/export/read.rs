@@ -69,22 +69,23 @@ impl<'a> Reader<'a> {
         self.take().map(f64::from_le_bytes)
     }
 
-    /// `out.len()` numbers of the field `what`, each checked by `ok`.
+    /// `out.len()` numbers of the field `what`, each checked by `check`.
     fn numbers(
         &mut self,
         section: Section,
         what: &'static str,
         out: &mut [f64],
-        ok: impl Fn(f64) -> bool,
+        check: Check,
     ) -> Result<(), FormatError> {
         for (index, slot) in out.iter_mut().enumerate() {
             let value = self.f64()?;
-            if !ok(value) {
+            if !(check.ok)(value) {
                 return Err(FormatError::InvalidNumber {
                     section,
                     what,
                     index,
                     value,
+                    rule: check.rule,
                 });
             }
             *slot = value;
@@ -96,17 +97,37 @@ impl<'a> Reader<'a> {
         &mut self,
         section: Section,
         what: &'static str,
-        ok: impl Fn(f64) -> bool,
+        check: Check,
     ) -> Result<f64, FormatError> {
         let mut x = [0.0];
-        self.numbers(section, what, &mut x, ok)?;
+        self.numbers(section, what, &mut x, check)?;
         Ok(x[0])
     }
 }
 
-fn finite(x: f64) -> bool {
-    x.is_finite()
+/// The domain of a field's numbers: the test, and the words of a refusal ("… must be {rule}").
+#[derive(Clone, Copy)]
+struct Check {
+    ok: fn(f64) -> bool,
+    rule: &'static str,
 }
+
+const FINITE: Check = Check {
+    ok: f64::is_finite,
+    rule: "finite",
+};
+
+/// Largest magnitude of a trajectory number (a channel coefficient, a ψ or φ knot) an image
+/// may hold. A planner's coefficients in τ's power basis stay far below it; above it, the
+/// derivatives the flight takes (up to the third, [`MAX_DEGREE`]³ times the coefficients over
+/// T³ with T ≥ [`MIN_DURATION`]) and the kinematics on them could overflow to ∞, and the
+/// image would load but fail at its first evaluation.
+pub const PATH_NUMBER_BOUND: f64 = 1e12;
+
+const PATH_NUMBER: Check = Check {
+    ok: |x| x.abs() <= PATH_NUMBER_BOUND,
+    rule: "within ±1e12 (a path's coefficients and knots)",
+};
 impl PlanImage {
     /// Read an image (see the module documentation for the layout and the checks).
     pub fn from_bytes(bytes: &[u8]) -> Result<PlanImage, FormatError> {
@@ -283,19 +304,24 @@ fn read_trajectory(r: &mut Reader<'_>, len: usize, t: &mut Trajectory) -> Result
     expect_len(S, len, trajectory_len(n, want_m, want_p))?;
     // A planner's duration: beyond its range a plan was not made by flatfall (or was
     // resealed), and the flight's sample count or commands would run away.
-    t.duration = r.number(S, "duration", |x| {
-        (MIN_DURATION..=MAX_DURATION).contains(&x)
-    })?;
+    t.duration = r.number(
+        S,
+        "duration",
+        Check {
+            ok: |x| (MIN_DURATION..=MAX_DURATION).contains(&x),
+            rule: "a planner's duration, 1e-3 s to 1e4 s",
+        },
+    )?;
     for (what, c) in ["channel 0", "channel 1", "channel 2"]
         .into_iter()
         .zip(t.channels.iter_mut())
     {
-        r.numbers(S, what, &mut c.coeffs[..n], finite)?;
+        r.numbers(S, what, &mut c.coeffs[..n], PATH_NUMBER)?;
     }
-    r.numbers(S, "psi knots", &mut t.psi_knots[..want_m], finite)?;
+    r.numbers(S, "psi knots", &mut t.psi_knots[..want_m], PATH_NUMBER)?;
     let last = t.psi_knots[want_m - 1];
     t.psi_knots[want_m..].fill(last);
-    r.numbers(S, "phi knots", &mut t.phi_knots[..want_p], finite)?;
+    r.numbers(S, "phi knots", &mut t.phi_knots[..want_p], PATH_NUMBER)?;
     Ok(())
 }
 
@@ -314,11 +340,11 @@ fn read_device(r: &mut Reader<'_>, device: &mut Device) -> Result<(), FormatErro
                 value: reserved,
             });
         }
-        let mass = r.number(S, "mass", finite)?;
+        let mass = r.number(S, "mass", FINITE)?;
         let mut com = [0.0; 3];
-        r.numbers(S, "com", &mut com, finite)?;
+        r.numbers(S, "com", &mut com, FINITE)?;
         let mut params = [0.0; SHAPE_PARAMS];
-        r.numbers(S, "shape parameters", &mut params, finite)?;
+        r.numbers(S, "shape parameters", &mut params, FINITE)?;
         let used = match code {
             0 => 3,
             1 => 2,
@@ -334,9 +360,10 @@ fn read_device(r: &mut Reader<'_>, device: &mut Device) -> Result<(), FormatErro
         if let Some(k) = params[used..].iter().position(|x| *x != 0.0) {
             return Err(FormatError::InvalidNumber {
                 section: S,
-                what: "shape parameters (unused, must be 0)",
+                what: "shape parameters",
                 index: used + k,
                 value: params[used + k],
+                rule: "0 (unused by the body's shape)",
             });
         }
         let [a, b, c, d, e, f, g, h, i] = params;
@@ -358,10 +385,11 @@ fn read_device(r: &mut Reader<'_>, device: &mut Device) -> Result<(), FormatErro
             what: "mass",
             index,
             value: body.mass,
+            rule: "positive (kg)",
         });
     }
     let mut derived = [0.0; DERIVED];
-    r.numbers(S, "derived quantities", &mut derived, finite)?;
+    r.numbers(S, "derived quantities", &mut derived, FINITE)?;
     // |A n| and the threshold of D divide and bound D: positive, as Device::new makes them.
     for index in [DERIVED - 3, DERIVED - 2] {
         if derived[index] <= 0.0 {
@@ -370,6 +398,7 @@ fn read_device(r: &mut Reader<'_>, device: &mut Device) -> Result<(), FormatErro
                 what: "derived quantities",
                 index,
                 value: derived[index],
+                rule: "positive (|A n| and the smallest regular |D|)",
             });
         }
     }
@@ -380,20 +409,28 @@ fn read_device(r: &mut Reader<'_>, device: &mut Device) -> Result<(), FormatErro
 fn read_limits(r: &mut Reader<'_>) -> Result<PlanLimits, FormatError> {
     const S: Section = Section::Limits;
     let mut theta3 = [0.0; 2];
-    r.numbers(S, "theta3 range", &mut theta3, finite)?;
+    r.numbers(S, "theta3 range", &mut theta3, FINITE)?;
     if theta3[0] >= theta3[1] {
         return Err(FormatError::InvalidNumber {
             section: S,
-            what: "theta3 range (the maximum must exceed the minimum)",
+            what: "theta3 range",
             index: 1,
             value: theta3[1],
+            rule: "above the range's minimum (index 0)",
         });
     }
     let mut speed = [0.0; 3];
-    r.numbers(S, "speed limits", &mut speed, |x| x > 0.0)?;
-    let positive_or_zero = |x: f64| x.is_finite() && x >= 0.0;
-    let euler_margin = r.number(S, "euler margin", positive_or_zero)?;
-    let flat_margin = r.number(S, "flat margin", positive_or_zero)?;
+    let speed_limit = Check {
+        ok: |x| x > 0.0,
+        rule: "positive (rad/s, +inf for none)",
+    };
+    r.numbers(S, "speed limits", &mut speed, speed_limit)?;
+    let margin = Check {
+        ok: |x| x.is_finite() && x >= 0.0,
+        rule: "finite and at least 0",
+    };
+    let euler_margin = r.number(S, "euler margin", margin)?;
+    let flat_margin = r.number(S, "flat margin", margin)?;
     Ok(PlanLimits {
         theta3: (theta3[0], theta3[1]),
         speed: speed.map(|s| if s.is_finite() { Some(s) } else { None }),
