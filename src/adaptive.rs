@@ -50,10 +50,9 @@ use crate::estimator::{EstimatorConfig, Identified, KinematicsEstimator};
 use crate::lag::{stop_within, LagCompensator, LagConfig};
 use crate::planner::{self, Plan};
 use crate::plant::{Plant, PlantState};
-use crate::replan::{replan_maneuver, PlanReference, ReplanConfig, ReplanStats};
+use crate::replan::{replan_maneuver, PlanReference, Remaining, ReplanConfig, ReplanStats};
 use crate::sensors::{AttitudeSource, PostureFilter, SensorModel, Sensors};
 use crate::sim::{summarise, Record, Simulation, Stop, MAX_SAMPLES, MAX_SUBSTEPS};
-use crate::trajectory::Trajectory;
 
 /// Samples of the plan ahead over which the hinge's stop guard holds θ3's offset from it.
 const STOP_LOOKAHEAD: usize = 5;
@@ -131,21 +130,6 @@ fn travel(a: &PlantState, b: &PlantState) -> Vector3<f64> {
         b.rotor_angles[1] - a.rotor_angles[1],
         b.posture[3] - a.posture[3],
     )
-}
-
-/// Peak |speed| per actuator of `trajectory` over [from, its end], on a grid of 41 points.
-fn remaining_peaks(trajectory: &Trajectory, from: f64) -> [f64; 3] {
-    let mut peaks = [0.0f64; 3];
-    let t_end = trajectory.duration;
-    for k in 0..=40 {
-        let t = from + (t_end - from) * k as f64 / 40.0;
-        if let Ok(p) = trajectory.eval(t) {
-            for i in 0..3 {
-                peaks[i] = peaks[i].max(p.rotor_speeds[i].abs());
-            }
-        }
-    }
-    peaks
 }
 
 /// Simulate `plan` on `plant` from `initial` with the adaptive loop: the controller starts on
@@ -381,7 +365,8 @@ fn replan_now(
             .push((t, "the current plan cannot be evaluated".into()));
         return;
     };
-    let limits = crate::replan::replan_limits(plan, model, &m, &adaptive.replan);
+    let rest = Remaining::of(&current, t);
+    let limits = crate::replan::replan_limits(plan, model, &m, &adaptive.replan, &rest);
     let clock = Instant::now();
     match planner::replan(
         model,
@@ -392,7 +377,7 @@ fn replan_now(
         t - current.t0,
     ) {
         Ok(p) => {
-            let left = remaining_peaks(&current.trajectory, t - current.t0);
+            let left = rest.peaks;
             let new = p.report.peak_speeds;
             let first = plan.report.peak_speeds;
             // Against a plan of another model the speeds say nothing: a device whose rotor

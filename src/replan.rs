@@ -71,7 +71,8 @@ pub struct ReplanConfig {
     /// Replans keep θ3 this far (rad) inside the plan's θ3 range, so that the closed loop
     /// (servo lag, the held hinge rate between replans) has room before the true limits.
     /// Default 0.5°. Where the measured or final θ3 is closer to a limit, that side keeps
-    /// the plan's own limit.
+    /// the plan's own limit, and no side is tighter than the θ3 the current plan still
+    /// reaches (see [`Remaining`]).
     pub theta3_margin: f64,
     /// Replans may use this fraction more than the plan's speed limits (of the start's
     /// speed where the replan starts beyond them); the device's own limits stay. Default
@@ -195,11 +196,86 @@ pub(crate) fn replan_maneuver(
     })
 }
 
+/// Evenly spaced times of [`Remaining::of`].
+const REMAINING_TIMES: usize = 41;
+
+/// What the current plan still does from a time on: the peak |speed| of each actuator on
+/// [`REMAINING_TIMES`] evenly spaced times from there to its end, and the range of θ3 on
+/// them, each interior extremum refined by the parabola through it and its neighbours.
+pub(crate) struct Remaining {
+    pub(crate) peaks: [f64; 3],
+    pub(crate) theta3: (f64, f64),
+}
+
+impl Remaining {
+    /// The rest of `reference` from time `t` (of the flight).
+    pub(crate) fn of(reference: &PlanReference, t: f64) -> Remaining {
+        let trajectory = &reference.trajectory;
+        let from = (t - reference.t0).clamp(0.0, trajectory.duration);
+        let mut peaks = [0.0f64; 3];
+        let mut theta3 = [f64::NAN; REMAINING_TIMES];
+        for (k, slot) in theta3.iter_mut().enumerate() {
+            let tau = from + (trajectory.duration - from) * k as f64 / (REMAINING_TIMES - 1) as f64;
+            if let Ok(p) = trajectory.eval(tau) {
+                for (peak, speed) in peaks.iter_mut().zip(p.rotor_speeds.iter()) {
+                    *peak = peak.max(speed.abs());
+                }
+                *slot = p.posture[3];
+            }
+        }
+        let lowest = extremum(&theta3, |a, b| a < b);
+        let highest = extremum(&theta3, |a, b| a > b);
+        Remaining {
+            peaks,
+            theta3: (lowest, highest),
+        }
+    }
+}
+
+/// The extremum of evenly spaced samples (`better(a, b)`: a is more extreme than b; NaN
+/// samples, times the path could not be evaluated at, are passed over): the most extreme
+/// sample, or where it is interior and its neighbours are numbers, the vertex of the
+/// parabola through the three when that is more extreme (the sampled path's extremum to the
+/// third order in the spacing, instead of the first). ±∞ when no sample is a number.
+fn extremum(samples: &[f64], better: impl Fn(f64, f64) -> bool) -> f64 {
+    let Some((k, &best)) = samples
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| !x.is_nan())
+        .reduce(|m, x| if better(*x.1, *m.1) { x } else { m })
+    else {
+        return if better(0.0, 1.0) {
+            f64::INFINITY
+        } else {
+            f64::NEG_INFINITY
+        };
+    };
+    if k == 0 || k + 1 == samples.len() {
+        return best;
+    }
+    let (a, c) = (samples[k - 1], samples[k + 1]);
+    let curvature = a - 2.0 * best + c;
+    if !(a.is_finite() && c.is_finite()) || curvature == 0.0 {
+        return best;
+    }
+    // Vertex of the parabola through (−1, a), (0, best), (1, c).
+    let s = 0.5 * (a - c) / curvature;
+    let vertex = best - 0.25 * (a - c) * s;
+    if better(vertex, best) {
+        vertex
+    } else {
+        best
+    }
+}
+
 /// The limits of a replan `m` on `model`: the plan's, with θ3 kept `theta3_margin` inside
 /// its range, except on a side where the measured or final θ3 lies within the margin: there
 /// the plan's own limit (or that θ3, if it is beyond it). A lid measured 0.08° from its
 /// limit and still closing must turn back beyond where it is, which a bound at the measured
-/// θ3 refused.
+/// θ3 refused. Nor is a side tighter than the θ3 the current plan still reaches (`left`,
+/// within the plan's limits): a phone's flip cover planned to 89.91° of a 90° limit had only
+/// replans kept below 89.5°, which needed 3.3 times its rotor 1 speed; each was refused as a
+/// blow-up, and ψ landed 5.7° off from a 1° error on θ that the replans would have taken up.
 ///
 /// The plan's speed limits get `speed_headroom` more, and where the replan's start rates
 /// already need an actuator beyond that (H = 0 fixes the speeds, eq. 5), the limit is that
@@ -213,6 +289,7 @@ pub(crate) fn replan_limits(
     model: &Device,
     m: &Maneuver,
     replan: &ReplanConfig,
+    left: &Remaining,
 ) -> planner::Limits {
     let (lo, hi) = plan.limits.theta3;
     let end = plan.maneuver.end[3];
@@ -221,12 +298,12 @@ pub(crate) fn replan_limits(
     let lower = if a < lo + margin {
         lo.min(a)
     } else {
-        lo + margin
+        (lo + margin).min(left.theta3.0.max(lo))
     };
     let upper = if b > hi - margin {
         hi.max(b)
     } else {
-        hi - margin
+        (hi - margin).max(left.theta3.1.min(hi))
     };
     // At D = 0 the start fixes no speeds (the replan is refused there anyway).
     let needed = model
@@ -284,7 +361,7 @@ pub fn simulate_replanning(
                 .push((t, "the current plan cannot be evaluated".into()));
             return;
         };
-        let limits = replan_limits(plan, model, &m, replan);
+        let limits = replan_limits(plan, model, &m, replan, &Remaining::of(&current, t));
         let clock = Instant::now();
         let replanned = planner::replan(
             model,
@@ -361,7 +438,14 @@ mod tests {
             end_accels: plan.maneuver.end_accels,
         };
         let own = plan.limits.speed.map(Option::unwrap);
-        let got = replan_limits(&plan, &dev, &m, &config)
+        let rest = Remaining::of(
+            &PlanReference {
+                trajectory: plan.trajectory,
+                t0: 0.0,
+            },
+            t,
+        );
+        let got = replan_limits(&plan, &dev, &m, &config, &rest)
             .speed
             .map(Option::unwrap);
         for i in 0..3 {
@@ -372,7 +456,7 @@ mod tests {
         let it = dev.input_transform(m.start[1], m.start[2]).unwrap();
         let need = dev.rotor_speeds_with(&it, m.start[1], m.start[2], &m.start_rates);
         assert!(need[0].abs() > own[0], "{need} {own:?}");
-        let got = replan_limits(&plan, &dev, &m, &config)
+        let got = replan_limits(&plan, &dev, &m, &config, &rest)
             .speed
             .map(Option::unwrap);
         assert!(
@@ -387,8 +471,65 @@ mod tests {
                 ..ActuatorLimits::NONE
             })
             .unwrap();
-        let applied = replan_limits(&plan, &geared, &m, &config).applied(&geared);
+        let applied = replan_limits(&plan, &geared, &m, &config, &rest).applied(&geared);
         assert_eq!(applied.speed[0], Some(motor));
+    }
+
+    /// A replan's θ3 range is the plan's less the margin on each side, but no tighter than
+    /// the θ3 the current plan still reaches, and never wider than the plan's own limits.
+    #[test]
+    fn a_replans_lid_range_keeps_what_the_current_plan_reaches() {
+        let (dev, plan) = limited_plan();
+        let config = ReplanConfig::default();
+        let t = 0.3;
+        let here = plan.trajectory.eval(t).unwrap();
+        let m = Maneuver {
+            duration: plan.duration() - t,
+            start: here.posture,
+            end: plan.maneuver.end,
+            start_rates: here.rates,
+            end_rates: plan.maneuver.end_rates,
+            start_accels: here.accels,
+            end_accels: plan.maneuver.end_accels,
+        };
+        let (lo, hi) = plan.limits.theta3;
+        let margin = config.theta3_margin;
+        // The ends of this maneuver lie farther than the margin from both limits.
+        assert!(m.start[3].min(m.end[3]) > lo + margin && m.start[3].max(m.end[3]) < hi - margin);
+        let range = |theta3: (f64, f64)| {
+            let rest = Remaining {
+                peaks: [0.0; 3],
+                theta3,
+            };
+            replan_limits(&plan, &dev, &m, &config, &rest).theta3
+        };
+        let inside = 2.0 * margin;
+        assert_eq!(
+            range((lo + inside, hi - inside)),
+            (lo + margin, hi - margin)
+        );
+        let near = 0.2 * margin;
+        assert_eq!(range((lo + near, hi - near)), (lo + near, hi - near));
+        assert_eq!(range((lo - near, hi + near)), (lo, hi));
+        // What the plan's path reaches from t on, against a dense sampling.
+        let rest = Remaining::of(
+            &PlanReference {
+                trajectory: plan.trajectory,
+                t0: 0.0,
+            },
+            t,
+        );
+        let samples = (0..=400).filter_map(|k| {
+            let at = t + (plan.duration() - t) * k as f64 / 400.0;
+            plan.trajectory.eval(at).ok().map(|p| p.posture[3])
+        });
+        let (a, b) = samples.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        // Within 0.06° of a 400-point sampling (the 41 samples alone missed the lowest θ3,
+        // 0.08°, by 0.23°).
+        assert!((rest.theta3.0 - a).abs() < 1e-3, "{:?} {a}", rest.theta3);
+        assert!((rest.theta3.1 - b).abs() < 1e-3, "{:?} {b}", rest.theta3);
     }
 
     /// A replan takes at most the configuration's iterations, and never more than the plan's.

@@ -162,6 +162,93 @@ fn a_worse_replan_keeps_the_current_plan() {
     );
 }
 
+/// A phone (170 g, 150 × 70 × 8 mm) with a heavy flip cover (120 g plate) released from
+/// rest at (−15, 20, 10, 60)° to land at (0, 5, 5, 88)° after 0.8 m: its plan opens the
+/// cover to within 0.1° of its 90° stop on the way. Replans used to be kept 0.5° inside the
+/// range there (the margin of `ReplanConfig::theta3_margin`), which needed 3.3 times the
+/// plan's rotor 1 speed; every one was refused as a blow-up, and from a 1° error on θ ψ
+/// landed 5.7° off with a perfect model. A side is now never tighter than the θ3 the current
+/// plan still reaches.
+#[test]
+fn replans_may_reach_the_lid_angle_the_plan_reaches() {
+    use flatfall::planner::{self, Limits, Maneuver, PlanOptions};
+    let (m, a, b, c) = (0.12, 0.15, 0.07, 0.004);
+    let (ixx, iyy, izz) = (
+        m * (b * b + c * c) / 12.0,
+        m * (a * a + c * c) / 12.0,
+        m * (a * a + b * b) / 12.0,
+    );
+    let side = 0.5 * (ixx + izz);
+    let cover = Body {
+        mass: m,
+        shape: Shape::Inertia {
+            tensor: [[side, 0.0, 0.0], [0.0, iyy, 0.0], [0.0, 0.0, side]],
+        },
+        com: [0.075, 0.0, 0.006],
+    };
+    let dev = Device::new(
+        Body::cuboid(0.17, [0.15, 0.07, 0.008], [0.075, 0.0, 0.0]),
+        Body::cylinder(0.015, 0.05, 0.003, [0.08, 0.02, 0.0]),
+        Body::cylinder(0.012, 0.004, 0.015, [0.10, -0.015, 0.0]),
+        cover,
+    )
+    .unwrap();
+    let rad = |v: [f64; 4]| nalgebra::Vector4::from(v.map(f64::to_radians));
+    let maneuver = Maneuver::from_rest(
+        Maneuver::duration_for_drop(0.8),
+        rad([-15.0, 20.0, 10.0, 60.0]),
+        rad([0.0, 5.0, 5.0, 88.0]),
+    );
+    let plan = planner::plan(&dev, &maneuver, &Limits::default(), &PlanOptions::default()).unwrap();
+    let (lo, hi) = plan.limits.theta3;
+    let reached = plan.report.theta3_range.1;
+    let margin = AdaptiveConfig::default().replan.theta3_margin;
+    assert!(
+        reached > hi - 0.5 * margin && reached <= hi,
+        "θ3 reaches {}° of {}..{}°",
+        reached.to_degrees(),
+        lo.to_degrees(),
+        hi.to_degrees()
+    );
+    let initial = PlantState::at_rest(plan.maneuver.start + rad([0.0, 1.0, 0.0, 0.0]));
+    let run = simulate_adaptive(
+        &dev,
+        &plan,
+        &Plant::new(dev),
+        initial,
+        ControllerConfig::default(),
+        &AdaptiveConfig::default(),
+        &SensorModel::default(),
+        1,
+        1,
+    )
+    .unwrap();
+    assert!(
+        run.replans.rejected.is_empty(),
+        "{:?}",
+        &run.replans.rejected[..run.replans.rejected.len().min(2)]
+    );
+    assert!(run.replans.times.len() >= 10, "{:?}", run.replans.times);
+    let last = nalgebra::Vector4::from(*run.simulation.record.posture.last().unwrap());
+    let error = landing_error(&last, &plan.maneuver.end);
+    assert!(
+        max_abs_deg(&error) < 0.05,
+        "{:?}°",
+        error.map(f64::to_degrees)
+    );
+    let highest = run
+        .simulation
+        .record
+        .posture
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, p| m.max(p[3]));
+    assert!(
+        highest <= hi + 1e-3_f64.to_radians(),
+        "{}°",
+        highest.to_degrees()
+    );
+}
+
 /// 60 runs of the realistic preset on the reversed Table I: the adaptive loop lands nearly
 /// all (at 1000 runs it landed every one, README), replanning with the nominal model few.
 #[test]
