@@ -22,10 +22,11 @@ Main names:
   :class:`Simulation` with its :class:`SimulationSummary` and :class:`Identification`
   (:func:`simulate`), :class:`MonteCarloResult` with its :class:`MonteCarloSummary` and
   :class:`MonteCarloCase` (:func:`monte_carlo`).
-- :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18) or replanning, RK4 plant,
-  parameter mismatch, servo lag and saturation, sensor noise.
+- :func:`simulate` -- the closed loop: the paper's PD (eq. 17-18), replanning, or the
+  adaptive loop (in-flight identification of K, lag compensation, gyro and encoders), RK4
+  plant, parameter mismatch, servo lag and saturation, sensor noise.
 - :func:`monte_carlo` -- landing statistics over random dispersions (initial errors, mass
-  and centre-of-mass mismatch, actuator lag, sensor noise), PD vs replanning, in parallel
+  and centre-of-mass mismatch, actuator lag, sensors), PD, replanning and adaptive, in parallel
   over the cores or through any ``concurrent.futures.Executor`` (see
   :mod:`flatfall.montecarlo`).
 - :func:`atlas` -- a drop atlas: one plan per release posture of a grid (theta, phi, psi,

@@ -20,6 +20,7 @@ CONTROLLERS: list[str]
 """The closed loops of ``simulate`` and ``monte_carlo``: "pd", "replan", "adaptive"."""
 
 MAX_SIM_SAMPLES: int
+"""At most this many controller samples per closed-loop run."""
 PSI_BOUND: float
 """Largest |ψ| (rad) of a boundary posture: two turns (beyond it an angle looks like degrees)."""
 POSTURE_BOUND: float
@@ -28,7 +29,6 @@ HINGE_LIMIT_BOUND: float
 """Largest |θ3 limit| (rad): half a turn."""
 EULER_MARGIN_BOUND: float
 """Euler margins (rad) lie in [0, this): a quarter turn."""
-"""At most this many controller samples per closed-loop run."""
 
 _Vec3 = Sequence[float] | npt.ArrayLike
 _Mat3 = Sequence[Sequence[float]] | npt.ArrayLike
@@ -378,8 +378,9 @@ class Maneuver:
     ``duration`` seconds or the fall from ``drop_height`` metres (t_f = √(2h/g)). Rates and
     accelerations default to rest (zero).
 
-    Raises ParameterError unless the duration is in [1e-3, 1e4] s, every value is finite and
-    every posture angle is within ±1000 rad."""
+    Raises ParameterError unless the duration is in [1e-3, 1e4] s, every value is finite,
+    ψ is within ±4π (two turns, ``PSI_BOUND``) and θ, φ, θ3 within ±2π (one turn,
+    ``POSTURE_BOUND``) at both ends: beyond them an angle looks like degrees."""
 
     def __init__(
         self,
@@ -680,7 +681,8 @@ class PlannerSettings:
         """A coarser stall test for surveys of many maneuvers (an atlas, rotor sizing):
         final once 5 accepted steps in a row gain under 1e-3 of the merit each. Verified
         plans, short of the energy optimum; on 200 releases from rest of the paper laptop the
-        same statuses as the defaults, 4.8 times faster."""
+        same statuses as the defaults, about 2.7 times faster (41 QPs per planned cell
+        against 94), the energy +0.04 % at the median and +30 % at worst."""
     def to_dict(self) -> dict[str, float | int | bool]:
         """Every field by name."""
     def __eq__(self, other: object) -> bool: ...
@@ -1026,8 +1028,10 @@ def plan(
     or on the polar angle χ and azimuth α of M(θ, φ) e1 around A n, and θ3 (``"sphere"``:
     D = |A n| cos χ, and α may wind ``windings`` extra turns, the paths of a tumble). With
     the default family a plan whose paths miss ψf, although the turn is reachable
-    (:func:`psi_reach`), is retried in the sphere family with windings 0, 1, -1; the
-    report's ``family`` and ``windings`` say which planned it.
+    (:func:`psi_reach`), is retried in the sphere family: the shorter way round first, then
+    the first ``settings.sphere_windings`` non-zero windings with which a tumble can land
+    (from the holonomy of the device); the report's ``family`` and ``windings`` say which
+    planned it.
     ``regularity``: ``"d_sign"`` keeps D of one sign only (plans may start and end at rest;
     the paper's PD cannot fly them), ``"flat_inverse"`` also keeps ḟ13 away from 0 (the
     paper's PD and flat family need it), ``"auto"`` the latter where the boundary data allow

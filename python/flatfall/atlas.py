@@ -703,9 +703,10 @@ def atlas(
     from axis names (theta, phi, psi, theta3) to values in radians.
 
     Planner options (``family``, ``objective``, ``samples``, ``degree``, ``max_iterations``,
-    ``regularity``) are those of :func:`flatfall.plan`: each cell's status and figures are
-    those of ``flatfall.plan`` on its maneuver (``warm_start="cold"``). ``warm_start=
-    "along_theta"`` starts each cell from the plan of the cell before it on its line of
+    ``regularity``, ``settings``: a :class:`flatfall.PlannerSettings`, such as
+    ``PlannerSettings.survey()``) are those of :func:`flatfall.plan`: each cell's status and
+    figures are those of ``flatfall.plan`` on its maneuver (``warm_start="cold"``).
+    ``warm_start="along_theta"`` starts each cell from the plan of the cell before it on its line of
     theta (``flatfall.plan(..., warm_start=previous)``).
 
     ``executor``: a :class:`concurrent.futures.Executor` or a ``dask.distributed.Client``;

@@ -57,6 +57,7 @@ from flatfall.montecarlo import (
     PRESETS,
     MonteCarloResult,
     monte_carlo,
+    near_singular_note,
 )
 from flatfall.outputs import (
     REPORT_UNITS,
@@ -490,29 +491,10 @@ def _speed_notes(
     return notes
 
 
-NEAR_SINGULAR_D = 0.05
-"""A plan whose least |D|/|A n| is below this gets a note: on random devices and drops from
-rest (README, "Devices of any layout") realistic closed loops landed 99.4 % of the runs of
-plans that kept 0.05 or more, 96 % of those that came within 0.02–0.05 (a heavy-lidded
-laptop at 0.041: 83–90 %) and about 8 in 10 of those that came within 0.02."""
-
-_LANDED_BY_BAND = ((0.02, "about 8 in 10"), (0.05, "96 % on average, as few as 83 % on one device"))
-"""What share of realistic runs landed below each band's upper edge (README's study)."""
-
-
 def _singular_notes(rep: _core.PlanReport) -> list[str]:
     """A note when the plan comes close to the singular set D = 0 (eq. 7)."""
-    if not rep.min_abs_d < NEAR_SINGULAR_D:
-        return []
-    share = next(text for edge, text in _LANDED_BY_BAND if rep.min_abs_d < edge)
-    return [
-        f"note: the plan comes within |D|/|A n| = {rep.min_abs_d:.3g} of the singular set D = 0 "
-        f"(eq. 7), where the rotor speeds grow as 1/D: a closed loop on a model a few percent "
-        f"off lands fewer such drops (on random devices, {share} of realistic runs this close, "
-        f"against 99 % at {NEAR_SINGULAR_D:g} or more). Release and landing postures farther "
-        f"from D = 0 (flatfall check gives D at both ends) leave it more room; "
-        f"flatfall montecarlo says how this one fares."
-    ]
+    note = near_singular_note(rep)
+    return [] if note is None else [f"note: {note}; flatfall montecarlo says how this one fares"]
 
 
 def _range_notes(sc: Scenario, runs: dict[str, _core.Simulation]) -> list[str]:

@@ -84,8 +84,11 @@ DEFAULT_DISPERSIONS: dict[str, Any] = {
 }
 """The dispersions used when ``dispersions=None`` (those of ``scenarios/paper_reversed.toml``).
 The lag range is short on purpose: the replanning loop feeds the plan's hinge rate forward
-(up to ~90 rad/s on Table I), so a hinge servo lag tau shifts theta3 by about tau times that
-rate between replans; 0-0.5 ms already costs about a degree of theta3 at landing."""
+(up to 22 rad/s on Table I) and a hinge servo lag tau shifts theta3 by about tau times that
+rate between replans. On Table I (100 replanning runs, seed 1, the rest as here) theta3 lands
+0.03 deg off at the median with lags of 0-0.1 ms, 0.15 deg (worst 0.32) with 0-0.5 ms, and
+0.59 deg (worst 1.3, 42 % within 0.5 deg) with 0-2 ms; the adaptive loop, which compensates
+the lag, is the one for longer lags (``REALISTIC_DISPERSIONS``)."""
 
 REALISTIC_DISPERSIONS: dict[str, Any] = {
     "initial_error_deg": 1.0,
@@ -126,6 +129,38 @@ DISPERSION_KEYS: dict[str, str] = {
 
 ADAPTIVE_DISPERSION_KEYS = tuple(k for k, text in DISPERSION_KEYS.items() if "(adaptive)" in text)
 """The keys only the adaptive loop's sensors use."""
+
+NEAR_SINGULAR_D = 0.05
+"""A plan whose least |D|/|A n| is below this is one closed loops land less often (its note,
+:func:`near_singular_note`, and the warning of :func:`monte_carlo`): on random devices and
+drops from rest (README, "Devices of any layout") realistic adaptive runs landed 99.4 % of
+the runs of plans that kept 0.05 or more, 96 % of those within 0.02–0.05 (a heavy-lidded
+laptop at 0.041: 83–90 %) and about 8 in 10 of those within 0.02 (a phone with a heavy flip
+cover at 0.0045: 28–46 % from 0.8–4 m)."""
+
+_LANDED_BY_BAND = (
+    (0.02, "about 8 in 10 on average, as few as 3 in 10 on one device"),
+    (0.05, "96 % on average, as few as 83 % on one device"),
+)
+"""What share of realistic runs landed below each band's upper edge (README's study)."""
+
+
+def near_singular_note(report: _core.PlanReport) -> str | None:
+    """Why a plan that comes within :data:`NEAR_SINGULAR_D` of D = 0 (eq. 7) lands less
+    often in closed loop, with its band's measured share; None for a plan that keeps more."""
+    if not report.min_abs_d < NEAR_SINGULAR_D:
+        return None
+    share = next(text for edge, text in _LANDED_BY_BAND if report.min_abs_d < edge)
+    return (
+        f"the plan comes within |D|/|A n| = {report.min_abs_d:.3g} of the singular set D = 0 "
+        f"(eq. 7), where the rotor speeds grow as 1/D: a closed loop on a model a few percent "
+        f"off lands fewer such drops (on random devices, realistic runs this close landed "
+        f"{share}, against 99 % at {NEAR_SINGULAR_D:g} or more), and its misses may be tens of "
+        f"degrees. "
+        f"Release and landing postures farther from D = 0 (flatfall check gives D at both "
+        f"ends) leave it more room"
+    )
+
 
 MAX_RUNS = 10_000_000
 """Most runs one call accepts (each keeps a record of a few hundred bytes; the memory budget
@@ -669,6 +704,10 @@ def monte_carlo(
         raise TypeError(f"progress must be callable as progress(done, total), got {progress!r}")
     _core._monte_carlo_check_size(n)
     disp = core_dispersions(dispersions)
+    # (A plan of another type is refused below, by the core.)
+    note = near_singular_note(plan.report) if isinstance(plan, Plan) else None
+    if note is not None:
+        warnings.warn(note, FlatfallWarning, stacklevel=2)
     if isinstance(dispersions, Mapping) and controller != "adaptive":
         # A preset serves every loop; a dict that sets the adaptive loop's sensors for another
         # loop asks for what that loop does not have.

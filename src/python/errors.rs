@@ -61,8 +61,9 @@ create_exception!(
      a singular set).\n\n\
      Attributes: ``t`` the time of the stop (s), ``condition`` what stopped it (``\"diverged\"``, \
      ``\"singular\"``, ``\"crossed\"``, ...), ``set`` the singular set's name or None, ``cause`` \
-     the core's message, ``result`` the records up to the stop (the dict ``simulate`` returns). \
-     ``simulate(..., partial=True)`` returns that dict with a FlatfallWarning instead."
+     the core's message, ``result`` the records up to the stop (a ``Simulation``, as \
+     ``simulate`` returns). ``simulate(..., partial=True)`` returns that ``Simulation`` with a \
+     FlatfallWarning instead."
 );
 create_exception!(
     flatfall,

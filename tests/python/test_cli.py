@@ -193,7 +193,7 @@ def test_a_plan_within_the_band_of_0_02_to_0_05_gets_its_share(tmp_path):
     r = run("run", str(scenario), "--out", str(tmp_path / "out"))
     assert r.returncode == 0, r.stderr
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
-    assert 0.02 <= rep["plan"]["min_abs_d_over_abs_an"] < cli.NEAR_SINGULAR_D
+    assert 0.02 <= rep["plan"]["min_abs_d_over_abs_an"] < flatfall.montecarlo.NEAR_SINGULAR_D
     (note,) = [n for n in rep["notes"] if "singular set D = 0" in n]
     assert "96 % on average, as few as 83 % on one device" in note
 
@@ -213,10 +213,10 @@ def test_a_plan_near_d_zero_gets_a_note(tmp_path, demo):
     assert closest < 0.01
     (note,) = [n for n in rep["notes"] if "singular set D = 0" in n]
     assert f"|D|/|A n| = {closest:.3g}" in note and note in r.stderr.replace("\n", " ")
-    assert "about 8 in 10 of realistic runs this close" in note
+    assert "this close landed about 8 in 10 on average, as few as 3 in 10 on one device" in note
     _, out = demo
     demo_rep = json.loads((out / "report.json").read_text())
-    assert demo_rep["plan"]["min_abs_d_over_abs_an"] >= cli.NEAR_SINGULAR_D
+    assert demo_rep["plan"]["min_abs_d_over_abs_an"] >= flatfall.montecarlo.NEAR_SINGULAR_D
     assert not any("singular set D = 0" in n for n in demo_rep["notes"])
 
 

@@ -431,6 +431,30 @@ def test_adaptive_sensor_keys_for_another_loop_are_warned_of(plan):
         flatfall.monte_carlo(DEV, plan, 2, dispersions="realistic", controller="replan")
 
 
+def test_a_plan_near_d_zero_is_warned_of_with_its_bands_share(plan):
+    # Released 0.7 deg from D = 0 (|D|/|A n| = 0.013 at phi = -6 deg): the plan comes within
+    # 0.0036 of it; Table I reversed keeps farther, and is not warned of.
+    near = flatfall.plan(
+        DEV,
+        flatfall.Maneuver(
+            drop_height=1.5,
+            start=np.radians([25.0, 0.0, -6.0, 30.0]),
+            end=np.radians([0.0, 0.0, 0.0, 15.0]),
+        ),
+    )
+    closest = near.report.min_abs_d
+    assert closest < 0.01
+    with pytest.warns(flatfall.FlatfallWarning, match="singular set D = 0") as caught:
+        flatfall.monte_carlo(DEV, near, 2, controller="replan")
+    (note,) = [str(w.message) for w in caught if "singular set" in str(w.message)]
+    assert f"|D|/|A n| = {closest:.3g}" in note
+    assert "as few as 3 in 10 on one device" in note
+    assert plan.report.min_abs_d >= montecarlo.NEAR_SINGULAR_D
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", flatfall.FlatfallWarning)
+        flatfall.monte_carlo(DEV, plan, 2)
+
+
 def test_gather_stops_when_its_cluster_cannot_run_the_batches(monkeypatch):
     import threading
 

@@ -44,7 +44,7 @@ impl PyPlan {
     /// `theta3`, `psi_dot` (N,), `rates` (N, 3) as (theta_dot, phi_dot, theta3_dot),
     /// `rotor_speeds` (N, 3) as (theta1_dot, theta2_dot, theta3_dot), `y`, `yd`, `ydd` (N, 3).
     ///
-    /// Ctrl-C is checked every [`SAMPLE_CHUNK`] times; a request whose result would not fit
+    /// Ctrl-C is checked every 16384 times (`SAMPLE_CHUNK`); a request whose result would not fit
     /// the memory budget raises `TooLargeError` (with the size) before any evaluation.
     fn sample<'py>(&self, py: Python<'py>, t: &Bound<'py, PyAny>) -> PyResult<Sample> {
         let times = read_times(t, "t", "Plan.sample", SAMPLE_BYTES)?;

@@ -115,7 +115,9 @@ macro_rules! settings_class {
             /// A coarser stall test for surveys of many maneuvers (an atlas, rotor sizing):
             /// final once 5 accepted steps in a row gain under 1e-3 of the merit each.
             /// Verified plans, short of the energy optimum; on 200 releases from rest of the
-            /// paper laptop the same statuses as the defaults, 4.8 times faster.
+            /// paper laptop the same statuses as the defaults, about 2.7 times faster (41 QPs
+            /// per planned cell against 94), the energy +0.04 % at the median and +30 % at
+            /// worst.
             #[staticmethod]
             fn survey() -> Self {
                 PySettings {
