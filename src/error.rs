@@ -32,19 +32,37 @@ impl SingularSet {
     }
 }
 
-/// A figure in a message: fixed-point with `.1` decimals below 1e6 in magnitude, in
-/// exponent form beyond (an iterate gone astray reaches 1e300, which fixed-point writes out
-/// in 300 digits).
+/// A figure in a message: fixed-point with `.1` decimals from 10^-`.1` to 1e6 in magnitude
+/// (and 0), in exponent form beyond (an iterate gone astray reaches 1e300, which fixed-point
+/// writes out in 300 digits; a limit of 1e-5 rad/s written to 3 decimals is "0.000").
 #[cfg(feature = "std")]
 pub(crate) struct Figure(pub(crate) f64, pub(crate) usize);
 
 #[cfg(feature = "std")]
 impl core::fmt::Display for Figure {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        if self.0.abs() < 1e6 {
+        let tiny = 10f64.powi(-(self.1 as i32));
+        if self.0 == 0.0 || (tiny..1e6).contains(&self.0.abs()) {
             write!(f, "{:.*}", self.1, self.0)
         } else {
             write!(f, "{:.*e}", self.1, self.0)
+        }
+    }
+}
+
+/// A number as given, in a message: Rust's shortest decimal (`0.3`, `1000`) from 1e-4 to
+/// 1e15 in magnitude (and 0), in exponent form beyond (written out, a limit of 1e-300 rad/s
+/// is 300 digits).
+#[cfg(feature = "std")]
+pub(crate) struct Given(pub(crate) f64);
+
+#[cfg(feature = "std")]
+impl core::fmt::Display for Given {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if self.0 == 0.0 || (1e-4..1e15).contains(&self.0.abs()) {
+            write!(f, "{}", self.0)
+        } else {
+            write!(f, "{:e}", self.0)
         }
     }
 }
@@ -273,3 +291,29 @@ impl Error {
 
 /// Result alias for this crate's core.
 pub type Result<T> = core::result::Result<T, Error>;
+
+#[cfg(all(test, feature = "std"))]
+mod tests {
+    use super::{Figure, Given};
+
+    /// Fixed-point where it shows the figure, exponent form where fixed-point would print
+    /// zeros or hundreds of digits.
+    #[test]
+    fn figures_keep_their_digits_at_any_size() {
+        let cases = [
+            (Figure(0.3, 3).to_string(), "0.300"),
+            (Figure(0.0, 3).to_string(), "0.000"),
+            (Figure(-12.5, 1).to_string(), "-12.5"),
+            (Figure(1e-5, 3).to_string(), "1.000e-5"),
+            (Figure(2.5e6, 1).to_string(), "2.5e6"),
+            (Figure(1e300, 2).to_string(), "1.00e300"),
+            (Given(0.3).to_string(), "0.3"),
+            (Given(1000.0).to_string(), "1000"),
+            (Given(1e-300).to_string(), "1e-300"),
+            (Given(0.0).to_string(), "0"),
+        ];
+        for (got, want) in cases {
+            assert_eq!(got, want);
+        }
+    }
+}

@@ -475,6 +475,23 @@ fn a_refused_drop_from_rest_reports_a_peak_its_shortest_fall_agrees_with() {
     assert!(alone <= 1.001 * r.min_peak_speeds[2], "{r}");
     let at = plan_at_shortest_fall(&dev, &m, &lim, &r);
     assert!(at.report.peak_speeds[2] <= 0.3);
+    // A limit of 1e-5 rad/s: refused with its figures, a fall beyond what a maneuver may
+    // last, and the limit and the ratio written in exponent form (they were "0.000 rad/s"
+    // and, for smaller limits, hundreds of digits).
+    let tiny = Limits {
+        speed: [None, None, Some(1e-5)],
+        ..Limits::default()
+    };
+    let Err(PlanError::SpeedLimit(t)) = planner::plan(&dev, &m, &tiny, &PlanOptions::default())
+    else {
+        panic!("a hinge limit of 1e-5 rad/s is refused with its figures");
+    };
+    assert!(!t.confirmed && t.min_duration > planner::MAX_DURATION, "{t}");
+    assert!((t.min_peak_speeds[2] / 1e-5 - t.min_peak_ratio).abs() < 1e-6 * t.min_peak_ratio);
+    let text = t.to_string();
+    assert!(text.contains("hinge limit 1.000e-5 rad/s"), "{text}");
+    assert!(text.contains(&format!("{:.4e}x the limit", t.min_peak_ratio)), "{text}");
+    assert!(text.len() < 400, "{} characters: {text}", text.len());
 }
 
 #[test]

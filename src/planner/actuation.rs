@@ -22,6 +22,7 @@ use super::scp::Warm;
 use super::{Limits, Maneuver, Plan, PlanError, PlanOptions};
 use crate::actuators::{ActuatorLimits, ACTUATOR_NAMES};
 use crate::device::Device;
+use crate::error::Figure;
 
 /// How many times the confirming plan may lengthen the fall by [`LENGTHEN`] when it does
 /// not plan at the scaled duration.
@@ -71,9 +72,9 @@ impl fmt::Display for ActuatorReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "the actuators cannot fly this maneuver in {:.4} s (drop height {:.3} m): ",
-            self.duration,
-            Maneuver::drop_for_duration(self.duration)
+            "the actuators cannot fly this maneuver in {} s (drop height {} m): ",
+            Figure(self.duration, 4),
+            Figure(Maneuver::drop_for_duration(self.duration), 3)
         )?;
         let rpm = |w: f64| w * 60.0 / core::f64::consts::TAU;
         let mut first = true;
@@ -89,16 +90,16 @@ impl fmt::Display for ActuatorReport {
             let j = self.axial_inertias[i];
             write!(
                 f,
-                "{} needs {:.1} rad/s ({:.0} rpm) and {:.4e} rad/s^2 ({:.3e} N m)",
+                "{} needs {} rad/s ({} rpm) and {:.4e} rad/s^2 ({:.3e} N m)",
                 ACTUATOR_NAMES[i],
-                self.required_speed[i],
-                rpm(self.required_speed[i]),
+                Figure(self.required_speed[i], 1),
+                Figure(rpm(self.required_speed[i]), 0),
                 self.required_accel[i],
                 self.required_accel[i] * j
             )?;
             write!(f, ", it has")?;
             match s {
-                Some(s) => write!(f, " {s:.1} rad/s ({:.0} rpm)", rpm(s))?,
+                Some(s) => write!(f, " {} rad/s ({} rpm)", Figure(s, 1), Figure(rpm(s), 0))?,
                 None => write!(f, " any speed")?,
             }
             match a {
@@ -108,28 +109,29 @@ impl fmt::Display for ActuatorReport {
         }
         write!(
             f,
-            ". The same path meets the limits in a fall {:.3}x as long; reshaped under the limits, ",
-            self.factor.max(1.0)
+            ". The same path meets the limits in a fall {}x as long; reshaped under the limits, ",
+            Figure(self.factor.max(1.0), 3)
         )?;
         match &self.confirmed {
             Some(p) => write!(
                 f,
-                "the shortest fall found is {:.4} s (drop height {:.3} m; {:.4} s did not plan), confirmed by a \
-                 plan there (peaks {:.1}, {:.1}, {:.2} rad/s; {:.3e}, {:.3e}, {:.3e} rad/s^2)",
-                self.min_duration,
-                self.min_drop_height,
-                self.failed_below,
-                p.report.peak_speeds[0],
-                p.report.peak_speeds[1],
-                p.report.peak_speeds[2],
+                "the shortest fall found is {} s (drop height {} m; {} s did not plan), confirmed by a \
+                 plan there (peaks {}, {}, {} rad/s; {:.3e}, {:.3e}, {:.3e} rad/s^2)",
+                Figure(self.min_duration, 4),
+                Figure(self.min_drop_height, 3),
+                Figure(self.failed_below, 4),
+                Figure(p.report.peak_speeds[0], 1),
+                Figure(p.report.peak_speeds[1], 1),
+                Figure(p.report.peak_speeds[2], 2),
                 p.report.peak_accels[0],
                 p.report.peak_accels[1],
                 p.report.peak_accels[2],
             ),
             None => write!(
                 f,
-                "no plan was found up to {:.4} s (drop height {:.3} m) either",
-                self.min_duration, self.min_drop_height
+                "no plan was found up to {} s (drop height {} m) either",
+                Figure(self.min_duration, 4),
+                Figure(self.min_drop_height, 3)
             ),
         }
     }

@@ -7,6 +7,7 @@ use std::fmt;
 
 use super::reach::PsiReach;
 use super::Condition;
+use crate::error::Figure;
 
 fn deg(x: f64) -> f64 {
     x.to_degrees()
@@ -245,15 +246,17 @@ impl fmt::Display for Refusal {
                 rates: (t, p, t3),
             } => write!(
                 f,
-                "at the {end} the boundary rates (theta_dot, phi_dot, theta3_dot) = ({:.4}, {:.4}, \
-                 {:.4}) deg/s need {} at {speed:.4} rad/s (with H = 0 the posture and its rates fix \
-                 the actuator speeds), {:.3}x its speed limit of {limit:.4} rad/s: no fall length \
-                 changes that. Lower the {end} rates or raise the limit",
-                deg(*t),
-                deg(*p),
-                deg(*t3),
+                "at the {end} the boundary rates (theta_dot, phi_dot, theta3_dot) = ({}, {}, {}) \
+                 deg/s need {} at {} rad/s (with H = 0 the posture and its rates fix the actuator \
+                 speeds), {}x its speed limit of {} rad/s: no fall length changes that. Lower the \
+                 {end} rates or raise the limit",
+                Figure(deg(*t), 4),
+                Figure(deg(*p), 4),
+                Figure(deg(*t3), 4),
                 ["rotor 1", "rotor 2", "the hinge"][*actuator],
-                speed.abs() / limit,
+                Figure(*speed, 4),
+                Figure(speed.abs() / limit, 3),
+                Figure(*limit, 4),
             ),
             Refusal::Euler { end, theta, bound } if theta.abs() <= *bound => {
                 write!(

@@ -10,6 +10,7 @@ use super::scp::{peak_scales, solve, Warm};
 use super::strategy::plan_unanalysed;
 use super::{Attempt, Limits, Maneuver, Objective, Plan, PlanError, PlanOptions, MAX_DURATION};
 use crate::device::Device;
+use crate::error::Figure;
 
 /// Why a speed limit cannot be met, in numbers.
 #[derive(Clone, Debug, PartialEq)]
@@ -54,9 +55,10 @@ impl fmt::Display for SpeedLimitReport {
         let names = ["rotor 1", "rotor 2", "hinge"];
         write!(
             f,
-            "speed limits cannot be met in {:.4} s: the smallest peak the planner's min-max plan \
-             reaches is {:.4}x the limit",
-            self.duration, self.min_peak_ratio
+            "speed limits cannot be met in {} s: the smallest peak the planner's min-max plan \
+             reaches is {}x the limit",
+            Figure(self.duration, 4),
+            Figure(self.min_peak_ratio, 4)
         )?;
         if self.min_peak_ratio < NEAR_ONE {
             write!(
@@ -68,11 +70,13 @@ impl fmt::Display for SpeedLimitReport {
             if let Some(l) = self.limits[i] {
                 write!(
                     f,
-                    "; {} limit {:.3} rad/s, min-max plan peak {:.3} rad/s",
-                    names[i], l, self.min_peak_speeds[i]
+                    "; {} limit {} rad/s, min-max plan peak {} rad/s",
+                    names[i],
+                    Figure(l, 3),
+                    Figure(self.min_peak_speeds[i], 3)
                 )?;
                 if let Some(e) = self.min_peak_each[i] {
-                    write!(f, " (alone it can reach {e:.3} rad/s)")?;
+                    write!(f, " (alone it can reach {} rad/s)", Figure(e, 3))?;
                 }
             }
         }
@@ -87,28 +91,30 @@ impl fmt::Display for SpeedLimitReport {
         if !self.confirmed {
             return write!(
                 f,
-                ". The limits may hold for a fall of about {:.4} s (drop height {:.3} m), but \
+                ". The limits may hold for a fall of about {} s (drop height {} m), but \
                  the plans at longer falls with the same boundary rates did not settle on it: \
                  not confirmed",
-                self.min_duration, self.min_drop_height
+                Figure(self.min_duration, 4),
+                Figure(self.min_drop_height, 3)
             );
         }
         if !self.planned {
             return write!(
                 f,
-                ". The min-max path meets the limits in a fall of {:.4} s (drop height {:.3} m) with \
+                ". The min-max path meets the limits in a fall of {} s (drop height {} m) with \
                  the same boundary rates, but a plan from the planner's own start did not converge \
                  there nor at falls up to {:.0} % longer: plan a longer fall",
-                self.min_duration,
-                self.min_drop_height,
+                Figure(self.min_duration, 4),
+                Figure(self.min_drop_height, 3),
                 100.0 * (LENGTHEN.powi(CONFIRM_TRIES as i32 - 1) - 1.0)
             );
         }
         write!(
             f,
-            ". The limits hold for a fall of at least {:.4} s (drop height {:.3} m) with the same boundary rates \
+            ". The limits hold for a fall of at least {} s (drop height {} m) with the same boundary rates \
              (the planner plans there)",
-            self.min_duration, self.min_drop_height
+            Figure(self.min_duration, 4),
+            Figure(self.min_drop_height, 3)
         )
     }
 }
@@ -190,7 +196,6 @@ pub(super) fn analyse(
         objective: Objective::Energy,
         ..*opts
     };
-    let scales = peak_scales(limits, None);
     // The pre-check with the limits: boundary rates that already need more than a speed
     // limit are refused there (no fall length helps); the solves drop the speed limits.
     let pre = check_with(dev, m, limits, opts.regularity, opts.family)?;
@@ -199,6 +204,12 @@ pub(super) fn analyse(
         "energy plan without the speed limits (the min-max plan's warm start)",
         m.duration,
     )?;
+    let ratio_of = |p: &Plan| {
+        (0..3)
+            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
+            .fold(0.0f64, f64::max)
+    };
+    let scales = peak_scales(limits, None);
     let minmax_from = |w: &[f64]| {
         solve(
             dev,
@@ -215,11 +226,6 @@ pub(super) fn analyse(
         "min-max plan (the smallest peak over the limits)",
         m.duration,
     )?;
-    let ratio_of = |p: &Plan| {
-        (0..3)
-            .filter_map(|i| limits.speed[i].map(|l| p.report.peak_speeds[i] / l))
-            .fold(0.0f64, f64::max)
-    };
     let scaled = m.duration * ratio_of(&minmax);
     // Confirm with the maneuver's own boundary rates: iterate T ← T · ratio(T).
     // The planner keeps speeds `settings.backoff` below their limits at the samples, and

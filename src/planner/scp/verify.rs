@@ -7,7 +7,7 @@
 
 use super::linearize::{parabola_vertex, Lin};
 use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
-use crate::error::Figure;
+use crate::error::{Figure, Given};
 use crate::planner::point::{point, Order};
 use crate::planner::{PlanError, Regularity, Violated};
 use crate::trajectory::{Family, Motion, Trajectory};
@@ -271,9 +271,10 @@ pub(super) fn worst_violation(
                     Violated::Speed(i),
                     &|| {
                         format!(
-                        "the speed of {name} is {} rad/s at t = {t:.3} s, {} its limit {l} rad/s",
+                        "the speed of {name} is {} rad/s at t = {t:.3} s, {} its limit {} rad/s",
                         Figure(a.speeds[i], 3),
-                        side(a.speeds[i] > l, "above", "below")
+                        side(a.speeds[i] > l, "above", "below"),
+                        Given(l)
                     )
                     },
                 );
