@@ -107,9 +107,19 @@ fn check_kinematics(k: &Matrix3<f64>) -> Result<()> {
             reason: "every entry must be finite",
         });
     }
-    let scale = k.column(0).norm() * k.column(1).norm() * k.column(2).norm();
-    let det = k.determinant();
-    if !(scale > 0.0 && abs(det) > 1e-9 * scale) {
+    // Ratios of the actuators' inertias to the device's: beyond these, its inverse or the
+    // speeds it gives are not representable.
+    let largest = k.amax();
+    if !(K_RANGE.0..=K_RANGE.1).contains(&largest) {
+        return Err(Error::InvalidParameter {
+            what: "the largest |entry| of K = A^-1 B",
+            value: largest,
+            reason: "must be within 1e-100 to 1e100: K's entries are ratios of the actuators' \
+                     inertias to the device's (the paper laptop's largest is 0.01)",
+        });
+    }
+    let det = relative_determinant(k);
+    if det.is_nan() || abs(det) <= 1e-9 {
         return Err(singular_kinematics(det));
     }
     Ok(())
@@ -139,12 +149,34 @@ fn check_axial_momenta(b: &Matrix3<f64>) -> Result<()> {
     Ok(())
 }
 
-fn singular_kinematics(det: f64) -> Error {
+/// Range of K's largest |entry| ([`check_kinematics`]).
+const K_RANGE: (f64, f64) = (1e-100, 1e100);
+
+/// det K with each column scaled to unit length (0 for a zero column): the volume its
+/// directions span, 1 for orthogonal columns, whatever their sizes (det K itself overflowed
+/// for a K of 1e200 and was read as zero).
+fn relative_determinant(k: &Matrix3<f64>) -> f64 {
+    let mut unit = *k;
+    for mut column in unit.column_iter_mut() {
+        // By its largest entry first: the squares of the norm overflow (or underflow) at
+        // entries of 1e155 (1e-155).
+        let largest = column.amax();
+        if !(largest > 0.0 && largest.is_finite()) {
+            return 0.0;
+        }
+        column /= largest;
+        let norm = column.norm();
+        column /= norm;
+    }
+    unit.determinant()
+}
+
+fn singular_kinematics(relative_det: f64) -> Error {
     Error::InvalidParameter {
-        what: "K = A^-1 B",
-        value: det,
+        what: "det K of K = A^-1 B with unit columns",
+        value: relative_det,
         reason: "K must be invertible: each actuator must turn the base in its own \
-                 direction (det K is zero relative to its columns' sizes)",
+                 direction (its columns must span more than 1e-9 of the unit cube's volume)",
     }
 }
 
@@ -431,7 +463,7 @@ impl Device {
         check_kinematics(&k)?;
         check_axial_momenta(b)?;
         let Some(k_inv) = k.try_inverse() else {
-            return Err(singular_kinematics(k.determinant()));
+            return Err(singular_kinematics(relative_determinant(&k)));
         };
         // K invertible makes B = A K invertible: b1 × b2 ≠ 0.
         let n = unit_normal(b);
@@ -680,12 +712,23 @@ mod tests {
         let mut k = dev.kinematics_matrix();
         k.set_column(2, &(k.column(0) * 2.0));
         match dev.with_kinematics(&k) {
-            Err(Error::InvalidParameter { what, reason, .. }) => {
-                assert_eq!(what, "K = A^-1 B");
+            Err(Error::InvalidParameter {
+                what,
+                reason,
+                value,
+            }) => {
+                assert_eq!(what, "det K of K = A^-1 B with unit columns");
                 assert!(reason.contains("invertible"), "{reason}");
+                assert!(value.abs() < 1e-12, "{value}");
             }
             other => panic!("expected a refusal, got {other:?}"),
         }
+        // Orthogonal columns span the whole unit cube at any size; 1e200 is out of range.
+        assert!((relative_determinant(&(Matrix3::identity() * 1e150)) - 1.0).abs() < 1e-15);
+        assert!(matches!(
+            check_kinematics(&(Matrix3::identity() * 1e200)),
+            Err(Error::InvalidParameter { value, .. }) if value == 1e200
+        ));
         k = dev.kinematics_matrix();
         k[(1, 2)] = f64::NAN;
         assert!(matches!(

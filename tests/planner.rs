@@ -486,11 +486,17 @@ fn a_refused_drop_from_rest_reports_a_peak_its_shortest_fall_agrees_with() {
     else {
         panic!("a hinge limit of 1e-5 rad/s is refused with its figures");
     };
-    assert!(!t.confirmed && t.min_duration > planner::MAX_DURATION, "{t}");
+    assert!(
+        !t.confirmed && t.min_duration > planner::MAX_DURATION,
+        "{t}"
+    );
     assert!((t.min_peak_speeds[2] / 1e-5 - t.min_peak_ratio).abs() < 1e-6 * t.min_peak_ratio);
     let text = t.to_string();
     assert!(text.contains("hinge limit 1.000e-5 rad/s"), "{text}");
-    assert!(text.contains(&format!("{:.4e}x the limit", t.min_peak_ratio)), "{text}");
+    assert!(
+        text.contains(&format!("{:.4e}x the limit", t.min_peak_ratio)),
+        "{text}"
+    );
     assert!(text.len() < 400, "{} characters: {text}", text.len());
 }
 

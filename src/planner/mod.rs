@@ -237,7 +237,8 @@ pub struct PlanOptions {
     /// When the SCP does not converge, retry once with `degree + 2`.
     pub retry_degree: bool,
     /// [`Family::Sphere`]: the azimuth α ends this many extra turns around the axis (0: the
-    /// shorter way from the start's azimuth to the end's). Ignored by the other families.
+    /// shorter way from the start's azimuth to the end's). [`plan`] refuses a non-zero one
+    /// with another family.
     pub windings: i32,
     /// Which singular sets the path must keep away from besides cos θ = 0 (see
     /// [`Regularity`]).

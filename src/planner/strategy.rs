@@ -47,6 +47,19 @@ pub fn plan_warm(
     opts: &PlanOptions,
     warm: Option<&[f64]>,
 ) -> Result<Plan, PlanError> {
+    if opts.windings != 0 && opts.family != Family::Sphere {
+        return Err(PlanError::InvalidInput {
+            what: "windings",
+            message: format!(
+                "windings = {} asks for extra turns of the sphere family's azimuth; the {} \
+                 family has none and would plan as if it were 0: plan with the sphere family, \
+                 or leave windings at 0 (where its paths miss the turn, the angles family falls \
+                 back on the sphere family and its windings by itself)",
+                opts.windings,
+                opts.family.name()
+            ),
+        });
+    }
     plan_with(dev, m, limits, opts, warm.into(), true, true)
 }
 

@@ -318,3 +318,9 @@ def test_a_singular_or_malformed_k_is_refused(laptop):
         laptop.with_kinematics(k)
     with pytest.raises(flatfall.ParameterError, match=r"shape \(3, 3\)"):
         laptop.with_kinematics(np.eye(2))
+    # Invertibility does not depend on K's size (det K of 1e200 * I overflowed and was read
+    # as zero); a K beyond 1e+-100 is refused as such.
+    np.testing.assert_allclose(laptop.with_kinematics(1e50 * laptop.K).K, 1e50 * laptop.K)
+    for scale in (1e200, 1e-200):
+        with pytest.raises(flatfall.ParameterError, match=r"largest \|entry\| of K .* 1e100"):
+            laptop.with_kinematics(scale * np.eye(3))

@@ -382,10 +382,14 @@ def test_the_reach_bound_near_d_zero_is_unresolved_and_the_cli_says_so(tmp_path,
 
 
 def test_windings_are_reported_only_for_the_sphere_family():
-    # Windings belong to the sphere family: an angles plan reports 0 whatever was asked
-    # (a sphere request that the fallback to D of one sign plans in angles too).
+    # Windings belong to the sphere family: asked of another family, they are refused (they
+    # were ignored); an angles plan reports 0, and so does a sphere request that the
+    # fallback to D of one sign plans in angles.
     m = flatfall.Maneuver.paper_reversed()
-    assert flatfall.plan(DEV, m, family="angles", windings=2).report.windings == 0
+    for family in ("angles", "flat_outputs"):
+        with pytest.raises(flatfall.ParameterError, match=f"windings = 2 .* the {family} family"):
+            flatfall.plan(DEV, m, family=family, windings=2)
+    assert flatfall.plan(DEV, m, family="angles").report.windings == 0
     rest = flatfall.Maneuver(
         start=[math.radians(x) for x in (25, -20, 15, 30)],
         end=[0, 0, 0, math.radians(15)],
