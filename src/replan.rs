@@ -419,16 +419,10 @@ mod tests {
         )
     }
 
-    /// A replan gets the headroom over the plan's speed limits, and where its start rates
-    /// need more, the headroom over that speed (H = 0, checked against the device's own
-    /// speeds); the device's actuator limits are not raised.
-    #[test]
-    fn a_replan_may_exceed_the_plans_speed_limits_by_the_headroom() {
-        let (dev, plan) = limited_plan();
-        let config = ReplanConfig::default();
-        let t = 0.3;
+    /// The rest of `plan` from `t` on, and the replan from its own state there.
+    fn tail(plan: &Plan, t: f64) -> (Maneuver, Remaining) {
         let here = plan.trajectory.eval(t).unwrap();
-        let mut m = Maneuver {
+        let m = Maneuver {
             duration: plan.duration() - t,
             start: here.posture,
             end: plan.maneuver.end,
@@ -437,14 +431,22 @@ mod tests {
             start_accels: here.accels,
             end_accels: plan.maneuver.end_accels,
         };
+        let reference = PlanReference {
+            trajectory: plan.trajectory,
+            t0: 0.0,
+        };
+        (m, Remaining::of(&reference, t))
+    }
+
+    /// A replan gets the headroom over the plan's speed limits, and where its start rates
+    /// need more, the headroom over that speed (H = 0, checked against the device's own
+    /// speeds); the device's actuator limits are not raised.
+    #[test]
+    fn a_replan_may_exceed_the_plans_speed_limits_by_the_headroom() {
+        let (dev, plan) = limited_plan();
+        let config = ReplanConfig::default();
+        let (mut m, rest) = tail(&plan, 0.3);
         let own = plan.limits.speed.map(Option::unwrap);
-        let rest = Remaining::of(
-            &PlanReference {
-                trajectory: plan.trajectory,
-                t0: 0.0,
-            },
-            t,
-        );
         let got = replan_limits(&plan, &dev, &m, &config, &rest)
             .speed
             .map(Option::unwrap);
@@ -482,26 +484,17 @@ mod tests {
         let (dev, plan) = limited_plan();
         let config = ReplanConfig::default();
         let t = 0.3;
-        let here = plan.trajectory.eval(t).unwrap();
-        let m = Maneuver {
-            duration: plan.duration() - t,
-            start: here.posture,
-            end: plan.maneuver.end,
-            start_rates: here.rates,
-            end_rates: plan.maneuver.end_rates,
-            start_accels: here.accels,
-            end_accels: plan.maneuver.end_accels,
-        };
+        let (m, rest) = tail(&plan, t);
         let (lo, hi) = plan.limits.theta3;
         let margin = config.theta3_margin;
         // The ends of this maneuver lie farther than the margin from both limits.
         assert!(m.start[3].min(m.end[3]) > lo + margin && m.start[3].max(m.end[3]) < hi - margin);
         let range = |theta3: (f64, f64)| {
-            let rest = Remaining {
+            let given = Remaining {
                 peaks: [0.0; 3],
                 theta3,
             };
-            replan_limits(&plan, &dev, &m, &config, &rest).theta3
+            replan_limits(&plan, &dev, &m, &config, &given).theta3
         };
         let inside = 2.0 * margin;
         assert_eq!(
@@ -512,13 +505,6 @@ mod tests {
         assert_eq!(range((lo + near, hi - near)), (lo + near, hi - near));
         assert_eq!(range((lo - near, hi + near)), (lo, hi));
         // What the plan's path reaches from t on, against a dense sampling.
-        let rest = Remaining::of(
-            &PlanReference {
-                trajectory: plan.trajectory,
-                t0: 0.0,
-            },
-            t,
-        );
         let samples = (0..=400).filter_map(|k| {
             let at = t + (plan.duration() - t) * k as f64 / 400.0;
             plan.trajectory.eval(at).ok().map(|p| p.posture[3])
