@@ -133,7 +133,7 @@ ADAPTIVE_DISPERSION_KEYS = tuple(k for k, text in DISPERSION_KEYS.items() if "(a
 NEAR_SINGULAR_D = 0.05
 """A plan whose least |D|/|A n| is below this is one closed loops land less often (its note,
 :func:`near_singular_note`, and the warning of :func:`monte_carlo`): on random devices and
-drops from rest (README, "Devices of any layout") realistic adaptive runs landed 99.4 % of
+drops from rest (README, "Devices of any layout") realistic adaptive runs landed 99.2 % of
 the runs of plans that kept 0.05 or more, 96 % of those within 0.02–0.05 (a heavy-lidded
 laptop at 0.041: 83–90 %) and about 8 in 10 of those within 0.02 (a phone with a heavy flip
 cover at 0.0045: 28–46 % from 0.8–4 m)."""
