@@ -72,7 +72,7 @@ pub struct ReplanConfig {
     /// (servo lag, the held hinge rate between replans) has room before the true limits.
     /// Default 0.5°. Where the measured or final θ3 is closer to a limit, that side keeps
     /// the plan's own limit, and no side is tighter than the θ3 the current plan still
-    /// reaches (see [`Remaining`]).
+    /// reaches from the replan's time on.
     pub theta3_margin: f64,
     /// Replans may use this fraction more than the plan's speed limits (of the start's
     /// speed where the replan starts beyond them); the device's own limits stay. Default
