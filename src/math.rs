@@ -377,6 +377,21 @@ fn kernel_cos<const F: bool, T: Lanes>(x: T) -> T {
     w + fma::<F, _>(z, r, (c(1.0) - w) - hz)
 }
 
+/// Vertex of the parabola through three samples (a local extremum between grid
+/// points): its abscissa, where it lies strictly between the outer two. The planner's and
+/// the replanning loop's (`std`).
+#[cfg(feature = "std")]
+pub(crate) fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
+    let d1 = (y[1] - y[0]) / (x[1] - x[0]);
+    let d2 = (y[2] - y[1]) / (x[2] - x[1]);
+    let curv = (d2 - d1) / (x[2] - x[0]);
+    if curv == 0.0 || !curv.is_finite() {
+        return None;
+    }
+    let v = 0.5 * (x[0] + x[1]) - d1 / (2.0 * curv);
+    (v > x[0] && v < x[2]).then_some(v)
+}
+
 #[inline]
 pub(crate) fn exp(x: f64) -> f64 {
     libm::exp(x)

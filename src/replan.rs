@@ -24,6 +24,7 @@ use crate::controller::{Controller, ControllerConfig, Reference};
 use crate::device::Device;
 use crate::error::{Error, Result};
 use crate::flatness::FlatJet;
+use crate::math::parabola_vertex;
 use crate::noise::Sensor;
 use crate::planner::{self, Maneuver, Plan};
 use crate::plant::{Plant, PlantState};
@@ -201,7 +202,8 @@ const REMAINING_TIMES: usize = 41;
 
 /// What the current plan still does from a time on: the peak |speed| of each actuator on
 /// [`REMAINING_TIMES`] evenly spaced times from there to its end, and the range of θ3 on
-/// them, each interior extremum refined by the parabola through it and its neighbours.
+/// them and at the vertex of the parabola through each interior extremum and its neighbours
+/// (41 samples alone missed a lid's lowest angle by 0.23°).
 pub(crate) struct Remaining {
     pub(crate) peaks: [f64; 3],
     pub(crate) theta3: (f64, f64),
@@ -212,59 +214,53 @@ impl Remaining {
     pub(crate) fn of(reference: &PlanReference, t: f64) -> Remaining {
         let trajectory = &reference.trajectory;
         let from = (t - reference.t0).clamp(0.0, trajectory.duration);
+        let step = (trajectory.duration - from) / (REMAINING_TIMES - 1) as f64;
+        let at = |k: usize| from + step * k as f64;
         let mut peaks = [0.0f64; 3];
+        // θ3 per sample; NaN where the path cannot be evaluated.
         let mut theta3 = [f64::NAN; REMAINING_TIMES];
         for (k, slot) in theta3.iter_mut().enumerate() {
-            let tau = from + (trajectory.duration - from) * k as f64 / (REMAINING_TIMES - 1) as f64;
-            if let Ok(p) = trajectory.eval(tau) {
+            if let Ok(p) = trajectory.eval(at(k)) {
                 for (peak, speed) in peaks.iter_mut().zip(p.rotor_speeds.iter()) {
                     *peak = peak.max(speed.abs());
                 }
                 *slot = p.posture[3];
             }
         }
-        let lowest = extremum(&theta3, |a, b| a < b);
-        let highest = extremum(&theta3, |a, b| a > b);
+        // The sample most extreme by `better`, and the path at its parabola's vertex when
+        // that is more extreme still (±∞ when no sample is a number).
+        let extreme = |better: fn(f64, f64) -> bool, none: f64| {
+            let samples = theta3.iter().enumerate().filter(|(_, x)| !x.is_nan());
+            let Some((k, &best)) = samples.reduce(|m, x| if better(*x.1, *m.1) { x } else { m })
+            else {
+                return none;
+            };
+            (1..REMAINING_TIMES - 1)
+                .contains(&k)
+                .then(|| {
+                    parabola_vertex(
+                        [at(k - 1), at(k), at(k + 1)],
+                        [theta3[k - 1], best, theta3[k + 1]],
+                    )
+                })
+                .flatten()
+                // θ3 alone: the motion, without ψ's quadrature and the flat map of `eval`.
+                .and_then(|v| trajectory.motion(v).ok())
+                .map_or(best, |q| {
+                    if better(q.theta3, best) {
+                        q.theta3
+                    } else {
+                        best
+                    }
+                })
+        };
         Remaining {
             peaks,
-            theta3: (lowest, highest),
+            theta3: (
+                extreme(|a, b| a < b, f64::INFINITY),
+                extreme(|a, b| a > b, f64::NEG_INFINITY),
+            ),
         }
-    }
-}
-
-/// The extremum of evenly spaced samples (`better(a, b)`: a is more extreme than b; NaN
-/// samples, times the path could not be evaluated at, are passed over): the most extreme
-/// sample, or where it is interior and its neighbours are numbers, the vertex of the
-/// parabola through the three when that is more extreme (the sampled path's extremum to the
-/// third order in the spacing, instead of the first). ±∞ when no sample is a number.
-fn extremum(samples: &[f64], better: impl Fn(f64, f64) -> bool) -> f64 {
-    let Some((k, &best)) = samples
-        .iter()
-        .enumerate()
-        .filter(|(_, x)| !x.is_nan())
-        .reduce(|m, x| if better(*x.1, *m.1) { x } else { m })
-    else {
-        return if better(0.0, 1.0) {
-            f64::INFINITY
-        } else {
-            f64::NEG_INFINITY
-        };
-    };
-    if k == 0 || k + 1 == samples.len() {
-        return best;
-    }
-    let (a, c) = (samples[k - 1], samples[k + 1]);
-    let curvature = a - 2.0 * best + c;
-    if !(a.is_finite() && c.is_finite()) || curvature == 0.0 {
-        return best;
-    }
-    // Vertex of the parabola through (−1, a), (0, best), (1, c).
-    let s = 0.5 * (a - c) / curvature;
-    let vertex = best - 0.25 * (a - c) * s;
-    if better(vertex, best) {
-        vertex
-    } else {
-        best
     }
 }
 

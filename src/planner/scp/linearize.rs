@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 
 use super::transcribe::{Node, Problem};
 use crate::flatness::FlatJet;
+use crate::math::parabola_vertex;
 use crate::planner::point::{point, Order, Point};
 use crate::planner::{Objective, Regularity};
 use crate::trajectory::Family;
@@ -519,16 +520,4 @@ impl Problem {
     pub(super) fn merit(&self, lin: &Lin, mu: f64) -> f64 {
         self.objective_value(lin) + mu * (lin.violation() + lin.psi_err.abs())
     }
-}
-
-/// Vertex of the parabola through three samples (a local extremum between grid points).
-pub(super) fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<f64> {
-    let d1 = (y[1] - y[0]) / (x[1] - x[0]);
-    let d2 = (y[2] - y[1]) / (x[2] - x[1]);
-    let curv = (d2 - d1) / (x[2] - x[0]);
-    if curv == 0.0 || !curv.is_finite() {
-        return None;
-    }
-    let v = 0.5 * (x[0] + x[1]) - d1 / (2.0 * curv);
-    (v > x[0] && v < x[2]).then_some(v)
 }

@@ -5,9 +5,10 @@
 //! trajectory violates most (in words and units), and the check that the ψ quadrature
 //! resolves the path.
 
-use super::linearize::{parabola_vertex, Lin};
+use super::linearize::Lin;
 use super::transcribe::{accel_stencil, chebyshev_samples, Problem};
 use crate::error::{Figure, Given};
+use crate::math::parabola_vertex;
 use crate::planner::point::{point, Order};
 use crate::planner::{PlanError, Regularity, Violated};
 use crate::trajectory::{Family, Motion, Trajectory};
